@@ -1,0 +1,256 @@
+"""The ``ppc-swarm`` command line.
+
+Commands: ``run``, ``validate``, ``scenario show|list``, ``inspect``. Every scenario
+argument is a built-in name or a TOML path; ``--set section.key=value`` overrides any key
+and the shorthand options (``--t-end``, ``--dt``, …) override ``run.*``. User errors exit
+with status 2 and one line; a run stopped by a guard exits with status 3.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from .errors import EngineError, ScenarioError
+
+#: Shorthand options and the scenario key each sets.
+RUN_OPTIONS: tuple[tuple[str, str, type], ...] = (
+    ("--t-end", "run.t_end", float),
+    ("--dt", "run.dt", str),
+    ("--sample-dt", "run.sample_dt", float),
+    ("--backend", "run.backend", str),
+    ("--precision", "run.precision", str),
+    ("--threads", "run.threads", int),
+    ("--seed", "run.seed", int),
+    ("--engine-mode", "run.engine_mode", str),
+)
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, exit 2, no usage dump
+        print(f"ppc-swarm: error: {message}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+def _add_scenario_args(p: argparse.ArgumentParser, run_options: bool = True) -> None:
+    p.add_argument("scenario", help="built-in scenario name or path to a TOML file")
+    p.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override any scenario key (TOML value); repeatable")
+    if run_options:
+        for flag, key, _tp in RUN_OPTIONS:
+            p.add_argument(flag, dest=key.replace(".", "__"), default=None, metavar="VALUE",
+                           help=f"sets {key}")
+
+
+def _overrides(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, str]]:
+    """(overrides, key → option name) from --set and the shorthand options."""
+    from .scenario import parse_override
+
+    out: dict[str, Any] = {}
+    origin: dict[str, str] = {}
+    for text in args.set:
+        key, value = parse_override(text)
+        out[key], origin[key] = value, "--set"
+    for flag, key, tp in RUN_OPTIONS:
+        raw = getattr(args, key.replace(".", "__"), None)
+        if raw is None:
+            continue
+        if key == "run.dt":
+            try:
+                value: Any = raw if raw == "auto" else float(raw)
+            except ValueError:
+                raise ScenarioError(f"{flag} ({key})", raw, "expected a number or 'auto'") from None
+        else:
+            try:
+                value = tp(raw)
+            except ValueError:
+                raise ScenarioError(f"{flag} ({key})", raw,
+                                    f"expected {'a number' if tp is float else 'an integer'}"
+                                    ) from None
+        out[key], origin[key] = value, flag
+    return out, origin
+
+
+def _load(args: argparse.Namespace):
+    from .problem import build_problem
+    from .scenario import load_scenario
+
+    overrides, origin = _overrides(args)
+    try:
+        scenario = load_scenario(args.scenario, overrides)
+        return build_problem(scenario)
+    except ScenarioError as exc:
+        flag = origin.get(exc.key)
+        if flag and flag != "--set":
+            raise ScenarioError(f"{flag} ({exc.key})", exc.value, exc.expected) from None
+        raise
+
+
+def _print_table(rows: list[tuple[str, ...]], header: tuple[str, ...]) -> None:
+    widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header))]
+    line = "  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True))
+    print(line)
+    print("  ".join("-" * w for w in widths))
+    for r in rows:
+        print("  ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)))
+
+
+def _describe_stats(result) -> str:
+    st = result.stats
+    if result.backend == "reference":
+        return (f"reference {st.method}: {st.steps} steps, {st.nfev} RHS evaluations, "
+                f"{st.wall_s:.3f} s integrating")
+    return (f"taichi ({st.mode}, {st.precision}, {st.threads} threads): {st.steps} RK4 steps, "
+            f"stepping {st.step_s:.3f} s ({st.ns_per_agent_step:.0f} ns/agent-step), "
+            f"recording {st.record_s:.3f} s, compile {st.compile_s:.2f} s, "
+            f"Taichi init {st.init_s:.2f} s")
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """Run one scenario and print its metrics."""
+    from .runner import simulate
+
+    prob = _load(args)
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    result = simulate(prob, out=args.out)
+    sc = prob.scenario
+    print(f"scenario {sc.name}: n = {prob.n}, l = {prob.l}, t_end = {sc.run.t_end} s, "
+          f"dt = {prob.dt:g} s, {len(prob.sample_steps)} samples, backend {result.backend}")
+    print(f"graph: {prob.certificate.summary()}")
+    raised = [(int(a), int(j)) for a, j in zip(*prob.rho0_raised.nonzero(), strict=True)]
+    if raised:
+        print(f"[D9] tracking funnel rho_i0 raised for (agent, joint) {raised}")
+    print(_describe_stats(result) + f"; run wall time {result.wall_s:.3f} s")
+    print()
+    _print_table(result.metrics.table(), ("SPEC 5 claim", "metric", "value"))
+    if args.out:
+        print(f"\nwrote {args.out}")
+    if result.failure is not None:
+        print(f"\nppc-swarm: run stopped: {result.failure.describe()}", file=sys.stderr)
+        return 3
+    return 0
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    """Run both executors and compare them."""
+    from dataclasses import replace
+
+    from .runner import simulate
+    from .validate import compare
+
+    prob = _load(args)
+    results = {}
+    for backend in ("reference", "taichi"):
+        sc = prob.scenario
+        p = replace(prob, scenario=replace(sc, run=replace(sc.run, backend=backend)))
+        results[backend] = simulate(p, keep_frames=True)
+        print(_describe_stats(results[backend]) + f"; wall {results[backend].wall_s:.3f} s")
+    ref, ti = results["reference"], results["taichi"]
+    diffs = compare(ref.frames, ti.frames, rtol=args.rtol, atol=args.atol)
+    print(f"\nengine vs reference, {prob.scenario.name}: t in [0, {prob.scenario.run.t_end}] s, "
+          f"dt = {prob.dt:g} s, scaled error with rtol = {args.rtol:g}, atol = {args.atol:g}")
+    rows = [(d.name, f"{d.max_abs:.3e}", f"{d.scaled:.3e}",
+             f"<= {args.abs_tol:g}" if d.held else "-",
+             "ok" if d.passes(args.abs_tol) else "FAIL") for d in diffs]
+    _print_table(rows, ("quantity", "max |diff|", "scaled err", "abs tol", "verdict"))
+    print()
+    mrows = [(a[0], a[1], a[2], b[2]) for a, b in zip(ref.metrics.table(), ti.metrics.table(),
+                                                         strict=True)]
+    _print_table(mrows, ("SPEC 5 claim", "metric", "reference", "taichi"))
+    ok = all(d.passes(args.abs_tol) for d in diffs) and ref.ok and ti.ok
+    for name, r in results.items():
+        if r.failure is not None:
+            print(f"{name} stopped: {r.failure.describe()}", file=sys.stderr)
+    print(f"\nvalidate: {'PASS' if ok else 'FAIL'}")
+    return 0 if ok else 1
+
+
+def cmd_scenario(args: argparse.Namespace) -> int:
+    """Show a resolved scenario, or list the built-ins."""
+    from .scenario import builtin_names, load_scenario
+
+    if args.action == "list":
+        for name in builtin_names():
+            print(name)
+        return 0
+    if not args.name:
+        raise ScenarioError("scenario show", None, "expected a scenario name or path")
+    overrides, _ = _overrides(argparse.Namespace(set=args.set))
+    sc = load_scenario(args.name, overrides)
+    if args.check:
+        from .problem import build_problem
+
+        build_problem(sc)
+    print(sc.to_toml(), end="")
+    return 0
+
+
+def cmd_inspect(args: argparse.Namespace) -> int:
+    """Summarise a run file."""
+    from .reader import open_run
+
+    with open_run(args.file) as run:
+        attrs = run.attrs
+        times = run.times
+        print(f"file      {args.file}")
+        print(f"scenario  {attrs.get('scenario_name')}  n = {attrs.get('n')}  l = {attrs.get('l')}")
+        print(f"backend   {attrs.get('backend')}  seed = {attrs.get('seed')}")
+        print(f"status    {run.status}")
+        span = f"{times[0]:g} .. {times[-1]:g} s" if len(times) else "empty"
+        print(f"samples   {len(times)}  ({span})")
+        for key, value in run.metrics.items():
+            print(f"  {key:24s} {value if value.size > 1 else float(value):}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``ppc-swarm``."""
+    from . import __version__
+
+    p = _Parser(prog="ppc-swarm", description=__doc__.split("\n\n")[0])
+    p.add_argument("--version", action="version", version=f"ppc-swarm {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    r = sub.add_parser("run", help="run a scenario and print its metrics")
+    _add_scenario_args(r)
+    r.add_argument("--out", default=None, help="HDF5 file to write (H5MD layout)")
+    r.set_defaults(fn=cmd_run)
+    v = sub.add_parser("validate", help="run both executors and compare them")
+    _add_scenario_args(v)
+    v.add_argument("--abs-tol", type=float, default=1e-6,
+                   help="max |diff| allowed on phi, q, xhat, edge lengths")
+    v.add_argument("--rtol", type=float, default=1e-6, help="rtol of the scaled error")
+    v.add_argument("--atol", type=float, default=1e-6, help="atol of the scaled error")
+    v.set_defaults(fn=cmd_validate)
+    s = sub.add_parser("scenario", help="show a resolved scenario or list built-ins")
+    s.add_argument("action", choices=["show", "list"])
+    s.add_argument("name", nargs="?")
+    s.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    s.add_argument("--check", action="store_true", help="also build the problem (all checks)")
+    s.set_defaults(fn=cmd_scenario)
+    i = sub.add_parser("inspect", help="summarise a run file")
+    i.add_argument("file")
+    i.set_defaults(fn=cmd_inspect)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.fn(args) or 0)
+    except ScenarioError as exc:
+        print(f"ppc-swarm: error: {exc}", file=sys.stderr)
+        return 2
+    except EngineError as exc:
+        print(f"ppc-swarm: error: {exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:
+        from .reader import RunFileError
+
+        if isinstance(exc, RunFileError):
+            print(f"ppc-swarm: error: {exc}", file=sys.stderr)
+            return 2
+        raise

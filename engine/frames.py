@@ -1,0 +1,48 @@
+"""A `Frame` is one recorded sample of a run; both executors yield them on the sample grid.
+
+Every array is plain numpy in float64 (an f32 engine's frames are widened on copy).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .problem import Problem
+
+
+@dataclass(frozen=True)
+class Frame:
+    """State and derived signals at one sample. n agents, l edges."""
+
+    step: int  #: step index (t = step · dt)
+    time: float  #: simulated time (s)
+    phi: np.ndarray  #: [n, 2] virtual positions φ (m)
+    sigma: np.ndarray  #: [n, 2] virtual velocities ς (m/s)
+    q: np.ndarray  #: [n, 2] joint angles (rad)
+    dq: np.ndarray  #: [n, 2] joint rates (rad/s)
+    xhat: np.ndarray  #: [n, 3, 2] observer state x̂_1, x̂_2, x̂_3
+    x3: np.ndarray  #: [n, 2] true total disturbance x_3 = q̈ − u (rad/s²)
+    s: np.ndarray  #: [n, 2] tracking surface s
+    rho: np.ndarray  #: [n, 2] tracking funnel ϱ_i(t)
+    u: np.ndarray  #: [n, 2] virtual control u (rad/s²)
+    tau: np.ndarray  #: [n, 2] joint torque τ (N·m)
+    edge_dist: np.ndarray  #: [l] ‖φ_i − φ_j‖ (m)
+    edge_varpi: np.ndarray  #: [l] squared distance error ϖ_ij (m²)
+    rho_gen: float  #: generator funnel ϱ_ij(t) (all edges)
+
+    def edge_bounds(self, prob: Problem) -> tuple[np.ndarray, np.ndarray]:
+        """Funnel bounds of ϖ at this instant: (−h̲ ϱ_ij, h̄ ϱ_ij), each [l] (m²)."""
+        return -prob.h_lo * self.rho_gen, prob.h_hi * self.rho_gen
+
+    def observer_error(self) -> np.ndarray:
+        """[n, 3, 2] x̂_k − x_k with x = (q, q̇, x_3)."""
+        truth = np.stack([self.q, self.dq, self.x3], axis=1)
+        return self.xhat - truth
+
+
+#: Names of the per-agent arrays of a frame, in recording order.
+AGENT_FIELDS = ("phi", "sigma", "q", "dq", "xhat", "x3", "s", "rho", "u", "tau")
+#: Names of the per-edge arrays of a frame.
+EDGE_FIELDS = ("edge_dist", "edge_varpi")

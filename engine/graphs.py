@@ -1,0 +1,74 @@
+"""Formation graphs: rigidity matrix and the rigidity certificate (SPEC §1).
+
+A framework with ``l = 2n − 3`` edges whose rigidity matrix ``R(φ*)`` has full row rank
+``2n − 3`` is minimally and infinitesimally rigid (its rows are independent, so every
+subset of ``k`` vertices spans at most ``2k − 3`` edges: the Laman count follows). The
+certificate reports the smallest eigenvalue of ``R Rᵀ`` as the measure of how well
+conditioned the formation is.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+
+def rigidity_matrix(pos: np.ndarray, edges: np.ndarray) -> sp.csr_matrix:
+    """R(φ) [l, 2n]: row e = (φ_i − φ_j)ᵀ in the columns of i, −(φ_i − φ_j)ᵀ in those of j.
+
+    ``pos`` is [n, 2] (m), ``edges`` [l, 2] 0-based.
+    """
+    n, l = pos.shape[0], edges.shape[0]
+    i, j = edges[:, 0], edges[:, 1]
+    diff = pos[i] - pos[j]
+    rows = np.repeat(np.arange(l), 4)
+    cols = np.stack([2 * i, 2 * i + 1, 2 * j, 2 * j + 1], axis=1).ravel()
+    vals = np.concatenate([diff, -diff], axis=1).ravel()
+    return sp.csr_matrix((vals, (rows, cols)), shape=(l, 2 * n))
+
+
+def smallest_eigenvalue_rrt(pos: np.ndarray, edges: np.ndarray) -> float:
+    """Smallest eigenvalue of R Rᵀ [l, l] at ``pos``: dense below 2000 edges, else sparse."""
+    r = rigidity_matrix(pos, edges)
+    rrt = (r @ r.T).tocsc()
+    if edges.shape[0] <= 2000:
+        return float(np.linalg.eigvalsh(rrt.toarray())[0])
+    # Shift-invert about 0 finds the eigenvalue nearest zero; fall back to LOBPCG if singular.
+    try:
+        vals = spla.eigsh(rrt, k=1, sigma=0.0, which="LM", return_eigenvectors=False)
+        return float(vals[0])
+    except RuntimeError:
+        rng = np.random.default_rng(0)
+        x = rng.standard_normal((rrt.shape[0], 1))
+        vals, _ = spla.lobpcg(rrt, x, largest=False, tol=1e-8, maxiter=2000)
+        return float(vals[0])
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """Result of certifying a framework at its target positions."""
+
+    n: int
+    l: int
+    edge_count_ok: bool  #: l == 2n − 3
+    min_eig_rrt: float | None  #: smallest eigenvalue of R Rᵀ at φ* (None: no target given)
+    infinitesimally_rigid: bool | None
+
+    def summary(self) -> str:
+        eig = "n/a" if self.min_eig_rrt is None else f"{self.min_eig_rrt:.6g}"
+        return (
+            f"n = {self.n}, l = {self.l} (2n-3 = {2 * self.n - 3}), "
+            f"min eig(R R^T) = {eig}, infinitesimally rigid = {self.infinitesimally_rigid}"
+        )
+
+
+def certify(pos: np.ndarray | None, edges: np.ndarray, n: int, tol: float = 1e-9) -> Certificate:
+    """Certify minimal and infinitesimal rigidity of (edges, pos)."""
+    l = edges.shape[0]
+    if pos is None:
+        return Certificate(n, l, l == 2 * n - 3, None, None)
+    eig = smallest_eigenvalue_rrt(pos, edges)
+    return Certificate(n, l, l == 2 * n - 3, eig, bool(eig > tol))

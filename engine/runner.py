@@ -1,0 +1,97 @@
+"""Run a `Problem` on an executor, streaming frames to metrics and (optionally) HDF5.
+
+Executors never touch files and the writer never knows which executor produced a frame:
+this module is the only place where the two meet.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .errors import Failure, SimulationError
+from .frames import Frame
+from .metrics import Metrics, MetricsAccumulator
+from .problem import Problem
+
+
+@dataclass
+class RunResult:
+    """What a run produced. ``failure`` is None for a run that reached t_end."""
+
+    problem: Problem
+    backend: str
+    metrics: Metrics
+    stats: object  #: `SolverStats` (reference) or `EngineStats` (taichi)
+    wall_s: float  #: whole run, set-up and writing included (s)
+    failure: Failure | None = None
+    frames: list[Frame] | None = field(default=None, repr=False)
+    out: Path | None = None
+
+    @property
+    def ok(self) -> bool:
+        """True when the run reached t_end with every guard satisfied."""
+        return self.failure is None
+
+
+def executor_frames(prob: Problem, backend: str, stats: object):
+    """The frame iterator of ``backend`` ('reference' or 'taichi')."""
+    if backend == "reference":
+        from .reference import simulate_reference
+
+        return simulate_reference(prob, stats)
+    from .kernels.executor import simulate_taichi
+
+    return simulate_taichi(prob, stats)
+
+
+def new_stats(backend: str) -> object:
+    """An empty stats object of ``backend``."""
+    if backend == "reference":
+        from .reference import SolverStats
+
+        return SolverStats()
+    from .kernels.executor import EngineStats
+
+    return EngineStats()
+
+
+def simulate(prob: Problem, backend: str | None = None, out: str | Path | None = None,
+             keep_frames: bool = False) -> RunResult:
+    """Run ``prob`` on ``backend`` (default: the scenario's ``run.backend``).
+
+    A numerical failure does not raise: it ends the run, is written to the file's
+    ``status`` and is returned in ``RunResult.failure`` with the frames so far.
+    """
+    backend = backend or prob.scenario.run.backend
+    stats = new_stats(backend)
+    acc = MetricsAccumulator(prob)
+    frames: list[Frame] | None = [] if keep_frames else None
+    writer = None
+    if out is not None:
+        from .output import H5MDWriter
+
+        writer = H5MDWriter(out, prob, backend)
+    failure = None
+    start = time.perf_counter()
+    try:
+        for frame in executor_frames(prob, backend, stats):
+            acc.add(frame)
+            if writer is not None:
+                writer.append(frame)
+            if frames is not None:
+                frames.append(frame)
+    except SimulationError as exc:
+        failure = exc.failure
+    except BaseException as exc:
+        if writer is not None:
+            writer.close(f"error: {type(exc).__name__}: {exc}", acc.result())
+        raise
+    wall = time.perf_counter() - start
+    metrics = acc.result()
+    if writer is not None:
+        status = "complete" if failure is None else f"failed: {failure.describe()}"
+        writer.close(status, metrics, {"wall_s": wall})
+    return RunResult(prob, backend, metrics, stats, wall, failure, frames,
+                     Path(out) if out is not None else None)
