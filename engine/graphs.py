@@ -30,11 +30,16 @@ def rigidity_matrix(pos: np.ndarray, edges: np.ndarray) -> sp.csr_matrix:
     return sp.csr_matrix((vals, (rows, cols)), shape=(l, 2 * n))
 
 
-def smallest_eigenvalue_rrt(pos: np.ndarray, edges: np.ndarray) -> float:
-    """Smallest eigenvalue of R Rᵀ [l, l] at ``pos``: dense below 2000 edges, else sparse."""
+def smallest_eigenvalue_rrt(pos: np.ndarray, edges: np.ndarray) -> tuple[float, float]:
+    """(smallest eigenvalue, ‖R Rᵀ‖_1) of R Rᵀ [l, l] at ``pos``; dense below 2000 edges."""
     r = rigidity_matrix(pos, edges)
     rrt = (r @ r.T).tocsc()
-    if edges.shape[0] <= 2000:
+    norm = float(abs(rrt).sum(axis=0).max())
+    return _smallest(rrt, edges.shape[0]), norm
+
+
+def _smallest(rrt: sp.csc_matrix, l: int) -> float:
+    if l <= 2000:
         return float(np.linalg.eigvalsh(rrt.toarray())[0])
     # Shift-invert about 0 finds the eigenvalue nearest zero; fall back to LOBPCG if singular.
     try:
@@ -65,10 +70,15 @@ class Certificate:
         )
 
 
-def certify(pos: np.ndarray | None, edges: np.ndarray, n: int, tol: float = 1e-9) -> Certificate:
+#: R Rᵀ counts as positive definite when λ_min > RANK_TOL · ‖R Rᵀ‖_1 (a relative test: long
+#: strips are rigid with λ_min ~ 1e-11 at n = 3000, far above the rounding floor ~1e-16).
+RANK_TOL = 1e-13
+
+
+def certify(pos: np.ndarray | None, edges: np.ndarray, n: int) -> Certificate:
     """Certify minimal and infinitesimal rigidity of (edges, pos)."""
     l = edges.shape[0]
     if pos is None:
         return Certificate(n, l, l == 2 * n - 3, None, None)
-    eig = smallest_eigenvalue_rrt(pos, edges)
-    return Certificate(n, l, l == 2 * n - 3, eig, bool(eig > tol))
+    eig, norm = smallest_eigenvalue_rrt(pos, edges)
+    return Certificate(n, l, l == 2 * n - 3, eig, bool(eig > RANK_TOL * norm))

@@ -194,7 +194,11 @@ class H5MDWriter:
             if metrics is not None:
                 grp = par.require_group("metrics")
                 for key, value in metrics.as_dict().items():
-                    grp.attrs[key] = np.asarray(value, dtype=float)
+                    arr = np.asarray(value, dtype=float)
+                    if arr.size > 16:  # per-agent arrays: a dataset (attributes cap at 64 KiB)
+                        grp.create_dataset(key, data=arr)
+                    else:
+                        grp.attrs[key] = arr
             for key, value in (extra or {}).items():
                 par.attrs[key] = value
             par.attrs["status"] = status

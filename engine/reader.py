@@ -81,7 +81,11 @@ class RunFile:
     def metrics(self) -> dict[str, np.ndarray]:
         """Metrics stored at the end of the run (empty for a killed run)."""
         grp = self.h5.get("parameters/metrics")
-        return {} if grp is None else {k: np.asarray(v) for k, v in grp.attrs.items()}
+        if grp is None:
+            return {}
+        out = {k: np.asarray(v) for k, v in grp.attrs.items()}
+        out.update({k: grp[k][()] for k in grp})
+        return dict(sorted(out.items()))
 
     @property
     def attrs(self) -> dict[str, object]:

@@ -63,7 +63,15 @@ def _min_margin(prob: Problem, t: float, y: np.ndarray) -> float:
 
 
 def locate_failure(prob: Problem, t: float, y: np.ndarray) -> Failure:
-    """Which constraint fails at (t, y): non-finite state, generator edge or tracking joint."""
+    """Which constraint fails at (t, y): non-finite state, generator edge or tracking joint.
+
+    Like the engine, it names the smallest failing id (edge e, or joint 2 i + j).
+    """
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        return _locate(prob, t, y)
+
+
+def _locate(prob: Problem, t: float, y: np.ndarray) -> Failure:
     phi, q, dq, xhat = model.unpack(y, prob.n)
     bad = ~np.isfinite(y.reshape(-1))
     if bad.any():
@@ -72,12 +80,13 @@ def locate_failure(prob: Problem, t: float, y: np.ndarray) -> Failure:
             (~np.isfinite(dq)).any(1)[:, None], (~np.isfinite(xhat)).any((1, 2))[:, None]], 1)
         return Failure(t, "non-finite state", agent=int(np.argmax(per_agent.any(1))))
     gen, trk = margins(prob, t, y)
-    if not np.all(gen > 0):
-        e = int(np.argmin(np.where(np.isnan(gen), -np.inf, gen)))
+    bad_edges = ~(gen > 0)
+    if bad_edges.any():
+        e = int(np.argmax(bad_edges))
         i, j = prob.edges[e]
         return Failure(t, "generator funnel", edge=e, detail=f"agents {i}-{j}")
-    a, jnt = np.unravel_index(int(np.argmin(np.where(np.isnan(trk), -np.inf, trk))), trk.shape)
-    return Failure(t, "tracking funnel", agent=int(a), joint=int(jnt))
+    k = int(np.argmax(~(trk > 0).ravel()))
+    return Failure(t, "tracking funnel", agent=k // 2, joint=k % 2)
 
 
 def simulate_reference(prob: Problem, stats: SolverStats | None = None) -> Iterator[Frame]:

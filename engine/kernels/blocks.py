@@ -103,8 +103,9 @@ def edge_stage(e, b: ti.template(), phi: ti.template(), ends: ti.template(),
                check: ti.template(), record: ti.template()):
     """Generator edge e at buffer b (SPEC §2): ϖ, Λ, ξ, p and the force k p ξ (φ_i − φ_j).
 
-    With ``check``, a Λ outside (−h̲, h̄) or non-finite sets the generator flag and the
-    smallest such edge id in ``status``.
+    Every evaluation checks Λ against (−h̲, h̄) (a non-finite Λ fails too) and sets the
+    generator flag and the smallest such edge id in ``status``; with ``check`` (stage 0
+    and samples) it also stores ϖ, Λ, ξ, p in ``edge_out``.
     """
     i = ends[e][0]
     j = ends[e][1]
@@ -119,9 +120,9 @@ def edge_stage(e, b: ti.template(), phi: ti.template(), ends: ti.template(),
     force[e] = (epar[e][3] * p * xi) * d
     if ti.static(check):
         edge_out[e] = ti.Vector([varpi, lam, xi, p])
-        if ti.math.isnan(lam) or not (lam > -lo and lam < hi):
-            ti.atomic_or(status[S_FLAGS], F_GENERATOR)
-            ti.atomic_min(status[S_EDGE], e)
+    if ti.math.isnan(lam) or not (lam > -lo and lam < hi):
+        ti.atomic_or(status[S_FLAGS], F_GENERATOR)
+        ti.atomic_min(status[S_EDGE], e)
     if ti.static(record):
         edge_rec[e, 0] = ti.sqrt(dist2)
         edge_rec[e, 1] = varpi
@@ -154,7 +155,8 @@ def agent_stage(i, stage: ti.template(), ts, phi: ti.template(), q: ti.template(
     """Agent i: gather ς from its edges, then controller, plant and observer (SPEC §2–3).
 
     ``stage`` 0..3 advances the RK4 stage; `RECORD` writes the sample outputs instead.
-    Stage 0 and `RECORD` also run the tracking-funnel and non-finite guards.
+    Every evaluation checks the tracking funnel; stage 0 and `RECORD` also check that
+    the state is finite. An agent that fails a check does not update its state.
     """
     b = 0 if ti.static(stage == 0 or stage == RECORD) else 1
     # Module I: ς_i = v_i − Σ_c sign_c · force[e_c], in the fixed CSR order (no atomics).
@@ -208,15 +210,18 @@ def agent_stage(i, stage: ti.template(), ts, phi: ti.template(), q: ti.template(
             se[k] = 0.0
             if ae > 0.0:
                 se[k] = ti.math.sign(eps[k]) * ti.exp(a * ti.log(ae))
+    ok = 1
     if ti.static(stage == 0 or stage == RECORD):
         total = ph.sum() + qq.sum() + w.sum() + xh1.sum() + xh2.sum() + xh3.sum()
         if ti.math.isnan(total) or ti.math.isinf(total):
             ti.atomic_or(status[S_FLAGS], F_NONFINITE)
             ti.atomic_min(status[S_AGENT], i)
-        for k in ti.static(range(2)):
-            if ti.math.isnan(lam[k]) or not (ti.abs(lam[k]) < 1.0):
-                ti.atomic_or(status[S_FLAGS], F_TRACKING)
-                ti.atomic_min(status[S_JOINT], 2 * i + k)
+            ok = 0
+    for k in ti.static(range(2)):
+        if ti.math.isnan(lam[k]) or not (ti.abs(lam[k]) < 1.0):
+            ti.atomic_or(status[S_FLAGS], F_TRACKING)
+            ti.atomic_min(status[S_JOINT], 2 * i + k)
+            ok = 0
     if ti.static(stage == RECORD):
         x3t = ddq - u
         for k in ti.static(range(2)):
@@ -232,7 +237,7 @@ def agent_stage(i, stage: ti.template(), ts, phi: ti.template(), q: ti.template(
             agent_rec[i, REC_RHO + k] = rho[k]
             agent_rec[i, REC_U + k] = u[k]
             agent_rec[i, REC_TAU + k] = tau[k]
-    else:
+    elif ok == 1:
         dt = par[P_DT]
         al1 = par[P_ALPHA1]
         al2 = par[P_ALPHA2]

@@ -118,7 +118,9 @@ class TaichiRun:
 
     def _failure(self, status: np.ndarray) -> Failure:
         step = int(status[L.S_STEP])
-        t = step * self.prob.dt
+        stage = max(0, int(status[L.S_STAGE]))
+        # the stage that failed was evaluated at t_k + c dt, c = 0, 1/2, 1/2, 1
+        t = (step + (0.0, 0.5, 0.5, 1.0)[stage]) * self.prob.dt
         flags = int(status[L.S_FLAGS])
         if flags & L.F_NONFINITE:
             return Failure(t, "non-finite state", agent=int(status[L.S_AGENT]))

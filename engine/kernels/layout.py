@@ -37,7 +37,7 @@ FORMS = {"exponential": 0, "finite_time": 1}
 DIST_MODELS = {"none": 0, "sine": 1, "step": 2}
 
 # Layout of `status` (int32).
-S_FLAGS, S_STEP, S_EDGE, S_JOINT, S_AGENT = 0, 1, 2, 3, 4
+S_FLAGS, S_STEP, S_EDGE, S_JOINT, S_AGENT, S_STAGE = 0, 1, 2, 3, 4, 5
 N_STATUS = 8
 F_GENERATOR, F_TRACKING, F_NONFINITE = 1, 2, 4
 NONE = 2**31 - 1  #: "no culprit yet" for the atomic_min slots
@@ -55,6 +55,7 @@ def status_init() -> np.ndarray:
     s = np.full(N_STATUS, NONE, dtype=np.int32)
     s[S_FLAGS] = 0
     s[S_STEP] = -1
+    s[S_STAGE] = -1
     return s
 
 
@@ -88,7 +89,7 @@ class EngineArrays:
     edge_out: object  #: [l] 4-vector (ϖ, Λ, ξ, p) at the last stage-1 / sample evaluation
     edge_rec: object  #: [l, EDGE_REC] real (‖φ_i − φ_j‖, ϖ) of the last recorded sample
     agent_rec: object  #: [n, AGENT_REC] real, the columns REC_* of the last recorded sample
-    status: object  #: [N_STATUS] i32 guard (flags, step, edge, joint, agent)
+    status: object  #: [N_STATUS] i32 guard (flags, step, edge, joint, agent, stage)
 
     def args(self) -> tuple:
         """Every array in the order the kernels of `engine.kernels.step` take them."""

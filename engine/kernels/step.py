@@ -7,9 +7,11 @@ parallel; called inside a serialized loop (`steps_serial`) the same code runs ma
 one launch, which is what small n needs (TAICHI.md: launches dominate below ~10³ agents).
 Both execute the same arithmetic in the same order, so they give the same bits.
 
-Guards: stage 0 checks the state at the start of the step (generator and tracking funnels,
-non-finite values) by integer atomics into ``status``; once a flag is set, the remaining
-stages leave the state untouched, so buffer 0 still holds the failing state.
+Guards: every stage checks both funnels at its input, and stage 0 also checks that the
+state is finite, by integer atomics into ``status`` (flags, smallest culprit id, step and
+stage). Once a flag is set, the later stages are skipped, so a crossing inside a step is
+reported at that stage instead of turning into NaNs; the state is then not advanced (but
+for the agents already updated when the last stage itself fails).
 
 Every kernel takes the arrays of `EngineArrays.args` in that order (``A`` below).
 """
@@ -18,7 +20,7 @@ Every kernel takes the arrays of `EngineArrays.args` in that order (``A`` below)
 import taichi as ti
 
 from .blocks import RECORD, agent_stage, edge_stage, time_scalars
-from .layout import P_DT, S_FLAGS, S_STEP
+from .layout import P_DT, S_FLAGS, S_STAGE, S_STEP
 
 nd = ti.types.ndarray()
 tt = ti.template()
@@ -29,23 +31,33 @@ def _stage(stage: tt, t, phi: tt, q: tt, dq: tt, x1: tt, x2: tt, x3: tt, ends: t
            offs: tt, inc_e: tt, inc_s: tt, theta: tt, theta_hat: tt, rho0: tt, vw: tt,
            cpsi: tt, par: tt, ipar: tt, force: tt, edge_out: tt, edge_rec: tt, agent_rec: tt,
            status: tt):
-    """One evaluation of the closed loop: edge loop, then agent loop."""
+    """One evaluation of the closed loop: edge loop, then agent loop.
+
+    A loop runs only if no flag was set before it (stage 0: before the step, so that both
+    its loops run and every culprit of the step's start state is recorded; a sample always
+    runs). The flag is read once per loop, not per iteration, so a loop runs all its
+    checks or none, whatever the scheduling: culprits are the same for any thread count.
+    """
     ts = time_scalars(t, par, ipar)
     b = 0 if ti.static(stage == 0 or stage == RECORD) else 1
+    edges_go = status[S_FLAGS] == 0
     for e in range(ends.shape[0]):
-        if ti.static(stage == 0 or stage == RECORD):
+        if ti.static(stage == RECORD):
             edge_stage(e, b, phi, ends, epar, force, edge_out, edge_rec, status, ts[0],
-                       True, stage == RECORD)
+                       True, True)
         else:
-            if status[S_FLAGS] == 0:
+            if edges_go:
                 edge_stage(e, b, phi, ends, epar, force, edge_out, edge_rec, status, ts[0],
-                           False, False)
+                           stage == 0, False)
+    agents_go = status[S_FLAGS] == 0
+    if ti.static(stage == 0):
+        agents_go = edges_go
     for i in range(vw.shape[0]):
-        if ti.static(stage == 0 or stage == RECORD):
+        if ti.static(stage == RECORD):
             agent_stage(i, stage, ts, phi, q, dq, x1, x2, x3, offs, inc_e, inc_s, force,
                         theta, theta_hat, rho0, vw, cpsi, par, ipar, status, agent_rec)
         else:
-            if status[S_FLAGS] == 0:
+            if agents_go:
                 agent_stage(i, stage, ts, phi, q, dq, x1, x2, x3, offs, inc_e, inc_s, force,
                             theta, theta_hat, rho0, vw, cpsi, par, ipar, status, agent_rec)
 
@@ -67,9 +79,9 @@ def rk4_step(k, phi: tt, q: tt, dq: tt, x1: tt, x2: tt, x3: tt, ends: tt, epar: 
         _stage(stage, ts_t, phi, q, dq, x1, x2, x3, ends, epar, offs, inc_e, inc_s, theta,
                theta_hat, rho0, vw, cpsi, par, ipar, force, edge_out, edge_rec, agent_rec,
                status)
-        if ti.static(stage == 0):
-            if status[S_FLAGS] != 0 and status[S_STEP] < 0:
-                status[S_STEP] = k
+        if status[S_FLAGS] != 0 and status[S_STEP] < 0:
+            status[S_STEP] = k
+            status[S_STAGE] = stage
 
 
 @ti.kernel
@@ -107,3 +119,4 @@ def record(k: ti.i32, phi: nd, q: nd, dq: nd, x1: nd, x2: nd, x3: nd, ends: nd, 
            theta_hat, rho0, vw, cpsi, par, ipar, force, edge_out, edge_rec, agent_rec, status)
     if status[S_FLAGS] != 0 and status[S_STEP] < 0:
         status[S_STEP] = k
+        status[S_STAGE] = 0

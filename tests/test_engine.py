@@ -1,0 +1,122 @@
+"""The Taichi engine against the scipy reference, its guards, and its determinism."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from engine import ScenarioError, build_problem, load_scenario
+from engine.errors import SimulationError
+from engine.kernels.executor import TaichiRun
+from engine.runner import simulate
+from engine.validate import compare
+
+from .conftest import VARIANTS, paper_problem
+
+#: f64 agreement required by the engine issue on t in [0, 5], dt = 1e-4.
+ABS_TOL = 1e-6
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
+def test_engine_matches_reference_at_every_sample(variant, run_cached):
+    ref = run_cached(variant, "reference")
+    eng = run_cached(variant, "taichi")
+    assert ref.ok and eng.ok
+    assert len(ref.frames) == len(eng.frames) == 101
+    for a, b in zip(ref.frames, eng.frames, strict=True):
+        assert a.step == b.step and a.time == b.time
+        for name in ("phi", "q", "xhat"):
+            err = np.abs(getattr(a, name) - getattr(b, name)).max()
+            assert err <= ABS_TOL, f"{variant}: {name} differs by {err:.3g} at t = {a.time}"
+    diffs = {d.name: d for d in compare(ref.frames, eng.frames)}
+    assert all(d.passes(ABS_TOL) for d in diffs.values()), diffs
+
+
+def test_engine_holds_every_funnel_over_the_paper_horizon():
+    """Full 20 s of the paper case on the engine: every sample inside both funnels."""
+    prob = paper_problem(t_end=20.0, sample_dt=0.01)
+    result = simulate(prob, backend="taichi", keep_frames=True)
+    assert result.ok, result.failure
+    assert len(result.frames) == 2001
+    for f in result.frames:
+        lam = f.edge_varpi / f.rho_gen
+        assert np.all(lam > -prob.h_lo) and np.all(lam < prob.h_hi)
+        assert np.all(f.edge_dist > prob.r_edge) and np.all(f.edge_dist < prob.R_edge)
+        assert np.all(np.abs(f.s) < f.rho)
+    assert result.metrics.generator_margin > 0 and result.metrics.tracking_margin > 0
+
+
+def test_serial_and_parallel_kernels_give_identical_bits():
+    frames = {}
+    for mode in ("serial", "parallel"):
+        prob = paper_problem({"run.engine_mode": mode}, t_end=0.5)
+        frames[mode] = simulate(prob, backend="taichi", keep_frames=True).frames
+    for a, b in zip(frames["serial"], frames["parallel"], strict=True):
+        for name in ("phi", "q", "dq", "xhat", "tau", "s"):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), name
+
+
+def test_two_runs_with_the_same_seed_are_bit_identical():
+    runs = [simulate(paper_problem(t_end=0.5), backend="taichi", keep_frames=True)
+            for _ in range(2)]
+    for a, b in zip(runs[0].frames, runs[1].frames, strict=True):
+        assert np.array_equal(a.q, b.q) and np.array_equal(a.xhat, b.xhat)
+
+
+def test_tracking_funnel_crossing_stops_with_time_agent_and_joint():
+    prob = paper_problem({"controller.k": 0.01}, t_end=1.0)
+    result = simulate(prob, backend="taichi", keep_frames=True)
+    f = result.failure
+    assert f is not None and f.kind == "tracking funnel"
+    assert (f.agent, f.joint) == (2, 0)
+    assert 0.39 < f.time < 0.40
+    # frames stop before the failure; the last written one is good
+    assert result.frames[-1].time < f.time
+    assert np.all(np.abs(result.frames[-1].s) < result.frames[-1].rho)
+    # the same crossing in parallel mode: same time and culprit
+    par = simulate(paper_problem({"controller.k": 0.01, "run.engine_mode": "parallel"},
+                                 t_end=1.0), backend="taichi")
+    assert (par.failure.time, par.failure.agent, par.failure.joint) == (f.time, 2, 0)
+
+
+@pytest.mark.parametrize("mode", ["serial", "parallel"])
+def test_injected_nan_stops_with_the_agent(mode):
+    prob = paper_problem({"run.engine_mode": mode}, t_end=1.0, sample_dt=0.1)
+    run = TaichiRun(prob)
+    frames = []
+    with pytest.raises(SimulationError) as info:
+        for frame in run.frames():
+            frames.append(frame)
+            if len(frames) == 3:
+                q = run.arrays.q.to_numpy()
+                q[0, 2, 1] = np.nan
+                run.arrays.q.from_numpy(q)
+    f = info.value.failure
+    assert f.kind == "non-finite state" and f.agent == 2
+    assert f.time == pytest.approx(0.2)
+    assert len(frames) == 3
+
+
+@pytest.mark.parametrize("mode", ["serial", "parallel"])
+def test_agent_moved_out_of_its_edge_funnel_stops_with_the_edge(mode):
+    prob = paper_problem({"run.engine_mode": mode}, t_end=1.0, sample_dt=0.1)
+    run = TaichiRun(prob)
+    with pytest.raises(SimulationError) as info:
+        for k, _frame in enumerate(run.frames()):
+            if k == 1:
+                phi = run.arrays.phi.to_numpy()
+                phi[0, 3] = phi[0, 3] + 20.0  # agent 3 far beyond R_ij of edges 2 and 4
+                run.arrays.phi.from_numpy(phi)
+    f = info.value.failure
+    assert f.kind == "generator funnel" and f.edge == 2  # edge (0, 3), the smallest id
+    assert f.time == pytest.approx(0.1)
+
+
+def test_dt_too_large_is_refused_before_the_run_and_auto_picks_a_stable_one():
+    with pytest.raises(ScenarioError) as info:
+        build_problem(load_scenario("paper", {"run.dt": 6e-4}))
+    msg = str(info.value)
+    assert "run.dt" in msg and "2.785" in msg and "tracking funnel" in msg
+    prob = build_problem(load_scenario("paper", {"run.dt": "auto", "run.t_end": 2.0}))
+    assert prob.dt < prob.stiffness.dt_max
+    assert simulate(prob, backend="taichi").ok

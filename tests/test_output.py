@@ -1,0 +1,109 @@
+"""HDF5 output: the H5MD layout of the foundation issue, scenario round trip, status."""
+
+from __future__ import annotations
+
+import h5py
+import numpy as np
+import pytest
+
+from engine import open_run
+from engine.cli import main
+from engine.reader import RunFileError
+from engine.runner import simulate
+
+from .conftest import paper_problem
+
+PER_AGENT = {
+    "particles/virtual/position": (4, 2), "particles/virtual/velocity": (4, 2),
+    "particles/arms/position": (4, 2), "particles/arms/velocity": (4, 2),
+    "particles/arms/torque": (4, 2), "particles/arms/observer": (4, 3, 2),
+    "particles/arms/surface": (4, 2), "particles/arms/funnel": (4, 2),
+    "particles/arms/control": (4, 2), "particles/arms/disturbance": (4, 2),
+    "observables/edges/distance": (5,), "observables/edges/squared_error": (5,),
+    "observables/edges/lower_bound": (5,), "observables/edges/upper_bound": (5,),
+    "observables/generator_funnel": (),
+}
+
+
+@pytest.fixture(scope="module")
+def paper_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp("out") / "paper.h5"
+    prob = paper_problem(t_end=1.0, sample_dt=0.05)
+    result = simulate(prob, backend="taichi", out=path, keep_frames=True)
+    return path, prob, result
+
+
+def test_h5md_layout(paper_file):
+    path, prob, result = paper_file
+    with h5py.File(path, "r") as f:
+        assert list(f["h5md"].attrs["version"]) == [1, 1]
+        assert f["h5md/creator"].attrs["name"] == "ppc-swarm"
+        assert "version" in f["h5md/creator"].attrs
+        for group in ("particles/virtual", "particles/arms"):
+            assert f[f"{group}/box"].attrs["dimension"] == 2
+        for element, item in PER_AGENT.items():
+            grp = f[element]
+            assert grp["value"].shape == (21, *item), element
+            assert grp["step"].shape == grp["time"].shape == (21,)
+            assert np.all(np.diff(grp["step"][()]) > 0)
+            assert grp["value"].chunks is not None and grp["value"].fletcher32
+        np.testing.assert_allclose(f["particles/arms/position/time"][()],
+                                   np.linspace(0, 1, 21), atol=1e-12)
+        assert f["particles/arms/position/step"][-1] == 10000
+        np.testing.assert_array_equal(f["connectivity/edges"][()],
+                                      [[0, 1], [0, 2], [0, 3], [1, 2], [2, 3]])
+        np.testing.assert_array_equal(f["connectivity/distances"][()], prob.delta)
+        par = f["parameters"]
+        assert par.attrs["status"] == "complete" and par.attrs["backend"] == "taichi"
+        assert par.attrs["seed"] == 0 and "version_taichi" in par.attrs
+        assert "generator_margin" in par["metrics"].attrs
+
+
+def test_recorded_values_are_the_frames(paper_file):
+    path, prob, result = paper_file
+    with open_run(path) as run:
+        q = run.position("arms")[()]
+        np.testing.assert_array_equal(q, np.stack([f.q for f in result.frames]))
+        xhat = run.value("particles/arms/observer")[5:8, 2]
+        np.testing.assert_array_equal(xhat, np.stack([f.xhat[2] for f in result.frames[5:8]]))
+        lo = run.value("observables/edges/lower_bound")[()]
+        np.testing.assert_allclose(lo[0], -prob.h_lo)  # rho_ij(0) = 1
+
+
+def test_scenario_round_trips_through_the_file(paper_file):
+    path, prob, _ = paper_file
+    with open_run(path) as run:
+        assert run.scenario == prob.scenario
+        assert run.status == "complete"
+        assert run.metrics["tracking_margin"] > 0
+
+
+def test_a_failed_run_leaves_a_readable_file_with_the_reason(tmp_path):
+    path = tmp_path / "fail.h5"
+    result = simulate(paper_problem({"controller.k": 0.01}, t_end=1.0), backend="taichi",
+                      out=path)
+    assert result.failure is not None
+    with open_run(path) as run:
+        assert run.status.startswith("failed: tracking funnel at agent 2, joint 0")
+        assert len(run.times) == result.metrics.samples
+        assert run.times[-1] < result.failure.time
+
+
+def test_bad_files_give_one_line_errors(tmp_path, capsys):
+    text = tmp_path / "notes.txt"
+    text.write_text("not hdf5")
+    other = tmp_path / "other.h5"
+    with h5py.File(other, "w") as f:
+        f["x"] = 1
+    for path, fragment in ((text, "not an HDF5 file"), (other, "not a ppc-swarm run file")):
+        with pytest.raises(RunFileError, match=fragment):
+            open_run(path)
+        assert main(["inspect", str(path)]) == 2
+        assert fragment in capsys.readouterr().err
+
+
+def test_inspect_prints_the_summary(paper_file, capsys):
+    path, _, _ = paper_file
+    assert main(["inspect", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "status    complete" in out and "samples   21" in out

@@ -1,0 +1,79 @@
+"""The scipy reference: SPEC §5 invariants at every sample, both observers, its guards."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from engine import model
+from engine.errors import SimulationError
+from engine.reference import locate_failure, simulate_reference
+
+from .conftest import VARIANTS, paper_problem
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
+def test_reference_holds_every_funnel_and_distance_bound(variant, run_cached):
+    result = run_cached(variant, "reference")
+    prob = result.problem
+    assert result.ok and result.stats.steps > 0 and result.stats.nfev > result.stats.steps
+    for f in result.frames:
+        lo, hi = f.edge_bounds(prob)
+        assert np.all(f.edge_varpi > lo) and np.all(f.edge_varpi < hi)  # SPEC 5.1
+        assert np.all(f.edge_dist > prob.r_edge) and np.all(f.edge_dist < prob.R_edge)  # 5.2
+        assert np.all(np.abs(f.s) < f.rho)  # 5.3
+        assert np.all(np.isfinite(f.tau)) and np.all(np.isfinite(f.sigma))  # 5.5
+
+
+def test_fteso_and_leso_differ_and_both_run(run_cached):
+    ft = run_cached("leader-fteso", "reference")
+    le = run_cached("leader-leso", "reference")
+    assert ft.problem.observer.a == 0.75 and le.problem.observer.a == 1.0
+    diff = np.abs(ft.frames[-1].xhat - le.frames[-1].xhat).max()
+    assert diff > 1e-3  # the exponent matters
+
+
+def test_rhs_matches_a_hand_computed_value():
+    """One right-hand side at t = 0 against values worked out from SPEC §3 by hand."""
+    prob = paper_problem()
+    y0 = model.pack(prob.phi0, prob.q0, prob.dq0, prob.xhat0)
+    phi, q, dq, xhat = model.unpack(y0, prob.n)
+    cl = model.closed_loop(0.0, phi, q, dq, xhat, prob)
+    # Agent 0 at rest: C q' = 0, d = A [sin 0, cos 0] = [0, 0.5]; x3 = M^-1 (d - G)
+    th = prob.theta[0]
+    c2, c1, c12 = np.cos(0.3 + 0 * 1.4), np.cos(0.3), np.cos(0.3 + 1.4)
+    c2 = np.cos(1.4)
+    m = np.array([[th[0] + th[1] + 2 * th[2] * c2, th[1] + th[2] * c2],
+                  [th[1] + th[2] * c2, th[1]]])
+    g = np.array([th[3] * 9.81 * c1 + th[4] * 9.81 * c12, th[4] * 9.81 * c12])
+    np.testing.assert_allclose(cl.x3[0], np.linalg.solve(m, np.array([0.0, 0.5]) - g),
+                               rtol=1e-12)
+    # observer starts exact in x1: epsilon = 0, so dx1 = x2 = 0 and dx3 = 0
+    np.testing.assert_array_equal(cl.dxhat[:, 0], 0.0)
+    np.testing.assert_array_equal(cl.dxhat[:, 2], 0.0)
+
+
+def test_locate_failure_names_the_edge_and_the_joint():
+    prob = paper_problem()
+    y = model.pack(prob.phi0, prob.q0, prob.dq0, prob.xhat0)
+    phi, q, dq, xhat = (a.copy() for a in model.unpack(y, prob.n))
+    far = phi.copy()
+    far[3] += 20.0
+    f = locate_failure(prob, 0.0, model.pack(far, q, dq, xhat))
+    assert f.kind == "generator funnel" and f.edge == 2
+    bad = xhat.copy()
+    bad[1, 1, 0] = 100.0  # x2 estimate of agent 1 joint 0 far off: |s| > rho
+    f = locate_failure(prob, 0.0, model.pack(phi, q, dq, bad))
+    assert f.kind == "tracking funnel" and (f.agent, f.joint) == (1, 0)
+    nan = q.copy()
+    nan[2, 0] = np.nan
+    assert locate_failure(prob, 0.0, model.pack(phi, nan, dq, xhat)).agent == 2
+
+
+def test_solver_failure_raises_with_the_solver_message():
+    # An rtol below what float64 can deliver makes DOP853's step size underflow.
+    prob = paper_problem({"run.rtol": 1e-16, "run.atol": 1e-300}, t_end=0.2)
+    with pytest.raises(SimulationError) as info:
+        list(simulate_reference(prob))
+    assert info.value.failure.kind == "solver"
+    assert "DOP853" in str(info.value)
