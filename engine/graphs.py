@@ -9,6 +9,7 @@ conditioned the formation is.
 
 from __future__ import annotations
 
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -82,3 +83,84 @@ def certify(pos: np.ndarray | None, edges: np.ndarray, n: int) -> Certificate:
         return Certificate(n, l, l == 2 * n - 3, None, None)
     eig, norm = smallest_eigenvalue_rrt(pos, edges)
     return Certificate(n, l, l == 2 * n - 3, eig, bool(eig > RANK_TOL * norm))
+
+
+# --------------------------------------------------------------------------- Laman count
+
+
+@dataclass(frozen=True)
+class LamanResult:
+    """Outcome of the (2,3) pebble game."""
+
+    independent: bool  #: every edge independent: every k-subset spans ≤ 2k − 3 edges
+    free_pebbles: int  #: 2n − (independent edges); 3 for a rigid graph
+    bad_edge: int | None = None  #: first edge that breaks the count
+    bad_set: tuple[int, ...] = ()  #: vertices spanning > 2k − 3 edges with that edge
+
+    @property
+    def minimally_rigid(self) -> bool:
+        """Laman graph: independent with exactly 2n − 3 edges (3 free pebbles)."""
+        return self.independent and self.free_pebbles == 3
+
+
+def pebble_game(n: int, edges: np.ndarray) -> LamanResult:
+    """The (2,3) pebble game of Jacobs & Hendrickson: O(n·l) worst case, near O(l) on
+    Henneberg orders (the free pebbles stay by the newest vertices).
+
+    Each vertex holds 2 pebbles; an edge (u, v) is accepted when 4 pebbles can be gathered
+    on u and v (searching along directed edges), and is then covered by one of u's pebbles
+    (directed u → v). A rejected edge has its endpoints in a set of k vertices that already
+    spans 2k − 3 edges: that set, the search's reach, breaks the count with the edge.
+    """
+    pebbles = [2] * n
+    out: list[list[int]] = [[] for _ in range(n)]  # out-degree ≤ 2: one pebble per out edge
+    for e, (u, v) in enumerate(np.asarray(edges, dtype=np.int64).tolist()):
+        while pebbles[u] + pebbles[v] < 4:
+            if pebbles[u] < 2 and _fetch(u, v, pebbles, out):
+                continue
+            if pebbles[v] < 2 and _fetch(v, u, pebbles, out):
+                continue
+            reach = _reach(u, out) | _reach(v, out)
+            return LamanResult(False, sum(pebbles), e, tuple(sorted(reach)))
+        pebbles[u] -= 1
+        out[u].append(v)
+    return LamanResult(True, sum(pebbles))
+
+
+def _fetch(root: int, other: int, pebbles: list[int], out: list[list[int]]) -> bool:
+    """Bring one free pebble to ``root`` along a directed path avoiding ``other``.
+
+    Breadth-first, so the nearest free pebble is taken and only a small ball around the
+    root is searched on Henneberg orders (depth-first wandered into the whole graph: 160 s
+    for a 10⁵ sheet against well under a second).
+    """
+    parent = {root: -1, other: -1}
+    queue = deque([root])
+    while queue:
+        a = queue.popleft()
+        for b in out[a]:
+            if b in parent:
+                continue
+            parent[b] = a
+            if pebbles[b] > 0:
+                pebbles[b] -= 1
+                pebbles[root] += 1
+                while b != root:  # reverse the path root → … → b
+                    a = parent[b]
+                    out[a].remove(b)
+                    out[b].append(a)
+                    b = a
+                return True
+            queue.append(b)
+    return False
+
+
+def _reach(start: int, out: list[list[int]]) -> set[int]:
+    seen = {start}
+    stack = [start]
+    while stack:
+        for b in out[stack.pop()]:
+            if b not in seen:
+                seen.add(b)
+                stack.append(b)
+    return seen

@@ -70,10 +70,22 @@ def test_locate_failure_names_the_edge_and_the_joint():
     assert locate_failure(prob, 0.0, model.pack(phi, nan, dq, xhat)).agent == 2
 
 
-def test_solver_failure_raises_with_the_solver_message():
-    # An rtol below what float64 can deliver makes DOP853's step size underflow.
-    prob = paper_problem({"run.rtol": 1e-16, "run.atol": 1e-300}, t_end=0.2)
+def test_solver_failure_raises_with_the_solver_message(monkeypatch):
+    # A right-hand side that turns NaN after t = 0.01 makes every step fail its error test
+    # until the step size underflows: the solver's own failure, reported with its message.
+    real = model.rhs
+
+    def broken(t, y, prob):
+        out = real(t, y, prob)
+        return out * np.nan if t > 0.01 else out
+
+    monkeypatch.setattr(model, "rhs", broken)
+    prob = paper_problem(t_end=0.2)
+    frames = []
     with pytest.raises(SimulationError) as info:
-        list(simulate_reference(prob))
-    assert info.value.failure.kind == "solver"
-    assert "DOP853" in str(info.value)
+        for f in simulate_reference(prob):
+            frames.append(f)
+    failure = info.value.failure
+    assert failure.kind == "solver" and "DOP853" in str(info.value)
+    assert "step size" in failure.detail
+    assert 0.0099 < failure.time < 0.05 and frames[-1].time <= 0.01
