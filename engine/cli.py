@@ -206,6 +206,59 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_graph(args: argparse.Namespace) -> int:
+    """Certify a scenario's graph (always in full), or draw it."""
+    import time
+    from dataclasses import replace
+
+    from .graphs import certify
+    from .problem import build_problem
+    from .scenario import load_scenario
+
+    overrides, _ = _overrides(argparse.Namespace(set=args.set))
+    sc = load_scenario(args.scenario, overrides)
+    t0 = time.perf_counter()
+    prob = build_problem(replace(sc, graph=replace(sc.graph, certify_limit=0)))
+    build_s = time.perf_counter() - t0
+    if args.action == "show":
+        from .plots import draw_graph
+
+        draw_graph(prob, args.out)
+        print(f"wrote {args.out}")
+        return 0
+    cons = None
+    if sc.graph.family != "explicit":
+        from .families import build_family
+
+        cons = build_family(sc.graph.family, prob.n, sc.run.seed, sc.graph.jitter)
+    cert = certify(prob.target, prob.edges, prob.n, full=True, construction=cons)
+    rows = [
+        ("agents n / edges l", f"{cert.n} / {cert.l} (2n-3 = {2 * cert.n - 3})",
+         "ok" if cert.edge_count_ok else "FAIL"),
+        ("max degree", str(cert.max_degree), ""),
+        ("Laman count (pebble game)",
+         f"{cert.laman.free_pebbles} free pebbles, {cert.laman_s:.3f} s",
+         "ok" if cert.laman.minimally_rigid else f"FAIL: edge {cert.laman.bad_edge}, "
+         f"vertices {list(cert.laman.bad_set)[:12]}"),
+    ]
+    if cert.construction_aspect is not None:
+        rows.append(("Henneberg construction",
+                     f"min triangle aspect {cert.construction_aspect:.3g}",
+                     "ok" if cert.construction_aspect > 0 else "FAIL"))
+    if cert.min_eig_rrt is not None:
+        rows.append(("min eig(R R^T) at target",
+                     f"{cert.min_eig_rrt:.4e} (|R R^T|_1 = {cert.norm_rrt:.3g}), "
+                     f"{cert.eig_s:.3f} s",
+                     "ok" if cert.infinitesimally_rigid else "FAIL"))
+    rows.append(("Delta in (r_ij, R_ij)",
+                 f"min h_lo {prob.h_lo.min():.4g}, min h_hi {prob.h_hi.min():.4g}", "ok"))
+    rows.append(("scenario build", f"{build_s:.3f} s", ""))
+    print(f"graph of {sc.name} ({sc.graph.family})")
+    _print_table(rows, ("test", "value", "verdict"))
+    ok = cert.edge_count_ok and cert.laman.minimally_rigid and bool(cert.infinitesimally_rigid)
+    return 0 if ok else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``ppc-swarm``."""
     from . import __version__
@@ -230,6 +283,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
     s.add_argument("--check", action="store_true", help="also build the problem (all checks)")
     s.set_defaults(fn=cmd_scenario)
+    g = sub.add_parser("graph", help="certify a scenario's graph, or draw it")
+    g.add_argument("action", choices=["check", "show"])
+    g.add_argument("scenario")
+    g.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    g.add_argument("--out", default="graph.png", help="PNG to write (show)")
+    g.set_defaults(fn=cmd_graph)
     i = sub.add_parser("inspect", help="summarise a run file")
     i.add_argument("file")
     i.set_defaults(fn=cmd_inspect)

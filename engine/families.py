@@ -26,6 +26,9 @@ import numpy as np
 #: A new vertex and its anchors must form a triangle of area ≥ this · (longest side)².
 #: (An equilateral triangle has 0.433.)
 MIN_ASPECT = 0.05
+#: Random choice prefers pairs at least this fat: with only the hard margin, chains of
+#: thin triangles along a row gave λ_min(R Rᵀ) ~ 1e-15 at n = 10³ (0.15: ~5e-8, as the sheet).
+PREFERRED_ASPECT = 0.15
 H = math.sqrt(3.0) / 2.0  #: row height of the unit triangular lattice
 
 
@@ -131,7 +134,8 @@ def _candidate_anchors(w: int, row: np.ndarray, col: np.ndarray) -> np.ndarray:
 
 def _pick_pairs(pos: np.ndarray, cand: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
     """Choose two anchors per vertex among its candidates: non-collinear (aspect ≥ MIN_ASPECT),
-    nearest first; with ``rng``, a seeded random choice among the valid pairs."""
+    nearest first; with ``rng``, a seeded random choice among the valid pairs, those with
+    aspect ≥ PREFERRED_ASPECT first."""
     n = pos.shape[0]
     pairs = [(a, b) for a in range(cand.shape[1]) for b in range(a + 1, cand.shape[1])]
     score = np.full((n, len(pairs)), -np.inf)
@@ -148,7 +152,7 @@ def _pick_pairs(pos: np.ndarray, cand: np.ndarray, rng: np.random.Generator | No
         valid = ok & (aspect >= MIN_ASPECT)
         dist = np.linalg.norm(pos[anchors[:, 0]] - pos, axis=1) + np.linalg.norm(
             pos[anchors[:, 1]] - pos, axis=1)
-        s = -dist if rng is None else rng.random(n)
+        s = -dist if rng is None else rng.random(n) + 2.0 * (aspect >= PREFERRED_ASPECT)
         score[valid, p] = s[valid]
     best = np.argmax(score, axis=1)
     if np.any(np.isneginf(score[np.arange(n), best])[2:]):
@@ -178,7 +182,7 @@ def sheet(n: int) -> Construction:
     return _assemble(pos, anchors)
 
 
-def random_sheet(n: int, seed: int, jitter: float = 0.25) -> Construction:
+def random_sheet(n: int, seed: int, jitter: float = 0.15) -> Construction:
     """Random geometric Henneberg construction on a jittered lattice (seeded)."""
     rng = np.random.default_rng(seed)
     w, row, col = _lattice_order(n)
@@ -187,7 +191,7 @@ def random_sheet(n: int, seed: int, jitter: float = 0.25) -> Construction:
     return _assemble(pos, anchors)
 
 
-def build_family(family: str, n: int, seed: int = 0, jitter: float = 0.25) -> Construction:
+def build_family(family: str, n: int, seed: int = 0, jitter: float = 0.15) -> Construction:
     """The construction of a named family."""
     if family == "strip":
         return strip(n)

@@ -9,7 +9,6 @@ conditioned the formation is.
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,34 +54,72 @@ def _smallest(rrt: sp.csc_matrix, l: int) -> float:
 
 @dataclass(frozen=True)
 class Certificate:
-    """Result of certifying a framework at its target positions."""
+    """Result of certifying a framework (SPEC §1). Times in seconds."""
 
     n: int
     l: int
     edge_count_ok: bool  #: l == 2n − 3
-    min_eig_rrt: float | None  #: smallest eigenvalue of R Rᵀ at φ* (None: no target given)
+    max_degree: int
+    laman: LamanResult | None  #: pebble game (None: not run, n above the limit)
+    laman_s: float
+    construction_aspect: float | None  #: Henneberg certificate: min triangle aspect (> 0)
+    min_eig_rrt: float | None  #: smallest eigenvalue of R Rᵀ at φ* (None: not computed)
+    norm_rrt: float | None  #: ‖R Rᵀ‖_1, the scale of that eigenvalue
+    eig_s: float
     infinitesimally_rigid: bool | None
 
     def summary(self) -> str:
-        eig = "n/a" if self.min_eig_rrt is None else f"{self.min_eig_rrt:.6g}"
-        return (
-            f"n = {self.n}, l = {self.l} (2n-3 = {2 * self.n - 3}), "
-            f"min eig(R R^T) = {eig}, infinitesimally rigid = {self.infinitesimally_rigid}"
-        )
+        """One line for the CLI."""
+        eig = "not computed" if self.min_eig_rrt is None else f"{self.min_eig_rrt:.4g}"
+        laman = ("not run" if self.laman is None
+                 else ("holds" if self.laman.minimally_rigid else "FAILS"))
+        parts = [f"n = {self.n}, l = {self.l} (2n-3 = {2 * self.n - 3})",
+                 f"max degree {self.max_degree}", f"Laman (pebble game) {laman}"]
+        if self.construction_aspect is not None:
+            parts.append(f"Henneberg min aspect {self.construction_aspect:.3g}")
+        parts.append(f"min eig(R R^T) = {eig}")
+        parts.append(f"infinitesimally rigid = {self.infinitesimally_rigid}")
+        return ", ".join(parts)
 
 
-#: R Rᵀ counts as positive definite when λ_min > RANK_TOL · ‖R Rᵀ‖_1 (a relative test: long
-#: strips are rigid with λ_min ~ 1e-11 at n = 3000, far above the rounding floor ~1e-16).
+#: For explicit graphs, R Rᵀ counts as positive definite when λ_min > RANK_TOL · ‖R Rᵀ‖_1
+#: (relative: a 3000-vertex strip is rigid with λ_min ≈ 2e-11).
 RANK_TOL = 1e-13
 
 
-def certify(pos: np.ndarray | None, edges: np.ndarray, n: int) -> Certificate:
-    """Certify minimal and infinitesimal rigidity of (edges, pos)."""
+def certify(pos: np.ndarray | None, edges: np.ndarray, n: int, full: bool = True,
+            construction=None) -> Certificate:
+    """Certify (edges, pos): edge count, degree, Laman count and infinitesimal rigidity.
+
+    ``full`` runs the pebble game and the eigenvalue. With a Henneberg ``construction``
+    (a family graph), infinitesimal rigidity is certified in O(n) by its non-collinear
+    vertex additions, and the eigenvalue, if computed, measures conditioning only: it falls
+    like n⁻⁴ for a strip and reaches the float64 floor near n = 10⁵.
+    """
+    import time
+
     l = edges.shape[0]
-    if pos is None:
-        return Certificate(n, l, l == 2 * n - 3, None, None)
-    eig, norm = smallest_eigenvalue_rrt(pos, edges)
-    return Certificate(n, l, l == 2 * n - 3, eig, bool(eig > RANK_TOL * norm))
+    degree = int(np.bincount(edges.ravel(), minlength=n).max()) if l else 0
+    laman, laman_s = None, 0.0
+    eig = norm = None
+    eig_s = 0.0
+    if full:
+        t0 = time.perf_counter()
+        laman = pebble_game(n, edges)
+        laman_s = time.perf_counter() - t0
+        if pos is not None:
+            t0 = time.perf_counter()
+            eig, norm = smallest_eigenvalue_rrt(pos, edges)
+            eig_s = time.perf_counter() - t0
+    aspect = None if construction is None else construction.min_aspect
+    if aspect is not None:
+        rigid: bool | None = bool(aspect > 0)
+    elif eig is not None:
+        rigid = bool(eig > RANK_TOL * norm)
+    else:
+        rigid = None
+    return Certificate(n, l, l == 2 * n - 3, degree, laman, laman_s, aspect, eig, norm, eig_s,
+                       rigid)
 
 
 # --------------------------------------------------------------------------- Laman count
@@ -112,47 +149,68 @@ def pebble_game(n: int, edges: np.ndarray) -> LamanResult:
     (directed u → v). A rejected edge has its endpoints in a set of k vertices that already
     spans 2k − 3 edges: that set, the search's reach, breaks the count with the edge.
     """
-    pebbles = [2] * n
-    out: list[list[int]] = [[] for _ in range(n)]  # out-degree ≤ 2: one pebble per out edge
+    game = _PebbleGame(n)
     for e, (u, v) in enumerate(np.asarray(edges, dtype=np.int64).tolist()):
-        while pebbles[u] + pebbles[v] < 4:
-            if pebbles[u] < 2 and _fetch(u, v, pebbles, out):
-                continue
-            if pebbles[v] < 2 and _fetch(v, u, pebbles, out):
-                continue
-            reach = _reach(u, out) | _reach(v, out)
-            return LamanResult(False, sum(pebbles), e, tuple(sorted(reach)))
-        pebbles[u] -= 1
-        out[u].append(v)
-    return LamanResult(True, sum(pebbles))
+        if not game.add(u, v):
+            reach = _reach(u, game.out) | _reach(v, game.out)
+            return LamanResult(False, sum(game.pebbles), e, tuple(sorted(reach)))
+    return LamanResult(True, sum(game.pebbles))
 
 
-def _fetch(root: int, other: int, pebbles: list[int], out: list[list[int]]) -> bool:
-    """Bring one free pebble to ``root`` along a directed path avoiding ``other``.
+class _PebbleGame:
+    """State of the pebble game: free pebbles per vertex and the directed cover edges."""
 
-    Breadth-first, so the nearest free pebble is taken and only a small ball around the
-    root is searched on Henneberg orders (depth-first wandered into the whole graph: 160 s
-    for a 10⁵ sheet against well under a second).
-    """
-    parent = {root: -1, other: -1}
-    queue = deque([root])
-    while queue:
-        a = queue.popleft()
-        for b in out[a]:
-            if b in parent:
+    def __init__(self, n: int) -> None:
+        self.pebbles = [2] * n
+        self.out: list[list[int]] = [[] for _ in range(n)]  # out-degree ≤ 2
+        self.parent = [0] * n
+        self.stamp = [0] * n  # vertex visited in search number `stamp`
+        self.search = 0
+
+    def add(self, u: int, v: int) -> bool:
+        """Try to accept edge (u, v); False if it is dependent."""
+        peb = self.pebbles
+        while peb[u] + peb[v] < 4:
+            if peb[u] < 2 and self._fetch(u, v):
                 continue
-            parent[b] = a
-            if pebbles[b] > 0:
-                pebbles[b] -= 1
-                pebbles[root] += 1
-                while b != root:  # reverse the path root → … → b
-                    a = parent[b]
-                    out[a].remove(b)
-                    out[b].append(a)
-                    b = a
-                return True
-            queue.append(b)
-    return False
+            if peb[v] < 2 and self._fetch(v, u):
+                continue
+            return False
+        peb[u] -= 1
+        self.out[u].append(v)
+        return True
+
+    def _fetch(self, root: int, other: int) -> bool:
+        """Bring one free pebble to ``root`` along a directed path avoiding ``other``.
+
+        Breadth-first, so the nearest free pebble is taken and only a small ball around
+        the root is searched on Henneberg orders (depth-first wandered into the whole
+        graph: 160 s for a 10⁵ sheet).
+        """
+        self.search += 1
+        mark, stamp, parent, out, peb = self.search, self.stamp, self.parent, self.out, self.pebbles
+        stamp[root] = stamp[other] = mark
+        queue = [root]
+        head = 0
+        while head < len(queue):
+            a = queue[head]
+            head += 1
+            for b in out[a]:
+                if stamp[b] == mark:
+                    continue
+                stamp[b] = mark
+                parent[b] = a
+                if peb[b] > 0:
+                    peb[b] -= 1
+                    peb[root] += 1
+                    while b != root:  # reverse the path root → … → b
+                        a = parent[b]
+                        out[a].remove(b)
+                        out[b].append(a)
+                        b = a
+                    return True
+                queue.append(b)
+        return False
 
 
 def _reach(start: int, out: list[list[int]]) -> set[int]:

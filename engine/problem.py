@@ -16,6 +16,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .errors import ScenarioError
+from .families import build_family
 from .graphs import Certificate, certify
 from .scenario import Scenario
 
@@ -171,16 +172,20 @@ def _cycled(sets: tuple, n: int, key: str) -> np.ndarray:
 
 
 def _check_edges(edges: np.ndarray, n: int) -> np.ndarray:
+    """Edges sorted within each row (i < j); ids in range, no loops, no duplicates."""
     if edges.shape[0] == 0:
         raise ScenarioError("graph.edges", [], "expected at least one edge")
-    for e, (i, j) in enumerate(edges):
-        if not (0 <= i < n and 0 <= j < n) or i == j:
-            raise ScenarioError(f"graph.edges[{e}]", [int(i), int(j)],
-                                f"expected two different agent ids in 0..{n - 1}")
+    bad = (edges < 0).any(1) | (edges >= n).any(1) | (edges[:, 0] == edges[:, 1])
+    if bad.any():
+        e = int(np.argmax(bad))
+        raise ScenarioError(f"graph.edges[{e}]", edges[e].tolist(),
+                            f"expected two different agent ids in 0..{n - 1}")
     ordered = np.sort(edges, axis=1)
-    _, first, counts = np.unique(ordered, axis=0, return_index=True, return_counts=True)
-    if np.any(counts > 1):
-        e = int(first[np.argmax(counts > 1)])
+    key = ordered[:, 0] * n + ordered[:, 1]
+    order = np.argsort(key, kind="stable")
+    dup = np.nonzero(np.diff(key[order]) == 0)[0]
+    if dup.size:
+        e = int(order[dup[0] + 1])
         raise ScenarioError(f"graph.edges[{e}]", ordered[e].tolist(), "duplicate edge")
     return ordered
 
@@ -244,12 +249,19 @@ def _time_grid(sc: Scenario, stiff: Stiffness) -> tuple[float, int, np.ndarray]:
     return dt, n_steps, samples
 
 
-def build_problem(sc: Scenario) -> Problem:
-    """Resolve and check ``sc``; raises `ScenarioError` naming the first bad key."""
-    g = sc.graph
-    n = g.n
-    if g.family != "explicit":  # pragma: no cover - guarded by the Literal type
-        raise ScenarioError("graph.family", g.family, "expected 'explicit'")
+@dataclass(frozen=True)
+class Graph:
+    """The resolved formation graph of a scenario."""
+
+    edges: np.ndarray  #: [l, 2] i < j
+    target: np.ndarray | None  #: [n, 2] φ* (m)
+    delta: np.ndarray  #: [l] Δ_ij (m)
+    phi0: np.ndarray  #: [n, 2] φ(0) (m)
+    certificate: Certificate
+
+
+def _explicit_graph(sc: Scenario) -> Graph:
+    g, n = sc.graph, sc.graph.n
     edges = _check_edges(_array(g.edges, (len(g.edges), 2), "graph.edges", int)
                          if g.edges else np.zeros((0, 2), int), n)
     l = edges.shape[0]
@@ -260,12 +272,76 @@ def build_problem(sc: Scenario) -> Problem:
         delta = np.linalg.norm(target[edges[:, 0]] - target[edges[:, 1]], axis=1)
         if np.any(delta <= 0):
             e = int(np.argmax(delta <= 0))
-            raise ScenarioError("graph.target", g.target, f"edge {e} has zero desired length")
+            raise ScenarioError("graph.target", "<positions>", f"edge {e} has zero desired length")
     else:
         raise ScenarioError("graph.distances", [], "expected [l] distances or graph.target")
     if not g.initial:
         raise ScenarioError("graph.initial", [], f"expected [n, 2] = [{n}, 2] initial positions")
     phi0 = _array(g.initial, (n, 2), "graph.initial")
+    cert = certify(target, edges, n, full=n <= max(g.certify_limit, 2000))
+    if not cert.edge_count_ok:
+        raise ScenarioError(
+            "graph.edges", f"<{l} edges>",
+            f"a minimally rigid graph on n = {n} agents has 2n-3 = {2 * n - 3} edges")
+    if cert.laman is not None and not cert.laman.independent:
+        raise ScenarioError(
+            "graph.edges", f"<{l} edges>",
+            f"fails the Laman count (pebble game): edge {cert.laman.bad_edge} is dependent; "
+            f"vertices {list(cert.laman.bad_set)[:20]} span more than 2k-3 edges")
+    if cert.infinitesimally_rigid is False:
+        raise ScenarioError("graph.target", "<positions>",
+                            f"framework is not infinitesimally rigid: min eig(R R^T) = "
+                            f"{cert.min_eig_rrt:.3g}")
+    return Graph(edges, target, delta, phi0, cert)
+
+
+def _family_graph(sc: Scenario) -> Graph:
+    g, n = sc.graph, sc.graph.n
+    for key in ("edges", "distances", "target", "initial"):
+        if getattr(g, key):
+            raise ScenarioError(f"graph.{key}", "<given>",
+                                f"must be empty for family {g.family!r} (it builds its own)")
+    cons = build_family(g.family, n, seed=sc.run.seed, jitter=g.jitter)
+    target = cons.target
+    delta = np.linalg.norm(target[cons.edges[:, 0]] - target[cons.edges[:, 1]], axis=1)
+    rng = np.random.default_rng([sc.run.seed, 1])
+    centre = target.mean(axis=0)
+    c, s = np.cos(g.rotation), np.sin(g.rotation)
+    rot = np.array([[c, -s], [s, c]])
+    phi0 = (target - centre) @ rot.T + centre + np.asarray(g.translation)
+    phi0 = phi0 + rng.uniform(-g.perturbation, g.perturbation, size=phi0.shape)
+    cert = certify(target, cons.edges, n, full=n <= g.certify_limit, construction=cons)
+    if cert.construction_aspect is not None and not cert.construction_aspect > 0:
+        raise ScenarioError("graph.family", g.family,
+                            "construction has a collinear vertex addition")
+    if cert.laman is not None and not cert.laman.minimally_rigid:  # pragma: no cover
+        raise ScenarioError("graph.family", g.family, "construction fails the Laman count")
+    return Graph(cons.edges, target, delta, phi0, cert)
+
+
+def _arms_initial(sc: Scenario, phi0: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """θ [n, 5] (cycled, optionally banded), q(0) and q̇(0) [n, 2]."""
+    arms, n = sc.arms, sc.graph.n
+    rng = np.random.default_rng([sc.run.seed, 2])
+    theta = _cycled(arms.theta, n, "arms.theta")
+    if arms.theta_band > 0:
+        theta = theta * (1.0 + rng.uniform(-arms.theta_band, arms.theta_band, theta.shape))
+    if arms.q0:
+        q0 = _array(arms.q0, (n, 2), "arms.q0")
+    elif sc.graph.family == "explicit":
+        raise ScenarioError("arms.q0", [], f"expected [n, 2] = [{n}, 2] initial joint angles")
+    else:
+        q0 = phi0 + rng.uniform(-arms.q0_offset, arms.q0_offset, size=phi0.shape)
+    dq0 = _array(arms.dq0, (n, 2), "arms.dq0") if arms.dq0 else np.zeros((n, 2))
+    return theta, q0, dq0
+
+
+def build_problem(sc: Scenario) -> Problem:
+    """Resolve and check ``sc``; raises `ScenarioError` naming the first bad key."""
+    n = sc.graph.n
+    graph = _explicit_graph(sc) if sc.graph.family == "explicit" else _family_graph(sc)
+    edges, target, delta, phi0 = graph.edges, graph.target, graph.delta, graph.phi0
+    l = edges.shape[0]
 
     gen = sc.generator
     r_i = _per_agent(gen.safety_radius, n, "generator.safety_radius")
@@ -275,19 +351,22 @@ def build_problem(sc: Scenario) -> Problem:
     R_edge = np.minimum(big_r[i] + r_i[j], big_r[j] + r_i[i])
     h_lo = delta**2 - r_edge**2
     h_hi = R_edge**2 - delta**2
-    for e in range(l):
-        if not (h_lo[e] > 0 and h_hi[e] > 0):
-            raise ScenarioError(
-                f"graph.distances[{e}]", float(delta[e]),
-                f"edge {e} ({i[e]}, {j[e]}): desired distance must lie in "
-                f"(r_ij, R_ij) = ({r_edge[e]:g}, {R_edge[e]:g})")
+    bad = ~((h_lo > 0) & (h_hi > 0))
+    if bad.any():
+        e = int(np.argmax(bad))
+        raise ScenarioError(
+            f"graph.distances[{e}]", float(delta[e]),
+            f"edge {e} ({i[e]}, {j[e]}): desired distance must lie in "
+            f"(r_ij, R_ij) = ({r_edge[e]:g}, {R_edge[e]:g})")
     d0 = np.linalg.norm(phi0[i] - phi0[j], axis=1)
-    for e in range(l):
-        if not (r_edge[e] < d0[e] < R_edge[e]):
-            raise ScenarioError(
-                "graph.initial", f"|phi_{i[e]} - phi_{j[e]}| = {d0[e]:.6g}",
-                f"edge {e} ({i[e]}, {j[e]}) must start inside (r_ij, R_ij) = "
-                f"({r_edge[e]:g}, {R_edge[e]:g}), i.e. inside the generator funnel at t = 0")
+    bad = ~((r_edge < d0) & (d0 < R_edge))
+    if bad.any():
+        e = int(np.argmax(bad))
+        key = "graph.initial" if sc.graph.family == "explicit" else "graph.perturbation"
+        raise ScenarioError(
+            key, f"|phi_{i[e]} - phi_{j[e]}| = {d0[e]:.6g}",
+            f"edge {e} ({i[e]}, {j[e]}) must start inside (r_ij, R_ij) = "
+            f"({r_edge[e]:g}, {R_edge[e]:g}), i.e. inside the generator funnel at t = 0")
     if gen.leader >= n:
         raise ScenarioError("generator.leader", gen.leader, f"expected an agent id in 0..{n - 1}")
     if gen.velocity_mode == "leader":
@@ -298,12 +377,8 @@ def build_problem(sc: Scenario) -> Problem:
     k_edge = np.full(l, gen.gain)
 
     arms = sc.arms
-    theta = _cycled(arms.theta, n, "arms.theta")
+    theta, q0, dq0 = _arms_initial(sc, phi0)
     theta_hat = _cycled(arms.nominal, n, "arms.nominal") if arms.nominal else theta.copy()
-    if not arms.q0:
-        raise ScenarioError("arms.q0", [], f"expected [n, 2] = [{n}, 2] initial joint angles")
-    q0 = _array(arms.q0, (n, 2), "arms.q0")
-    dq0 = _array(arms.dq0, (n, 2), "arms.dq0") if arms.dq0 else np.zeros((n, 2))
     for name, th in (("arms.theta", theta), ("arms.nominal", theta_hat)):
         # M is positive definite iff a2 > 0 and det = a1 a2 + a2² − a3² cos² q2 > 0 for all q2.
         bad = th[:, 0] * th[:, 1] + th[:, 1] ** 2 - th[:, 2] ** 2 <= 0
@@ -333,15 +408,7 @@ def build_problem(sc: Scenario) -> Problem:
     offsets, csr_e, csr_s = incidence_csr(edges, n)
     stiff = _stiffness(sc, delta, h_lo, h_hi, k_edge, edges, n, alpha)
     dt, n_steps, samples = _time_grid(sc, stiff)
-    cert = certify(target, edges, n)
-    if not cert.edge_count_ok:
-        raise ScenarioError(
-            "graph.edges", f"<{l} edges>",
-            f"a minimally rigid graph on n = {n} agents has 2n-3 = {2 * n - 3} edges")
-    if cert.infinitesimally_rigid is False:
-        raise ScenarioError("graph.target", "<positions>",
-                            f"framework is not infinitesimally rigid: min eig(R R^T) = "
-                            f"{cert.min_eig_rrt:.3g}")
+    cert = graph.certificate
 
     prob = Problem(
         scenario=sc, n=n, l=l, edges=edges, delta=delta, r_edge=r_edge, R_edge=R_edge,

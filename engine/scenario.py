@@ -46,8 +46,8 @@ def _c(**limits: float) -> dict[str, Any]:
 class GraphConfig:
     """The desired formation F* = (G*, φ*) and the virtual agents' start (SPEC §1, §4)."""
 
-    family: Literal["explicit"] = field(
-        default="explicit", metadata={"doc": "how the graph is built"}
+    family: Literal["explicit", "strip", "sheet", "random"] = field(
+        default="explicit", metadata={"doc": "explicit edges, or a Henneberg family"}
     )
     n: int = field(default=4, metadata=_c(ge=2, doc="number of agents"))
     edges: tuple[tuple[int, int], ...] = field(
@@ -61,6 +61,19 @@ class GraphConfig:
     )
     initial: tuple[Vec2, ...] = field(
         default=(), metadata={"doc": "[n, 2] initial virtual positions φ(0) (m)"}
+    )
+    perturbation: float = field(
+        default=0.1, metadata=_c(ge=0, doc="families: φ(0) = φ* + U(−p, p) per coordinate (m)")
+    )
+    rotation: float = field(
+        default=0.0, metadata={"doc": "families: φ(0) rotated about the centroid (rad)"}
+    )
+    translation: Vec2 = field(default=(0.0, 0.0), metadata={"doc": "families: φ(0) shift (m)"})
+    jitter: float = field(
+        default=0.15, metadata=_c(ge=0, lt=0.5, doc="random family: lattice jitter (m)")
+    )
+    certify_limit: int = field(
+        default=20000, metadata=_c(ge=0, doc="run the pebble game and R Rᵀ eigenvalue up to this n")
     )
 
 
@@ -132,6 +145,12 @@ class ArmsConfig:
         default=(), metadata={"doc": "[n, 2] initial joint rates (rad/s); empty: zero"}
     )
     g: float = field(default=9.81, metadata=_c(ge=0, doc="gravity (m/s²)"))
+    theta_band: float = field(
+        default=0.0, metadata=_c(ge=0, lt=1, doc="θ_i = cycled set · (1 + U(−band, band))")
+    )
+    q0_offset: float = field(
+        default=0.1, metadata=_c(ge=0, doc="empty q0: q(0) = φ(0) + U(−offset, offset) (rad)")
+    )
 
 
 @dataclass(frozen=True)
@@ -175,6 +194,9 @@ class MetricsConfig:
         metadata=_c(gt=0, doc="settling tolerance of |x̂_k − x_k| for k = 1, 2, 3"),
     )
     formation_tol: float = field(default=1e-2, metadata=_c(gt=0, doc="|‖φ_i−φ_j‖ − Δ_ij| (m)"))
+    pair_limit: int = field(
+        default=20000, metadata=_c(ge=0, doc="all-pairs clearance computed up to this n")
+    )
     tracking_tol: float = field(default=1e-2, metadata=_c(gt=0, doc="|q_i − φ_i| (rad)"))
 
 

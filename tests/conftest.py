@@ -45,7 +45,8 @@ def run_cached():
     return cached_run
 
 
-def run_cli(*args: str, check: bool = False, cwd: Path | None = None) -> subprocess.CompletedProcess:
+def run_cli(*args: str, check: bool = False,
+            cwd: Path | None = None) -> subprocess.CompletedProcess:
     """Run ``python -m engine ARGS`` in a fresh process (own Taichi runtime)."""
     proc = subprocess.run([sys.executable, "-m", "engine", *args], capture_output=True,
                           text=True, cwd=cwd, timeout=600)

@@ -26,7 +26,7 @@ def strip_scenario(path, n: int = 3000) -> None:
     initial = target + rng.uniform(-0.1, 0.1, size=target.shape)
     q0 = initial + rng.uniform(-0.2, 0.2, size=target.shape)
     text = load_scenario("paper").to_toml()
-    head, _, rest = text.partition("[generator]")
+    _, _, rest = text.partition("[generator]")
     graph = (
         'name = "strip-test"\ndescription = ""\n\n[graph]\nfamily = "explicit"\n'
         f"n = {n}\nedges = {[list(e) for e in edges]}\ndistances = []\n"

@@ -34,7 +34,7 @@ def paper_file(tmp_path_factory):
 
 
 def test_h5md_layout(paper_file):
-    path, prob, result = paper_file
+    path, prob, _ = paper_file
     with h5py.File(path, "r") as f:
         assert list(f["h5md"].attrs["version"]) == [1, 1]
         assert f["h5md/creator"].attrs["name"] == "ppc-swarm"

@@ -28,7 +28,8 @@ def test_paper_matches_spec_section_4_number_by_number():
     assert sc.observer.alpha == (7.0, 15.0, 10.0) and sc.observer.beta == 0.5
     assert sc.observer.bandwidth is None
     c = sc.controller
-    assert (c.k, c.lam, c.rho0, c.rho_inf, c.decay, c.rho0_rule) == (5.0, 5.0, 6.0, 0.03, 1.0, "auto")
+    assert (c.k, c.lam, c.rho0, c.rho_inf, c.decay) == (5.0, 5.0, 6.0, 0.03, 1.0)
+    assert c.rho0_rule == "auto"
     assert c.rho0_margin == 1.25
     a = sc.arms
     assert a.theta == (

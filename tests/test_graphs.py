@@ -1,0 +1,158 @@
+"""Rigid graph families, the pebble game and the rigidity certificate."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from engine import ScenarioError, build_problem, load_scenario
+from engine.families import MIN_ASPECT, build_family, triangle_aspect
+from engine.graphs import certify, pebble_game, rigidity_matrix, smallest_eigenvalue_rrt
+
+FAMILIES = ("strip", "sheet", "random")
+MAX_DEGREE = {"strip": 4, "sheet": 7, "random": 8}
+
+
+def test_pebble_game_hand_made_cases():
+    # K4 minus an edge: minimally rigid
+    r = pebble_game(4, np.array([[0, 1], [0, 2], [1, 2], [1, 3], [2, 3]]))
+    assert r.independent and r.minimally_rigid
+    # K4: six edges on four vertices, the last one is dependent
+    r = pebble_game(4, np.array([[0, 1], [0, 2], [1, 2], [1, 3], [2, 3], [0, 3]]))
+    assert not r.independent and r.bad_edge == 5 and set(r.bad_set) == {0, 1, 2, 3}
+    # two triangles sharing a vertex: independent but flexible (4 free pebbles)
+    r = pebble_game(5, np.array([[0, 1], [0, 2], [1, 2], [2, 3], [2, 4], [3, 4]]))
+    assert r.independent and not r.minimally_rigid and r.free_pebbles == 4
+    # a rigid and a flexible graph of the same size (n = 6, l = 9)
+    rigid = np.array([[0, 1], [0, 2], [1, 2], [1, 3], [2, 3], [2, 4], [3, 4], [3, 5], [4, 5]])
+    assert pebble_game(6, rigid).minimally_rigid
+    # K4 (over-braced) plus a pendant path: 9 edges but not Laman
+    flexible = np.array([[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3], [3, 4], [4, 5], [2, 5]])
+    r = pebble_game(6, flexible)
+    assert not r.minimally_rigid and set(r.bad_set) >= {0, 1, 2, 3}
+
+
+def _laman_brute_force(n: int, edges: list[tuple[int, int]]) -> bool:
+    """Every subset of k ≥ 2 vertices spans at most 2k − 3 edges."""
+    for k in range(2, n + 1):
+        for subset in itertools.combinations(range(n), k):
+            s = set(subset)
+            if sum(1 for i, j in edges if i in s and j in s) > 2 * k - 3:
+                return False
+    return True
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.integers(min_value=2, max_value=7).flatmap(
+    lambda n: st.tuples(st.just(n), st.sets(
+        st.tuples(st.integers(0, n - 1), st.integers(0, n - 1)).filter(lambda e: e[0] < e[1]),
+        max_size=2 * n))))
+def test_pebble_game_matches_brute_force_subset_count(case):
+    n, edge_set = case
+    edges = sorted(edge_set)
+    result = pebble_game(n, np.array(edges, dtype=np.int64).reshape(-1, 2))
+    assert result.independent == _laman_brute_force(n, edges)
+    if not result.independent:
+        k = len(result.bad_set)
+        s = set(result.bad_set)
+        spanned = sum(1 for e, (i, j) in enumerate(edges) if e <= result.bad_edge and i in s
+                      and j in s)
+        assert spanned > 2 * k - 3  # the reported set really breaks the count
+
+
+@pytest.mark.parametrize("n", [3, 10, 57, 200])
+@pytest.mark.parametrize("family", FAMILIES)
+def test_rank_from_eigenvalue_matches_dense_matrix_rank(family, n):
+    cons = build_family(family, n, seed=3)
+    r = rigidity_matrix(cons.target, cons.edges).toarray()
+    assert np.linalg.matrix_rank(r) == 2 * n - 3
+    lam, norm = smallest_eigenvalue_rrt(cons.target, cons.edges)
+    np.testing.assert_allclose(lam, np.linalg.eigvalsh(r @ r.T)[0], rtol=1e-6, atol=1e-14)
+    assert lam > 1e-13 * norm
+
+
+def test_a_collinear_framework_is_not_infinitesimally_rigid():
+    pos = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])  # a triangle flattened onto a line
+    cert = certify(pos, np.array([[0, 1], [0, 2], [1, 2]]), 3)
+    assert cert.laman.minimally_rigid and cert.infinitesimally_rigid is False
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 5, 17, 100, 1001])
+@pytest.mark.parametrize("family", FAMILIES)
+def test_family_edge_count_degree_and_certificate(family, n):
+    cons = build_family(family, n, seed=1)
+    assert cons.edges.shape == (max(1, 2 * n - 3), 2)
+    assert np.all(cons.edges[:, 0] < cons.edges[:, 1])
+    assert len(np.unique(cons.edges, axis=0)) == cons.edges.shape[0]
+    assert np.bincount(cons.edges.ravel(), minlength=n).max() <= MAX_DEGREE[family]
+    assert np.all(triangle_aspect(cons.target, cons.anchors)[2:] >= MIN_ASPECT)
+    # every vertex k >= 2 enters with exactly two edges to earlier vertices
+    later = np.max(cons.edges, axis=1)
+    assert np.array_equal(np.bincount(later, minlength=n)[2:], np.full(max(0, n - 2), 2))
+    assert pebble_game(n, cons.edges).minimally_rigid
+
+
+@pytest.mark.parametrize("n", [4, 50, 1000])
+@pytest.mark.parametrize("family", FAMILIES)
+def test_family_scenarios_satisfy_every_initial_constraint(family, n):
+    prob = build_problem(load_scenario(family, {"graph.n": n, "run.seed": 5}))
+    cert = prob.certificate
+    assert cert.edge_count_ok and cert.laman.minimally_rigid and cert.infinitesimally_rigid
+    d0 = np.linalg.norm(prob.phi0[prob.edges[:, 0]] - prob.phi0[prob.edges[:, 1]], axis=1)
+    assert np.all(d0 > prob.r_edge) and np.all(d0 < prob.R_edge)
+    assert np.all(np.abs(prob.phi0 - prob.target - 0) <= 0.1 + 1e-12)  # bounded perturbation
+    assert np.all(np.abs(prob.q0 - prob.phi0) <= 0.1 + 1e-12)  # bounded arm offset
+    np.testing.assert_array_equal(prob.v_weight, 1.0)  # broadcast mode
+
+
+def test_family_initial_conditions_are_seeded():
+    a = build_problem(load_scenario("random", {"graph.n": 300, "run.seed": 1}))
+    b = build_problem(load_scenario("random", {"graph.n": 300, "run.seed": 1}))
+    c = build_problem(load_scenario("random", {"graph.n": 300, "run.seed": 2}))
+    assert np.array_equal(a.phi0, b.phi0) and np.array_equal(a.edges, b.edges)
+    assert not np.array_equal(a.phi0, c.phi0)
+
+
+def test_arm_parameter_band_and_rotation():
+    prob = build_problem(load_scenario("sheet", {"graph.n": 100, "arms.theta_band": 0.1,
+                                                 "graph.rotation": 0.5}))
+    base = np.array(load_scenario("paper").arms.theta)[np.arange(100) % 4]
+    rel = prob.theta / base - 1.0
+    assert np.all(np.abs(rel) <= 0.1) and rel.std() > 0.01
+    d_t = np.linalg.norm(prob.target[prob.edges[:, 0]] - prob.target[prob.edges[:, 1]], axis=1)
+    np.testing.assert_allclose(prob.delta, d_t)
+
+
+def test_a_perturbation_that_breaks_an_edge_is_refused():
+    with pytest.raises(ScenarioError) as info:
+        build_problem(load_scenario("strip", {"graph.n": 50, "graph.perturbation": 0.45}))
+    assert info.value.key == "graph.perturbation"
+
+
+def test_family_with_explicit_edges_is_refused():
+    with pytest.raises(ScenarioError) as info:
+        build_problem(load_scenario("strip", {"graph.edges": [[0, 1]]}))
+    assert info.value.key == "graph.edges"
+
+
+def test_an_explicit_non_laman_graph_names_the_failing_set():
+    sc = load_scenario("paper", {"graph.edges": [[0, 1], [0, 2], [1, 2], [0, 3], [1, 3]],
+                                 "graph.distances": [1.0, 1.0, 1.0, 1.0, 1.0]})
+    # 5 edges on 4 agents but the last four close K4-minus-edge... this one is Laman:
+    assert build_problem(sc).certificate.laman.minimally_rigid
+    bad = load_scenario("paper", {"graph.n": 5,
+                                  "graph.edges": [[0, 1], [0, 2], [1, 2], [0, 3], [1, 3],
+                                                  [2, 3], [3, 4]],
+                                  "graph.distances": [1.0] * 7,
+                                  "graph.target": [[0, 0], [1, 0], [0.5, 0.8], [0.5, 0.3],
+                                                   [2, 2]],
+                                  "graph.initial": [[0, 0], [1, 0], [0.5, 0.8], [0.5, 0.3],
+                                                    [2, 2]],
+                                  "arms.q0": [[0, 0]] * 5})
+    with pytest.raises(ScenarioError) as info:
+        build_problem(bad)
+    assert "Laman" in str(info.value) and "[0, 1, 2, 3]" in str(info.value)
