@@ -9,7 +9,8 @@ Definitions (every minimum / maximum is over all recorded samples):
   edges (SPEC §5.2).
 - ``pair_clearance``: min over *all* agent pairs (neighbours or not) of
   ‖φ_i − φ_j‖ − (r_i + r_j) (m), with the pair and time; the paper's guarantee covers
-  edges only, so this is reported, not required.
+  edges only, so this is reported, not required. Computed up to ``metrics.pair_limit``
+  agents (+inf above it).
 - ``tracking_margin``: min over agents and joints of 1 − |s|/ϱ_i (SPEC §5.3).
 - ``observer_settle``: [3, n] time (s) after which max over joints of |x̂_k − x_k| stays
   below ``metrics.observer_tol[k]`` to the end (NaN if it never does) (SPEC §5.4).
@@ -124,6 +125,7 @@ class MetricsAccumulator:
         self._obs_tol = np.asarray(mc.observer_tol)[:, None]
         self._form_tol = mc.formation_tol
         self._track_tol = mc.tracking_tol
+        self._pairs = prob.n <= mc.pair_limit
         r = prob.scenario.generator.safety_radius
         self._r_i = np.full(prob.n, r) if np.isscalar(r) else np.asarray(r)
 
@@ -142,7 +144,7 @@ class MetricsAccumulator:
         m.distance_max = max(m.distance_max, float(d.max()))
         m.collision_clearance = min(m.collision_clearance, float((d - p.r_edge).min()))
         m.connectivity_clearance = min(m.connectivity_clearance, float((p.R_edge - d).min()))
-        clear, i, j = self._pair_clearance(f.phi)
+        clear, i, j = self._pair_clearance(f.phi) if self._pairs else (np.inf, -1, -1)
         if clear < m.pair_clearance:
             m.pair_clearance, m.pair_clearance_at = clear, (t, i, j)
         trk = 1.0 - np.abs(f.s) / f.rho

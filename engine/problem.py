@@ -278,7 +278,7 @@ def _explicit_graph(sc: Scenario) -> Graph:
     if not g.initial:
         raise ScenarioError("graph.initial", [], f"expected [n, 2] = [{n}, 2] initial positions")
     phi0 = _array(g.initial, (n, 2), "graph.initial")
-    cert = certify(target, edges, n, full=n <= max(g.certify_limit, 2000))
+    cert = certify(target, edges, n, full=True)  # no construction: the full tests are all we have
     if not cert.edge_count_ok:
         raise ScenarioError(
             "graph.edges", f"<{l} edges>",

@@ -16,6 +16,7 @@ import numpy as np
 
 from ..errors import Failure, SimulationError
 from ..frames import Frame
+from ..model import performance  # ϱ_ij(t) of a frame: a scalar of time, not engine state
 from ..problem import Problem
 from . import layout as L
 from .runtime import ensure_runtime
@@ -31,7 +32,7 @@ class EngineStats:
     mode: str = ""
     precision: str = ""
     threads: int = 0
-    init_s: float = 0.0  #: import + ti.init (first run of the process only)
+    init_s: float = 0.0  #: import + ti.init of this process (paid by its first run only)
     alloc_s: float = 0.0  #: ndarray creation and upload
     compile_s: float = 0.0  #: first-call minus steady-state time of each kernel
     step_s: float = 0.0  #: wall time spent in stepping kernels after compile
@@ -58,15 +59,19 @@ def choose_mode(prob: Problem) -> str:
 class TaichiRun:
     """One engine run over a `Problem`; `frames()` yields the recorded samples."""
 
-    def __init__(self, prob: Problem) -> None:
+    def __init__(self, prob: Problem, stats: EngineStats | None = None) -> None:
         run = prob.scenario.run
         self.prob = prob
         info = ensure_runtime(run.precision, run.threads)
         from . import step as kernels  # import after ti.init: the kernels' module
 
         self.k = kernels
-        self.stats = EngineStats(mode=choose_mode(prob), precision=run.precision,
-                                 threads=info.threads, extra={"n": prob.n})
+        self.stats = stats if stats is not None else EngineStats()
+        self.stats.mode = choose_mode(prob)
+        self.stats.precision = run.precision
+        self.stats.threads = info.threads
+        self.stats.init_s = info.init_s
+        self.stats.extra["n"] = prob.n
         start = time.perf_counter()
         self.arrays = L.allocate(prob, run.precision)
         self.args = self.arrays.args()
@@ -136,8 +141,6 @@ class TaichiRun:
         erec = self.arrays.edge_rec.to_numpy().astype(np.float64, copy=False)
         n = self.prob.n
         t = step * self.prob.dt
-        g = self.prob.gen_perf
-        from ..model import performance  # the scalar ϱ_ij(t) for the frame's metadata
 
         def pair(col: int) -> np.ndarray:
             return rec[:, col : col + 2].copy()
@@ -147,7 +150,7 @@ class TaichiRun:
             dq=pair(L.REC_DQ), xhat=rec[:, L.REC_XHAT : L.REC_XHAT + 6].reshape(n, 3, 2).copy(),
             x3=pair(L.REC_X3), s=pair(L.REC_S), rho=pair(L.REC_RHO), u=pair(L.REC_U),
             tau=pair(L.REC_TAU), edge_dist=erec[:, 0].copy(), edge_varpi=erec[:, 1].copy(),
-            rho_gen=float(performance(t, g, 1.0)),
+            rho_gen=float(performance(t, self.prob.gen_perf, 1.0)),
         )
 
     # ------------------------------------------------------------------ the run
@@ -191,15 +194,4 @@ class TaichiRun:
 
 def simulate_taichi(prob: Problem, stats: EngineStats | None = None) -> Iterator[Frame]:
     """Yield the frames of ``prob`` computed by the Taichi engine."""
-    run = TaichiRun(prob)
-    if stats is not None:
-        run.stats = stats
-        stats.mode = choose_mode(prob)
-        stats.precision = prob.scenario.run.precision
-        stats.extra["n"] = prob.n
-    from .runtime import runtime
-
-    info = runtime()
-    run.stats.init_s = info.init_s if info else 0.0
-    run.stats.threads = info.threads if info else 0
-    yield from run.frames()
+    yield from TaichiRun(prob, stats).frames()

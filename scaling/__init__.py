@@ -1,0 +1,1 @@
+"""Benchmark and sweep scripts; each writes its tables into ``results/``."""
