@@ -90,24 +90,20 @@ class TaichiRun:
         blocked = saved.copy()
         blocked[L.S_FLAGS] = L.F_NONFINITE
         blocked[L.S_STEP] = 0
-        t0 = time.perf_counter()
-        a.status.from_numpy(blocked)
-        if self.stats.mode == "serial":
-            self.k.steps_serial(0, 1, *self.args)
-        else:
-            self.k.step_parallel(0, *self.args)
-        self.k.record(0, *self.args)
-        ti.sync()
-        first = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        a.status.from_numpy(blocked)
-        if self.stats.mode == "serial":
-            self.k.steps_serial(0, 1, *self.args)
-        else:
-            self.k.step_parallel(0, *self.args)
-        self.k.record(0, *self.args)
-        ti.sync()
-        self.stats.compile_s = max(0.0, first - (time.perf_counter() - t0))
+
+        def launch_blocked() -> float:
+            t0 = time.perf_counter()
+            a.status.from_numpy(blocked)
+            if self.stats.mode == "serial":
+                self.k.steps_serial(0, 1, *self.args)
+            else:
+                self.k.step_parallel(0, *self.args)
+            self.k.record(0, *self.args)
+            ti.sync()
+            return time.perf_counter() - t0
+
+        first = launch_blocked()  # compile + run
+        self.stats.compile_s = max(0.0, first - launch_blocked())
         a.status.from_numpy(saved)
 
     def _advance(self, k0: int, count: int) -> None:
