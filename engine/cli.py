@@ -13,6 +13,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .errors import EngineError, ScenarioError
 
 #: Shorthand options and the scenario key each sets.
@@ -25,6 +27,7 @@ RUN_OPTIONS: tuple[tuple[str, str, type], ...] = (
     ("--threads", "run.threads", int),
     ("--seed", "run.seed", int),
     ("--engine-mode", "run.engine_mode", str),
+    ("--checkpoint-every", "record.checkpoint_every", float),
 )
 
 
@@ -116,6 +119,46 @@ def cmd_run(args: argparse.Namespace) -> int:
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     result = simulate(prob, out=args.out)
+    return _report(prob, result, args.out)
+
+
+def cmd_resume(args: argparse.Namespace) -> int:
+    """Continue a stopped or killed run into the same file from its last checkpoint."""
+    from .output import H5MDWriter
+    from .problem import build_problem
+    from .reader import RunFileError, open_run
+    from .runner import simulate
+
+    with open_run(args.file) as run:
+        sc, status, backend = run.scenario, run.status, str(run.attrs.get("backend"))
+        n_file, samples, ck = int(run.attrs["n"]), len(run.times), run.checkpoint
+    if backend != "taichi":
+        raise RunFileError(f"{args.file}: written by the {backend} backend; only taichi runs "
+                           "resume bit for bit (rerun it)")
+    t_end = sc.run.t_end if args.t_end is None else args.t_end
+    if status == "complete" and t_end <= sc.run.t_end:
+        print(f"{args.file}: complete ({samples} samples up to t = {sc.run.t_end:g} s); "
+              "nothing to resume (give --t-end to extend)")
+        return 0
+    if status.startswith("failed"):
+        raise RunFileError(f"{args.file}: the run {status}; resuming would fail the same way")
+    try:
+        prob = build_problem(sc.with_overrides({"run.t_end": t_end}))
+    except ScenarioError as exc:
+        raise ScenarioError(f"--t-end ({exc.key})", exc.value, exc.expected) from None
+    if prob.n != n_file:
+        raise RunFileError(f"{args.file}: n = {n_file} in the file, {prob.n} rebuilt")
+    if ck is not None and ck["step"] not in set(prob.sample_steps.tolist()):
+        raise RunFileError(f"{args.file}: checkpoint at step {ck['step']} is not on the sample "
+                           f"grid of t_end = {t_end:g}")
+    writer, point = H5MDWriter.reopen(args.file, prob, backend)
+    print(f"resuming {args.file} from step {point['step']} (t = {point['time']:g} s, "
+          f"{point['samples']} samples kept of {samples})")
+    result = simulate(prob, backend=backend, resume=(writer, point))
+    return _report(prob, result, args.file)
+
+
+def _report(prob, result, out) -> int:
     sc = prob.scenario
     print(f"scenario {sc.name}: n = {prob.n}, l = {prob.l}, t_end = {sc.run.t_end} s, "
           f"dt = {prob.dt:g} s, {len(prob.sample_steps)} samples, backend {result.backend}")
@@ -126,8 +169,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     print(_describe_stats(result) + f"; run wall time {result.wall_s:.3f} s")
     print()
     _print_table(result.metrics.table(), ("SPEC 5 claim", "metric", "value"))
-    if args.out:
-        print(f"\nwrote {args.out}")
+    if out:
+        print(f"\nwrote {out}")
     if result.failure is not None:
         print(f"\nppc-swarm: run stopped: {result.failure.describe()}", file=sys.stderr)
         return 3
@@ -195,14 +238,24 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     with open_run(args.file) as run:
         attrs = run.attrs
         times = run.times
+        checked = 0 if args.no_verify else run.verify()
         print(f"file      {args.file}")
         print(f"scenario  {attrs.get('scenario_name')}  n = {attrs.get('n')}  l = {attrs.get('l')}")
-        print(f"backend   {attrs.get('backend')}  seed = {attrs.get('seed')}")
+        print(f"backend   {attrs.get('backend')}  precision = {attrs.get('precision')}  "
+              f"seed = {attrs.get('seed')}")
         print(f"status    {run.status}")
         span = f"{times[0]:g} .. {times[-1]:g} s" if len(times) else "empty"
         print(f"samples   {len(times)}  ({span})")
+        print(f"recorded  {run.agent_ids.size} agents, {run.edge_ids.size} edges")
+        ck = run.checkpoint
+        print("checkpoint " + ("none" if ck is None else f"step {ck['step']} "
+                               f"(t = {ck['time']:g} s, {ck['samples']} samples)"))
+        if not args.no_verify:
+            print(f"verified  {checked} chunks (Fletcher-32)")
         for key, value in run.metrics.items():
-            print(f"  {key:24s} {value if value.size > 1 else float(value):}")
+            shown = (f"[{' x '.join(map(str, value.shape))}] max {np.nanmax(value):.4g}"
+                     if value.size > 3 else np.array2string(value, precision=5))
+            print(f"  {key:24s} {shown}")
     return 0
 
 
@@ -289,8 +342,13 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE")
     g.add_argument("--out", default="graph.png", help="PNG to write (show)")
     g.set_defaults(fn=cmd_graph)
-    i = sub.add_parser("inspect", help="summarise a run file")
+    i = sub.add_parser("inspect", help="summarise a run file (and verify its checksums)")
     i.add_argument("file")
+    i.add_argument("--no-verify", action="store_true", help="skip reading every chunk")
+    res = sub.add_parser("resume", help="continue a stopped or killed run into its file")
+    res.add_argument("file")
+    res.add_argument("--t-end", type=float, default=None, help="new horizon (s)")
+    res.set_defaults(fn=cmd_resume)
     i.set_defaults(fn=cmd_inspect)
     return p
 
@@ -300,6 +358,9 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         return int(args.fn(args) or 0)
+    except BrokenPipeError:  # output piped into `head` and the like
+        sys.stderr.close()
+        return 0
     except ScenarioError as exc:
         print(f"ppc-swarm: error: {exc}", file=sys.stderr)
         return 2

@@ -111,6 +111,25 @@ def _t(value: float) -> str:
     return "never" if np.isnan(value) else f"{value:.4g} s"
 
 
+#: Per-sample summaries recorded for every sample whatever the decimation: name → shape.
+SUMMARY: dict[str, tuple[int, ...]] = {
+    "generator_margin_min": (),  # min relative generator funnel margin over edges
+    "tracking_margin_min": (),  # min 1 − |s|/ϱ over agents and joints
+    "formation_error_max": (),  # max |‖φ_i − φ_j‖ − Δ_ij| (m)
+    "tracking_error_max": (),  # max |q − φ| (rad)
+    "observer_error_max": (3,),  # max |x̂_k − x_k| per state k
+    "observer_within_tol": (3,),  # agents with |x̂_k − x_k| < observer_tol[k]
+}
+
+#: `Metrics` fields carried by a checkpoint (observer_settle is derived at `result`).
+_STATE_FIELDS = (
+    "samples", "t_last", "generator_margin", "generator_margin_at", "distance_min",
+    "distance_max", "collision_clearance", "connectivity_clearance", "pair_clearance",
+    "pair_clearance_at", "tracking_margin", "tracking_margin_at", "observer_error_final",
+    "sigma_peak", "tau_peak", "formation_error_final", "tracking_error_final",
+)
+
+
 class MetricsAccumulator:
     """Feed frames in time order with `add`; `result` gives the `Metrics` so far."""
 
@@ -129,8 +148,8 @@ class MetricsAccumulator:
         r = prob.scenario.generator.safety_radius
         self._r_i = np.full(prob.n, r) if np.isscalar(r) else np.asarray(r)
 
-    def add(self, f: Frame) -> None:
-        """Account for one frame."""
+    def add(self, f: Frame) -> dict[str, np.ndarray]:
+        """Account for one frame; returns its per-sample summary (see `SUMMARY`)."""
         p, m, t = self.prob, self.m, f.time
         m.samples += 1
         m.t_last = t
@@ -152,7 +171,8 @@ class MetricsAccumulator:
         if trk[a, jn] < m.tracking_margin:
             m.tracking_margin, m.tracking_margin_at = float(trk[a, jn]), (t, int(a), int(jn))
         err = np.abs(f.observer_error()).max(axis=2).T  # [3, n]
-        self._last_bad_obs[err >= self._obs_tol] = t
+        above = err >= self._obs_tol
+        self._last_bad_obs[above] = t
         m.observer_error_final = err.max(axis=1)
         m.sigma_peak = max(m.sigma_peak, float(np.sqrt((f.sigma**2).sum(1)).max()))
         m.tau_peak = max(m.tau_peak, float(np.abs(f.tau).max()))
@@ -164,6 +184,47 @@ class MetricsAccumulator:
             self._last_bad_track = t
         m.formation_error_final, m.tracking_error_final = form, track
         self._times.append(t)
+        return {
+            "generator_margin_min": np.float64(rel[e]),
+            "tracking_margin_min": np.float64(trk[a, jn]),
+            "formation_error_max": np.float64(form),
+            "tracking_error_max": np.float64(track),
+            "observer_error_max": err.max(axis=1),
+            "observer_within_tol": (~above).sum(axis=1).astype(np.float64),
+        }
+
+    # -- checkpoints: the whole accumulator as arrays, restored bit for bit
+
+    def state(self) -> dict[str, np.ndarray]:
+        """Everything `restore` needs, as float64 arrays (sample times come from the file)."""
+        scalars = [np.asarray(getattr(self.m, name), dtype=float).ravel()
+                   for name in _STATE_FIELDS]
+        return {
+            "scalars": np.concatenate([*scalars, [self._last_bad_form, self._last_bad_track]]),
+            "last_bad_obs": self._last_bad_obs.copy(),
+        }
+
+    def restore(self, state: dict[str, np.ndarray], times: np.ndarray) -> None:
+        """Continue from `state` after the samples at ``times``."""
+        flat = np.asarray(state["scalars"], dtype=float)
+        k = 0
+        for name in _STATE_FIELDS:
+            current = getattr(self.m, name)
+            size = np.asarray(current).size
+            chunk = flat[k : k + size]
+            k += size
+            if isinstance(current, tuple):
+                value: object = tuple(float(v) if i == 0 else int(v) for i, v in enumerate(chunk))
+            elif isinstance(current, np.ndarray):
+                value = chunk.reshape(np.shape(current)).copy()
+            elif isinstance(current, int):
+                value = int(chunk[0])
+            else:
+                value = float(chunk[0])
+            setattr(self.m, name, value)
+        self._last_bad_form, self._last_bad_track = float(flat[k]), float(flat[k + 1])
+        self._last_bad_obs = np.asarray(state["last_bad_obs"], dtype=float).copy()
+        self._times = [float(t) for t in times]
 
     def _pair_clearance(self, phi: np.ndarray) -> tuple[float, int, int]:
         """Smallest ‖φ_i − φ_j‖ − (r_i + r_j) over all pairs, and the pair."""

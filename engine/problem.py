@@ -409,6 +409,10 @@ def build_problem(sc: Scenario) -> Problem:
     stiff = _stiffness(sc, delta, h_lo, h_hi, k_edge, edges, n, alpha)
     dt, n_steps, samples = _time_grid(sc, stiff)
     cert = graph.certificate
+    if sc.record.checkpoint_every > 0 and sc.run.backend != "taichi":
+        raise ScenarioError("record.checkpoint_every", sc.record.checkpoint_every,
+                            "checkpoints need run.backend = 'taichi' (the adaptive solver's "
+                            "internal state cannot be resumed bit for bit)")
 
     prob = Problem(
         scenario=sc, n=n, l=l, edges=edges, delta=delta, r_edge=r_edge, R_edge=R_edge,

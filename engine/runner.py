@@ -10,6 +10,8 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from .errors import Failure, SimulationError
 from .frames import Frame
 from .metrics import Metrics, MetricsAccumulator
@@ -58,28 +60,50 @@ def new_stats(backend: str) -> object:
 
 
 def simulate(prob: Problem, backend: str | None = None, out: str | Path | None = None,
-             keep_frames: bool = False) -> RunResult:
+             keep_frames: bool = False, resume: tuple | None = None) -> RunResult:
     """Run ``prob`` on ``backend`` (default: the scenario's ``run.backend``).
 
-    A numerical failure does not raise: it ends the run, is written to the file's
-    ``status`` and is returned in ``RunResult.failure`` with the frames so far.
+    ``resume`` is ``H5MDWriter.reopen(...)``'s (writer, checkpoint): the run continues from
+    the checkpoint into that file. A numerical failure does not raise: it ends the run, is
+    written to the file's ``status`` and is returned in ``RunResult.failure`` with the
+    frames so far.
     """
     backend = backend or prob.scenario.run.backend
     stats = new_stats(backend)
     acc = MetricsAccumulator(prob)
     frames: list[Frame] | None = [] if keep_frames else None
-    writer = None
-    if out is not None:
+    every = prob.scenario.record.checkpoint_every
+    writer, start_step, state = None, 0, None
+    if resume is not None:
+        writer, point = resume
+        start_step, state = point["step"], point["state"]
+        if point["metrics"] is not None:
+            acc.restore(point["metrics"], point["times"])
+        out = writer.path
+    elif out is not None:
         from .output import H5MDWriter
 
         writer = H5MDWriter(out, prob, backend)
+    engine = None
+    if backend == "taichi":
+        from .kernels.executor import TaichiRun
+
+        engine = TaichiRun(prob, stats, start=(start_step, state) if state is not None else None)
+        source = engine.frames()
+    else:
+        source = executor_frames(prob, backend, stats)
+    last_mark = _mark(start_step * prob.dt, every)
     failure = None
     start = time.perf_counter()
     try:
-        for frame in executor_frames(prob, backend, stats):
-            acc.add(frame)
+        for frame in source:
+            summary = acc.add(frame)
             if writer is not None:
-                writer.append(frame)
+                writer.append(frame, summary)
+                mark = _mark(frame.time, every)
+                if engine is not None and mark > last_mark:
+                    writer.checkpoint(frame.step, frame.time, engine.state(), acc.state())
+                    last_mark = mark
             if frames is not None:
                 frames.append(frame)
     except SimulationError as exc:
@@ -91,7 +115,15 @@ def simulate(prob: Problem, backend: str | None = None, out: str | Path | None =
     wall = time.perf_counter() - start
     metrics = acc.result()
     if writer is not None:
+        if engine is not None and every > 0 and failure is None:
+            last = prob.sample_steps[-1]  # a final checkpoint lets `resume --t-end` extend
+            writer.checkpoint(int(last), float(last * prob.dt), engine.state(), acc.state())
         status = "complete" if failure is None else f"failed: {failure.describe()}"
         writer.close(status, metrics, {"wall_s": wall})
     return RunResult(prob, backend, metrics, stats, wall, failure, frames,
                      Path(out) if out is not None else None)
+
+
+def _mark(t: float, every: float) -> int:
+    """Index of the checkpoint interval containing t (−1 when checkpoints are off)."""
+    return int(np.floor(t / every + 1e-9)) if every > 0 else -1

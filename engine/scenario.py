@@ -201,6 +201,24 @@ class MetricsConfig:
 
 
 @dataclass(frozen=True)
+class RecordConfig:
+    """What the HDF5 writer stores, and how."""
+
+    agents: Literal["all", "none"] | int = field(
+        default="all", metadata=_c(ge=1, doc="per-agent series: all, none, or N seeded ids")
+    )
+    edges: Literal["all", "none"] | int = field(
+        default="all", metadata=_c(ge=1, doc="per-edge series: all, none, or N seeded ids")
+    )
+    compression: Literal["lzf", "gzip", "none"] = "lzf"
+    gzip_level: int = field(default=4, metadata=_c(ge=1, le=9, doc="gzip level"))
+    buffer_mb: float = field(default=16.0, metadata=_c(gt=0, doc="frames buffered before a write"))
+    checkpoint_every: float = field(
+        default=0.0, metadata=_c(ge=0, doc="simulated seconds between checkpoints; 0: none")
+    )
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A complete, validated scenario."""
 
@@ -214,6 +232,7 @@ class Scenario:
     disturbance: DisturbanceConfig = DisturbanceConfig()
     run: RunConfig = RunConfig()
     metrics: MetricsConfig = MetricsConfig()
+    record: RecordConfig = RecordConfig()
 
     def to_toml(self) -> str:
         """The fully resolved scenario as TOML text (every key, defaults included)."""
@@ -474,6 +493,7 @@ __all__ = [
     "GraphConfig",
     "MetricsConfig",
     "ObserverConfig",
+    "RecordConfig",
     "RunConfig",
     "Scenario",
     "builtin_names",

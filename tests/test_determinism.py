@@ -57,7 +57,7 @@ def test_one_and_two_threads_give_identical_bits(tmp_path):
                 "--sample-dt", "0.002", "--engine-mode", "parallel", "--out", str(out),
                 check=True)
         files.append(_datasets(out))
-    assert files[0].keys() == files[1].keys() and len(files[0]) == 15
+    assert files[0].keys() == files[1].keys() and len(files[0]) == 21  # 15 series + 6 summaries
     for name, value in files[0].items():
         assert value.shape[0] == 6
         assert value.tobytes() == files[1][name].tobytes(), name

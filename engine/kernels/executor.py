@@ -59,7 +59,9 @@ def choose_mode(prob: Problem) -> str:
 class TaichiRun:
     """One engine run over a `Problem`; `frames()` yields the recorded samples."""
 
-    def __init__(self, prob: Problem, stats: EngineStats | None = None) -> None:
+    def __init__(self, prob: Problem, stats: EngineStats | None = None,
+                 start: tuple[int, dict[str, np.ndarray]] | None = None) -> None:
+        """``start`` = (step, state arrays of `state`) continues a checkpointed run."""
         run = prob.scenario.run
         self.prob = prob
         info = ensure_runtime(run.precision, run.threads)
@@ -72,11 +74,17 @@ class TaichiRun:
         self.stats.threads = info.threads
         self.stats.init_s = info.init_s
         self.stats.extra["n"] = prob.n
-        start = time.perf_counter()
+        t_alloc = time.perf_counter()
         self.arrays = L.allocate(prob, run.precision)
         self.args = self.arrays.args()
-        self.stats.alloc_s = time.perf_counter() - start
-        self._compiled: set[str] = set()
+        self.start_step = 0
+        if start is not None:
+            self.start_step, state = start
+            npreal = np.float64 if run.precision == "f64" else np.float32
+            for name, values in state.items():
+                full = np.broadcast_to(np.asarray(values, dtype=npreal), (3, prob.n, 2))
+                getattr(self.arrays, name).from_numpy(np.ascontiguousarray(full))
+        self.stats.alloc_s = time.perf_counter() - t_alloc
 
     # ------------------------------------------------------------------ kernels
 
@@ -158,7 +166,8 @@ class TaichiRun:
         self._warm_up()
         stats = self.stats
         samples = self.prob.sample_steps
-        k = 0
+        k = self.start_step
+        samples = samples[samples > k] if k > 0 else samples
         for idx, target in enumerate(samples):
             if target > k:
                 t0 = time.perf_counter()
@@ -182,7 +191,9 @@ class TaichiRun:
             yield frame
 
     def state(self) -> dict[str, np.ndarray]:
-        """The current state (buffer 0) as numpy arrays, for checkpoints and tests."""
+        """The current state (buffer 0) as float64 [n, 2] arrays: everything a step reads
+        that changes (the rest is the `Problem`; the disturbance is a function of time and
+        no random numbers are drawn during a run), for checkpoints and tests."""
         a = self.arrays
         return {name: getattr(a, name).to_numpy()[0].astype(np.float64)
                 for name in ("phi", "q", "dq", "x1", "x2", "x3")}

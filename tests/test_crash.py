@@ -1,0 +1,137 @@
+"""Crash safety and resume: SIGKILL at random moments, resume into the same file, bad files.
+
+Each run is a fresh ``python -m engine`` process; ``record.buffer_mb`` is tiny so that every
+frame is flushed on its own and a kill can land between any two of them.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+
+import h5py
+import numpy as np
+import pytest
+
+from engine import open_run
+from engine.cli import main
+from engine.reader import RunFileError
+
+from .conftest import run_cli
+
+RUN = ["paper", "--t-end", "4", "--sample-dt", "0.01", "--checkpoint-every", "0.5",
+       "--set", "record.buffer_mb=0.002"]
+
+
+def series(path) -> dict[str, bytes]:
+    """Bytes of every time-series dataset (value, step, time) in a file."""
+    out = {}
+    with h5py.File(path, "r", swmr=True) as f:
+        f.visititems(lambda name, obj: out.__setitem__(name, obj[()].tobytes())
+                     if isinstance(obj, h5py.Dataset) and name.split("/")[-1] in
+                     ("value", "step", "time") and not name.startswith("checkpoint") else None)
+    return out
+
+
+def prefix(path, k: int) -> dict[str, bytes]:
+    out = {}
+    with h5py.File(path, "r", swmr=True) as f:
+        f.visititems(lambda name, obj: out.__setitem__(name, obj[:k].tobytes())
+                     if isinstance(obj, h5py.Dataset) and name.split("/")[-1] in
+                     ("value", "step", "time") and not name.startswith("checkpoint") else None)
+    return out
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    path = tmp_path_factory.mktemp("crash") / "full.h5"
+    run_cli("run", *RUN, "--out", str(path), check=True)
+    return path
+
+
+def _samples(path) -> int:
+    try:
+        with open_run(path) as run:
+            return len(run.times)
+    except (RunFileError, OSError, KeyError):
+        return 0
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_sigkill_at_a_random_moment_then_resume(seed, uninterrupted, tmp_path):
+    target = random.Random(seed).randint(20, 380)  # kill after this many samples (of 401)
+    path = tmp_path / "killed.h5"
+    proc = subprocess.Popen([sys.executable, "-m", "engine", "run", *RUN, "--out", str(path)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.monotonic() + 300
+    while _samples(path) < target and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.002)  # a live reader follows the growing file
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    # the killed file opens, says it was running, and holds every frame flushed so far
+    with open_run(path) as run:
+        k = len(run.times)
+        assert run.status == "running" and k >= target
+        assert run.metrics == {}
+    assert prefix(path, k) == prefix(uninterrupted, k)
+    # resume into the same file: identical bytes in every recorded dataset, same metrics
+    run_cli("resume", str(path), check=True)
+    assert series(path) == series(uninterrupted)
+    with open_run(path) as a, open_run(uninterrupted) as b:
+        assert a.status == "complete"
+        ma, mb = a.metrics, b.metrics
+        assert ma.keys() == mb.keys()
+        for key in ma:
+            np.testing.assert_array_equal(ma[key], mb[key], err_msg=key)
+
+
+def test_stop_at_half_then_resume_to_the_end(uninterrupted, tmp_path):
+    path = tmp_path / "half.h5"
+    half = [a if a != "4" else "2" for a in RUN]
+    run_cli("run", *half, "--out", str(path), check=True)
+    assert main(["resume", str(path)]) == 0  # complete: nothing to do
+    run_cli("resume", str(path), "--t-end", "4", check=True)
+    assert series(path) == series(uninterrupted)
+
+
+def test_decimated_recording_keeps_summaries_for_every_sample(tmp_path):
+    path = tmp_path / "dec.h5"
+    run_cli("run", "sheet", "--set", "graph.n=200", "--t-end", "0.2", "--sample-dt", "0.01",
+            "--set", "record.agents=7", "--set", "record.edges=none",
+            "--set", "record.compression=\"gzip\"", "--out", str(path), check=True)
+    with open_run(path) as run:
+        ids = run.agent_ids
+        assert ids.size == 7 and np.all(np.diff(ids) > 0) and ids.max() < 200
+        assert run.position("arms").shape == (21, 7, 2)
+        assert "observables/edges/distance" not in run.elements()
+        assert run.value("observables/summary/tracking_margin_min").shape == (21,)
+        within = run.value("observables/summary/observer_within_tol")[()]
+        assert within.shape == (21, 3) and within[0, 0] == 200  # x̂_1(0) = q(0) for all
+        sel = run.select("particles/arms/position", agents=ids[[1, 4]])
+        np.testing.assert_array_equal(sel, run.position("arms")[:, [1, 4]])
+        with pytest.raises(RunFileError, match="not recorded"):
+            run.select("particles/arms/position", agents=[int(np.setdiff1d(np.arange(200),
+                                                                             ids)[0])])
+        assert run.value("particles/arms/position").compression == "gzip"
+
+
+def test_truncated_and_corrupt_files_give_one_line_errors(uninterrupted, tmp_path, capsys):
+    data = uninterrupted.read_bytes()
+    cut = tmp_path / "cut.h5"
+    cut.write_bytes(data[: len(data) // 2])
+    bad = tmp_path / "bad.h5"
+    bad.write_bytes(data)
+    with h5py.File(bad, "r") as f:
+        info = f["particles/arms/observer/value"].id.get_chunk_info(0)
+    with open(bad, "r+b") as fh:  # flip bytes inside the first chunk of x̂
+        fh.seek(info.byte_offset + info.size // 2)
+        fh.write(b"\xff\x00\xff\x00\xff\x00\xff\x00")
+    for path, fragment in ((cut, "truncated or damaged"), (bad, "corrupt data in "
+                                                           "/particles/arms/observer/value")):
+        assert main(["inspect", str(path)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and fragment in err, err
