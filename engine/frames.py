@@ -41,8 +41,3 @@ class Frame:
         truth = np.stack([self.q, self.dq, self.x3], axis=1)
         return self.xhat - truth
 
-
-#: Names of the per-agent arrays of a frame, in recording order.
-AGENT_FIELDS = ("phi", "sigma", "q", "dq", "xhat", "x3", "s", "rho", "u", "tau")
-#: Names of the per-edge arrays of a frame.
-EDGE_FIELDS = ("edge_dist", "edge_varpi")

@@ -347,3 +347,59 @@ class H5MDWriter:
             par.attrs["backend"] = backend
             par.attrs["resumed_from_step"] = point["step"]
         return cls(path, prob, backend, _reopen=True), point
+
+
+class BackgroundWriter:
+    """Runs an `H5MDWriter` on its own thread, so the simulation only pays for the copy.
+
+    Calls are queued in order (frames, checkpoints, close) on a bounded queue; h5py releases
+    the GIL while HDF5 compresses and writes chunks, so stepping continues meanwhile. At most
+    ``depth`` calls wait, which bounds memory; an error on the writer thread is raised by
+    the next call.
+    """
+
+    def __init__(self, writer: H5MDWriter, depth: int = 64) -> None:
+        import queue
+        import threading
+
+        self.writer = writer
+        self.path = writer.path
+        self._queue: queue.Queue = queue.Queue(maxsize=depth)
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._work, name="h5md-writer", daemon=True)
+        self._thread.start()
+
+    def _work(self) -> None:
+        while True:
+            item = self._queue.get()
+            if item is None:
+                return
+            method, args = item
+            if self._error is None:
+                try:
+                    getattr(self.writer, method)(*args)
+                except BaseException as exc:  # re-raised on the simulation thread
+                    self._error = exc
+
+    def _put(self, method: str, *args: object) -> None:
+        if self._error is not None:
+            raise self._error
+        self._queue.put((method, args))
+
+    def append(self, frame: Frame, summary: dict[str, np.ndarray]) -> None:
+        """Queue one frame (its arrays are already copies owned by the frame)."""
+        self._put("append", frame, summary)
+
+    def checkpoint(self, step: int, time: float, state: dict[str, np.ndarray],
+                   metrics_state: dict[str, np.ndarray]) -> None:
+        """Queue a checkpoint after the frames queued so far."""
+        self._put("checkpoint", step, time, state, metrics_state)
+
+    def close(self, status: str, metrics: Metrics | None = None,
+              extra: dict[str, object] | None = None) -> None:
+        """Write everything queued, close the file, and stop the thread."""
+        self._queue.put(("close", (status, metrics, extra)))
+        self._queue.put(None)
+        self._thread.join()
+        if self._error is not None:
+            raise self._error

@@ -84,6 +84,10 @@ def simulate(prob: Problem, backend: str | None = None, out: str | Path | None =
         from .output import H5MDWriter
 
         writer = H5MDWriter(out, prob, backend)
+    if writer is not None:
+        from .output import BackgroundWriter
+
+        writer = BackgroundWriter(writer)
     engine = None
     if backend == "taichi":
         from .kernels.executor import TaichiRun

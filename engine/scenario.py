@@ -18,7 +18,7 @@ import math
 import tomllib
 import types
 import typing
-from dataclasses import MISSING, asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, fields
 from importlib import resources
 from pathlib import Path
 from typing import Any, Literal, Union, get_args, get_origin
@@ -477,14 +477,6 @@ def _toml_value(value: Any) -> str:
     raise TypeError(f"cannot write {value!r} as TOML")
 
 
-def defaults_of(cls: type) -> dict[str, Any]:
-    """Default value of every field of a section dataclass (for documentation)."""
-    out = {}
-    for f in fields(cls):
-        out[f.name] = f.default if f.default is not MISSING else None
-    return out
-
-
 __all__ = [
     "ArmsConfig",
     "ControllerConfig",
@@ -500,6 +492,5 @@ __all__ = [
     "dump_toml",
     "load_scenario",
     "parse_override",
-    "replace",
     "scenario_from_dict",
 ]
