@@ -70,6 +70,43 @@ def test_recorded_values_are_the_frames(paper_file):
         np.testing.assert_allclose(lo[0], -prob.h_lo)  # rho_ij(0) = 1
 
 
+def test_every_series_round_trips_through_open_run(paper_file):
+    path, prob, result = paper_file
+    frames = result.frames
+    expect = {
+        "particles/virtual/position": "phi", "particles/virtual/velocity": "sigma",
+        "particles/arms/position": "q", "particles/arms/velocity": "dq",
+        "particles/arms/torque": "tau", "particles/arms/observer": "xhat",
+        "particles/arms/surface": "s", "particles/arms/funnel": "rho",
+        "particles/arms/control": "u", "particles/arms/disturbance": "x3",
+        "observables/edges/distance": "edge_dist",
+        "observables/edges/squared_error": "edge_varpi",
+        "observables/generator_funnel": "rho_gen",
+    }
+    with open_run(path) as run:
+        elements = run.elements()
+        assert len(elements) == 21 and set(expect) <= set(elements)
+        for element, attr in expect.items():
+            np.testing.assert_array_equal(run.value(element)[()],
+                                          np.stack([getattr(f, attr) for f in frames]),
+                                          err_msg=element)
+        np.testing.assert_allclose(run.value("observables/edges/upper_bound")[()],
+                                   np.stack([prob.h_hi * f.rho_gen for f in frames]))
+        assert np.array_equal(run.steps, [f.step for f in frames])
+        margin = run.value("observables/summary/tracking_margin_min")[()]
+        np.testing.assert_allclose(margin.min(), result.metrics.tracking_margin)
+        assert run.checkpoint is None and np.array_equal(run.agent_ids, np.arange(4))
+
+
+def test_to_xarray(paper_file):
+    pytest.importorskip("xarray")
+    path, _, _ = paper_file
+    with open_run(path) as run:
+        ds = run.to_xarray()
+        assert ds["arms_observer"].dims == ("time", "agent", "state", "axis")
+        assert ds.sizes["time"] == 21
+
+
 def test_scenario_round_trips_through_the_file(paper_file):
     path, prob, _ = paper_file
     with open_run(path) as run:
