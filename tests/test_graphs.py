@@ -156,3 +156,24 @@ def test_an_explicit_non_laman_graph_names_the_failing_set():
     with pytest.raises(ScenarioError) as info:
         build_problem(bad)
     assert "Laman" in str(info.value) and "[0, 1, 2, 3]" in str(info.value)
+
+
+def test_graph_show_draws_a_small_instance_and_refuses_a_huge_one(tmp_path, capsys):
+    pytest.importorskip("matplotlib")
+    from engine.cli import main
+
+    out = tmp_path / "sheet.png"
+    assert main(["graph", "show", "sheet", "--set", "graph.n=60", "--out", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
+    assert main(["graph", "show", "strip", "--set", "graph.n=20000", "--out", str(out)]) == 2
+    assert "too large to draw" in capsys.readouterr().err
+
+
+def test_graph_check_reports_every_test(capsys):
+    from engine.cli import main
+
+    assert main(["graph", "check", "random", "--set", "graph.n=300"]) == 0
+    out = capsys.readouterr().out
+    for fragment in ("Laman count (pebble game)", "3 free pebbles", "Henneberg construction",
+                     "min eig(R R^T)", "Delta in (r_ij, R_ij)"):
+        assert fragment in out
