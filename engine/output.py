@@ -131,7 +131,7 @@ class H5MDWriter:
         self._frames: list[tuple[Frame, dict[str, np.ndarray]]] = []
         m, k = self.agent_ids.size, self.edge_ids.size
         per_frame = 8 * (m * 24 + k * 4 + 16)
-        self._batch = max(1, min(4096, int(rec.buffer_mb * 2**20) // per_frame))
+        self.batch = max(1, min(4096, int(rec.buffer_mb * 2**20) // per_frame))
         self.written = self._time.shape[0]
 
     # ------------------------------------------------------------------ layout
@@ -219,7 +219,7 @@ class H5MDWriter:
     def append(self, frame: Frame, summary: dict[str, np.ndarray]) -> None:
         """Buffer one frame and its summary; a full buffer is written and flushed."""
         self._frames.append((frame, summary))
-        if len(self._frames) >= self._batch:
+        if len(self._frames) >= self.batch:
             self.flush()
 
     def flush(self) -> None:
@@ -353,18 +353,20 @@ class BackgroundWriter:
     """Runs an `H5MDWriter` on its own thread, so the simulation only pays for the copy.
 
     Calls are queued in order (frames, checkpoints, close) on a bounded queue; h5py releases
-    the GIL while HDF5 compresses and writes chunks, so stepping continues meanwhile. At most
-    ``depth`` calls wait, which bounds memory; an error on the writer thread is raised by
-    the next call.
+    the GIL while HDF5 compresses and writes chunks, so stepping continues meanwhile. The
+    queue holds at most one writer batch (``record.buffer_mb`` of frames, at least two
+    frames), so the writer's memory stays within about twice its buffer; when the disk is
+    slower than the simulation, the simulation waits. An error on the writer thread is
+    raised by the next call.
     """
 
-    def __init__(self, writer: H5MDWriter, depth: int = 64) -> None:
+    def __init__(self, writer: H5MDWriter) -> None:
         import queue
         import threading
 
         self.writer = writer
         self.path = writer.path
-        self._queue: queue.Queue = queue.Queue(maxsize=depth)
+        self._queue: queue.Queue = queue.Queue(maxsize=max(2, writer.batch))
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._work, name="h5md-writer", daemon=True)
         self._thread.start()
