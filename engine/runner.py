@@ -37,17 +37,6 @@ class RunResult:
         return self.failure is None
 
 
-def executor_frames(prob: Problem, backend: str, stats: object):
-    """The frame iterator of ``backend`` ('reference' or 'taichi')."""
-    if backend == "reference":
-        from .reference import simulate_reference
-
-        return simulate_reference(prob, stats)
-    from .kernels.executor import simulate_taichi
-
-    return simulate_taichi(prob, stats)
-
-
 def new_stats(backend: str) -> object:
     """An empty stats object of ``backend``."""
     if backend == "reference":
@@ -95,7 +84,9 @@ def simulate(prob: Problem, backend: str | None = None, out: str | Path | None =
         engine = TaichiRun(prob, stats, start=(start_step, state) if state is not None else None)
         source = engine.frames()
     else:
-        source = executor_frames(prob, backend, stats)
+        from .reference import simulate_reference
+
+        source = simulate_reference(prob, stats)
     last_mark = _mark(start_step * prob.dt, every)
     failure = None
     start = time.perf_counter()

@@ -27,17 +27,9 @@ RUN = ["paper", "--t-end", "4", "--sample-dt", "0.01", "--checkpoint-every", "0.
        "--set", "record.buffer_mb=0.002"]
 
 
-def series(path) -> dict[str, bytes]:
-    """Bytes of every time-series dataset (value, step, time) in a file."""
-    out = {}
-    with h5py.File(path, "r", swmr=True) as f:
-        f.visititems(lambda name, obj: out.__setitem__(name, obj[()].tobytes())
-                     if isinstance(obj, h5py.Dataset) and name.split("/")[-1] in
-                     ("value", "step", "time") and not name.startswith("checkpoint") else None)
-    return out
-
-
-def prefix(path, k: int) -> dict[str, bytes]:
+def series(path, k: int | None = None) -> dict[str, bytes]:
+    """Bytes of every time-series dataset (value, step, time) in a file, its first k samples
+    (all when k is None)."""
     out = {}
     with h5py.File(path, "r", swmr=True) as f:
         f.visititems(lambda name, obj: out.__setitem__(name, obj[:k].tobytes())
@@ -77,7 +69,7 @@ def test_sigkill_at_a_random_moment_then_resume(seed, uninterrupted, tmp_path):
         k = len(run.times)
         assert run.status == "running" and k >= target
         assert run.metrics == {}
-    assert prefix(path, k) == prefix(uninterrupted, k)
+    assert series(path, k) == series(uninterrupted, k)
     # resume into the same file: identical bytes in every recorded dataset, same metrics
     run_cli("resume", str(path), check=True)
     assert series(path) == series(uninterrupted)
