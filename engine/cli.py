@@ -253,8 +253,12 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         if not args.no_verify:
             print(f"verified  {checked} chunks (Fletcher-32)")
         for key, value in run.metrics.items():
-            shown = (f"[{' x '.join(map(str, value.shape))}] max {np.nanmax(value):.4g}"
-                     if value.size > 3 else np.array2string(value, precision=5))
+            if value.size <= 3:
+                shown = np.array2string(value, precision=5)
+            else:
+                finite = value[np.isfinite(value)]
+                worst = f"max {finite.max():.4g}" if finite.size else "all NaN (never settled)"
+                shown = f"[{' x '.join(map(str, value.shape))}] {worst}, {finite.size} finite"
             print(f"  {key:24s} {shown}")
     return 0
 
