@@ -77,13 +77,29 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--sizes", nargs="+", type=int, default=[1000, 100_000, 1_000_000])
     p.add_argument("--eig-sizes", nargs="+", type=int, default=[100, 1000, 10_000, 100_000])
     p.add_argument("--timeout", type=float, default=1200.0)
+    p.add_argument("--update", nargs=2, metavar=("FAMILY", "N"),
+                   help="re-measure one row of results/scaling/graphs.json (with --no-pebble "
+                        "to skip the pebble game) and rewrite the tables")
     args = p.parse_args(argv)
     if args.one:
         row = measure(args.one[0], int(args.one[1]), not args.no_eigen, not args.no_pebble)
         print(json.dumps(row))
         return 0
+    if args.update:
+        saved = json.loads((OUT / "graphs.json").read_text())
+        fam, n = args.update[0], int(args.update[1])
+        new = _child(fam, n, not args.no_eigen, not args.no_pebble, args.timeout)
+        if args.no_pebble:
+            new["pebble"] = f"not run (over {args.timeout:.0f} s in the full run)"
+        rows = [new if (r["family"], r["n"]) == (fam, n) else r for r in saved["rows"]]
+        return _write(rows, saved["eig"], sorted({r["n"] for r in saved["eig"]}))
     rows = [_child(f, n, True, True, args.timeout) for f in FAMILIES for n in args.sizes]
     eig_rows = [_child(f, n, True, False, args.timeout) for f in FAMILIES for n in args.eig_sizes]
+    return _write(rows, eig_rows, args.eig_sizes)
+
+
+def _write(rows: list[dict], eig_rows: list[dict], eig_sizes: list[int]) -> int:
+    """Write graphs.md and graphs.json from measured rows."""
     OUT.mkdir(parents=True, exist_ok=True)
     machine = f"{platform.processor() or platform.machine()}, {platform.python_version()}"
     try:
@@ -101,16 +117,22 @@ def main(argv: list[str] | None = None) -> int:
     for r in rows:
         lines.append(
             f"| {r['family']} | {r['n']} | {r.get('l', '-')} | {_fmt(r, 'construct_s', '.3f')} "
-            f"| {_fmt(r, 'pebble_s', '.2f')} | {r.get('laman', '-')} "
+            f"| {_fmt(r, 'pebble_s', '.2f') if 'pebble' not in r else r['pebble']} "
+            f"| {r.get('laman', '-')} "
             f"| {_fmt(r, 'min_eig', '.3e')} | {_fmt(r, 'eig_s', '.2f')} "
             f"| {r.get('max_degree', '-')} | {_fmt(r, 'min_aspect', '.3f')} "
             f"| {_fmt(r, 'peak_rss_gb', '.2f')} |")
-    lines += ["", "## λ_min(R Rᵀ) against n (fitted slope of log λ vs log n)", "",
-              "| family | " + " | ".join(f"n = {n}" for n in args.eig_sizes) + " | slope |",
-              "|---|" + "---|" * (len(args.eig_sizes) + 1)]
+    lines += ["", "Values of λ_min at or below ~1e-16 ‖R Rᵀ‖₁ (negative ones included) are at "
+              "the float64 floor: the eigenvalue no longer resolves the rigidity there, "
+              "and the Henneberg construction is the certificate.",
+              "", "## λ_min(R Rᵀ) against n (fitted slope of log λ vs log n, over the "
+              "values above the floor)", "",
+              "| family | " + " | ".join(f"n = {n}" for n in eig_sizes) + " | slope |",
+              "|---|" + "---|" * (len(eig_sizes) + 1)]
     for fam in FAMILIES:
         sub = [r for r in eig_rows if r["family"] == fam]
-        ok = [(r["n"], r["min_eig"]) for r in sub if "min_eig" in r and r["min_eig"] > 0]
+        ok = [(r["n"], r["min_eig"]) for r in sub
+              if "min_eig" in r and r["min_eig"] > 1e-15 * r["norm"]]
         slope = np.polyfit(np.log([a for a, _ in ok]), np.log([b for _, b in ok]), 1)[0] \
             if len(ok) >= 2 else float("nan")
         lines.append(f"| {fam} | " + " | ".join(_fmt(r, "min_eig", ".3e") for r in sub)

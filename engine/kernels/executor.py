@@ -21,8 +21,10 @@ from ..problem import Problem
 from . import layout as L
 from .runtime import ensure_runtime
 
-#: Below this many agents, `auto` mode runs serialized multi-step kernels.
-SERIAL_BELOW = 2048
+#: Below this many agents, `auto` mode runs serialized multi-step kernels. Measured on the
+#: strip (ns per agent-step, serial / parallel on 2 threads): n = 1024: 1396 / 1707;
+#: n = 2048: 1423 / 1124.
+SERIAL_BELOW = 1536
 
 
 @dataclass
