@@ -51,6 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--sizes", nargs="+", type=int, default=[100_000, 1_000_000])
     p.add_argument("--frames", nargs="+", type=int, default=[12, 4])
+    p.add_argument("--out", type=Path, default=OUT, help="folder for io.md and io.json")
     args = p.parse_args(argv)
     rows = []
     for n, count in zip(args.sizes, args.frames, strict=True):
@@ -78,7 +79,8 @@ def main(argv: list[str] | None = None) -> int:
                          "ns_per_agent_frame": wall / (n * count) * 1e9,
                          "file_MB": size / 1e6, "ratio": data / size})
             print(rows[-1], flush=True)
-    OUT.mkdir(parents=True, exist_ok=True)
+    out = args.out
+    out.mkdir(parents=True, exist_ok=True)
     cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo")
                 if line.startswith("model name")), "unknown CPU")
     lines = [f"# HDF5 write throughput ({cpu}, {len(os.sched_getaffinity(0))} cores, local disk)",
@@ -90,8 +92,8 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(f"| {r['n']} | {r['l']} | {r['frames']} | {r['compression']} "
                      f"| {r['MB_per_s']:.0f} | {r['ns_per_agent_frame']:.0f} "
                      f"| {r['file_MB']:.1f} | {r['ratio']:.2f} |")
-    (OUT / "io.md").write_text("\n".join(lines) + "\n")
-    (OUT / "io.json").write_text(json.dumps(rows, indent=1))
+    (out / "io.md").write_text("\n".join(lines) + "\n")
+    (out / "io.json").write_text(json.dumps(rows, indent=1))
     print("\n".join(lines))
     return 0
 
