@@ -283,12 +283,10 @@ def cmd_graph(args: argparse.Namespace) -> int:
         draw_graph(prob, args.out)
         print(f"wrote {args.out}")
         return 0
-    cons = None
-    if sc.graph.family != "explicit":
-        from .families import build_family
-
-        cons = build_family(sc.graph.family, prob.n, sc.run.seed, sc.graph.jitter)
-    cert = certify(prob.target, prob.edges, prob.n, full=True, construction=cons)
+    cert = prob.certificate
+    if cert.laman is None:  # built above without the full tests (a family graph)
+        cert = certify(prob.target, prob.edges, prob.n, full=True,
+                       construction_aspect=cert.construction_aspect)
     rows = [
         ("agents n / edges l", f"{cert.n} / {cert.l} (2n-3 = {2 * cert.n - 3})",
          "ok" if cert.edge_count_ok else "FAIL"),

@@ -88,13 +88,14 @@ RANK_TOL = 1e-13
 
 
 def certify(pos: np.ndarray | None, edges: np.ndarray, n: int, full: bool = True,
-            construction=None) -> Certificate:
+            construction_aspect: float | None = None) -> Certificate:
     """Certify (edges, pos): edge count, degree, Laman count and infinitesimal rigidity.
 
-    ``full`` runs the pebble game and the eigenvalue. With a Henneberg ``construction``
-    (a family graph), infinitesimal rigidity is certified in O(n) by its non-collinear
-    vertex additions, and the eigenvalue, if computed, measures conditioning only: it falls
-    like n⁻⁴ for a strip and reaches the float64 floor near n = 10⁵.
+    ``full`` runs the pebble game and the eigenvalue. With ``construction_aspect``, the
+    min triangle aspect of a Henneberg construction (a family graph), infinitesimal
+    rigidity is certified in O(n) by its non-collinear vertex additions, and the
+    eigenvalue, if computed, measures conditioning only: it falls like n⁻⁴ for a strip
+    and reaches the float64 floor near n = 10⁵.
     """
     import time
 
@@ -111,7 +112,7 @@ def certify(pos: np.ndarray | None, edges: np.ndarray, n: int, full: bool = True
             t0 = time.perf_counter()
             eig, norm = smallest_eigenvalue_rrt(pos, edges)
             eig_s = time.perf_counter() - t0
-    aspect = None if construction is None else construction.min_aspect
+    aspect = construction_aspect
     if aspect is not None:
         rigid: bool | None = bool(aspect > 0)
     elif eig is not None:

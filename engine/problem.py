@@ -310,7 +310,8 @@ def _family_graph(sc: Scenario) -> Graph:
     rot = np.array([[c, -s], [s, c]])
     phi0 = (target - centre) @ rot.T + centre + np.asarray(g.translation)
     phi0 = phi0 + rng.uniform(-g.perturbation, g.perturbation, size=phi0.shape)
-    cert = certify(target, cons.edges, n, full=n <= g.certify_limit, construction=cons)
+    cert = certify(target, cons.edges, n, full=n <= g.certify_limit,
+                   construction_aspect=cons.min_aspect)
     if cert.construction_aspect is not None and not cert.construction_aspect > 0:
         raise ScenarioError("graph.family", g.family,
                             "construction has a collinear vertex addition")
