@@ -190,7 +190,12 @@ class RunFile:
     def _read(self, ds: h5py.Dataset, sel: tuple) -> np.ndarray:
         try:
             if len(sel) == 2:
-                return ds[sel[0]][:, sel[1]]
+                # h5py reads only the chunks of an increasing column list: read the sorted
+                # unique columns, then put them in the order asked for
+                wanted = np.atleast_1d(sel[1])
+                cols, back = np.unique(wanted, return_inverse=True)
+                block = ds[sel[0], cols.tolist()]
+                return block[:, back.reshape(wanted.shape)]
             return ds[sel[0]]
         except (OSError, RuntimeError) as exc:
             raise RunFileError(f"{self.path}: corrupt data in {ds.name} ({exc})") from None
