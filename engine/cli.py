@@ -1,6 +1,7 @@
 """The ``ppc-swarm`` command line.
 
-Commands: ``run``, ``validate``, ``scenario show|list``, ``inspect``. Every scenario
+Commands: ``run``, ``validate``, ``scenario show|list``, ``graph check|show``, ``inspect``,
+``resume``, ``plot``, ``report``. Every scenario
 argument is a built-in name or a TOML path; ``--set section.key=value`` overrides any key
 and the shorthand options (``--t-end``, ``--dt``, …) override ``run.*``. User errors exit
 with status 2 and one line; a run stopped by a guard exits with status 3.
@@ -314,6 +315,33 @@ def cmd_graph(args: argparse.Namespace) -> int:
     return 0 if ok else 1
 
 
+def cmd_plot(args: argparse.Namespace) -> int:
+    """Draw Figures 2–9 of a run file into a folder."""
+    from . import figures
+    from .reader import open_run
+
+    formats = ("png", "pdf") if args.pdf else ("png",)
+    with open_run(args.file) as run:
+        status = run.status
+        figs = figures.draw(run, max_lines=args.max_lines, only=args.only)
+        paths = figures.save(figs, args.out, formats)
+    for path in paths:
+        print(path)
+    if status != "complete":
+        print(f"{args.file}: {status}; figures end at the last sample, marked", file=sys.stderr)
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    """Run the paper's case (or a scenario) on both executors and write the report."""
+    from .report import write_report
+
+    overrides, _origin = _overrides(args)
+    write_report(args.scenario, Path(args.out), overrides, pdf=args.pdf,
+                 studies=not args.no_studies)
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``ppc-swarm``."""
     from . import __version__
@@ -352,6 +380,22 @@ def build_parser() -> argparse.ArgumentParser:
     res.add_argument("--t-end", type=float, default=None, help="new horizon (s)")
     res.set_defaults(fn=cmd_resume)
     i.set_defaults(fn=cmd_inspect)
+    pl = sub.add_parser("plot", help="draw the paper's Figures 2-9 from a run file")
+    pl.add_argument("file")
+    pl.add_argument("--out", required=True, help="folder for <figure>.png")
+    pl.add_argument("--pdf", action="store_true", help="also write PDF")
+    pl.add_argument("--max-lines", type=int, default=12,
+                    help="above this many recorded agents/edges, draw percentile bands")
+    pl.add_argument("--only", nargs="+", default=None, metavar="FIGURE",
+                    help="draw only these figures (names as fig3_edge_errors)")
+    pl.set_defaults(fn=cmd_plot)
+    rp = sub.add_parser("report", help="reproduce the paper's case: figures, claims, studies")
+    _add_scenario_args(rp)
+    rp.add_argument("--out", required=True, help="folder for README.md, figures and runs")
+    rp.add_argument("--pdf", action="store_true", help="also write PDF figures")
+    rp.add_argument("--no-studies", action="store_true",
+                    help="only the claims table (skip FTESO/LESO and PPC/gradient studies)")
+    rp.set_defaults(fn=cmd_report)
     return p
 
 

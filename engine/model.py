@@ -83,9 +83,15 @@ def reference_velocity(t: float, prob: Problem) -> np.ndarray:
 
 
 def generator_velocity(phi: np.ndarray, t: float, prob: Problem) -> tuple[np.ndarray, EdgeSignals]:
-    """ς = −R(φ)^T P K ξ + v: the virtual agents' velocity [n, 2] (SPEC §2)."""
+    """ς = −R(φ)^T P K ξ + v: the virtual agents' velocity [n, 2] (SPEC §2).
+
+    With ``generator.law = "gradient"`` the log transform is dropped: ς = v − Rᵀ K ϖ.
+    """
     sig_e = edge_signals(phi, t, prob)
-    force = (prob.k_edge * sig_e.p * sig_e.xi)[:, None] * sig_e.diff  # [l, 2]
+    if prob.scenario.generator.law == "gradient":
+        force = (prob.k_edge * sig_e.varpi)[:, None] * sig_e.diff
+    else:
+        force = (prob.k_edge * sig_e.p * sig_e.xi)[:, None] * sig_e.diff  # [l, 2]
     # Σ_{j∈N_i} over the signed incidence matrix B [n, l]: ς = v − B (k p ξ (φ_i − φ_j)).
     sigma = reference_velocity(t, prob) - prob.incidence @ force
     return sigma, sig_e

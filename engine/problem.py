@@ -212,6 +212,8 @@ def _stiffness(sc: Scenario, delta: np.ndarray, h_lo: np.ndarray, h_hi: np.ndarr
     # Linearised edge dynamics at Λ = 0: d(k p ξ)/dϖ = k (1/h̲ + 1/h̄)² / (2 ϱ²), and the
     # Gershgorin row sum of ϖ̇ = −J ϖ is bounded by 2 Δ_e (S_i + S_j), S_v = Σ_{f∋v} Δ_f c_f.
     c = k_edge * (1.0 / h_lo + 1.0 / h_hi) ** 2 / (2.0 * gen.rho_inf**2)
+    if gen.law == "gradient":  # d(k ϖ)/dϖ = k
+        c = np.asarray(k_edge, dtype=float) * np.ones_like(delta)
     s_v = np.zeros(n)
     np.add.at(s_v, edges[:, 0], delta * c)
     np.add.at(s_v, edges[:, 1], delta * c)

@@ -47,10 +47,13 @@ def frame_at(prob: Problem, step: int, t: float, y: np.ndarray) -> Frame:
 
 def margins(prob: Problem, t: float, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Funnel margins at (t, y): generator [l] = min(Λ + h̲, h̄ − Λ) / (h̲ + h̄) and
-    tracking [n, 2] = 1 − |s|/ϱ. Both are > 0 inside the funnels; NaN for a non-finite state."""
+    tracking [n, 2] = 1 − |s|/ϱ. Both are > 0 inside the funnels; NaN for a non-finite state.
+    The gradient law has no generator funnel: its margins are +inf (NaN if non-finite)."""
     phi, _q, _dq, xhat = model.unpack(y, prob.n)
     sigma, e = model.generator_velocity(phi, t, prob)
     gen = np.minimum(e.Lam + prob.h_lo, prob.h_hi - e.Lam) / (prob.h_lo + prob.h_hi)
+    if prob.scenario.generator.law == "gradient":  # no generator funnel to guard
+        gen = np.where(np.isfinite(e.varpi), np.inf, np.nan)
     lam = prob.controller.lam
     s = (xhat[:, 1] - sigma) + lam * (xhat[:, 0] - phi)
     rho = model.performance(t, prob.track_perf, prob.rho0_track)

@@ -92,6 +92,9 @@ class GeneratorConfig:
     decay: float = field(default=1.0, metadata=_c(gt=0, doc="l_g (1/s) [D1]"))
     form: Literal["exponential", "finite_time"] = "exponential"
     t_f: float = field(default=5.0, metadata=_c(gt=0, doc="T_f (s) of the finite-time form"))
+    #: "ppc": ς = v − Σ k p ξ (φ_i − φ_j) (SPEC §2); "gradient": the same gains without the
+    #: log transform, ς = v − Σ k ϖ_ij (φ_i − φ_j), for comparison (no funnel guard then).
+    law: Literal["ppc", "gradient"] = "ppc"
     kappa: float = field(default=2.0, metadata=_c(gt=1, doc="κ of the finite-time form"))
     velocity_mode: Literal["leader", "broadcast"] = "leader"
     leader: int = field(default=0, metadata=_c(ge=0, doc="0-based leader id [D2]"))

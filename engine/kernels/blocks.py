@@ -14,6 +14,7 @@ from .layout import (
     F_TRACKING,
     I_D_MODEL,
     I_G_FORM,
+    I_GRADIENT,
     I_LINEAR,
     I_T_FORM,
     P_A,
@@ -99,9 +100,10 @@ def time_scalars(t, par: ti.template(), ipar: ti.template()):
 @ti.func
 def edge_stage(e, b: ti.template(), phi: ti.template(), ends: ti.template(),
                epar: ti.template(), force: ti.template(), edge_out: ti.template(),
-               edge_rec: ti.template(), status: ti.template(), rho_g,
+               edge_rec: ti.template(), status: ti.template(), rho_g, gradient,
                check: ti.template(), record: ti.template()):
-    """Generator edge e at buffer b (SPEC §2): ϖ, Λ, ξ, p and the force k p ξ (φ_i − φ_j).
+    """Generator edge e at buffer b (SPEC §2): ϖ, Λ, ξ, p and the force k p ξ (φ_i − φ_j)
+    (``gradient`` ≠ 0: k ϖ (φ_i − φ_j), and no funnel check).
 
     Every evaluation checks Λ against (−h̲, h̄) (a non-finite Λ fails too) and sets the
     generator flag and the smallest such edge id in ``status``; with ``check`` (stage 0
@@ -117,10 +119,13 @@ def edge_stage(e, b: ti.template(), phi: ti.template(), ends: ti.template(),
     hi = epar[e][2]
     xi = 0.5 * ti.log(hi * (lam + lo) / (lo * (hi - lam)))
     p = (1.0 / (lam + lo) + 1.0 / (hi - lam)) / rho_g
-    force[e] = (epar[e][3] * p * xi) * d
+    if gradient:  # the comparison law without the log transform: k ϖ (φ_i − φ_j)
+        force[e] = (epar[e][3] * varpi) * d
+    else:
+        force[e] = (epar[e][3] * p * xi) * d
     if ti.static(check):
         edge_out[e] = ti.Vector([varpi, lam, xi, p])
-    if ti.math.isnan(lam) or not (lam > -lo and lam < hi):
+    if not gradient and (ti.math.isnan(lam) or not (lam > -lo and lam < hi)):
         ti.atomic_or(status[S_FLAGS], F_GENERATOR)
         ti.atomic_min(status[S_EDGE], e)
     if ti.static(record):

@@ -31,8 +31,8 @@ P_V_AMP, P_V_FREQ = 16, 17
 P_D_AMP, P_D_OMEGA, P_D_STEP_TIME = 18, 19, 20
 N_PAR = 21
 # Indices into `ipar` (int scalars).
-I_G_FORM, I_T_FORM, I_D_MODEL, I_LINEAR = 0, 1, 2, 3
-N_IPAR = 4
+I_G_FORM, I_T_FORM, I_D_MODEL, I_LINEAR, I_GRADIENT = 0, 1, 2, 3, 4
+N_IPAR = 5
 FORMS = {"exponential": 0, "finite_time": 1}
 DIST_MODELS = {"none": 0, "sine": 1, "step": 2}
 
@@ -117,6 +117,7 @@ def scalar_params(prob: Problem) -> tuple[np.ndarray, np.ndarray]:
     ipar[I_G_FORM], ipar[I_T_FORM] = FORMS[g.form], FORMS[t.form]
     ipar[I_D_MODEL] = DIST_MODELS[prob.dist.model]
     ipar[I_LINEAR] = int(prob.observer.a == 1.0)
+    ipar[I_GRADIENT] = int(prob.scenario.generator.law == "gradient")
     return par, ipar
 
 

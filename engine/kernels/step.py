@@ -20,7 +20,7 @@ Every kernel takes the arrays of `EngineArrays.args` in that order (``A`` below)
 import taichi as ti
 
 from .blocks import RECORD, agent_stage, edge_stage, time_scalars
-from .layout import P_DT, S_FLAGS, S_STAGE, S_STEP
+from .layout import I_GRADIENT, P_DT, S_FLAGS, S_STAGE, S_STEP
 
 nd = ti.types.ndarray()
 tt = ti.template()
@@ -39,16 +39,17 @@ def _stage(stage: tt, t, phi: tt, q: tt, dq: tt, x1: tt, x2: tt, x3: tt, ends: t
     checks or none, whatever the scheduling: culprits are the same for any thread count.
     """
     ts = time_scalars(t, par, ipar)
+    gradient = ipar[I_GRADIENT]
     b = 0 if ti.static(stage == 0 or stage == RECORD) else 1
     edges_go = status[S_FLAGS] == 0
     for e in range(ends.shape[0]):
         if ti.static(stage == RECORD):
             edge_stage(e, b, phi, ends, epar, force, edge_out, edge_rec, status, ts[0],
-                       True, True)
+                       gradient, True, True)
         else:
             if edges_go:
                 edge_stage(e, b, phi, ends, epar, force, edge_out, edge_rec, status, ts[0],
-                           stage == 0, False)
+                           gradient, stage == 0, False)
     agents_go = status[S_FLAGS] == 0
     if ti.static(stage == 0):
         agents_go = edges_go
