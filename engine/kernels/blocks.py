@@ -14,7 +14,6 @@ from .layout import (
     F_TRACKING,
     I_D_MODEL,
     I_G_FORM,
-    I_GRADIENT,
     I_LINEAR,
     I_T_FORM,
     P_A,
