@@ -1,7 +1,7 @@
 """The ``ppc-swarm`` command line.
 
 Commands: ``run``, ``validate``, ``scenario show|list``, ``graph check|show``, ``inspect``,
-``resume``, ``plot``, ``report``. Every scenario
+``resume``, ``plot``, ``report``, ``sweep``. Every scenario
 argument is a built-in name or a TOML path; ``--set section.key=value`` overrides any key
 and the shorthand options (``--t-end``, ``--dt``, …) override ``run.*``. User errors exit
 with status 2 and one line; a run stopped by a guard exits with status 3.
@@ -342,6 +342,39 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """Run a sweep of scenario variants (locally or on a Dask cluster)."""
+    from dataclasses import replace
+
+    from .scenario import parse_override
+    from .sweep import load_sweep, run_sweep, spec_from_dict
+
+    if args.file:
+        spec = load_sweep(args.file)
+    else:
+        if not args.scenario:
+            raise ScenarioError("sweep", None, "a sweep TOML file or --scenario with --grid")
+        data: dict[str, Any] = {"scenario": args.scenario, "name": args.name, "grid": {},
+                                "set": {}}
+        for text in args.grid:
+            key, value = parse_override(text)
+            data["grid"][key] = value if isinstance(value, list) else [value]
+        spec = spec_from_dict(data)
+    extra = dict(parse_override(text) for text in args.set)
+    if extra:
+        spec = replace(spec, fixed={**spec.fixed, **extra})
+
+    def progress(done: int, total: int, row: dict) -> None:
+        print(f"[{done}/{total}] variant {row['variant']}: {row['status']} "
+              f"({row.get('process_s', 0):.1f} s)", flush=True)
+
+    rows = run_sweep(spec, args.out, scheduler=args.scheduler, workers=args.workers,
+                     timeout=args.timeout, progress=progress)
+    bad = [r for r in rows if not str(r["status"]).startswith(("complete", "failed"))]
+    print(f"{len(rows)} variants -> {Path(args.out) / 'summary.md'}")
+    return 1 if bad else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``ppc-swarm``."""
     from . import __version__
@@ -396,6 +429,20 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--no-studies", action="store_true",
                     help="only the claims table (skip FTESO/LESO and PPC/gradient studies)")
     rp.set_defaults(fn=cmd_report)
+    sw = sub.add_parser("sweep", help="run many scenario variants (locally or on Dask)")
+    sw.add_argument("file", nargs="?", help="sweep TOML (scenario, [grid], [set])")
+    sw.add_argument("--scenario", help="scenario of an inline sweep (with --grid)")
+    sw.add_argument("--grid", action="append", default=[], metavar="SECTION.KEY=[V1, V2]",
+                    help="a grid axis (TOML list); repeatable")
+    sw.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                    help="override for every variant; repeatable")
+    sw.add_argument("--name", default="sweep", help="file name prefix of an inline sweep")
+    sw.add_argument("--out", required=True, help="folder for the variant files and summary")
+    sw.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                    help="run on this Dask scheduler instead of locally")
+    sw.add_argument("--workers", type=int, default=1, help="local variants at a time")
+    sw.add_argument("--timeout", type=float, default=None, help="seconds per variant")
+    sw.set_defaults(fn=cmd_sweep)
     return p
 
 

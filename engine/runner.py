@@ -114,9 +114,20 @@ def simulate(prob: Problem, backend: str | None = None, out: str | Path | None =
             last = prob.sample_steps[-1]  # a final checkpoint lets `resume --t-end` extend
             writer.checkpoint(int(last), float(last * prob.dt), engine.state(), acc.state())
         status = "complete" if failure is None else f"failed: {failure.describe()}"
-        writer.close(status, metrics, {"wall_s": wall})
+        writer.close(status, metrics, {"wall_s": wall, **_stats_attrs(stats)})
     return RunResult(prob, backend, metrics, stats, wall, failure, frames,
                      Path(out) if out is not None else None)
+
+
+def _stats_attrs(stats: object) -> dict[str, float]:
+    """Executor timings as ``stats_*`` attributes of /parameters (numbers only)."""
+    out: dict[str, float] = {}
+    for key, value in vars(stats).items():
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            out[f"stats_{key}"] = float(value)
+    if hasattr(stats, "ns_per_agent_step"):
+        out["stats_ns_per_agent_step"] = float(stats.ns_per_agent_step)
+    return out
 
 
 def _mark(t: float, every: float) -> int:

@@ -14,7 +14,7 @@ from .layout import (
     F_TRACKING,
     I_D_MODEL,
     I_G_FORM,
-    I_LINEAR,
+    I_SIG,
     I_T_FORM,
     P_A,
     P_ALPHA1,
@@ -99,7 +99,7 @@ def time_scalars(t, par: ti.template(), ipar: ti.template()):
 @ti.func
 def edge_stage(e, b: ti.template(), phi: ti.template(), ends: ti.template(),
                epar: ti.template(), force: ti.template(), edge_out: ti.template(),
-               edge_rec: ti.template(), status: ti.template(), rho_g, gradient,
+               edge_rec: ti.template(), status: ti.template(), inv_rho_g, gradient,
                check: ti.template(), record: ti.template()):
     """Generator edge e at buffer b (SPEC §2): ϖ, Λ, ξ, p and the force k p ξ (φ_i − φ_j)
     (``gradient`` ≠ 0: k ϖ (φ_i − φ_j), and no funnel check).
@@ -113,11 +113,14 @@ def edge_stage(e, b: ti.template(), phi: ti.template(), ends: ti.template(),
     d = phi[b, i] - phi[b, j]
     dist2 = d.dot(d)
     varpi = dist2 - epar[e][0]
-    lam = varpi / rho_g
+    lam = varpi * inv_rho_g
     lo = epar[e][1]
     hi = epar[e][2]
-    xi = 0.5 * ti.log(hi * (lam + lo) / (lo * (hi - lam)))
-    p = (1.0 / (lam + lo) + 1.0 / (hi - lam)) / rho_g
+    # two divisions: ξ = ½ ln[(h̄/h̲)(Λ + h̲) / (h̄ − Λ)], p = (1/(Λ + h̲) + 1/(h̄ − Λ)) / ϱ
+    a_lo = 1.0 / (lam + lo)
+    b_hi = 1.0 / (hi - lam)
+    xi = 0.5 * ti.log(epar[e][4] * (lam + lo) * b_hi)
+    p = (a_lo + b_hi) * inv_rho_g
     if gradient:  # the comparison law without the log transform: k ϖ (φ_i − φ_j)
         force[e] = (epar[e][3] * varpi) * d
     else:
@@ -176,11 +179,12 @@ def agent_stage(i, stage: ti.template(), ts, phi: ti.template(), q: ti.template(
     # Tracking controller (SPEC §3.3): z = φ, ż = ς.
     t_inf = par[P_T_RHO_INF]
     rho = (rho0[i] - t_inf) * ts[1] + t_inf
+    inv_rho = 1.0 / rho
     s = (xh2 - sig) + par[P_LAM] * (xh1 - ph)
-    lam = s / rho
-    xi = 0.5 * ti.log((1.0 + lam) / (1.0 - lam))
+    lam = s * inv_rho
     r = 1.0 / ((1.0 + lam) * (1.0 - lam))
-    u = -(par[P_K] / rho) * r * xi - xh3
+    xi = 0.5 * ti.log((1.0 + lam) * (1.0 + lam) * r)  # ½ ln((1 + Λ)/(1 − Λ))
+    u = -(par[P_K] * inv_rho) * r * xi - xh3
     # Plant (SPEC §3.1): M q̈ + C q̇ + G = τ + d, τ = M̂ u [D4].
     th = theta[i]
     tn = theta_hat[i]
@@ -202,18 +206,26 @@ def agent_stage(i, stage: ti.template(), ts, phi: ti.template(), q: ti.template(
     m11 = th[0] + th[1] + 2.0 * th[2] * c2
     m12 = th[1] + th[2] * c2
     m22 = th[1]
-    det = m11 * m22 - m12 * m12
-    ddq = ti.Vector([m22 * rhs[0] - m12 * rhs[1], m11 * rhs[1] - m12 * rhs[0]]) / det
-    # FTESO (SPEC §3.2): sig^a(ε), one log per joint shared by the three gains.
+    inv_det = 1.0 / (m11 * m22 - m12 * m12)
+    ddq = ti.Vector([m22 * rhs[0] - m12 * rhs[1], m11 * rhs[1] - m12 * rhs[0]]) * inv_det
+    # FTESO (SPEC §3.2): sig^a(ε), once per joint for the three gains; the paper's
+    # a = 3/4 (and a = 1/2) by square roots, any other a by exp(a ln|ε|).
     eps = qq - xh1
     se = eps
-    if ipar[I_LINEAR] == 0:
+    kind = ipar[I_SIG]
+    if kind != 1:
         a = par[P_A]
         for k in ti.static(range(2)):
             ae = ti.abs(eps[k])
-            se[k] = 0.0
-            if ae > 0.0:
-                se[k] = ti.math.sign(eps[k]) * ti.exp(a * ti.log(ae))
+            mag = 0.0
+            if kind == 2:
+                r2 = ti.sqrt(ae)
+                mag = r2 * ti.sqrt(r2)
+            elif kind == 3:
+                mag = ti.sqrt(ae)
+            elif ae > 0.0:
+                mag = ti.exp(a * ti.log(ae))
+            se[k] = ti.math.sign(eps[k]) * mag
     ok = 1
     if ti.static(stage == 0 or stage == RECORD):
         total = ph.sum() + qq.sum() + w.sum() + xh1.sum() + xh2.sum() + xh3.sum()

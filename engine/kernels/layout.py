@@ -31,10 +31,18 @@ P_V_AMP, P_V_FREQ = 16, 17
 P_D_AMP, P_D_OMEGA, P_D_STEP_TIME = 18, 19, 20
 N_PAR = 21
 # Indices into `ipar` (int scalars).
-I_G_FORM, I_T_FORM, I_D_MODEL, I_LINEAR, I_GRADIENT = 0, 1, 2, 3, 4
+I_G_FORM, I_T_FORM, I_D_MODEL, I_SIG, I_GRADIENT = 0, 1, 2, 3, 4
 N_IPAR = 5
 FORMS = {"exponential": 0, "finite_time": 1}
 DIST_MODELS = {"none": 0, "sine": 1, "step": 2}
+#: How sig^a(ε) is evaluated: any a (exp(a log|ε|)), a = 1, and the exponents of
+#: β = 0.5 (a = 3/4: √|ε| · √√|ε|) and β = 0 (a = 1/2: √|ε|) with square roots only.
+SIG_KINDS = {"general": 0, "linear": 1, "three_quarter": 2, "half": 3}
+
+
+def sig_kind(a: float) -> int:
+    """`SIG_KINDS` code of the observer exponent a."""
+    return {1.0: 1, 0.75: 2, 0.5: 3}.get(float(a), 0)
 
 # Layout of `status` (int32).
 S_FLAGS, S_STEP, S_EDGE, S_JOINT, S_AGENT, S_STAGE = 0, 1, 2, 3, 4, 5
@@ -65,7 +73,7 @@ class EngineArrays:
 
     # static, per edge [l]
     ends: object  #: [l] 2-vector i32: endpoints (i, j), i < j
-    epar: object  #: [l] 4-vector: (Δ², h̲, h̄, k)
+    epar: object  #: [l] 5-vector: (Δ², h̲, h̄, k, h̄/h̲)
     # static, per agent [n]
     offs: object  #: [n + 1] i32 CSR offsets
     inc_e: object  #: [2l] i32 incident edge ids
@@ -116,7 +124,7 @@ def scalar_params(prob: Problem) -> tuple[np.ndarray, np.ndarray]:
     ipar = np.zeros(N_IPAR, dtype=np.int32)
     ipar[I_G_FORM], ipar[I_T_FORM] = FORMS[g.form], FORMS[t.form]
     ipar[I_D_MODEL] = DIST_MODELS[prob.dist.model]
-    ipar[I_LINEAR] = int(prob.observer.a == 1.0)
+    ipar[I_SIG] = sig_kind(prob.observer.a)
     ipar[I_GRADIENT] = int(prob.scenario.generator.law == "gradient")
     return par, ipar
 
@@ -136,7 +144,8 @@ def allocate(prob: Problem, precision: str) -> EngineArrays:
         return a
 
     par, ipar = scalar_params(prob)
-    epar = np.stack([prob.delta**2, prob.h_lo, prob.h_hi, prob.k_edge], axis=1).astype(npreal)
+    epar = np.stack([prob.delta**2, prob.h_lo, prob.h_hi, prob.k_edge * np.ones(l),
+                     prob.h_hi / prob.h_lo], axis=1).astype(npreal)
     state0 = {
         "phi": prob.phi0, "q": prob.q0, "dq": prob.dq0,
         "x1": prob.xhat0[:, 0], "x2": prob.xhat0[:, 1], "x3": prob.xhat0[:, 2],
@@ -145,7 +154,7 @@ def allocate(prob: Problem, precision: str) -> EngineArrays:
               for k, v in state0.items()}
     return EngineArrays(
         ends=arr(prob.edges.astype(np.int32), ti.types.vector(2, ti.i32), (l,)),
-        epar=arr(epar, ti.types.vector(4, real), (l,)),
+        epar=arr(epar, ti.types.vector(5, real), (l,)),
         offs=arr(prob.csr_offsets.astype(np.int32), ti.i32, (n + 1,)),
         inc_e=arr(prob.csr_edges.astype(np.int32), ti.i32, (2 * l,)),
         inc_s=arr(prob.csr_signs.astype(npreal), real, (2 * l,)),

@@ -40,15 +40,16 @@ def _stage(stage: tt, t, phi: tt, q: tt, dq: tt, x1: tt, x2: tt, x3: tt, ends: t
     """
     ts = time_scalars(t, par, ipar)
     gradient = ipar[I_GRADIENT]
+    inv_rho_g = 1.0 / ts[0]
     b = 0 if ti.static(stage == 0 or stage == RECORD) else 1
     edges_go = status[S_FLAGS] == 0
     for e in range(ends.shape[0]):
         if ti.static(stage == RECORD):
-            edge_stage(e, b, phi, ends, epar, force, edge_out, edge_rec, status, ts[0],
+            edge_stage(e, b, phi, ends, epar, force, edge_out, edge_rec, status, inv_rho_g,
                        gradient, True, True)
         else:
             if edges_go:
-                edge_stage(e, b, phi, ends, epar, force, edge_out, edge_rec, status, ts[0],
+                edge_stage(e, b, phi, ends, epar, force, edge_out, edge_rec, status, inv_rho_g,
                            gradient, stage == 0, False)
     agents_go = status[S_FLAGS] == 0
     if ti.static(stage == 0):
