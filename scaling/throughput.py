@@ -2,23 +2,35 @@
 
     python -m scaling.throughput [--sizes 4 100 1000 10000 100000 1000000]
                                  [--families strip sheet random] [--repeats 5]
+                                 [--reference-span 20]
 
-One RK4 step of the full closed loop is the unit. For each configuration a fresh process
-(precision and thread count are fixed per process by `ti.init`) builds the problem, runs
-warm-up steps (compile excluded and reported apart), then times ``repeats`` blocks of at
-least 0.2 s each, every block ending in ``ti.sync()``; median and min ns per agent-step
-are reported. Side by side, in the same script, the reference's numpy right-hand side
-(`engine.model.rhs`) is driven by the same fixed-step RK4 with the same dt, and the
-ratio engine/baseline is given per n. Writes ``results/scaling/throughput.md`` and
-``results/scaling/throughput.json``.
+One RK4 step of the full closed loop is the unit. Each (precision, threads) pair runs in a
+fresh process (both are fixed per process by `ti.init`) with an empty Taichi offline cache
+(so the compile times are cold), which first reports its import and
+``ti.init`` time and the machine's memory bandwidth with that many threads (a Taichi
+triad), then for every (family, n): builds the problem, compiles (first call minus second,
+reported apart: it is paid once per process and kernel), runs warm-up steps, then times
+``repeats`` blocks of at least 0.2 s, each ending in ``ti.sync()``; median and min ns per
+agent-step. Side by side, in the same script: the reference's numpy right-hand side
+(`engine.model.rhs`) driven by the same fixed-step RK4 with the same dt, at every n that
+fits ``--baseline-budget`` seconds, and the ratio baseline / engine per n; and for the
+paper's case (n = 4) the adaptive scipy reference over ``--reference-span`` simulated
+seconds against the engine's wall time over the same span.
+
+Cost growth: the exponent of a least-squares fit log(time per step) = p log n + c over
+n ≥ 10⁴ (parallel kernels), per family. Memory: the engine's ndarray bytes per agent
+(`engine.kernels.layout.nbytes`) and the process's resident set after warm-up.
+Memory bound: `layout.traffic_per_step` bytes per agent-step (nothing cached) divided by
+the measured triad bandwidth gives the floor a step cannot beat on this machine.
+
+Writes ``results/scaling/throughput.{h5,md,png}`` (raw rows, table, plot).
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import json
-import os
-import resource
 import subprocess
 import sys
 import time
@@ -26,8 +38,7 @@ from pathlib import Path
 
 import numpy as np
 
-OUT = Path(__file__).resolve().parent.parent / "results" / "scaling"
-ROOT = Path(__file__).resolve().parent.parent
+from .common import OUT, ROOT, machine, stream_bandwidth, write_rows_h5
 
 
 def _problem(family: str, n: int, extra: dict | None = None):
@@ -39,11 +50,19 @@ def _problem(family: str, n: int, extra: dict | None = None):
     return build_problem(load_scenario(family, ov))
 
 
+def _rss_gb() -> float:
+    with open("/proc/self/statm") as fh:
+        import os
+
+        return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e9
+
+
 def engine_one(family: str, n: int, precision: str, threads: int, repeats: int) -> dict:
     """Time the engine in this process (Taichi initialised with precision and threads)."""
     import taichi as ti
 
     from engine.kernels.executor import TaichiRun
+    from engine.kernels.layout import nbytes, traffic_per_step
 
     t0 = time.perf_counter()
     prob = _problem(family, n, {"run.precision": precision, "run.threads": threads})
@@ -51,9 +70,8 @@ def engine_one(family: str, n: int, precision: str, threads: int, repeats: int) 
     run = TaichiRun(prob)
     run._warm_up()
     compile_s = run.stats.compile_s
-    # Warm-up steps, then blocks of ≥ 0.2 s; the state keeps advancing (t stays small).
     k = 0
-    run._advance(k, 2)
+    run._advance(k, 2)  # warm-up steps; the state keeps advancing (t stays small)
     ti.sync()
     k += 2
     t0 = time.perf_counter()
@@ -70,12 +88,45 @@ def engine_one(family: str, n: int, precision: str, threads: int, repeats: int) 
         samples.append((time.perf_counter() - t0) / (block * prob.n) * 1e9)
         k += block
     status = run.arrays.status.to_numpy()
-    return {"kind": "engine", "family": family, "n": prob.n, "l": prob.l,
-            "precision": precision, "threads": threads, "mode": run.stats.mode,
-            "median_ns": float(np.median(samples)), "min_ns": float(np.min(samples)),
-            "block_steps": block, "compile_s": compile_s, "init_s": run.stats.init_s,
-            "build_s": build_s, "ok": bool(status[0] == 0),
-            "peak_rss_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6}
+    row = {"kind": "engine", "family": family, "n": prob.n, "l": prob.l,
+           "precision": precision, "threads": threads, "mode": run.stats.mode,
+           "median_ns": float(np.median(samples)), "min_ns": float(np.min(samples)),
+           "repeats": repeats, "block_steps": block, "compile_s": compile_s,
+           "alloc_s": run.stats.alloc_s, "build_s": build_s, "ok": bool(status[0] == 0),
+           "engine_bytes": nbytes(prob.n, prob.l, precision),
+           "traffic_bytes": traffic_per_step(prob.n, prob.l, precision),
+           "rss_gb": _rss_gb()}
+    del run, prob
+    gc.collect()
+    return row
+
+
+def span_engine(t_span: float) -> dict:
+    """The engine on the paper's case over ``t_span`` simulated seconds (no file)."""
+    from engine.runner import simulate
+
+    prob = _problem("paper", 4, {"run.t_end": t_span, "run.sample_dt": 0.1})
+    t0 = time.perf_counter()
+    res = simulate(prob, "taichi")
+    wall = time.perf_counter() - t0
+    st = res.stats
+    return {"kind": "span_engine", "t_span": t_span, "ok": res.ok, "steps": st.steps,
+            "step_s": st.step_s, "record_s": st.record_s, "compile_s": st.compile_s,
+            "init_s": st.init_s, "wall_s": wall,
+            "after_compile_s": wall - st.compile_s - st.init_s}
+
+
+def span_reference(t_span: float) -> dict:
+    """The adaptive scipy reference on the paper's case over ``t_span`` seconds."""
+    from engine.runner import simulate
+
+    prob = _problem("paper", 4, {"run.t_end": t_span, "run.sample_dt": 0.1})
+    t0 = time.perf_counter()
+    res = simulate(prob, "reference")
+    wall = time.perf_counter() - t0
+    st = res.stats
+    return {"kind": "span_reference", "t_span": t_span, "ok": res.ok, "steps": st.steps,
+            "nfev": st.nfev, "wall_s": wall, "method": st.method}
 
 
 def baseline_one(family: str, n: int, repeats: int, budget_s: float) -> dict:
@@ -112,43 +163,69 @@ def baseline_one(family: str, n: int, repeats: int, budget_s: float) -> dict:
 
 
 def _child(args: list[str], timeout: float) -> list[dict]:
+    """Run one measurement process; an empty Taichi offline cache, so compile is cold."""
+    import os
+    import tempfile
+
     cmd = [sys.executable, "-m", "scaling.throughput", *args]
     try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=ROOT)
+        with tempfile.TemporaryDirectory(prefix="ticache-") as cache:
+            env = {**os.environ, "TI_OFFLINE_CACHE_FILE_PATH": cache}
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+                                  cwd=ROOT, env=env)
     except subprocess.TimeoutExpired:
-        return [{"error": f"timeout: {' '.join(args)}"}]
+        return [{"kind": "error", "error": f"timeout: {' '.join(args)}"}]
     rows = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
     if proc.returncode != 0:
-        rows.append({"error": proc.stderr.strip().splitlines()[-1] if proc.stderr else "?"})
+        tail = proc.stderr.strip().splitlines()[-1] if proc.stderr.strip() else "?"
+        rows.append({"kind": "error", "error": f"{' '.join(args[:3])}: {tail}"})
     return rows
 
 
-def machine() -> str:
-    """CPU model, cores, versions, fast_math."""
-    import importlib.metadata as md
-
-    cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo")
-                if line.startswith("model name")), "unknown CPU")
-    return (f"{cpu}, {len(os.sched_getaffinity(0))} cores; taichi {md.version('taichi')}, "
-            f"numpy {np.__version__}; fast_math=False")
+def fit_exponent(rows: list[dict], family: str, precision: str = "f64", threads: int = 2,
+                 n_min: int = 10_000) -> float:
+    """p of log(time per step) = p log n + c over n ≥ n_min (NaN with < 2 points)."""
+    pts = [(r["n"], r["median_ns"] * r["n"]) for r in rows if r.get("kind") == "engine"
+           and r["family"] == family and r["precision"] == precision
+           and r["threads"] == threads and r["n"] >= n_min]
+    if len(pts) < 2:
+        return float("nan")
+    x, y = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
+    return float(np.polyfit(x, y, 1)[0])
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--engine", nargs=3, metavar=("PRECISION", "THREADS", "REPEATS"))
     p.add_argument("--baseline", nargs=2, metavar=("REPEATS", "BUDGET_S"))
+    p.add_argument("--span", nargs=2, metavar=("BACKEND", "SECONDS"))
     p.add_argument("--sizes", nargs="+", type=int,
                    default=[4, 100, 1000, 10_000, 100_000, 1_000_000])
     p.add_argument("--families", nargs="+", default=["strip", "sheet", "random"])
     p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--threads", nargs="+", type=int, default=[1, 2])
+    p.add_argument("--precisions", nargs="+", default=["f64", "f32"])
     p.add_argument("--baseline-budget", type=float, default=20.0,
                    help="seconds per baseline configuration")
-    p.add_argument("--timeout", type=float, default=1800.0)
+    p.add_argument("--reference-span", type=float, default=20.0,
+                   help="simulated seconds of the adaptive reference at n = 4 (0: skip)")
+    p.add_argument("--bandwidth-mb", type=int, default=256)
+    p.add_argument("--timeout", type=float, default=3600.0)
+    p.add_argument("--out", default=str(OUT))
     args = p.parse_args(argv)
     configs = [("paper" if n == 4 else f, n) for f in args.families for n in args.sizes]
     configs = list(dict.fromkeys(configs))
     if args.engine:
         precision, threads, repeats = args.engine[0], int(args.engine[1]), int(args.engine[2])
+        t0 = time.perf_counter()
+        from engine.kernels.runtime import ensure_runtime
+
+        info = ensure_runtime(precision, threads)
+        print(json.dumps({"kind": "init", "precision": precision, "threads": threads,
+                          "import_init_s": time.perf_counter() - t0, "ti_init_s": info.init_s}),
+              flush=True)
+        bw = stream_bandwidth(threads, args.bandwidth_mb)
+        print(json.dumps({"kind": "bandwidth", "precision": precision, **bw}), flush=True)
         for fam, n in configs:
             print(json.dumps(engine_one(fam, n, precision, threads, repeats)), flush=True)
         return 0
@@ -157,50 +234,159 @@ def main(argv: list[str] | None = None) -> int:
             print(json.dumps(baseline_one(fam, n, int(args.baseline[0]),
                                           float(args.baseline[1]))), flush=True)
         return 0
-    common = ["--sizes", *map(str, args.sizes), "--families", *args.families]
+    if args.span:
+        fn = span_engine if args.span[0] == "taichi" else span_reference
+        print(json.dumps(fn(float(args.span[1]))), flush=True)
+        return 0
+    common = ["--sizes", *map(str, args.sizes), "--families", *args.families,
+              "--bandwidth-mb", str(args.bandwidth_mb)]
     rows: list[dict] = []
-    for precision in ("f64", "f32"):
-        for threads in (1, 2):
+    for precision in args.precisions:
+        for threads in args.threads:
             rows += _child(["--engine", precision, str(threads), str(args.repeats), *common],
                            args.timeout)
     rows += _child(["--baseline", str(args.repeats), str(args.baseline_budget), *common],
                    args.timeout)
-    OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / "throughput.json").write_text(json.dumps({"machine": machine(), "rows": rows},
-                                                    indent=1))
-    base = {(r["family"], r["n"]): r for r in rows if r.get("kind") == "baseline"}
-    lines = [f"# Engine throughput ({machine()})", "",
-             "Made by `python -m scaling.throughput`. ns per agent-step of one RK4 step of the "
-             "full closed loop, median (min) of timed blocks of ≥ 0.2 s ending in ti.sync(); "
-             "compile apart. Baseline: the reference's numpy RHS in the same fixed-step RK4.",
-             "", "| family | n | f64 1 thr | f64 2 thr | f32 1 thr | f32 2 thr | numpy "
-             "baseline | baseline / f64 2 thr | compile (s) | mode |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
-    for fam, n in configs:
-        cell = {}
-        for r in rows:
-            if r.get("kind") == "engine" and r["family"] == fam and r["n"] == n:
-                cell[(r["precision"], r["threads"])] = r
-        b = base.get((fam, n))
-        f64_2 = cell.get(("f64", 2))
-
-        def fmt(key: tuple, cell: dict = cell) -> str:
-            r = cell.get(key)
-            return f"{r['median_ns']:.0f} ({r['min_ns']:.0f})" if r else "-"
-
-        baseline = f"{b['median_ns']:.0f}" if b else "-"
-        ratio = f"{b['median_ns'] / f64_2['median_ns']:.1f}x" if b and f64_2 else "-"
-        compile_s = f"{f64_2['compile_s']:.2f}" if f64_2 else "-"
-        mode = f64_2["mode"] if f64_2 else "-"
-        lines.append(
-            f"| {fam} | {n} | {fmt(('f64', 1))} | {fmt(('f64', 2))} | {fmt(('f32', 1))} "
-            f"| {fmt(('f32', 2))} | {baseline} | {ratio} | {compile_s} | {mode} |")
-    errors = [r["error"] for r in rows if "error" in r]
-    if errors:
-        lines += ["", "Errors: " + "; ".join(errors)]
-    (OUT / "throughput.md").write_text("\n".join(lines) + "\n")
-    print("\n".join(lines))
+    if args.reference_span > 0 and 4 in args.sizes:
+        rows += _child(["--span", "taichi", str(args.reference_span)], args.timeout)
+        rows += _child(["--span", "reference", str(args.reference_span)], args.timeout)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    desc = machine()
+    write_rows_h5(out / "throughput.h5", rows, {"machine": desc, "argv": " ".join(
+        sys.argv[1:] if argv is None else argv)})
+    text = table(rows, configs, args, desc)
+    (out / "throughput.md").write_text(text)
+    plot(rows, configs, out / "throughput.png", desc)
+    print(text)
     return 0
+
+
+def _get(rows: list[dict], **want) -> dict | None:
+    for r in rows:
+        if all(r.get(k) == v for k, v in want.items()):
+            return r
+    return None
+
+
+def table(rows: list[dict], configs: list[tuple[str, int]], args, desc: str) -> str:
+    """The Markdown report of the rows."""
+    L = [f"# Engine throughput ({desc})", "",
+         "Made by `python -m scaling.throughput`. ns per agent-step = wall time of one RK4 "
+         "step of the full closed loop / n: median (min) of "
+         f"{args.repeats} timed blocks of ≥ 0.2 s, each ending in ti.sync(), after compile "
+         "and warm-up. Baseline: the reference's vectorised numpy RHS in the same "
+         "fixed-step RK4 (same dt), measured in the same script. Memory: engine ndarrays per "
+         "agent; RSS: the benchmark process after warm-up (problem build included).", "",
+         "| family | n | f64 1 thr | f64 2 thr | f32 1 thr | f32 2 thr | numpy baseline | "
+         "baseline / f64 2 thr | mode | engine B/agent | RSS (GB) |",
+         "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for fam, n in configs:
+        def cell(prec: str, thr: int, fam: str = fam, n: int = n) -> str:
+            r = _get(rows, kind="engine", family=fam, n=n, precision=prec, threads=thr)
+            if r is None and fam == "paper":
+                r = _get(rows, kind="engine", family=fam, precision=prec, threads=thr)
+            return f"{r['median_ns']:.0f} ({r['min_ns']:.0f})" if r else "–"
+
+        e = _get(rows, kind="engine", family=fam, precision="f64", threads=2) if fam == \
+            "paper" else _get(rows, kind="engine", family=fam, n=n, precision="f64", threads=2)
+        b = _get(rows, kind="baseline", family=fam) if fam == "paper" else \
+            _get(rows, kind="baseline", family=fam, n=n)
+        ratio = f"{b['median_ns'] / e['median_ns']:.1f}×" if b and e else "–"
+        L.append(f"| {fam} | {n} | {cell('f64', 1)} | {cell('f64', 2)} | {cell('f32', 1)} | "
+                 f"{cell('f32', 2)} | {b['median_ns']:.0f} | {ratio} | " if b else
+                 f"| {fam} | {n} | {cell('f64', 1)} | {cell('f64', 2)} | {cell('f32', 1)} | "
+                 f"{cell('f32', 2)} | not run | – | ")
+        L[-1] += (f"{e['mode']} | {e['engine_bytes'] / e['n']:.0f} | {e['rss_gb']:.2f} |"
+                  if e else "– | – | – |")
+    L += ["", "## Start-up, compile and bandwidth (per process)", "",
+          "| precision | threads | import + ti.init (s) | compile serial kernel (s) | "
+          "compile parallel kernel (s) | triad bandwidth (GB/s) | numpy copy (GB/s) |",
+          "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        if r.get("kind") != "init":
+            continue
+        prec, thr = r["precision"], r["threads"]
+        comp = {mode: max([x["compile_s"] for x in rows if x.get("kind") == "engine"
+                           and x["precision"] == prec and x["threads"] == thr
+                           and x["mode"] == mode] or [float("nan")])
+                for mode in ("serial", "parallel")}
+        bw = _get(rows, kind="bandwidth", precision=prec, threads=thr) or {}
+        L.append(f"| {prec} | {thr} | {r['import_init_s']:.2f} | {comp['serial']:.2f} | "
+                 f"{comp['parallel']:.2f} | {bw.get('triad_gb_s', float('nan')):.1f} | "
+                 f"{bw.get('numpy_copy_gb_s', float('nan')):.1f} |")
+    L += ["", "## Cost growth and the memory floor (f64, 2 threads, n ≥ 10⁴)", "",
+          "| family | fitted exponent p (time/step ∝ n^p) | ns/agent-step at largest n | "
+          "bytes moved / agent-step | memory floor (ns/agent-step) | measured / floor |",
+          "|---|---|---|---|---|---|"]
+    bw2 = _get(rows, kind="bandwidth", precision="f64", threads=2)
+    for fam in dict.fromkeys(f for f, _ in configs if f != "paper"):
+        big = [r for r in rows if r.get("kind") == "engine" and r["family"] == fam
+               and r["precision"] == "f64" and r["threads"] == 2]
+        if not big:
+            continue
+        top = max(big, key=lambda r: r["n"])
+        per = top["traffic_bytes"] / top["n"]
+        floor = per / bw2["triad_gb_s"] if bw2 else float("nan")
+        L.append(f"| {fam} | {fit_exponent(rows, fam):.3f} | {top['median_ns']:.0f} "
+                 f"(n = {top['n']}) | {per:.0f} | {floor:.0f} | "
+                 f"{top['median_ns'] / floor:.2f} |")
+    se = _get(rows, kind="span_engine")
+    sr = _get(rows, kind="span_reference")
+    if se or sr:
+        L += ["", "## The paper's case over its whole horizon", ""]
+        if se:
+            L.append(f"- engine (f64, default threads): {se['t_span']:g} s simulated in "
+                     f"{se['after_compile_s']:.2f} s wall after compile and init "
+                     f"({se['steps']} RK4 steps: stepping {se['step_s']:.2f} s, recording "
+                     f"{se['record_s']:.2f} s; compile {se['compile_s']:.2f} s, init "
+                     f"{se['init_s']:.2f} s)")
+        if sr:
+            L.append(f"- reference ({sr['method']}, rtol 1e-10): {sr['t_span']:g} s simulated "
+                     f"in {sr['wall_s']:.1f} s wall ({sr['steps']} adaptive steps, "
+                     f"{sr['nfev']} RHS evaluations)")
+        if se and sr:
+            L.append(f"- reference / engine wall: {sr['wall_s'] / se['after_compile_s']:.0f}×")
+    errors = [r["error"] for r in rows if r.get("kind") == "error"]
+    if errors:
+        L += ["", "Errors: " + "; ".join(errors)]
+    return "\n".join(L) + "\n"
+
+
+def plot(rows: list[dict], configs: list[tuple[str, int]], path: Path, desc: str) -> None:
+    """ns per agent-step against n, per family and configuration (log-log)."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return
+    fams = list(dict.fromkeys(f for f, _ in configs if f != "paper"))
+    fig, axes = plt.subplots(1, max(1, len(fams)), figsize=(5 * max(1, len(fams)), 4.3),
+                             sharey=True, squeeze=False)
+    for ax, fam in zip(axes[0], fams, strict=False):
+        for (prec, thr), style in {("f64", 1): "C0--", ("f64", 2): "C0-", ("f32", 1): "C1--",
+                                   ("f32", 2): "C1-"}.items():
+            pts = sorted((r["n"], r["median_ns"]) for r in rows if r.get("kind") == "engine"
+                         and r["family"] in (fam, "paper") and r["precision"] == prec
+                         and r["threads"] == thr)
+            if pts:
+                ax.loglog(*zip(*pts, strict=True), style, marker="o", ms=3,
+                          label=f"engine {prec}, {thr} thr")
+        pts = sorted((r["n"], r["median_ns"]) for r in rows if r.get("kind") == "baseline"
+                     and r["family"] in (fam, "paper"))
+        if pts:
+            ax.loglog(*zip(*pts, strict=True), "k:", marker="s", ms=3, label="numpy baseline")
+        ax.set_title(fam)
+        ax.set_xlabel("agents n")
+        ax.grid(alpha=0.3, which="both")
+    axes[0][0].set_ylabel("ns per agent-step (RK4)")
+    axes[0][0].legend(fontsize=7)
+    fig.suptitle(desc, fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110, metadata={"Software": None})
+    plt.close(fig)
 
 
 if __name__ == "__main__":

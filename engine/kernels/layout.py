@@ -107,6 +107,31 @@ class EngineArrays:
                 self.edge_rec, self.agent_rec, self.status)
 
 
+def nbytes(n: int, l: int, precision: str = "f64") -> int:
+    """Bytes of every ndarray `allocate` creates for n agents and l edges."""
+    r = 8 if precision == "f64" else 4
+    state = 6 * 3 * n * 2 * r
+    static = l * 2 * 4 + l * 5 * r + (n + 1) * 4 + 2 * l * 4 + 2 * l * r + n * (5 + 5 + 2 + 1
+                                                                                + 2) * r
+    scratch = l * (2 + 4 + EDGE_REC) * r + n * AGENT_REC * r
+    return state + static + scratch + (N_PAR * r + N_IPAR * 4 + N_STATUS * 4)
+
+
+def traffic_per_step(n: int, l: int, precision: str = "f64") -> int:
+    """Bytes one RK4 step must move between memory and cores at least, when nothing stays
+    in cache (large n): every stage reads its input state, the RK4 buffers it updates and
+    the static per-agent and per-edge data, and writes the updated buffers and the forces
+    (a write counted twice: write-allocate read plus write-back)."""
+    r = 8 if precision == "f64" else 4
+    v = 6 * 2 * r  # one buffer of the six 2-vector states, per agent
+    # per state buffer and step: reads 1 + 3 + 3 + 3, writes 2 + 2 + 2 + 1 (×2)
+    states = n * v * (10 + 2 * 7)
+    per_agent_static = n * 4 * ((5 + 5 + 2 + 1 + 2) * r + 4)
+    csr = 4 * 2 * l * (4 + r + 2 * r)  # incident edge id, sign, force gathered
+    edges = 4 * l * (2 * 4 + 5 * r + 2 * 2 * r + 2 * 2 * r)  # ends, epar, φ_i φ_j, force
+    return states + per_agent_static + csr + edges
+
+
 def scalar_params(prob: Problem) -> tuple[np.ndarray, np.ndarray]:
     """`par` [N_PAR] (float64) and `ipar` [N_IPAR] (int32) of ``prob``."""
     par = np.zeros(N_PAR)

@@ -1,0 +1,98 @@
+"""Shared by the benchmark scripts: output folder, machine description, HDF5 rows, bandwidth."""
+
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+OUT = ROOT / "results" / "scaling"
+
+
+def machine() -> str:
+    """CPU model, cores, memory, versions, fast_math: the line every table starts with."""
+    import importlib.metadata as md
+
+    cpu = "unknown CPU"
+    mem = ""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            cpu = next((line.split(":", 1)[1].strip() for line in fh
+                        if line.startswith("model name")), cpu)
+        with open("/proc/meminfo") as fh:
+            kb = int(next(line.split()[1] for line in fh if line.startswith("MemTotal")))
+            mem = f", {kb / 2**20:.0f} GiB"
+    except (OSError, StopIteration, ValueError):
+        pass
+    return (f"{cpu}, {len(os.sched_getaffinity(0))} cores{mem}; Python "
+            f"{'.'.join(map(str, __import__('sys').version_info[:3]))}, taichi "
+            f"{md.version('taichi')}, numpy {np.__version__}; fast_math=False")
+
+
+def write_rows_h5(path: Path, rows: list[dict], attrs: dict, series: dict | None = None
+                  ) -> None:
+    """Rows (dicts with the same keys, or a superset) as one dataset per column under
+    ``/rows``, ``attrs`` on the root, optional ``series`` {name: {key: array}} under
+    ``/series/<name>``. Strings are UTF-8; missing values NaN (numbers) or ''."""
+    import h5py
+
+    keys: list[str] = []
+    for r in rows:
+        keys += [k for k in r if k not in keys and not isinstance(r[k], dict | list)]
+    with h5py.File(path, "w") as f:
+        f.attrs.update({k: v for k, v in attrs.items()})
+        grp = f.create_group("rows")
+        for k in keys:
+            vals = [r.get(k) for r in rows]
+            if all(isinstance(v, bool | int | float | np.number) or v is None for v in vals):
+                grp[k] = np.array([np.nan if v is None else float(v) for v in vals])
+            else:
+                grp.create_dataset(k, data=["" if v is None else str(v) for v in vals],
+                                   dtype=h5py.string_dtype())
+        for name, ser in (series or {}).items():
+            g = f.create_group(f"series/{name}")
+            for k, v in ser.items():
+                g[k] = np.asarray(v)
+
+
+def stream_bandwidth(threads: int, mb: int = 256, repeats: int = 5) -> dict[str, float]:
+    """Measured memory bandwidth (GB/s) of a Taichi triad a = b + s c over three arrays of
+    ``mb`` MiB each (f64) with ``threads`` threads, the best of ``repeats``; and a numpy
+    copy for comparison (one thread). Writes count twice (write-allocate read and
+    write-back). Taichi must already be initialised with those threads."""
+    import taichi as ti
+
+    n = mb * 2**20 // 8
+
+    @ti.kernel
+    def triad(a: ti.types.ndarray(), b: ti.types.ndarray(), c: ti.types.ndarray(),
+              s: ti.f64):
+        for i in range(a.shape[0]):
+            a[i] = b[i] + s * c[i]
+
+    a = ti.ndarray(ti.f64, n)
+    b = ti.ndarray(ti.f64, n)
+    c = ti.ndarray(ti.f64, n)
+    b.fill(1.0)
+    c.fill(2.0)
+    triad(a, b, c, 0.5)
+    ti.sync()
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        triad(a, b, c, 0.5)
+        ti.sync()
+        best = min(best, time.perf_counter() - t0)
+    x = np.ones(n)
+    y = np.empty_like(x)
+    cbest = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        np.copyto(y, x)
+        cbest = min(cbest, time.perf_counter() - t0)
+    # a triad moves 4 arrays' worth: reads b and c, and a is read (write-allocate) and
+    # written back, as `engine.kernels.layout.traffic_per_step` counts writes
+    return {"triad_gb_s": 4 * n * 8 / best / 1e9, "numpy_copy_gb_s": 3 * n * 8 / cbest / 1e9,
+            "threads": threads}
