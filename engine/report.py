@@ -312,6 +312,18 @@ def _readme(scenario: str, overrides: dict, prob: Problem, eng: RunResult,
               "the scaled RMS error with rtol = atol = 1e-6 (< 1: agreement).", "",
               "| quantity | max \\|Δ\\| | scaled RMS |", "|---|---|---|"]
         L += [f"| {d.name} | {d.max_abs:.3e} | {d.scaled:.3e} |" for d in diffs]
+        loose = [d.name for d in diffs if not d.scaled <= 1.0]
+        state = [d.name for d in diffs if d.held and not d.scaled <= 1.0]
+        if loose:
+            ctl = sc.controller
+            gain = ctl.k / ctl.rho_inf**2
+            L += ["", f"Above 1: {', '.join(loose)}. " + (
+                "These are derived signals, not state: u = −(k/ϱ) r ξ(s/ϱ) multiplies a "
+                f"difference in s by about k/ϱ_∞² = {gain:.3g} once ϱ has decayed (and τ = "
+                "M̂ u inherits it), so the state's ~1e-7 agreement shows up as the max |Δ| "
+                "above." if not state else
+                f"State quantities ({', '.join(state)}) disagree beyond the tolerance: the "
+                "engine and the reference do not agree on this run.")]
     src = "reference" if ref is not None else "engine"
     L += ["", f"## Claims of SPEC §5 ({src} run)", "",
           f"{held} of {len(table)} rows hold. Each verdict is computed from the run's metrics "

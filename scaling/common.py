@@ -31,19 +31,20 @@ def machine() -> str:
             f"{md.version('taichi')}, numpy {np.__version__}; fast_math=False")
 
 
-def write_rows_h5(path: Path, rows: list[dict], attrs: dict, series: dict | None = None
-                  ) -> None:
+def write_rows_h5(path: Path, rows: list[dict], attrs: dict, series: dict | None = None,
+                  group: str = "rows", mode: str = "w") -> None:
     """Rows (dicts with the same keys, or a superset) as one dataset per column under
-    ``/rows``, ``attrs`` on the root, optional ``series`` {name: {key: array}} under
-    ``/series/<name>``. Strings are UTF-8; missing values NaN (numbers) or ''."""
+    ``/<group>``, ``attrs`` on the root, optional ``series`` {name: {key: array}} under
+    ``/series/<name>``. Strings are UTF-8; missing values NaN (numbers) or ''. ``mode="a"``
+    adds a second table to an existing file."""
     import h5py
 
     keys: list[str] = []
     for r in rows:
         keys += [k for k in r if k not in keys and not isinstance(r[k], dict | list)]
-    with h5py.File(path, "w") as f:
+    with h5py.File(path, mode) as f:
         f.attrs.update({k: v for k, v in attrs.items()})
-        grp = f.create_group("rows")
+        grp = f.create_group(group)
         for k in keys:
             vals = [r.get(k) for r in rows]
             if all(isinstance(v, bool | int | float | np.number) or v is None for v in vals):

@@ -5,7 +5,7 @@
 Each (family, n) runs in a fresh process (so peak memory is its own) and reports:
 construction time, pebble-game time, smallest eigenvalue of R Rᵀ and its time, max degree,
 Henneberg min aspect, peak RSS. A second table gives λ_min against n and its fitted slope.
-Writes ``results/scaling/graphs.md`` and ``results/scaling/graphs.json``.
+Writes ``results/scaling/graphs.md``, ``graphs.json`` and ``graphs.h5`` (raw rows).
 """
 
 from __future__ import annotations
@@ -77,6 +77,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--sizes", nargs="+", type=int, default=[1000, 100_000, 1_000_000])
     p.add_argument("--eig-sizes", nargs="+", type=int, default=[100, 1000, 10_000, 100_000])
     p.add_argument("--timeout", type=float, default=1200.0)
+    p.add_argument("--rewrite", action="store_true",
+                   help="rewrite graphs.md and graphs.h5 from the raw rows in graphs.json")
     p.add_argument("--update", nargs=2, metavar=("FAMILY", "N"),
                    help="re-measure one row of results/scaling/graphs.json (with --no-pebble "
                         "to skip the pebble game) and rewrite the tables")
@@ -85,6 +87,9 @@ def main(argv: list[str] | None = None) -> int:
         row = measure(args.one[0], int(args.one[1]), not args.no_eigen, not args.no_pebble)
         print(json.dumps(row))
         return 0
+    if args.rewrite:
+        saved = json.loads((OUT / "graphs.json").read_text())
+        return _write(saved["rows"], saved["eig"], sorted({r["n"] for r in saved["eig"]}))
     if args.update:
         saved = json.loads((OUT / "graphs.json").read_text())
         fam, n = args.update[0], int(args.update[1])
@@ -139,6 +144,10 @@ def _write(rows: list[dict], eig_rows: list[dict], eig_sizes: list[int]) -> int:
                      + f" | {slope:.2f} |")
     (OUT / "graphs.md").write_text("\n".join(lines) + "\n")
     (OUT / "graphs.json").write_text(json.dumps({"rows": rows, "eig": eig_rows}, indent=1))
+    from .common import machine, write_rows_h5
+
+    write_rows_h5(OUT / "graphs.h5", rows, {"machine": machine()})
+    write_rows_h5(OUT / "graphs.h5", eig_rows, {}, group="eig", mode="a")
     print("\n".join(lines))
     return 0
 

@@ -6,7 +6,7 @@ For each n and compression (none, lzf, gzip-1): writes frames of the sheet scena
 closed loop evaluated at its initial state, then shifted a little per frame so that frames
 differ) through `H5MDWriter` with every agent and edge recorded, and reports MB/s of raw
 frame data, ns per agent-frame, file size and compression ratio. Writes
-``results/scaling/io.md`` and ``results/scaling/io.json``.
+``results/scaling/io.md``, ``io.json`` and ``io.h5`` (raw rows).
 """
 
 from __future__ import annotations
@@ -94,6 +94,9 @@ def main(argv: list[str] | None = None) -> int:
                      f"| {r['file_MB']:.1f} | {r['ratio']:.2f} |")
     (out / "io.md").write_text("\n".join(lines) + "\n")
     (out / "io.json").write_text(json.dumps(rows, indent=1))
+    from .common import machine, write_rows_h5
+
+    write_rows_h5(out / "io.h5", rows, {"machine": machine()})
     print("\n".join(lines))
     return 0
 

@@ -19,3 +19,46 @@ def test_io_benchmark_writes_its_tables(tmp_path):
     assert [r["compression"] for r in rows] == ["none", "lzf", "gzip"]
     assert all(r["MB_per_s"] > 0 and r["file_MB"] > 0 for r in rows)
     assert "| 300 |" in (tmp_path / "io.md").read_text()
+
+
+def test_throughput_benchmark_at_tiny_sizes(tmp_path):
+    import h5py
+
+    from scaling import throughput
+
+    args = ["--sizes", "4", "100", "--families", "strip", "--repeats", "1",
+            "--baseline-budget", "0.5", "--reference-span", "0.2", "--precisions", "f64",
+            "--threads", "1", "--bandwidth-mb", "8", "--out", str(tmp_path)]
+    assert throughput.main(args) == 0
+    md = (tmp_path / "throughput.md").read_text()
+    assert "| paper | 4 |" in md and "| strip | 100 |" in md and "Errors" not in md
+    assert "reference / engine wall" in md and "triad" in md
+    with h5py.File(tmp_path / "throughput.h5") as f:
+        kinds = [k.decode() for k in f["rows/kind"][()]]
+        assert "machine" in f.attrs
+    assert kinds.count("engine") == 2 and kinds.count("baseline") == 2
+    assert {"init", "bandwidth", "span_engine", "span_reference"} <= set(kinds)
+    assert (tmp_path / "throughput.png").stat().st_size > 10_000
+
+
+def test_cost_exponent_fit():
+    from scaling.throughput import fit_exponent
+
+    rows = [{"kind": "engine", "family": "f", "precision": "f64", "threads": 2, "n": n,
+             "median_ns": 300.0 * n**0.1} for n in (10_000, 100_000, 1_000_000)]
+    assert abs(fit_exponent(rows, "f") - 1.1) < 1e-9
+    assert fit_exponent(rows[:1], "f") != fit_exponent(rows[:1], "f")  # NaN: one point
+
+
+def test_convergence_script_at_a_tiny_size(tmp_path):
+    import h5py
+
+    from scaling import convergence
+
+    assert convergence.main(["--families", "sheet", "--sizes", "30", "--t-end", "0.3",
+                             "--out", str(tmp_path)]) == 0
+    md = (tmp_path / "convergence.md").read_text()
+    assert "| sheet | 30 |" in md and "complete" in md
+    with h5py.File(tmp_path / "convergence.h5") as f:
+        assert f["series/sheet/30/t"].shape[0] == 7  # samples every 0.05 s
+        assert f["rows/lambda_min_rrt"][0] > 0
