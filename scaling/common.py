@@ -58,11 +58,11 @@ def write_rows_h5(path: Path, rows: list[dict], attrs: dict, series: dict | None
                 g[k] = np.asarray(v)
 
 
-def stream_bandwidth(threads: int, mb: int = 256, repeats: int = 5) -> dict[str, float]:
+def stream_bandwidth(threads: int, mb: int = 256, repeats: int = 10) -> dict[str, float]:
     """Measured memory bandwidth (GB/s) of a Taichi triad a = b + s c over three arrays of
-    ``mb`` MiB each (f64) with ``threads`` threads, the best of ``repeats``; and a numpy
-    copy for comparison (one thread). Writes count twice (write-allocate read and
-    write-back). Taichi must already be initialised with those threads."""
+    ``mb`` MiB each (f64) with ``threads`` threads, the best of ``repeats``, and numpy's
+    ``add(x, y, out=z)`` (one thread); ``bandwidth_gb_s`` is the larger of the two. Writes
+    count twice (write-allocate read and write-back). Taichi must be initialised already."""
     import taichi as ti
 
     n = mb * 2**20 // 8
@@ -86,14 +86,15 @@ def stream_bandwidth(threads: int, mb: int = 256, repeats: int = 5) -> dict[str,
         triad(a, b, c, 0.5)
         ti.sync()
         best = min(best, time.perf_counter() - t0)
-    x = np.ones(n)
-    y = np.empty_like(x)
-    cbest = np.inf
+    x, y, z = np.ones(n), np.full(n, 2.0), np.empty(n)
+    nbest = np.inf
     for _ in range(repeats):
         t0 = time.perf_counter()
-        np.copyto(y, x)
-        cbest = min(cbest, time.perf_counter() - t0)
+        np.add(x, y, out=z)  # numpy's own triad-like pass, one thread
+        nbest = min(nbest, time.perf_counter() - t0)
     # a triad moves 4 arrays' worth: reads b and c, and a is read (write-allocate) and
     # written back, as `engine.kernels.layout.traffic_per_step` counts writes
-    return {"triad_gb_s": 4 * n * 8 / best / 1e9, "numpy_copy_gb_s": 3 * n * 8 / cbest / 1e9,
-            "threads": threads}
+    taichi_gb = 4 * n * 8 / best / 1e9
+    numpy_gb = 4 * n * 8 / nbest / 1e9
+    return {"triad_gb_s": taichi_gb, "numpy_add_gb_s": numpy_gb,
+            "bandwidth_gb_s": max(taichi_gb, numpy_gb), "threads": threads}

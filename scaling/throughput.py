@@ -21,7 +21,8 @@ Cost growth: the exponent of a least-squares fit log(time per step) = p log n + 
 n ≥ 10⁴ (parallel kernels), per family. Memory: the engine's ndarray bytes per agent
 (`engine.kernels.layout.nbytes`) and the process's resident set after warm-up.
 Memory bound: `layout.traffic_per_step` bytes per agent-step (nothing cached) divided by
-the measured triad bandwidth gives the floor a step cannot beat on this machine.
+the measured bandwidth (the better of a Taichi triad with the engine's threads and numpy's
+one-thread add, writes counted twice) gives the floor a step cannot beat on this machine.
 
 Writes ``results/scaling/throughput.{h5,md,png}`` (raw rows, table, plot).
 """
@@ -301,7 +302,7 @@ def table(rows: list[dict], configs: list[tuple[str, int]], args, desc: str) -> 
                   if e else "– | – | – |")
     L += ["", "## Start-up, compile and bandwidth (per process)", "",
           "| precision | threads | import + ti.init (s) | compile serial kernel (s) | "
-          "compile parallel kernel (s) | triad bandwidth (GB/s) | numpy copy (GB/s) |",
+          "compile parallel kernel (s) | Taichi triad (GB/s) | numpy add, 1 thread (GB/s) |",
           "|---|---|---|---|---|---|---|"]
     for r in rows:
         if r.get("kind") != "init":
@@ -314,7 +315,7 @@ def table(rows: list[dict], configs: list[tuple[str, int]], args, desc: str) -> 
         bw = _get(rows, kind="bandwidth", precision=prec, threads=thr) or {}
         L.append(f"| {prec} | {thr} | {r['import_init_s']:.2f} | {comp['serial']:.2f} | "
                  f"{comp['parallel']:.2f} | {bw.get('triad_gb_s', float('nan')):.1f} | "
-                 f"{bw.get('numpy_copy_gb_s', float('nan')):.1f} |")
+                 f"{bw.get('numpy_add_gb_s', float('nan')):.1f} |")
     L += ["", "## Cost growth and the memory floor (f64, 2 threads, n ≥ 10⁴)", "",
           "| family | fitted exponent p (time/step ∝ n^p) | ns/agent-step at largest n | "
           "bytes moved / agent-step | memory floor (ns/agent-step) | measured / floor |",
@@ -327,7 +328,7 @@ def table(rows: list[dict], configs: list[tuple[str, int]], args, desc: str) -> 
             continue
         top = max(big, key=lambda r: r["n"])
         per = top["traffic_bytes"] / top["n"]
-        floor = per / bw2["triad_gb_s"] if bw2 else float("nan")
+        floor = per / bw2["bandwidth_gb_s"] if bw2 else float("nan")
         L.append(f"| {fam} | {fit_exponent(rows, fam):.3f} | {top['median_ns']:.0f} "
                  f"(n = {top['n']}) | {per:.0f} | {floor:.0f} | "
                  f"{top['median_ns'] / floor:.2f} |")

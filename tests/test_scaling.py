@@ -32,7 +32,7 @@ def test_throughput_benchmark_at_tiny_sizes(tmp_path):
     assert throughput.main(args) == 0
     md = (tmp_path / "throughput.md").read_text()
     assert "| paper | 4 |" in md and "| strip | 100 |" in md and "Errors" not in md
-    assert "reference / engine wall" in md and "triad" in md
+    assert "reference / engine wall" in md and "Taichi triad" in md
     with h5py.File(tmp_path / "throughput.h5") as f:
         kinds = [k.decode() for k in f["rows/kind"][()]]
         assert "machine" in f.attrs
