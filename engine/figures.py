@@ -1,11 +1,13 @@
 """The counterparts of the paper's Figures 2–9, drawn from any run file.
 
-`draw(run)` returns one matplotlib figure per name of `FIGURES`; `save` writes them as PNG
-(and PDF on request). Up to ``max_lines`` recorded agents (edges) a figure draws one line
-per agent (edge), with a legend; above it, percentile bands over the recorded agents
-(min–max and 5–95 %, with the median) and, for the edges, the few worst edges by funnel
-margin — a million lines would only be ink. Series are read in time blocks, so a file of
-any size is drawn in bounded memory.
+`draw(run)` returns one matplotlib figure per name of `FIGURES` (Figures 2–9 and a
+``summary`` of the per-sample summaries, which cover every agent whatever was recorded);
+`save` writes them as PNG (and PDF on request). Figures whose series a run did not record
+(``record.agents = "none"``) are left out. Up to ``max_lines`` recorded agents (edges) a
+figure draws one line per agent (edge), with a legend; above it, percentile bands over the
+recorded agents (min–max and 5–95 %, with the median) and, for the edges, the few worst
+edges by funnel margin — a million lines would only be ink. Series are read in time
+blocks, so a file of any size is drawn in bounded memory.
 
 A run that stopped early (a guard, or a killed writer) is drawn up to its last sample, and
 every axis is marked there with the reason. Ids in legends are the run's 0-based ids.
@@ -31,6 +33,19 @@ FIGURES: dict[str, tuple[int, str]] = {
     "fig7_joint_velocities": (7, "Joint velocities q̇_i"),
     "fig8_observer_errors": (8, "Observer estimation errors |x̂_ik − x_ik|"),
     "fig9_torques": (9, "Joint torques τ_i"),
+    "summary": (0, "Per-sample summaries over all agents and edges"),
+}
+#: The series each figure needs (a figure is skipped when its series were not recorded).
+NEEDS: dict[str, str] = {
+    "fig2_trajectories": "particles/virtual/position",
+    "fig3_edge_errors": "observables/edges/squared_error",
+    "fig4_generator_controls": "particles/virtual/velocity",
+    "fig5_joint_tracking": "particles/arms/position",
+    "fig6_surfaces": "particles/arms/surface",
+    "fig7_joint_velocities": "particles/arms/velocity",
+    "fig8_observer_errors": "particles/arms/observer",
+    "fig9_torques": "particles/arms/torque",
+    "summary": "observables/summary/tracking_margin_min",
 }
 #: Above this many recorded agents (or edges), figures draw bands instead of lines.
 MAX_LINES = 12
@@ -143,6 +158,11 @@ def _agent_axes(fig_name: str, s: Series, element: str | tuple[str, ...],
 
 def _title(fig, name: str, s: Series) -> None:
     num, title = FIGURES[name]
+    if num == 0:
+        extra = f"  [{s.stop}]" if s.stop else ""
+        fig.suptitle(f"{title}{extra}", fontsize=10)
+        fig.tight_layout()
+        return
     extra = f"  [{s.stop}]" if s.stop else ""
     mode = "" if s.lines else f" — bands over {s.ids.size} recorded agents"
     fig.suptitle(f"Fig. {num}: {title}{mode}{extra}", fontsize=10)
@@ -354,6 +374,39 @@ def fig9_torques(s: Series):
                        ("τ_1 (N·m)", "τ_2 (N·m)"), lambda a, k: a[:, :, k])
 
 
+def summary(s: Series):
+    """The per-sample summaries the writer keeps for *all* agents and edges (any n, any
+    decimation): both funnel margins, the worst formation and tracking errors, and the
+    worst observer error per state."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
+    base = "observables/summary/"
+    rows = (("generator_margin_min", "min generator funnel margin", False),
+            ("tracking_margin_min", "min tracking funnel margin 1 − |s|/ϱ", False),
+            ("formation_error_max", "max |‖φ_i − φ_j‖ − Δ_ij| (m)", True))
+    for ax, (name, label, log) in zip(axes.flat[:3], rows, strict=True):
+        ax.plot(s.t, s.run.value(base + name)[()], color="C0", lw=1.2, label=label)
+        if not log:
+            ax.axhline(0.0, color="k", ls="--", lw=0.8, label="funnel boundary")
+        else:
+            ax.set_yscale("log")
+        ax.set_ylabel(label)
+    ax = axes.flat[3]
+    obs = s.run.value(base + "observer_error_max")[()]
+    for k, unit in enumerate(("rad", "rad/s", "rad/s²")):
+        ax.semilogy(s.t, np.maximum(obs[:, k], 1e-16), color=f"C{k}", lw=1.1,
+                    label=f"max |x̂_{k + 1} − x_{k + 1}| ({unit})")
+    ax.set_ylabel("observer error")
+    for ax in axes.flat:
+        ax.grid(alpha=0.3)
+        _mark_stop(ax, s)
+        _legend(ax)
+    for ax in axes[-1]:
+        ax.set_xlabel("time t (s)")
+    _title(fig, "summary", s)
+    return fig
+
+
 DRAW = {
     "fig2_trajectories": fig2_trajectories,
     "fig3_edge_errors": fig3_edge_errors,
@@ -363,22 +416,36 @@ DRAW = {
     "fig7_joint_velocities": fig7_joint_velocities,
     "fig8_observer_errors": fig8_observer_errors,
     "fig9_torques": fig9_torques,
+    "summary": summary,
 }
 
 
+def available(run: RunFile) -> list[str]:
+    """The figures whose series the file holds (``record.agents/edges = "none"`` drops some)."""
+    have = set(run.elements())
+    return [name for name in FIGURES if NEEDS[name] in have]
+
+
 def draw(run: RunFile, max_lines: int = MAX_LINES, only: list[str] | None = None) -> dict:
-    """name → matplotlib Figure for every name of `FIGURES` (or ``only`` those)."""
+    """name → matplotlib Figure for every name of `FIGURES` the file can give (or ``only``
+    those; asking for one whose series were not recorded is an error)."""
     s = Series(run, max_lines)
     if s.t.size == 0:
         from .reader import RunFileError
 
         raise RunFileError(f"{run.path}: no samples recorded, nothing to draw")
-    names = only if only is not None else list(FIGURES)
+    names = only if only is not None else available(run)
     unknown = sorted(set(names) - set(FIGURES))
     if unknown:
         from .errors import ScenarioError
 
         raise ScenarioError("figure", unknown[0], f"one of {', '.join(FIGURES)}")
+    missing = [name for name in names if NEEDS[name] not in set(run.elements())]
+    if missing:
+        from .reader import RunFileError
+
+        raise RunFileError(f"{run.path}: {missing[0]} needs {NEEDS[missing[0]]}, which this "
+                           "run did not record (record.agents / record.edges)")
     return {name: DRAW[name](s) for name in names}
 
 

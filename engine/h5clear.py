@@ -65,6 +65,19 @@ def status_flags(path: str | Path) -> int:
     return raw[11]
 
 
+def stored_eof(path: str | Path) -> int:
+    """The end-of-file address the superblock records (v2/v3), in bytes.
+
+    A file shorter than this was cut: HDF5 refuses it in normal mode, but in SWMR mode a
+    reader retries the missing metadata without end, so callers check first.
+    """
+    with open(path, "rb") as fh:
+        raw = fh.read(64)
+    _check(raw)
+    size = raw[9]  # size of offsets; layout: base, extension, end-of-file, root addresses
+    return int.from_bytes(raw[12 + 2 * size : 12 + 3 * size], "little")
+
+
 def clear_status_flags(path: str | Path) -> bool:
     """Reset the flags if set; returns True when it changed the file."""
     with open(path, "r+b") as fh:

@@ -36,6 +36,15 @@ def _open(path: Path) -> h5py.File:
         return h5py.File(path, "r")
     except OSError:
         pass
+    from .h5clear import stored_eof
+
+    try:  # a cut file would make the SWMR open below retry its missing metadata forever
+        eof = stored_eof(path)
+    except ValueError:
+        eof = 0
+    if path.stat().st_size < eof:
+        raise RunFileError(f"{path}: HDF5 file is truncated or damaged (truncated file: "
+                           f"{path.stat().st_size} of {eof} bytes)")
     try:  # a writer killed in SWMR mode leaves the file marked as open for writing
         return h5py.File(path, "r", swmr=True)
     except OSError as exc:

@@ -340,7 +340,8 @@ def _readme(scenario: str, overrides: dict, prob: Problem, eng: RunResult,
     for path in fig_paths:
         if path.suffix == ".png":
             num, title = figures.FIGURES[path.stem]
-            L.append(f"- Fig. {num}, {title}: ![{path.stem}](figures/{path.name})")
+            what = f"Fig. {num}" if num else "Summary"
+            L.append(f"- {what}, {title}: ![{path.stem}](figures/{path.name})")
     if obs_rows:
         L += ["", "## Observer: FTESO against LESO", "",
               "Engine runs, the scenario's gains unless the row says otherwise. Settling: "

@@ -71,8 +71,11 @@ def test_every_figure_per_agent_lines(files, tmp_path):
     # Fig. 2: a path per agent, circles at four instants (+ R_i at the last)
     ax = figs["fig2_trajectories"].axes[0]
     assert len(ax.patches) == 4 * 4 + 4
+    # the summary figure: margins, errors and observer errors over all agents
+    axes = figs["summary"].axes
+    assert len(axes) == 4 and len(axes[3].get_lines()) == 3
     paths = figures.save(figs, tmp_path, ("png", "pdf"))
-    assert len(paths) == 16 and all(p.stat().st_size > 5000 for p in paths)
+    assert len(paths) == 18 and all(p.stat().st_size > 5000 for p in paths)
 
 
 def test_bands_for_many_agents(files):
@@ -107,7 +110,7 @@ def test_plot_cli(files, tmp_path):
     out = tmp_path / "figs"
     proc = run_cli("plot", files["ref"], "--out", str(out), check=True)
     assert sorted(p.name for p in out.iterdir()) == sorted(f"{n}.png" for n in figures.FIGURES)
-    assert proc.stdout.count(".png") == 8
+    assert proc.stdout.count(".png") == 9
     bad = tmp_path / "x.h5"
     bad.write_bytes(b"not hdf5")
     proc = run_cli("plot", str(bad), "--out", str(out))
@@ -180,6 +183,17 @@ def test_report_of_a_scenario_file_without_studies(tmp_path):
             check=True)
     text = (out / "README.md").read_text()
     assert "FTESO against LESO" not in text and "velocity mode `broadcast`" in text
+
+
+def test_unrecorded_series_leave_their_figures_out(tmp_path):
+    path = tmp_path / "none.h5"
+    simulate(paper_problem({"record.agents": "none"}, t_end=0.2, sample_dt=0.05), "taichi",
+             out=path)
+    with open_run(path) as run:
+        assert figures.available(run) == ["fig3_edge_errors", "summary"]
+        assert list(figures.draw(run)) == ["fig3_edge_errors", "summary"]
+        with pytest.raises(RunFileError, match="fig9_torques needs particles/arms/torque"):
+            figures.draw(run, only=["fig9_torques"])
 
 
 def test_no_samples_is_a_clear_error(tmp_path, files):
