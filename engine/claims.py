@@ -98,24 +98,21 @@ def evaluate(prob: Problem, m: Metrics, failure: Failure | None = None) -> list[
         "5.5", "bounded control signals ς_i, τ_i (Fig. 4, 9)",
         "max ‖ς_i‖ (m/s) and max |τ_i| (N·m) over samples",
         f"{m.sigma_peak:.4g} m/s, {m.tau_peak:.4g} N·m", HOLDS if bounded else FAILS))
-    out.append(Claim(
-        "5.6", "formation distance errors converge (Fig. 2–3)",
-        f"max_e |‖φ_i − φ_j‖ − Δ_ij| at {end}; time it stays below {mc.formation_tol:g} m",
-        f"{m.formation_error_final:.4g} m" + (
-            f", settled at {m.formation_settle:.4g} s" if np.isfinite(m.formation_settle)
-            else ", never settles"),
-        NOT_REACHED if stopped and not np.isfinite(m.formation_settle) else
-        (HOLDS if np.isfinite(m.formation_settle) else FAILS),
-        mc.formation_tol - m.formation_error_final))
-    out.append(Claim(
-        "5.6", "tracking errors q_i − φ_i converge (Fig. 5)",
-        f"max |q_i − φ_i| at {end}; time it stays below {mc.tracking_tol:g} rad",
-        f"{m.tracking_error_final:.4g} rad" + (
-            f", settled at {m.tracking_settle:.4g} s" if np.isfinite(m.tracking_settle)
-            else ", never settles"),
-        NOT_REACHED if stopped and not np.isfinite(m.tracking_settle) else
-        (HOLDS if np.isfinite(m.tracking_settle) else FAILS),
-        mc.tracking_tol - m.tracking_error_final))
+    def converges(statement: str, metric: str, unit: str, final: float, settle: float,
+                  tol: float) -> Claim:
+        settled = bool(np.isfinite(settle))
+        return Claim(
+            "5.6", statement, f"{metric} at {end}; time it stays below {tol:g} {unit}",
+            f"{final:.4g} {unit}" + (f", settled at {settle:.4g} s" if settled
+                                     else ", never settles"),
+            NOT_REACHED if stopped and not settled else (HOLDS if settled else FAILS),
+            tol - final)
+
+    out.append(converges("formation distance errors converge (Fig. 2–3)",
+                         "max_e |‖φ_i − φ_j‖ − Δ_ij|", "m", m.formation_error_final,
+                         m.formation_settle, mc.formation_tol))
+    out.append(converges("tracking errors q_i − φ_i converge (Fig. 5)", "max |q_i − φ_i|",
+                         "rad", m.tracking_error_final, m.tracking_settle, mc.tracking_tol))
     return out
 
 

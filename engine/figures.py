@@ -134,9 +134,10 @@ def _agent_axes(fig_name: str, s: Series, element: str | tuple[str, ...],
     names = (element,) if isinstance(element, str) else element
     plt = _pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    whole = [s.read(name) for name in names] if s.lines else []  # read once for both axes
     for k, ax in enumerate(axes):
         if s.lines:
-            vals = pick(*(s.read(name) for name in names), k)  # [T, m]
+            vals = pick(*whole, k)  # [T, m]
             for c, aid in enumerate(s.ids):
                 ax.plot(s.t, vals[:, c], color=f"C{c % 10}", lw=1.1, label=f"agent {aid}")
                 if overlay is not None:

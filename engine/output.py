@@ -88,6 +88,25 @@ def recorded_ids(choice: str | int, total: int, seed: int, salt: int) -> np.ndar
     return np.sort(rng.choice(total, size=k, replace=False)).astype(np.int64)
 
 
+def machine() -> str:
+    """CPU model, cores, memory and versions in one line, for tables and reports."""
+    import os
+
+    cpu, mem = "unknown CPU", ""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            cpu = next((line.split(":", 1)[1].strip() for line in fh
+                        if line.startswith("model name")), cpu)
+        with open("/proc/meminfo") as fh:
+            kb = int(next(line.split()[1] for line in fh if line.startswith("MemTotal")))
+            mem = f", {kb / 2**20:.0f} GiB"
+    except (OSError, StopIteration, ValueError):
+        pass
+    v = versions()
+    return (f"{cpu}, {len(os.sched_getaffinity(0))} cores{mem}; Python {v['python']}, "
+            f"taichi {v['taichi']}, numpy {v['numpy']}; fast_math=False")
+
+
 def versions() -> dict[str, str]:
     """Versions of the software that wrote a file."""
     import importlib.metadata as md

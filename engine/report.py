@@ -20,8 +20,6 @@ Layout of ``out``::
 from __future__ import annotations
 
 import json
-import os
-import platform
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from . import __version__, claims, figures
+from .output import machine, versions
 from .problem import Problem, build_problem
 from .runner import RunResult, simulate
 from .scenario import load_scenario
@@ -55,21 +54,6 @@ class Variant:
     overrides: dict[str, Any]
     result: RunResult
     violations: dict[str, int]
-
-
-def _machine() -> str:
-    cpu = "unknown CPU"
-    try:
-        with open("/proc/cpuinfo") as fh:
-            cpu = next((line.split(":", 1)[1].strip() for line in fh
-                        if line.startswith("model name")), cpu)
-    except OSError:
-        pass
-    import importlib.metadata as md
-
-    return (f"{cpu}, {len(os.sched_getaffinity(0))} cores, Python {platform.python_version()}, "
-            f"taichi {md.version('taichi')}, numpy {np.__version__}, "
-            f"scipy {md.version('scipy')}, ppc-swarm {__version__}")
 
 
 def _violations(res: RunResult) -> dict[str, int]:
@@ -296,7 +280,8 @@ def _readme(scenario: str, overrides: dict, prob: Problem, eng: RunResult,
     L = [f"# {sc.name}: the paper's case reproduced" if scenario == "paper"
          else f"# {sc.name}: report", "",
          f"Made by `{cmd}` (every number below is computed by that command; {wall:.0f} s "
-         f"in all). Machine: {_machine()}.", "",
+         f"in all). Machine: {machine()}; scipy {versions()['scipy']}, ppc-swarm "
+         f"{__version__}.", "",
          f"Scenario `{sc.name}`: n = {prob.n} agents, l = {prob.l} edges, t ∈ [0, "
          f"{sc.run.t_end:g}] s, samples every {sc.run.sample_dt:g} s. Ids are 0-based "
          "(agent 0 is the paper's agent 1).", "",

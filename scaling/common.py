@@ -1,7 +1,6 @@
 """Shared by the benchmark scripts: output folder, machine description, HDF5 rows, bandwidth."""
 
 
-import os
 import time
 from pathlib import Path
 
@@ -13,22 +12,9 @@ OUT = ROOT / "results" / "scaling"
 
 def machine() -> str:
     """CPU model, cores, memory, versions, fast_math: the line every table starts with."""
-    import importlib.metadata as md
+    from engine.output import machine as describe
 
-    cpu = "unknown CPU"
-    mem = ""
-    try:
-        with open("/proc/cpuinfo") as fh:
-            cpu = next((line.split(":", 1)[1].strip() for line in fh
-                        if line.startswith("model name")), cpu)
-        with open("/proc/meminfo") as fh:
-            kb = int(next(line.split()[1] for line in fh if line.startswith("MemTotal")))
-            mem = f", {kb / 2**20:.0f} GiB"
-    except (OSError, StopIteration, ValueError):
-        pass
-    return (f"{cpu}, {len(os.sched_getaffinity(0))} cores{mem}; Python "
-            f"{'.'.join(map(str, __import__('sys').version_info[:3]))}, taichi "
-            f"{md.version('taichi')}, numpy {np.__version__}; fast_math=False")
+    return describe()
 
 
 def write_rows_h5(path: Path, rows: list[dict], attrs: dict, series: dict | None = None,

@@ -144,9 +144,10 @@ def _write(rows: list[dict], eig_rows: list[dict], eig_sizes: list[int]) -> int:
                      + f" | {slope:.2f} |")
     (OUT / "graphs.md").write_text("\n".join(lines) + "\n")
     (OUT / "graphs.json").write_text(json.dumps({"rows": rows, "eig": eig_rows}, indent=1))
-    from .common import machine, write_rows_h5
+    from .common import machine as machine_line
+    from .common import write_rows_h5
 
-    write_rows_h5(OUT / "graphs.h5", rows, {"machine": machine()})
+    write_rows_h5(OUT / "graphs.h5", rows, {"machine": machine_line()})
     write_rows_h5(OUT / "graphs.h5", eig_rows, {}, group="eig", mode="a")
     print("\n".join(lines))
     return 0

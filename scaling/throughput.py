@@ -102,32 +102,23 @@ def engine_one(family: str, n: int, precision: str, threads: int, repeats: int) 
     return row
 
 
-def span_engine(t_span: float) -> dict:
-    """The engine on the paper's case over ``t_span`` simulated seconds (no file)."""
+def span(backend: str, t_span: float) -> dict:
+    """One executor on the paper's case over ``t_span`` simulated seconds (no file)."""
     from engine.runner import simulate
 
     prob = _problem("paper", 4, {"run.t_end": t_span, "run.sample_dt": 0.1})
     t0 = time.perf_counter()
-    res = simulate(prob, "taichi")
+    res = simulate(prob, backend)
     wall = time.perf_counter() - t0
     st = res.stats
-    return {"kind": "span_engine", "t_span": t_span, "ok": res.ok, "steps": st.steps,
-            "step_s": st.step_s, "record_s": st.record_s, "compile_s": st.compile_s,
-            "init_s": st.init_s, "wall_s": wall,
-            "after_compile_s": wall - st.compile_s - st.init_s}
-
-
-def span_reference(t_span: float) -> dict:
-    """The adaptive scipy reference on the paper's case over ``t_span`` seconds."""
-    from engine.runner import simulate
-
-    prob = _problem("paper", 4, {"run.t_end": t_span, "run.sample_dt": 0.1})
-    t0 = time.perf_counter()
-    res = simulate(prob, "reference")
-    wall = time.perf_counter() - t0
-    st = res.stats
-    return {"kind": "span_reference", "t_span": t_span, "ok": res.ok, "steps": st.steps,
-            "nfev": st.nfev, "wall_s": wall, "method": st.method}
+    row = {"kind": f"span_{'engine' if backend == 'taichi' else 'reference'}",
+           "t_span": t_span, "ok": res.ok, "steps": st.steps, "wall_s": wall}
+    if backend == "taichi":
+        row.update(step_s=st.step_s, record_s=st.record_s, compile_s=st.compile_s,
+                   init_s=st.init_s, after_compile_s=wall - st.compile_s - st.init_s)
+    else:
+        row.update(nfev=st.nfev, method=st.method)
+    return row
 
 
 def baseline_one(family: str, n: int, repeats: int, budget_s: float) -> dict:
@@ -236,8 +227,7 @@ def main(argv: list[str] | None = None) -> int:
                                           float(args.baseline[1]))), flush=True)
         return 0
     if args.span:
-        fn = span_engine if args.span[0] == "taichi" else span_reference
-        print(json.dumps(fn(float(args.span[1]))), flush=True)
+        print(json.dumps(span(args.span[0], float(args.span[1]))), flush=True)
         return 0
     common = ["--sizes", *map(str, args.sizes), "--families", *args.families,
               "--bandwidth-mb", str(args.bandwidth_mb)]
