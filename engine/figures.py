@@ -123,6 +123,14 @@ def _legend(ax, many: bool = False) -> None:
         ax.legend(fontsize=7, ncol=2 if many else 1, loc="best")
 
 
+def _decorate(ax, s: Series, legend: bool = True, many: bool = False) -> None:
+    """What every time axis gets: a grid, the stop marker, and (optionally) a legend."""
+    ax.grid(alpha=0.3)
+    _mark_stop(ax, s)
+    if legend:
+        _legend(ax, many=many)
+
+
 def _agent_axes(fig_name: str, s: Series, element: str | tuple[str, ...],
                 ylabels: tuple[str, str], pick: Callable[..., np.ndarray], log: bool = False,
                 overlay: Callable | None = None):
@@ -149,9 +157,7 @@ def _agent_axes(fig_name: str, s: Series, element: str | tuple[str, ...],
         if log:
             ax.set_yscale("log")
         ax.set_ylabel(ylabels[k])
-        ax.grid(alpha=0.3)
-        _mark_stop(ax, s)
-        _legend(ax, many=s.lines and s.ids.size > 4)
+        _decorate(ax, s, many=s.lines and s.ids.size > 4)
     axes[-1].set_xlabel("time t (s)")
     _title(fig, fig_name, s)
     return fig
@@ -240,9 +246,7 @@ def fig3_edge_errors(s: Series):
             top = max(float(np.nanmax(np.abs(v[:, c]))) * 1.5, float(np.nanmax(-lo[:, c])))
             ax.set_ylim(-1.1 * float(np.nanmax(-lo[:, c])), top)
             ax.set_ylabel("ϖ (m²)")
-            ax.grid(alpha=0.3)
-            _mark_stop(ax, s)
-            _legend(ax)
+            _decorate(ax, s)
         for ax in axes.flat[k:]:
             ax.set_visible(False)
         for ax in axes[-1]:
@@ -276,9 +280,7 @@ def fig3_edge_errors(s: Series):
         ax.axhline(-1.0, color="k", ls="--", lw=0.8, label="funnel −h̲ ϱ")
         ax.set_ylabel("ϖ / (h̄ ϱ) above 0, ϖ / (h̲ ϱ) below")
         ax.set_xlabel("time t (s)")
-        ax.grid(alpha=0.3)
-        _mark_stop(ax, s)
-        _legend(ax)
+        _decorate(ax, s)
     _title(fig, "fig3_edge_errors", s)
     return fig
 
@@ -360,10 +362,7 @@ def fig8_observer_errors(s: Series):
             ax.set_yscale("log")
             ax.set_ylabel(f"|x̂_{k + 1} − x_{k + 1}| ({units[k]})")
             ax.set_title(f"joint {j + 1}", fontsize=8)
-            ax.grid(alpha=0.3)
-            _mark_stop(ax, s)
-            if k == 0 and j == 0:
-                _legend(ax, many=s.lines and s.ids.size > 4)
+            _decorate(ax, s, legend=k == 0 and j == 0, many=s.lines and s.ids.size > 4)
     for ax in axes[-1]:
         ax.set_xlabel("time t (s)")
     _title(fig, "fig8_observer_errors", s)
@@ -399,9 +398,7 @@ def summary(s: Series):
                     label=f"max |x̂_{k + 1} − x_{k + 1}| ({unit})")
     ax.set_ylabel("observer error")
     for ax in axes.flat:
-        ax.grid(alpha=0.3)
-        _mark_stop(ax, s)
-        _legend(ax)
+        _decorate(ax, s)
     for ax in axes[-1]:
         ax.set_xlabel("time t (s)")
     _title(fig, "summary", s)

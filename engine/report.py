@@ -204,9 +204,7 @@ def decisions(prob: Problem) -> list[str]:
 
 
 def _one(prob: Problem, backend: str, path: Path, keep: bool) -> RunResult:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if path.exists():
-        path.unlink()
+    path.parent.mkdir(parents=True, exist_ok=True)  # the writer truncates an old file
     return simulate(prob, backend, out=path, keep_frames=keep)
 
 

@@ -17,6 +17,18 @@ def machine() -> str:
     return describe()
 
 
+def pyplot():
+    """matplotlib.pyplot on the Agg backend, or None without matplotlib (tables only)."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    return plt
+
+
 def write_rows_h5(path: Path, rows: list[dict], attrs: dict, series: dict | None = None,
                   group: str = "rows", mode: str = "w") -> None:
     """Rows (dicts with the same keys, or a superset) as one dataset per column under

@@ -28,7 +28,7 @@ import time
 
 import numpy as np
 
-from .common import OUT, machine, write_rows_h5
+from .common import OUT, machine, pyplot, write_rows_h5
 
 
 def _settle(t: np.ndarray, x: np.ndarray, tol: float) -> float:
@@ -148,12 +148,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _plot(series: dict, rows: list[dict], path, tols: dict) -> None:
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
+    plt = pyplot()
+    if plt is None:
         return
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.2), sharex=True)
     keys = (("edge_err", "max edge error |d − Δ| (m)", "formation"),

@@ -39,7 +39,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import OUT, ROOT, machine, stream_bandwidth, write_rows_h5
+from .common import OUT, ROOT, machine, pyplot, stream_bandwidth, write_rows_h5
 
 
 def _problem(family: str, n: int, extra: dict | None = None):
@@ -275,19 +275,14 @@ def table(rows: list[dict], configs: list[tuple[str, int]], args, desc: str) -> 
     for fam, n in configs:
         def cell(prec: str, thr: int, fam: str = fam, n: int = n) -> str:
             r = _get(rows, kind="engine", family=fam, n=n, precision=prec, threads=thr)
-            if r is None and fam == "paper":
-                r = _get(rows, kind="engine", family=fam, precision=prec, threads=thr)
             return f"{r['median_ns']:.0f} ({r['min_ns']:.0f})" if r else "–"
 
-        e = _get(rows, kind="engine", family=fam, precision="f64", threads=2) if fam == \
-            "paper" else _get(rows, kind="engine", family=fam, n=n, precision="f64", threads=2)
-        b = _get(rows, kind="baseline", family=fam) if fam == "paper" else \
-            _get(rows, kind="baseline", family=fam, n=n)
+        e = _get(rows, kind="engine", family=fam, n=n, precision="f64", threads=2)
+        b = _get(rows, kind="baseline", family=fam, n=n)
         ratio = f"{b['median_ns'] / e['median_ns']:.1f}×" if b and e else "–"
+        base = f"{b['median_ns']:.0f}" if b else "not run"
         L.append(f"| {fam} | {n} | {cell('f64', 1)} | {cell('f64', 2)} | {cell('f32', 1)} | "
-                 f"{cell('f32', 2)} | {b['median_ns']:.0f} | {ratio} | " if b else
-                 f"| {fam} | {n} | {cell('f64', 1)} | {cell('f64', 2)} | {cell('f32', 1)} | "
-                 f"{cell('f32', 2)} | not run | – | ")
+                 f"{cell('f32', 2)} | {base} | {ratio} | ")
         L[-1] += (f"{e['mode']} | {e['engine_bytes'] / e['n']:.0f} | {e['rss_gb']:.2f} |"
                   if e else "– | – | – |")
     L += ["", "## Start-up, compile and bandwidth (per process)", "",
@@ -346,12 +341,8 @@ def table(rows: list[dict], configs: list[tuple[str, int]], args, desc: str) -> 
 
 def plot(rows: list[dict], configs: list[tuple[str, int]], path: Path, desc: str) -> None:
     """ns per agent-step against n, per family and configuration (log-log)."""
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
+    plt = pyplot()
+    if plt is None:
         return
     fams = list(dict.fromkeys(f for f, _ in configs if f != "paper"))
     fig, axes = plt.subplots(1, max(1, len(fams)), figsize=(5 * max(1, len(fams)), 4.3),

@@ -42,7 +42,8 @@ SIG_KINDS = {"general": 0, "linear": 1, "three_quarter": 2, "half": 3}
 
 def sig_kind(a: float) -> int:
     """`SIG_KINDS` code of the observer exponent a."""
-    return {1.0: 1, 0.75: 2, 0.5: 3}.get(float(a), 0)
+    exponents = {1.0: "linear", 0.75: "three_quarter", 0.5: "half"}
+    return SIG_KINDS[exponents.get(float(a), "general")]
 
 # Layout of `status` (int32).
 S_FLAGS, S_STEP, S_EDGE, S_JOINT, S_AGENT, S_STAGE = 0, 1, 2, 3, 4, 5
