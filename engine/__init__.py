@@ -1,20 +1,30 @@
 """ppc-swarm: swarms of two-link arms under modular prescribed-performance formation control.
 
-Shi, Han, Zhang & Zhang, Electronics 2025, 14(9), 1783; the model is ``shared/SPEC.md``.
+Shi, Han, Zhang & Zhang, Electronics 2025, 14(9), 1783; the model is docs/model.md.
 
-Public API::
+Public API (each ``ppc-swarm`` command is one of these calls)::
 
     sc = load_scenario("paper", {"run.t_end": 5.0})   # or a path to a TOML file
     prob = build_problem(sc)                           # every check, before compute
     result = simulate(prob, backend="taichi", out="run.h5")
+    val = validate(prob)                               # both executors, compared
+    plan, result = resume("run.h5", t_end=40.0)        # continue from the checkpoint
+    check = check_graph(sc)                            # the full rigidity certificate
     run = open_run("run.h5")                           # read it back
 """
 
 __version__ = "0.1.0"
 
-from .errors import EngineError, ScenarioError, SimulationError
+from .config import Scenario, load_scenario
+from .errors import (
+    EngineError,
+    MissingExtraError,
+    PPCSwarmError,
+    RunFileError,
+    ScenarioError,
+    SimulationError,
+)
 from .problem import Problem, build_problem
-from .scenario import Scenario, load_scenario
 
 
 def simulate(*args, **kwargs):
@@ -24,22 +34,49 @@ def simulate(*args, **kwargs):
     return _simulate(*args, **kwargs)
 
 
+def resume(*args, **kwargs):
+    """See `engine.runner.resume`."""
+    from .runner import resume as _resume
+
+    return _resume(*args, **kwargs)
+
+
+def validate(*args, **kwargs):
+    """See `engine.analysis.compare.validate`."""
+    from .analysis.compare import validate as _validate
+
+    return _validate(*args, **kwargs)
+
+
+def check_graph(*args, **kwargs):
+    """See `engine.certify.check_graph`."""
+    from .certify import check_graph as _check_graph
+
+    return _check_graph(*args, **kwargs)
+
+
 def open_run(path):
-    """See `engine.reader.open_run`."""
-    from .reader import open_run as _open_run
+    """See `engine.io.reader.open_run`."""
+    from .io.reader import open_run as _open_run
 
     return _open_run(path)
 
 
 __all__ = [
     "EngineError",
+    "MissingExtraError",
+    "PPCSwarmError",
     "Problem",
+    "RunFileError",
     "Scenario",
     "ScenarioError",
     "SimulationError",
     "__version__",
     "build_problem",
+    "check_graph",
     "load_scenario",
     "open_run",
+    "resume",
     "simulate",
+    "validate",
 ]

@@ -1,12 +1,15 @@
-"""The two kinds of failure a run can meet.
+"""Every error a user can cause, under one base class that carries the CLI's exit code.
 
-`ScenarioError` is a user error found before any compute starts (bad key, type, value,
-shape, or a scenario that violates a constraint of the model). The CLI prints it as one
-line and exits with status 2.
+- `ScenarioError` (exit 2): bad input found before any compute starts (bad key, type,
+  value, shape, or a scenario that violates a constraint of the model).
+- `RunFileError` (exit 2): a run file that cannot be read, resumed or written as asked.
+- `EngineError` (exit 2): the engine cannot honour a request in this process.
+- `MissingExtraError` (exit 2): an optional dependency is not installed.
+- `SimulationError` (exit 3): a numerical failure during a run (a funnel crossed, a
+  non-finite state, a failed solve), with the simulated time and the culprit; the output
+  written so far stays readable and its ``status`` names the failure.
 
-`SimulationError` is a numerical failure during a run (a funnel crossed, a non-finite
-state, a failed solve). It carries the simulated time and what failed; the output written
-so far stays readable and its ``status`` attribute names the failure.
+The CLI prints any `PPCSwarmError` as one line and exits with its ``exit_code``.
 """
 
 from __future__ import annotations
@@ -14,7 +17,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 
-class ScenarioError(ValueError):
+class PPCSwarmError(Exception):
+    """Base of every error a user can cause; ``exit_code`` is the CLI's exit status."""
+
+    exit_code = 2
+
+
+class ScenarioError(PPCSwarmError, ValueError):
     """Invalid input: names the key (or option), the value and what is allowed."""
 
     def __init__(self, key: str, value: object, expected: str) -> None:
@@ -24,8 +33,31 @@ class ScenarioError(ValueError):
         super().__init__(f"{key} = {_show(value)}: {expected}")
 
 
-class EngineError(RuntimeError):
+class EngineError(PPCSwarmError, RuntimeError):
     """The engine cannot honour a request in this process (e.g. precision after init)."""
+
+
+class RunFileError(PPCSwarmError, ValueError):
+    """A run file that cannot be opened, resumed or written as asked (names the path)."""
+
+
+class MissingExtraError(PPCSwarmError, ImportError):
+    """An optional dependency is missing; names it and the extra that installs it."""
+
+    def __init__(self, module: str, extra: str, purpose: str) -> None:
+        self.module, self.extra = module, extra
+        super().__init__(f"{purpose} needs {module}, which is not installed: "
+                         f"pip install 'ppc-swarm[{extra}]'")
+
+
+def require(module: str, extra: str, purpose: str):
+    """Import ``module`` or raise `MissingExtraError` naming the extra that provides it."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError:
+        raise MissingExtraError(module, extra, purpose) from None
 
 
 @dataclass
@@ -52,8 +84,10 @@ class Failure:
         return f"{self.kind}{loc} at t = {self.time:.6g} s{extra}"
 
 
-class SimulationError(RuntimeError):
+class SimulationError(PPCSwarmError, RuntimeError):
     """A run stopped on a numerical failure; ``failure`` says when and where."""
+
+    exit_code = 3
 
     def __init__(self, failure: Failure) -> None:
         self.failure = failure

@@ -1,6 +1,8 @@
 """A `Frame` is one recorded sample of a run; both executors yield them on the sample grid.
 
-Every array is plain numpy in float64 (an f32 engine's frames are widened on copy).
+Every array is plain numpy in float64 (an f32 engine's frames are widened on copy). This
+module is the interface between the executors and everything downstream (metrics,
+writer, comparisons): none of those knows which executor produced a frame.
 """
 
 from __future__ import annotations
@@ -10,6 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .problem import Problem
+
+#: The integration state of each agent, [n, 2] per name: φ, q, q̇ and x̂_1, x̂_2, x̂_3
+#: (docs/model.md §7). A resumable executor's `state()` and a checkpoint use these names.
+STATE_NAMES = ("phi", "q", "dq", "xh1", "xh2", "xh3")
 
 
 @dataclass(frozen=True)
@@ -34,7 +40,7 @@ class Frame:
 
     def edge_bounds(self, prob: Problem) -> tuple[np.ndarray, np.ndarray]:
         """Funnel bounds of ϖ at this instant: (−h̲ ϱ_ij, h̄ ϱ_ij), each [l] (m²)."""
-        return -prob.h_lo * self.rho_gen, prob.h_hi * self.rho_gen
+        return -prob.edges.h_lo * self.rho_gen, prob.edges.h_hi * self.rho_gen
 
     def observer_error(self) -> np.ndarray:
         """[n, 3, 2] x̂_k − x_k with x = (q, q̇, x_3)."""

@@ -1,7 +1,8 @@
 """Run a `Problem` on an executor, streaming frames to metrics and (optionally) HDF5.
 
 Executors never touch files and the writer never knows which executor produced a frame:
-this module is the only place where the two meet.
+this module is the only place where the two meet. `simulate` starts a run; `resume`
+continues a run file from its last checkpoint.
 """
 
 from __future__ import annotations
@@ -12,10 +13,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import Failure, SimulationError
+from .analysis.metrics import Metrics, MetricsAccumulator
+from .errors import Failure, RunFileError, ScenarioError, SimulationError
+from .executors import RunStats, executor_class
 from .frames import Frame
-from .metrics import Metrics, MetricsAccumulator
-from .problem import Problem
+from .problem import Problem, build_problem
 
 
 @dataclass
@@ -25,7 +27,7 @@ class RunResult:
     problem: Problem
     backend: str
     metrics: Metrics
-    stats: object  #: `SolverStats` (reference) or `EngineStats` (taichi)
+    stats: RunStats  #: the executor's timings (`SolverStats` or `EngineStats`)
     wall_s: float  #: whole run, set-up and writing included (s)
     failure: Failure | None = None
     frames: list[Frame] | None = field(default=None, repr=False)
@@ -37,67 +39,51 @@ class RunResult:
         return self.failure is None
 
 
-def new_stats(backend: str) -> object:
-    """An empty stats object of ``backend``."""
-    if backend == "reference":
-        from .reference import SolverStats
-
-        return SolverStats()
-    from .kernels.executor import EngineStats
-
-    return EngineStats()
-
-
 def simulate(prob: Problem, backend: str | None = None, out: str | Path | None = None,
              keep_frames: bool = False, resume: tuple | None = None) -> RunResult:
     """Run ``prob`` on ``backend`` (default: the scenario's ``run.backend``).
 
-    ``resume`` is ``H5MDWriter.reopen(...)``'s (writer, checkpoint): the run continues from
-    the checkpoint into that file. A numerical failure does not raise: it ends the run, is
-    written to the file's ``status`` and is returned in ``RunResult.failure`` with the
-    frames so far.
+    The executor checks the problem first (`Executor.check`), before any file is touched.
+    ``resume`` is ``H5MDWriter.reopen(...)``'s (writer, checkpoint): the run continues
+    from the checkpoint into that file (use `resume` for a file). A numerical failure does
+    not raise: it ends the run, is written to the file's ``status`` and is returned in
+    ``RunResult.failure`` with the frames so far.
     """
-    backend = backend or prob.scenario.run.backend
-    stats = new_stats(backend)
+    backend = backend or prob.run.backend
+    cls = executor_class(backend)
+    cls.check(prob)
     acc = MetricsAccumulator(prob)
     frames: list[Frame] | None = [] if keep_frames else None
-    every = prob.scenario.record.checkpoint_every
-    writer, start_step, state = None, 0, None
+    every = prob.record.checkpoint_every
+    writer, start = None, None
     if resume is not None:
         writer, point = resume
-        start_step, state = point["step"], point["state"]
+        if point["state"] is not None:
+            start = (point["step"], point["state"])
         if point["metrics"] is not None:
             acc.restore(point["metrics"], point["times"])
         out = writer.path
     elif out is not None:
-        from .output import H5MDWriter
+        from .io.writer import H5MDWriter
 
         writer = H5MDWriter(out, prob, backend)
     if writer is not None:
-        from .output import BackgroundWriter
+        from .io.writer import BackgroundWriter
 
         writer = BackgroundWriter(writer)
-    engine = None
-    if backend == "taichi":
-        from .kernels.executor import TaichiRun
-
-        engine = TaichiRun(prob, stats, start=(start_step, state) if state is not None else None)
-        source = engine.frames()
-    else:
-        from .reference import simulate_reference
-
-        source = simulate_reference(prob, stats)
-    last_mark = _mark(start_step * prob.dt, every)
+    executor = cls(prob, start=start)
+    checkpoints = writer is not None and cls.resumable and every > 0
+    last_mark = _mark((start[0] if start else 0) * prob.time.dt, every)
     failure = None
-    start = time.perf_counter()
+    begin = time.perf_counter()
     try:
-        for frame in source:
+        for frame in executor.frames():
             summary = acc.add(frame)
             if writer is not None:
                 writer.append(frame, summary)
                 mark = _mark(frame.time, every)
-                if engine is not None and mark > last_mark:
-                    writer.checkpoint(frame.step, frame.time, engine.state(), acc.state())
+                if checkpoints and mark > last_mark:
+                    writer.checkpoint(frame.step, frame.time, executor.state(), acc.state())
                     last_mark = mark
             if frames is not None:
                 frames.append(frame)
@@ -107,27 +93,78 @@ def simulate(prob: Problem, backend: str | None = None, out: str | Path | None =
         if writer is not None:
             writer.close(f"error: {type(exc).__name__}: {exc}", acc.result())
         raise
-    wall = time.perf_counter() - start
+    wall = time.perf_counter() - begin
     metrics = acc.result()
     if writer is not None:
-        if engine is not None and every > 0 and failure is None:
-            last = prob.sample_steps[-1]  # a final checkpoint lets `resume --t-end` extend
-            writer.checkpoint(int(last), float(last * prob.dt), engine.state(), acc.state())
+        if checkpoints and failure is None:
+            last = prob.time.sample_steps[-1]  # a final checkpoint lets `resume --t-end` extend
+            writer.checkpoint(int(last), float(last * prob.time.dt), executor.state(),
+                              acc.state())
         status = "complete" if failure is None else f"failed: {failure.describe()}"
-        writer.close(status, metrics, {"wall_s": wall, **_stats_attrs(stats)})
-    return RunResult(prob, backend, metrics, stats, wall, failure, frames,
+        writer.close(status, metrics, {"wall_s": wall, **executor.stats.as_attrs()})
+    return RunResult(prob, backend, metrics, executor.stats, wall, failure, frames,
                      Path(out) if out is not None else None)
 
 
-def _stats_attrs(stats: object) -> dict[str, float]:
-    """Executor timings as ``stats_*`` attributes of /parameters (numbers only)."""
-    out: dict[str, float] = {}
-    for key, value in vars(stats).items():
-        if isinstance(value, int | float) and not isinstance(value, bool):
-            out[f"stats_{key}"] = float(value)
-    if hasattr(stats, "ns_per_agent_step"):
-        out["stats_ns_per_agent_step"] = float(stats.ns_per_agent_step)
-    return out
+@dataclass(frozen=True)
+class ResumePlan:
+    """What `resume` found in a run file before continuing it."""
+
+    path: Path
+    status: str  #: the file's status before resuming
+    samples: int  #: samples in the file
+    t_end: float  #: horizon of the resumed run (s)
+    complete: bool  #: nothing to do: the file already reaches t_end
+
+
+def resume(path: str | Path, t_end: float | None = None,
+           announce=None) -> tuple[ResumePlan, RunResult | None]:
+    """Continue the run file ``path`` from its last checkpoint, into the same file.
+
+    ``t_end`` extends the horizon (default: the file's own). Refuses, with `RunFileError`,
+    a file whose executor cannot resume, a failed run, a file written before format
+    version 1, and a checkpoint off the new sample grid. ``announce(plan, point)`` is
+    called just before the run continues. Returns the plan and the run's result (None when
+    the file was already complete).
+    """
+    from .io.layout import FORMAT_VERSION
+    from .io.reader import open_run
+    from .io.writer import H5MDWriter
+
+    path = Path(path)
+    with open_run(path) as run:
+        sc, status, backend = run.scenario, run.status, str(run.attrs.get("backend"))
+        n_file, samples, ck = int(run.attrs["n"]), len(run.times), run.checkpoint
+        version = run.format_version
+    if not executor_class(backend).resumable:
+        raise RunFileError(f"{path}: written by the {backend} backend, which cannot resume "
+                           "bit for bit (rerun it)")
+    if version != FORMAT_VERSION:
+        raise RunFileError(f"{path}: format version {version}; resume needs version "
+                           f"{FORMAT_VERSION} (rerun it with this ppc-swarm)")
+    horizon = sc.run.t_end if t_end is None else t_end
+    plan = ResumePlan(path, status, samples, horizon,
+                      complete=status == "complete" and horizon <= sc.run.t_end)
+    if plan.complete:
+        return plan, None
+    if status.startswith("failed"):
+        raise RunFileError(f"{path}: the run {status}; resuming would fail the same way")
+    from .config.validation import with_overrides
+
+    try:
+        prob = build_problem(with_overrides(sc, {"run.t_end": horizon}))
+    except ScenarioError as exc:
+        raise ScenarioError(f"--t-end ({exc.key})", exc.value, exc.expected) from None
+    if prob.n != n_file:
+        raise RunFileError(f"{path}: n = {n_file} in the file, {prob.n} rebuilt")
+    if ck is not None and ck["step"] not in set(prob.time.sample_steps.tolist()):
+        raise RunFileError(f"{path}: checkpoint at step {ck['step']} is not on the sample "
+                           f"grid of t_end = {horizon:g}")
+    executor_class(backend).check(prob)
+    writer, point = H5MDWriter.reopen(path, prob, backend)
+    if announce is not None:
+        announce(plan, point)
+    return plan, simulate(prob, backend=backend, resume=(writer, point))
 
 
 def _mark(t: float, every: float) -> int:

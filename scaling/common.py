@@ -12,7 +12,7 @@ OUT = ROOT / "results" / "scaling"
 
 def machine() -> str:
     """CPU model, cores, memory, versions, fast_math: the line every table starts with."""
-    from engine.output import machine as describe
+    from engine.io.provenance import machine as describe
 
     return describe()
 
@@ -91,7 +91,7 @@ def stream_bandwidth(threads: int, mb: int = 256, repeats: int = 10) -> dict[str
         np.add(x, y, out=z)  # numpy's own triad-like pass, one thread
         nbest = min(nbest, time.perf_counter() - t0)
     # a triad moves 4 arrays' worth: reads b and c, and a is read (write-allocate) and
-    # written back, as `engine.kernels.layout.traffic_per_step` counts writes
+    # written back, as `engine.executors.taichi.layout.traffic_per_step` counts writes
     taichi_gb = 4 * n * 8 / best / 1e9
     numpy_gb = 4 * n * 8 / nbest / 1e9
     return {"triad_gb_s": taichi_gb, "numpy_add_gb_s": numpy_gb,

@@ -31,55 +31,46 @@ import numpy as np
 from .common import OUT, machine, pyplot, write_rows_h5
 
 
-def _settle(t: np.ndarray, x: np.ndarray, tol: float) -> float:
-    """First time after which x stays below tol to the end (NaN if it ends above)."""
-    above = np.nonzero(~(x < tol))[0]
-    if above.size == 0:
-        return float(t[0])
-    if above[-1] == t.size - 1:
-        return float("nan")
-    return float(t[above[-1] + 1])
-
-
 def one(family: str, n: int, t_end: float, dt: float, sample_dt: float, tols: dict) -> dict:
     """Run one family at size n and reduce every sample; returns the row and series."""
     from engine import build_problem, load_scenario
+    from engine.analysis.metrics import settle_time
     from engine.errors import SimulationError
-    from engine.kernels.executor import TaichiRun
+    from engine.executors.taichi.executor import TaichiExecutor
+    from engine.model.generator import generator_margin
 
     ov = {"graph.n": n, "run.t_end": t_end, "run.dt": dt, "run.sample_dt": sample_dt,
           "graph.certify_limit": 200_000}
     t0 = time.perf_counter()
     prob = build_problem(load_scenario(family, ov))
     build_s = time.perf_counter() - t0
-    run = TaichiRun(prob)
+    run = TaichiExecutor(prob)
     series = {k: [] for k in ("t", "edge_err", "surface", "tracking", "gen_margin",
                               "trk_margin")}
     status = "complete"
     t0 = time.perf_counter()
     try:
         for f in run.frames():
-            lam = f.edge_varpi / f.rho_gen
             series["t"].append(f.time)
-            series["edge_err"].append(float(np.abs(f.edge_dist - prob.delta).max()))
+            series["edge_err"].append(float(np.abs(f.edge_dist - prob.edges.delta).max()))
             series["surface"].append(float(np.abs(f.s).max()))
             series["tracking"].append(float(np.abs(f.q - f.phi).max()))
-            series["gen_margin"].append(float(np.minimum((lam + prob.h_lo) / prob.h_lo,
-                                                         (prob.h_hi - lam) / prob.h_hi).min()))
+            margin = generator_margin(f.edge_varpi / f.rho_gen, prob.edges)
+            series["gen_margin"].append(float(margin.min()))
             series["trk_margin"].append(float((1 - np.abs(f.s) / f.rho).min()))
     except SimulationError as exc:
         status = f"failed: {exc.failure.describe()}"
     wall = time.perf_counter() - t0
     s = {k: np.asarray(v) for k, v in series.items()}
     cert = prob.certificate
-    row = {"family": family, "n": prob.n, "l": prob.l, "t_end": t_end, "dt": prob.dt,
+    row = {"family": family, "n": prob.n, "l": prob.l, "t_end": t_end, "dt": prob.time.dt,
            "status": status, "build_s": build_s, "wall_s": wall,
            "ns_per_agent_step": run.stats.ns_per_agent_step,
            "lambda_min_rrt": float(cert.min_eig_rrt) if cert is not None and
            cert.min_eig_rrt is not None else float("nan"),
-           "formation_settle": _settle(s["t"], s["edge_err"], tols["formation"]),
-           "surface_settle": _settle(s["t"], s["surface"], tols["surface"]),
-           "tracking_settle": _settle(s["t"], s["tracking"], tols["tracking"]),
+           "formation_settle": settle_time(s["t"], s["edge_err"], tols["formation"]),
+           "surface_settle": settle_time(s["t"], s["surface"], tols["surface"]),
+           "tracking_settle": settle_time(s["t"], s["tracking"], tols["tracking"]),
            "edge_err_final": float(s["edge_err"][-1]),
            "surface_final": float(s["surface"][-1]),
            "tracking_final": float(s["tracking"][-1]),

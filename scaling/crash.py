@@ -22,12 +22,30 @@ import tempfile
 import time
 from pathlib import Path
 
+import h5py
+
 from engine import open_run
-from engine.reader import RunFileError
-from tests.test_crash import RUN, series
+from engine.errors import RunFileError
+
+#: The crash run: the paper case over 4 s, a checkpoint every 0.5 s, a flush per frame (the
+#: tiny buffer), so that a kill can land between any two frames.
+RUN = ["paper", "--t-end", "4", "--sample-dt", "0.01", "--checkpoint-every", "0.5",
+       "--set", "record.buffer_mb=0.002"]
 
 
-def _samples(path: Path) -> int:
+def series(path: str | Path, k: int | None = None) -> dict[str, bytes]:
+    """Bytes of every time-series dataset (value, step, time) in a file, its first k samples
+    (all when k is None)."""
+    out = {}
+    with h5py.File(path, "r", swmr=True) as f:
+        f.visititems(lambda name, obj: out.__setitem__(name, obj[:k].tobytes())
+                     if isinstance(obj, h5py.Dataset) and name.split("/")[-1] in
+                     ("value", "step", "time") and not name.startswith("checkpoint") else None)
+    return out
+
+
+def samples(path: str | Path) -> int:
+    """Samples a (possibly live or cut) run file holds; 0 when it cannot be read yet."""
     try:
         with open_run(path) as run:
             return len(run.times)
@@ -53,7 +71,7 @@ def main(argv: list[str] | None = None) -> int:
             target = rng.randint(1, 400)
             proc = subprocess.Popen([*engine, "run", *RUN, "--out", str(path)],
                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-            while _samples(path) < target and proc.poll() is None:
+            while samples(path) < target and proc.poll() is None:
                 time.sleep(0.001)
             time.sleep(rng.uniform(0, 0.02))
             os.kill(proc.pid, signal.SIGKILL)

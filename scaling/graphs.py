@@ -27,8 +27,9 @@ OUT = Path(__file__).resolve().parent.parent / "results" / "scaling"
 
 def measure(family: str, n: int, eigen: bool, pebble: bool) -> dict:
     """Build and certify one graph in this process."""
-    from engine.families import build_family
-    from engine.graphs import pebble_game, smallest_eigenvalue_rrt
+    from engine.graph.families import build_family
+    from engine.graph.pebble import pebble_game
+    from engine.graph.rigidity import smallest_eigenvalue_rrt
 
     row: dict = {"family": family, "n": n}
     t0 = time.perf_counter()

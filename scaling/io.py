@@ -20,17 +20,18 @@ from dataclasses import replace
 from pathlib import Path
 
 from engine import build_problem, load_scenario, model
+from engine.analysis.metrics import MetricsAccumulator
+from engine.config import with_overrides
+from engine.executors.reference import frame_at
 from engine.frames import Frame
-from engine.metrics import MetricsAccumulator
-from engine.output import H5MDWriter
-from engine.reference import frame_at
+from engine.io.writer import H5MDWriter
 
 OUT = Path(__file__).resolve().parent.parent / "results" / "scaling"
 
 
 def frames_for(prob, count: int) -> list[Frame]:
     """``count`` distinct frames: the initial closed loop, shifted by k·1e-3 per frame."""
-    y0 = model.pack(prob.phi0, prob.q0, prob.dq0, prob.xhat0)
+    y0 = model.pack(prob.initial.phi, prob.initial.q, prob.initial.dq, prob.initial.xhat)
     base = frame_at(prob, 0, 0.0, y0)
     out = []
     for k in range(count):
@@ -38,7 +39,7 @@ def frames_for(prob, count: int) -> list[Frame]:
         fields = {name: getattr(base, name) + shift for name in
                   ("phi", "sigma", "q", "dq", "xhat", "x3", "s", "rho", "u", "tau",
                    "edge_dist", "edge_varpi")}
-        out.append(replace(base, step=k, time=k * prob.dt, **fields))
+        out.append(replace(base, step=k, time=k * prob.time.dt, **fields))
     return out
 
 
@@ -57,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
     for n, count in zip(args.sizes, args.frames, strict=True):
         base = load_scenario("sheet", {"graph.n": n, "graph.certify_limit": 0})
         for comp in ("none", "lzf", "gzip"):
-            sc = base.with_overrides({"record.compression": comp, "record.gzip_level": 1,
+            sc = with_overrides(base, {"record.compression": comp, "record.gzip_level": 1,
                                       "record.buffer_mb": 64.0})
             prob = build_problem(sc)
             frames = frames_for(prob, count)

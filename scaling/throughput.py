@@ -19,7 +19,7 @@ seconds against the engine's wall time over the same span.
 
 Cost growth: the exponent of a least-squares fit log(time per step) = p log n + c over
 n ≥ 10⁴ (parallel kernels), per family. Memory: the engine's ndarray bytes per agent
-(`engine.kernels.layout.nbytes`) and the process's resident set after warm-up.
+(`engine.executors.taichi.layout.nbytes`) and the process's resident set after warm-up.
 Memory bound: `layout.traffic_per_step` bytes per agent-step (nothing cached) divided by
 the measured bandwidth (the better of a Taichi triad with the engine's threads and numpy's
 one-thread add, writes counted twice) gives the floor a step cannot beat on this machine.
@@ -60,32 +60,31 @@ def _rss_gb() -> float:
 
 def engine_one(family: str, n: int, precision: str, threads: int, repeats: int) -> dict:
     """Time the engine in this process (Taichi initialised with precision and threads)."""
-    import taichi as ti
 
-    from engine.kernels.executor import TaichiRun
-    from engine.kernels.layout import nbytes, traffic_per_step
+    from engine.executors.taichi.executor import TaichiExecutor
+    from engine.executors.taichi.layout import nbytes, traffic_per_step
 
     t0 = time.perf_counter()
     prob = _problem(family, n, {"run.precision": precision, "run.threads": threads})
     build_s = time.perf_counter() - t0
-    run = TaichiRun(prob)
-    run._warm_up()
+    run = TaichiExecutor(prob)
+    run.warm_up()
     compile_s = run.stats.compile_s
     k = 0
-    run._advance(k, 2)  # warm-up steps; the state keeps advancing (t stays small)
-    ti.sync()
+    run.advance(k, 2)  # warm-up steps; the state keeps advancing (t stays small)
+    run.sync()
     k += 2
     t0 = time.perf_counter()
-    run._advance(k, 1)
-    ti.sync()
+    run.advance(k, 1)
+    run.sync()
     k += 1
     per_step = max(time.perf_counter() - t0, 1e-7)
     block = max(1, int(0.2 / per_step) + 1)
     samples = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        run._advance(k, block)
-        ti.sync()
+        run.advance(k, block)
+        run.sync()
         samples.append((time.perf_counter() - t0) / (block * prob.n) * 1e9)
         k += block
     status = run.arrays.status.to_numpy()
@@ -126,8 +125,8 @@ def baseline_one(family: str, n: int, repeats: int, budget_s: float) -> dict:
     from engine import model
 
     prob = _problem(family, n)
-    y = model.pack(prob.phi0, prob.q0, prob.dq0, prob.xhat0)
-    dt = prob.dt
+    y = model.pack(prob.initial.phi, prob.initial.q, prob.initial.dq, prob.initial.xhat)
+    dt = prob.time.dt
 
     def step(t: float, y: np.ndarray) -> np.ndarray:
         k1 = model.rhs(t, y, prob)
@@ -210,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.engine:
         precision, threads, repeats = args.engine[0], int(args.engine[1]), int(args.engine[2])
         t0 = time.perf_counter()
-        from engine.kernels.runtime import ensure_runtime
+        from engine.executors.taichi.runtime import ensure_runtime
 
         info = ensure_runtime(precision, threads)
         print(json.dumps({"kind": "init", "precision": precision, "threads": threads,

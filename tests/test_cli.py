@@ -7,7 +7,7 @@ import tomllib
 import pytest
 
 from engine.cli import main
-from engine.scenario import load_scenario, scenario_from_dict
+from engine.config import load_scenario, scenario_from_dict
 
 from .conftest import run_cli
 

@@ -19,23 +19,11 @@ import pytest
 
 from engine import open_run
 from engine.cli import main
-from engine.reader import RunFileError
+from engine.io.reader import RunFileError
+from scaling.crash import RUN, series
+from scaling.crash import samples as _samples
 
 from .conftest import run_cli
-
-RUN = ["paper", "--t-end", "4", "--sample-dt", "0.01", "--checkpoint-every", "0.5",
-       "--set", "record.buffer_mb=0.002"]
-
-
-def series(path, k: int | None = None) -> dict[str, bytes]:
-    """Bytes of every time-series dataset (value, step, time) in a file, its first k samples
-    (all when k is None)."""
-    out = {}
-    with h5py.File(path, "r", swmr=True) as f:
-        f.visititems(lambda name, obj: out.__setitem__(name, obj[:k].tobytes())
-                     if isinstance(obj, h5py.Dataset) and name.split("/")[-1] in
-                     ("value", "step", "time") and not name.startswith("checkpoint") else None)
-    return out
 
 
 @pytest.fixture(scope="module")
@@ -43,14 +31,6 @@ def uninterrupted(tmp_path_factory):
     path = tmp_path_factory.mktemp("crash") / "full.h5"
     run_cli("run", *RUN, "--out", str(path), check=True)
     return path
-
-
-def _samples(path) -> int:
-    try:
-        with open_run(path) as run:
-            return len(run.times)
-    except (RunFileError, OSError, KeyError):
-        return 0
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])

@@ -9,7 +9,7 @@ from __future__ import annotations
 import h5py
 import numpy as np
 
-from engine.scenario import load_scenario
+from engine.config import load_scenario
 
 from .conftest import run_cli
 

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from engine import ScenarioError, build_problem, load_scenario
+from engine.analysis.compare import compare
 from engine.errors import SimulationError
-from engine.kernels.executor import TaichiRun
+from engine.executors.taichi.executor import TaichiExecutor
 from engine.runner import simulate
-from engine.validate import compare
 
 from .conftest import VARIANTS, paper_problem
 
@@ -40,8 +40,8 @@ def test_engine_holds_every_funnel_over_the_paper_horizon():
     assert len(result.frames) == 2001
     for f in result.frames:
         lam = f.edge_varpi / f.rho_gen
-        assert np.all(lam > -prob.h_lo) and np.all(lam < prob.h_hi)
-        assert np.all(f.edge_dist > prob.r_edge) and np.all(f.edge_dist < prob.R_edge)
+        assert np.all(lam > -prob.edges.h_lo) and np.all(lam < prob.edges.h_hi)
+        assert np.all(f.edge_dist > prob.edges.r) and np.all(f.edge_dist < prob.edges.R)
         assert np.all(np.abs(f.s) < f.rho)
     assert result.metrics.generator_margin > 0 and result.metrics.tracking_margin > 0
 
@@ -82,7 +82,7 @@ def test_tracking_funnel_crossing_stops_with_time_agent_and_joint():
 @pytest.mark.parametrize("mode", ["serial", "parallel"])
 def test_injected_nan_stops_with_the_agent(mode):
     prob = paper_problem({"run.engine_mode": mode}, t_end=1.0, sample_dt=0.1)
-    run = TaichiRun(prob)
+    run = TaichiExecutor(prob)
     frames = []
     with pytest.raises(SimulationError) as info:
         for frame in run.frames():
@@ -100,7 +100,7 @@ def test_injected_nan_stops_with_the_agent(mode):
 @pytest.mark.parametrize("mode", ["serial", "parallel"])
 def test_agent_moved_out_of_its_edge_funnel_stops_with_the_edge(mode):
     prob = paper_problem({"run.engine_mode": mode}, t_end=1.0, sample_dt=0.1)
-    run = TaichiRun(prob)
+    run = TaichiExecutor(prob)
     with pytest.raises(SimulationError) as info:
         for k, _frame in enumerate(run.frames()):
             if k == 1:
@@ -114,9 +114,9 @@ def test_agent_moved_out_of_its_edge_funnel_stops_with_the_edge(mode):
 
 def test_dt_too_large_is_refused_before_the_run_and_auto_picks_a_stable_one():
     with pytest.raises(ScenarioError) as info:
-        build_problem(load_scenario("paper", {"run.dt": 6e-4}))
+        simulate(build_problem(load_scenario("paper", {"run.dt": 1e-3})), backend="taichi")
     msg = str(info.value)
     assert "run.dt" in msg and "2.785" in msg and "tracking funnel" in msg
     prob = build_problem(load_scenario("paper", {"run.dt": "auto", "run.t_end": 2.0}))
-    assert prob.dt < prob.stiffness.dt_max
+    assert prob.time.dt < prob.stiffness.rk4_dt_max
     assert simulate(prob, backend="taichi").ok

@@ -10,8 +10,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from engine import ScenarioError, build_problem, load_scenario
-from engine.families import MIN_ASPECT, build_family, triangle_aspect
-from engine.graphs import certify, pebble_game, rigidity_matrix, smallest_eigenvalue_rrt
+from engine.graph.certificate import certify
+from engine.graph.families import MIN_ASPECT, build_family, triangle_aspect
+from engine.graph.pebble import pebble_game
+from engine.graph.rigidity import rigidity_matrix, smallest_eigenvalue_rrt
 
 FAMILIES = ("strip", "sheet", "random")
 MAX_DEGREE = {"strip": 4, "sheet": 7, "random": 8}
@@ -102,29 +104,32 @@ def test_family_scenarios_satisfy_every_initial_constraint(family, n):
     prob = build_problem(load_scenario(family, {"graph.n": n, "run.seed": 5}))
     cert = prob.certificate
     assert cert.edge_count_ok and cert.laman.minimally_rigid and cert.infinitesimally_rigid
-    d0 = np.linalg.norm(prob.phi0[prob.edges[:, 0]] - prob.phi0[prob.edges[:, 1]], axis=1)
-    assert np.all(d0 > prob.r_edge) and np.all(d0 < prob.R_edge)
-    assert np.all(np.abs(prob.phi0 - prob.target - 0) <= 0.1 + 1e-12)  # bounded perturbation
-    assert np.all(np.abs(prob.q0 - prob.phi0) <= 0.1 + 1e-12)  # bounded arm offset
-    np.testing.assert_array_equal(prob.v_weight, 1.0)  # broadcast mode
+    i, j = prob.edges.ends.T
+    d0 = np.linalg.norm(prob.initial.phi[i] - prob.initial.phi[j], axis=1)
+    assert np.all(d0 > prob.edges.r) and np.all(d0 < prob.edges.R)
+    assert np.all(np.abs(prob.initial.phi - prob.target - 0) <= 0.1 + 1e-12)  # bounded perturbation
+    assert np.all(np.abs(prob.initial.q - prob.initial.phi) <= 0.1 + 1e-12)  # bounded arm offset
+    np.testing.assert_array_equal(prob.generator.v_weight, 1.0)  # broadcast mode
 
 
 def test_family_initial_conditions_are_seeded():
     a = build_problem(load_scenario("random", {"graph.n": 300, "run.seed": 1}))
     b = build_problem(load_scenario("random", {"graph.n": 300, "run.seed": 1}))
     c = build_problem(load_scenario("random", {"graph.n": 300, "run.seed": 2}))
-    assert np.array_equal(a.phi0, b.phi0) and np.array_equal(a.edges, b.edges)
-    assert not np.array_equal(a.phi0, c.phi0)
+    assert np.array_equal(a.initial.phi, b.initial.phi)
+    assert np.array_equal(a.edges.ends, b.edges.ends)
+    assert not np.array_equal(a.initial.phi, c.initial.phi)
 
 
 def test_arm_parameter_band_and_rotation():
     prob = build_problem(load_scenario("sheet", {"graph.n": 100, "arms.theta_band": 0.1,
                                                  "graph.rotation": 0.5}))
     base = np.array(load_scenario("paper").arms.theta)[np.arange(100) % 4]
-    rel = prob.theta / base - 1.0
+    rel = prob.arms.theta / base - 1.0
     assert np.all(np.abs(rel) <= 0.1) and rel.std() > 0.01
-    d_t = np.linalg.norm(prob.target[prob.edges[:, 0]] - prob.target[prob.edges[:, 1]], axis=1)
-    np.testing.assert_allclose(prob.delta, d_t)
+    i, j = prob.edges.ends.T
+    d_t = np.linalg.norm(prob.target[i] - prob.target[j], axis=1)
+    np.testing.assert_allclose(prob.edges.delta, d_t)
 
 
 def test_a_perturbation_that_breaks_an_edge_is_refused():

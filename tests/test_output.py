@@ -8,7 +8,7 @@ import pytest
 
 from engine import open_run
 from engine.cli import main
-from engine.reader import RunFileError
+from engine.io.reader import RunFileError
 from engine.runner import simulate
 
 from .conftest import paper_problem
@@ -52,7 +52,7 @@ def test_h5md_layout(paper_file):
         assert f["particles/arms/position/step"][-1] == 10000
         np.testing.assert_array_equal(f["connectivity/edges"][()],
                                       [[0, 1], [0, 2], [0, 3], [1, 2], [2, 3]])
-        np.testing.assert_array_equal(f["connectivity/distances"][()], prob.delta)
+        np.testing.assert_array_equal(f["connectivity/distances"][()], prob.edges.delta)
         par = f["parameters"]
         assert par.attrs["status"] == "complete" and par.attrs["backend"] == "taichi"
         assert par.attrs["seed"] == 0 and "version_taichi" in par.attrs
@@ -67,7 +67,7 @@ def test_recorded_values_are_the_frames(paper_file):
         xhat = run.value("particles/arms/observer")[5:8, 2]
         np.testing.assert_array_equal(xhat, np.stack([f.xhat[2] for f in result.frames[5:8]]))
         lo = run.value("observables/edges/lower_bound")[()]
-        np.testing.assert_allclose(lo[0], -prob.h_lo)  # rho_ij(0) = 1
+        np.testing.assert_allclose(lo[0], -prob.edges.h_lo)  # rho_ij(0) = 1
 
 
 def test_every_series_round_trips_through_open_run(paper_file):
@@ -91,7 +91,7 @@ def test_every_series_round_trips_through_open_run(paper_file):
                                           np.stack([getattr(f, attr) for f in frames]),
                                           err_msg=element)
         np.testing.assert_allclose(run.value("observables/edges/upper_bound")[()],
-                                   np.stack([prob.h_hi * f.rho_gen for f in frames]))
+                                   np.stack([prob.edges.h_hi * f.rho_gen for f in frames]))
         assert np.array_equal(run.steps, [f.step for f in frames])
         margin = run.value("observables/summary/tracking_margin_min")[()]
         np.testing.assert_allclose(margin.min(), result.metrics.tracking_margin)

@@ -1,4 +1,4 @@
-"""The scipy reference: SPEC §5 invariants at every sample, both observers, its guards."""
+"""The scipy reference: docs/model.md §5 invariants at every sample, both observers, its guards."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 
 from engine import model
 from engine.errors import SimulationError
-from engine.reference import locate_failure, simulate_reference
+from engine.executors.reference import locate_failure, simulate_reference
 
 from .conftest import VARIANTS, paper_problem
 
@@ -19,8 +19,8 @@ def test_reference_holds_every_funnel_and_distance_bound(variant, run_cached):
     assert result.ok and result.stats.steps > 0 and result.stats.nfev > result.stats.steps
     for f in result.frames:
         lo, hi = f.edge_bounds(prob)
-        assert np.all(f.edge_varpi > lo) and np.all(f.edge_varpi < hi)  # SPEC 5.1
-        assert np.all(f.edge_dist > prob.r_edge) and np.all(f.edge_dist < prob.R_edge)  # 5.2
+        assert np.all(f.edge_varpi > lo) and np.all(f.edge_varpi < hi)  # docs/model.md §5, claim 1
+        assert np.all(f.edge_dist > prob.edges.r) and np.all(f.edge_dist < prob.edges.R)  # 5.2
         assert np.all(np.abs(f.s) < f.rho)  # 5.3
         assert np.all(np.isfinite(f.tau)) and np.all(np.isfinite(f.sigma))  # 5.5
 
@@ -34,13 +34,13 @@ def test_fteso_and_leso_differ_and_both_run(run_cached):
 
 
 def test_rhs_matches_a_hand_computed_value():
-    """One right-hand side at t = 0 against values worked out from SPEC §3 by hand."""
+    """One right-hand side at t = 0 against values worked out from docs/model.md §3 by hand."""
     prob = paper_problem()
-    y0 = model.pack(prob.phi0, prob.q0, prob.dq0, prob.xhat0)
+    y0 = model.pack(prob.initial.phi, prob.initial.q, prob.initial.dq, prob.initial.xhat)
     phi, q, dq, xhat = model.unpack(y0, prob.n)
     cl = model.closed_loop(0.0, phi, q, dq, xhat, prob)
     # Agent 0 at rest: C q' = 0, d = A [sin 0, cos 0] = [0, 0.5]; x3 = M^-1 (d - G)
-    th = prob.theta[0]
+    th = prob.arms.theta[0]
     c2, c1, c12 = np.cos(0.3 + 0 * 1.4), np.cos(0.3), np.cos(0.3 + 1.4)
     c2 = np.cos(1.4)
     m = np.array([[th[0] + th[1] + 2 * th[2] * c2, th[1] + th[2] * c2],
@@ -55,7 +55,7 @@ def test_rhs_matches_a_hand_computed_value():
 
 def test_locate_failure_names_the_edge_and_the_joint():
     prob = paper_problem()
-    y = model.pack(prob.phi0, prob.q0, prob.dq0, prob.xhat0)
+    y = model.pack(prob.initial.phi, prob.initial.q, prob.initial.dq, prob.initial.xhat)
     phi, q, dq, xhat = (a.copy() for a in model.unpack(y, prob.n))
     far = phi.copy()
     far[3] += 20.0

@@ -1,4 +1,4 @@
-"""Issue 7: figures from run files, the claims table, the gradient law, `report`."""
+"""Figures from run files, the claims table, the gradient law, `report`."""
 
 from __future__ import annotations
 
@@ -8,10 +8,10 @@ import re
 import numpy as np
 import pytest
 
-from engine import claims, figures
-from engine.reader import RunFileError, open_run
+from engine.analysis import claims, figures
+from engine.analysis.compare import compare
+from engine.io.reader import RunFileError, open_run
 from engine.runner import simulate
-from engine.validate import compare
 
 from .conftest import paper_problem, run_cli
 
@@ -160,8 +160,9 @@ def test_report_writes_everything(tmp_path):
     run_cli("report", "paper", "--out", str(out), "--t-end", "0.2", "--sample-dt", "0.02",
             check=True)
     text = (out / "README.md").read_text()
-    for part in ("## Claims of SPEC §5", "## Engine against reference", "FTESO against LESO",
-                 "plain gradient law", "[D9]", "[D10]", "--set run.t_end=0.2"):
+    for part in ("## Claims of docs/model.md §5", "## Engine against reference",
+                 "FTESO against LESO", "plain gradient law", "[D9]", "[D10]",
+                 "--set run.t_end=0.2"):
         assert part in text
     rows = re.findall(r"^\| 5\.\d\*? \|", text, flags=re.M)
     assert len(rows) == 11

@@ -1,4 +1,4 @@
-"""The scenario format: the paper scenario against SPEC §4, TOML round trip, overrides."""
+"""The scenario format: the paper scenario against docs/model.md §4, TOML round trip, overrides."""
 
 from __future__ import annotations
 
@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 
 from engine import ScenarioError, build_problem, load_scenario
-from engine.scenario import builtin_names, parse_override, scenario_from_dict
+from engine.config import builtin_names, parse_override, scenario_from_dict
 
 
 def test_paper_matches_spec_section_4_number_by_number():
     sc = load_scenario("paper")
     g = sc.graph
     assert g.n == 4
-    # SPEC §4 edges (1-based) {(1,2), (1,3), (1,4), (2,3), (3,4)} -> 0-based
+    # docs/model.md §4 edges (1-based) {(1,2), (1,3), (1,4), (2,3), (3,4)} -> 0-based
     assert g.edges == ((0, 1), (0, 2), (0, 3), (1, 2), (2, 3))
     assert g.distances == (1.0, 1.414, 1.0, 1.0, 1.0)
     assert g.initial == ((0.3639, 0.6361), (1.7026, 0.4526), (0.4919, -0.2706), (2.0789, 0.0179))
@@ -48,16 +48,16 @@ def test_paper_matches_spec_section_4_number_by_number():
 
 def test_paper_problem_derived_quantities():
     prob = build_problem(load_scenario("paper"))
-    np.testing.assert_allclose(prob.r_edge, 0.4)
-    np.testing.assert_allclose(prob.R_edge, 5.2)
-    np.testing.assert_allclose(prob.h_lo, prob.delta**2 - 0.16)
-    np.testing.assert_allclose(prob.h_hi, 5.2**2 - prob.delta**2)
+    np.testing.assert_allclose(prob.edges.r, 0.4)
+    np.testing.assert_allclose(prob.edges.R, 5.2)
+    np.testing.assert_allclose(prob.edges.h_lo, prob.edges.delta**2 - 0.16)
+    np.testing.assert_allclose(prob.edges.h_hi, 5.2**2 - prob.edges.delta**2)
     # [D2] leader mode: the leader gets n v0, the others nothing
-    np.testing.assert_array_equal(prob.v_weight, [4.0, 0.0, 0.0, 0.0])
+    np.testing.assert_array_equal(prob.generator.v_weight, [4.0, 0.0, 0.0, 0.0])
     # [D9]: the paper's agents 2 and 4 (0-based 1 and 3) exceed rho0 = 6 on joint 1
-    assert prob.rho0_raised.tolist() == [[False, False], [True, False], [False, False],
+    assert prob.controller.rho0_raised.tolist() == [[False, False], [True, False], [False, False],
                                          [True, False]]
-    assert np.all(prob.rho0_track >= 6.0)
+    assert np.all(prob.controller.rho0 >= 6.0)
     # FTESO exponent a = (beta + 1)/2
     assert prob.observer.a == 0.75
     assert prob.certificate.infinitesimally_rigid
@@ -79,8 +79,8 @@ def test_override_parsing_and_application():
     prob = build_problem(sc)
     assert prob.observer.alpha == (30.0, 300.0, 1000.0)
     # auto dt: a quarter of the RK4 bound 2.785 / (k / rho_inf^2), dividing sample_dt
-    assert prob.dt <= 0.25 * 2.785 / (5.0 / 0.03**2) + 1e-15
-    assert round(prob.scenario.run.sample_dt / prob.dt, 9).is_integer()
+    assert prob.time.dt <= 0.25 * 2.785 / (5.0 / 0.03**2) + 1e-15
+    assert round(prob.scenario.run.sample_dt / prob.time.dt, 9).is_integer()
 
 
 def test_user_toml_file_works_like_a_builtin(tmp_path):
@@ -92,7 +92,7 @@ def test_user_toml_file_works_like_a_builtin(tmp_path):
 
 def test_sample_grid_includes_zero_and_t_end():
     prob = build_problem(load_scenario("paper", {"run.t_end": 1.0, "run.sample_dt": 0.3}))
-    np.testing.assert_allclose(prob.sample_times, [0.0, 0.3, 0.6, 0.9, 1.0])
+    np.testing.assert_allclose(prob.time.sample_times, [0.0, 0.3, 0.6, 0.9, 1.0])
 
 
 @pytest.mark.parametrize(
@@ -107,7 +107,6 @@ def test_sample_grid_includes_zero_and_t_end():
         ({"graph.initial": [[0.0, 0.0]]}, "graph.initial", "shape [4, 2]"),
         ({"graph.distances": [1.0, 1.414, 1.0, 1.0, 0.3]}, "graph.distances[4]", "(r_ij, R_ij)"),
         ({"controller.rho0_rule": "fixed"}, "controller.rho0", "agent 1 joint 0"),
-        ({"run.dt": 1e-3}, "run.dt", "stability bound"),
         ({"run.sample_dt": 0.00015}, "run.sample_dt", "whole multiple"),
         ({"graph.edges": [[0, 1], [0, 2], [0, 3], [1, 2], [2, 2]]}, "graph.edges[4]", "different"),
         ({"generator.leader": 9}, "generator.leader", "agent id"),
@@ -119,3 +118,19 @@ def test_bad_input_names_key_value_and_expectation(overrides, key, fragment):
     assert info.value.key == key
     assert fragment in str(info.value)
     assert str(info.value).startswith(key)
+
+
+def test_step_bound_is_the_engines_own_check(tmp_path):
+    """RK4's stability bound belongs to the engine: the problem builds, the engine refuses
+    it before any file is touched, and the adaptive reference accepts the same problem."""
+    from engine import simulate
+    from engine.executors import executor_class
+
+    prob = build_problem(load_scenario("paper", {"run.dt": 1e-3, "run.t_end": 0.01,
+                                                 "run.sample_dt": 0.01}))
+    out = tmp_path / "never.h5"
+    with pytest.raises(ScenarioError) as info:
+        simulate(prob, backend="taichi", out=out)
+    assert info.value.key == "run.dt" and "stability bound" in str(info.value)
+    assert not out.exists()
+    executor_class("reference").check(prob)  # no step bound for the adaptive solver

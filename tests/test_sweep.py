@@ -1,4 +1,4 @@
-"""Issue 6 item 4: the sweep runner, locally and on a local Dask cluster."""
+"""The sweep runner, locally and on a local Dask cluster."""
 
 from __future__ import annotations
 
@@ -6,12 +6,12 @@ import json
 
 import pytest
 
+from engine.analysis.sweep import SweepSpec, load_sweep, run_sweep, validate
 from engine.errors import ScenarioError
-from engine.sweep import SweepSpec, load_sweep, run_sweep, validate
 
 from .conftest import run_cli
 
-SPEC = SweepSpec("strip", grid={"graph.n": (6, 10), "generator.gain": (0.1, 0.2)},
+SWEEP = SweepSpec("strip", grid={"graph.n": (6, 10), "generator.gain": (0.1, 0.2)},
                  fixed={"run.t_end": 0.2, "run.sample_dt": 0.05, "run.threads": 1},
                  name="t")
 
@@ -22,7 +22,7 @@ def _key(rows):
 
 
 def test_local_then_dask_give_the_same_rows(tmp_path):
-    local = run_sweep(SPEC, tmp_path / "local", workers=2)
+    local = run_sweep(SWEEP, tmp_path / "local", workers=2)
     assert [r["variant"] for r in local] == [0, 1, 2, 3]
     assert [r["n"] for r in local] == [6, 6, 10, 10]
     assert all(r["status"] == "complete" for r in local)
@@ -33,7 +33,7 @@ def test_local_then_dask_give_the_same_rows(tmp_path):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   dashboard_address=None) as cluster:
-        remote = run_sweep(SPEC, tmp_path / "dask", scheduler=cluster.scheduler_address)
+        remote = run_sweep(SWEEP, tmp_path / "dask", scheduler=cluster.scheduler_address)
     # deterministic engine: the same variants give the same numbers wherever they ran
     assert _key(remote) == _key(local)
 

@@ -1,0 +1,127 @@
+"""The paper's claims (docs/model.md §5) judged from a run's metrics: statement, metric, verdict.
+
+Nothing here is typed in by hand: every number comes from `engine.analysis.metrics.Metrics` of the
+run (or from its failure), so a perturbed run gives a different table. Verdicts are
+``holds``, ``does not hold`` or ``not reached`` (the run stopped before the claim could
+be judged).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import Failure
+from ..problem import Problem
+from .metrics import Metrics
+
+HOLDS, FAILS, NOT_REACHED = "holds", "does not hold", "not reached"
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One row of the claims table."""
+
+    section: str  #: "5.1" …
+    statement: str  #: the paper's claim, as docs/model.md §5 words it
+    metric: str  #: how it is measured (the metric's definition)
+    measured: str  #: the number(s)
+    verdict: str  #: HOLDS, FAILS or NOT_REACHED
+    margin: float = np.nan  #: the deciding number (> 0 holds), NaN where none
+
+
+def _never(row: np.ndarray) -> int:
+    return int(np.isnan(row).sum())
+
+
+def evaluate(prob: Problem, m: Metrics, failure: Failure | None = None) -> list[Claim]:
+    """Every claim of docs/model.md §5 for one run (``failure``: how it stopped, if it did)."""
+    mc = prob.metrics_config
+    stopped = failure is not None
+    end = f"t = {m.t_last:.4g} s" + (f", stopped: {failure.describe()}" if stopped else "")
+    out: list[Claim] = []
+
+    def verdict(ok: bool, relevant_failure: str | None = None) -> str:
+        if stopped and relevant_failure is not None and failure.kind == relevant_failure:
+            return FAILS
+        return HOLDS if ok else FAILS
+
+    t_g, e_g = m.generator_margin_at
+    out.append(Claim(
+        "5.1", "generator edges stay inside their funnel −h̲ϱ < ϖ < h̄ϱ for all t (Fig. 3)",
+        "min over samples and edges of min((Λ+h̲)/h̲, (h̄−Λ)/h̄), Λ = ϖ/ϱ_ij (1 = centre, "
+        "0 = boundary)" + (" — gradient law: no funnel enforced" if prob.generator.gradient
+                           else ""),
+        f"{m.generator_margin:.4g} (edge {int(e_g)}, t = {t_g:.4g} s)",
+        verdict(m.generator_margin > 0, "generator funnel"), m.generator_margin))
+    out.append(Claim(
+        "5.2", "no collision on an edge: ‖φ_i − φ_j‖ > r_ij for all t (Fig. 2)",
+        "min over samples and edges of ‖φ_i − φ_j‖ − r_ij (m)",
+        f"{m.collision_clearance:.4g} m (edge lengths {m.distance_min:.4g} … "
+        f"{m.distance_max:.4g} m)", verdict(m.collision_clearance > 0), m.collision_clearance))
+    out.append(Claim(
+        "5.2", "no disconnection: ‖φ_i − φ_j‖ < R_ij for all t (Fig. 2)",
+        "min over samples and edges of R_ij − ‖φ_i − φ_j‖ (m)",
+        f"{m.connectivity_clearance:.4g} m", verdict(m.connectivity_clearance > 0),
+        m.connectivity_clearance))
+    if np.isfinite(m.pair_clearance):
+        t_p, pi, pj = m.pair_clearance_at
+        out.append(Claim(
+            "5.2*", "collision avoidance between every pair (the paper's wording; its proof "
+            "covers edges only)", "min over samples and all pairs of ‖φ_i − φ_j‖ − (r_i + r_j) (m)",
+            f"{m.pair_clearance:.4g} m (agents {int(pi)}-{int(pj)}, t = {t_p:.4g} s)",
+            verdict(m.pair_clearance > 0), m.pair_clearance))
+    t_t, a_t, j_t = m.tracking_margin_at
+    out.append(Claim(
+        "5.3", "tracking surfaces stay inside |s_i| < ϱ_i for all t (Fig. 6)",
+        "min over samples, agents and joints of 1 − |s|/ϱ",
+        f"{m.tracking_margin:.4g} (agent {int(a_t)} joint {int(j_t)}, t = {t_t:.4g} s)",
+        verdict(m.tracking_margin > 0, "tracking funnel"), m.tracking_margin))
+    settle = m.observer_settle
+    for k in range(3):
+        row = settle[k] if settle.size else np.zeros(0)
+        never = _never(row)
+        worst = float(np.nanmax(row)) if row.size and never < row.size else np.nan
+        measured = (f"never settles for {never} of {row.size} agents; final max error "
+                    f"{m.observer_error_final[k]:.3g}" if never else
+                    f"all settle, worst agent at {worst:.4g} s")
+        out.append(Claim(
+            "5.4", f"observer error x̂_{k + 1} − x_{k + 1} shrinks quickly (Fig. 8)",
+            f"time after which max over joints |x̂_{k + 1} − x_{k + 1}| stays below "
+            f"{mc.observer_tol[k]:g} to {end}", measured,
+            NOT_REACHED if stopped and never else (HOLDS if never == 0 else FAILS),
+            -float(never) if never else m.t_last - worst))
+    bounded = bool(np.isfinite(m.sigma_peak) and np.isfinite(m.tau_peak))
+    out.append(Claim(
+        "5.5", "bounded control signals ς_i, τ_i (Fig. 4, 9)",
+        "max ‖ς_i‖ (m/s) and max |τ_i| (N·m) over samples",
+        f"{m.sigma_peak:.4g} m/s, {m.tau_peak:.4g} N·m", HOLDS if bounded else FAILS))
+    def converges(statement: str, metric: str, unit: str, final: float, settle: float,
+                  tol: float) -> Claim:
+        settled = bool(np.isfinite(settle))
+        return Claim(
+            "5.6", statement, f"{metric} at {end}; time it stays below {tol:g} {unit}",
+            f"{final:.4g} {unit}" + (f", settled at {settle:.4g} s" if settled
+                                     else ", never settles"),
+            NOT_REACHED if stopped and not settled else (HOLDS if settled else FAILS),
+            tol - final)
+
+    out.append(converges("formation distance errors converge (Fig. 2–3)",
+                         "max_e |‖φ_i − φ_j‖ − Δ_ij|", "m", m.formation_error_final,
+                         m.formation_settle, mc.formation_tol))
+    out.append(converges("tracking errors q_i − φ_i converge (Fig. 5)", "max |q_i − φ_i|",
+                         "rad", m.tracking_error_final, m.tracking_settle, mc.tracking_tol))
+    return out
+
+
+def markdown(claims: list[Claim]) -> str:
+    """The claims as a Markdown table."""
+    lines = ["| § | the paper's claim | metric | measured | verdict |",
+             "|---|---|---|---|---|"]
+    for c in claims:
+        mark = {"holds": "**holds**", "does not hold": "**does not hold**"}.get(c.verdict,
+                                                                              c.verdict)
+        cells = (c.section, c.statement, c.metric, c.measured, mark)
+        lines.append("| " + " | ".join(x.replace("|", "\\|") for x in cells) + " |")
+    return "\n".join(lines)

@@ -1,0 +1,89 @@
+"""Engine against reference: per-quantity differences on the common sample grid.
+
+`validate(prob)` runs the problem on every executor and compares them (`ppc-swarm
+validate`); `compare` gives the differences of two frame lists.
+
+For each recorded quantity y: the max absolute difference over every sample, agent and
+component, and the scipy-style scaled error ‖(y_ti − y_ref)/(atol + rtol |y_ref|)‖/√N
+(root mean square over all N values; < 1 means agreement to the stated tolerance).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..executors import EXECUTORS, executor_class
+from ..frames import Frame
+from ..problem import Problem
+from ..runner import RunResult, simulate
+
+#: Quantities compared, and whether they are held to the absolute tolerance.
+QUANTITIES: tuple[tuple[str, bool], ...] = (
+    ("phi", True), ("q", True), ("xhat", True), ("dq", False), ("sigma", False),
+    ("s", False), ("u", False), ("tau", False), ("x3", False), ("edge_dist", True),
+)
+
+
+@dataclass(frozen=True)
+class Difference:
+    """Difference of one quantity between two runs."""
+
+    name: str
+    max_abs: float
+    scaled: float  #: RMS of |Δ| / (atol + rtol |y_ref|)
+    held: bool  #: whether ``max_abs`` must be ≤ the absolute tolerance
+    samples: int
+
+    def passes(self, abs_tol: float) -> bool:
+        """Held quantities: max_abs ≤ abs_tol; every quantity: scaled ≤ 1."""
+        ok = bool(np.isfinite(self.scaled) and self.scaled <= 1.0)
+        return ok and (not self.held or self.max_abs <= abs_tol)
+
+
+def compare(ref: list[Frame], other: list[Frame], rtol: float = 1e-6,
+            atol: float = 1e-6) -> list[Difference]:
+    """Differences per quantity over the samples both runs share (matched by step)."""
+    by_step = {f.step: f for f in other}
+    pairs = [(a, by_step[a.step]) for a in ref if a.step in by_step]
+    out = []
+    for name, held in QUANTITIES:
+        if not pairs:
+            out.append(Difference(name, np.nan, np.nan, held, 0))
+            continue
+        y_ref = np.stack([np.asarray(getattr(a, name)) for a, _ in pairs])
+        y = np.stack([np.asarray(getattr(b, name)) for _, b in pairs])
+        diff = np.abs(y - y_ref)
+        scaled = float(np.sqrt(np.mean((diff / (atol + rtol * np.abs(y_ref))) ** 2)))
+        out.append(Difference(name, float(diff.max()), scaled, held, len(pairs)))
+    return out
+
+
+@dataclass(frozen=True)
+class Validation:
+    """Both executors' runs of one problem and their differences."""
+
+    results: dict[str, RunResult]  #: backend name → its run (frames kept)
+    differences: list[Difference]
+    abs_tol: float
+
+    @property
+    def ok(self) -> bool:
+        """Every quantity agrees and every run reached t_end."""
+        return (all(d.passes(self.abs_tol) for d in self.differences)
+                and all(r.ok for r in self.results.values()))
+
+
+def validate(prob: Problem, rtol: float = 1e-6, atol: float = 1e-6,
+             abs_tol: float = 1e-6) -> Validation:
+    """Run ``prob`` on the reference and on the engine, and compare them sample by sample.
+
+    Each executor checks the problem for itself (the engine's step bound included).
+    """
+    for name in EXECUTORS:  # every check first, before any compute
+        executor_class(name).check(prob)
+    results = {name: simulate(prob, backend=name, keep_frames=True)
+               for name in ("reference", "taichi")}
+    diffs = compare(results["reference"].frames, results["taichi"].frames, rtol=rtol, atol=atol)
+    return Validation(results, diffs, abs_tol)

@@ -1,0 +1,470 @@
+"""The counterparts of the paper's Figures 2–9, drawn from any run file.
+
+`draw(run)` returns one matplotlib figure per name of `FIGURES` (Figures 2–9 and a
+``summary`` of the per-sample summaries, which cover every agent whatever was recorded);
+`save` writes them as PNG (and PDF on request). Figures whose series a run did not record
+(``record.agents = "none"``) are left out. Up to ``max_lines`` recorded agents (edges) a
+figure draws one line per agent (edge), with a legend; above it, percentile bands over the
+recorded agents (min–max and 5–95 %, with the median) and, for the edges, the few worst
+edges by funnel margin — a million lines would only be ink. Series are read in time
+blocks, so a file of any size is drawn in bounded memory.
+
+A run that stopped early (a guard, or a killed writer) is drawn up to its last sample, and
+every axis is marked there with the reason. Ids in legends are the run's 0-based ids.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import RunFileError, ScenarioError
+from ..io.reader import RunFile
+from .mpl import pyplot
+
+#: name → (paper figure, title). Every name is one file ``<name>.png`` (and ``.pdf``).
+FIGURES: dict[str, tuple[int, str]] = {
+    "fig2_trajectories": (2, "Virtual agents φ_i with safety and communication circles"),
+    "fig3_edge_errors": (3, "Generator edge errors ϖ_ij inside their funnel"),
+    "fig4_generator_controls": (4, "Generator controls ς_i"),
+    "fig5_joint_tracking": (5, "Arm joints q_i against their references φ_i"),
+    "fig6_surfaces": (6, "Tracking surfaces s_i inside ±ϱ_i"),
+    "fig7_joint_velocities": (7, "Joint velocities q̇_i"),
+    "fig8_observer_errors": (8, "Observer estimation errors |x̂_ik − x_ik|"),
+    "fig9_torques": (9, "Joint torques τ_i"),
+    "summary": (0, "Per-sample summaries over all agents and edges"),
+}
+#: The series each figure needs (a figure is skipped when its series were not recorded).
+NEEDS: dict[str, str] = {
+    "fig2_trajectories": "particles/virtual/position",
+    "fig3_edge_errors": "observables/edges/squared_error",
+    "fig4_generator_controls": "particles/virtual/velocity",
+    "fig5_joint_tracking": "particles/arms/position",
+    "fig6_surfaces": "particles/arms/surface",
+    "fig7_joint_velocities": "particles/arms/velocity",
+    "fig8_observer_errors": "particles/arms/observer",
+    "fig9_torques": "particles/arms/torque",
+    "summary": "observables/summary/tracking_margin_min",
+}
+#: Above this many recorded agents (or edges), figures draw bands instead of lines.
+MAX_LINES = 12
+#: Worst edges drawn on top of the bands in summary mode.
+WORST_EDGES = 3
+#: Bytes of one time block read at a time.
+BLOCK_BYTES = 64 * 2**20
+
+class Series:
+    """What the figures read from a run: times, ids, lazily read blocks, stop marker."""
+
+    def __init__(self, run: RunFile, max_lines: int = MAX_LINES) -> None:
+        self.run = run
+        self.t = run.times
+        self.ids = run.agent_ids
+        self.edge_ids = run.edge_ids
+        self.edges = run.edges
+        self.status = run.status
+        self.lines = self.ids.size <= max_lines
+        self.edge_lines = self.edge_ids.size <= max_lines
+        self.stop = None if self.status == "complete" else self.status
+        sc = run.scenario
+        self.scenario = sc
+        n = int(run.attrs["n"])
+        self.r = np.broadcast_to(np.asarray(sc.generator.safety_radius, float), (n,))
+        self.R = np.broadcast_to(np.asarray(sc.generator.comm_radius, float), (n,))
+
+    def read(self, element: str) -> np.ndarray:
+        """Whole series ``element`` [T, m, …] (line mode: at most `MAX_LINES` columns)."""
+        return self.run.value(element)[()]
+
+    def blocks(self, element: str) -> list[slice]:
+        """Time slices of ``element`` of about `BLOCK_BYTES` each."""
+        ds = self.run.value(element)
+        per = max(1, int(BLOCK_BYTES // max(1, ds.dtype.itemsize * int(np.prod(ds.shape[1:])))))
+        return [slice(a, min(a + per, ds.shape[0])) for a in range(0, ds.shape[0], per)]
+
+    def bands(self, element: str | tuple[str, ...], fn: Callable[..., np.ndarray]
+              ) -> np.ndarray:
+        """[5, T] min, 5 %, median, 95 %, max over recorded items of fn(*blocks) [t, m];
+        ``element`` may name several series of one layout, read block by block together."""
+        names = (element,) if isinstance(element, str) else element
+        sets = [self.run.value(name) for name in names]
+        out = np.empty((5, sets[0].shape[0]))
+        for sl in self.blocks(names[0]):
+            vals = fn(*(ds[sl] for ds in sets))
+            out[:, sl] = np.nanpercentile(vals, [0, 5, 50, 95, 100], axis=1)
+        return out
+
+
+# ---------------------------------------------------------------------- drawing helpers
+
+
+def _mark_stop(ax, s: Series) -> None:
+    if s.stop is not None and s.t.size:
+        ax.axvline(s.t[-1], color="red", ls=":", lw=1.2)
+        ax.annotate("stopped", (s.t[-1], 1.0), xycoords=("data", "axes fraction"),
+                    color="red", fontsize=7, ha="right", va="top")
+
+
+def _band(ax, t: np.ndarray, b: np.ndarray, color: str = "C0", label: str = "") -> None:
+    """Draw [5, T] percentiles: min–max and 5–95 % fills, and the median line."""
+    ax.fill_between(t, b[0], b[4], color=color, alpha=0.18, lw=0,
+                    label=f"{label} min–max".strip())
+    ax.fill_between(t, b[1], b[3], color=color, alpha=0.35, lw=0,
+                    label=f"{label} 5–95 %".strip())
+    ax.plot(t, b[2], color=color, lw=1.2, label=f"{label} median".strip())
+
+
+def _legend(ax, many: bool = False) -> None:
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, ncol=2 if many else 1, loc="best")
+
+
+def _decorate(ax, s: Series, legend: bool = True, many: bool = False) -> None:
+    """What every time axis gets: a grid, the stop marker, and (optionally) a legend."""
+    ax.grid(alpha=0.3)
+    _mark_stop(ax, s)
+    if legend:
+        _legend(ax, many=many)
+
+
+def _agent_axes(fig_name: str, s: Series, element: str | tuple[str, ...],
+                ylabels: tuple[str, str], pick: Callable[..., np.ndarray], log: bool = False,
+                overlay: Callable | None = None):
+    """Two stacked axes (joint/axis 0 and 1): a line per agent or the bands.
+
+    ``pick(*blocks, k)`` gives the [t, m] values of component k from the blocks of the
+    series named by ``element`` (one name, or several read together).
+    """
+    names = (element,) if isinstance(element, str) else element
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    whole = [s.read(name) for name in names] if s.lines else []  # read once for both axes
+    for k, ax in enumerate(axes):
+        if s.lines:
+            vals = pick(*whole, k)  # [T, m]
+            for c, aid in enumerate(s.ids):
+                ax.plot(s.t, vals[:, c], color=f"C{c % 10}", lw=1.1, label=f"agent {aid}")
+                if overlay is not None:
+                    overlay(ax, c, k)
+        else:
+            _band(ax, s.t, s.bands(names, lambda *blk, k=k: pick(*blk, k)))
+            if overlay is not None:
+                overlay(ax, None, k)
+        if log:
+            ax.set_yscale("log")
+        ax.set_ylabel(ylabels[k])
+        _decorate(ax, s, many=s.lines and s.ids.size > 4)
+    axes[-1].set_xlabel("time t (s)")
+    _title(fig, fig_name, s)
+    return fig
+
+
+def _title(fig, name: str, s: Series) -> None:
+    num, title = FIGURES[name]
+    if num == 0:
+        extra = f"  [{s.stop}]" if s.stop else ""
+        fig.suptitle(f"{title}{extra}", fontsize=10)
+        fig.tight_layout()
+        return
+    extra = f"  [{s.stop}]" if s.stop else ""
+    mode = "" if s.lines else f" — bands over {s.ids.size} recorded agents"
+    fig.suptitle(f"Fig. {num}: {title}{mode}{extra}", fontsize=10)
+    fig.tight_layout()
+
+
+# ---------------------------------------------------------------------- the figures
+
+
+def fig2_trajectories(s: Series):
+    """Paths of φ_i, with circles r_i (solid) and R_i (dashed) at a few instants."""
+    plt = pyplot()
+    from matplotlib.patches import Circle
+
+    fig, ax = plt.subplots(figsize=(7, 6.5))
+    T = s.t.size
+    instants = sorted({0, T // 3, (2 * T) // 3, T - 1}) if T else []
+    ds = s.run.position("virtual")
+    if s.lines:
+        phi = ds[()]
+        for c, aid in enumerate(s.ids):
+            ax.plot(phi[:, c, 0], phi[:, c, 1], color=f"C{c % 10}", lw=1.0,
+                    label=f"agent {aid}")
+        for idx in instants:
+            p = phi[idx]
+            for c, aid in enumerate(s.ids):
+                ax.add_patch(Circle(p[c], s.r[aid], fill=False, color=f"C{c % 10}", lw=0.8))
+                if idx == instants[-1]:
+                    ax.add_patch(Circle(p[c], s.R[aid], fill=False, ls="--",
+                                        color=f"C{c % 10}", lw=0.6))
+            rec = set(s.ids.tolist())
+            for i, j in s.edges:
+                if i in rec and j in rec:
+                    a, b = np.searchsorted(s.ids, [i, j])
+                    ax.plot(p[[a, b], 0], p[[a, b], 1], color="0.5", lw=0.6, ls="-")
+            ax.annotate(f"t = {s.t[idx]:.3g} s", p.mean(axis=0), fontsize=7, color="0.3")
+    else:
+        for m, idx in enumerate(instants):
+            p = ds[idx]
+            ax.scatter(p[:, 0], p[:, 1], s=2, color=f"C{m}", label=f"t = {s.t[idx]:.3g} s")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.autoscale_view()
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(alpha=0.3)
+    if s.stop:
+        ax.annotate(f"stopped at t = {s.t[-1]:.4g} s", (0.02, 0.02), xycoords="axes fraction",
+                    color="red", fontsize=8)
+    _legend(ax, many=s.lines and s.ids.size > 4)
+    _title(fig, "fig2_trajectories", s)
+    return fig
+
+
+def fig3_edge_errors(s: Series):
+    """ϖ_ij(t) between −h̲ ϱ_ij and h̄ ϱ_ij: a panel per edge, or normalised bands."""
+    plt = pyplot()
+    varpi = "observables/edges/squared_error"
+    if s.edge_lines:
+        k = s.edge_ids.size
+        cols = 2 if k > 1 else 1
+        rows = int(np.ceil(k / cols))
+        fig, axes = plt.subplots(rows, cols, figsize=(8, 1.9 * rows + 1), sharex=True,
+                                 squeeze=False)
+        v = s.read(varpi)
+        lo = s.read("observables/edges/lower_bound")
+        hi = s.read("observables/edges/upper_bound")
+        for c, e in enumerate(s.edge_ids):
+            ax = axes.flat[c]
+            i, j = s.edges[e]
+            ax.plot(s.t, v[:, c], color="C0", lw=1.2, label=f"ϖ edge {e} ({i}-{j})")
+            ax.plot(s.t, lo[:, c], color="k", ls="--", lw=0.8, label="−h̲ ϱ")
+            ax.plot(s.t, hi[:, c], color="k", ls=":", lw=0.8, label="h̄ ϱ")
+            # the upper bound is often 20× the lower: show the error, clip the bound
+            top = max(float(np.nanmax(np.abs(v[:, c]))) * 1.5, float(np.nanmax(-lo[:, c])))
+            ax.set_ylim(-1.1 * float(np.nanmax(-lo[:, c])), top)
+            ax.set_ylabel("ϖ (m²)")
+            _decorate(ax, s)
+        for ax in axes.flat[k:]:
+            ax.set_visible(False)
+        for ax in axes[-1]:
+            ax.set_xlabel("time t (s)")
+    else:
+        fig, ax = plt.subplots(figsize=(8, 5))
+        ds_v = s.run.value(varpi)
+        lo_ds = s.run.value("observables/edges/lower_bound")
+        hi_ds = s.run.value("observables/edges/upper_bound")
+
+        def normalised(sl: slice) -> np.ndarray:  # ν ∈ (−1, 1) inside the funnel
+            v, lo, hi = ds_v[sl], -lo_ds[sl], hi_ds[sl]
+            return np.where(v >= 0, v / hi, v / lo)
+
+        b = np.empty((5, s.t.size))
+        worst_margin = np.full(s.edge_ids.size, np.inf)
+        for sl in s.blocks(varpi):
+            nu = normalised(sl)
+            b[:, sl] = np.nanpercentile(nu, [0, 5, 50, 95, 100], axis=1)
+            worst_margin = np.minimum(worst_margin, np.nanmin(1 - np.abs(nu), axis=0))
+        _band(ax, s.t, b, label="edges")
+        worst = np.argsort(worst_margin)[:WORST_EDGES]
+        cols = sorted(worst.tolist())
+        vals = np.where(ds_v[:, cols] >= 0, ds_v[:, cols] / hi_ds[:, cols],
+                        ds_v[:, cols] / -lo_ds[:, cols])
+        for c, col in enumerate(cols):
+            e = int(s.edge_ids[col])
+            ax.plot(s.t, vals[:, c], lw=0.9, color=f"C{c + 1}",
+                    label=f"edge {e} (margin {worst_margin[col]:.3g})")
+        ax.axhline(1.0, color="k", ls=":", lw=0.8, label="funnel h̄ ϱ")
+        ax.axhline(-1.0, color="k", ls="--", lw=0.8, label="funnel −h̲ ϱ")
+        ax.set_ylabel("ϖ / (h̄ ϱ) above 0, ϖ / (h̲ ϱ) below")
+        ax.set_xlabel("time t (s)")
+        _decorate(ax, s)
+    _title(fig, "fig3_edge_errors", s)
+    return fig
+
+
+def fig4_generator_controls(s: Series):
+    return _agent_axes("fig4_generator_controls", s, "particles/virtual/velocity",
+                       ("ς_x (m/s)", "ς_y (m/s)"), lambda a, k: a[:, :, k])
+
+
+def fig5_joint_tracking(s: Series):
+    phi = s.read("particles/virtual/position") if s.lines else None
+
+    def overlay(ax, c, k):
+        if c is not None:
+            ax.plot(s.t, phi[:, c, k], color=f"C{c % 10}", ls="--", lw=0.9)
+        else:
+            _band(ax, s.t, s.bands("particles/virtual/position", lambda a: a[:, :, k]),
+                  color="C3", label="φ")
+
+    fig = _agent_axes("fig5_joint_tracking", s, "particles/arms/position",
+                      ("q_1 (rad); φ_x (m) dashed", "q_2 (rad); φ_y (m) dashed"),
+                      lambda a, k: a[:, :, k], overlay=overlay)
+    return fig
+
+
+def fig6_surfaces(s: Series):
+    rho = s.read("particles/arms/funnel") if s.lines else None
+
+    def overlay(ax, c, k):
+        if c is not None:
+            ax.plot(s.t, rho[:, c, k], color=f"C{c % 10}", ls="--", lw=0.8)
+            ax.plot(s.t, -rho[:, c, k], color=f"C{c % 10}", ls="--", lw=0.8)
+
+    if s.lines:
+        fig = _agent_axes("fig6_surfaces", s, "particles/arms/surface",
+                          ("s_1 (rad/s), ±ϱ dashed", "s_2 (rad/s), ±ϱ dashed"),
+                          lambda a, k: a[:, :, k], overlay=overlay)
+        for ax in fig.axes:  # ϱ starts at ϱ_0 ≥ 6: zoom on the surfaces
+            lim = max(float(np.nanmax(np.abs(line.get_ydata()))) for line in ax.get_lines()
+                      if line.get_linestyle() == "-")
+            ax.set_ylim(-1.3 * lim, 1.3 * lim)
+        return fig
+    fig = _agent_axes("fig6_surfaces", s, ("particles/arms/surface", "particles/arms/funnel"),
+                      ("s_1 / ϱ_1", "s_2 / ϱ_2"), lambda a, r, k: a[:, :, k] / r[:, :, k],
+                      overlay=lambda ax, c, k: (ax.axhline(1, color="k", ls="--", lw=0.8),
+                                                ax.axhline(-1, color="k", ls="--", lw=0.8)))
+    return fig
+
+
+def fig7_joint_velocities(s: Series):
+    return _agent_axes("fig7_joint_velocities", s, "particles/arms/velocity",
+                       ("q̇_1 (rad/s)", "q̇_2 (rad/s)"), lambda a, k: a[:, :, k])
+
+
+def fig8_observer_errors(s: Series):
+    """|x̂_k − x_k| for k = 1, 2, 3 (rows), joint 1 and 2 (columns), log scale."""
+    plt = pyplot()
+    fig, axes = plt.subplots(3, 2, figsize=(9, 7.5), sharex=True)
+    units = ("rad", "rad/s", "rad/s²")
+    true = ("particles/arms/position", "particles/arms/velocity", "particles/arms/disturbance")
+    obs = s.run.value("particles/arms/observer")
+    for k in range(3):
+        x = s.run.value(true[k])
+        for j in range(2):
+            ax = axes[k, j]
+            if s.lines:
+                err = np.abs(obs[:, :, k, j] - x[:, :, j])
+                for c, aid in enumerate(s.ids):
+                    ax.plot(s.t, np.maximum(err[:, c], 1e-16), color=f"C{c % 10}", lw=1.0,
+                            label=f"agent {aid}")
+            else:
+                b = np.empty((5, s.t.size))
+                for sl in s.blocks("particles/arms/observer"):
+                    err = np.abs(obs[sl, :, k, j] - x[sl, :, j])
+                    b[:, sl] = np.nanpercentile(err, [0, 5, 50, 95, 100], axis=1)
+                _band(ax, s.t, np.maximum(b, 1e-16))
+            tol = s.scenario.metrics.observer_tol[k]
+            ax.axhline(tol, color="k", ls=":", lw=0.8, label=f"tol {tol:g}")
+            ax.set_yscale("log")
+            ax.set_ylabel(f"|x̂_{k + 1} − x_{k + 1}| ({units[k]})")
+            ax.set_title(f"joint {j + 1}", fontsize=8)
+            _decorate(ax, s, legend=k == 0 and j == 0, many=s.lines and s.ids.size > 4)
+    for ax in axes[-1]:
+        ax.set_xlabel("time t (s)")
+    _title(fig, "fig8_observer_errors", s)
+    return fig
+
+
+def fig9_torques(s: Series):
+    return _agent_axes("fig9_torques", s, "particles/arms/torque",
+                       ("τ_1 (N·m)", "τ_2 (N·m)"), lambda a, k: a[:, :, k])
+
+
+def summary(s: Series):
+    """The per-sample summaries the writer keeps for *all* agents and edges (any n, any
+    decimation): both funnel margins, the worst formation and tracking errors, and the
+    worst observer error per state."""
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), sharex=True)
+    base = "observables/summary/"
+    rows = (("generator_margin_min", "min generator funnel margin", False),
+            ("tracking_margin_min", "min tracking funnel margin 1 − |s|/ϱ", False),
+            ("formation_error_max", "max |‖φ_i − φ_j‖ − Δ_ij| (m)", True))
+    for ax, (name, label, log) in zip(axes.flat[:3], rows, strict=True):
+        ax.plot(s.t, s.run.value(base + name)[()], color="C0", lw=1.2, label=label)
+        if not log:
+            ax.axhline(0.0, color="k", ls="--", lw=0.8, label="funnel boundary")
+        else:
+            ax.set_yscale("log")
+        ax.set_ylabel(label)
+    ax = axes.flat[3]
+    obs = s.run.value(base + "observer_error_max")[()]
+    for k, unit in enumerate(("rad", "rad/s", "rad/s²")):
+        ax.semilogy(s.t, np.maximum(obs[:, k], 1e-16), color=f"C{k}", lw=1.1,
+                    label=f"max |x̂_{k + 1} − x_{k + 1}| ({unit})")
+    ax.set_ylabel("observer error")
+    for ax in axes.flat:
+        _decorate(ax, s)
+    for ax in axes[-1]:
+        ax.set_xlabel("time t (s)")
+    _title(fig, "summary", s)
+    return fig
+
+
+DRAW = {
+    "fig2_trajectories": fig2_trajectories,
+    "fig3_edge_errors": fig3_edge_errors,
+    "fig4_generator_controls": fig4_generator_controls,
+    "fig5_joint_tracking": fig5_joint_tracking,
+    "fig6_surfaces": fig6_surfaces,
+    "fig7_joint_velocities": fig7_joint_velocities,
+    "fig8_observer_errors": fig8_observer_errors,
+    "fig9_torques": fig9_torques,
+    "summary": summary,
+}
+
+
+def available(run: RunFile) -> list[str]:
+    """The figures whose series the file holds (``record.agents/edges = "none"`` drops some)."""
+    have = set(run.elements())
+    return [name for name in FIGURES if NEEDS[name] in have]
+
+
+def draw(run: RunFile, max_lines: int = MAX_LINES, only: list[str] | None = None) -> dict:
+    """name → matplotlib Figure for every name of `FIGURES` the file can give (or ``only``
+    those; asking for one whose series were not recorded is an error)."""
+    s = Series(run, max_lines)
+    if s.t.size == 0:
+        raise RunFileError(f"{run.path}: no samples recorded, nothing to draw")
+    names = only if only is not None else available(run)
+    unknown = sorted(set(names) - set(FIGURES))
+    if unknown:
+        raise ScenarioError("figure", unknown[0], f"one of {', '.join(FIGURES)}")
+    missing = [name for name in names if NEEDS[name] not in set(run.elements())]
+    if missing:
+        raise RunFileError(f"{run.path}: {missing[0]} needs {NEEDS[missing[0]]}, which this "
+                           "run did not record (record.agents / record.edges)")
+    return {name: DRAW[name](s) for name in names}
+
+
+def save(figs: dict, out: str | Path, formats: tuple[str, ...] = ("png",),
+         dpi: int = 120) -> list[Path]:
+    """Write each figure as ``out/<name>.<fmt>``; closes them; returns the paths."""
+    plt = pyplot()
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, fig in figs.items():
+        for fmt in formats:
+            path = out / f"{name}.{fmt}"
+            # fixed metadata: the same run gives the same bytes
+            meta = {"Software": None} if fmt == "png" else {"Creator": None, "Producer": None,
+                                                             "CreationDate": None}
+            fig.savefig(path, dpi=dpi, metadata=meta)
+            paths.append(path)
+        plt.close(fig)
+    return paths
+
+
+def plot_run(path: str | Path, out: str | Path, pdf: bool = False, max_lines: int = MAX_LINES,
+             only: list[str] | None = None) -> tuple[list[Path], str]:
+    """Draw the figures of the run file ``path`` into the folder ``out`` (PNG, and PDF with
+    ``pdf``); returns the paths written and the run's status (`ppc-swarm plot`)."""
+    from ..io.reader import open_run
+
+    with open_run(path) as run:
+        figs = draw(run, max_lines=max_lines, only=only)
+        return save(figs, out, ("png", "pdf") if pdf else ("png",)), run.status
+

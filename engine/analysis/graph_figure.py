@@ -1,0 +1,40 @@
+"""The figure of a formation graph (`ppc-swarm graph show`; the ``plot`` extra)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ScenarioError
+from ..problem import Problem
+from .mpl import pyplot
+
+#: Drawing more edges than this gives an unreadable picture; `graph show` refuses.
+MAX_DRAWN_EDGES = 20000
+
+
+def draw_graph(prob: Problem, out: str | Path) -> None:
+    """Draw the target formation φ*, edges coloured by desired length Δ_ij (m)."""
+    if prob.l > MAX_DRAWN_EDGES:
+        raise ScenarioError("graph.n", prob.n,
+                            f"too large to draw ({prob.l} edges > {MAX_DRAWN_EDGES}); "
+                            "use a smaller --set graph.n")
+    plt = pyplot()
+    from matplotlib.collections import LineCollection
+
+    pos = prob.target if prob.target is not None else prob.initial.phi
+    segs = np.stack([pos[prob.edges.ends[:, 0]], pos[prob.edges.ends[:, 1]]], axis=1)
+    fig, ax = plt.subplots(figsize=(7, 6))
+    lines = LineCollection(segs, array=prob.edges.delta, cmap="viridis", linewidths=1.2)
+    ax.add_collection(lines)
+    ax.scatter(pos[:, 0], pos[:, 1], s=8, c="k", zorder=3)
+    ax.autoscale()
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(f"{prob.name}: n = {prob.n}, l = {prob.l}")
+    fig.colorbar(lines, ax=ax, label="desired distance Δ_ij (m)")
+    fig.tight_layout()
+    fig.savefig(out, dpi=120)
+    plt.close(fig)

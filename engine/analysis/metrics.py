@@ -1,0 +1,276 @@
+"""The metrics of docs/model.md §5.1, accumulated frame by frame (streaming, any length).
+
+Definitions (every minimum / maximum is over all recorded samples):
+
+- ``generator_margin``: min over edges of min((Λ + h̲)/h̲, (h̄ − Λ)/h̄), Λ = ϖ/ϱ_ij —
+  1 at the funnel's centre, 0 on its boundary (claim 1).
+- ``distance_min`` / ``distance_max``: extreme edge lengths (m); ``collision_clearance`` =
+  min (‖φ_i − φ_j‖ − r_ij) and ``connectivity_clearance`` = min (R_ij − ‖φ_i − φ_j‖) over
+  edges (claim 2).
+- ``pair_clearance``: min over *all* agent pairs (neighbours or not) of
+  ‖φ_i − φ_j‖ − (r_i + r_j) (m), with the pair and time; the paper's guarantee covers
+  edges only, so this is reported, not required. Computed up to ``metrics.pair_limit``
+  agents (+inf above it).
+- ``tracking_margin``: min over agents and joints of 1 − |s|/ϱ_i (claim 3).
+- ``observer_settle``: [3, n] time (s) after which max over joints of |x̂_k − x_k| stays
+  below ``metrics.observer_tol[k]`` to the end (NaN if it never does) (claim 4).
+- ``sigma_peak`` = max ‖ς_i‖ (m/s), ``tau_peak`` = max |τ| (N·m) (claim 5).
+- ``formation_error_final`` = max_e |‖φ_i − φ_j‖ − Δ_ij| and ``tracking_error_final`` =
+  max |q_i − φ_i| at the last sample, with the times after which each stays below its
+  tolerance (claim 6).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..frames import Frame
+from ..model.generator import generator_margin
+from ..problem import Problem
+
+
+@dataclass
+class Metrics:
+    """Result of `MetricsAccumulator.result`; scalars unless noted."""
+
+    samples: int = 0
+    t_last: float = 0.0
+    generator_margin: float = np.inf
+    generator_margin_at: tuple[float, int] = (np.nan, -1)  #: (time, edge)
+    distance_min: float = np.inf
+    distance_max: float = -np.inf
+    collision_clearance: float = np.inf
+    connectivity_clearance: float = np.inf
+    pair_clearance: float = np.inf
+    pair_clearance_at: tuple[float, int, int] = (np.nan, -1, -1)  #: (time, i, j)
+    tracking_margin: float = np.inf
+    tracking_margin_at: tuple[float, int, int] = (np.nan, -1, -1)  #: (time, agent, joint)
+    observer_settle: np.ndarray = field(default_factory=lambda: np.zeros((3, 0)))  #: [3, n]
+    observer_error_final: np.ndarray = field(default_factory=lambda: np.zeros(3))  #: [3]
+    sigma_peak: float = 0.0
+    tau_peak: float = 0.0
+    formation_error_final: float = np.nan
+    formation_settle: float = np.nan
+    tracking_error_final: float = np.nan
+    tracking_settle: float = np.nan
+
+    def as_dict(self) -> dict[str, float | list]:
+        """Plain dict (lists for arrays), for HDF5 attributes and JSON."""
+        out: dict[str, float | list] = {}
+        for key, value in self.__dict__.items():
+            if isinstance(value, np.ndarray):
+                out[key] = value.tolist()
+            elif isinstance(value, tuple):
+                out[key] = [float(v) for v in value]
+            else:
+                out[key] = float(value) if not isinstance(value, int) else value
+        return out
+
+    def table(self) -> list[tuple[str, str, str]]:
+        """Rows (claim, metric, value) for printing."""
+        settle = self.observer_settle
+        worst = describe_settle
+
+        t_gm, e_gm = self.generator_margin_at
+        t_tm, a_tm, j_tm = self.tracking_margin_at
+        t_pc, pi, pj = self.pair_clearance_at
+        return [
+            ("5.1 generator funnel", "min relative margin", f"{self.generator_margin:.4g} "
+             f"(edge {e_gm}, t={t_gm:.3g})"),
+            ("5.2 no collision", "min edge clearance d-r_ij", f"{self.collision_clearance:.4g} m"),
+            ("5.2 connectivity", "min R_ij-d", f"{self.connectivity_clearance:.4g} m"),
+            ("5.2 edge lengths", "min / max d",
+             f"{self.distance_min:.4g} / {self.distance_max:.4g} m"),
+            ("   all pairs", "min pair clearance d-(r_i+r_j)",
+             f"{self.pair_clearance:.4g} m (agents {pi}-{pj}, t={t_pc:.3g})"),
+            ("5.3 tracking funnel", "min 1-|s|/rho", f"{self.tracking_margin:.4g} "
+             f"(agent {a_tm} joint {j_tm}, t={t_tm:.3g})"),
+            ("5.4 observer x1", "settling time (worst agent)", worst(settle[0])),
+            ("5.4 observer x2", "settling time (worst agent)", worst(settle[1])),
+            ("5.4 observer x3", "settling time (worst agent)", worst(settle[2])),
+            ("5.4 observer", "final |xhat-x| (k=1,2,3)",
+             " ".join(f"{v:.2e}" for v in self.observer_error_final)),
+            ("5.5 control", "peak |sigma| / peak |tau|",
+             f"{self.sigma_peak:.4g} m/s / {self.tau_peak:.4g} N m"),
+            ("5.6 formation", "final max |d-Delta| / settles at",
+             f"{self.formation_error_final:.3e} m / {_t(self.formation_settle)}"),
+            ("5.6 tracking", "final max |q-phi| / settles at",
+             f"{self.tracking_error_final:.3e} rad / {_t(self.tracking_settle)}"),
+        ]
+
+
+def _t(value: float) -> str:
+    return "never" if np.isnan(value) else f"{value:.4g} s"
+
+
+#: Per-sample summaries recorded for every sample whatever the decimation: name → shape.
+SUMMARY: dict[str, tuple[int, ...]] = {
+    "generator_margin_min": (),  # min relative generator funnel margin over edges
+    "tracking_margin_min": (),  # min 1 − |s|/ϱ over agents and joints
+    "formation_error_max": (),  # max |‖φ_i − φ_j‖ − Δ_ij| (m)
+    "tracking_error_max": (),  # max |q − φ| (rad)
+    "observer_error_max": (3,),  # max |x̂_k − x_k| per state k
+    "observer_within_tol": (3,),  # agents with |x̂_k − x_k| < observer_tol[k]
+}
+
+#: `Metrics` fields carried by a checkpoint (observer_settle is derived at `result`).
+_STATE_FIELDS = (
+    "samples", "t_last", "generator_margin", "generator_margin_at", "distance_min",
+    "distance_max", "collision_clearance", "connectivity_clearance", "pair_clearance",
+    "pair_clearance_at", "tracking_margin", "tracking_margin_at", "observer_error_final",
+    "sigma_peak", "tau_peak", "formation_error_final", "tracking_error_final",
+)
+
+
+class MetricsAccumulator:
+    """Feed frames in time order with `add`; `result` gives the `Metrics` so far."""
+
+    def __init__(self, prob: Problem) -> None:
+        self.prob = prob
+        self.m = Metrics(observer_settle=np.zeros((3, prob.n)))
+        self._last_bad_obs = np.full((3, prob.n), -np.inf)  # time of last sample above tol
+        self._last_bad_form = -np.inf
+        self._last_bad_track = -np.inf
+        self._times: list[float] = []
+        mc = prob.metrics_config
+        self._obs_tol = np.asarray(mc.observer_tol)[:, None]
+        self._form_tol = mc.formation_tol
+        self._track_tol = mc.tracking_tol
+        self._pairs = prob.n <= mc.pair_limit
+        self._r_i = prob.generator.safety_radius
+
+    def add(self, f: Frame) -> dict[str, np.ndarray]:
+        """Account for one frame; returns its per-sample summary (see `SUMMARY`)."""
+        p, m, t = self.prob, self.m, f.time
+        m.samples += 1
+        m.t_last = t
+        rel = generator_margin(f.edge_varpi / f.rho_gen, p.edges)
+        e = int(np.argmin(rel))
+        if rel[e] < m.generator_margin:
+            m.generator_margin, m.generator_margin_at = float(rel[e]), (t, e)
+        d = f.edge_dist
+        m.distance_min = min(m.distance_min, float(d.min()))
+        m.distance_max = max(m.distance_max, float(d.max()))
+        m.collision_clearance = min(m.collision_clearance, float((d - p.edges.r).min()))
+        m.connectivity_clearance = min(m.connectivity_clearance, float((p.edges.R - d).min()))
+        clear, i, j = self._pair_clearance(f.phi) if self._pairs else (np.inf, -1, -1)
+        if clear < m.pair_clearance:
+            m.pair_clearance, m.pair_clearance_at = clear, (t, i, j)
+        trk = 1.0 - np.abs(f.s) / f.rho
+        a, jn = np.unravel_index(int(np.argmin(trk)), trk.shape)
+        if trk[a, jn] < m.tracking_margin:
+            m.tracking_margin, m.tracking_margin_at = float(trk[a, jn]), (t, int(a), int(jn))
+        err = np.abs(f.observer_error()).max(axis=2).T  # [3, n]
+        above = err >= self._obs_tol
+        self._last_bad_obs[above] = t
+        m.observer_error_final = err.max(axis=1)
+        m.sigma_peak = max(m.sigma_peak, float(np.sqrt((f.sigma**2).sum(1)).max()))
+        m.tau_peak = max(m.tau_peak, float(np.abs(f.tau).max()))
+        form = float(np.abs(d - p.edges.delta).max())
+        track = float(np.abs(f.q - f.phi).max())
+        if form >= self._form_tol:
+            self._last_bad_form = t
+        if track >= self._track_tol:
+            self._last_bad_track = t
+        m.formation_error_final, m.tracking_error_final = form, track
+        self._times.append(t)
+        return {
+            "generator_margin_min": np.float64(rel[e]),
+            "tracking_margin_min": np.float64(trk[a, jn]),
+            "formation_error_max": np.float64(form),
+            "tracking_error_max": np.float64(track),
+            "observer_error_max": err.max(axis=1),
+            "observer_within_tol": (~above).sum(axis=1).astype(np.float64),
+        }
+
+    # -- checkpoints: the whole accumulator as arrays, restored bit for bit
+
+    def state(self) -> dict[str, np.ndarray]:
+        """Everything `restore` needs, as float64 arrays (sample times come from the file)."""
+        scalars = [np.asarray(getattr(self.m, name), dtype=float).ravel()
+                   for name in _STATE_FIELDS]
+        return {
+            "scalars": np.concatenate([*scalars, [self._last_bad_form, self._last_bad_track]]),
+            "last_bad_obs": self._last_bad_obs.copy(),
+        }
+
+    def restore(self, state: dict[str, np.ndarray], times: np.ndarray) -> None:
+        """Continue from `state` after the samples at ``times``."""
+        flat = np.asarray(state["scalars"], dtype=float)
+        k = 0
+        for name in _STATE_FIELDS:
+            current = getattr(self.m, name)
+            size = np.asarray(current).size
+            chunk = flat[k : k + size]
+            k += size
+            if isinstance(current, tuple):
+                value: object = tuple(float(v) if i == 0 else int(v) for i, v in enumerate(chunk))
+            elif isinstance(current, np.ndarray):
+                value = chunk.reshape(np.shape(current)).copy()
+            elif isinstance(current, int):
+                value = int(chunk[0])
+            else:
+                value = float(chunk[0])
+            setattr(self.m, name, value)
+        self._last_bad_form, self._last_bad_track = float(flat[k]), float(flat[k + 1])
+        self._last_bad_obs = np.asarray(state["last_bad_obs"], dtype=float).copy()
+        self._times = [float(t) for t in times]
+
+    def _pair_clearance(self, phi: np.ndarray) -> tuple[float, int, int]:
+        """Smallest ‖φ_i − φ_j‖ − (r_i + r_j) over all pairs, and the pair."""
+        n = phi.shape[0]
+        if n <= 512:
+            diff = phi[:, None, :] - phi[None, :, :]
+            gap = np.sqrt((diff**2).sum(-1)) - (self._r_i[:, None] + self._r_i[None, :])
+            gap[np.arange(n), np.arange(n)] = np.inf
+            k = int(np.argmin(gap))
+            return float(gap.flat[k]), k // n, k % n
+        # Large n: nearest neighbour of each agent (exact when radii are equal).
+        dist, idx = cKDTree(phi).query(phi, k=2)
+        gap = dist[:, 1] - (self._r_i + self._r_i[idx[:, 1]])
+        k = int(np.argmin(gap))
+        i, j = sorted((k, int(idx[k, 1])))
+        return float(gap[k]), i, j
+
+    def result(self) -> Metrics:
+        """The metrics of the frames added so far."""
+        m = self.m
+        times = np.asarray(self._times)
+        m.observer_settle = settle_times(self._last_bad_obs, times)
+        m.formation_settle = float(settle_times(np.array(self._last_bad_form), times))
+        m.tracking_settle = float(settle_times(np.array(self._last_bad_track), times))
+        return m
+
+
+def settle_times(last_bad: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Settling time from the time of the last sample above tolerance (same shape).
+
+    −inf (never above) → the first sample time; the last sample → NaN (not settled);
+    otherwise the sample right after the last bad one.
+    """
+    if times.size == 0:
+        return np.full(np.shape(last_bad), np.nan)
+    idx = np.searchsorted(times, last_bad, side="right")
+    out = np.where(idx < times.size, times[np.minimum(idx, times.size - 1)], np.nan)
+    return np.where(np.isneginf(last_bad), times[0], out)
+
+
+def settle_time(times: np.ndarray, values: np.ndarray, tol: float) -> float:
+    """First time after which ``values`` [T] stay below ``tol`` to the end (NaN if the
+    last sample is not below; a NaN value counts as not below)."""
+    above = np.nonzero(~(np.asarray(values) < tol))[0]
+    last_bad = times[above[-1]] if above.size else -np.inf
+    return float(settle_times(np.array(last_bad), np.asarray(times)))
+
+
+def describe_settle(row: np.ndarray) -> str:
+    """Worst settling time of a row of agents as text: "1.09 s", or "never (k of n agents)"."""
+    if row.size == 0:
+        return "n/a"
+    never = int(np.isnan(row).sum())
+    if never:
+        return f"never ({never} of {row.size} agents)"
+    return f"{row.max():.4g} s"

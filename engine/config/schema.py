@@ -1,0 +1,257 @@
+"""The scenario schema: frozen dataclasses, one per section, with defaults and ranges.
+
+A scenario has the sections ``[graph]``, ``[generator]``, ``[observer]``, ``[controller]``,
+``[arms]``, ``[disturbance]``, ``[run]``, ``[metrics]`` and ``[record]`` (plus top-level
+``name`` and ``description``). Every key has a type, a default (the numbers of
+docs/model.md) and numeric limits in its field metadata; `engine.config.validation` checks
+plain data against them. Agent and edge indices are 0-based (the paper's agent 1 is
+agent 0).
+"""
+
+from __future__ import annotations
+
+import math
+import typing
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from .toml import dump_toml
+
+Vec2 = tuple[float, float]
+Theta = tuple[float, float, float, float, float]
+
+#: The four arm parameter sets of the paper (docs/model.md §3.1), a1..a5.
+PAPER_THETA: tuple[Theta, ...] = (
+    (0.64, 1.10, 0.08, 0.64, 0.32),
+    (0.76, 1.17, 0.14, 0.96, 0.44),
+    (0.91, 1.26, 0.22, 1.27, 0.58),
+    (1.10, 1.36, 0.32, 1.67, 0.73),
+)
+
+
+def _c(**limits: float) -> dict[str, Any]:
+    """Field metadata: numeric limits ``gt``, ``ge``, ``lt``, ``le`` and a ``doc``."""
+    return dict(limits)
+
+
+@dataclass(frozen=True)
+class GraphConfig:
+    """The desired formation F* = (G*, φ*) and the virtual agents' start (docs/model.md §1, §4)."""
+
+    family: Literal["explicit", "strip", "sheet", "random"] = field(
+        default="explicit", metadata={"doc": "explicit edges, or a Henneberg family"}
+    )
+    n: int = field(default=4, metadata=_c(ge=2, doc="number of agents"))
+    edges: tuple[tuple[int, int], ...] = field(
+        default=(), metadata={"doc": "[l, 2] 0-based agent pairs"}
+    )
+    distances: tuple[float, ...] = field(
+        default=(), metadata=_c(gt=0, doc="[l] desired distances Δ_ij (m); empty: from target")
+    )
+    target: tuple[Vec2, ...] = field(
+        default=(), metadata={"doc": "[n, 2] desired positions φ* (m), used for certification"}
+    )
+    initial: tuple[Vec2, ...] = field(
+        default=(), metadata={"doc": "[n, 2] initial virtual positions φ(0) (m)"}
+    )
+    perturbation: float = field(
+        default=0.1, metadata=_c(ge=0, doc="families: φ(0) = φ* + U(−p, p) per coordinate (m)")
+    )
+    rotation: float = field(
+        default=0.0, metadata={"doc": "families: φ(0) rotated about the centroid (rad)"}
+    )
+    translation: Vec2 = field(default=(0.0, 0.0), metadata={"doc": "families: φ(0) shift (m)"})
+    jitter: float = field(
+        default=0.15, metadata=_c(ge=0, lt=0.5, doc="random family: lattice jitter (m)")
+    )
+    certify_limit: int = field(
+        default=20000, metadata=_c(ge=0, doc="run the pebble game and R Rᵀ eigenvalue up to this n")
+    )
+
+
+@dataclass(frozen=True)
+class GeneratorConfig:
+    """Module I, the prescribed-performance signal generator (docs/model.md §2)."""
+
+    gain: float = field(default=0.2, metadata=_c(gt=0, doc="k_ij"))
+    safety_radius: float | tuple[float, ...] = field(
+        default=0.2, metadata=_c(gt=0, doc="r_i (m), scalar or [n]")
+    )
+    comm_radius: float | tuple[float, ...] = field(
+        default=5.0, metadata=_c(gt=0, doc="R_i (m), scalar or [n]")
+    )
+    rho_inf: float = field(default=0.03, metadata=_c(gt=0, lt=1, doc="ϱ_∞ of ϱ_ij (ϱ_ij(0) = 1)"))
+    decay: float = field(default=1.0, metadata=_c(gt=0, doc="l_g (1/s) [D1]"))
+    form: Literal["exponential", "finite_time"] = "exponential"
+    t_f: float = field(default=5.0, metadata=_c(gt=0, doc="T_f (s) of the finite-time form"))
+    #: "ppc": ς = v − Σ k p ξ (φ_i − φ_j) (docs/model.md §2); "gradient": the same gains without the
+    #: log transform, ς = v − Σ k ϖ_ij (φ_i − φ_j), for comparison (no funnel guard then).
+    law: Literal["ppc", "gradient"] = "ppc"
+    kappa: float = field(default=2.0, metadata=_c(gt=1, doc="κ of the finite-time form"))
+    velocity_mode: Literal["leader", "broadcast"] = "leader"
+    leader: int = field(default=0, metadata=_c(ge=0, doc="0-based leader id [D2]"))
+    velocity_amplitude: float = field(default=1.0, metadata=_c(ge=0, doc="|v0| (m/s)"))
+    velocity_frequency: float = field(default=0.5, metadata=_c(ge=0, doc="v0 = A[sin ωt, cos ωt]"))
+
+
+@dataclass(frozen=True)
+class ObserverConfig:
+    """The finite-time extended state observer, per joint (docs/model.md §3.2)."""
+
+    alpha: tuple[float, float, float] = field(
+        default=(7.0, 15.0, 10.0), metadata=_c(gt=0, doc="α1, α2, α3 [D6]")
+    )
+    beta: float = field(default=0.5, metadata=_c(gt=0, le=1, doc="0<β<1 FTESO, β=1 LESO"))
+    bandwidth: float | None = field(
+        default=None, metadata=_c(gt=0, doc="ω_o: when set, α = (3ω_o, 3ω_o², ω_o³)")
+    )
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """The prescribed-performance tracking controller, per joint (docs/model.md §3.3)."""
+
+    k: float = field(default=5.0, metadata=_c(gt=0, doc="k_i"))
+    lam: float = field(default=5.0, metadata=_c(gt=0, doc="λ of s = e2 + λ e1"))
+    rho0: float = field(default=6.0, metadata=_c(gt=0, doc="ϱ_0 of the tracking funnel"))
+    rho_inf: float = field(default=0.03, metadata=_c(gt=0, doc="ϱ_∞ of the tracking funnel"))
+    decay: float = field(default=1.0, metadata=_c(gt=0, doc="l_t (1/s) [D8]"))
+    form: Literal["exponential", "finite_time"] = "exponential"
+    t_f: float = field(default=5.0, metadata=_c(gt=0, doc="T_f (s) of the finite-time form"))
+    kappa: float = field(default=2.0, metadata=_c(gt=1, doc="κ of the finite-time form"))
+    rho0_rule: Literal["auto", "fixed"] = "auto"
+    rho0_margin: float = field(
+        default=1.25, metadata=_c(gt=1, doc="auto rule: ϱ_i0 = max(ϱ_0, margin·|s_i(0)|) [D9]")
+    )
+
+
+@dataclass(frozen=True)
+class ArmsConfig:
+    """Module II plants: two-link arms (docs/model.md §3.1)."""
+
+    theta: tuple[Theta, ...] = field(
+        default=PAPER_THETA, metadata=_c(gt=0, doc="parameter sets a1..a5, cycled over agents")
+    )
+    nominal: tuple[Theta, ...] = field(
+        default=(), metadata=_c(gt=0, doc="controller's θ̂ sets, cycled; empty: θ̂ = θ [D4]")
+    )
+    q0: tuple[Vec2, ...] = field(default=(), metadata={"doc": "[n, 2] initial joint angles (rad)"})
+    dq0: tuple[Vec2, ...] = field(
+        default=(), metadata={"doc": "[n, 2] initial joint rates (rad/s); empty: zero"}
+    )
+    g: float = field(default=9.81, metadata=_c(ge=0, doc="gravity (m/s²)"))
+    theta_band: float = field(
+        default=0.0, metadata=_c(ge=0, lt=1, doc="θ_i = cycled set · (1 + U(−band, band))")
+    )
+    q0_offset: float = field(
+        default=0.1, metadata=_c(ge=0, doc="empty q0: q(0) = φ(0) + U(−offset, offset) (rad)")
+    )
+
+
+@dataclass(frozen=True)
+class DisturbanceConfig:
+    """External torque disturbance d_i(t) [D5]."""
+
+    model: Literal["sine", "step", "none"] = "sine"
+    amplitude: float = field(default=0.5, metadata=_c(ge=0, doc="A (N·m)"))
+    omega: float = field(default=1.0, metadata=_c(ge=0, doc="ω (rad/s) of the sine model"))
+    phase_step: float = field(
+        default=math.pi / 4, metadata={"doc": "ψ_i = i·phase_step (rad), 0-based i"}
+    )
+    step_time: float = field(default=1.0, metadata=_c(ge=0, doc="onset (s) of the step model"))
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Time grid, executor and numerics."""
+
+    t_end: float = field(default=20.0, metadata=_c(gt=0, doc="horizon (s)"))
+    dt: float | Literal["auto"] = field(
+        default=1e-4, metadata=_c(gt=0, doc="fixed RK4 step (s) of the engine, or 'auto'")
+    )
+    sample_dt: float = field(default=0.01, metadata=_c(gt=0, doc="recording interval (s)"))
+    backend: Literal["taichi", "reference"] = "taichi"
+    precision: Literal["f64", "f32"] = "f64"
+    threads: int = field(default=0, metadata=_c(ge=0, doc="CPU threads of the engine; 0: all"))
+    seed: int = field(default=0, metadata=_c(ge=0, doc="seed of every random choice"))
+    method: Literal["DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA"] = "DOP853"
+    rtol: float = field(default=1e-10, metadata=_c(gt=0, lt=1, doc="reference solver rtol"))
+    atol: float = field(default=1e-12, metadata=_c(gt=0, doc="reference solver atol"))
+    engine_mode: Literal["auto", "serial", "parallel"] = "auto"
+
+
+@dataclass(frozen=True)
+class MetricsConfig:
+    """Tolerances of the docs/model.md §5 metrics."""
+
+    observer_tol: tuple[float, float, float] = field(
+        default=(1e-3, 1e-2, 1e-1),
+        metadata=_c(gt=0, doc="settling tolerance of |x̂_k − x_k| for k = 1, 2, 3"),
+    )
+    formation_tol: float = field(default=1e-2, metadata=_c(gt=0, doc="|‖φ_i−φ_j‖ − Δ_ij| (m)"))
+    pair_limit: int = field(
+        default=20000, metadata=_c(ge=0, doc="all-pairs clearance computed up to this n")
+    )
+    tracking_tol: float = field(default=1e-2, metadata=_c(gt=0, doc="|q_i − φ_i| (rad)"))
+
+
+@dataclass(frozen=True)
+class RecordConfig:
+    """What the HDF5 writer stores, and how."""
+
+    agents: Literal["all", "none"] | int = field(
+        default="all", metadata=_c(ge=1, doc="per-agent series: all, none, or N seeded ids")
+    )
+    edges: Literal["all", "none"] | int = field(
+        default="all", metadata=_c(ge=1, doc="per-edge series: all, none, or N seeded ids")
+    )
+    compression: Literal["lzf", "gzip", "none"] = "lzf"
+    gzip_level: int = field(default=4, metadata=_c(ge=1, le=9, doc="gzip level"))
+    buffer_mb: float = field(default=16.0, metadata=_c(gt=0, doc="frames buffered before a write"))
+    checkpoint_every: float = field(
+        default=0.0, metadata=_c(ge=0, doc="simulated seconds between checkpoints; 0: none")
+    )
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A complete, validated scenario."""
+
+    name: str = "custom"
+    description: str = ""
+    graph: GraphConfig = GraphConfig()
+    generator: GeneratorConfig = GeneratorConfig()
+    observer: ObserverConfig = ObserverConfig()
+    controller: ControllerConfig = ControllerConfig()
+    arms: ArmsConfig = ArmsConfig()
+    disturbance: DisturbanceConfig = DisturbanceConfig()
+    run: RunConfig = RunConfig()
+    metrics: MetricsConfig = MetricsConfig()
+    record: RecordConfig = RecordConfig()
+
+    def to_toml(self) -> str:
+        """The fully resolved scenario as TOML text (every key, defaults included)."""
+        return dump_toml(self)
+
+
+SECTIONS: dict[str, type] = {
+    name: tp
+    for name, tp in typing.get_type_hints(Scenario).items()
+    if name not in ("name", "description")
+}
+
+
+__all__ = [
+    "PAPER_THETA",
+    "SECTIONS",
+    "ArmsConfig",
+    "ControllerConfig",
+    "DisturbanceConfig",
+    "GeneratorConfig",
+    "GraphConfig",
+    "MetricsConfig",
+    "ObserverConfig",
+    "RecordConfig",
+    "RunConfig",
+    "Scenario",
+]

@@ -1,0 +1,60 @@
+"""What an executor is: the protocol both the reference and the Taichi engine implement.
+
+An executor takes a `Problem`, yields `Frame`s on its sample grid and raises
+`SimulationError` after the last good frame when a guard fails. It never touches files:
+`engine.runner` connects it to the writer. The registry in `engine.executors` is the only
+place that maps a backend name to an executor.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass, fields
+from typing import ClassVar, Protocol
+
+import numpy as np
+
+from ..frames import Frame
+from ..problem import Problem
+
+
+@dataclass
+class RunStats:
+    """Timings and work of one run; each executor extends it with its own fields."""
+
+    def describe(self) -> str:
+        """One line for the CLI and reports."""
+        raise NotImplementedError
+
+    def as_attrs(self) -> dict[str, float]:
+        """Every numeric field (and ``derived`` property) as ``stats_*`` floats, for files."""
+        out = {f"stats_{f.name}": float(getattr(self, f.name)) for f in fields(self)
+               if isinstance(getattr(self, f.name), int | float)
+               and not isinstance(getattr(self, f.name), bool)}
+        for name in self.derived:
+            out[f"stats_{name}"] = float(getattr(self, name))
+        return out
+
+    derived: ClassVar[tuple[str, ...]] = ()
+
+
+class Executor(Protocol):
+    """One run of a `Problem` on one backend."""
+
+    name: ClassVar[str]  #: the backend name (``run.backend``)
+    resumable: ClassVar[bool]  #: whether `state` can restart a run bit for bit
+    stats: RunStats
+
+    @classmethod
+    def check(cls, prob: Problem) -> None:
+        """Refuse (`ScenarioError`) what this executor cannot run, before any compute."""
+
+    def __init__(self, prob: Problem, start: tuple[int, dict[str, np.ndarray]] | None = None
+                 ) -> None:
+        """``start`` = (step, `state`) continues a checkpointed run (resumable only)."""
+
+    def frames(self) -> Iterator[Frame]:
+        """Yield a frame at every sample step; raise `SimulationError` on a guard."""
+
+    def state(self) -> dict[str, np.ndarray]:
+        """The integration state at the last frame, for a checkpoint (resumable only)."""

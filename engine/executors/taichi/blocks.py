@@ -1,0 +1,283 @@
+"""@ti.func building blocks of the closed loop, one per equation group of docs/model.md.
+
+Written independently of `engine.model` (the numpy reference); the two are checked
+against each other at single instants (tests/test_rhs.py) and over whole runs. All
+arithmetic is in Taichi's default float (f64 or f32, set at `ti.init`). Vectors are
+2-vectors per agent: two joints, or the plane's two axes. ``A`` is the argpack of
+`engine.executors.taichi.layout.EngineArrays`, and every scalar, column and code is a
+name from `engine.executors.taichi.params`.
+"""
+
+import taichi as ti
+
+from .params import AGENT_RECORD, DISTURBANCE, EDGE_RECORD, FLAG, FORM, INT, REAL, SIG, STATUS
+
+#: Stage of the "record a sample" evaluation (reads buffer 0, writes the record columns).
+RECORD = -1
+#: Stage of the "derivative" evaluation (reads buffer 0, writes f(t, y) into buffer 2).
+DERIVATIVE = -2
+
+
+@ti.func
+def input_buffer(stage: ti.template()):
+    """Buffer a stage reads: 0 (the state) for stage 0 and the evaluations, else 1."""
+    return 0 if ti.static(stage == 0 or stage < 0) else 1
+
+
+# ----------------------------------------------------------------- time (docs/model.md §2, §3)
+
+
+@ti.func
+def decay_factor(t, form, decay, t_f, kappa):
+    """E(t) of ϱ = (ϱ_0 − ϱ_∞) E(t) + ϱ_∞: e^{−decay t}, or (1 − t/T_f)^κ before T_f."""
+    f = ti.exp(-decay * t)
+    if form == FORM.finite_time:
+        f = 0.0
+        if t < t_f:
+            f = ti.pow(1.0 - t / t_f, kappa)
+    return f
+
+
+@ti.func
+def time_scalars(t, A: ti.template()):
+    """Everything that depends on time only, computed once per stage.
+
+    Returns (ϱ_ij(t), E_track(t), v0_x, v0_y, A sin ωt, A cos ωt, step term); the
+    disturbance of agent i is then (ds cψ + dc sψ + st, dc cψ − ds sψ + st).
+    """
+    p = ti.static(A.reals)
+    mode = ti.static(A.ints)
+    g_inf = p[REAL.g_rho_inf]
+    rho_g = (1.0 - g_inf) * decay_factor(
+        t, mode[INT.g_form], p[REAL.g_decay], p[REAL.g_t_f], p[REAL.g_kappa]) + g_inf
+    e_t = decay_factor(t, mode[INT.t_form], p[REAL.t_decay], p[REAL.t_t_f], p[REAL.t_kappa])
+    wt = p[REAL.v_freq] * t
+    vx = p[REAL.v_amp] * ti.sin(wt)
+    vy = p[REAL.v_amp] * ti.cos(wt)
+    ds = 0.0
+    dc = 0.0
+    st = 0.0
+    model = mode[INT.d_model]
+    if model == DISTURBANCE.sine:
+        ot = p[REAL.d_omega] * t
+        ds = p[REAL.d_amp] * ti.sin(ot)
+        dc = p[REAL.d_amp] * ti.cos(ot)
+    elif model == DISTURBANCE.step:
+        if t >= p[REAL.d_step_time]:
+            st = p[REAL.d_amp]
+    return ti.Vector([rho_g, e_t, vx, vy, ds, dc, st])
+
+
+# ----------------------------------------------------------------- Module I (docs/model.md §2)
+
+
+@ti.func
+def edge_stage(e, b, A: ti.template(), inv_rho_g, gradient, record: ti.template()):
+    """Generator edge e at buffer b: ϖ, Λ, ξ, p and the force k p ξ (φ_i − φ_j).
+
+    ``gradient`` ≠ 0: the comparison law's force k ϖ (φ_i − φ_j), and no funnel check.
+    Otherwise Λ is checked against (−h̲, h̄) (a non-finite Λ fails too), setting the
+    generator flag and the smallest such edge id in ``status``. ``record`` stores the
+    edge's record columns.
+    """
+    i = A.ends[e][0]
+    j = A.ends[e][1]
+    d = A.phi[b, i] - A.phi[b, j]
+    dist2 = d.dot(d)
+    par = A.epar[e]  # (Δ², h̲, h̄, k, h̄/h̲)
+    varpi = dist2 - par[0]
+    Lam = varpi * inv_rho_g
+    lo = par[1]
+    hi = par[2]
+    # two divisions: ξ = ½ ln[(h̄/h̲)(Λ + h̲) / (h̄ − Λ)], p = (1/(Λ + h̲) + 1/(h̄ − Λ)) / ϱ
+    a_lo = 1.0 / (Lam + lo)
+    b_hi = 1.0 / (hi - Lam)
+    if gradient:  # the comparison law without the log transform: k ϖ (φ_i − φ_j)
+        A.force[e] = (par[3] * varpi) * d
+    else:
+        xi = 0.5 * ti.log(par[4] * (Lam + lo) * b_hi)
+        p = (a_lo + b_hi) * inv_rho_g
+        A.force[e] = (par[3] * p * xi) * d
+        if ti.math.isnan(Lam) or not (Lam > -lo and Lam < hi):
+            ti.atomic_or(A.status[STATUS.flags], FLAG.generator)
+            ti.atomic_min(A.status[STATUS.edge], e)
+    if ti.static(record):
+        A.edge_rec[e, EDGE_RECORD.edge_dist] = ti.sqrt(dist2)
+        A.edge_rec[e, EDGE_RECORD.edge_varpi] = varpi
+
+
+@ti.func
+def gather_sigma(i, A: ti.template(), ts):
+    """ς_i = v_i − Σ_c sign_c · force[e_c] over agent i's edges, in the fixed CSR order
+    (no atomics: the same bits for any thread count)."""
+    sigma = A.vw[i] * ti.Vector([ts[2], ts[3]])
+    for c in range(A.offs[i], A.offs[i + 1]):
+        sigma -= A.inc_s[c] * A.force[A.inc_e[c]]
+    return sigma
+
+
+# ----------------------------------------------------------------- Module II (docs/model.md §3)
+
+
+@ti.func
+def tracking_law(i, A: ti.template(), ts, ph, sigma, xh1, xh2, xh3):
+    """§3.3: s = (x̂_2 − ς) + λ (x̂_1 − φ), ϱ_i, Λ = s/ϱ and u = −(k/ϱ) r ξ − x̂_3."""
+    t_inf = A.reals[REAL.t_rho_inf]
+    rho = (A.rho0[i] - t_inf) * ts[1] + t_inf
+    inv_rho = 1.0 / rho
+    s = (xh2 - sigma) + A.reals[REAL.lam] * (xh1 - ph)
+    Lam = s * inv_rho
+    r = 1.0 / ((1.0 + Lam) * (1.0 - Lam))
+    xi = 0.5 * ti.log((1.0 + Lam) * (1.0 + Lam) * r)  # ½ ln((1 + Λ)/(1 − Λ))
+    u = -(A.reals[REAL.k] * inv_rho) * r * xi - xh3
+    return s, rho, Lam, u
+
+
+@ti.func
+def arm_dynamics(i, A: ti.template(), ts, qq, w, u):
+    """§3.1: τ = M̂ u [D4] and q̈ = M⁻¹(τ + d − C q̇ − G) with a4 in G1 [D3]."""
+    th = A.theta[i]
+    tn = A.theta_hat[i]
+    c1 = ti.cos(qq[0])
+    c2 = ti.cos(qq[1])
+    s2 = ti.sin(qq[1])
+    c12 = ti.cos(qq[0] + qq[1])
+    tau = ti.Vector([
+        (tn[0] + tn[1] + 2.0 * tn[2] * c2) * u[0] + (tn[1] + tn[2] * c2) * u[1],
+        (tn[1] + tn[2] * c2) * u[0] + tn[1] * u[1],
+    ])
+    h = th[2] * s2
+    cdq = ti.Vector([-h * w[1] * w[0] - h * (w[0] + w[1]) * w[1], h * w[0] * w[0]])
+    grav = A.reals[REAL.grav]
+    gq = ti.Vector([th[3] * grav * c1 + th[4] * grav * c12, th[4] * grav * c12])
+    cp = A.cpsi[i]
+    dist = ti.Vector([ts[4] * cp[0] + ts[5] * cp[1] + ts[6], ts[5] * cp[0] - ts[4] * cp[1] + ts[6]])
+    rhs = tau + dist - cdq - gq
+    m11 = th[0] + th[1] + 2.0 * th[2] * c2
+    m12 = th[1] + th[2] * c2
+    m22 = th[1]
+    inv_det = 1.0 / (m11 * m22 - m12 * m12)
+    ddq = ti.Vector([m22 * rhs[0] - m12 * rhs[1], m11 * rhs[1] - m12 * rhs[0]]) * inv_det
+    return tau, ddq
+
+
+@ti.func
+def sig_pow(eps, A: ti.template()):
+    """§3.2: sig^a(ε) per joint, once for the three gains; the paper's a = 3/4 (and a = 1/2)
+    by square roots, a = 1 as is, any other a by exp(a ln|ε|)."""
+    se = eps
+    kind = A.ints[INT.sig_kind]
+    if kind != SIG.linear:
+        a = A.reals[REAL.a]
+        for k in ti.static(range(2)):
+            ae = ti.abs(eps[k])
+            mag = 0.0
+            if kind == SIG.three_quarter:
+                r2 = ti.sqrt(ae)
+                mag = r2 * ti.sqrt(r2)
+            elif kind == SIG.half:
+                mag = ti.sqrt(ae)
+            elif ae > 0.0:
+                mag = ti.exp(a * ti.log(ae))
+            se[k] = ti.math.sign(eps[k]) * mag
+    return se
+
+
+@ti.func
+def observer_rates(A: ti.template(), xh2, xh3, se, u):
+    """§3.2: (x̂̇_1, x̂̇_2, x̂̇_3) = (x̂_2 + α1 sig^a ε, x̂_3 + α2 sig^a ε + u, α3 sig^a ε)."""
+    p = ti.static(A.reals)
+    return (xh2 + p[REAL.alpha1] * se, xh3 + p[REAL.alpha2] * se + u, p[REAL.alpha3] * se)
+
+
+# ----------------------------------------------------------------- guards, record, RK4
+
+
+@ti.func
+def agent_guards(i, A: ti.template(), stage: ti.template(), state_sum, Lam):
+    """1 if agent i may update: its state is finite (checked at stage 0 and in the
+    evaluations) and both joints are inside the tracking funnel |Λ| < 1; else sets the
+    flag and the smallest culprit (agent, or joint 2 i + k) in ``status`` and returns 0."""
+    ok = 1
+    if ti.static(stage == 0 or stage < 0):
+        if ti.math.isnan(state_sum) or ti.math.isinf(state_sum):
+            ti.atomic_or(A.status[STATUS.flags], FLAG.nonfinite)
+            ti.atomic_min(A.status[STATUS.agent], i)
+            ok = 0
+    for k in ti.static(range(2)):
+        if ti.math.isnan(Lam[k]) or not (ti.abs(Lam[k]) < 1.0):
+            ti.atomic_or(A.status[STATUS.flags], FLAG.tracking)
+            ti.atomic_min(A.status[STATUS.joint], 2 * i + k)
+            ok = 0
+    return ok
+
+
+@ti.func
+def record_agent(i, A: ti.template(), ph, sigma, qq, w, xh1, xh2, xh3, x3, s, rho, u, tau):
+    """Write agent i's record columns (`AGENT_RECORD`)."""
+    for k in ti.static(range(2)):
+        A.agent_rec[i, AGENT_RECORD.phi + k] = ph[k]
+        A.agent_rec[i, AGENT_RECORD.sigma + k] = sigma[k]
+        A.agent_rec[i, AGENT_RECORD.q + k] = qq[k]
+        A.agent_rec[i, AGENT_RECORD.dq + k] = w[k]
+        A.agent_rec[i, AGENT_RECORD.xhat + k] = xh1[k]
+        A.agent_rec[i, AGENT_RECORD.xhat + 2 + k] = xh2[k]
+        A.agent_rec[i, AGENT_RECORD.xhat + 4 + k] = xh3[k]
+        A.agent_rec[i, AGENT_RECORD.x3 + k] = x3[k]
+        A.agent_rec[i, AGENT_RECORD.s + k] = s[k]
+        A.agent_rec[i, AGENT_RECORD.rho + k] = rho[k]
+        A.agent_rec[i, AGENT_RECORD.u + k] = u[k]
+        A.agent_rec[i, AGENT_RECORD.tau + k] = tau[k]
+
+
+@ti.func
+def rk_update(a: ti.template(), i, kv, stage: ti.template(), dt):
+    """Classical RK4 bookkeeping of one state array at agent i for stage 0..3, or the
+    derivative itself into buffer 2 for `DERIVATIVE`."""
+    if ti.static(stage == DERIVATIVE):
+        a[2, i] = kv
+    elif ti.static(stage == 0):
+        a[2, i] = kv
+        a[1, i] = a[0, i] + (0.5 * dt) * kv
+    elif ti.static(stage == 1):
+        a[2, i] = a[2, i] + 2.0 * kv
+        a[1, i] = a[0, i] + (0.5 * dt) * kv
+    elif ti.static(stage == 2):
+        a[2, i] = a[2, i] + 2.0 * kv
+        a[1, i] = a[0, i] + dt * kv
+    else:
+        a[0, i] = a[0, i] + (dt / 6.0) * (a[2, i] + kv)
+
+
+@ti.func
+def agent_stage(i, stage: ti.template(), ts, A: ti.template()):
+    """Agent i: gather ς, tracking law, arm, observer, guards, then update or record.
+
+    ``stage`` 0..3 advances the RK4 stage; `RECORD` writes the sample outputs and
+    `DERIVATIVE` the right-hand side instead. An agent that fails a guard does not
+    update its state.
+    """
+    b = input_buffer(stage)
+    sigma = gather_sigma(i, A, ts)
+    ph = A.phi[b, i]
+    qq = A.q[b, i]
+    w = A.dq[b, i]
+    xh1 = A.xh1[b, i]
+    xh2 = A.xh2[b, i]
+    xh3 = A.xh3[b, i]
+    s, rho, Lam, u = tracking_law(i, A, ts, ph, sigma, xh1, xh2, xh3)
+    tau, ddq = arm_dynamics(i, A, ts, qq, w, u)
+    se = sig_pow(qq - xh1, A)
+    state_sum = ph.sum() + qq.sum() + w.sum() + xh1.sum() + xh2.sum() + xh3.sum()
+    ok = agent_guards(i, A, stage, state_sum, Lam)
+    if ti.static(stage == RECORD):
+        record_agent(i, A, ph, sigma, qq, w, xh1, xh2, xh3, ddq - u, s, rho, u, tau)
+    elif ok == 1:
+        dt = A.reals[REAL.dt]
+        d1, d2, d3 = observer_rates(A, xh2, xh3, se, u)
+        rk_update(A.phi, i, sigma, stage, dt)
+        rk_update(A.q, i, w, stage, dt)
+        rk_update(A.dq, i, ddq, stage, dt)
+        rk_update(A.xh1, i, d1, stage, dt)
+        rk_update(A.xh2, i, d2, stage, dt)
+        rk_update(A.xh3, i, d3, stage, dt)

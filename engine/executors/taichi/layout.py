@@ -1,0 +1,180 @@
+"""The engine's data: struct-of-arrays Taichi ndarrays sized from a `Problem` at run time.
+
+Kernels take these ndarrays packed in one argpack (`ArgPack`), so they compile once per
+process and precision and then run for any n. A data-oriented object owning fields
+would recompile per run (docs/engine.md). The fields of `EngineArrays` are the one
+place that defines the kernels' data, in three groups after Warp/Newton's Model / State
+split:
+
+- static (fixed for the run): edge endpoints and `(Δ², h̲, h̄, k, h̄/h̲)`, the CSR
+  incidence, θ, θ̂, ϱ_i0, velocity weights, disturbance phases, and the scalar parameters
+  ``reals``/``ints`` (`engine.executors.taichi.params.REAL` / `INT`);
+- state, each ``[3, n]`` of 2-vectors: buffer 0 is the state y at the current step,
+  buffer 1 the RK4 stage input, buffer 2 the RK4 accumulator k1 + 2k2 + 2k3;
+- scratch and outputs: the per-edge force of the current stage, the record columns of the
+  last sample (`AGENT_RECORD`, `EDGE_RECORD`), and ``status``, the in-kernel guard.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+from ...frames import STATE_NAMES
+from ...problem import Problem
+from .params import (
+    AGENT_RECORD,
+    DISTURBANCE,
+    EDGE_RECORD,
+    FORM,
+    INT,
+    REAL,
+    STATUS,
+    sig_kind,
+    status_init,
+)
+
+
+@dataclass
+class EngineArrays:
+    """All ndarrays of one engine run (see the module docstring for the groups)."""
+
+    # static, per edge [l]
+    ends: object  #: [l] 2-vector i32: endpoints (i, j), i < j
+    epar: object  #: [l] 5-vector: (Δ², h̲, h̄, k, h̄/h̲)
+    # static, per agent [n]
+    offs: object  #: [n + 1] i32 CSR offsets
+    inc_e: object  #: [2l] i32 incident edge ids
+    inc_s: object  #: [2l] real, +1 first endpoint, −1 second
+    theta: object  #: [n] 5-vector a1..a5
+    theta_hat: object  #: [n] 5-vector, controller's nominal θ̂
+    rho0: object  #: [n] 2-vector ϱ_i0 per joint
+    vw: object  #: [n] real, velocity weight (v_i = vw_i v0)
+    cpsi: object  #: [n] 2-vector (cos ψ_i, sin ψ_i)
+    reals: object  #: [REAL.size] real scalars
+    ints: object  #: [INT.size] i32 scalars
+    # state [3, n] of 2-vectors
+    phi: object  #: φ (m)
+    q: object  #: q (rad)
+    dq: object  #: q̇ (rad/s)
+    xh1: object  #: x̂_1 (rad)
+    xh2: object  #: x̂_2 (rad/s)
+    xh3: object  #: x̂_3 (rad/s²)
+    # scratch / outputs
+    force: object  #: [l] 2-vector k p ξ (φ_i − φ_j) of the current stage
+    edge_rec: object  #: [l, EDGE_RECORD.size] real, the last recorded sample
+    agent_rec: object  #: [n, AGENT_RECORD.size] real, the last recorded sample
+    status: object  #: [STATUS.size] i32 guard (flags, step, edge, joint, agent, stage)
+
+    def pack(self) -> object:
+        """The argpack every kernel of `engine.executors.taichi.step` takes."""
+        return argpack_type()(**{f.name: getattr(self, f.name) for f in fields(self)})
+
+
+def argpack_type() -> object:
+    """``ti.types.argpack`` with one ndarray member per field of `EngineArrays`."""
+    import taichi as ti
+
+    global _ARGPACK
+    if _ARGPACK is None:
+        _ARGPACK = ti.types.argpack(**{f.name: ti.types.ndarray() for f in fields(EngineArrays)})
+    return _ARGPACK
+
+
+_ARGPACK = None
+
+
+def _shapes(n: int, l: int) -> dict[str, tuple[str, tuple[int, ...], int]]:
+    """Per array: (element kind "real" or "i32", shape, components per element)."""
+    return {
+        "ends": ("i32", (l,), 2), "epar": ("real", (l,), 5),
+        "offs": ("i32", (n + 1,), 1), "inc_e": ("i32", (2 * l,), 1),
+        "inc_s": ("real", (2 * l,), 1), "theta": ("real", (n,), 5),
+        "theta_hat": ("real", (n,), 5), "rho0": ("real", (n,), 2), "vw": ("real", (n,), 1),
+        "cpsi": ("real", (n,), 2), "reals": ("real", (REAL.size,), 1),
+        "ints": ("i32", (INT.size,), 1),
+        **{name: ("real", (3, n), 2) for name in STATE_NAMES},
+        "force": ("real", (l,), 2), "edge_rec": ("real", (l, EDGE_RECORD.size), 1),
+        "agent_rec": ("real", (n, AGENT_RECORD.size), 1), "status": ("i32", (STATUS.size,), 1),
+    }
+
+
+def nbytes(n: int, l: int, precision: str = "f64") -> int:
+    """Bytes of every ndarray `allocate` creates for n agents and l edges."""
+    r = 8 if precision == "f64" else 4
+    return sum(int(np.prod(shape)) * comp * (r if kind == "real" else 4)
+               for kind, shape, comp in _shapes(n, l).values())
+
+
+def traffic_per_step(n: int, l: int, precision: str = "f64") -> int:
+    """Bytes one RK4 step must move between memory and cores at least, when nothing stays
+    in cache (large n): every stage reads its input state, the RK4 buffers it updates and
+    the static per-agent and per-edge data, and writes the updated buffers and the forces
+    (a write counted twice: write-allocate read plus write-back)."""
+    r = 8 if precision == "f64" else 4
+    v = 6 * 2 * r  # one buffer of the six 2-vector states, per agent
+    # per state buffer and step: reads 1 + 3 + 3 + 3, writes 2 + 2 + 2 + 1 (×2)
+    states = n * v * (10 + 2 * 7)
+    per_agent_static = n * 4 * ((5 + 5 + 2 + 1 + 2) * r + 4)
+    csr = 4 * 2 * l * (4 + r + 2 * r)  # incident edge id, sign, force gathered
+    edges = 4 * l * (2 * 4 + 5 * r + 2 * 2 * r + 2 * 2 * r)  # ends, epar, φ_i φ_j, force
+    return states + per_agent_static + csr + edges
+
+
+def scalar_params(prob: Problem) -> tuple[np.ndarray, np.ndarray]:
+    """`reals` [REAL.size] (float64) and `ints` [INT.size] (int32) of ``prob``."""
+    g, ctl = prob.generator.performance, prob.controller
+    t, d, obs = ctl.performance, prob.arms.disturbance, prob.observer
+    real = REAL.pack({
+        "dt": prob.time.dt,
+        "g_rho_inf": g.rho_inf, "g_decay": g.decay, "g_t_f": g.t_f, "g_kappa": g.kappa,
+        "t_rho_inf": t.rho_inf, "t_decay": t.decay, "t_t_f": t.t_f, "t_kappa": t.kappa,
+        "k": ctl.k, "lam": ctl.lam,
+        "alpha1": obs.alpha[0], "alpha2": obs.alpha[1], "alpha3": obs.alpha[2], "a": obs.a,
+        "grav": prob.arms.g,
+        "v_amp": prob.generator.v_amplitude, "v_freq": prob.generator.v_frequency,
+        "d_amp": d.amplitude, "d_omega": d.omega, "d_step_time": d.step_time,
+    })
+    ints = INT.pack({
+        "g_form": FORM.of(g.form), "t_form": FORM.of(t.form),
+        "d_model": DISTURBANCE.of(d.model), "sig_kind": sig_kind(obs.a),
+        "gradient": int(prob.generator.gradient),
+    }, dtype=np.int32)
+    return real, ints
+
+
+def allocate(prob: Problem, precision: str) -> EngineArrays:
+    """Create and fill every ndarray of ``prob`` (Taichi must be initialised)."""
+    import taichi as ti
+
+    real_t = ti.f64 if precision == "f64" else ti.f32
+    npreal = np.float64 if precision == "f64" else np.float32
+    n, l, e = prob.n, prob.l, prob.edges
+    real, ints = scalar_params(prob)
+    x0 = prob.initial
+    values = {
+        "ends": e.ends.astype(np.int32),
+        "epar": np.stack([e.delta**2, e.h_lo, e.h_hi, e.k * np.ones(l), e.h_hi / e.h_lo], 1),
+        "offs": e.csr_offsets.astype(np.int32), "inc_e": e.csr_edges.astype(np.int32),
+        "inc_s": e.csr_signs, "theta": prob.arms.theta, "theta_hat": prob.arms.theta_hat,
+        "rho0": prob.controller.rho0, "vw": prob.generator.v_weight,
+        "cpsi": np.stack([np.cos(prob.arms.disturbance.psi),
+                          np.sin(prob.arms.disturbance.psi)], 1),
+        "reals": real, "ints": ints, "status": status_init(),
+    }
+    state0 = dict(zip(STATE_NAMES, (x0.phi, x0.q, x0.dq, x0.xhat[:, 0], x0.xhat[:, 1],
+                                    x0.xhat[:, 2]), strict=True))
+    arrays = {}
+    for name, (kind, shape, comp) in _shapes(n, l).items():
+        dtype = ti.i32 if kind == "i32" else real_t
+        elem = dtype if comp == 1 else ti.types.vector(comp, dtype)
+        a = ti.ndarray(elem, shape=shape)
+        npdtype = np.int32 if kind == "i32" else npreal
+        if name in state0:
+            data = np.broadcast_to(state0[name], (3, n, 2))
+        else:
+            data = values.get(name, np.zeros((*shape, comp) if comp > 1 else shape))
+        a.from_numpy(np.ascontiguousarray(data, dtype=npdtype))
+        arrays[name] = a
+    return EngineArrays(**arrays)

@@ -1,0 +1,102 @@
+"""Named kernel data: one table of names for each packed array the kernels share.
+
+A `Table` assigns each name an offset and a width. Its attributes (``REAL.dt``,
+``AGENT_RECORD.xhat``) are plain Python ints, constants to the Taichi compiler. The host
+fills an array with `Table.pack` and decodes one with `Table.unpack`, so the indices are
+computed, written and read through the same table, never numbered by hand.
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+
+
+class Table:
+    """Named columns (name → width) packed in declaration order."""
+
+    def __init__(self, *columns: str | tuple[str, int]) -> None:
+        self.widths: dict[str, int] = {}
+        offset = 0
+        for col in columns:
+            name, width = (col, 1) if isinstance(col, str) else col
+            if name in self.widths:
+                raise ValueError(f"duplicate column {name!r}")
+            self.widths[name] = width
+            setattr(self, name, offset)
+            offset += width
+        self.size = offset  #: total width
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Column names in order."""
+        return tuple(self.widths)
+
+    def pack(self, values: dict[str, object], dtype: type = np.float64) -> np.ndarray:
+        """[size] array of ``values`` (every column exactly once, each of its width)."""
+        missing = set(self.widths) ^ set(values)
+        if missing:
+            raise KeyError(f"columns missing or unknown: {sorted(missing)}")
+        out = np.zeros(self.size, dtype=dtype)
+        for name, width in self.widths.items():
+            off = getattr(self, name)
+            out[off : off + width] = np.ravel(values[name])
+        return out
+
+    def unpack(self, rows: np.ndarray) -> dict[str, np.ndarray]:
+        """Column name → rows[..., cols] (a copy) of an array whose last axis is the table."""
+        return {name: rows[..., getattr(self, name) : getattr(self, name) + width].copy()
+                for name, width in self.widths.items()}
+
+
+def codes(*names: str) -> SimpleNamespace:
+    """Named integer codes 0, 1, 2, … (attributes), and ``of(name)`` to look one up."""
+    ns = SimpleNamespace(**{name: k for k, name in enumerate(names)})
+    ns.of = lambda name: names.index(name)
+    return ns
+
+
+#: Real scalars of a run (`par`): the step, both funnels, gains, gravity, v0, disturbance.
+REAL = Table(
+    "dt",
+    "g_rho_inf", "g_decay", "g_t_f", "g_kappa",  # generator funnel ϱ_ij
+    "t_rho_inf", "t_decay", "t_t_f", "t_kappa",  # tracking funnel ϱ_i (without ϱ_i0)
+    "k", "lam",  # tracking gain k and surface gain λ
+    "alpha1", "alpha2", "alpha3", "a",  # observer gains and exponent a = (β + 1)/2
+    "grav",
+    "v_amp", "v_freq",  # v0 = A_v [sin ω_v t, cos ω_v t]
+    "d_amp", "d_omega", "d_step_time",  # disturbance [D5]
+)
+#: Integer scalars of a run (`ipar`): which form or model each part uses (codes below).
+INT = Table("g_form", "t_form", "d_model", "sig_kind", "gradient")
+
+#: Performance forms, disturbance models, and how sig^a(ε) is evaluated: any a by
+#: exp(a ln|ε|), a = 1, and the exponents of β = 0.5 (a = 3/4: √|ε| · √√|ε|) and β = 0
+#: (a = 1/2: √|ε|) by square roots only.
+FORM = codes("exponential", "finite_time")
+DISTURBANCE = codes("none", "sine", "step")
+SIG = codes("general", "linear", "three_quarter", "half")
+
+
+def sig_kind(a: float) -> int:
+    """`SIG` code of the observer exponent a."""
+    return SIG.of({1.0: "linear", 0.75: "three_quarter", 0.5: "half"}.get(float(a), "general"))
+
+
+#: Columns of `agent_rec` per agent (a sample's outputs) and of `edge_rec` per edge.
+AGENT_RECORD = Table(("phi", 2), ("sigma", 2), ("q", 2), ("dq", 2), ("xhat", 6), ("x3", 2),
+                     ("s", 2), ("rho", 2), ("u", 2), ("tau", 2))
+EDGE_RECORD = Table("edge_dist", "edge_varpi")
+
+#: Slots of the in-kernel guard `status` (int32), its flags, and "no culprit yet".
+STATUS = Table("flags", "step", "edge", "joint", "agent", "stage")
+FLAG = SimpleNamespace(generator=1, tracking=2, nonfinite=4)
+NO_CULPRIT = 2**31 - 1
+
+
+def status_init() -> np.ndarray:
+    """Initial `status`: no flag, step −1, stage −1, no culprit."""
+    values = {name: NO_CULPRIT for name in STATUS.names}
+    values.update(flags=0, step=-1, stage=-1)
+    return STATUS.pack(values, dtype=np.int32)

@@ -1,0 +1,61 @@
+"""One lazy `ti.init` per process, with the precision and thread count of the first run.
+
+Taichi fixes the default float type and the CPU thread pool at `ti.init`; a later run in
+the same process that asks for another precision or thread count gets `EngineError`
+(run it in another process: the CLI and the benchmarks do).
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass
+
+from ...errors import EngineError
+
+
+@dataclass(frozen=True)
+class RuntimeInfo:
+    """How Taichi was initialised in this process."""
+
+    precision: str  #: "f64" or "f32"
+    threads: int  #: CPU threads (0 in the request means all cores)
+    arch: str
+    init_s: float  #: wall time of import + ti.init (s)
+    fast_math: bool = False
+
+
+_RUNTIME: RuntimeInfo | None = None
+
+
+def ensure_runtime(precision: str = "f64", threads: int = 0, arch: str = "cpu") -> RuntimeInfo:
+    """Initialise Taichi once; check that later requests match the first one."""
+    global _RUNTIME
+    want_threads = threads or (os.cpu_count() or 1)
+    if _RUNTIME is not None:
+        if (_RUNTIME.precision, _RUNTIME.threads, _RUNTIME.arch) != (precision, want_threads, arch):
+            raise EngineError(
+                f"Taichi is already initialised in this process with precision="
+                f"{_RUNTIME.precision}, threads={_RUNTIME.threads}, arch={_RUNTIME.arch}; "
+                f"requested precision={precision}, threads={want_threads}, arch={arch}. "
+                "Run it in a separate process.")
+        return _RUNTIME
+    start = time.perf_counter()
+    import taichi as ti
+
+    ti.init(
+        arch=ti.cuda if arch == "cuda" else ti.cpu,
+        default_fp=ti.f64 if precision == "f64" else ti.f32,
+        default_ip=ti.i32,
+        fast_math=False,  # bitwise reproducibility (docs/engine.md)
+        cpu_max_num_threads=want_threads,
+        offline_cache=True,
+        log_level=ti.WARN,
+    )
+    _RUNTIME = RuntimeInfo(precision, want_threads, arch, time.perf_counter() - start)
+    return _RUNTIME
+
+
+def runtime() -> RuntimeInfo | None:
+    """The current runtime, or None before the first engine run."""
+    return _RUNTIME

@@ -1,0 +1,112 @@
+"""The (2, 3) pebble game: the Laman count of a graph, with a dependent-edge witness.
+
+A graph with ``l = 2n − 3`` edges is minimally rigid (generically) iff every subset of
+``k ≥ 2`` vertices spans at most ``2k − 3`` edges (docs/model.md §1). The pebble game
+(Jacobs & Hendrickson) decides it in O(n l) and, when it fails, names the first edge that
+is dependent and the vertex set that spans too many edges.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class LamanResult:
+    """Outcome of the (2,3) pebble game."""
+
+    independent: bool  #: every edge independent: every k-subset spans ≤ 2k − 3 edges
+    free_pebbles: int  #: 2n − (independent edges); 3 for a rigid graph
+    bad_edge: int | None = None  #: first edge that breaks the count
+    bad_set: tuple[int, ...] = ()  #: vertices spanning > 2k − 3 edges with that edge
+
+    @property
+    def minimally_rigid(self) -> bool:
+        """Laman graph: independent with exactly 2n − 3 edges (3 free pebbles)."""
+        return self.independent and self.free_pebbles == 3
+
+
+def pebble_game(n: int, edges: np.ndarray) -> LamanResult:
+    """The (2,3) pebble game of Jacobs & Hendrickson: O(n·l) worst case, near O(l) on
+    Henneberg orders (the free pebbles stay by the newest vertices).
+
+    Each vertex holds 2 pebbles; an edge (u, v) is accepted when 4 pebbles can be gathered
+    on u and v (searching along directed edges), and is then covered by one of u's pebbles
+    (directed u → v). A rejected edge has its endpoints in a set of k vertices that already
+    spans 2k − 3 edges: that set, the search's reach, breaks the count with the edge.
+    """
+    game = _PebbleGame(n)
+    for e, (u, v) in enumerate(np.asarray(edges, dtype=np.int64).tolist()):
+        if not game.add(u, v):
+            reach = _reach(u, game.out) | _reach(v, game.out)
+            return LamanResult(False, sum(game.pebbles), e, tuple(sorted(reach)))
+    return LamanResult(True, sum(game.pebbles))
+
+
+class _PebbleGame:
+    """State of the pebble game: free pebbles per vertex and the directed cover edges."""
+
+    def __init__(self, n: int) -> None:
+        self.pebbles = [2] * n
+        self.out: list[list[int]] = [[] for _ in range(n)]  # out-degree ≤ 2
+        self.parent = [0] * n
+        self.stamp = [0] * n  # vertex visited in search number `stamp`
+        self.search = 0
+
+    def add(self, u: int, v: int) -> bool:
+        """Try to accept edge (u, v); False if it is dependent."""
+        peb = self.pebbles
+        while peb[u] + peb[v] < 4:
+            if peb[u] < 2 and self._fetch(u, v):
+                continue
+            if peb[v] < 2 and self._fetch(v, u):
+                continue
+            return False
+        peb[u] -= 1
+        self.out[u].append(v)
+        return True
+
+    def _fetch(self, root: int, other: int) -> bool:
+        """Bring one free pebble to ``root`` along a directed path avoiding ``other``.
+
+        Breadth-first, so the nearest free pebble is taken and only a small ball around
+        the root is searched on Henneberg orders (depth-first wandered into the whole
+        graph: 160 s for a 10⁵ sheet).
+        """
+        self.search += 1
+        mark, stamp, parent, out, peb = self.search, self.stamp, self.parent, self.out, self.pebbles
+        stamp[root] = stamp[other] = mark
+        queue = [root]
+        head = 0
+        while head < len(queue):
+            a = queue[head]
+            head += 1
+            for b in out[a]:
+                if stamp[b] == mark:
+                    continue
+                stamp[b] = mark
+                parent[b] = a
+                if peb[b] > 0:
+                    peb[b] -= 1
+                    peb[root] += 1
+                    while b != root:  # reverse the path root → … → b
+                        a = parent[b]
+                        out[a].remove(b)
+                        out[b].append(a)
+                        b = a
+                    return True
+                queue.append(b)
+        return False
+
+
+def _reach(start: int, out: list[list[int]]) -> set[int]:
+    seen = {start}
+    stack = [start]
+    while stack:
+        for b in out[stack.pop()]:
+            if b not in seen:
+                seen.add(b)
+                stack.append(b)
+    return seen

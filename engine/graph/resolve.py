@@ -1,0 +1,115 @@
+"""A scenario's ``[graph]`` resolved into edges, desired distances, φ(0) and a certificate.
+
+Explicit graphs are checked (ids, loops, duplicates, shapes) and certified in full; the
+families build their own Henneberg construction (`engine.graph.families`), which
+certifies them in O(n) (docs/model.md §1, §6).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..config.arrays import shaped
+from ..config.schema import Scenario
+from ..errors import ScenarioError
+from .certificate import Certificate, certify
+from .families import build_family
+
+
+@dataclass(frozen=True)
+class ResolvedGraph:
+    """The resolved formation graph of a scenario."""
+
+    edges: np.ndarray  #: [l, 2] i < j
+    target: np.ndarray | None  #: [n, 2] φ* (m)
+    delta: np.ndarray  #: [l] Δ_ij (m)
+    phi0: np.ndarray  #: [n, 2] φ(0) (m)
+    certificate: Certificate
+
+
+def resolve_graph(sc: Scenario) -> ResolvedGraph:
+    """The graph of ``sc``: explicit (checked and certified in full) or a family."""
+    return _explicit_graph(sc) if sc.graph.family == "explicit" else _family_graph(sc)
+
+
+def _check_edges(edges: np.ndarray, n: int) -> np.ndarray:
+    """Edges sorted within each row (i < j); ids in range, no loops, no duplicates."""
+    if edges.shape[0] == 0:
+        raise ScenarioError("graph.edges", [], "expected at least one edge")
+    bad = (edges < 0).any(1) | (edges >= n).any(1) | (edges[:, 0] == edges[:, 1])
+    if bad.any():
+        e = int(np.argmax(bad))
+        raise ScenarioError(f"graph.edges[{e}]", edges[e].tolist(),
+                            f"expected two different agent ids in 0..{n - 1}")
+    ordered = np.sort(edges, axis=1)
+    key = ordered[:, 0] * n + ordered[:, 1]
+    order = np.argsort(key, kind="stable")
+    dup = np.nonzero(np.diff(key[order]) == 0)[0]
+    if dup.size:
+        e = int(order[dup[0] + 1])
+        raise ScenarioError(f"graph.edges[{e}]", ordered[e].tolist(), "duplicate edge")
+    return ordered
+
+
+def _explicit_graph(sc: Scenario) -> ResolvedGraph:
+    g, n = sc.graph, sc.graph.n
+    edges = _check_edges(shaped(g.edges, (len(g.edges), 2), "graph.edges", int)
+                         if g.edges else np.zeros((0, 2), int), n)
+    l = edges.shape[0]
+    target = shaped(g.target, (n, 2), "graph.target") if g.target else None
+    if g.distances:
+        delta = shaped(g.distances, (l,), "graph.distances")
+    elif target is not None:
+        delta = np.linalg.norm(target[edges[:, 0]] - target[edges[:, 1]], axis=1)
+        if np.any(delta <= 0):
+            e = int(np.argmax(delta <= 0))
+            raise ScenarioError("graph.target", "<positions>", f"edge {e} has zero desired length")
+    else:
+        raise ScenarioError("graph.distances", [], "expected [l] distances or graph.target")
+    if not g.initial:
+        raise ScenarioError("graph.initial", [], f"expected [n, 2] = [{n}, 2] initial positions")
+    phi0 = shaped(g.initial, (n, 2), "graph.initial")
+    cert = certify(target, edges, n, full=True)  # no construction: the full tests are all we have
+    if not cert.edge_count_ok:
+        raise ScenarioError(
+            "graph.edges", f"<{l} edges>",
+            f"a minimally rigid graph on n = {n} agents has 2n-3 = {2 * n - 3} edges")
+    if cert.laman is not None and not cert.laman.independent:
+        raise ScenarioError(
+            "graph.edges", f"<{l} edges>",
+            f"fails the Laman count (pebble game): edge {cert.laman.bad_edge} is dependent; "
+            f"vertices {list(cert.laman.bad_set)[:20]} span more than 2k-3 edges")
+    if cert.infinitesimally_rigid is False:
+        raise ScenarioError("graph.target", "<positions>",
+                            f"framework is not infinitesimally rigid: min eig(R R^T) = "
+                            f"{cert.min_eig_rrt:.3g}")
+    return ResolvedGraph(edges, target, delta, phi0, cert)
+
+
+def _family_graph(sc: Scenario) -> ResolvedGraph:
+    g, n = sc.graph, sc.graph.n
+    for key in ("edges", "distances", "target", "initial"):
+        if getattr(g, key):
+            raise ScenarioError(f"graph.{key}", "<given>",
+                                f"must be empty for family {g.family!r} (it builds its own)")
+    cons = build_family(g.family, n, seed=sc.run.seed, jitter=g.jitter)
+    target = cons.target
+    delta = np.linalg.norm(target[cons.edges[:, 0]] - target[cons.edges[:, 1]], axis=1)
+    rng = np.random.default_rng([sc.run.seed, 1])
+    centre = target.mean(axis=0)
+    c, s = np.cos(g.rotation), np.sin(g.rotation)
+    rot = np.array([[c, -s], [s, c]])
+    phi0 = (target - centre) @ rot.T + centre + np.asarray(g.translation)
+    phi0 = phi0 + rng.uniform(-g.perturbation, g.perturbation, size=phi0.shape)
+    cert = certify(target, cons.edges, n, full=n <= g.certify_limit,
+                   construction_aspect=cons.min_aspect)
+    if cert.construction_aspect is not None and not cert.construction_aspect > 0:
+        raise ScenarioError("graph.family", g.family,
+                            "construction has a collinear vertex addition")
+    if cert.laman is not None and not cert.laman.minimally_rigid:  # pragma: no cover
+        raise ScenarioError("graph.family", g.family, "construction fails the Laman count")
+    return ResolvedGraph(cons.edges, target, delta, phi0, cert)
+
+

@@ -1,0 +1,72 @@
+"""Checkpoints inside a run file: two slots of the integration state, one of them active.
+
+A checkpoint is written into the inactive slot, flushed, and only then made active, so a
+kill at any moment leaves one consistent checkpoint (docs/output.md). The slots are
+created with the file, because nothing can be created once the writer is in SWMR mode.
+
+Each slot holds the per-agent state [n, 2] for every name of `engine.frames.STATE_NAMES`,
+the step, the number of samples written, the time, and the metrics accumulator's state.
+"""
+
+from __future__ import annotations
+
+import h5py
+import numpy as np
+
+from ..frames import STATE_NAMES
+
+GROUP = "checkpoint"
+#: Room for the metrics accumulator's scalars (padded with NaN).
+METRICS_SCALARS = 64
+
+
+def create_slots(f: h5py.File, n: int) -> None:
+    """Create the empty checkpoint group (``active`` = −1: no valid slot yet)."""
+    ck = f.create_group(GROUP)
+    ck.create_dataset("active", data=np.int64(-1))
+    for slot in ("0", "1"):
+        g = ck.create_group(slot)
+        for name in ("step", "samples"):
+            g.create_dataset(name, data=np.int64(-1))
+        g.create_dataset("time", data=np.float64(np.nan))
+        for name in STATE_NAMES:
+            g.create_dataset(name, (n, 2), np.float64)
+        g.create_dataset("last_bad_obs", (3, n), np.float64)
+        g.create_dataset("metrics_scalars", (METRICS_SCALARS,), np.float64)
+
+
+def write(f: h5py.File, step: int, samples: int, time: float, state: dict[str, np.ndarray],
+          metrics_state: dict[str, np.ndarray]) -> None:
+    """Fill the inactive slot, flush, then make it active (and flush again)."""
+    ck = f[GROUP]
+    active = int(ck["active"][()])
+    slot = ck["1" if active == 0 else "0"]
+    for name in STATE_NAMES:
+        slot[name][...] = state[name]
+    slot["last_bad_obs"][...] = metrics_state["last_bad_obs"]
+    scalars = np.full(METRICS_SCALARS, np.nan)
+    scalars[: metrics_state["scalars"].size] = metrics_state["scalars"]
+    slot["metrics_scalars"][...] = scalars
+    slot["step"][()] = step
+    slot["samples"][()] = samples
+    slot["time"][()] = time
+    f.flush()
+    ck["active"][()] = int(slot.name.rsplit("/", 1)[1])
+    f.flush()
+
+
+def read(f: h5py.File, state: bool = True) -> dict | None:
+    """The active checkpoint: ``step``, ``samples``, ``time`` and, with ``state``, the
+    state arrays and the metrics state; None when the file has no valid checkpoint."""
+    ck = f.get(GROUP)
+    active = -1 if ck is None else int(ck["active"][()])
+    if active < 0:
+        return None
+    slot = ck[str(active)]
+    point: dict = {"step": int(slot["step"][()]), "samples": int(slot["samples"][()]),
+                   "time": float(slot["time"][()])}
+    if state:
+        point["state"] = {name: slot[name][()] for name in STATE_NAMES}
+        point["metrics"] = {"scalars": slot["metrics_scalars"][()],
+                            "last_bad_obs": slot["last_bad_obs"][()]}
+    return point

@@ -1,0 +1,69 @@
+"""The run file's layout: paths, the shared clock, the series table, chunking, the version.
+
+The single description of where everything lives in a run file (docs/output.md); the
+writer, the checkpoint code and the reader all take their paths from here, and the reader
+does not import the writer.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Version of this layout, written as ``/parameters@format_version``. Files without it
+#: were written before versioning (read as version 0: same series, no resume).
+FORMAT_VERSION = 1
+
+#: (HDF5 path, Frame attribute, item kind) of every per-agent and per-edge time series.
+AGENT_SERIES: tuple[tuple[str, str, str], ...] = (
+    ("particles/virtual/position", "phi", "n2"),
+    ("particles/virtual/velocity", "sigma", "n2"),
+    ("particles/arms/position", "q", "n2"),
+    ("particles/arms/velocity", "dq", "n2"),
+    ("particles/arms/torque", "tau", "n2"),
+    ("particles/arms/observer", "xhat", "n32"),
+    ("particles/arms/surface", "s", "n2"),
+    ("particles/arms/funnel", "rho", "n2"),
+    ("particles/arms/control", "u", "n2"),
+    ("particles/arms/disturbance", "x3", "n2"),
+)
+
+
+EDGE_SERIES: tuple[tuple[str, str, str], ...] = (
+    ("observables/edges/distance", "edge_dist", "l"),
+    ("observables/edges/squared_error", "edge_varpi", "l"),
+    ("observables/edges/lower_bound", "_lower", "l"),
+    ("observables/edges/upper_bound", "_upper", "l"),
+)
+
+
+#: The element that owns the shared step/time (every series hard-links them).
+CLOCK = "observables/generator_funnel"
+
+
+#: Bytes of the fixed-length `/parameters/status` string.
+STATUS_LEN = 256
+
+
+def chunk(item: tuple[int, ...], target_bytes: int = 256 * 1024) -> tuple[int, ...]:
+    """Chunk of ~256 KiB (10 KiB – 1 MiB): whole frames along time when a frame is small,
+    else one frame split into slabs of agents (fast both frame-wise and per agent)."""
+    per_frame = int(np.prod(item, dtype=np.int64)) * 8 if item else 8
+    if per_frame >= target_bytes:
+        rows = max(1, target_bytes // max(1, per_frame // item[0]))
+        pieces = -(-item[0] // rows)
+        rows = -(-item[0] // pieces)  # equal slabs: a ragged last chunk wasted up to 15 %
+        return (1, rows, *item[1:])
+    return (max(1, min(4096, target_bytes // per_frame)), *item)
+
+
+def recorded_ids(choice: str | int, total: int, seed: int, salt: int) -> np.ndarray:
+    """Ids recorded for ``record.agents``/``record.edges``: all, none, or N seeded (sorted)."""
+    if choice == "all":
+        return np.arange(total, dtype=np.int64)
+    if choice == "none":
+        return np.zeros(0, dtype=np.int64)
+    k = min(int(choice), total)
+    rng = np.random.default_rng([seed, salt])
+    return np.sort(rng.choice(total, size=k, replace=False)).astype(np.int64)
+
+

@@ -1,0 +1,267 @@
+"""Read a run file written by `engine.io.writer.H5MDWriter` (layout: docs/output.md).
+
+``open_run(path)`` returns a `RunFile`: the scenario, status, metrics, ``times`` and lazy
+per-quantity access, e.g. ``run.position("arms")[t0:t1, ids]`` (positions in the recorded
+columns) or ``run.select("particles/arms/position", agents=[3, 17])`` (by agent id). A file
+left by a killed writer (still flagged as open for SWMR writing) is opened in SWMR read
+mode, so a live run can be followed too (``run.refresh()`` sees new samples).
+
+Every problem with a file is a `RunFileError` with a one-line reason.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from ..config.schema import Scenario
+from ..config.validation import scenario_from_dict
+from ..errors import RunFileError
+from . import checkpoint
+from .layout import CLOCK, FORMAT_VERSION
+
+
+def _open(path: Path) -> h5py.File:
+    if not path.exists():
+        raise RunFileError(f"{path}: no such file")
+    if not path.is_file():
+        raise RunFileError(f"{path}: not a file")
+    with open(path, "rb") as fh:
+        if fh.read(8) != b"\x89HDF\r\n\x1a\n":
+            raise RunFileError(f"{path}: not an HDF5 file")
+    try:
+        return h5py.File(path, "r")
+    except OSError:
+        pass
+    from .h5clear import stored_eof
+
+    try:  # a cut file would make the SWMR open below retry its missing metadata forever
+        eof = stored_eof(path)
+    except ValueError:
+        eof = 0
+    if path.stat().st_size < eof:
+        raise RunFileError(f"{path}: HDF5 file is truncated or damaged (truncated file: "
+                           f"{path.stat().st_size} of {eof} bytes)")
+    try:  # a writer killed in SWMR mode leaves the file marked as open for writing
+        return h5py.File(path, "r", swmr=True)
+    except OSError as exc:
+        reason = str(exc).split("(", 1)[0].strip() or "unreadable"
+        raise RunFileError(f"{path}: HDF5 file is truncated or damaged ({reason})") from None
+
+
+class RunFile:
+    """An open run file; close it, or use it as a context manager."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.h5 = _open(self.path)
+        try:
+            creator = self.h5["h5md/creator"].attrs["name"]
+        except (KeyError, OSError):
+            self.h5.close()
+            raise RunFileError(
+                f"{self.path}: not a ppc-swarm run file (no /h5md/creator)") from None
+        if creator != "ppc-swarm":
+            self.h5.close()
+            raise RunFileError(f"{self.path}: written by {creator!r}, not ppc-swarm")
+        version = int(self.h5["parameters"].attrs.get("format_version", 0)) \
+            if "parameters" in self.h5 else 0
+        if version > FORMAT_VERSION:
+            self.h5.close()
+            raise RunFileError(f"{self.path}: format version {version} is newer than this "
+                               f"ppc-swarm reads ({FORMAT_VERSION}); upgrade ppc-swarm")
+        try:  # touch the metadata every reader needs: a truncated file fails here, once
+            dict(self.h5["parameters"].attrs)
+            self.h5["parameters/scenario"][()]
+            self.h5[f"{CLOCK}/time"].shape  # noqa: B018
+        except (OSError, RuntimeError, KeyError, ValueError) as exc:
+            self.h5.close()
+            reason = str(exc).split("(", 1)[0].strip()
+            raise RunFileError(f"{self.path}: HDF5 file is truncated or damaged ({reason})"
+                               ) from None
+
+    def __enter__(self) -> RunFile:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Close the file."""
+        self.h5.close()
+
+    def refresh(self) -> None:
+        """See samples appended by a live writer since opening (SWMR)."""
+        if self.h5.swmr_mode:
+            self.h5.visititems(lambda _n, o: o.refresh() if isinstance(o, h5py.Dataset) else None)
+
+    # ------------------------------------------------------------------ what the run was
+
+    @property
+    def scenario(self) -> Scenario:
+        """The resolved scenario the run used."""
+        import tomllib
+
+        text = self.h5["parameters/scenario"][()]
+        text = text.decode() if isinstance(text, bytes) else text
+        return scenario_from_dict(tomllib.loads(text))
+
+    @property
+    def status(self) -> str:
+        """'complete', 'failed: …', 'error: …' or 'running' (a killed or live run)."""
+        par = self.h5["parameters"]
+        if "status" in par.attrs:
+            return str(par.attrs["status"])
+        raw = par["status"][()]
+        return raw.decode().rstrip("\x00") if isinstance(raw, bytes) else str(raw)
+
+    @property
+    def metrics(self) -> dict[str, np.ndarray]:
+        """Metrics stored at the end of the run (empty for a killed run)."""
+        grp = self.h5.get("parameters/metrics")
+        if grp is None:
+            return {}
+        out = {k: np.asarray(v) for k, v in grp.attrs.items()}
+        out.update({k: grp[k][()] for k in grp})
+        return dict(sorted(out.items()))
+
+    @property
+    def attrs(self) -> dict[str, object]:
+        """Attributes of /parameters (backend, seed, versions, n, l, dt, …)."""
+        return dict(self.h5["parameters"].attrs)
+
+    @property
+    def format_version(self) -> int:
+        """``/parameters@format_version`` (0 for files written before versioning)."""
+        return int(self.h5["parameters"].attrs.get("format_version", 0))
+
+    @property
+    def checkpoint(self) -> dict[str, float] | None:
+        """Step, sample count and time of the active checkpoint, or None."""
+        return checkpoint.read(self.h5, state=False)
+
+    # ------------------------------------------------------------------ the samples
+
+    @property
+    def times(self) -> np.ndarray:
+        """[T] sample times (s)."""
+        return self.h5[f"{CLOCK}/time"][()]
+
+    @property
+    def steps(self) -> np.ndarray:
+        """[T] step indices."""
+        return self.h5[f"{CLOCK}/step"][()]
+
+    @property
+    def edges(self) -> np.ndarray:
+        """[l, 2] 0-based edge endpoints."""
+        return self.h5["connectivity/edges"][()]
+
+    @property
+    def agent_ids(self) -> np.ndarray:
+        """[m] ids of the agents whose series were recorded (all, or a seeded subset)."""
+        return self.h5["particles/virtual/id"][()]
+
+    @property
+    def edge_ids(self) -> np.ndarray:
+        """[k] ids of the edges whose series were recorded."""
+        return self.h5["connectivity/recorded_edges"][()]
+
+    def elements(self) -> list[str]:
+        """Paths of every time series in the file."""
+        out: list[str] = []
+        self.h5.visititems(lambda name, obj: out.append(name.rsplit("/", 1)[0])
+                           if isinstance(obj, h5py.Dataset) and name.endswith("/value") else None)
+        return sorted(out)
+
+    def value(self, element: str) -> h5py.Dataset:
+        """The lazy ``value`` dataset of a time series, e.g. 'particles/arms/position'."""
+        try:
+            return self.h5[f"{element}/value"]
+        except KeyError:
+            raise RunFileError(f"{self.path}: no time series {element!r} (recorded: "
+                               f"{', '.join(self.elements())})") from None
+
+    def position(self, group: str = "virtual") -> h5py.Dataset:
+        """[T, m, 2] positions of 'virtual' agents (φ) or 'arms' (q), lazily."""
+        return self.value(f"particles/{group}/position")
+
+    def select(self, element: str, times: slice = slice(None),
+               agents: list[int] | np.ndarray | None = None) -> np.ndarray:
+        """Read ``element`` for a time slice and agent (or edge) ids, not column numbers."""
+        ds = self.value(element)
+        if agents is None:
+            return self._read(ds, (times,))
+        ids = self.edge_ids if element.startswith("observables/edges") else self.agent_ids
+        cols = np.searchsorted(ids, agents)
+        if np.any(cols >= ids.size) or np.any(ids[np.minimum(cols, ids.size - 1)] != agents):
+            missing = sorted(set(np.atleast_1d(agents).tolist()) - set(ids.tolist()))
+            raise RunFileError(f"{self.path}: ids {missing[:10]} were not recorded in {element}")
+        return self._read(ds, (times, cols))
+
+    def _read(self, ds: h5py.Dataset, sel: tuple) -> np.ndarray:
+        try:
+            if len(sel) == 2:
+                # h5py reads only the chunks of an increasing column list: read the sorted
+                # unique columns, then put them in the order asked for
+                wanted = np.atleast_1d(sel[1])
+                cols, back = np.unique(wanted, return_inverse=True)
+                block = ds[sel[0], cols.tolist()]
+                return block[:, back.reshape(wanted.shape)]
+            return ds[sel[0]]
+        except (OSError, RuntimeError) as exc:
+            raise RunFileError(f"{self.path}: corrupt data in {ds.name} ({exc})") from None
+
+    def verify(self) -> int:
+        """Read every chunk of every dataset (Fletcher-32 checks them); returns the count.
+
+        Raises `RunFileError` naming the first dataset whose data does not read back.
+        """
+        count = 0
+        datasets: list[h5py.Dataset] = []
+        self.h5.visititems(lambda _n, o: datasets.append(o) if isinstance(o, h5py.Dataset)
+                           else None)
+        for ds in datasets:
+            try:
+                if ds.chunks is None or ds.size == 0:
+                    ds[()]
+                    count += 1
+                    continue
+                for chunk in ds.iter_chunks():
+                    ds[chunk]
+                    count += 1
+            except (OSError, RuntimeError) as exc:
+                raise RunFileError(f"{self.path}: corrupt data in {ds.name} "
+                                   f"({str(exc).split('(')[0].strip()})") from None
+        return count
+
+    def to_xarray(self):
+        """The per-agent and per-edge series as an ``xarray.Dataset`` (extra ``xarray``)."""
+        try:
+            import xarray as xr
+        except ImportError:
+            raise RunFileError("to_xarray needs xarray: pip install xarray") from None
+        t = self.times
+        data = {}
+        for element in self.elements():
+            ds = self.value(element)
+            name = element.replace("particles/", "").replace("observables/", "").replace("/", "_")
+            dims = ["time"]
+            if ds.ndim >= 2:
+                dims.append("edge" if element.startswith("observables/edges") else "agent")
+            if element.startswith("observables/summary") and ds.ndim == 2:
+                dims[1] = "state"
+            dims += {4: ["state", "axis"], 3: ["axis"]}.get(ds.ndim, [])
+            data[name] = (dims[: ds.ndim], self._read(ds, (slice(None),)))
+        coords = {"time": t}
+        if "particles/virtual/id" in self.h5:
+            coords["agent"] = self.agent_ids
+        coords["edge"] = self.edge_ids
+        return xr.Dataset(data, coords=coords, attrs={"status": self.status})
+
+
+def open_run(path: str | Path) -> RunFile:
+    """Open a run file; raises `RunFileError` with a one-line reason."""
+    return RunFile(path)

@@ -1,0 +1,316 @@
+"""The run-file writer: H5MD 1.1 layout, streamed, crash-safe, checkpointed, resumable.
+
+Layout (T samples, n agents, m ≤ n recorded agents, l edges, k ≤ l recorded edges)::
+
+    /h5md                      version = [1, 1]; creator/{name, version}; author/name
+    /particles/virtual/        box (dimension 2, boundary none); id [m] (recorded agents)
+        position/{step,time,value [T, m, 2]}   φ (m)
+        velocity/{step,time,value [T, m, 2]}   ς (m/s)
+    /particles/arms/           box; id [m]
+        position [T, m, 2] q (rad)        velocity [T, m, 2] q̇ (rad/s)
+        torque   [T, m, 2] τ (N m)        observer [T, m, 3, 2] x̂
+        surface  [T, m, 2] s              funnel   [T, m, 2] ϱ_i(t)
+        control  [T, m, 2] u (rad/s²)     disturbance [T, m, 2] true x_3
+    /connectivity/edges [l, 2] (0-based), distances, r_ij, R_ij, h_lo, h_hi [l];
+                 recorded_edges [k]
+    /observables/edges/{distance, squared_error, lower_bound, upper_bound} [T, k]
+    /observables/generator_funnel [T]    ϱ_ij(t)
+    /observables/summary/<name> [T] or [T, 3]   per-sample summaries of *all* agents/edges
+    /parameters/scenario (resolved TOML), rho0_track [n, 2], status, metrics/…
+                attributes: seed, backend, versions; ``status`` written last
+    /checkpoint (when record.checkpoint_every > 0): two slots, ``active`` names the valid one
+
+The paths come from `engine.io.layout` and the full description is docs/output.md.
+Every time series shares one ``step``/``time`` pair (hard links, as H5MD allows). The file
+is written in SWMR mode: a killed run leaves every flushed batch readable (open with
+``swmr=True``, as `engine.io.reader.open_run` does); ``/parameters/status`` reads ``running``
+until a clean close writes ``complete`` or the error, and then the ``status`` attribute.
+A checkpoint is written into the inactive slot, flushed, and only then made active, so a
+kill at any moment leaves a consistent checkpoint.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from .. import __version__
+from ..analysis.metrics import SUMMARY, Metrics
+from ..frames import Frame
+from ..problem import Problem
+from . import checkpoint
+from .layout import (
+    AGENT_SERIES,
+    CLOCK,
+    EDGE_SERIES,
+    FORMAT_VERSION,
+    STATUS_LEN,
+    chunk,
+    recorded_ids,
+)
+from .provenance import versions
+
+
+class H5MDWriter:
+    """Stream the frames of one run into an H5MD file.
+
+    ``append`` buffers frames (bounded by ``record.buffer_mb``) and writes them in one slice
+    per dataset; ``checkpoint`` stores the integration state; ``close`` records metrics and
+    the final status. `H5MDWriter.reopen` continues a file from its last checkpoint.
+    """
+
+    def __init__(self, path: str | Path, prob: Problem, backend: str,
+                 _reopen: bool = False) -> None:
+        self.path = Path(path)
+        self.prob = prob
+        rec = prob.record
+        self.agent_ids = recorded_ids(rec.agents, prob.n, prob.run.seed, 11)
+        self.edge_ids = recorded_ids(rec.edges, prob.l, prob.run.seed, 12)
+        self._series = [s for s in AGENT_SERIES if self.agent_ids.size] + [
+            s for s in EDGE_SERIES if self.edge_ids.size]
+        if _reopen:
+            self._f = h5py.File(self.path, "r+", libver="latest")
+        else:
+            self._f = h5py.File(self.path, "w", libver="latest")
+            self._create(backend)
+        self._bind()
+        self._f.swmr_mode = True
+        self._frames: list[tuple[Frame, dict[str, np.ndarray]]] = []
+        m, k = self.agent_ids.size, self.edge_ids.size
+        per_frame = 8 * (m * 24 + k * 4 + 16)
+        self.batch = max(1, min(4096, int(rec.buffer_mb * 2**20) // per_frame))
+        self.written = self._time.shape[0]
+
+    # ------------------------------------------------------------------ layout
+
+    def _item(self, kind: str) -> tuple[int, ...]:
+        m, k = self.agent_ids.size, self.edge_ids.size
+        return {"n2": (m, 2), "n32": (m, 3, 2), "l": (k,), "": ()}[kind]
+
+    def _create(self, backend: str) -> None:
+        f, prob, rec = self._f, self.prob, self.prob.record
+        filters: dict[str, object] = {"shuffle": True, "fletcher32": True}
+        if rec.compression == "lzf":
+            filters["compression"] = "lzf"
+        elif rec.compression == "gzip":
+            filters.update(compression="gzip", compression_opts=rec.gzip_level)
+        h5 = f.create_group("h5md")
+        h5.attrs["version"] = np.array([1, 1], dtype=np.int32)
+        h5.create_group("creator").attrs.update({"name": "ppc-swarm", "version": __version__})
+        h5.create_group("author").attrs["name"] = "ppc-swarm user"
+        for group in ("particles/virtual", "particles/arms"):
+            box = f.create_group(f"{group}/box")
+            box.attrs["dimension"] = np.int32(2)
+            box.attrs["boundary"] = np.array([b"none", b"none"])
+            f[group].create_dataset("id", data=self.agent_ids)
+        clock = f.create_group(CLOCK)
+        step = clock.create_dataset("step", (0,), np.int64, maxshape=(None,), chunks=(4096,),
+                                    **filters)
+        time = clock.create_dataset("time", (0,), np.float64, maxshape=(None,), chunks=(4096,),
+                                    **filters)
+        clock.create_dataset("value", (0,), np.float64, maxshape=(None,), chunks=(4096,),
+                             **filters)
+        elements = [(p, self._item(kind)) for p, _, kind in self._series]
+        elements += [(f"observables/summary/{name}", shape) for name, shape in SUMMARY.items()]
+        for path_, item in elements:
+            grp = f.create_group(path_)
+            grp["step"], grp["time"] = step, time
+            grp.create_dataset("value", (0, *item), np.float64, maxshape=(None, *item),
+                               chunks=chunk(item), **filters)
+        con = f.create_group("connectivity")
+        e = prob.edges
+        con.create_dataset("edges", data=e.ends.astype(np.int32)).attrs[
+            "particles_group"] = "/particles/virtual"
+        con["distances"] = e.delta
+        con["r_ij"], con["R_ij"] = e.r, e.R
+        con["h_lo"], con["h_hi"] = e.h_lo, e.h_hi
+        con["recorded_edges"] = self.edge_ids
+        par = f.create_group("parameters")
+        par.create_dataset("scenario", data=prob.scenario_toml, dtype=h5py.string_dtype())
+        par["rho0_track"] = prob.controller.rho0
+        par["rho0_raised"] = prob.controller.rho0_raised
+        par.attrs.update({"format_version": FORMAT_VERSION, "seed": prob.run.seed,
+                          "backend": backend, "scenario_name": prob.name, "n": prob.n,
+                          "l": prob.l, "dt": prob.time.dt, "precision": prob.run.precision})
+        for key, value in versions().items():
+            par.attrs[f"version_{key}"] = value
+        par.create_dataset("status", (), h5py.string_dtype(length=STATUS_LEN))
+        if rec.checkpoint_every > 0:
+            checkpoint.create_slots(f, prob.n)
+
+    def _bind(self) -> None:
+        f = self._f
+        self._step = f[f"{CLOCK}/step"]
+        self._time = f[f"{CLOCK}/time"]
+        self._rho = f[f"{CLOCK}/value"]
+        self._ds = {p: f[f"{p}/value"] for p, _, _ in self._series}
+        self._summary = {name: f[f"observables/summary/{name}/value"] for name in SUMMARY}
+        self._status = f["parameters/status"]
+        self._status[()] = b"running"
+
+    # ------------------------------------------------------------------ writing
+
+    def append(self, frame: Frame, summary: dict[str, np.ndarray]) -> None:
+        """Buffer one frame and its summary; a full buffer is written and flushed."""
+        self._frames.append((frame, summary))
+        if len(self._frames) >= self.batch:
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the buffered frames in one slice per dataset and flush the file."""
+        if not self._frames:
+            return
+        frames = [f for f, _ in self._frames]
+        k0 = self.written
+        k1 = k0 + len(frames)
+        ids, eids = self.agent_ids, self.edge_ids
+        all_agents = ids.size == self.prob.n
+        all_edges = eids.size == self.prob.l
+        for ds, values in ((self._step, [f.step for f in frames]),
+                           (self._time, [f.time for f in frames]),
+                           (self._rho, [f.rho_gen for f in frames])):
+            ds.resize((k1,))
+            ds[k0:k1] = np.asarray(values)
+        for path_, attr, kind in self._series:
+            if attr == "_lower":
+                block = np.stack([-self.prob.edges.h_lo[eids] * f.rho_gen for f in frames])
+            elif attr == "_upper":
+                block = np.stack([self.prob.edges.h_hi[eids] * f.rho_gen for f in frames])
+            else:
+                sel = None if (all_agents if kind != "l" else all_edges) else (
+                    ids if kind != "l" else eids)
+                block = np.stack([np.asarray(getattr(f, attr), dtype=np.float64)
+                                  if sel is None else np.asarray(getattr(f, attr))[sel]
+                                  for f in frames])
+            ds = self._ds[path_]
+            ds.resize((k1, *ds.shape[1:]))
+            ds[k0:k1] = block
+        for name, ds in self._summary.items():
+            ds.resize((k1, *ds.shape[1:]))
+            ds[k0:k1] = np.stack([s[name] for _, s in self._frames])
+        self.written = k1
+        self._frames = []
+        self._f.flush()
+
+    def checkpoint(self, step: int, time: float, state: dict[str, np.ndarray],
+                   metrics_state: dict[str, np.ndarray]) -> None:
+        """Store the integration state at ``step`` (a recorded sample) crash-safely."""
+        self.flush()
+        checkpoint.write(self._f, step, self.written, time, state, metrics_state)
+
+    def close(self, status: str, metrics: Metrics | None = None,
+              extra: dict[str, object] | None = None) -> None:
+        """Flush, then record metrics and the final ``status`` (written last)."""
+        self.flush()
+        self._status[()] = status.encode()[:STATUS_LEN]
+        self._f.close()
+        with h5py.File(self.path, "r+") as f:
+            par = f["parameters"]
+            if metrics is not None:
+                if "metrics" in par:
+                    del par["metrics"]
+                grp = par.create_group("metrics")
+                for key, value in metrics.as_dict().items():
+                    arr = np.asarray(value, dtype=float)
+                    if arr.size > 16:  # per-agent arrays: a dataset (attributes cap at 64 KiB)
+                        grp.create_dataset(key, data=arr)
+                    else:
+                        grp.attrs[key] = arr
+            for key, value in (extra or {}).items():
+                par.attrs[key] = value
+            par.attrs["status"] = status
+
+    # ------------------------------------------------------------------ resuming
+
+    @classmethod
+    def reopen(cls, path: str | Path, prob: Problem, backend: str) -> tuple[H5MDWriter, dict]:
+        """Reopen ``path`` at its active checkpoint: later samples are cut away.
+
+        Returns the writer and the checkpoint (``step``, ``samples``, ``time``, the state
+        arrays and the metrics state); with no checkpoint, a restart from step 0.
+        """
+        from .h5clear import clear_status_flags
+
+        clear_status_flags(path)
+        with h5py.File(path, "r+", libver="latest") as f:
+            point = checkpoint.read(f) or {"step": 0, "samples": 0, "time": 0.0,
+                                           "state": None, "metrics": None}
+            k = point["samples"]
+
+            def cut(name: str, obj: object) -> None:
+                if isinstance(obj, h5py.Dataset) and obj.maxshape and obj.maxshape[0] is None:
+                    obj.resize((k, *obj.shape[1:]))
+
+            f.visititems(cut)
+            point["times"] = f[f"{CLOCK}/time"][:k]
+            par = f["parameters"]
+            for key in ("status", "wall_s"):
+                if key in par.attrs:
+                    del par.attrs[key]
+            if "metrics" in par:
+                del par["metrics"]
+            del par["scenario"]
+            par.create_dataset("scenario", data=prob.scenario_toml, dtype=h5py.string_dtype())
+            par.attrs["backend"] = backend
+            par.attrs["resumed_from_step"] = point["step"]
+        return cls(path, prob, backend, _reopen=True), point
+
+
+class BackgroundWriter:
+    """Runs an `H5MDWriter` on its own thread, so the simulation only pays for the copy.
+
+    Calls are queued in order (frames, checkpoints, close) on a bounded queue; h5py releases
+    the GIL while HDF5 compresses and writes chunks, so stepping continues meanwhile. The
+    queue holds at most one writer batch (``record.buffer_mb`` of frames, at least two
+    frames), so the writer's memory stays within about twice its buffer; when the disk is
+    slower than the simulation, the simulation waits. An error on the writer thread is
+    raised by the next call.
+    """
+
+    def __init__(self, writer: H5MDWriter) -> None:
+        import queue
+        import threading
+
+        self.writer = writer
+        self.path = writer.path
+        self._queue: queue.Queue = queue.Queue(maxsize=max(2, writer.batch))
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._work, name="h5md-writer", daemon=True)
+        self._thread.start()
+
+    def _work(self) -> None:
+        while True:
+            item = self._queue.get()
+            if item is None:
+                return
+            method, args = item
+            if self._error is None:
+                try:
+                    getattr(self.writer, method)(*args)
+                except BaseException as exc:  # re-raised on the simulation thread
+                    self._error = exc
+
+    def _put(self, method: str, *args: object) -> None:
+        if self._error is not None:
+            raise self._error
+        self._queue.put((method, args))
+
+    def append(self, frame: Frame, summary: dict[str, np.ndarray]) -> None:
+        """Queue one frame (its arrays are already copies owned by the frame)."""
+        self._put("append", frame, summary)
+
+    def checkpoint(self, step: int, time: float, state: dict[str, np.ndarray],
+                   metrics_state: dict[str, np.ndarray]) -> None:
+        """Queue a checkpoint after the frames queued so far."""
+        self._put("checkpoint", step, time, state, metrics_state)
+
+    def close(self, status: str, metrics: Metrics | None = None,
+              extra: dict[str, object] | None = None) -> None:
+        """Write everything queued, close the file, and stop the thread."""
+        self._queue.put(("close", (status, metrics, extra)))
+        self._queue.put(None)
+        self._thread.join()
+        if self._error is not None:
+            raise self._error

@@ -1,0 +1,73 @@
+"""The closed loop of docs/model.md §2–3 at one instant, and the packed state y.
+
+This is the reference executor's right-hand side: readable, close to the notation of
+docs/model.md, and independent of the Taichi kernels (which must agree with it). The
+order of evaluation is that of docs/model.md §7: generator, tracking law, actuation and
+plant, observer.
+
+Shapes: ``phi``, ``q``, ``dq`` are [n, 2]; the observer estimate ``xhat`` is [n, 3, 2]
+(x̂_1, x̂_2, x̂_3 per joint). Units: positions in m, joint angles in rad, rates per second,
+torques in N·m.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .arm import acceleration, inertia, sym_matvec
+from .controller import tracking_law
+from .generator import EdgeSignals, generator_velocity
+from .observer import observer_derivative
+from .params import Parameters
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    """Everything the closed loop computes at one instant."""
+
+    sigma: np.ndarray  #: [n, 2] ς = φ̇ = ż (m/s)
+    edges: EdgeSignals
+    rho: np.ndarray  #: [n, 2] tracking funnel ϱ_i(t) per joint
+    s: np.ndarray  #: [n, 2] surface s = e2 + λ e1
+    u: np.ndarray  #: [n, 2] virtual control u (rad/s²)
+    tau: np.ndarray  #: [n, 2] torque τ = M̂ u (N·m)
+    ddq: np.ndarray  #: [n, 2] joint acceleration q̈ (rad/s²)
+    x3: np.ndarray  #: [n, 2] true total disturbance x_3 = q̈ − u (rad/s²)
+    dxhat: np.ndarray  #: [n, 3, 2] observer derivative
+
+
+def closed_loop(t: float, phi: np.ndarray, q: np.ndarray, dq: np.ndarray, xhat: np.ndarray,
+                prm: Parameters) -> ClosedLoop:
+    """Evaluate generator, controller, plant and observer at time t (s)."""
+    sigma, sig_e = generator_velocity(phi, t, prm.edges, prm.generator)
+    trk = tracking_law(t, phi, sigma, xhat, prm.controller)
+    arms = prm.arms
+    tau = sym_matvec(inertia(q, arms.theta_hat), trk.u)  # [D4]
+    ddq = acceleration(t, q, dq, tau, arms.theta, arms.g, arms.disturbance)
+    dxhat = observer_derivative(q, xhat, trk.u, prm.observer)
+    return ClosedLoop(sigma, sig_e, trk.rho, trk.s, trk.u, tau, ddq, ddq - trk.u, dxhat)
+
+
+def pack(phi: np.ndarray, q: np.ndarray, dq: np.ndarray, xhat: np.ndarray) -> np.ndarray:
+    """Flatten the state into y [12 n]: φ, q, q̇ ([n, 2] each) then x̂ [n, 3, 2]."""
+    return np.concatenate([phi.ravel(), q.ravel(), dq.ravel(), xhat.ravel()])
+
+
+def unpack(y: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Inverse of `pack`: views (φ, q, q̇, x̂) into y."""
+    k = 2 * n
+    return (
+        y[:k].reshape(n, 2),
+        y[k : 2 * k].reshape(n, 2),
+        y[2 * k : 3 * k].reshape(n, 2),
+        y[3 * k :].reshape(n, 3, 2),
+    )
+
+
+def rhs(t: float, y: np.ndarray, prm: Parameters) -> np.ndarray:
+    """dy/dt of the whole closed loop, y as in `pack`."""
+    phi, q, dq, xhat = unpack(y, prm.n)
+    cl = closed_loop(t, phi, q, dq, xhat, prm)
+    return pack(cl.sigma, dq, cl.ddq, cl.dxhat)

@@ -1,0 +1,70 @@
+"""Module I, the prescribed-performance signal generator (docs/model.md §2), in numpy.
+
+Vectorised over the l edges; the per-agent sum over neighbours is the signed incidence
+matrix. Outside the funnel the log transform is NaN (callers that may evaluate there wrap
+the call in ``np.errstate``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .params import EdgeArrays, GeneratorParams
+from .performance import performance
+
+
+@dataclass(frozen=True)
+class EdgeSignals:
+    """Per-edge quantities of the generator at one instant, each [l] unless noted."""
+
+    diff: np.ndarray  #: [l, 2] φ_i − φ_j (m)
+    dist: np.ndarray  #: ‖φ_i − φ_j‖ (m)
+    varpi: np.ndarray  #: ϖ_ij = ‖φ_i − φ_j‖² − Δ_ij² (m²)
+    rho: float  #: ϱ_ij(t), the same for every edge (ϱ_ij(0) = 1)
+    Lam: np.ndarray  #: Λ_ij = ϖ_ij / ϱ_ij (m²)
+    xi: np.ndarray  #: ξ_ij, the log-transformed error
+    p: np.ndarray  #: p_ij, the transform's gain (1/m²)
+
+
+def edge_signals(phi: np.ndarray, t: float, e: EdgeArrays, gen: GeneratorParams) -> EdgeSignals:
+    """ϖ, Λ, ξ and p of every edge at positions ``phi`` [n, 2] (m) and time t (s)."""
+    diff = phi[e.ends[:, 0]] - phi[e.ends[:, 1]]
+    dist2 = (diff * diff).sum(axis=1)
+    varpi = dist2 - e.delta**2
+    rho = float(performance(t, gen.performance, 1.0))
+    Lam = varpi / rho
+    lo, hi = e.h_lo, e.h_hi
+    xi = 0.5 * np.log(hi * (Lam + lo) / (lo * (hi - Lam)))
+    p = (1.0 / rho) * (1.0 / (Lam + lo) + 1.0 / (hi - Lam))
+    return EdgeSignals(diff, np.sqrt(dist2), varpi, rho, Lam, xi, p)
+
+
+def reference_velocity(t: float, g: GeneratorParams) -> np.ndarray:
+    """v_i(t) = w_i v0(t), v0 = A_v [sin ω_v t, cos ω_v t]; w from the velocity mode [D2].
+
+    Returns [n, 2] (m/s).
+    """
+    v0 = g.v_amplitude * np.array([np.sin(g.v_frequency * t), np.cos(g.v_frequency * t)])
+    return g.v_weight[:, None] * v0[None, :]
+
+
+def generator_velocity(phi: np.ndarray, t: float, e: EdgeArrays,
+                       gen: GeneratorParams) -> tuple[np.ndarray, EdgeSignals]:
+    """ς = −R(φ)ᵀ P K ξ + v [n, 2] (m/s), and the edge signals it was computed from.
+
+    Under the comparison law (``generator.law = "gradient"``): ς = v − Rᵀ K ϖ.
+    """
+    sig_e = edge_signals(phi, t, e, gen)
+    weight = e.k * sig_e.varpi if gen.gradient else e.k * sig_e.p * sig_e.xi
+    force = weight[:, None] * sig_e.diff  # [l, 2]
+    # Σ_{j∈N_i} over the signed incidence matrix B [n, l]: ς = v − B (k p ξ (φ_i − φ_j)).
+    sigma = reference_velocity(t, gen) - e.incidence @ force
+    return sigma, sig_e
+
+
+def generator_margin(Lam: np.ndarray, e: EdgeArrays) -> np.ndarray:
+    """Relative funnel margin per edge, min((Λ + h̲)/h̲, (h̄ − Λ)/h̄) [l]: 1 at the funnel's
+    centre, 0 on its boundary, < 0 outside, NaN for a non-finite Λ (docs/model.md §5.1)."""
+    return np.minimum((Lam + e.h_lo) / e.h_lo, (e.h_hi - Lam) / e.h_hi)

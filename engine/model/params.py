@@ -1,0 +1,142 @@
+"""The model's parameters as small frozen parts, resolved once from a scenario.
+
+`engine.problem.Problem` is composed of these parts (plus the initial state, the time grid
+and the run settings). The equations in `engine.model` take any object with the parts
+they read (the `Parameters` protocol), so the model never imports the problem.
+
+Shapes: n agents, l edges; 0-based ids; SI units (m, rad, s, N·m).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+from typing import Protocol
+
+import numpy as np
+import scipy.sparse as sp
+
+
+@dataclass(frozen=True)
+class Performance:
+    """A performance function ϱ(t) = (ϱ_0 − ϱ_∞) E(t) + ϱ_∞ (docs/model.md §2, §3.3).
+
+    ``form`` "exponential": E = e^{−decay t}; "finite_time": E = (1 − t/T_f)^κ before T_f,
+    0 after. ϱ_0 is not part of it: 1 for the generator, ϱ_i0 per joint for tracking.
+    """
+
+    form: str
+    rho_inf: float
+    decay: float  #: 1/s
+    t_f: float  #: s
+    kappa: float
+
+
+@dataclass(frozen=True)
+class EdgeArrays:
+    """The formation's edges and their generator bounds (docs/model.md §2), [l] unless noted."""
+
+    ends: np.ndarray  #: [l, 2] int64 endpoints (i, j), i < j
+    delta: np.ndarray  #: Δ_ij (m)
+    r: np.ndarray  #: r_ij = r_i + r_j (m)
+    R: np.ndarray  #: R_ij = min(R_i + r_j, R_j + r_i) (m)
+    h_lo: np.ndarray  #: h̲_ij = Δ² − r_ij² (m²)
+    h_hi: np.ndarray  #: h̄_ij = R_ij² − Δ² (m²)
+    k: np.ndarray  #: gains k_ij
+    csr_offsets: np.ndarray  #: [n + 1] int64 incidence offsets per agent
+    csr_edges: np.ndarray  #: [2 l] int64 incident edge ids, ascending per agent
+    csr_signs: np.ndarray  #: [2 l] +1 where the agent is the edge's first endpoint, else −1
+
+    @property
+    def count(self) -> int:
+        """l, the number of edges."""
+        return int(self.ends.shape[0])
+
+    @cached_property
+    def incidence(self) -> sp.csr_matrix | np.ndarray:
+        """Signed incidence matrix B [n, l]: +1 at (i, e), −1 at (j, e) for e = (i, j).
+
+        Dense for small graphs (a sparse product costs ~8 µs even at n = 4), else CSR.
+        """
+        n = self.csr_offsets.size - 1
+        rows = np.repeat(np.arange(n), np.diff(self.csr_offsets))
+        b = sp.csr_matrix((self.csr_signs, (rows, self.csr_edges)), shape=(n, self.count))
+        return b.toarray() if n * self.count <= 4096 else b
+
+
+@dataclass(frozen=True)
+class GeneratorParams:
+    """Module I (docs/model.md §2): the law, its funnel and the reference velocity."""
+
+    law: str  #: "ppc" (the paper's log transform) or "gradient" (comparison, no funnel)
+    performance: Performance  #: ϱ_ij(t), ϱ_ij(0) = 1
+    velocity_mode: str  #: "leader" or "broadcast" [D2]
+    leader: int  #: the leader's id in leader mode
+    v_weight: np.ndarray  #: [n] v_i(t) = v_weight_i v0(t) [D2]
+    v_amplitude: float  #: A_v (m/s)
+    v_frequency: float  #: ω_v (rad/s)
+    safety_radius: np.ndarray  #: [n] r_i (m)
+    comm_radius: np.ndarray  #: [n] R_i (m)
+
+    @property
+    def gradient(self) -> bool:
+        """True for the comparison law ς = v − Σ k ϖ (φ_i − φ_j)."""
+        return self.law == "gradient"
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """The external torque d_i(t) [D5]: model "sine", "step" or "none"."""
+
+    model: str
+    amplitude: float  #: A (N·m)
+    omega: float  #: ω (rad/s) of the sine
+    step_time: float  #: onset (s) of the step
+    psi: np.ndarray  #: [n] phases ψ_i (rad)
+
+
+@dataclass(frozen=True)
+class ArmParams:
+    """Module II plants (docs/model.md §3.1) and the controller's inertia model [D4]."""
+
+    theta: np.ndarray  #: [n, 5] plant parameters a1..a5
+    theta_hat: np.ndarray  #: [n, 5] the controller's nominal θ̂
+    g: float  #: gravity (m/s²)
+    disturbance: Disturbance
+
+
+@dataclass(frozen=True)
+class ObserverGains:
+    """FTESO gains α [3] and exponent a = (β + 1)/2 (docs/model.md §3.2)."""
+
+    alpha: tuple[float, float, float]
+    beta: float
+    a: float
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """The tracking controller and its funnel (docs/model.md §3.3)."""
+
+    k: float  #: funnel gain k_i
+    lam: float  #: surface gain λ of s = e2 + λ e1
+    performance: Performance  #: ϱ_i(t) without ϱ_i0
+    rho0: np.ndarray  #: [n, 2] ϱ_i0 per joint after the [D9] rule
+    rho0_raised: np.ndarray  #: [n, 2] bool, True where [D9] raised ϱ_i0 above ϱ_0
+
+
+class Parameters(Protocol):
+    """What the equations read: n and the five parts above (a `Problem` is one)."""
+
+    @property
+    def n(self) -> int: ...
+    @property
+    def edges(self) -> EdgeArrays: ...
+    @property
+    def generator(self) -> GeneratorParams: ...
+    @property
+    def arms(self) -> ArmParams: ...
+    @property
+    def observer(self) -> ObserverGains: ...
+    @property
+    def controller(self) -> ControllerParams: ...
