@@ -16,7 +16,7 @@ import pytest
 from engine import build_problem, load_scenario
 from engine.runner import simulate
 
-#: Horizon of the engine-vs-reference comparisons (issue: t in [0, 5]).
+#: Horizon of the engine-vs-reference comparisons (t in [0, 5] s).
 T_CMP = 5.0
 SAMPLE = 0.05
 

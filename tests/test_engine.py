@@ -120,3 +120,15 @@ def test_dt_too_large_is_refused_before_the_run_and_auto_picks_a_stable_one():
     prob = build_problem(load_scenario("paper", {"run.dt": "auto", "run.t_end": 2.0}))
     assert prob.time.dt < prob.stiffness.rk4_dt_max
     assert simulate(prob, backend="taichi").ok
+
+
+@pytest.mark.parametrize(("scenario", "diagonal"), [("paper", np.sqrt(2.0)), ("paper_folded", 0.0)])
+def test_d10_reading_decides_whether_the_square_folds(scenario, diagonal):
+    """With the revised [D10] the formation converges to the square (agents 1 and 3 end a
+    diagonal apart); with the first reading to the folded square (they meet)."""
+    prob = build_problem(load_scenario(scenario, {"run.t_end": 6.0, "run.sample_dt": 6.0,
+                                                  "generator.velocity_mode": "broadcast"}))
+    res = simulate(prob, backend="taichi", keep_frames=True)
+    assert res.ok and res.metrics.formation_error_final < 1e-3
+    phi = res.frames[-1].phi
+    assert np.linalg.norm(phi[1] - phi[3]) == pytest.approx(diagonal, abs=2e-3)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 
@@ -19,7 +20,8 @@ def test_paper_matches_spec_section_4_number_by_number():
     # docs/model.md §4 edges (1-based) {(1,2), (1,3), (1,4), (2,3), (3,4)} -> 0-based
     assert g.edges == ((0, 1), (0, 2), (0, 3), (1, 2), (2, 3))
     assert g.distances == (1.0, 1.414, 1.0, 1.0, 1.0)
-    assert g.initial == ((0.3639, 0.6361), (1.7026, 0.4526), (0.4919, -0.2706), (2.0789, 0.0179))
+    # [D10] (revised): minus signs on phi_2's first and phi_3's second coordinate
+    assert g.initial == ((0.3639, 0.6361), (-1.7026, 0.4526), (0.4919, -0.2706), (2.0789, 0.0179))
     gen = sc.generator
     assert (gen.gain, gen.safety_radius, gen.comm_radius) == (0.2, 0.2, 5.0)
     assert (gen.rho_inf, gen.decay, gen.form) == (0.03, 1.0, "exponential")
@@ -134,3 +136,22 @@ def test_step_bound_is_the_engines_own_check(tmp_path):
     assert info.value.key == "run.dt" and "stability bound" in str(info.value)
     assert not out.exists()
     executor_class("reference").check(prob)  # no step bound for the adaptive solver
+
+
+def test_paper_folded_is_the_first_reading_of_d10():
+    """`paper_folded` differs from `paper` in phi_2's first sign only; there agents 1 and 3
+    start on the same side of the 0-2 diagonal, in `paper` on opposite sides."""
+    paper, folded = load_scenario("paper"), load_scenario("paper_folded")
+    assert folded.graph.initial[1] == (1.7026, 0.4526)
+    assert folded.graph.initial[0] == paper.graph.initial[0]
+    assert folded.graph.initial[2:] == paper.graph.initial[2:]
+    assert dataclasses.replace(folded, name="paper", description=paper.description,
+                               graph=paper.graph) == paper
+
+    def side(sc, k):
+        p = np.array(sc.graph.initial)
+        a, b = p[2] - p[0], p[k] - p[0]
+        return np.sign(a[0] * b[1] - a[1] * b[0])
+
+    assert side(paper, 1) == -side(paper, 3)
+    assert side(folded, 1) == side(folded, 3)

@@ -57,14 +57,6 @@ def lookup3(data: bytes, initval: int = 0) -> int:
     return c
 
 
-def status_flags(path: str | Path) -> int:
-    """The superblock's consistency flags (0: closed cleanly); ValueError if not v2/v3."""
-    with open(path, "rb") as fh:
-        raw = fh.read(64)
-    _check(raw)
-    return raw[11]
-
-
 def stored_eof(path: str | Path) -> int:
     """The end-of-file address the superblock records (v2/v3), in bytes.
 

@@ -18,7 +18,7 @@ import numpy as np
 
 from ..config.schema import Scenario
 from ..config.validation import scenario_from_dict
-from ..errors import RunFileError
+from ..errors import RunFileError, require
 from . import checkpoint
 from .layout import CLOCK, FORMAT_VERSION
 
@@ -239,10 +239,7 @@ class RunFile:
 
     def to_xarray(self):
         """The per-agent and per-edge series as an ``xarray.Dataset`` (extra ``xarray``)."""
-        try:
-            import xarray as xr
-        except ImportError:
-            raise RunFileError("to_xarray needs xarray: pip install xarray") from None
+        xr = require("xarray", "xarray", "RunFile.to_xarray")
         t = self.times
         data = {}
         for element in self.elements():

@@ -1,0 +1,48 @@
+"""The metrics accumulator: a checkpointed state restores bit for bit; settling rules."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from engine.analysis.metrics import (
+    MetricsAccumulator,
+    describe_settle,
+    settle_time,
+    settle_times,
+)
+
+from .conftest import cached_run, paper_problem
+
+
+def test_state_and_restore_continue_exactly_like_an_uninterrupted_run():
+    res = cached_run("leader-fteso", "taichi")
+    frames = res.frames
+    prob = paper_problem()
+    whole = MetricsAccumulator(prob)
+    for f in frames:
+        whole.add(f)
+    cut = len(frames) // 3
+    first = MetricsAccumulator(prob)
+    for f in frames[:cut]:
+        first.add(f)
+    state = {k: v.copy() for k, v in first.state().items()}
+    resumed = MetricsAccumulator(prob)
+    resumed.restore(state, np.array([f.time for f in frames[:cut]]))
+    for f in frames[cut:]:
+        resumed.add(f)
+    a, b = whole.result().as_dict(), resumed.result().as_dict()
+    assert a.keys() == b.keys()
+    for key in a:
+        np.testing.assert_array_equal(np.asarray(a[key], float), np.asarray(b[key], float),
+                                      err_msg=key)
+
+
+def test_settling_rules():
+    times = np.array([0.0, 1.0, 2.0, 3.0])
+    np.testing.assert_array_equal(settle_times(np.array([-np.inf, 1.0, 3.0]), times),
+                                  [0.0, 2.0, np.nan])  # never above, after 1 s, at the end
+    assert settle_time(times, np.array([5.0, 0.5, 0.1, 0.1]), 1.0) == 1.0
+    assert settle_time(times, np.array([0.1, 0.1, np.nan, 0.1]), 1.0) == 3.0  # NaN is not below
+    assert np.isnan(settle_time(times, np.array([0.1, 0.1, 0.1, 2.0]), 1.0))
+    assert describe_settle(np.array([0.5, 1.25])) == "1.25 s"
+    assert describe_settle(np.array([0.5, np.nan])) == "never (1 of 2 agents)"
