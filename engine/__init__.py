@@ -13,8 +13,7 @@ Public API (each ``ppc-swarm`` command is one of these calls)::
     run = open_run("run.h5")                           # read it back
 """
 
-__version__ = "0.1.0"
-
+from ._version import __version__
 from .config import Scenario, load_scenario
 from .errors import (
     EngineError,

@@ -320,7 +320,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``ppc-swarm``."""
-    from . import __version__
+    from ._version import __version__
 
     p = _Parser(prog="ppc-swarm", description=__doc__.split("\n\n")[0],
                 epilog="exit status: 0 ok; 1 a failed comparison or check; 2 bad input or "

@@ -103,8 +103,8 @@ def build_problem(sc: Scenario) -> Problem:
     """Resolve and check ``sc``; raises `ScenarioError` naming the first bad key."""
     n = sc.graph.n
     graph = resolve_graph(sc)
-    edges = _edge_arrays(sc, graph)
     generator = _generator_params(sc)
+    edges = _edge_arrays(sc, graph, generator)
     arms, q0, dq0 = _arm_params(sc, graph.phi0)
     observer = _observer_gains(sc)
     xhat0 = np.zeros((n, 3, 2))
@@ -120,12 +120,11 @@ def build_problem(sc: Scenario) -> Problem:
         metrics_config=sc.metrics, scenario=sc)
 
 
-def _edge_arrays(sc: Scenario, graph: ResolvedGraph) -> EdgeArrays:
+def _edge_arrays(sc: Scenario, graph: ResolvedGraph, gen: GeneratorParams) -> EdgeArrays:
     """Per-edge radii and funnel bounds; Δ must lie in (r_ij, R_ij) and so must φ(0)."""
-    n, gen = sc.graph.n, sc.generator
+    n = sc.graph.n
     ends, delta, phi0 = graph.edges, graph.delta, graph.phi0
-    r_i = per_agent(gen.safety_radius, n, "generator.safety_radius")
-    big_r = per_agent(gen.comm_radius, n, "generator.comm_radius")
+    r_i, big_r = gen.safety_radius, gen.comm_radius
     i, j = ends[:, 0], ends[:, 1]
     r_edge = r_i[i] + r_i[j]
     R_edge = np.minimum(big_r[i] + r_i[j], big_r[j] + r_i[i])
@@ -148,8 +147,8 @@ def _edge_arrays(sc: Scenario, graph: ResolvedGraph) -> EdgeArrays:
             f"edge {e} ({i[e]}, {j[e]}) must start inside (r_ij, R_ij) = "
             f"({r_edge[e]:g}, {R_edge[e]:g}), i.e. inside the generator funnel at t = 0")
     offsets, csr_e, csr_s = incidence_csr(ends, n)
-    return EdgeArrays(ends, delta, r_edge, R_edge, h_lo, h_hi, np.full(len(ends), gen.gain),
-                      offsets, csr_e, csr_s)
+    return EdgeArrays(ends, delta, r_edge, R_edge, h_lo, h_hi,
+                      np.full(len(ends), sc.generator.gain), offsets, csr_e, csr_s)
 
 
 def _generator_params(sc: Scenario) -> GeneratorParams:

@@ -155,3 +155,17 @@ def test_paper_folded_is_the_first_reading_of_d10():
 
     assert side(paper, 1) == -side(paper, 3)
     assert side(folded, 1) == side(folded, 3)
+
+
+def test_backends_in_the_schema_are_the_registered_executors():
+    import typing
+
+    from engine.config.schema import RunConfig
+    from engine.executors import EXECUTORS, executor_class
+
+    hints = typing.get_type_hints(RunConfig)
+    assert set(typing.get_args(hints["backend"])) == set(EXECUTORS)
+    for name in EXECUTORS:
+        assert executor_class(name).name == name
+    with pytest.raises(ScenarioError, match="gpu"):
+        executor_class("gpu")

@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from .. import __version__
+from .._version import __version__
 from ..config.loading import load_scenario
 from ..io.provenance import machine, versions
 from ..io.reader import open_run

@@ -36,7 +36,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from .. import __version__
+from .._version import __version__
 from ..analysis.metrics import SUMMARY, Metrics
 from ..frames import Frame
 from ..problem import Problem

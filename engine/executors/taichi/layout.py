@@ -1,6 +1,6 @@
 """The engine's data: struct-of-arrays Taichi ndarrays sized from a `Problem` at run time.
 
-Kernels take these ndarrays packed in one argpack (`ArgPack`), so they compile once per
+Kernels take these ndarrays packed in one argpack (`argpack_type`), so they compile once per
 process and precision and then run for any n. A data-oriented object owning fields
 would recompile per run (docs/engine.md). The fields of `EngineArrays` are the one
 place that defines the kernels' data, in three groups after Warp/Newton's Model / State
