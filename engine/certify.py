@@ -1,8 +1,10 @@
 """Certify a scenario's graph in full, whatever its size (`ppc-swarm graph check`).
 
-Building a problem certifies explicit graphs in full, but skips the pebble game and the
-eigenvalue for families above ``graph.certify_limit`` (their construction certifies them).
-`check_graph` always runs every test, timed, and reports each with its verdict.
+Building a problem certifies explicit graphs in full (the degree-2 peel, or the pebble game
+and the numerical rank), but skips the pebble game and the rank for families above
+``graph.certify_limit`` (their construction certifies them). `check_graph` runs the
+pebble game at any size and the rank up to ``graph.certify_limit``, timed, and reports
+each test with its verdict.
 """
 
 from __future__ import annotations
@@ -28,7 +30,8 @@ class GraphCheck:
     def ok(self) -> bool:
         """Edge count, Laman count and infinitesimal rigidity all hold."""
         c = self.certificate
-        return bool(c.edge_count_ok and c.laman.minimally_rigid and c.infinitesimally_rigid)
+        laman = c.laman.minimally_rigid if c.laman is not None else c.decided_by == "peel"
+        return bool(c.edge_count_ok and laman and c.minimally_infinitesimally_rigid)
 
     def rows(self) -> list[tuple[str, str, str]]:
         """(test, value, verdict) per test, for printing."""
@@ -37,20 +40,26 @@ class GraphCheck:
             ("agents n / edges l", f"{cert.n} / {cert.l} (2n-3 = {2 * cert.n - 3})",
              "ok" if cert.edge_count_ok else "FAIL"),
             ("max degree", str(cert.max_degree), ""),
-            ("Laman count (pebble game)",
-             f"{cert.laman.free_pebbles} free pebbles, {cert.laman_s:.3f} s",
-             "ok" if cert.laman.minimally_rigid else f"FAIL: edge {cert.laman.bad_edge}, "
-             f"vertices {list(cert.laman.bad_set)[:12]}"),
         ]
+        if cert.laman is not None:
+            rows.append(("Laman count (pebble game)",
+                         f"{cert.laman.free_pebbles} free pebbles, {cert.laman_s:.3f} s",
+                         "ok" if cert.laman.minimally_rigid else
+                         f"FAIL: edge {cert.laman.bad_edge}, "
+                         f"vertices {list(cert.laman.bad_set)[:12]}"))
         if cert.construction_aspect is not None:
             rows.append(("Henneberg construction",
                          f"min triangle aspect {cert.construction_aspect:.3g}",
-                         "ok" if cert.construction_aspect > 0 else "FAIL"))
-        if cert.min_eig_rrt is not None:
-            rows.append(("min eig(R R^T) at target",
-                         f"{cert.min_eig_rrt:.4e} (|R R^T|_1 = {cert.norm_rrt:.3g}), "
-                         f"{cert.eig_s:.3f} s",
-                         "ok" if cert.infinitesimally_rigid else "FAIL"))
+                         "ok" if cert.construction_aspect > cert.tol else "FAIL"))
+        if cert.peel is not None:
+            rows.append(("degree-2 peel (exact)", f"{cert.peel.describe()}, {cert.peel_s:.3f} s",
+                         "ok" if cert.peel.certified else "-"))
+        if cert.rank is not None:
+            rows.append(("rank of R at target", f"{cert.rank.describe()}, {cert.rank_s:.3f} s",
+                         {True: "ok", False: "FAIL", None: "-"}[cert.rank.infinitesimally_rigid]))
+        mir = cert.minimally_infinitesimally_rigid
+        rows.append(("minimally infinitesimally rigid", f"decided by {cert.decided_by}",
+                     {True: "ok", False: "FAIL", None: "not decided"}[mir]))
         e = prob.edges
         rows.append(("Delta in (r_ij, R_ij)",
                      f"min h_lo {e.h_lo.min():.4g}, min h_hi {e.h_hi.min():.4g}", "ok"))
@@ -61,10 +70,12 @@ class GraphCheck:
 def check_graph(sc: Scenario) -> GraphCheck:
     """Build ``sc`` (every scenario check) and certify its graph with every test."""
     t0 = time.perf_counter()
-    prob = build_problem(replace(sc, graph=replace(sc.graph, certify_limit=0)))
+    family = sc.graph.family != "explicit"
+    prob = build_problem(replace(sc, graph=replace(sc.graph, certify_limit=0)) if family else sc)
     build_s = time.perf_counter() - t0
     cert = prob.certificate
-    if cert.laman is None:  # built above without the full tests (a family graph)
-        cert = certify(prob.target, prob.edges.ends, prob.n, full=True,
-                       construction_aspect=cert.construction_aspect)
+    cert = certify(prob.target, prob.edges.ends, prob.n, full=True,
+                   construction_aspect=cert.construction_aspect, tol=cert.tol,
+                   rank_limit=sc.graph.certify_limit, runtime=(sc.run.precision, sc.run.threads),
+                   conditioning=True)
     return GraphCheck(sc, prob, cert, build_s)

@@ -13,7 +13,7 @@ from engine import ScenarioError, build_problem, load_scenario
 from engine.graph.certificate import certify
 from engine.graph.families import MIN_ASPECT, build_family, triangle_aspect
 from engine.graph.pebble import pebble_game
-from engine.graph.rigidity import rigidity_matrix, smallest_eigenvalue_rrt
+from engine.graph.rigidity import rigidity_matrix, rigidity_rank
 
 FAMILIES = ("strip", "sheet", "random")
 MAX_DEGREE = {"strip": 4, "sheet": 7, "random": 8}
@@ -68,19 +68,22 @@ def test_pebble_game_matches_brute_force_subset_count(case):
 
 @pytest.mark.parametrize("n", [3, 10, 57, 200])
 @pytest.mark.parametrize("family", FAMILIES)
-def test_rank_from_eigenvalue_matches_dense_matrix_rank(family, n):
+def test_numerical_rank_matches_numpy_and_the_singular_values(family, n):
     cons = build_family(family, n, seed=3)
     r = rigidity_matrix(cons.target, cons.edges).toarray()
     assert np.linalg.matrix_rank(r) == 2 * n - 3
-    lam, norm = smallest_eigenvalue_rrt(cons.target, cons.edges)
-    np.testing.assert_allclose(lam, np.linalg.eigvalsh(r @ r.T)[0], rtol=1e-6, atol=1e-14)
-    assert lam > 1e-13 * norm
+    res = rigidity_rank(cons.target, cons.edges, 1e-12)
+    sigma = np.linalg.svd(r, compute_uv=False)
+    assert res.rank == 2 * n - 3 and res.infinitesimally_rigid and res.independent_rows
+    np.testing.assert_allclose(res.conditioning, sigma[2 * n - 4] / sigma[0], rtol=1e-12)
 
 
 def test_a_collinear_framework_is_not_infinitesimally_rigid():
     pos = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])  # a triangle flattened onto a line
     cert = certify(pos, np.array([[0, 1], [0, 2], [1, 2]]), 3)
+    assert cert.peel.complete and not cert.peel.certified  # Laman, but a collinear step
     assert cert.laman.minimally_rigid and cert.infinitesimally_rigid is False
+    assert cert.decided_by == "rank" and cert.rank.rank == 2
 
 
 @pytest.mark.parametrize("n", [2, 3, 4, 5, 17, 100, 1001])
@@ -103,7 +106,8 @@ def test_family_edge_count_degree_and_certificate(family, n):
 def test_family_scenarios_satisfy_every_initial_constraint(family, n):
     prob = build_problem(load_scenario(family, {"graph.n": n, "run.seed": 5}))
     cert = prob.certificate
-    assert cert.edge_count_ok and cert.laman.minimally_rigid and cert.infinitesimally_rigid
+    assert cert.edge_count_ok and cert.laman.minimally_rigid
+    assert cert.minimally_infinitesimally_rigid and cert.decided_by == "construction"
     i, j = prob.edges.ends.T
     d0 = np.linalg.norm(prob.initial.phi[i] - prob.initial.phi[j], axis=1)
     assert np.all(d0 > prob.edges.r) and np.all(d0 < prob.edges.R)
@@ -147,8 +151,9 @@ def test_family_with_explicit_edges_is_refused():
 def test_an_explicit_non_laman_graph_names_the_failing_set():
     sc = load_scenario("paper", {"graph.edges": [[0, 1], [0, 2], [1, 2], [0, 3], [1, 3]],
                                  "graph.distances": [1.0, 1.0, 1.0, 1.0, 1.0]})
-    # 5 edges on 4 agents but the last four close K4-minus-edge... this one is Laman:
-    assert build_problem(sc).certificate.laman.minimally_rigid
+    # 5 edges on 4 agents, K4 minus an edge: Laman, and the peel certifies it exactly
+    cert = build_problem(sc).certificate
+    assert cert.decided_by == "peel" and cert.minimally_infinitesimally_rigid
     bad = load_scenario("paper", {"graph.n": 5,
                                   "graph.edges": [[0, 1], [0, 2], [1, 2], [0, 3], [1, 3],
                                                   [2, 3], [3, 4]],
@@ -180,5 +185,6 @@ def test_graph_check_reports_every_test(capsys):
     assert main(["graph", "check", "random", "--set", "graph.n=300"]) == 0
     out = capsys.readouterr().out
     for fragment in ("Laman count (pebble game)", "3 free pebbles", "Henneberg construction",
-                     "min eig(R R^T)", "Delta in (r_ij, R_ij)"):
+                     "rank of R at target", "sigma_2n-3/sigma_max", "decided by construction",
+                     "Delta in (r_ij, R_ij)"):
         assert fragment in out

@@ -63,7 +63,8 @@ def test_paper_problem_derived_quantities():
     # FTESO exponent a = (beta + 1)/2
     assert prob.observer.a == 0.75
     assert prob.certificate.infinitesimally_rigid
-    assert prob.certificate.min_eig_rrt == pytest.approx(0.7639320225, rel=1e-9)  # 3 - sqrt 5
+    # sigma_min/sigma_max of R = sqrt((3 - sqrt 5)/(3 + sqrt 5)) = (3 - sqrt 5)/2
+    assert prob.certificate.conditioning == pytest.approx((3 - 5**0.5) / 2, rel=1e-12)
 
 
 def test_every_builtin_round_trips_through_toml():

@@ -308,7 +308,7 @@ def _readme(scenario: str, overrides: dict, prob: Problem, eng: RunResult,
               "Engine runs, the scenario's gains unless the row says otherwise. Settling: "
               f"time after which max over joints |x̂_k − x_k| stays below "
               f"{tuple(prob.metrics_config.observer_tol)} (k = 1, 2, 3) to the end, worst agent; "
-              "`never (m/n)`: m of n agents never settle. ω_o = 20 replaces α by "
+              "`never (m of n agents)`: m of n agents never settle. ω_o = 20 replaces α by "
               "(3ω_o, 3ω_o², ω_o³).", ""]
         L += _observer_table(obs_rows)
     if gen_rows:

@@ -65,7 +65,14 @@ class GraphConfig:
         default=0.15, metadata=_c(ge=0, lt=0.5, doc="random family: lattice jitter (m)")
     )
     certify_limit: int = field(
-        default=20000, metadata=_c(ge=0, doc="run the pebble game and R Rᵀ eigenvalue up to this n")
+        default=20000,
+        metadata=_c(ge=0, doc="families: pebble game and rank of R up to this n; explicit "
+                    "graphs: the numerical rank (when the peel does not certify) up to it"),
+    )
+    rigidity_tol: float = field(
+        default=1e-12,
+        metadata=_c(gt=0, lt=1, doc="rank R counts σ > tol·σ_max; a peeled triangle's aspect "
+                    "must exceed it"),
     )
 
 

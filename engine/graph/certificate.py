@@ -1,88 +1,136 @@
 """The rigidity certificate of a formation (docs/model.md §1).
 
-A framework with ``l = 2n − 3`` edges whose rigidity matrix ``R(φ*)`` has full row rank
-``2n − 3`` is minimally and infinitesimally rigid (its rows are independent, so every
-subset of ``k`` vertices spans at most ``2k − 3`` edges: the Laman count follows). The
-certificate reports the smallest eigenvalue of ``R Rᵀ`` as the measure of how well
-conditioned the formation is.
+What is certified, and by what:
+- the edge count l = 2n − 3 and the max degree;
+- the Laman count, by the (2, 3) pebble game, with a dependent edge and its vertex set
+  as the witness when it fails;
+- infinitesimal rigidity, rank R(φ*) = 2n − 3, decided by the first of these that applies:
+  - ``construction``: a family's Henneberg type-I construction, every vertex addition a
+    non-collinear triangle (exact, O(n));
+  - ``peel``: the degree-2 peel of an explicit graph that reaches one edge through
+    non-collinear steps (exact, O(n); `engine.graph.peel`);
+  - ``rank``: the numerical rank of R, judged on its singular values against
+    ``graph.rigidity_tol`` (`engine.graph.rigidity.rigidity_rank`).
+
+Fields say exactly what holds: `independent_rows` (rank R = l),
+`infinitesimally_rigid` (rank R = 2n − 3, for any l) and
+`minimally_infinitesimally_rigid` (both, so l = 2n − 3). ``conditioning`` is
+σ_{2n−3}(R)/σ_max(R), the measure of how well conditioned the formation is. None always
+means "not decided", never "false".
 """
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 
 import numpy as np
 
 from .pebble import LamanResult, pebble_game
-from .rigidity import smallest_eigenvalue_rrt
+from .peel import PeelResult, peel
+from .rigidity import DENSE_COLUMNS, RankResult, rigidity_rank
+
+#: Default of ``graph.rigidity_tol``: σ_{2n−3}/σ_max, and a peeled triangle's aspect, must
+#: exceed it. It sits 5000× above the ~2e-16 relative error of float64 singular values.
+RIGIDITY_TOL = 1e-12
 
 
 @dataclass(frozen=True)
 class Certificate:
-    """Result of certifying a framework (docs/model.md §1). Times in seconds."""
+    """Result of certifying a framework. Times in seconds."""
 
     n: int
     l: int
-    edge_count_ok: bool  #: l == 2n − 3
     max_degree: int
-    laman: LamanResult | None  #: pebble game (None: not run, n above the limit)
+    tol: float  #: graph.rigidity_tol
+    laman: LamanResult | None  #: pebble game (None: not run)
     laman_s: float
-    construction_aspect: float | None  #: Henneberg certificate: min triangle aspect (> 0)
-    min_eig_rrt: float | None  #: smallest eigenvalue of R Rᵀ at φ* (None: not computed)
-    norm_rrt: float | None  #: ‖R Rᵀ‖_1, the scale of that eigenvalue
-    eig_s: float
-    infinitesimally_rigid: bool | None
+    construction_aspect: float | None  #: a family's min triangle aspect (None: explicit)
+    peel: PeelResult | None  #: the degree-2 peel of an explicit graph
+    peel_s: float
+    rank: RankResult | None  #: numerical rank of R (None: not computed)
+    rank_s: float
+    decided_by: str  #: what decided infinitesimal rigidity: construction, peel, rank or none
+    independent_rows: bool | None  #: rank R = l
+    infinitesimally_rigid: bool | None  #: rank R = 2n − 3
+
+    @property
+    def edge_count_ok(self) -> bool:
+        """l = 2n − 3."""
+        return self.l == 2 * self.n - 3
+
+    @property
+    def minimally_infinitesimally_rigid(self) -> bool | None:
+        """Infinitesimally rigid with independent rows (so l = 2n − 3)."""
+        if self.infinitesimally_rigid is None:
+            return None
+        return bool(self.infinitesimally_rigid and self.edge_count_ok)
+
+    @property
+    def conditioning(self) -> float | None:
+        """σ_{2n−3}(R)/σ_max(R) at the target, when the rank was computed."""
+        return None if self.rank is None else self.rank.conditioning
 
     def summary(self) -> str:
         """One line for the CLI."""
-        eig = "not computed" if self.min_eig_rrt is None else f"{self.min_eig_rrt:.4g}"
         laman = ("not run" if self.laman is None
                  else ("holds" if self.laman.minimally_rigid else "FAILS"))
         parts = [f"n = {self.n}, l = {self.l} (2n-3 = {2 * self.n - 3})",
                  f"max degree {self.max_degree}", f"Laman (pebble game) {laman}"]
         if self.construction_aspect is not None:
             parts.append(f"Henneberg min aspect {self.construction_aspect:.3g}")
-        parts.append(f"min eig(R R^T) = {eig}")
-        parts.append(f"infinitesimally rigid = {self.infinitesimally_rigid}")
+        if self.peel is not None:
+            parts.append(f"peel: {self.peel.describe()}")
+        if self.conditioning is not None:
+            parts.append(f"conditioning sigma_2n-3/sigma_max = {self.conditioning:.3g}")
+        parts.append(f"minimally infinitesimally rigid = {self.minimally_infinitesimally_rigid}"
+                     f" (by {self.decided_by})")
         return ", ".join(parts)
 
 
-#: For explicit graphs, R Rᵀ counts as positive definite when λ_min > RANK_TOL · ‖R Rᵀ‖_1
-#: (relative: a 3000-vertex strip is rigid with λ_min ≈ 2e-11).
-RANK_TOL = 1e-13
-
-
 def certify(pos: np.ndarray | None, edges: np.ndarray, n: int, full: bool = True,
-            construction_aspect: float | None = None) -> Certificate:
-    """Certify (edges, pos): edge count, degree, Laman count and infinitesimal rigidity.
+            construction_aspect: float | None = None, tol: float = RIGIDITY_TOL,
+            rank_limit: int = 20000, runtime: tuple[str, int] = ("f64", 0),
+            conditioning: bool = False) -> Certificate:
+    """Certify the framework (``edges`` [l, 2] at ``pos`` [n, 2]).
 
-    ``full`` runs the pebble game and the eigenvalue. With ``construction_aspect``, the
-    min triangle aspect of a Henneberg construction (a family graph), infinitesimal
-    rigidity is certified in O(n) by its non-collinear vertex additions, and the
-    eigenvalue, if computed, measures conditioning only: it falls like n⁻⁴ for a strip
-    and reaches the float64 floor near n = 10⁵.
+    ``construction_aspect``: the min triangle aspect of a family's Henneberg construction,
+    which certifies it in O(n); ``full`` then adds the pebble game and the rank. Explicit
+    graphs are peeled first (O(n)); only a peel that does not certify falls back to the
+    pebble game (for the witness) and the numerical rank. The rank is computed up to
+    ``rank_limit`` agents: where it decides rigidity, where it is cheap (a dense SVD), or
+    with ``conditioning``. ``runtime`` is the Taichi runtime of the compiled kernels.
     """
-    import time
-
+    edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
     l = edges.shape[0]
     degree = int(np.bincount(edges.ravel(), minlength=n).max()) if l else 0
-    laman, laman_s = None, 0.0
-    eig = norm = None
-    eig_s = 0.0
-    if full:
+    laman = peeled = rank = None
+    laman_s = peel_s = rank_s = 0.0
+    if construction_aspect is None:  # an explicit graph: the peel first
         t0 = time.perf_counter()
-        laman = pebble_game(n, edges)
+        peeled = peel(pos, edges, n, tol, runtime=runtime)
+        peel_s = time.perf_counter() - t0
+    exact = (construction_aspect is not None and construction_aspect > tol) or (
+        peeled is not None and peeled.certified)
+    if full and (construction_aspect is not None or not exact):
+        t0 = time.perf_counter()
+        laman = pebble_game(n, edges, runtime=runtime)
         laman_s = time.perf_counter() - t0
-        if pos is not None:
-            t0 = time.perf_counter()
-            eig, norm = smallest_eigenvalue_rrt(pos, edges)
-            eig_s = time.perf_counter() - t0
-    aspect = construction_aspect
-    if aspect is not None:
-        rigid: bool | None = bool(aspect > 0)
-    elif eig is not None:
-        rigid = bool(eig > RANK_TOL * norm)
+    wanted = not exact or conditioning or 2 * n <= DENSE_COLUMNS
+    if pos is not None and n <= rank_limit and wanted:
+        t0 = time.perf_counter()
+        rank = rigidity_rank(np.asarray(pos, dtype=float), edges, tol)
+        rank_s = time.perf_counter() - t0
+    independent: bool | None
+    if construction_aspect is not None and construction_aspect > tol:
+        by, rigid, independent = "construction", True, l == 2 * n - 3
+    elif exact:
+        by, rigid, independent = "peel", True, True
+    elif rank is not None and rank.infinitesimally_rigid is not None:
+        by, rigid, independent = "rank", rank.infinitesimally_rigid, rank.independent_rows
     else:
-        rigid = None
-    return Certificate(n, l, l == 2 * n - 3, degree, laman, laman_s, aspect, eig, norm, eig_s,
-                       rigid)
+        by, rigid, independent = "none", None, None
+    if rank is not None and independent is None:
+        independent = rank.independent_rows
+    return Certificate(n, l, degree, tol, laman, laman_s, construction_aspect, peeled, peel_s,
+                       rank, rank_s, by, independent, rigid)

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .compiled import COMPILED_FROM, pebble_game_compiled
+
 
 @dataclass(frozen=True)
 class LamanResult:
@@ -28,15 +30,26 @@ class LamanResult:
         return self.independent and self.free_pebbles == 3
 
 
-def pebble_game(n: int, edges: np.ndarray) -> LamanResult:
+def pebble_game(n: int, edges: np.ndarray, compiled: bool | None = None,
+                runtime: tuple[str, int] = ("f64", 0)) -> LamanResult:
     """The (2,3) pebble game of Jacobs & Hendrickson: O(n·l) worst case, near O(l) on
-    Henneberg orders (the free pebbles stay by the newest vertices).
+    Henneberg orders (the free pebbles stay by the newest vertices). ``compiled`` None
+    runs the Taichi kernel (`engine.graph.compiled`) from `COMPILED_FROM` vertices on, the
+    Python game below that; both give the same result, witness included.
 
     Each vertex holds 2 pebbles; an edge (u, v) is accepted when 4 pebbles can be gathered
     on u and v (searching along directed edges), and is then covered by one of u's pebbles
     (directed u → v). A rejected edge has its endpoints in a set of k vertices that already
     spans 2k − 3 edges: that set, the search's reach, breaks the count with the edge.
     """
+    if n >= COMPILED_FROM if compiled is None else compiled:
+        bad, peb, heads = pebble_game_compiled(n, edges, runtime)
+        if bad < 0:
+            return LamanResult(True, int(peb.sum()))
+        out = [[int(h) for h in row if h >= 0] for row in heads]
+        u, v = (int(x) for x in np.asarray(edges)[bad])
+        reach = _reach(u, out) | _reach(v, out)
+        return LamanResult(False, int(peb.sum()), bad, tuple(sorted(reach)))
     game = _PebbleGame(n)
     for e, (u, v) in enumerate(np.asarray(edges, dtype=np.int64).tolist()):
         if not game.add(u, v):

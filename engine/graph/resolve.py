@@ -71,7 +71,8 @@ def _explicit_graph(sc: Scenario) -> ResolvedGraph:
     if not g.initial:
         raise ScenarioError("graph.initial", [], f"expected [n, 2] = [{n}, 2] initial positions")
     phi0 = shaped(g.initial, (n, 2), "graph.initial")
-    cert = certify(target, edges, n, full=True)  # no construction: the full tests are all we have
+    cert = certify(target, edges, n, full=True, tol=g.rigidity_tol, rank_limit=g.certify_limit,
+                   runtime=(sc.run.precision, sc.run.threads))
     if not cert.edge_count_ok:
         raise ScenarioError(
             "graph.edges", f"<{l} edges>",
@@ -81,11 +82,20 @@ def _explicit_graph(sc: Scenario) -> ResolvedGraph:
             "graph.edges", f"<{l} edges>",
             f"fails the Laman count (pebble game): edge {cert.laman.bad_edge} is dependent; "
             f"vertices {list(cert.laman.bad_set)[:20]} span more than 2k-3 edges")
-    if cert.infinitesimally_rigid is False:
-        raise ScenarioError("graph.target", "<positions>",
-                            f"framework is not infinitesimally rigid: min eig(R R^T) = "
-                            f"{cert.min_eig_rrt:.3g}")
+    if target is not None and not cert.infinitesimally_rigid:
+        raise ScenarioError("graph.target", "<positions>", _not_certified(cert, g.certify_limit))
     return ResolvedGraph(edges, target, delta, phi0, cert)
+
+
+def _not_certified(cert: Certificate, limit: int) -> str:
+    """Why an explicit framework was refused, with the quantity compared to the tolerance."""
+    peeled = f"the degree-2 peel: {cert.peel.describe()}" if cert.peel else "no peel"
+    if cert.rank is not None:
+        verdict = ("is not infinitesimally rigid" if cert.infinitesimally_rigid is False
+                   else "could not be certified")
+        return f"framework {verdict}: {peeled}; {cert.rank.describe()}"
+    return (f"framework could not be certified: {peeled}; the numerical rank is computed "
+            f"up to graph.certify_limit = {limit} agents (n = {cert.n})")
 
 
 def _family_graph(sc: Scenario) -> ResolvedGraph:
@@ -104,7 +114,8 @@ def _family_graph(sc: Scenario) -> ResolvedGraph:
     phi0 = (target - centre) @ rot.T + centre + np.asarray(g.translation)
     phi0 = phi0 + rng.uniform(-g.perturbation, g.perturbation, size=phi0.shape)
     cert = certify(target, cons.edges, n, full=n <= g.certify_limit,
-                   construction_aspect=cons.min_aspect)
+                   construction_aspect=cons.min_aspect, tol=g.rigidity_tol,
+                   rank_limit=g.certify_limit, runtime=(sc.run.precision, sc.run.threads))
     if cert.construction_aspect is not None and not cert.construction_aspect > 0:
         raise ScenarioError("graph.family", g.family,
                             "construction has a collinear vertex addition")

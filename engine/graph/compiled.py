@@ -1,0 +1,179 @@
+"""Compiled graph algorithms: the (2, 3) pebble game and the degree-2 peel, as serial
+Taichi kernels on integer ndarrays (so they run on the engine's runtime, any precision).
+
+Both are inherently sequential (each step depends on the last), so each kernel runs one
+serialized loop; compiled, they take seconds at 10⁶ vertices where plain Python takes
+tens of minutes (the pebble game) or tens of seconds (the peel). The pure-Python versions
+in `engine.graph.pebble` and `engine.graph.peel` are the oracles they are tested against,
+and they serve small graphs, where compiling would cost more than running.
+"""
+
+import numpy as np
+
+#: Graphs with at least this many vertices use the compiled kernels (`auto`).
+COMPILED_FROM = 3000
+
+_KERNELS = None
+
+
+def _kernels(runtime: tuple[str, int]):
+    """Initialise Taichi (the run's precision and threads) and build the kernels once."""
+    global _KERNELS
+    from ..executors.taichi.runtime import ensure_runtime
+
+    ensure_runtime(*runtime)
+    if _KERNELS is None:
+        _KERNELS = _build()
+    return _KERNELS
+
+
+def _build():
+    import taichi as ti
+
+    nd = ti.types.ndarray()
+
+    @ti.func
+    def _fetch(root, other, out: ti.template(), peb: ti.template(), stamp: ti.template(),
+               parent: ti.template(), queue: ti.template(), state: ti.template()) -> ti.i32:
+        """Bring a free pebble to ``root`` along a directed path avoiding ``other`` (BFS);
+        out[a] is a list of ≤ 2 heads, kept compact (slot 0 first) like a Python list."""
+        state[1] += 1
+        mark = state[1]
+        stamp[root] = mark
+        stamp[other] = mark
+        head = 0
+        tail = 1
+        queue[0] = root
+        found = -1
+        while head < tail and found < 0:
+            a = queue[head]
+            head += 1
+            for s in range(2):
+                b = out[a, s]
+                if found < 0 and b >= 0 and stamp[b] != mark:
+                    stamp[b] = mark
+                    parent[b] = a
+                    if peb[b] > 0:
+                        found = b
+                    else:
+                        queue[tail] = b
+                        tail += 1
+        got = 0
+        if found >= 0:
+            got = 1
+            peb[found] -= 1
+            peb[root] += 1
+            b = found
+            while b != root:  # reverse the path root → … → b
+                a = parent[b]
+                if out[a, 0] == b:  # remove b from out[a], keeping the list compact
+                    out[a, 0] = out[a, 1]
+                out[a, 1] = -1
+                if out[b, 0] < 0:  # append a to out[b]
+                    out[b, 0] = a
+                else:
+                    out[b, 1] = a
+                b = a
+        return got
+
+    @ti.kernel
+    def pebble(ends: nd, out: nd, peb: nd, stamp: nd, parent: nd, queue: nd, state: nd):
+        """The pebble game over ``ends`` [l, 2] in order; state[0] = first dependent edge
+        (−1: none)."""
+        for _ in range(1):  # one serial thread: the inner loops run in order
+            for e in range(ends.shape[0]):
+                if state[0] < 0:
+                    u = ends[e, 0]
+                    v = ends[e, 1]
+                    ok = 1
+                    while ok == 1 and peb[u] + peb[v] < 4:
+                        got = 0
+                        if peb[u] < 2:
+                            got = _fetch(u, v, out, peb, stamp, parent, queue, state)
+                        if got == 0 and peb[v] < 2:
+                            got = _fetch(v, u, out, peb, stamp, parent, queue, state)
+                        if got == 0:
+                            ok = 0
+                    if ok == 1:
+                        peb[u] -= 1
+                        if out[u, 0] < 0:
+                            out[u, 0] = v
+                        else:
+                            out[u, 1] = v
+                    else:
+                        state[0] = e
+
+    @ti.kernel
+    def peel(offsets: nd, adj: nd, deg: nd, alive: nd, queue: nd, order: nd, anchors: nd,
+             state: nd):
+        """Remove vertices of degree 2 while more than two remain; ``order`` gets them in
+        removal order with their two neighbours in ``anchors``; state[0] = removals."""
+        for _ in range(1):
+            n = deg.shape[0]
+            head = 0
+            tail = 0
+            for v in range(n):
+                if deg[v] == 2:
+                    queue[tail] = v
+                    tail += 1
+            count = 0
+            while head < tail and n - count > 2:
+                v = queue[head]
+                head += 1
+                if alive[v] == 1 and deg[v] == 2:
+                    a = -1
+                    b = -1
+                    for c in range(offsets[v], offsets[v + 1]):
+                        w = adj[c]
+                        if alive[w] == 1:
+                            if a < 0:
+                                a = w
+                            else:
+                                b = w
+                    alive[v] = 0
+                    order[count] = v
+                    anchors[v, 0] = a
+                    anchors[v, 1] = b
+                    count += 1
+                    deg[a] -= 1
+                    deg[b] -= 1
+                    if deg[a] == 2:
+                        queue[tail] = a
+                        tail += 1
+                    if deg[b] == 2:
+                        queue[tail] = b
+                        tail += 1
+            state[0] = count
+
+    return {"pebble": pebble, "peel": peel}
+
+
+def _nd(values: np.ndarray):
+    import taichi as ti
+
+    a = ti.ndarray(ti.i32, shape=values.shape)
+    a.from_numpy(np.ascontiguousarray(values, dtype=np.int32))
+    return a
+
+
+def pebble_game_compiled(n: int, edges: np.ndarray, runtime: tuple[str, int] = ("f64", 0)
+                         ) -> tuple[int, np.ndarray, np.ndarray]:
+    """(first dependent edge or −1, free pebbles [n], cover heads [n, 2]) of the game."""
+    k = _kernels(runtime)
+    out = _nd(np.full((n, 2), -1))
+    peb = _nd(np.full(n, 2))
+    arrays = [_nd(np.asarray(edges).reshape(-1, 2)), out, peb, _nd(np.zeros(n)),
+              _nd(np.zeros(n)), _nd(np.zeros(n)), _nd(np.array([-1, 0]))]
+    k["pebble"](*arrays)
+    return int(arrays[-1].to_numpy()[0]), peb.to_numpy(), out.to_numpy()
+
+
+def peel_compiled(n: int, offsets: np.ndarray, adj: np.ndarray, deg: np.ndarray,
+                  runtime: tuple[str, int] = ("f64", 0)) -> tuple[np.ndarray, np.ndarray]:
+    """(removal order [count], anchors [n, 2]) of the degree-2 peel."""
+    k = _kernels(runtime)
+    order, anchors, state = _nd(np.full(n, -1)), _nd(np.full((n, 2), -1)), _nd(np.zeros(1))
+    k["peel"](_nd(offsets), _nd(adj), _nd(deg), _nd(np.ones(n)), _nd(np.zeros(3 * n + 2)),
+              order, anchors, state)
+    count = int(state.to_numpy()[0])
+    return order.to_numpy()[:count].astype(np.int64), anchors.to_numpy().astype(np.int64)
