@@ -77,5 +77,5 @@ def check_graph(sc: Scenario) -> GraphCheck:
     cert = certify(prob.target, prob.edges.ends, prob.n, full=True,
                    construction_aspect=cert.construction_aspect, tol=cert.tol,
                    rank_limit=sc.graph.certify_limit, runtime=(sc.run.precision, sc.run.threads),
-                   conditioning=True)
+                   every_test=True)
     return GraphCheck(sc, prob, cert, build_s)

@@ -11,7 +11,7 @@ tracking error |q − φ|, and both funnel margins. Reported per run:
 - ``formation_settle``: time after which every edge error stays below ``--formation-tol``;
 - ``surface_settle``: time after which every |s_i| stays below ``--surface-tol``;
 - ``tracking_settle``: the same for |q_i − φ_i| and ``--tracking-tol``;
-- λ_min(R Rᵀ) at the target (the rigidity certificate, where n allows the eigensolve);
+- the conditioning σ_{2n−3}/σ_max of R at the target (where the rank is computed);
 - the smallest generator and tracking funnel margins over the run.
 
 "never" means the quantity had not settled by ``--t-end``; the table says so. dt is
@@ -66,8 +66,8 @@ def one(family: str, n: int, t_end: float, dt: float, sample_dt: float, tols: di
     row = {"family": family, "n": prob.n, "l": prob.l, "t_end": t_end, "dt": prob.time.dt,
            "status": status, "build_s": build_s, "wall_s": wall,
            "ns_per_agent_step": run.stats.ns_per_agent_step,
-           "lambda_min_rrt": float(cert.min_eig_rrt) if cert is not None and
-           cert.min_eig_rrt is not None else float("nan"),
+           "conditioning": float(cert.conditioning) if cert is not None and
+           cert.conditioning is not None else float("nan"),
            "formation_settle": settle_time(s["t"], s["edge_err"], tols["formation"]),
            "surface_settle": settle_time(s["t"], s["surface"], tols["surface"]),
            "tracking_settle": settle_time(s["t"], s["tracking"], tols["tracking"]),
@@ -119,13 +119,13 @@ def main(argv: list[str] | None = None) -> int:
              f"below the tolerance to the end (edge error {args.formation_tol:g} m, surface "
              f"|s| {args.surface_tol:g} rad/s, |q − φ| {args.tracking_tol:g} rad); "
              "'never': not settled by the end of the run.", "",
-             "| family | n | l | λ_min(R Rᵀ) at target | formation settles | final max edge "
+             "| family | n | l | conditioning σ_2n−3/σ_max | formation settles | final max edge "
              "error (m) | surfaces settle | final max \\|s\\| | tracking settles | final max "
              "\\|q − φ\\| (rad) | min generator margin | min tracking margin | wall (s) | run |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        lam = "not computed" if not np.isfinite(r["lambda_min_rrt"]) else \
-            f"{r['lambda_min_rrt']:.3g}"
+        lam = "not computed" if not np.isfinite(r.get("conditioning", np.nan)) else \
+            f"{r['conditioning']:.3g}"
         lines.append(
             f"| {r['family']} | {r['n']} | {r['l']} | {lam} | {_fmt_t(r['formation_settle'])} "
             f"| {r['edge_err_final']:.3g} | {_fmt_t(r['surface_settle'])} | "

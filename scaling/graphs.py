@@ -1,18 +1,31 @@
-"""Graph construction and certification cost per family and size (issue: rigid graphs).
+"""Graph certification cost and agreement per family, size and vertex order, with PyRigi.
 
-    python -m scaling.graphs [--sizes 1000 100000 1000000] [--timeout 1200]
+    python -m scaling.graphs [--sizes 1000 10000 100000 1000000] [--rank-limit 100000]
+                             [--pyrigi-sizes 100 1000] [--pyrigi-inf-max 300]
 
-Each (family, n) runs in a fresh process (so peak memory is its own) and reports:
-construction time, pebble-game time, smallest eigenvalue of R Rᵀ and its time, max degree,
-Henneberg min aspect, peak RSS. A second table gives λ_min against n and its fitted slope.
-Writes ``results/scaling/graphs.md``, ``graphs.json`` and ``graphs.h5`` (raw rows).
+Each (family, order, n) runs in a fresh process, so peak memory and compile time are its
+own. Order ``construction`` is the family's own vertex and edge order. Order
+``shuffled`` is the same framework with vertex ids and edge order randomly permuted: an
+explicit graph as a user would bring it. Per row:
+- the construction time;
+- the compiled pebble game, with its compile apart (a 4-vertex warm-up first);
+- the degree-2 peel and its verdict;
+- up to ``--rank-limit``, the rank of R with its conditioning σ_{2n−3}/σ_max and whether
+  float64 resolves it;
+- the max degree, the min aspect and the peak RSS.
+
+PyRigi side by side (benchmark extra ``graphs``: ``pip install 'ppc-swarm[graphs]'``), on
+the very same graphs at ``--pyrigi-sizes``: ``Graph.is_min_rigid`` (its pebble game) and,
+up to ``--pyrigi-inf-max`` agents, ``Framework.is_inf_rigid(numerical=True)``. Each is
+timed against ours, and the verdicts are compared.
+
+Writes ``results/scaling/graphs.{md,json,h5}``.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import platform
 import resource
 import subprocess
 import sys
@@ -22,134 +35,172 @@ from pathlib import Path
 import numpy as np
 
 FAMILIES = ("strip", "sheet", "random")
+ORDERS = ("construction", "shuffled")
 OUT = Path(__file__).resolve().parent.parent / "results" / "scaling"
 
 
-def measure(family: str, n: int, eigen: bool, pebble: bool) -> dict:
-    """Build and certify one graph in this process."""
+def framework(family: str, n: int, order: str) -> tuple[np.ndarray, np.ndarray, float]:
+    """Target positions [n, 2], edges [l, 2] and min aspect of a family, in ``order``."""
     from engine.graph.families import build_family
-    from engine.graph.pebble import pebble_game
-    from engine.graph.rigidity import smallest_eigenvalue_rrt
 
-    row: dict = {"family": family, "n": n}
-    t0 = time.perf_counter()
     cons = build_family(family, n, seed=0)
+    pos, edges = cons.target, cons.edges
+    if order == "shuffled":
+        rng = np.random.default_rng(1)
+        perm = rng.permutation(n)
+        inv = np.argsort(perm)
+        edges = np.sort(inv[edges], axis=1)[rng.permutation(len(edges))]
+        pos = pos[perm]
+    return pos, edges, cons.min_aspect
+
+
+def measure(family: str, n: int, order: str, rank_limit: int, pyrigi: bool,
+            pyrigi_inf_max: int) -> dict:
+    """Build and certify one graph in this process (and with PyRigi when asked)."""
+    from engine.graph.certificate import RIGIDITY_TOL
+    from engine.graph.pebble import pebble_game
+    from engine.graph.peel import peel
+    from engine.graph.rigidity import rigidity_rank
+
+    row: dict = {"family": family, "n": n, "order": order}
+    t0 = time.perf_counter()
+    pos, edges, aspect = framework(family, n, order)
     row["construct_s"] = time.perf_counter() - t0
-    row["l"] = int(cons.edges.shape[0])
-    row["max_degree"] = int(np.bincount(cons.edges.ravel(), minlength=n).max())
-    row["min_aspect"] = cons.min_aspect
-    if pebble:
+    row["l"] = int(edges.shape[0])
+    row["max_degree"] = int(np.bincount(edges.ravel(), minlength=n).max())
+    row["min_aspect"] = aspect
+    tiny = np.array([[0, 1], [0, 2], [1, 2], [1, 3], [2, 3]])
+    t0 = time.perf_counter()
+    pebble_game(4, tiny, compiled=True)
+    peel(None, tiny, 4, RIGIDITY_TOL, compiled=True)
+    row["compile_s"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    laman = pebble_game(n, edges, compiled=True)
+    row["pebble_s"] = time.perf_counter() - t0
+    row["laman"] = laman.minimally_rigid
+    t0 = time.perf_counter()
+    peeled = peel(pos, edges, n, RIGIDITY_TOL, compiled=True)
+    row["peel_s"] = time.perf_counter() - t0
+    row["peel_certified"] = peeled.certified
+    if n <= rank_limit:
         t0 = time.perf_counter()
-        res = pebble_game(n, cons.edges)
-        row["pebble_s"] = time.perf_counter() - t0
-        row["laman"] = res.minimally_rigid
-    if eigen:
-        t0 = time.perf_counter()
-        lam, norm = smallest_eigenvalue_rrt(cons.target, cons.edges)
-        row["eig_s"] = time.perf_counter() - t0
-        row["min_eig"], row["norm"] = lam, norm
+        rank = rigidity_rank(pos, edges, RIGIDITY_TOL)
+        row["rank_s"] = time.perf_counter() - t0
+        row["conditioning"] = rank.conditioning
+        row["rank_rigid"] = rank.infinitesimally_rigid
+        row["rank_method"] = rank.method
+    if pyrigi:
+        row.update(_pyrigi(pos, edges, n, pyrigi_inf_max))
     row["peak_rss_gb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6
     return row
 
 
-def _child(family: str, n: int, eigen: bool, pebble: bool, timeout: float) -> dict:
-    cmd = [sys.executable, "-m", "scaling.graphs", "--one", family, str(n)]
-    cmd += [] if eigen else ["--no-eigen"]
-    cmd += [] if pebble else ["--no-pebble"]
+def _pyrigi(pos: np.ndarray, edges: np.ndarray, n: int, inf_max: int) -> dict:
+    """PyRigi's verdicts and times on the same framework."""
+    from engine.errors import require
+
+    pr = require("pyrigi", "graphs", "the PyRigi comparison")
+    out: dict = {}
+    graph = pr.Graph([tuple(e) for e in edges.tolist()])
+    t0 = time.perf_counter()
+    out["pyrigi_min_rigid"] = bool(graph.is_min_rigid(dim=2))
+    out["pyrigi_min_rigid_s"] = time.perf_counter() - t0
+    if n <= inf_max:
+        fw = pr.Framework(graph, {i: [float(x), float(y)] for i, (x, y) in enumerate(pos)})
+        t0 = time.perf_counter()
+        out["pyrigi_inf_rigid"] = bool(fw.is_inf_rigid(numerical=True))
+        out["pyrigi_inf_rigid_s"] = time.perf_counter() - t0
+    return out
+
+
+def _child(family: str, n: int, order: str, args: argparse.Namespace, pyrigi: bool) -> dict:
+    cmd = [sys.executable, "-m", "scaling.graphs", "--one", family, str(n), order,
+           "--rank-limit", str(args.rank_limit), "--pyrigi-inf-max", str(args.pyrigi_inf_max)]
+    cmd += ["--with-pyrigi"] if pyrigi else []
     try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout,
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=args.timeout,
                               cwd=Path(__file__).resolve().parent.parent)
     except subprocess.TimeoutExpired:
-        return {"family": family, "n": n, "error": f"timeout after {timeout:.0f} s"}
+        return {"family": family, "n": n, "order": order,
+                "error": f"timeout after {args.timeout:.0f} s"}
     if proc.returncode != 0:
-        return {"family": family, "n": n, "error": proc.stderr.strip().splitlines()[-1]}
+        return {"family": family, "n": n, "order": order,
+                "error": proc.stderr.strip().splitlines()[-1]}
     return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--one", nargs=3, metavar=("FAMILY", "N", "ORDER"))
+    p.add_argument("--with-pyrigi", action="store_true")
+    p.add_argument("--sizes", nargs="+", type=int, default=[1000, 10_000, 100_000, 1_000_000])
+    p.add_argument("--families", nargs="+", default=list(FAMILIES))
+    p.add_argument("--rank-limit", type=int, default=100_000)
+    p.add_argument("--pyrigi-sizes", nargs="*", type=int, default=[100, 1000])
+    p.add_argument("--pyrigi-inf-max", type=int, default=300)
+    p.add_argument("--timeout", type=float, default=1200.0)
+    p.add_argument("--out", type=Path, default=OUT)
+    args = p.parse_args(argv)
+    if args.one:
+        fam, n, order = args.one[0], int(args.one[1]), args.one[2]
+        print(json.dumps(measure(fam, n, order, args.rank_limit, args.with_pyrigi,
+                                 args.pyrigi_inf_max)))
+        return 0
+    rows = [_child(f, n, o, args, False) for f in args.families for n in args.sizes
+            for o in ORDERS]
+    py_rows = [_child(f, n, "shuffled", args, True) for f in args.families
+               for n in args.pyrigi_sizes]
+    return _write(rows, py_rows, args.out)
 
 
 def _fmt(row: dict, key: str, spec: str) -> str:
     return format(row[key], spec) if key in row else row.get("error", "-")
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--one", nargs=2, metavar=("FAMILY", "N"))
-    p.add_argument("--no-eigen", action="store_true")
-    p.add_argument("--no-pebble", action="store_true")
-    p.add_argument("--sizes", nargs="+", type=int, default=[1000, 100_000, 1_000_000])
-    p.add_argument("--eig-sizes", nargs="+", type=int, default=[100, 1000, 10_000, 100_000])
-    p.add_argument("--timeout", type=float, default=1200.0)
-    p.add_argument("--rewrite", action="store_true",
-                   help="rewrite graphs.md and graphs.h5 from the raw rows in graphs.json")
-    p.add_argument("--update", nargs=2, metavar=("FAMILY", "N"),
-                   help="re-measure one row of results/scaling/graphs.json (with --no-pebble "
-                        "to skip the pebble game) and rewrite the tables")
-    args = p.parse_args(argv)
-    if args.one:
-        row = measure(args.one[0], int(args.one[1]), not args.no_eigen, not args.no_pebble)
-        print(json.dumps(row))
-        return 0
-    if args.rewrite:
-        saved = json.loads((OUT / "graphs.json").read_text())
-        return _write(saved["rows"], saved["eig"], sorted({r["n"] for r in saved["eig"]}))
-    if args.update:
-        saved = json.loads((OUT / "graphs.json").read_text())
-        fam, n = args.update[0], int(args.update[1])
-        new = _child(fam, n, not args.no_eigen, not args.no_pebble, args.timeout)
-        if args.no_pebble:
-            new["pebble"] = f"not run (over {args.timeout:.0f} s in the full run)"
-        rows = [new if (r["family"], r["n"]) == (fam, n) else r for r in saved["rows"]]
-        return _write(rows, saved["eig"], sorted({r["n"] for r in saved["eig"]}))
-    rows = [_child(f, n, True, True, args.timeout) for f in FAMILIES for n in args.sizes]
-    eig_rows = [_child(f, n, True, False, args.timeout) for f in FAMILIES for n in args.eig_sizes]
-    return _write(rows, eig_rows, args.eig_sizes)
+def _write(rows: list[dict], py_rows: list[dict], out: Path) -> int:
+    """Write graphs.md, graphs.json and graphs.h5 from measured rows."""
+    from .common import machine, write_rows_h5
 
-
-def _write(rows: list[dict], eig_rows: list[dict], eig_sizes: list[int]) -> int:
-    """Write graphs.md and graphs.json from measured rows."""
-    OUT.mkdir(parents=True, exist_ok=True)
-    machine = f"{platform.processor() or platform.machine()}, {platform.python_version()}"
-    try:
-        cpu = next(line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo")
-                   if line.startswith("model name"))
-        machine = f"{cpu}, {len(__import__('os').sched_getaffinity(0))} cores, Python " \
-                  f"{platform.python_version()}, numpy {np.__version__}"
-    except (OSError, StopIteration):
-        pass
-    lines = [f"# Graph construction and certification ({machine})", "",
-             "Made by `python -m scaling.graphs`; one process per row (peak RSS is its own).",
-             "", "| family | n | l | construct (s) | pebble game (s) | Laman | "
-             "λ_min(R Rᵀ) | eig (s) | max degree | min aspect | peak RSS (GB) |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    out.mkdir(parents=True, exist_ok=True)
+    lines = [f"# Graph certification ({machine()})", "",
+             "Made by `python -m scaling.graphs`; one process per row, so peak RSS and the "
+             "kernels' compile time are its own. `shuffled`: the same framework with vertex "
+             "ids and edge order randomly permuted, as an explicit graph a user brings. The "
+             "pebble game and the peel are the compiled (Taichi serial) kernels; compile is "
+             "apart. Conditioning is σ_{2n−3}/σ_max of R (docs/model.md §1); *unresolved* "
+             "where float64 cannot decide it.", "",
+             "| family | order | n | construct (s) | compile (s) | pebble game (s) | Laman | "
+             "peel (s) | peel certifies | rank (s) | conditioning | max degree | min aspect "
+             "| peak RSS (GB) |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
+        cond = (("unresolved " if r.get("rank_rigid") is None else "")
+                + format(r["conditioning"], ".3g")) if "conditioning" in r else "-"
         lines.append(
-            f"| {r['family']} | {r['n']} | {r.get('l', '-')} | {_fmt(r, 'construct_s', '.3f')} "
-            f"| {_fmt(r, 'pebble_s', '.2f') if 'pebble' not in r else r['pebble']} "
-            f"| {r.get('laman', '-')} "
-            f"| {_fmt(r, 'min_eig', '.3e')} | {_fmt(r, 'eig_s', '.2f')} "
+            f"| {r['family']} | {r['order']} | {r['n']} | {_fmt(r, 'construct_s', '.3f')} "
+            f"| {_fmt(r, 'compile_s', '.2f')} | {_fmt(r, 'pebble_s', '.2f')} "
+            f"| {r.get('laman', '-')} | {_fmt(r, 'peel_s', '.2f')} "
+            f"| {r.get('peel_certified', '-')} | {_fmt(r, 'rank_s', '.2f')} | {cond} "
             f"| {r.get('max_degree', '-')} | {_fmt(r, 'min_aspect', '.3f')} "
             f"| {_fmt(r, 'peak_rss_gb', '.2f')} |")
-    lines += ["", "Values of λ_min at or below ~1e-16 ‖R Rᵀ‖₁ (negative ones included) are at "
-              "the float64 floor: the eigenvalue no longer resolves the rigidity there, "
-              "and the Henneberg construction is the certificate.",
-              "", "## λ_min(R Rᵀ) against n (fitted slope of log λ vs log n, over the "
-              "values above the floor)", "",
-              "| family | " + " | ".join(f"n = {n}" for n in eig_sizes) + " | slope |",
-              "|---|" + "---|" * (len(eig_sizes) + 1)]
-    for fam in FAMILIES:
-        sub = [r for r in eig_rows if r["family"] == fam]
-        ok = [(r["n"], r["min_eig"]) for r in sub
-              if "min_eig" in r and r["min_eig"] > 1e-15 * r["norm"]]
-        slope = np.polyfit(np.log([a for a, _ in ok]), np.log([b for _, b in ok]), 1)[0] \
-            if len(ok) >= 2 else float("nan")
-        lines.append(f"| {fam} | " + " | ".join(_fmt(r, "min_eig", ".3e") for r in sub)
-                     + f" | {slope:.2f} |")
-    (OUT / "graphs.md").write_text("\n".join(lines) + "\n")
-    (OUT / "graphs.json").write_text(json.dumps({"rows": rows, "eig": eig_rows}, indent=1))
-    from .common import machine as machine_line
-    from .common import write_rows_h5
-
-    write_rows_h5(OUT / "graphs.h5", rows, {"machine": machine_line()})
-    write_rows_h5(OUT / "graphs.h5", eig_rows, {}, group="eig", mode="a")
+    if py_rows:
+        lines += ["", "## Against PyRigi, on the same (shuffled) graphs", "",
+                  "| family | n | PyRigi is_min_rigid (s) | ours: pebble game (s) | ours: peel "
+                  "(s) | PyRigi is_inf_rigid numerical (s) | ours: rank (s) | verdicts agree |",
+                  "|---|---|---|---|---|---|---|---|"]
+        for r in py_rows:
+            agree = [r.get("pyrigi_min_rigid") == r.get("laman")]
+            if "pyrigi_inf_rigid" in r:
+                agree.append(r["pyrigi_inf_rigid"] == r.get("rank_rigid"))
+            lines.append(
+                f"| {r['family']} | {r['n']} | {_fmt(r, 'pyrigi_min_rigid_s', '.3f')} "
+                f"| {_fmt(r, 'pebble_s', '.4f')} | {_fmt(r, 'peel_s', '.4f')} "
+                f"| {_fmt(r, 'pyrigi_inf_rigid_s', '.2f')} | {_fmt(r, 'rank_s', '.4f')} "
+                f"| {all(agree) if 'error' not in r else r['error']} |")
+    (out / "graphs.md").write_text("\n".join(lines) + "\n")
+    (out / "graphs.json").write_text(json.dumps({"rows": rows, "pyrigi": py_rows}, indent=1))
+    write_rows_h5(out / "graphs.h5", rows, {"machine": machine()})
+    if py_rows:
+        write_rows_h5(out / "graphs.h5", py_rows, {}, group="pyrigi", mode="a")
     print("\n".join(lines))
     return 0
 

@@ -7,10 +7,14 @@ import json
 from scaling import graphs, io
 
 
-def test_graph_measure_row():
-    row = graphs.measure("sheet", 60, eigen=True, pebble=True)
-    assert row["l"] == 117 and row["laman"] is True and row["min_eig"] > 0
+def test_graph_benchmark_rows_and_tables(tmp_path):
+    row = graphs.measure("sheet", 60, "shuffled", rank_limit=1000, pyrigi=False,
+                         pyrigi_inf_max=0)
+    assert row["l"] == 117 and row["laman"] is True and row["peel_certified"] is True
+    assert row["rank_rigid"] is True and 0 < row["conditioning"] < 1
     assert row["max_degree"] <= 7 and row["construct_s"] >= 0
+    assert graphs._write([row], [], tmp_path) == 0
+    assert "| sheet | shuffled | 60 |" in (tmp_path / "graphs.md").read_text()
 
 
 def test_io_benchmark_writes_its_tables(tmp_path):

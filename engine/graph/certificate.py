@@ -91,7 +91,7 @@ class Certificate:
 def certify(pos: np.ndarray | None, edges: np.ndarray, n: int, full: bool = True,
             construction_aspect: float | None = None, tol: float = RIGIDITY_TOL,
             rank_limit: int = 20000, runtime: tuple[str, int] = ("f64", 0),
-            conditioning: bool = False) -> Certificate:
+            every_test: bool = False) -> Certificate:
     """Certify the framework (``edges`` [l, 2] at ``pos`` [n, 2]).
 
     ``construction_aspect``: the min triangle aspect of a family's Henneberg construction,
@@ -99,7 +99,8 @@ def certify(pos: np.ndarray | None, edges: np.ndarray, n: int, full: bool = True
     graphs are peeled first (O(n)); only a peel that does not certify falls back to the
     pebble game (for the witness) and the numerical rank. The rank is computed up to
     ``rank_limit`` agents: where it decides rigidity, where it is cheap (a dense SVD), or
-    with ``conditioning``. ``runtime`` is the Taichi runtime of the compiled kernels.
+    with ``every_test`` (`ppc-swarm graph check`, which also runs the pebble game always).
+    ``runtime`` is the Taichi runtime of the compiled kernels.
     """
     edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
     l = edges.shape[0]
@@ -112,11 +113,11 @@ def certify(pos: np.ndarray | None, edges: np.ndarray, n: int, full: bool = True
         peel_s = time.perf_counter() - t0
     exact = (construction_aspect is not None and construction_aspect > tol) or (
         peeled is not None and peeled.certified)
-    if full and (construction_aspect is not None or not exact):
+    if full and (construction_aspect is not None or not exact or every_test):
         t0 = time.perf_counter()
         laman = pebble_game(n, edges, runtime=runtime)
         laman_s = time.perf_counter() - t0
-    wanted = not exact or conditioning or 2 * n <= DENSE_COLUMNS
+    wanted = not exact or every_test or 2 * n <= DENSE_COLUMNS
     if pos is not None and n <= rank_limit and wanted:
         t0 = time.perf_counter()
         rank = rigidity_rank(np.asarray(pos, dtype=float), edges, tol)
