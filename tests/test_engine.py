@@ -69,7 +69,7 @@ def test_tracking_funnel_crossing_stops_with_time_agent_and_joint():
     f = result.failure
     assert f is not None and f.kind == "tracking funnel"
     assert (f.agent, f.joint) == (2, 0)
-    assert 0.39 < f.time < 0.40
+    assert 0.41 < f.time < 0.42  # [D10] revised positions (0.39-0.40 with the folded ones)
     # frames stop before the failure; the last written one is good
     assert result.frames[-1].time < f.time
     assert np.all(np.abs(result.frames[-1].s) < result.frames[-1].rho)

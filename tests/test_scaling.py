@@ -65,4 +65,4 @@ def test_convergence_script_at_a_tiny_size(tmp_path):
     assert "| sheet | 30 |" in md and "complete" in md
     with h5py.File(tmp_path / "convergence.h5") as f:
         assert f["series/sheet/30/t"].shape[0] == 7  # samples every 0.05 s
-        assert f["rows/lambda_min_rrt"][0] > 0
+        assert 0 < f["rows/conditioning"][0] < 1
