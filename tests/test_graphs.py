@@ -53,17 +53,19 @@ def _laman_brute_force(n: int, edges: list[tuple[int, int]]) -> bool:
     lambda n: st.tuples(st.just(n), st.sets(
         st.tuples(st.integers(0, n - 1), st.integers(0, n - 1)).filter(lambda e: e[0] < e[1]),
         max_size=2 * n))))
-def test_pebble_game_matches_brute_force_subset_count(case):
+@pytest.mark.parametrize("compiled", [False, True])
+def test_pebble_game_matches_brute_force_subset_count(compiled, case):
     n, edge_set = case
     edges = sorted(edge_set)
-    result = pebble_game(n, np.array(edges, dtype=np.int64).reshape(-1, 2))
+    result = pebble_game(n, np.array(edges, dtype=np.int64).reshape(-1, 2), compiled=compiled)
     assert result.independent == _laman_brute_force(n, edges)
     if not result.independent:
         k = len(result.bad_set)
         s = set(result.bad_set)
-        spanned = sum(1 for e, (i, j) in enumerate(edges) if e <= result.bad_edge and i in s
-                      and j in s)
+        spanned = sum(1 for i, j in edges if i in s and j in s)
         assert spanned > 2 * k - 3  # the reported set really breaks the count
+        i, j = edges[result.bad_edge]
+        assert i in s and j in s  # and it holds the reported dependent edge
 
 
 @pytest.mark.parametrize("n", [3, 10, 57, 200])

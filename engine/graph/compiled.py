@@ -77,16 +77,23 @@ def _build():
         return got
 
     @ti.kernel
-    def pebble(ends: nd, out: nd, peb: nd, stamp: nd, parent: nd, queue: nd, state: nd):
+    def pebble(ends: nd, out: nd, peb: nd, stamp: nd, parent: nd, queue: nd, deg: nd,
+               first: nd, state: nd):
         """The pebble game over ``ends`` [l, 2] in order; state[0] = first dependent edge
-        (−1: none)."""
+        (−1: none). An edge with an endpoint of degree ≤ 1 so far (not a duplicate) is
+        independent and is covered by that endpoint at once (`engine.graph.pebble`)."""
         for _ in range(1):  # one serial thread: the inner loops run in order
             for e in range(ends.shape[0]):
                 if state[0] < 0:
                     u = ends[e, 0]
                     v = ends[e, 1]
                     ok = 1
-                    while ok == 1 and peb[u] + peb[v] < 4:
+                    cover = -1
+                    if deg[v] == 0 or (deg[v] == 1 and first[v] != u):
+                        cover = v
+                    elif deg[u] == 0 or (deg[u] == 1 and first[u] != v):
+                        cover = u
+                    while cover < 0 and ok == 1 and peb[u] + peb[v] < 4:
                         got = 0
                         if peb[u] < 2:
                             got = _fetch(u, v, out, peb, stamp, parent, queue, state)
@@ -95,11 +102,19 @@ def _build():
                         if got == 0:
                             ok = 0
                     if ok == 1:
-                        peb[u] -= 1
-                        if out[u, 0] < 0:
-                            out[u, 0] = v
+                        if cover < 0:
+                            cover = u
+                        head = v if cover == u else u
+                        peb[cover] -= 1
+                        if out[cover, 0] < 0:
+                            out[cover, 0] = head
                         else:
-                            out[u, 1] = v
+                            out[cover, 1] = head
+                        for w in ti.static(range(2)):
+                            x = ends[e, w]
+                            if deg[x] == 0:
+                                first[x] = ends[e, 1 - w]
+                            deg[x] += 1
                     else:
                         state[0] = e
 
@@ -159,11 +174,14 @@ def _nd(values: np.ndarray):
 def pebble_game_compiled(n: int, edges: np.ndarray, runtime: tuple[str, int] = ("f64", 0)
                          ) -> tuple[int, np.ndarray, np.ndarray]:
     """(first dependent edge or −1, free pebbles [n], cover heads [n, 2]) of the game."""
+    if len(edges) == 0:  # Taichi has no empty ndarrays; nothing to cover
+        return -1, np.full(n, 2), np.full((n, 2), -1)
     k = _kernels(runtime)
     out = _nd(np.full((n, 2), -1))
     peb = _nd(np.full(n, 2))
     arrays = [_nd(np.asarray(edges).reshape(-1, 2)), out, peb, _nd(np.zeros(n)),
-              _nd(np.zeros(n)), _nd(np.zeros(n)), _nd(np.array([-1, 0]))]
+              _nd(np.zeros(n)), _nd(np.zeros(n)), _nd(np.zeros(n)), _nd(np.full(n, -1)),
+              _nd(np.array([-1, 0]))]
     k["pebble"](*arrays)
     return int(arrays[-1].to_numpy()[0]), peb.to_numpy(), out.to_numpy()
 
@@ -171,6 +189,8 @@ def pebble_game_compiled(n: int, edges: np.ndarray, runtime: tuple[str, int] = (
 def peel_compiled(n: int, offsets: np.ndarray, adj: np.ndarray, deg: np.ndarray,
                   runtime: tuple[str, int] = ("f64", 0)) -> tuple[np.ndarray, np.ndarray]:
     """(removal order [count], anchors [n, 2]) of the degree-2 peel."""
+    if adj.size == 0:  # no edges: no vertex of degree 2
+        return np.zeros(0, dtype=np.int64), np.full((n, 2), -1, dtype=np.int64)
     k = _kernels(runtime)
     order, anchors, state = _nd(np.full(n, -1)), _nd(np.full((n, 2), -1)), _nd(np.zeros(1))
     k["peel"](_nd(offsets), _nd(adj), _nd(deg), _nd(np.ones(n)), _nd(np.zeros(3 * n + 2)),

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .compiled import COMPILED_FROM, pebble_game_compiled
+from .peel import peel_sequence
 
 
 @dataclass(frozen=True)
@@ -32,30 +33,48 @@ class LamanResult:
 
 def pebble_game(n: int, edges: np.ndarray, compiled: bool | None = None,
                 runtime: tuple[str, int] = ("f64", 0)) -> LamanResult:
-    """The (2,3) pebble game of Jacobs & Hendrickson: O(n·l) worst case, near O(l) on
-    Henneberg orders (the free pebbles stay by the newest vertices). ``compiled`` None
-    runs the Taichi kernel (`engine.graph.compiled`) from `COMPILED_FROM` vertices on, the
-    Python game below that; both give the same result, witness included.
+    """The (2,3) pebble game of Jacobs & Hendrickson, in `peel_order`: O(l) for graphs the
+    degree-2 peel removes entirely, and O(n·l) worst case on the core it leaves.
+    ``compiled`` None runs the Taichi kernel (`engine.graph.compiled`) from `COMPILED_FROM`
+    vertices on, the Python game below that; both give the same result, witness included.
+    ``bad_edge`` is an index into ``edges``.
 
     Each vertex holds 2 pebbles; an edge (u, v) is accepted when 4 pebbles can be gathered
     on u and v (searching along directed edges), and is then covered by one of u's pebbles
     (directed u → v). A rejected edge has its endpoints in a set of k vertices that already
     spans 2k − 3 edges: that set, the search's reach, breaks the count with the edge.
     """
-    if n >= COMPILED_FROM if compiled is None else compiled:
-        bad, peb, heads = pebble_game_compiled(n, edges, runtime)
-        if bad < 0:
-            return LamanResult(True, int(peb.sum()))
-        out = [[int(h) for h in row if h >= 0] for row in heads]
-        u, v = (int(x) for x in np.asarray(edges)[bad])
-        reach = _reach(u, out) | _reach(v, out)
-        return LamanResult(False, int(peb.sum()), bad, tuple(sorted(reach)))
-    game = _PebbleGame(n)
-    for e, (u, v) in enumerate(np.asarray(edges, dtype=np.int64).tolist()):
-        if not game.add(u, v):
-            reach = _reach(u, game.out) | _reach(v, game.out)
-            return LamanResult(False, sum(game.pebbles), e, tuple(sorted(reach)))
-    return LamanResult(True, sum(game.pebbles))
+    edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    use_kernel = n >= COMPILED_FROM if compiled is None else compiled
+    order = peel_order(n, edges, use_kernel, runtime)
+    ordered = edges[order]
+    if use_kernel:
+        bad, peb, heads = pebble_game_compiled(n, ordered, runtime)
+        free = int(peb.sum())
+        out = [[int(h) for h in row if h >= 0] for row in heads] if bad >= 0 else []
+    else:
+        game = _PebbleGame(n)
+        bad = next((e for e, (u, v) in enumerate(ordered.tolist()) if not game.add(u, v)), -1)
+        free, out = sum(game.pebbles), game.out
+    if bad < 0:
+        return LamanResult(True, free)
+    u, v = (int(x) for x in ordered[bad])
+    reach = _reach(u, out) | _reach(v, out)
+    return LamanResult(False, free, int(order[bad]), tuple(sorted(reach)))
+
+
+def peel_order(n: int, edges: np.ndarray, compiled: bool,
+               runtime: tuple[str, int] = ("f64", 0)) -> np.ndarray:
+    """The order the game processes ``edges`` in: first the edges the degree-2 peel cannot
+    remove (its core, in input order), then each peeled vertex's two edges in reverse
+    removal order, a Henneberg type-I order in which every edge has an endpoint of degree
+    ≤ 1 and costs no search. The verdict of the game does not depend on the order."""
+    removed = peel_sequence(n, edges, compiled, runtime)
+    rank = np.full(n, n, dtype=np.int64)
+    rank[removed] = np.arange(removed.size)
+    first_removed = np.minimum(rank[edges[:, 0]], rank[edges[:, 1]])
+    key = np.where(first_removed == n, -1, n - first_removed)  # core first, then reversed
+    return np.argsort(key, kind="stable")
 
 
 class _PebbleGame:
@@ -64,21 +83,41 @@ class _PebbleGame:
     def __init__(self, n: int) -> None:
         self.pebbles = [2] * n
         self.out: list[list[int]] = [[] for _ in range(n)]  # out-degree ≤ 2
+        self.degree = [0] * n  # edges accepted so far at each vertex
+        self.first = [-1] * n  # the other end of each vertex's first edge
         self.parent = [0] * n
         self.stamp = [0] * n  # vertex visited in search number `stamp`
         self.search = 0
 
     def add(self, u: int, v: int) -> bool:
-        """Try to accept edge (u, v); False if it is dependent."""
-        peb = self.pebbles
-        while peb[u] + peb[v] < 4:
-            if peb[u] < 2 and self._fetch(u, v):
-                continue
-            if peb[v] < 2 and self._fetch(v, u):
-                continue
-            return False
-        peb[u] -= 1
-        self.out[u].append(v)
+        """Try to accept edge (u, v); False if it is dependent.
+
+        An endpoint of degree ≤ 1 so far (and not already joined to the other) makes the
+        edge independent: were it dependent, the rigid set it closes minus that endpoint
+        would break the count. Such an edge is covered by that endpoint at once, which
+        leaves a valid orientation (out-degree ≤ 2); the verdict of the game does not
+        depend on the orientation. Every Henneberg type-I step is one, so construction
+        orders run in O(l).
+        """
+        peb, deg, first = self.pebbles, self.degree, self.first
+        if deg[v] == 0 or (deg[v] == 1 and first[v] != u):
+            cover, head = v, u
+        elif deg[u] == 0 or (deg[u] == 1 and first[u] != v):
+            cover, head = u, v
+        else:
+            while peb[u] + peb[v] < 4:
+                if peb[u] < 2 and self._fetch(u, v):
+                    continue
+                if peb[v] < 2 and self._fetch(v, u):
+                    continue
+                return False
+            cover, head = u, v
+        peb[cover] -= 1
+        self.out[cover].append(head)
+        for x, y in ((u, v), (v, u)):
+            if deg[x] == 0:
+                first[x] = y
+            deg[x] += 1
         return True
 
     def _fetch(self, root: int, other: int) -> bool:

@@ -82,6 +82,15 @@ def _peel_python(n: int, offsets: np.ndarray, adj: np.ndarray,
     return np.asarray(order, dtype=np.int64), anchors
 
 
+def peel_sequence(n: int, edges: np.ndarray, compiled: bool,
+                  runtime: tuple[str, int] = ("f64", 0)) -> np.ndarray:
+    """The vertices the degree-2 peel removes, in removal order (combinatorial only)."""
+    offsets, adj, deg = _csr(n, np.asarray(edges, dtype=np.int64).reshape(-1, 2))
+    order, _ = (peel_compiled(n, offsets, adj, deg, runtime) if compiled
+                else _peel_python(n, offsets, adj, deg))
+    return order
+
+
 def peel(pos: np.ndarray | None, edges: np.ndarray, n: int, tol: float,
          compiled: bool | None = None, runtime: tuple[str, int] = ("f64", 0)) -> PeelResult:
     """Peel the graph (``edges`` [l, 2], 0-based) and check each step at ``pos`` [n, 2].
