@@ -170,3 +170,22 @@ def test_backends_in_the_schema_are_the_registered_executors():
         assert executor_class(name).name == name
     with pytest.raises(ScenarioError, match="gpu"):
         executor_class("gpu")
+
+
+def test_numpy_scalars_are_accepted_like_python_numbers():
+    sc = load_scenario("strip", {"graph.n": np.int64(50), "generator.gain": np.float32(0.25),
+                                 "run.seed": np.uint8(3)})
+    assert sc.graph.n == 50 and type(sc.graph.n) is int
+    assert sc.generator.gain == pytest.approx(0.25) and sc.run.seed == 3
+    for bad in (np.bool_(True), True):
+        with pytest.raises(ScenarioError, match="integer"):
+            load_scenario("strip", {"graph.n": bad})
+
+
+def test_absurd_thread_counts_are_refused_before_taichi_starts():
+    from engine.executors import executor_class
+
+    prob = build_problem(load_scenario("paper", {"run.threads": 100_000}))
+    with pytest.raises(ScenarioError) as info:
+        executor_class("taichi").check(prob)
+    assert info.value.key == "run.threads" and "CPUs of this machine" in str(info.value)

@@ -10,10 +10,13 @@ scenario becomes a `Problem` (`engine.problem`).
 from __future__ import annotations
 
 import math
+import numbers
 import types
 import typing
 from dataclasses import asdict, fields
 from typing import Any, Literal, Union, get_args, get_origin
+
+import numpy as np
 
 from ..errors import ScenarioError
 from .schema import SECTIONS, Scenario
@@ -131,17 +134,18 @@ def _coerce(value: Any, tp: Any, path: str, meta: Any) -> Any:
             _coerce(v, a, f"{path}[{i}]", meta)
             for i, (v, a) in enumerate(zip(value, args, strict=True))
         )
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if tp is float:  # numpy scalars count: they are numbers.Real
+        if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
             raise ScenarioError(path, value, "expected a finite number")
         value = float(value)
         if not math.isfinite(value):
             raise ScenarioError(path, value, "expected a finite number")
         _check_limits(value, path, meta)
         return value
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
+    if tp is int:  # numpy integers count: they are numbers.Integral
+        if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
             raise ScenarioError(path, value, "expected an integer")
+        value = int(value)
         _check_limits(value, path, meta)
         return value
     if tp is str:

@@ -8,6 +8,7 @@ which are copied in one transfer each and decoded through `AGENT_RECORD` / `EDGE
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -28,6 +29,8 @@ from .runtime import ensure_runtime
 #: strip (ns per agent-step, serial / parallel on 2 threads): n = 1024: 1396 / 1707;
 #: n = 2048: 1423 / 1124.
 SERIAL_BELOW = 1536
+#: ``run.threads`` above this many per CPU is refused before Taichi starts.
+MAX_THREADS_PER_CPU = 4
 
 
 @dataclass
@@ -78,7 +81,14 @@ class TaichiExecutor:
 
     @classmethod
     def check(cls, prob: Problem) -> None:
-        """The fixed RK4 step must lie inside the stability bound of the stiffest rate."""
+        """The fixed RK4 step must lie inside the stability bound of the stiffest rate, and
+        the thread count within `MAX_THREADS_PER_CPU` × this machine's CPUs (Taichi hangs
+        creating 10⁵ threads)."""
+        cpus = os.cpu_count() or 1
+        if prob.run.threads > MAX_THREADS_PER_CPU * cpus:
+            raise ScenarioError("run.threads", prob.run.threads,
+                                f"must be <= {MAX_THREADS_PER_CPU * cpus} ({MAX_THREADS_PER_CPU} "
+                                f"x the {cpus} CPUs of this machine; 0 uses them all)")
         dt, stiff = prob.time.dt, prob.stiffness
         if dt > stiff.rk4_dt_max:
             name, rate = stiff.fastest
