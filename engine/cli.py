@@ -185,10 +185,9 @@ def _report(prob, result, out) -> int:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     """Run both executors and compare them."""
-    from .analysis.compare import validate
-    from .executors import EXECUTORS
+    from .analysis.compare import COMPARED, validate
 
-    prob = _load(args, tuple(EXECUTORS))
+    prob = _load(args, COMPARED)
     val = validate(prob, rtol=args.rtol, atol=args.atol, abs_tol=args.abs_tol)
     for res in val.results.values():
         print(res.stats.describe() + f"; wall {res.wall_s:.3f} s")

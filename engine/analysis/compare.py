@@ -14,11 +14,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..executors import EXECUTORS, executor_class
+from ..executors import executor_class
 from ..frames import Frame
 from ..problem import Problem
 from ..runner import RunResult, simulate
 
+#: The executors `validate` runs: the reference first (the oracle), then the engine.
+COMPARED = ("reference", "taichi")
 #: Quantities compared, and whether they are held to the absolute tolerance.
 QUANTITIES: tuple[tuple[str, bool], ...] = (
     ("phi", True), ("q", True), ("xhat", True), ("dq", False), ("sigma", False),
@@ -81,9 +83,8 @@ def validate(prob: Problem, rtol: float = 1e-6, atol: float = 1e-6,
 
     Each executor checks the problem for itself (the engine's step bound included).
     """
-    for name in EXECUTORS:  # every check first, before any compute
+    for name in COMPARED:  # every check first, before any compute
         executor_class(name).check(prob)
-    results = {name: simulate(prob, backend=name, keep_frames=True)
-               for name in ("reference", "taichi")}
+    results = {name: simulate(prob, backend=name, keep_frames=True) for name in COMPARED}
     diffs = compare(results["reference"].frames, results["taichi"].frames, rtol=rtol, atol=atol)
     return Validation(results, diffs, abs_tol)

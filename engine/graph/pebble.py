@@ -69,7 +69,7 @@ def peel_order(n: int, edges: np.ndarray, compiled: bool,
     remove (its core, in input order), then each peeled vertex's two edges in reverse
     removal order, a Henneberg type-I order in which every edge has an endpoint of degree
     ≤ 1 and costs no search. The verdict of the game does not depend on the order."""
-    removed = peel_sequence(n, edges, compiled, runtime)
+    removed, _ = peel_sequence(n, edges, compiled, runtime)
     rank = np.full(n, n, dtype=np.int64)
     rank[removed] = np.arange(removed.size)
     first_removed = np.minimum(rank[edges[:, 0]], rank[edges[:, 1]])

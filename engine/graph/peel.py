@@ -82,13 +82,15 @@ def _peel_python(n: int, offsets: np.ndarray, adj: np.ndarray,
     return np.asarray(order, dtype=np.int64), anchors
 
 
-def peel_sequence(n: int, edges: np.ndarray, compiled: bool,
-                  runtime: tuple[str, int] = ("f64", 0)) -> np.ndarray:
-    """The vertices the degree-2 peel removes, in removal order (combinatorial only)."""
+def peel_sequence(n: int, edges: np.ndarray, compiled: bool | None = None,
+                  runtime: tuple[str, int] = ("f64", 0)) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices the degree-2 peel removes, in removal order, and each one's two
+    neighbours at its removal [n, 2] (combinatorial only). ``compiled`` None picks the
+    Taichi kernel from `COMPILED_FROM` vertices on."""
     offsets, adj, deg = _csr(n, np.asarray(edges, dtype=np.int64).reshape(-1, 2))
-    order, _ = (peel_compiled(n, offsets, adj, deg, runtime) if compiled
-                else _peel_python(n, offsets, adj, deg))
-    return order
+    use_kernel = n >= COMPILED_FROM if compiled is None else compiled
+    return (peel_compiled(n, offsets, adj, deg, runtime) if use_kernel
+            else _peel_python(n, offsets, adj, deg))
 
 
 def peel(pos: np.ndarray | None, edges: np.ndarray, n: int, tol: float,
@@ -98,12 +100,8 @@ def peel(pos: np.ndarray | None, edges: np.ndarray, n: int, tol: float,
     ``compiled`` None picks the Taichi kernel from `COMPILED_FROM` vertices on. Without
     positions, the peel still decides the combinatorial part (``min_aspect`` is NaN).
     """
-    edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
-    offsets, adj, deg = _csr(n, edges)
-    use_kernel = n >= COMPILED_FROM if compiled is None else compiled
-    order, anchors = (peel_compiled(n, offsets, adj, deg, runtime) if use_kernel
-                      else _peel_python(n, offsets, adj, deg))
-    complete = len(order) == n - 2 and edges.shape[0] == 2 * n - 3
+    order, anchors = peel_sequence(n, edges, compiled, runtime)
+    complete = len(order) == n - 2 and len(edges) == 2 * n - 3
     if pos is None or order.size == 0:
         return PeelResult(int(order.size), complete, float("nan"), -1, tol)
     aspect = triangle_aspect_pairs(np.asarray(pos, dtype=float), anchors)[order]
