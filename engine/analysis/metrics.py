@@ -72,7 +72,6 @@ class Metrics:
     def table(self) -> list[tuple[str, str, str]]:
         """Rows (claim, metric, value) for printing."""
         settle = self.observer_settle
-        worst = describe_settle
 
         t_gm, e_gm = self.generator_margin_at
         t_tm, a_tm, j_tm = self.tracking_margin_at
@@ -88,9 +87,9 @@ class Metrics:
              f"{self.pair_clearance:.4g} m (agents {pi}-{pj}, t={t_pc:.3g})"),
             ("5.3 tracking funnel", "min 1-|s|/rho", f"{self.tracking_margin:.4g} "
              f"(agent {a_tm} joint {j_tm}, t={t_tm:.3g})"),
-            ("5.4 observer x1", "settling time (worst agent)", worst(settle[0])),
-            ("5.4 observer x2", "settling time (worst agent)", worst(settle[1])),
-            ("5.4 observer x3", "settling time (worst agent)", worst(settle[2])),
+            ("5.4 observer x1", "settling time (worst agent)", describe_settle(settle[0])),
+            ("5.4 observer x2", "settling time (worst agent)", describe_settle(settle[1])),
+            ("5.4 observer x3", "settling time (worst agent)", describe_settle(settle[2])),
             ("5.4 observer", "final |xhat-x| (k=1,2,3)",
              " ".join(f"{v:.2e}" for v in self.observer_error_final)),
             ("5.5 control", "peak |sigma| / peak |tau|",
