@@ -70,6 +70,17 @@ class TimeGrid:
         """[T] recorded times (s) = sample_steps · dt."""
         return self.sample_steps * self.dt
 
+    def checkpoint_marks(self, every: float) -> np.ndarray:
+        """[T] index of the checkpoint interval of each sample (−1 everywhere when ``every``
+        is 0): a run checkpoints at each sample whose mark exceeds the last one's."""
+        return np.array([checkpoint_mark(float(t), every) for t in self.sample_times],
+                        dtype=np.int64)
+
+
+def checkpoint_mark(t: float, every: float) -> int:
+    """Index of the checkpoint interval containing t (s); −1 when checkpoints are off."""
+    return int(np.floor(t / every + 1e-9)) if every > 0 else -1
+
 
 @dataclass(frozen=True)
 class Problem:

@@ -11,13 +11,11 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from .analysis.metrics import Metrics, MetricsAccumulator
 from .errors import Failure, RunFileError, ScenarioError, SimulationError
 from .executors import RunStats, executor_class
 from .frames import Frame
-from .problem import Problem, build_problem
+from .problem import Problem, build_problem, checkpoint_mark
 
 
 @dataclass
@@ -73,7 +71,7 @@ def simulate(prob: Problem, backend: str | None = None, out: str | Path | None =
         writer = BackgroundWriter(writer)
     executor = cls(prob, start=start)
     checkpoints = writer is not None and cls.resumable and every > 0
-    last_mark = _mark((start[0] if start else 0) * prob.time.dt, every)
+    last_mark = checkpoint_mark((start[0] if start else 0) * prob.time.dt, every)
     failure = None
     begin = time.perf_counter()
     try:
@@ -81,7 +79,7 @@ def simulate(prob: Problem, backend: str | None = None, out: str | Path | None =
             summary = acc.add(frame)
             if writer is not None:
                 writer.append(frame, summary)
-                mark = _mark(frame.time, every)
+                mark = checkpoint_mark(frame.time, every)
                 if checkpoints and mark > last_mark:
                     writer.checkpoint(frame.step, frame.time, executor.state(), acc.state())
                     last_mark = mark
@@ -165,8 +163,3 @@ def resume(path: str | Path, t_end: float | None = None,
     if announce is not None:
         announce(plan, point)
     return plan, simulate(prob, backend=backend, resume=(writer, point))
-
-
-def _mark(t: float, every: float) -> int:
-    """Index of the checkpoint interval containing t (−1 when checkpoints are off)."""
-    return int(np.floor(t / every + 1e-9)) if every > 0 else -1

@@ -174,7 +174,9 @@ class RunConfig:
 
     t_end: float = field(default=20.0, metadata=_c(gt=0, doc="horizon (s)"))
     dt: float | Literal["auto"] = field(
-        default=1e-4, metadata=_c(gt=0, doc="fixed RK4 step (s) of the engine, or 'auto'")
+        default=1e-4,
+        metadata=_c(gt=0, doc="tick of the sample grid and the engine's fixed step (s), or "
+                    "'auto' (a quarter of RK4's stability bound)"),
     )
     sample_dt: float = field(default=0.01, metadata=_c(gt=0, doc="recording interval (s)"))
     backend: Literal["taichi", "reference"] = "taichi"
@@ -185,6 +187,28 @@ class RunConfig:
     rtol: float = field(default=1e-10, metadata=_c(gt=0, lt=1, doc="reference solver rtol"))
     atol: float = field(default=1e-12, metadata=_c(gt=0, doc="reference solver atol"))
     engine_mode: Literal["auto", "serial", "parallel"] = "auto"
+    integrator: Literal["cascade", "rk4"] = field(
+        default="cascade",
+        metadata={"doc": "engine: 'cascade' (Module I by RK4, Module II by the funnel-preserving "
+                  "IMEX scheme, docs/model.md §7.2) or 'rk4' (one RK4 of the whole loop)"},
+    )
+    imex: Literal["ars443", "ars222"] = field(
+        default="ars443",
+        metadata={"doc": "cascade: Module II's IMEX scheme, ARS(4,4,3) (order 3) or ARS(2,2,2) "
+                  "(order 2)"},
+    )
+    step_policy: Literal["stiffness", "fixed"] = field(
+        default="stiffness",
+        metadata={"doc": "engine: 'stiffness' (dt(t) from the known rates, docs/model.md §7.3) "
+                  "or 'fixed' (run.dt every step)"},
+    )
+    step_safety: float = field(
+        default=0.5, metadata=_c(gt=0, le=1, doc="'stiffness' steps: fraction of the explicit "
+                                 "parts' stability bound at t")
+    )
+    dt_max: float = field(
+        default=1e-3, metadata=_c(gt=0, doc="'stiffness' steps: largest step (s), for accuracy")
+    )
 
 
 @dataclass(frozen=True)

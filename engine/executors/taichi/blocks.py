@@ -72,13 +72,13 @@ def time_scalars(t, A: ti.template()):
 
 
 @ti.func
-def edge_stage(e, b, A: ti.template(), inv_rho_g, gradient, record: ti.template()):
+def edge_stage(e, b, A: ti.template(), inv_rho_g, gradient, record: ti.template(), slot):
     """Generator edge e at buffer b: ϖ, Λ, ξ, p and the force k p ξ (φ_i − φ_j).
 
     ``gradient`` ≠ 0: the comparison law's force k ϖ (φ_i − φ_j), and no funnel check.
     Otherwise Λ is checked against (−h̲, h̄) (a non-finite Λ fails too), setting the
     generator flag and the smallest such edge id in ``status``. ``record`` stores the
-    edge's record columns.
+    edge's record columns in record slot ``slot``.
     """
     i = A.ends[e][0]
     j = A.ends[e][1]
@@ -102,8 +102,8 @@ def edge_stage(e, b, A: ti.template(), inv_rho_g, gradient, record: ti.template(
             ti.atomic_or(A.status[STATUS.flags], FLAG.generator)
             ti.atomic_min(A.status[STATUS.edge], e)
     if ti.static(record):
-        A.edge_rec[e, EDGE_RECORD.edge_dist] = ti.sqrt(dist2)
-        A.edge_rec[e, EDGE_RECORD.edge_varpi] = varpi
+        A.edge_rec[slot, e, EDGE_RECORD.edge_dist] = ti.sqrt(dist2)
+        A.edge_rec[slot, e, EDGE_RECORD.edge_varpi] = varpi
 
 
 @ti.func
@@ -213,21 +213,22 @@ def agent_guards(i, A: ti.template(), stage: ti.template(), state_sum, Lam):
 
 
 @ti.func
-def record_agent(i, A: ti.template(), ph, sigma, qq, w, xh1, xh2, xh3, x3, s, rho, u, tau):
-    """Write agent i's record columns (`AGENT_RECORD`)."""
+def record_agent(i, A: ti.template(), slot, ph, sigma, qq, w, xh1, xh2, xh3, x3, s, rho, u,
+                 tau):
+    """Write agent i's record columns (`AGENT_RECORD`) in record slot ``slot``."""
     for k in ti.static(range(2)):
-        A.agent_rec[i, AGENT_RECORD.phi + k] = ph[k]
-        A.agent_rec[i, AGENT_RECORD.sigma + k] = sigma[k]
-        A.agent_rec[i, AGENT_RECORD.q + k] = qq[k]
-        A.agent_rec[i, AGENT_RECORD.dq + k] = w[k]
-        A.agent_rec[i, AGENT_RECORD.xhat + k] = xh1[k]
-        A.agent_rec[i, AGENT_RECORD.xhat + 2 + k] = xh2[k]
-        A.agent_rec[i, AGENT_RECORD.xhat + 4 + k] = xh3[k]
-        A.agent_rec[i, AGENT_RECORD.x3 + k] = x3[k]
-        A.agent_rec[i, AGENT_RECORD.s + k] = s[k]
-        A.agent_rec[i, AGENT_RECORD.rho + k] = rho[k]
-        A.agent_rec[i, AGENT_RECORD.u + k] = u[k]
-        A.agent_rec[i, AGENT_RECORD.tau + k] = tau[k]
+        A.agent_rec[slot, i, AGENT_RECORD.phi + k] = ph[k]
+        A.agent_rec[slot, i, AGENT_RECORD.sigma + k] = sigma[k]
+        A.agent_rec[slot, i, AGENT_RECORD.q + k] = qq[k]
+        A.agent_rec[slot, i, AGENT_RECORD.dq + k] = w[k]
+        A.agent_rec[slot, i, AGENT_RECORD.xhat + k] = xh1[k]
+        A.agent_rec[slot, i, AGENT_RECORD.xhat + 2 + k] = xh2[k]
+        A.agent_rec[slot, i, AGENT_RECORD.xhat + 4 + k] = xh3[k]
+        A.agent_rec[slot, i, AGENT_RECORD.x3 + k] = x3[k]
+        A.agent_rec[slot, i, AGENT_RECORD.s + k] = s[k]
+        A.agent_rec[slot, i, AGENT_RECORD.rho + k] = rho[k]
+        A.agent_rec[slot, i, AGENT_RECORD.u + k] = u[k]
+        A.agent_rec[slot, i, AGENT_RECORD.tau + k] = tau[k]
 
 
 @ti.func
@@ -250,12 +251,12 @@ def rk_update(a: ti.template(), i, kv, stage: ti.template(), dt):
 
 
 @ti.func
-def agent_stage(i, stage: ti.template(), ts, A: ti.template()):
+def agent_stage(i, stage: ti.template(), ts, A: ti.template(), dt, slot):
     """Agent i: gather ς, tracking law, arm, observer, guards, then update or record.
 
-    ``stage`` 0..3 advances the RK4 stage; `RECORD` writes the sample outputs and
-    `DERIVATIVE` the right-hand side instead. An agent that fails a guard does not
-    update its state.
+    ``stage`` 0..3 advances the RK4 stage of step ``dt``; `RECORD` writes the sample
+    outputs into record slot ``slot`` and `DERIVATIVE` the right-hand side instead. An
+    agent that fails a guard does not update its state.
     """
     b = input_buffer(stage)
     sigma = gather_sigma(i, A, ts)
@@ -271,9 +272,8 @@ def agent_stage(i, stage: ti.template(), ts, A: ti.template()):
     state_sum = ph.sum() + qq.sum() + w.sum() + xh1.sum() + xh2.sum() + xh3.sum()
     ok = agent_guards(i, A, stage, state_sum, Lam)
     if ti.static(stage == RECORD):
-        record_agent(i, A, ph, sigma, qq, w, xh1, xh2, xh3, ddq - u, s, rho, u, tau)
+        record_agent(i, A, slot, ph, sigma, qq, w, xh1, xh2, xh3, ddq - u, s, rho, u, tau)
     elif ok == 1:
-        dt = A.reals[REAL.dt]
         d1, d2, d3 = observer_rates(A, xh2, xh3, se, u)
         rk_update(A.phi, i, sigma, stage, dt)
         rk_update(A.q, i, w, stage, dt)

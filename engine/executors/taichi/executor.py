@@ -1,9 +1,11 @@
-"""The Taichi executor: steps the kernels between samples and yields `Frame` objects.
+"""The Taichi executor: steps the kernels along the step schedule and yields `Frame` objects.
 
-Between two samples it launches either one serialized kernel for all the steps (small n)
-or one parallel kernel per step (large n). After each chunk it reads the small ``status``
-guard (never a whole field). At each sample one `record` launch fills two packed arrays,
-which are copied in one transfer each and decoded through `AGENT_RECORD` / `EDGE_RECORD`.
+The schedule (`engine.executors.schedule`) fixes every step before the run. Small n
+(serial mode) launches one serialized kernel per batch of sample intervals, which steps
+and records each sample into its own slot of two packed arrays; large n (parallel mode)
+launches one parallel kernel per step and one `record` per sample. After each launch it
+reads the small ``status`` guard (never a whole field); the records are copied in one
+transfer per batch and decoded through `AGENT_RECORD` / `EDGE_RECORD`.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from ...frames import Frame
 from ...model.performance import performance  # ϱ_ij(t): a scalar of time, not engine state
 from ...problem import Problem
 from ..base import RunStats
+from ..schedule import build_schedule, stability_bound
 from . import layout as L
 from .params import AGENT_RECORD, EDGE_RECORD, FLAG, STATUS
 from .runtime import ensure_runtime
@@ -31,6 +34,12 @@ from .runtime import ensure_runtime
 SERIAL_BELOW = 1536
 #: ``run.threads`` above this many per CPU is refused before Taichi starts.
 MAX_THREADS_PER_CPU = 4
+#: Serial mode records up to this many samples per launch and transfer, within this many
+#: bytes of records.
+RECORD_BATCH_MAX = 256
+RECORD_BATCH_BYTES = 16 * 2**20
+#: Global step indices are int32 in the kernels.
+MAX_STEPS = 2**31 - 1
 
 
 @dataclass
@@ -39,30 +48,34 @@ class EngineStats(RunStats):
 
     mode: str = ""
     precision: str = ""
+    integrator: str = ""
     threads: int = 0
     n: int = 0  #: agents
     init_s: float = 0.0  #: import + ti.init of this process (paid by its first run only)
     alloc_s: float = 0.0  #: ndarray creation and upload
     compile_s: float = 0.0  #: first-call minus steady-state time of each kernel
     step_s: float = 0.0  #: wall time spent in stepping kernels after compile
-    record_s: float = 0.0  #: wall time of record launches and frame copies
-    steps: int = 0
+    record_s: float = 0.0  #: wall time of record launches, transfers and frame decoding
+    steps: int = 0  #: steps taken
     frames: int = 0
+    h_min: float = 0.0  #: smallest step of the schedule (s)
+    h_max: float = 0.0  #: largest step of the schedule (s)
     extra: dict = field(default_factory=dict)
 
     derived: ClassVar[tuple[str, ...]] = ("ns_per_agent_step",)
 
     @property
     def ns_per_agent_step(self) -> float:
-        """Stepping wall time per agent and RK4 step (ns)."""
+        """Stepping wall time per agent and step (ns)."""
         return self.step_s / max(1, self.steps * self.n) * 1e9
 
     def describe(self) -> str:
-        """One line: mode, precision, threads, steps and where the time went."""
-        return (f"taichi ({self.mode}, {self.precision}, {self.threads} threads): "
-                f"{self.steps} RK4 steps, stepping {self.step_s:.3f} s "
-                f"({self.ns_per_agent_step:.0f} ns/agent-step), recording {self.record_s:.3f} s, "
-                f"compile {self.compile_s:.2f} s, Taichi init {self.init_s:.2f} s")
+        """One line: integrator, mode, precision, threads, steps and where the time went."""
+        return (f"taichi ({self.integrator}, {self.mode}, {self.precision}, {self.threads} "
+                f"threads): {self.steps} steps of {self.h_min:.3g}..{self.h_max:.3g} s, "
+                f"stepping {self.step_s:.3f} s ({self.ns_per_agent_step:.0f} ns/agent-step), "
+                f"recording {self.record_s:.3f} s, compile {self.compile_s:.2f} s, "
+                f"Taichi init {self.init_s:.2f} s")
 
 
 def choose_mode(prob: Problem) -> str:
@@ -73,6 +86,16 @@ def choose_mode(prob: Problem) -> str:
     return mode
 
 
+def record_batch(prob: Problem, mode: str) -> int:
+    """Samples recorded per transfer: many in serial mode (one launch steps and records
+    them), one in parallel mode; at most `RECORD_BATCH_BYTES` of records."""
+    if mode != "serial":
+        return 1
+    per_sample = 8 * (prob.n * AGENT_RECORD.size + prob.l * EDGE_RECORD.size)
+    return int(max(1, min(RECORD_BATCH_MAX, RECORD_BATCH_BYTES // per_sample,
+                          len(prob.time.sample_steps) - 1)))
+
+
 class TaichiExecutor:
     """One engine run over a `Problem`; `frames()` yields the recorded samples."""
 
@@ -81,21 +104,31 @@ class TaichiExecutor:
 
     @classmethod
     def check(cls, prob: Problem) -> None:
-        """The fixed RK4 step must lie inside the stability bound of the stiffest rate, and
-        the thread count within `MAX_THREADS_PER_CPU` × this machine's CPUs (Taichi hangs
-        creating 10⁵ threads)."""
+        """The thread count must lie within `MAX_THREADS_PER_CPU` × this machine's CPUs
+        (Taichi hangs creating 10⁵ threads); a fixed step inside the stability bound of the
+        integrator's explicit parts over the horizon; the step count within 32 bits."""
         cpus = os.cpu_count() or 1
-        if prob.run.threads > MAX_THREADS_PER_CPU * cpus:
-            raise ScenarioError("run.threads", prob.run.threads,
+        run = prob.run
+        if run.threads > MAX_THREADS_PER_CPU * cpus:
+            raise ScenarioError("run.threads", run.threads,
                                 f"must be <= {MAX_THREADS_PER_CPU * cpus} ({MAX_THREADS_PER_CPU} "
                                 f"x the {cpus} CPUs of this machine; 0 uses them all)")
-        dt, stiff = prob.time.dt, prob.stiffness
-        if dt > stiff.rk4_dt_max:
-            name, rate = stiff.fastest
-            raise ScenarioError(
-                "run.dt", dt,
-                f"exceeds the RK4 stability bound {stiff.rk4_dt_max:.4g} s = 2.785/{rate:.4g} "
-                f"of the stiffest rate ({name}); use a smaller dt or dt = \"auto\"")
+        if run.step_policy == "fixed":
+            dt = prob.time.dt
+            bound = min(stability_bound(prob, float(t), run.integrator)
+                        for t in (0.0, prob.time.t_end))
+            if dt > bound:
+                raise ScenarioError(
+                    "run.dt", dt,
+                    f"exceeds the stability bound {bound:.4g} s of the {run.integrator} "
+                    f"integrator's explicit parts (docs/model.md §7); use a smaller dt, "
+                    f"dt = \"auto\", or run.step_policy = \"stiffness\"")
+        total = build_schedule(prob).total_steps
+        if total >= MAX_STEPS:
+            raise ScenarioError("run.dt" if run.step_policy == "fixed" else "run.dt_max",
+                                run.dt if run.step_policy == "fixed" else run.dt_max,
+                                f"gives {total} steps; the engine counts steps in 32 bits "
+                                f"(at most {MAX_STEPS - 1})")
 
     def __init__(self, prob: Problem, start: tuple[int, dict[str, np.ndarray]] | None = None,
                  stats: EngineStats | None = None) -> None:
@@ -106,21 +139,28 @@ class TaichiExecutor:
         from . import step as kernels  # import after ti.init: the kernels' module
 
         self.k = kernels
+        self.kind = kernels.kind_of(run.integrator, run.imex)
+        self.schedule = build_schedule(prob)
         self.stats = stats if stats is not None else EngineStats()
         self.stats.mode = choose_mode(prob)
         self.stats.precision = run.precision
+        self.stats.integrator = run.integrator
         self.stats.threads = info.threads
         self.stats.init_s = info.init_s
         self.stats.n = prob.n
+        self.stats.h_min = float(self.schedule.h.min())
+        self.stats.h_max = float(self.schedule.h.max())
+        self.batch = record_batch(prob, self.stats.mode)
         t_alloc = time.perf_counter()
-        self.arrays = L.allocate(prob, run.precision)
-        self.start_step = 0
+        self.arrays = L.allocate(prob, run.precision, self.schedule, self.batch)
+        self.start_sample = 0
         if start is not None:
-            self.start_step, state = start
+            self.start_sample = self.schedule.interval_of_tick(start[0])
             npreal = np.float64 if run.precision == "f64" else np.float32
             for name in L.STATE_NAMES:
-                full = np.broadcast_to(np.asarray(state[name], dtype=npreal), (3, prob.n, 2))
+                full = np.broadcast_to(np.asarray(start[1][name], dtype=npreal), (3, prob.n, 2))
                 getattr(self.arrays, name).from_numpy(np.ascontiguousarray(full))
+        self.state_sample = self.start_sample  #: the sample whose state buffer 0 holds
         self.args = self.arrays.pack()
         self.stats.alloc_s = time.perf_counter() - t_alloc
 
@@ -131,7 +171,8 @@ class TaichiExecutor:
         ``stats.compile_s`` (first launch minus a second one)."""
         a = self.arrays
         saved = a.status.to_numpy()
-        # With a flag set, stage 0 runs (writing scratch buffers only) and the rest skip.
+        # With a flag set, every stepping loop skips; the record and prime loops run
+        # (they write scratch only).
         blocked = saved.copy()
         blocked[STATUS.flags] = FLAG.nonfinite
         blocked[STATUS.step] = 0
@@ -140,10 +181,12 @@ class TaichiExecutor:
             t0 = time.perf_counter()
             a.status.from_numpy(blocked)
             if self.stats.mode == "serial":
-                self.k.steps_serial(0, 1, self.args)
+                self.k.advance_serial(self.kind, 0, 1, self.args)
             else:
-                self.k.step_parallel(0, self.args)
-            self.k.record(0, self.args)
+                self.k.step_parallel(self.kind, 0.0, 0.0, 0.0, 0, self.args)
+            self.k.record(0, 0.0, 0, self.args)
+            if self.kind != self.k.RK4:
+                self.k.prime(0.0, 0, self.args)
             self.sync()
             return time.perf_counter() - t0
 
@@ -151,14 +194,27 @@ class TaichiExecutor:
         self.stats.compile_s = max(0.0, first - launch_blocked())
         a.status.from_numpy(saved)
 
-    def advance(self, k0: int, count: int) -> None:
-        """Launch ``count`` steps from step ``k0`` (asynchronous: `sync` waits for them)."""
+    def advance(self, j0: int, count: int) -> None:
+        """Launch sample intervals j0 .. j0 + count − 1 of the schedule (asynchronous:
+        `sync` waits). Serial mode also records each interval's end into its slot; parallel
+        mode records nothing."""
         if self.stats.mode == "serial":
-            self.k.steps_serial(k0, count, self.args)
-        else:
-            step = self.k.step_parallel
-            for s in range(count):
-                step(k0 + s, self.args)
+            self.k.advance_serial(self.kind, j0, count, self.args)
+            return
+        sch, step = self.schedule, self.k.step_parallel
+        first = sch.first_step
+        for j in range(j0, j0 + count):
+            t_a, h, m = float(sch.times[j]), float(sch.h[j]), int(sch.counts[j])
+            for s in range(m):
+                t1 = float(sch.times[j + 1]) if s == m - 1 else t_a + (s + 1) * h
+                step(self.kind, t_a + s * h, h, t1, int(first[j] + s), self.args)
+
+    def prime(self) -> None:
+        """The cascade's first slope at the state's sample (nothing for RK4)."""
+        if self.kind != self.k.RK4:
+            j = self.state_sample
+            self.k.prime(float(self.schedule.times[j]), int(self.schedule.first_step[j]),
+                         self.args)
 
     @staticmethod
     def sync() -> None:
@@ -181,10 +237,7 @@ class TaichiExecutor:
         return self.arrays.status.to_numpy()
 
     def _failure(self, status: np.ndarray) -> Failure:
-        step = int(status[STATUS.step])
-        stage = max(0, int(status[STATUS.stage]))
-        # the stage that failed was evaluated at t_k + c dt, c = 0, 1/2, 1/2, 1
-        t = (step + (0.0, 0.5, 0.5, 1.0)[stage]) * self.prob.time.dt
+        t = self.schedule.time_of(int(status[STATUS.step]), int(status[STATUS.stage]))
         flags = int(status[STATUS.flags])
         if flags & FLAG.nonfinite:
             return Failure(t, "non-finite state", agent=int(status[STATUS.agent]))
@@ -195,51 +248,98 @@ class TaichiExecutor:
         jnt = int(status[STATUS.joint])
         return Failure(t, "tracking funnel", agent=jnt // 2, joint=jnt % 2)
 
-    def _frame(self, step: int) -> Frame:
-        rec = AGENT_RECORD.unpack(self.arrays.agent_rec.to_numpy().astype(np.float64, copy=False))
-        erec = EDGE_RECORD.unpack(self.arrays.edge_rec.to_numpy().astype(np.float64, copy=False))
-        t = step * self.prob.time.dt
-        return Frame(
-            step=step, time=t, **{k: v for k, v in rec.items() if k != "xhat"},
-            xhat=rec["xhat"].reshape(self.prob.n, 3, 2),
-            edge_dist=erec["edge_dist"][:, 0], edge_varpi=erec["edge_varpi"][:, 0],
-            rho_gen=float(performance(t, self.prob.generator.performance, 1.0)),
-        )
+    def _frames(self, j0: int, count: int) -> list[Frame]:
+        """Decode record slots 0 .. count − 1 as the samples j0 .. j0 + count − 1."""
+        rec = AGENT_RECORD.unpack(self.arrays.agent_rec.to_numpy()[:count].astype(
+            np.float64, copy=False))
+        erec = EDGE_RECORD.unpack(self.arrays.edge_rec.to_numpy()[:count].astype(
+            np.float64, copy=False))
+        n, out = self.prob.n, []
+        for slot in range(count):
+            tick = int(self.schedule.ticks[j0 + slot])
+            t = tick * self.prob.time.dt
+            out.append(Frame(
+                step=tick, time=t,
+                **{k: v[slot] for k, v in rec.items() if k != "xhat"},
+                xhat=rec["xhat"][slot].reshape(n, 3, 2),
+                edge_dist=erec["edge_dist"][slot, :, 0], edge_varpi=erec["edge_varpi"][slot, :, 0],
+                rho_gen=float(performance(t, self.prob.generator.performance, 1.0)),
+            ))
+        return out
+
+    def _record(self, j: int) -> list[Frame]:
+        """Record sample j (the current state) into slot 0 and decode it."""
+        self.k.record(0, float(self.schedule.times[j]), int(self.schedule.first_step[j]),
+                      self.args)
+        self.sync()
+        status = self._status()
+        if status[STATUS.flags]:
+            raise SimulationError(self._failure(status))
+        return self._frames(j, 1)
+
+    def _batches(self, j: int) -> Iterator[tuple[int, int]]:
+        """(first interval, count) of each launch from sample j: at most `batch` intervals,
+        and a batch ends at every sample where the run may checkpoint (`state` must then
+        be that sample's state)."""
+        marks = self.prob.time.checkpoint_marks(self.prob.record.checkpoint_every)
+        last = len(self.schedule.counts)
+        while j < last:
+            end = min(last, j + self.batch)
+            for e in range(j + 1, end):
+                if marks[e] > marks[e - 1]:
+                    end = e
+                    break
+            yield j, end - j
+            j = end
 
     # ------------------------------------------------------------------ the run
 
     def frames(self) -> Iterator[Frame]:
-        """Yield a frame at every sample step; raise `SimulationError` on a guard."""
+        """Yield a frame at every sample; raise `SimulationError` on a guard."""
         self.warm_up()
-        stats = self.stats
-        samples = self.prob.time.sample_steps
-        k = self.start_step
-        samples = samples[samples > k] if k > 0 else samples
-        for idx, target in enumerate(samples):
-            if target > k:
-                t0 = time.perf_counter()
-                self.advance(k, int(target - k))
-                status = self._status()
-                stats.step_s += time.perf_counter() - t0
-                if status[STATUS.flags]:
-                    stats.steps += int(status[STATUS.step]) - k
-                    raise SimulationError(self._failure(status))
-                stats.steps += int(target - k)
-                k = int(target)
+        stats, sch = self.stats, self.schedule
+        t0 = time.perf_counter()
+        self.prime()
+        status = self._status()
+        stats.step_s += time.perf_counter() - t0
+        if status[STATUS.flags]:
+            raise SimulationError(self._failure(status))
+        if self.start_sample == 0:
             t0 = time.perf_counter()
-            self.k.record(k, self.args)
-            self.sync()
+            frames = self._record(0)
+            stats.record_s += time.perf_counter() - t0
+            stats.frames += 1
+            yield frames[0]
+        first = sch.first_step
+        for j0, count in self._batches(self.start_sample):
+            t0 = time.perf_counter()
+            self.advance(j0, count)
             status = self._status()
+            stats.step_s += time.perf_counter() - t0
+            done = int(status[STATUS.samples]) if self.stats.mode == "serial" else count
+            t0 = time.perf_counter()
+            if status[STATUS.flags]:
+                failed_at = int(status[STATUS.step])
+                stats.steps += max(0, failed_at - int(first[j0]))
+                frames = self._frames(j0 + 1, done) if done else []
+            elif self.stats.mode == "serial":
+                stats.steps += int(first[j0 + count] - first[j0])
+                frames = self._frames(j0 + 1, count)
+            else:
+                stats.steps += int(first[j0 + count] - first[j0])
+                frames = self._record(j0 + count)
+            self.state_sample = j0 + count
+            stats.record_s += time.perf_counter() - t0
+            for frame in frames:
+                stats.frames += 1
+                yield frame
             if status[STATUS.flags]:
                 raise SimulationError(self._failure(status))
-            frame = self._frame(k)
-            stats.record_s += time.perf_counter() - t0
-            stats.frames = idx + 1
-            yield frame
 
     def state(self) -> dict[str, np.ndarray]:
         """The current state (buffer 0) as float64 [n, 2] arrays, named as `STATE_NAMES`:
         everything a step reads that changes (the rest is the `Problem`; the disturbance
-        is a function of time and no random numbers are drawn during a run)."""
+        is a function of time and no random numbers are drawn during a run). It is the
+        state of the last frame yielded (batches end where a run may checkpoint)."""
         return {name: getattr(self.arrays, name).to_numpy()[0].astype(np.float64)
                 for name in L.STATE_NAMES}

@@ -9,10 +9,14 @@ split:
 - static (fixed for the run): edge endpoints and `(Δ², h̲, h̄, k, h̄/h̲)`, the CSR
   incidence, θ, θ̂, ϱ_i0, velocity weights, disturbance phases, and the scalar parameters
   ``reals``/``ints`` (`engine.executors.taichi.params.REAL` / `INT`);
+- the step schedule (`engine.executors.schedule.StepSchedule`): per sample interval its
+  start time, step, step count and first global step;
 - state, each ``[3, n]`` of 2-vectors: buffer 0 is the state y at the current step,
   buffer 1 the RK4 stage input, buffer 2 the RK4 accumulator k1 + 2k2 + 2k3;
-- scratch and outputs: the per-edge force of the current stage, the record columns of the
-  last sample (`AGENT_RECORD`, `EDGE_RECORD`), and ``status``, the in-kernel guard.
+- scratch and outputs: the per-edge force of the current stage, the cascade's generator
+  outputs of the current step (φ(t), ς(t) and RK4's mean slope, which Module II
+  interpolates), the record columns of the last ``B`` samples (`AGENT_RECORD`,
+  `EDGE_RECORD`), and ``status``, the in-kernel guard.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ import numpy as np
 
 from ...frames import STATE_NAMES
 from ...problem import Problem
+from ..schedule import StepSchedule
 from .params import (
     AGENT_RECORD,
     DISTURBANCE,
@@ -54,6 +59,11 @@ class EngineArrays:
     cpsi: object  #: [n] 2-vector (cos ψ_i, sin ψ_i)
     reals: object  #: [REAL.size] real scalars
     ints: object  #: [INT.size] i32 scalars
+    # the step schedule, S sample intervals
+    sched_t: object  #: [S + 1] real, sample times (s)
+    sched_h: object  #: [S] real, the step in each interval (s)
+    sched_m: object  #: [S] i32, steps in each interval
+    sched_k: object  #: [S + 1] i32, global index of each interval's first step
     # state [3, n] of 2-vectors
     phi: object  #: φ (m)
     q: object  #: q (rad)
@@ -63,8 +73,9 @@ class EngineArrays:
     xh3: object  #: x̂_3 (rad/s²)
     # scratch / outputs
     force: object  #: [l] 2-vector k p ξ (φ_i − φ_j) of the current stage
-    edge_rec: object  #: [l, EDGE_RECORD.size] real, the last recorded sample
-    agent_rec: object  #: [n, AGENT_RECORD.size] real, the last recorded sample
+    gen: object  #: [3, n] 2-vectors: φ(t0), ς(t0), the RK4 mean slope (φ(t1) − φ(t0))/h
+    edge_rec: object  #: [B, l, EDGE_RECORD.size] real, the last B recorded samples
+    agent_rec: object  #: [B, n, AGENT_RECORD.size] real, the last B recorded samples
     status: object  #: [STATUS.size] i32 guard (flags, step, edge, joint, agent, stage)
 
     def pack(self) -> object:
@@ -85,8 +96,9 @@ def argpack_type() -> object:
 _ARGPACK = None
 
 
-def _shapes(n: int, l: int) -> dict[str, tuple[str, tuple[int, ...], int]]:
-    """Per array: (element kind "real" or "i32", shape, components per element)."""
+def _shapes(n: int, l: int, s: int = 1, b: int = 1) -> dict[str, tuple[str, tuple[int, ...], int]]:
+    """Per array: (element kind "real" or "i32", shape, components per element), for n agents,
+    l edges, s sample intervals and a record batch of b samples."""
     return {
         "ends": ("i32", (l,), 2), "epar": ("real", (l,), 5),
         "offs": ("i32", (n + 1,), 1), "inc_e": ("i32", (2 * l,), 1),
@@ -94,17 +106,21 @@ def _shapes(n: int, l: int) -> dict[str, tuple[str, tuple[int, ...], int]]:
         "theta_hat": ("real", (n,), 5), "rho0": ("real", (n,), 2), "vw": ("real", (n,), 1),
         "cpsi": ("real", (n,), 2), "reals": ("real", (REAL.size,), 1),
         "ints": ("i32", (INT.size,), 1),
+        "sched_t": ("real", (s + 1,), 1), "sched_h": ("real", (s,), 1),
+        "sched_m": ("i32", (s,), 1), "sched_k": ("i32", (s + 1,), 1),
         **{name: ("real", (3, n), 2) for name in STATE_NAMES},
-        "force": ("real", (l,), 2), "edge_rec": ("real", (l, EDGE_RECORD.size), 1),
-        "agent_rec": ("real", (n, AGENT_RECORD.size), 1), "status": ("i32", (STATUS.size,), 1),
+        "force": ("real", (l,), 2), "gen": ("real", (3, n), 2),
+        "edge_rec": ("real", (b, l, EDGE_RECORD.size), 1),
+        "agent_rec": ("real", (b, n, AGENT_RECORD.size), 1),
+        "status": ("i32", (STATUS.size,), 1),
     }
 
 
-def nbytes(n: int, l: int, precision: str = "f64") -> int:
-    """Bytes of every ndarray `allocate` creates for n agents and l edges."""
+def nbytes(n: int, l: int, precision: str = "f64", s: int = 1, b: int = 1) -> int:
+    """Bytes of every ndarray `allocate` creates (arguments as `_shapes`)."""
     r = 8 if precision == "f64" else 4
     return sum(int(np.prod(shape)) * comp * (r if kind == "real" else 4)
-               for kind, shape, comp in _shapes(n, l).values())
+               for kind, shape, comp in _shapes(n, l, s, b).values())
 
 
 def traffic_per_step(n: int, l: int, precision: str = "f64") -> int:
@@ -127,7 +143,8 @@ def scalar_params(prob: Problem) -> tuple[np.ndarray, np.ndarray]:
     g, ctl = prob.generator.performance, prob.controller
     t, d, obs = ctl.performance, prob.arms.disturbance, prob.observer
     real = REAL.pack({
-        "dt": prob.time.dt,
+        "newton_tol": 4.0 * float(np.finfo(np.float64 if prob.run.precision == "f64"
+                                           else np.float32).eps),
         "g_rho_inf": g.rho_inf, "g_decay": g.decay, "g_t_f": g.t_f, "g_kappa": g.kappa,
         "t_rho_inf": t.rho_inf, "t_decay": t.decay, "t_t_f": t.t_f, "t_kappa": t.kappa,
         "k": ctl.k, "lam": ctl.lam,
@@ -144,8 +161,9 @@ def scalar_params(prob: Problem) -> tuple[np.ndarray, np.ndarray]:
     return real, ints
 
 
-def allocate(prob: Problem, precision: str) -> EngineArrays:
-    """Create and fill every ndarray of ``prob`` (Taichi must be initialised)."""
+def allocate(prob: Problem, precision: str, schedule: StepSchedule, batch: int) -> EngineArrays:
+    """Create and fill every ndarray of ``prob`` stepping by ``schedule`` and recording
+    ``batch`` samples per transfer (Taichi must be initialised)."""
     import taichi as ti
 
     real_t = ti.f64 if precision == "f64" else ti.f32
@@ -162,11 +180,13 @@ def allocate(prob: Problem, precision: str) -> EngineArrays:
         "cpsi": np.stack([np.cos(prob.arms.disturbance.psi),
                           np.sin(prob.arms.disturbance.psi)], 1),
         "reals": real, "ints": ints, "status": status_init(),
+        "sched_t": schedule.times, "sched_h": schedule.h, "sched_m": schedule.counts,
+        "sched_k": schedule.first_step,
     }
     state0 = dict(zip(STATE_NAMES, (x0.phi, x0.q, x0.dq, x0.xhat[:, 0], x0.xhat[:, 1],
                                     x0.xhat[:, 2]), strict=True))
     arrays = {}
-    for name, (kind, shape, comp) in _shapes(n, l).items():
+    for name, (kind, shape, comp) in _shapes(n, l, len(schedule.counts), batch).items():
         dtype = ti.i32 if kind == "i32" else real_t
         elem = dtype if comp == 1 else ti.types.vector(comp, dtype)
         a = ti.ndarray(elem, shape=shape)

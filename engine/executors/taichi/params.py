@@ -57,9 +57,9 @@ def codes(*names: str) -> SimpleNamespace:
     return ns
 
 
-#: Real scalars of a run (`par`): the step, both funnels, gains, gravity, v0, disturbance.
+#: Real scalars of a run (`par`): the solver tolerance, both funnels, gains, gravity, v0, disturbance.
 REAL = Table(
-    "dt",
+    "newton_tol",  # relative tolerance of the cascade's per-joint funnel solve
     "g_rho_inf", "g_decay", "g_t_f", "g_kappa",  # generator funnel ϱ_ij
     "t_rho_inf", "t_decay", "t_t_f", "t_kappa",  # tracking funnel ϱ_i (without ϱ_i0)
     "k", "lam",  # tracking gain k and surface gain λ
@@ -90,13 +90,13 @@ AGENT_RECORD = Table(("phi", 2), ("sigma", 2), ("q", 2), ("dq", 2), ("xhat", 6),
 EDGE_RECORD = Table("edge_dist", "edge_varpi")
 
 #: Slots of the in-kernel guard `status` (int32), its flags, and "no culprit yet".
-STATUS = Table("flags", "step", "edge", "joint", "agent", "stage")
+STATUS = Table("flags", "step", "edge", "joint", "agent", "stage", "samples")
 FLAG = SimpleNamespace(generator=1, tracking=2, nonfinite=4)
 NO_CULPRIT = 2**31 - 1
 
 
 def status_init() -> np.ndarray:
-    """Initial `status`: no flag, step −1, stage −1, no culprit."""
+    """Initial `status`: no flag, step −1, stage −1, no culprit, no sample recorded."""
     values = {name: NO_CULPRIT for name in STATUS.names}
-    values.update(flags=0, step=-1, stage=-1)
+    values.update(flags=0, step=-1, stage=-1, samples=0)
     return STATUS.pack(values, dtype=np.int32)

@@ -1,36 +1,79 @@
-"""The engine's kernels: one RK4 step, many serialized steps, a recorded sample, and the
-right-hand side at one instant.
+"""The engine's kernels: a step of either integrator, whole sample intervals with their
+records, a record, the cascade's priming evaluation, and the right-hand side at one instant.
 
-`rk4_step` is one classical RK4 step of the whole closed loop, its four stages unrolled
-statically. Each stage is an edge loop (forces) followed by an agent loop (gather,
-controller, plant, observer, RK4 update).
-- Called at kernel top level (`step_parallel`), its loops run in parallel.
-- Called inside a serialized loop (`steps_serial`), the same code runs many steps in one
-  launch, which is what small n needs (docs/engine.md: launches dominate below ~10³
-  agents).
-Both execute the same arithmetic in the same order, so they give the same bits.
+Two integrators share the kernels (a compile-time ``kind``):
+- `RK4`: one classical RK4 step of the whole closed loop, its four stages unrolled
+  statically; each stage is an edge loop (forces) followed by an agent loop (gather,
+  controller, plant, observer, RK4 update).
+- `CASCADE` (docs/model.md §7.2): Module I by RK4 on its own (an agent loop that reuses
+  the step's first slope, three edge + agent loops), then one edge loop at the new φ that
+  gives ς(t1) and, in the same agent loop, Module II's whole ARS(2,2,2) step in registers
+  (`cascade.module2_step`). ς(t1) is the next step's first slope (first same as last).
 
-Guards: every stage checks both funnels at its input, and stage 0 also checks that the
-state is finite, by integer atomics into ``status`` (flags, smallest culprit id, step and
-stage). Once a flag is set, the later stages are skipped, so a crossing inside a step is
-reported at that stage instead of turning into NaNs. The state is then not advanced,
-except for the agents already updated when the last stage itself fails.
+Called at kernel top level (`step_parallel`), a step's loops run in parallel. Called inside
+a serialized loop (`advance_serial`), the same code runs many steps in one launch, which is
+what small n needs (docs/engine.md: launches dominate below ~10³ agents), and records each
+sample into its own slot, so that a batch of samples costs one transfer. Steps follow the
+schedule in the argpack (`engine.executors.schedule`): interval j has ``sched_m[j]`` steps
+of ``sched_h[j]`` from ``sched_t[j]``, and its last step ends exactly on ``sched_t[j + 1]``.
+
+Guards: every loop checks the funnels of its input, by integer atomics into ``status``
+(flags, smallest culprit id, global step and stage). Once a flag is set, the later loops
+are skipped, so a crossing is reported where it happens instead of turning into NaNs.
+The state is then not advanced, except for what a loop that has already run updated.
 
 Every kernel takes the arrays as one argpack ``A`` (`layout.EngineArrays.pack`).
 """
 
 import taichi as ti
 
-from .blocks import DERIVATIVE, RECORD, agent_stage, edge_stage, time_scalars
+from .blocks import (
+    DERIVATIVE,
+    RECORD,
+    agent_stage,
+    edge_stage,
+    gather_sigma,
+    rk_update,
+    time_scalars,
+)
+from .cascade import TABLEAUS, module2_step
 from .layout import argpack_type
-from .params import INT, REAL, STATUS
+from .params import INT, STATUS
 
 Arrays = argpack_type()
 
+#: Integrator kinds (compile-time): RK4, or the cascade with Module II by a `TABLEAUS` scheme.
+KINDS = ("rk4", "ars222", "ars443")
+RK4 = 0
+_TABLEAU_OF = (None, *(TABLEAUS[name] for name in KINDS[1:]))
+
+
+def kind_of(integrator: str, imex: str) -> int:
+    """The kernels' ``kind`` of ``run.integrator`` and ``run.imex``."""
+    return 0 if integrator == "rk4" else KINDS.index(imex)
+
 
 @ti.func
-def _stage(stage: ti.template(), t, A: ti.template()):
-    """One evaluation of the closed loop at time t: edge loop, then agent loop.
+def _mark(k, stage: ti.template(), A: ti.template()):
+    """Record step k and ``stage`` in ``status`` if a flag is set and none was recorded."""
+    if A.status[STATUS.flags] != 0 and A.status[STATUS.step] < 0:
+        A.status[STATUS.step] = k
+        A.status[STATUS.stage] = stage
+
+
+@ti.func
+def _edges(b, ts, A: ti.template(), go, record: ti.template(), slot):
+    """Edge loop on buffer b: the forces (and the edge records), if ``go``."""
+    gradient = A.ints[INT.gradient]
+    inv_rho_g = 1.0 / ts[0]
+    for e in range(A.ends.shape[0]):
+        if go:
+            edge_stage(e, b, A, inv_rho_g, gradient, record, slot)
+
+
+@ti.func
+def _stage(stage: ti.template(), t, A: ti.template(), dt, slot):
+    """One evaluation of the whole closed loop at time t: edge loop, then agent loop.
 
     A loop runs only if no flag was set before it. For stage 0 that is before the step,
     so both its loops run and every culprit of the step's start state is recorded; an
@@ -39,64 +82,144 @@ def _stage(stage: ti.template(), t, A: ti.template()):
     culprits are the same for any thread count.
     """
     ts = time_scalars(t, A)
-    gradient = A.ints[INT.gradient]
-    inv_rho_g = 1.0 / ts[0]
     b = 0 if ti.static(stage == 0 or stage < 0) else 1
     edges_go = A.status[STATUS.flags] == 0 or ti.static(stage < 0)
-    for e in range(A.ends.shape[0]):
-        if edges_go:
-            edge_stage(e, b, A, inv_rho_g, gradient, stage == RECORD)
+    _edges(b, ts, A, edges_go, stage == RECORD, slot)
     agents_go = A.status[STATUS.flags] == 0 or ti.static(stage < 0)
     if ti.static(stage == 0):
         agents_go = edges_go
     for i in range(A.vw.shape[0]):
         if agents_go:
-            agent_stage(i, stage, ts, A)
+            agent_stage(i, stage, ts, A, dt, slot)
 
 
 @ti.func
-def rk4_step(k, A: ti.template()):
-    """One RK4 step from t = k dt; stages at t, t + dt/2, t + dt/2, t + dt."""
-    dt = A.reals[REAL.dt]
-    t = k * dt
+def rk4_step(t0, h, t1, k, A: ti.template()):
+    """One RK4 step of the whole loop from t0 to t1 = t0 + h; stages at t0, t0 + h/2 (twice), t1."""
     for stage in ti.static(range(4)):
-        ts_t = t
+        ts_t = t0
         if ti.static(stage == 1 or stage == 2):
-            ts_t = t + 0.5 * dt
+            ts_t = t0 + 0.5 * h
         elif ti.static(stage == 3):
-            ts_t = t + dt
-        _stage(stage, ts_t, A)
-        if A.status[STATUS.flags] != 0 and A.status[STATUS.step] < 0:
-            A.status[STATUS.step] = k
-            A.status[STATUS.stage] = stage
+            ts_t = t1
+        _stage(stage, ts_t, A, h, 0)
+        _mark(k, stage, A)
+
+
+@ti.func
+def _generator_stage(stage: ti.template(), t, h, A: ti.template()):
+    """RK4 stage 1..3 of Module I alone at time t: edge loop on buffer 1, agent loop."""
+    ts = time_scalars(t, A)
+    _edges(1, ts, A, A.status[STATUS.flags] == 0, False, 0)
+    go = A.status[STATUS.flags] == 0
+    for i in range(A.vw.shape[0]):
+        if go:
+            sigma = gather_sigma(i, A, ts)
+            if ti.static(stage == 3):  # φ(t1) = φ(t0) + h · mean slope, the slope kept
+                slope = (A.phi[2, i] + sigma) * (1.0 / 6.0)
+                A.gen[2, i] = slope
+                A.phi[0, i] = A.phi[0, i] + h * slope
+            else:
+                rk_update(A.phi, i, sigma, stage, h)
+
+
+@ti.func
+def cascade_step(tab: ti.template(), t0, h, t1, k, A: ti.template()):
+    """One cascade step from t0 to t1 = t0 + h, Module II by tableau ``tab`` (loops marked
+    as stages 1..4)."""
+    ts1 = time_scalars(t1, A)
+    ts = [ts1] * tab.stages  # per stage of Module II: the time scalars at t0 + c h
+    for m in ti.static(range(tab.stages - 1)):
+        ts[m] = time_scalars(t0 + tab.c[m] * h, A)
+    go = A.status[STATUS.flags] == 0
+    for i in range(A.vw.shape[0]):  # stage 0: the first slope is ς(t0), kept from the last step
+        if go:
+            A.gen[0, i] = A.phi[0, i]
+            rk_update(A.phi, i, A.gen[1, i], 0, h)
+    for stage in ti.static(range(1, 4)):
+        if ti.static(stage == 3):
+            _generator_stage(stage, t1, h, A)
+        else:
+            _generator_stage(stage, t0 + 0.5 * h, h, A)
+        _mark(k, stage, A)
+    _edges(0, ts1, A, A.status[STATUS.flags] == 0, False, 0)
+    go = A.status[STATUS.flags] == 0
+    for i in range(A.vw.shape[0]):  # ς(t1), then Module II's step from t0 to t1
+        if go:
+            sg1 = gather_sigma(i, A, ts1)
+            module2_step(i, A, tab, ts, h, A.gen[0, i], A.gen[1, i], A.gen[2, i],
+                         A.phi[0, i], sg1)
+            A.gen[1, i] = sg1
+    _mark(k, 4, A)
+
+
+@ti.func
+def _step(kind: ti.template(), t0, h, t1, k, A: ti.template()):
+    if ti.static(kind == RK4):
+        rk4_step(t0, h, t1, k, A)
+    else:
+        cascade_step(_TABLEAU_OF[kind], t0, h, t1, k, A)
+
+
+@ti.func
+def _record(slot, t, k, A: ti.template()):
+    """Evaluate the closed loop at the current state and time t into record slot ``slot``."""
+    _stage(RECORD, t, A, 0.0, slot)
+    _mark(k, 0, A)
 
 
 @ti.kernel
-def step_parallel(k: ti.i32, A: Arrays):
-    """One RK4 step from step k, every loop parallel over edges or agents."""
-    rk4_step(k, A)
+def step_parallel(kind: ti.template(), t0: float, h: float, t1: float, k: ti.i32, A: Arrays):
+    """One step (global index k) from t0 to t1 = t0 + h, every loop parallel."""
+    _step(kind, t0, h, t1, k, A)
 
 
 @ti.kernel
-def steps_serial(k0: ti.i32, count: ti.i32, A: Arrays):
-    """``count`` RK4 steps from step k0 in one launch on one thread; stops at a guard."""
+def advance_serial(kind: ti.template(), j0: ti.i32, count: ti.i32, A: Arrays):
+    """Sample intervals j0 .. j0 + count − 1 of the schedule in one launch on one thread,
+    each followed by its record into slot j − j0; stops at a guard. ``status.samples``
+    counts the records written."""
     ti.loop_config(serialize=True)
-    for s in range(count):
+    for jj in range(count):
         if A.status[STATUS.flags] == 0:
-            rk4_step(k0 + s, A)
+            j = j0 + jj
+            t_a = A.sched_t[j]
+            t_b = A.sched_t[j + 1]
+            h = A.sched_h[j]
+            m = A.sched_m[j]
+            k0 = A.sched_k[j]
+            for s in range(m):
+                if A.status[STATUS.flags] == 0:
+                    t1 = t_a + (s + 1) * h
+                    if s == m - 1:
+                        t1 = t_b
+                    _step(kind, t_a + s * h, h, t1, k0 + s, A)
+            if A.status[STATUS.flags] == 0:
+                _record(jj, t_b, A.sched_k[j + 1], A)
+                if A.status[STATUS.flags] == 0:
+                    A.status[STATUS.samples] = jj + 1
 
 
 @ti.kernel
-def record(k: ti.i32, A: Arrays):
-    """Evaluate the closed loop at the state of step k into the record arrays, with guards."""
-    _stage(RECORD, k * A.reals[REAL.dt], A)
-    if A.status[STATUS.flags] != 0 and A.status[STATUS.step] < 0:
-        A.status[STATUS.step] = k
-        A.status[STATUS.stage] = 0
+def record(slot: ti.i32, t: float, k: ti.i32, A: Arrays):
+    """Evaluate the closed loop at the current state (time t, before global step k) into
+    record slot ``slot``, with guards."""
+    _record(slot, t, k, A)
+
+
+@ti.kernel
+def prime(t: float, k: ti.i32, A: Arrays):
+    """The cascade's first slope: ς(t) of the current φ into ``gen[1]``, with the generator
+    funnel's guard (run once at the start of a run or a resume, before global step k)."""
+    ts = time_scalars(t, A)
+    _edges(0, ts, A, True, False, 0)
+    for i in range(A.vw.shape[0]):
+        A.gen[1, i] = gather_sigma(i, A, ts)
+    _mark(k, 0, A)
 
 
 @ti.kernel
 def evaluate(t: float, A: Arrays):
     """f(t, y) of the state in buffer 0 into buffer 2 of every state array (with guards):
     the engine's right-hand side at one instant, for tests against `engine.model`."""
-    _stage(DERIVATIVE, t, A)
+    _stage(DERIVATIVE, t, A, 0.0, 0)

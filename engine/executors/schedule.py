@@ -1,0 +1,133 @@
+"""The engine's step sequence, fixed before the run from the known stiffness (docs/model.md §7.3).
+
+Both funnels are prescribed functions of time, so the closed loop's fastest linear rates are
+known functions of time too:
+- tracking, ``k / ϱ_min(t)²`` with ϱ_min(t) the narrowest tracking funnel over all joints;
+- generator, the Gershgorin bound of `engine.model.stiffness` at ϱ_ij(t) instead of ϱ_∞
+  (it scales as 1/ϱ_ij(t)²; the gradient law's bound is constant);
+- observer, the largest root of s³ + α1 s² + α2 s + α3 (constant).
+
+A step policy turns them into a step h_j per sample interval [t_j, t_{j+1}]: ``m_j`` equal
+steps, the smallest number whose step lies inside ``run.step_safety`` × the stability bound
+of the integrator's explicit parts at both ends of the interval (the rates grow
+monotonically as the funnels shrink, so the ends bound the interval), and within
+``run.dt_max``. The integrators' explicit parts are:
+- ``rk4``: everything, RK4 (|λ h| ≤ 2.785 on the negative real axis);
+- ``cascade``: Module I by RK4 (the generator's rate) and the non-stiff part of Module II by
+  the explicit tableau of ARS(2,2,2) (|λ h| ≤ 2, the observer's rate); the tracking funnel's
+  term is implicit and sets no bound.
+
+``step_policy = "fixed"`` takes ``run.dt`` in every interval instead. Either way the
+sequence is a function of the scenario alone: a run gives the same bits for any thread
+count, and a resumed run rebuilds the same steps for the intervals after its checkpoint.
+Every interval ends exactly on its sample time.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..model.performance import performance
+from ..model.stiffness import RK4_REAL_STABILITY
+from ..problem import Problem
+
+#: The explicit tableau of ARS(2,2,2) has R(z) = 1 + z + z²/2: stable for |λ h| ≤ 2.
+ERK2_REAL_STABILITY = 2.0
+#: Fraction of each integrator's step at which a stage is evaluated (for failure times):
+#: RK4's four stages; the cascade's five loops (RK4 stages of Module I, then the evaluation
+#: at t + h that also steps Module II).
+STAGE_FRACTIONS = {"rk4": (0.0, 0.5, 0.5, 1.0), "cascade": (0.0, 0.5, 0.5, 1.0, 1.0)}
+
+
+@dataclass(frozen=True)
+class Rates:
+    """The three known rates (1/s) at one instant."""
+
+    tracking: float
+    generator: float
+    observer: float
+
+
+def rates_at(prob: Problem, t: float) -> Rates:
+    """The closed loop's fastest linear rates at time t (s)."""
+    stiff, ctl, gen = prob.stiffness, prob.controller, prob.generator.performance
+    rho_min = float(performance(t, ctl.performance, float(np.min(ctl.rho0))))
+    tracking = ctl.k / rho_min**2
+    generator = stiff.generator
+    if not prob.generator.gradient:
+        generator *= (gen.rho_inf / float(performance(t, gen, 1.0))) ** 2
+    return Rates(tracking, generator, stiff.observer)
+
+
+def stability_bound(prob: Problem, t: float, integrator: str) -> float:
+    """The largest stable step (s) of ``integrator``'s explicit parts at time t."""
+    r = rates_at(prob, t)
+    if integrator == "rk4":
+        return RK4_REAL_STABILITY / max(r.tracking, r.generator, r.observer)
+    return min(RK4_REAL_STABILITY / r.generator, ERK2_REAL_STABILITY / r.observer)
+
+
+@dataclass(frozen=True)
+class StepSchedule:
+    """The steps of one run: ``counts[j]`` steps of ``h[j]`` from ``times[j]`` to ``times[j+1]``.
+
+    S sample intervals; ``times`` and ``ticks`` [S + 1] are the sample grid (s, and steps of
+    `TimeGrid.dt`), ``counts`` [S] int64 and ``h`` [S] (s).
+    """
+
+    integrator: str
+    times: np.ndarray
+    ticks: np.ndarray
+    counts: np.ndarray
+    h: np.ndarray
+
+    @property
+    def first_step(self) -> np.ndarray:
+        """[S + 1] the global index of each interval's first step (the last: the total)."""
+        return np.concatenate([[0], np.cumsum(self.counts)])
+
+    @property
+    def total_steps(self) -> int:
+        """Steps over the whole horizon."""
+        return int(self.counts.sum())
+
+    def interval_of_tick(self, tick: int) -> int:
+        """Index j of the sample whose tick is ``tick`` (a sample of the grid)."""
+        j = int(np.searchsorted(self.ticks, tick))
+        if j >= len(self.ticks) or self.ticks[j] != tick:
+            raise ValueError(f"tick {tick} is not on the sample grid")
+        return j
+
+    def time_of(self, step: int, stage: int) -> float:
+        """The time (s) at which stage ``stage`` of global step ``step`` is evaluated."""
+        j = int(np.searchsorted(self.first_step, step, side="right")) - 1
+        j = min(max(j, 0), len(self.counts) - 1)
+        c = STAGE_FRACTIONS[self.integrator][max(0, stage)]
+        return float(self.times[j] + (step - self.first_step[j] + c) * self.h[j])
+
+    def describe(self) -> str:
+        """One line: steps, and the smallest and largest step."""
+        if len(self.h) == 0:
+            return "no steps"
+        return (f"{self.total_steps} steps, h from {self.h.min():.3g} to {self.h.max():.3g} s "
+                f"({self.integrator})")
+
+
+def build_schedule(prob: Problem) -> StepSchedule:
+    """The step sequence of ``prob`` under its ``run.integrator`` and ``run.step_policy``."""
+    run, grid = prob.run, prob.time
+    ticks = grid.sample_steps
+    times = ticks * grid.dt
+    span = np.diff(times)
+    if run.step_policy == "fixed":
+        counts = np.diff(ticks).astype(np.int64)
+    else:
+        bound = np.array([stability_bound(prob, float(t), run.integrator) for t in times])
+        h_allowed = np.minimum(run.step_safety * np.minimum(bound[:-1], bound[1:]), run.dt_max)
+        counts = np.array([max(1, math.ceil(s / a - 1e-9)) for s, a in zip(span, h_allowed,
+                                                                          strict=True)],
+                          dtype=np.int64)
+    return StepSchedule(run.integrator, times, ticks, counts, span / np.maximum(counts, 1))

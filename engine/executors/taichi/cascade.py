@@ -1,0 +1,266 @@
+"""@ti.func blocks of the cascade integrator's Module II (docs/model.md §7.2).
+
+Module II is n independent 10-state systems (q, q̇, x̂ per joint pair) driven by the
+generator through φ_i(t) and ς_i(t). It is integrated by an L-stable, globally stiffly
+accurate IMEX Runge–Kutta scheme of Ascher, Ruuth & Spiteri (1997), ARS(4,4,3) (order 3)
+or ARS(2,2,2) (order 2), with one term implicit: the tracking funnel's g(s) = −(k/ϱ) r(Λ) ξ(Λ), Λ = s/ϱ. It enters x̂̇_2 with
+unit gain and q̈ through M⁻¹M̂, and ∂s/∂x̂_2 = 1, so each implicit stage is one monotone
+scalar equation per joint (`funnel_solve`) whose root lies inside (−ϱ, ϱ) for any step:
+the discrete scheme keeps the funnel, as the continuous system does. Everything else
+(plant, observer) is explicit.
+
+A step reads the agent's state once and writes it once; its stages stay in registers.
+φ and ς at the inner stage times come from the cubic Hermite interpolant of the
+generator's step (`hermite`), whose ends are Module I's own values.
+
+As in `blocks`, ``A`` is the argpack of `layout.EngineArrays` and names come from `params`.
+"""
+
+import math
+from dataclasses import dataclass
+
+import taichi as ti
+
+from .blocks import sig_pow
+from .params import FLAG, REAL, STATUS
+
+
+
+@dataclass(frozen=True)
+class Tableau:
+    """A globally stiffly accurate IMEX Runge–Kutta pair (the new state is the last stage).
+
+    ``a_e``, ``a_i`` [stages][stages] (explicit strictly lower, implicit lower with the
+    SDIRK diagonal; row 0 and column 0 of ``a_i`` are zero), ``c`` [stages] (c_last = 1).
+    """
+
+    name: str
+    order: int
+    c: tuple[float, ...]
+    a_e: tuple[tuple[float, ...], ...]
+    a_i: tuple[tuple[float, ...], ...]
+
+    @property
+    def stages(self) -> int:
+        return len(self.c)
+
+
+_G2 = 1.0 - 1.0 / math.sqrt(2.0)
+_D2 = 1.0 - 1.0 / (2.0 * _G2)
+#: ARS(2,2,2): second order, γ = 1 − 1/√2, δ = 1 − 1/(2γ) (Ascher, Ruuth & Spiteri 1997, §2.6).
+ARS222 = Tableau("ars222", 2, (0.0, _G2, 1.0),
+                 ((0.0, 0.0, 0.0), (_G2, 0.0, 0.0), (_D2, 1.0 - _D2, 0.0)),
+                 ((0.0, 0.0, 0.0), (0.0, _G2, 0.0), (0.0, 1.0 - _G2, _G2)))
+#: ARS(4,4,3): third order, γ = 1/2 (Ascher, Ruuth & Spiteri 1997, §2.8).
+ARS443 = Tableau(
+    "ars443", 3, (0.0, 0.5, 2.0 / 3.0, 0.5, 1.0),
+    ((0.0, 0.0, 0.0, 0.0, 0.0), (0.5, 0.0, 0.0, 0.0, 0.0),
+     (11.0 / 18.0, 1.0 / 18.0, 0.0, 0.0, 0.0), (5.0 / 6.0, -5.0 / 6.0, 0.5, 0.0, 0.0),
+     (0.25, 1.75, 0.75, -1.75, 0.0)),
+    ((0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.5, 0.0, 0.0, 0.0),
+     (0.0, 1.0 / 6.0, 0.5, 0.0, 0.0), (0.0, -0.5, 0.5, 0.5, 0.0),
+     (0.0, 1.5, -1.5, 0.5, 0.5)))
+TABLEAUS = {t.name: t for t in (ARS222, ARS443)}
+#: Newton iterations of `funnel_solve` at most (it converges in 2–5 from its start).
+NEWTON_MAX = 60
+
+
+@ti.func
+def atanh(x):
+    """artanh x = ½ ln((1 + x)/(1 − x)) for |x| < 1."""
+    return 0.5 * ti.log((1.0 + x) / (1.0 - x))
+
+
+@ti.func
+def funnel_residual(x, beta, a):
+    """F(x) = x + β artanh(x)/(1 − x²) − a, increasing and convex on [0, 1)."""
+    return x + beta * atanh(x) / (1.0 - x * x) - a
+
+
+@ti.func
+def funnel_solve(lam_star, beta, tol):
+    """The Λ in (−1, 1) with Λ + β artanh(Λ)/(1 − Λ²) = Λ*, β = γ h k/ϱ² ≥ 0.
+
+    This is s = s* + γh g(s) divided by ϱ. The left side is odd and increasing from −∞ to
+    ∞ on (−1, 1), so the root is unique, has the sign of Λ* and |Λ| < min(|Λ*|, 1): the
+    solve never leaves the funnel, whatever Λ* (the explicit predictor may lie outside).
+    For a = |Λ*| the start x0 = a/(1 + β) lies at or right of the root (artanh(x)/(1 − x²)
+    ≥ x); when x0 ≥ 1, bisection of [0, 1) finds a point right of it. Newton from the right
+    of the root of an increasing convex function decreases monotonically to it, so every
+    iterate stays in [root, x0] ⊂ [0, 1). Stops when a step falls below ``tol`` × x.
+    """
+    a = ti.abs(lam_star)
+    x = a / (1.0 + beta)
+    if not (x < 1.0):  # the predictor is far outside: bracket from the right first
+        lo = 0.0
+        hi = 1.0
+        x = 0.5
+        for _ in range(NEWTON_MAX):
+            if funnel_residual(x, beta, a) >= 0.0:
+                break
+            lo = x
+            x = 0.5 * (lo + hi)
+    for _ in range(NEWTON_MAX):
+        f = funnel_residual(x, beta, a)
+        if not (f > 0.0):
+            break
+        om = 1.0 / (1.0 - x * x)
+        df = 1.0 + beta * (1.0 + 2.0 * x * atanh(x)) * om * om
+        step = f / df
+        x -= step
+        if step <= tol * x:
+            break
+    return ti.math.sign(lam_star) * x
+
+
+@ti.func
+def funnel_term(s_star, rho, gh, A: ti.template()):
+    """Per joint: the implicit stage's g = −(k/ϱ) r ξ at the root of s = s* + γh g(s), and its
+    Λ = s/ϱ (2-vectors; ``gh`` = γh)."""
+    k = A.reals[REAL.k]
+    tol = A.reals[REAL.newton_tol]
+    g = ti.Vector([0.0, 0.0])
+    lam = ti.Vector([0.0, 0.0])
+    for j in ti.static(range(2)):
+        beta = gh * k / (rho[j] * rho[j])
+        x = funnel_solve(s_star[j] / rho[j], beta, tol)
+        lam[j] = x
+        g[j] = -(k / rho[j]) * atanh(x) / (1.0 - x * x)
+    return g, lam
+
+
+@ti.func
+def arm_matrices(i, A: ti.template(), qq):
+    """M(q) and M̂(q) as (m11, m12, m22, n11, n12, n22) of agent i [D3, D4]."""
+    th = A.theta[i]
+    tn = A.theta_hat[i]
+    c2 = ti.cos(qq[1])
+    return ti.Vector([th[0] + th[1] + 2.0 * th[2] * c2, th[1] + th[2] * c2, th[1],
+                      tn[0] + tn[1] + 2.0 * tn[2] * c2, tn[1] + tn[2] * c2, tn[1]])
+
+
+@ti.func
+def solve_m(mm, v):
+    """M⁻¹ v for M = [[m11, m12], [m12, m22]] = mm[0:3]."""
+    inv_det = 1.0 / (mm[0] * mm[2] - mm[1] * mm[1])
+    return ti.Vector([mm[2] * v[0] - mm[1] * v[1], mm[0] * v[1] - mm[1] * v[0]]) * inv_det
+
+
+@ti.func
+def nominal_times(mm, u):
+    """M̂ u for M̂ = mm[3:6]."""
+    return ti.Vector([mm[3] * u[0] + mm[4] * u[1], mm[4] * u[0] + mm[5] * u[1]])
+
+
+@ti.func
+def explicit_rates(i, A: ti.template(), ts, mm, qq, w, xh1, xh2, xh3):
+    """The explicit part of Module II's rates: (q̇, q̈ without the funnel term, x̂̇_1..3).
+
+    q̈_E = M⁻¹(−M̂ x̂_3 + d − C q̇ − G), x̂̇_1 = x̂_2 + α1 sig^a ε, x̂̇_2 = α2 sig^a ε (its
+    x̂_3 + u cancels to the implicit g), x̂̇_3 = α3 sig^a ε, with ε = q − x̂_1.
+    """
+    th = A.theta[i]
+    s2 = ti.sin(qq[1])
+    c1 = ti.cos(qq[0])
+    c12 = ti.cos(qq[0] + qq[1])
+    h = th[2] * s2
+    cdq = ti.Vector([-h * w[1] * w[0] - h * (w[0] + w[1]) * w[1], h * w[0] * w[0]])
+    grav = A.reals[REAL.grav]
+    gq = ti.Vector([th[3] * grav * c1 + th[4] * grav * c12, th[4] * grav * c12])
+    cp = A.cpsi[i]
+    dist = ti.Vector([ts[4] * cp[0] + ts[5] * cp[1] + ts[6], ts[5] * cp[0] - ts[4] * cp[1] + ts[6]])
+    ddq = solve_m(mm, dist - cdq - gq - nominal_times(mm, xh3))
+    se = sig_pow(qq - xh1, A)
+    p = ti.static(A.reals)
+    return w, ddq, xh2 + p[REAL.alpha1] * se, p[REAL.alpha2] * se, p[REAL.alpha3] * se
+
+
+@ti.func
+def hermite(theta, h, ph0, sg0, slope, sg1):
+    """φ and ς = φ̇ at t0 + θh from the cubic Hermite interpolant of the generator's step:
+    φ(t0) = ph0, φ̇(t0) = sg0, φ(t1) − φ(t0) = h · slope, φ̇(t1) = sg1."""
+    t2 = theta * theta
+    t3 = t2 * theta
+    ph = ph0 + h * ((3.0 * t2 - 2.0 * t3) * slope + (t3 - 2.0 * t2 + theta) * sg0
+                    + (t3 - t2) * sg1)
+    sg = (6.0 * (theta - t2)) * slope + (3.0 * t2 - 4.0 * theta + 1.0) * sg0 \
+        + (3.0 * t2 - 2.0 * theta) * sg1
+    return ph, sg
+
+
+@ti.func
+def tracking_rho(i, A: ti.template(), ts):
+    """ϱ_i(t) per joint from E_track(t) = ts[1]."""
+    t_inf = A.reals[REAL.t_rho_inf]
+    return (A.rho0[i] - t_inf) * ts[1] + t_inf
+
+
+@ti.func
+def module2_step(i, A: ti.template(), tab: ti.template(), ts, h, ph0, sg0, slope, ph1, sg1):
+    """One IMEX step (tableau ``tab``) of agent i's Module II from t0 to t1 = t0 + h.
+
+    ``ts[m]`` are the time scalars at t0 + c_m h. Stage 0 is explicit; every later stage is
+    an explicit predictor followed by the implicit funnel term (`funnel_term`). The
+    tableaus are stiffly accurate: the new state is the last stage, whose Λ is the root of
+    `funnel_solve`, so |Λ(t1)| < 1. Writes the new state unless it is non-finite or (by
+    rounding) outside the funnel: then sets the flag and culprit in ``status`` instead.
+    All stages stay in registers: the state is read once and written once.
+    """
+    lam_s = A.reals[REAL.lam]
+    y = [A.q[0, i], A.dq[0, i], A.xh1[0, i], A.xh2[0, i], A.xh3[0, i]]
+    mm = arm_matrices(i, A, y[0])
+    # per stage: explicit rates (5 2-vectors) and implicit term (M⁻¹M̂ g, g); Python lists
+    # filled at compile time (the loops over stages are static)
+    ex = [y] * tab.stages
+    im = [(y[0], y[0])] * tab.stages
+    r0 = explicit_rates(i, A, ts[0], mm, y[0], y[1], y[2], y[3], y[4])
+    for c in ti.static(range(5)):
+        ex[0][c] = r0[c]
+    last = [y[0]] * 6  # the last stage: its state, then its Λ
+    for m in ti.static(range(1, tab.stages)):
+        z = [y[0], y[1], y[2], y[3], y[4]]
+        for j in ti.static(range(m)):
+            if ti.static(tab.a_e[m][j] != 0.0):
+                for c in ti.static(range(5)):
+                    z[c] = z[c] + (h * tab.a_e[m][j]) * ex[j][c]
+            if ti.static(j >= 1 and tab.a_i[m][j] != 0.0):
+                z[1] = z[1] + (h * tab.a_i[m][j]) * im[j][0]
+                z[3] = z[3] + (h * tab.a_i[m][j]) * im[j][1]
+        ph = ph1
+        sg = sg1
+        if ti.static(tab.c[m] < 1.0):
+            ph, sg = hermite(tab.c[m], h, ph0, sg0, slope, sg1)
+        gh = h * tab.a_i[m][m]
+        g, lam = funnel_term((z[3] - sg) + lam_s * (z[2] - ph), tracking_rho(i, A, ts[m]), gh, A)
+        mm = arm_matrices(i, A, z[0])
+        bg = solve_m(mm, nominal_times(mm, g))  # M⁻¹ M̂ g at this stage's q
+        z[1] = z[1] + gh * bg
+        z[3] = z[3] + gh * g
+        im[m][0] = bg
+        im[m][1] = g
+        if ti.static(m < tab.stages - 1):
+            r = explicit_rates(i, A, ts[m], mm, z[0], z[1], z[2], z[3], z[4])
+            for c in ti.static(range(5)):
+                ex[m][c] = r[c]
+        else:
+            for c in ti.static(range(5)):
+                last[c] = z[c]
+            last[5] = lam
+    lam_last = last[5]
+    total = last[0].sum() + last[1].sum() + last[2].sum() + last[3].sum() + last[4].sum()
+    ok = 1
+    if ti.math.isnan(total) or ti.math.isinf(total):
+        ti.atomic_or(A.status[STATUS.flags], FLAG.nonfinite)
+        ti.atomic_min(A.status[STATUS.agent], i)
+        ok = 0
+    for j in ti.static(range(2)):
+        if not (ti.abs(lam_last[j]) < 1.0):
+            ti.atomic_or(A.status[STATUS.flags], FLAG.tracking)
+            ti.atomic_min(A.status[STATUS.joint], 2 * i + j)
+            ok = 0
+    if ok == 1:
+        A.q[0, i] = last[0]
+        A.dq[0, i] = last[1]
+        A.xh1[0, i] = last[2]
+        A.xh2[0, i] = last[3]
+        A.xh3[0, i] = last[4]
