@@ -192,10 +192,10 @@ class RunConfig:
         metadata={"doc": "engine: 'cascade' (Module I by RK4, Module II by the funnel-preserving "
                   "IMEX scheme, docs/model.md §7.2) or 'rk4' (one RK4 of the whole loop)"},
     )
-    imex: Literal["ars443", "ars222"] = field(
-        default="ars443",
-        metadata={"doc": "cascade: Module II's IMEX scheme, ARS(4,4,3) (order 3) or ARS(2,2,2) "
-                  "(order 2)"},
+    arm_scheme: Literal["rk4", "ars443", "ars222"] = field(
+        default="rk4",
+        metadata={"doc": "cascade: Module II's scheme, RK4 on Module I's own stages, or the "
+                  "funnel-preserving IMEX ARS(4,4,3) (order 3) or ARS(2,2,2) (order 2)"},
     )
     step_policy: Literal["stiffness", "fixed"] = field(
         default="stiffness",

@@ -12,10 +12,11 @@ steps, the smallest number whose step lies inside ``run.step_safety`` × the sta
 of the integrator's explicit parts at both ends of the interval (the rates grow
 monotonically as the funnels shrink, so the ends bound the interval), and within
 ``run.dt_max``. The integrators' explicit parts are:
-- ``rk4``: everything, RK4 (|λ h| ≤ 2.785 on the negative real axis);
-- ``cascade``: Module I by RK4 (the generator's rate) and the non-stiff part of Module II by
-  the explicit tableau of ARS(2,2,2) (|λ h| ≤ 2, the observer's rate); the tracking funnel's
-  term is implicit and sets no bound.
+- ``rk4``, and the cascade with Module II by RK4: everything, RK4 (|λ h| ≤ 2.785 on the
+  negative real axis);
+- the cascade with an IMEX Module II: Module I by RK4 (the generator's rate) and the
+  non-stiff part of Module II by the explicit tableau (bounded by |λ h| ≤ 2, the observer's
+  rate); the tracking funnel's term is implicit and sets no bound.
 
 ``step_policy = "fixed"`` takes ``run.dt`` in every interval instead. Either way the
 sequence is a function of the scenario alone: a run gives the same bits for any thread
@@ -30,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..config.schema import RunConfig
 from ..model.performance import performance
 from ..model.stiffness import RK4_REAL_STABILITY
 from ..problem import Problem
@@ -38,7 +40,7 @@ from ..problem import Problem
 ERK2_REAL_STABILITY = 2.0
 #: Fraction of each integrator's step at which a stage is evaluated (for failure times):
 #: RK4's four stages; the cascade's five loops (RK4 stages of Module I, then the evaluation
-#: at t + h that also steps Module II).
+#: at t + h). Module II's guards report at the loop that steps it (3 or 4), time t + h.
 STAGE_FRACTIONS = {"rk4": (0.0, 0.5, 0.5, 1.0), "cascade": (0.0, 0.5, 0.5, 1.0, 1.0)}
 
 
@@ -62,10 +64,16 @@ def rates_at(prob: Problem, t: float) -> Rates:
     return Rates(tracking, generator, stiff.observer)
 
 
-def stability_bound(prob: Problem, t: float, integrator: str) -> float:
-    """The largest stable step (s) of ``integrator``'s explicit parts at time t."""
+def funnel_implicit(run: RunConfig) -> bool:
+    """Whether ``run`` integrates the tracking funnel's term implicitly (a cascade with an
+    IMEX Module II); otherwise every term is explicit RK4."""
+    return run.integrator == "cascade" and run.arm_scheme != "rk4"
+
+
+def stability_bound(prob: Problem, t: float) -> float:
+    """The largest stable step (s) of the explicit parts of ``prob``'s integrator at time t."""
     r = rates_at(prob, t)
-    if integrator == "rk4":
+    if not funnel_implicit(prob.run):
         return RK4_REAL_STABILITY / max(r.tracking, r.generator, r.observer)
     return min(RK4_REAL_STABILITY / r.generator, ERK2_REAL_STABILITY / r.observer)
 
@@ -125,7 +133,7 @@ def build_schedule(prob: Problem) -> StepSchedule:
     if run.step_policy == "fixed":
         counts = np.diff(ticks).astype(np.int64)
     else:
-        bound = np.array([stability_bound(prob, float(t), run.integrator) for t in times])
+        bound = np.array([stability_bound(prob, float(t)) for t in times])
         h_allowed = np.minimum(run.step_safety * np.minimum(bound[:-1], bound[1:]), run.dt_max)
         counts = np.array([max(1, math.ceil(s / a - 1e-9)) for s, a in zip(span, h_allowed,
                                                                           strict=True)],

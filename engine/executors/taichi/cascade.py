@@ -21,9 +21,8 @@ from dataclasses import dataclass
 
 import taichi as ti
 
-from .blocks import sig_pow
+from .blocks import agent_guards, arm_dynamics, observer_rates, sig_pow, tracking_law
 from .params import FLAG, REAL, STATUS
-
 
 
 @dataclass(frozen=True)
@@ -40,9 +39,15 @@ class Tableau:
     a_e: tuple[tuple[float, ...], ...]
     a_i: tuple[tuple[float, ...], ...]
 
+    implicit: bool = True  #: False: the explicit RK4 stand-in `RK4_STAGES` (Module II by RK4)
+
     @property
     def stages(self) -> int:
         return len(self.c)
+
+
+#: Module II by classical RK4 on Module I's own stages (not an IMEX pair: `module2_rk4`).
+RK4_STAGES = Tableau("rk4", 4, (0.0, 0.5, 0.5, 1.0), (), (), implicit=False)
 
 
 _G2 = 1.0 - 1.0 / math.sqrt(2.0)
@@ -196,7 +201,53 @@ def tracking_rho(i, A: ti.template(), ts):
 
 
 @ti.func
-def module2_step(i, A: ti.template(), tab: ti.template(), ts, h, ph0, sg0, slope, ph1, sg1):
+def module2_rk4(i, A: ti.template(), ts0, tsm, ts1, h, ph0, k1, k2, k3, k4):
+    """One classical RK4 step of agent i's Module II from t0 to t1 = t0 + h, in registers.
+
+    Its stage inputs are Module I's own: φ0 + (h/2) k1, φ0 + (h/2) k2, φ0 + h k3 with the
+    generator's slopes k1..k4 as ς, so the step performs the arithmetic of the whole-loop
+    RK4 (`step.rk4_step`) in the same order, without stage buffers in memory. Each stage
+    checks the tracking funnel (and stage 0 finiteness); an agent failing a guard is not
+    updated.
+    """
+    y0 = [A.q[0, i], A.dq[0, i], A.xh1[0, i], A.xh2[0, i], A.xh3[0, i]]
+    z = [y0[0], y0[1], y0[2], y0[3], y0[4]]
+    acc = [y0[0], y0[1], y0[2], y0[3], y0[4]]
+    ph = [ph0, ph0 + (0.5 * h) * k1, ph0 + (0.5 * h) * k2, ph0 + h * k3]
+    sg = [k1, k2, k3, k4]
+    ts = [ts0, tsm, tsm, ts1]
+    ok = 1
+    for m in ti.static(range(4)):
+        if ok == 1:
+            _, _, lam, u = tracking_law(i, A, ts[m], ph[m], sg[m], z[2], z[3], z[4])
+            _, ddq = arm_dynamics(i, A, ts[m], z[0], z[1], u)
+            se = sig_pow(z[0] - z[2], A)
+            d1, d2, d3 = observer_rates(A, z[3], z[4], se, u)
+            total = z[0].sum() + z[1].sum() + z[2].sum() + z[3].sum() + z[4].sum()
+            ok = agent_guards(i, A, m, total, lam)
+            rate = [z[1], ddq, d1, d2, d3]
+            for c in ti.static(range(5)):
+                if ti.static(m == 0):
+                    acc[c] = rate[c]
+                    z[c] = y0[c] + (0.5 * h) * rate[c]
+                elif ti.static(m == 1):
+                    acc[c] = acc[c] + 2.0 * rate[c]
+                    z[c] = y0[c] + (0.5 * h) * rate[c]
+                elif ti.static(m == 2):
+                    acc[c] = acc[c] + 2.0 * rate[c]
+                    z[c] = y0[c] + h * rate[c]
+                else:
+                    z[c] = y0[c] + (h / 6.0) * (acc[c] + rate[c])
+    if ok == 1:
+        A.q[0, i] = z[0]
+        A.dq[0, i] = z[1]
+        A.xh1[0, i] = z[2]
+        A.xh2[0, i] = z[3]
+        A.xh3[0, i] = z[4]
+
+
+@ti.func
+def module2_imex(i, A: ti.template(), tab: ti.template(), ts, h, ph0, sg0, slope, ph1, sg1):
     """One IMEX step (tableau ``tab``) of agent i's Module II from t0 to t1 = t0 + h.
 
     ``ts[m]`` are the time scalars at t0 + c_m h. Stage 0 is explicit; every later stage is

@@ -115,8 +115,7 @@ class TaichiExecutor:
                                 f"x the {cpus} CPUs of this machine; 0 uses them all)")
         if run.step_policy == "fixed":
             dt = prob.time.dt
-            bound = min(stability_bound(prob, float(t), run.integrator)
-                        for t in (0.0, prob.time.t_end))
+            bound = min(stability_bound(prob, float(t)) for t in (0.0, prob.time.t_end))
             if dt > bound:
                 raise ScenarioError(
                     "run.dt", dt,
@@ -139,7 +138,7 @@ class TaichiExecutor:
         from . import step as kernels  # import after ti.init: the kernels' module
 
         self.k = kernels
-        self.kind = kernels.kind_of(run.integrator, run.imex)
+        self.kind = kernels.kind_of(run.integrator, run.arm_scheme)
         self.schedule = build_schedule(prob)
         self.stats = stats if stats is not None else EngineStats()
         self.stats.mode = choose_mode(prob)

@@ -73,7 +73,8 @@ class EngineArrays:
     xh3: object  #: x̂_3 (rad/s²)
     # scratch / outputs
     force: object  #: [l] 2-vector k p ξ (φ_i − φ_j) of the current stage
-    gen: object  #: [3, n] 2-vectors: φ(t0), ς(t0), the RK4 mean slope (φ(t1) − φ(t0))/h
+    gen: object  #: [4, n] 2-vectors: φ(t0), ς(t0) = k1, then k2, k3 (Module II by RK4) or the
+    #: mean slope (φ(t1) − φ(t0))/h (by an IMEX tableau)
     edge_rec: object  #: [B, l, EDGE_RECORD.size] real, the last B recorded samples
     agent_rec: object  #: [B, n, AGENT_RECORD.size] real, the last B recorded samples
     status: object  #: [STATUS.size] i32 guard (flags, step, edge, joint, agent, stage)
@@ -109,7 +110,7 @@ def _shapes(n: int, l: int, s: int = 1, b: int = 1) -> dict[str, tuple[str, tupl
         "sched_t": ("real", (s + 1,), 1), "sched_h": ("real", (s,), 1),
         "sched_m": ("i32", (s,), 1), "sched_k": ("i32", (s + 1,), 1),
         **{name: ("real", (3, n), 2) for name in STATE_NAMES},
-        "force": ("real", (l,), 2), "gen": ("real", (3, n), 2),
+        "force": ("real", (l,), 2), "gen": ("real", (4, n), 2),
         "edge_rec": ("real", (b, l, EDGE_RECORD.size), 1),
         "agent_rec": ("real", (b, n, AGENT_RECORD.size), 1),
         "status": ("i32", (STATUS.size,), 1),

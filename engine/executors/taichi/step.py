@@ -36,21 +36,22 @@ from .blocks import (
     rk_update,
     time_scalars,
 )
-from .cascade import TABLEAUS, module2_step
+from .cascade import RK4_STAGES, TABLEAUS, module2_imex, module2_rk4
 from .layout import argpack_type
 from .params import INT, STATUS
 
 Arrays = argpack_type()
 
-#: Integrator kinds (compile-time): RK4, or the cascade with Module II by a `TABLEAUS` scheme.
-KINDS = ("rk4", "ars222", "ars443")
+#: Integrator kinds (compile-time): the whole-loop RK4, then the cascade with Module II by
+#: RK4 or by an IMEX tableau of `TABLEAUS`.
+KINDS = ("rk4", "cascade:rk4", "cascade:ars222", "cascade:ars443")
 RK4 = 0
-_TABLEAU_OF = (None, *(TABLEAUS[name] for name in KINDS[1:]))
+_TABLEAU_OF = (None, RK4_STAGES, TABLEAUS["ars222"], TABLEAUS["ars443"])
 
 
-def kind_of(integrator: str, imex: str) -> int:
-    """The kernels' ``kind`` of ``run.integrator`` and ``run.imex``."""
-    return 0 if integrator == "rk4" else KINDS.index(imex)
+def kind_of(integrator: str, arm_scheme: str) -> int:
+    """The kernels' ``kind`` of ``run.integrator`` and ``run.arm_scheme``."""
+    return 0 if integrator == "rk4" else KINDS.index(f"cascade:{arm_scheme}")
 
 
 @ti.func
@@ -107,30 +108,38 @@ def rk4_step(t0, h, t1, k, A: ti.template()):
 
 
 @ti.func
-def _generator_stage(stage: ti.template(), t, h, A: ti.template()):
-    """RK4 stage 1..3 of Module I alone at time t: edge loop on buffer 1, agent loop."""
-    ts = time_scalars(t, A)
+def _generator_stage(stage: ti.template(), tab: ti.template(), ts, h, A: ti.template(),
+                     ts0, tsm):
+    """RK4 stage 1..3 of Module I alone (time scalars ``ts``): edge loop on buffer 1, then
+    the agent loop. The slopes Module II needs are kept in ``gen``: k2, k3 for RK4 (whose
+    Module II step then runs in stage 3's loop), the mean slope for an IMEX tableau."""
     _edges(1, ts, A, A.status[STATUS.flags] == 0, False, 0)
     go = A.status[STATUS.flags] == 0
     for i in range(A.vw.shape[0]):
         if go:
             sigma = gather_sigma(i, A, ts)
-            if ti.static(stage == 3):  # φ(t1) = φ(t0) + h · mean slope, the slope kept
+            if ti.static(stage < 3):
+                if ti.static(not tab.implicit):
+                    A.gen[stage + 1, i] = sigma
+                rk_update(A.phi, i, sigma, stage, h)
+            elif ti.static(not tab.implicit):
+                module2_rk4(i, A, ts0, tsm, ts, h, A.gen[0, i], A.gen[1, i], A.gen[2, i],
+                            A.gen[3, i], sigma)
+                rk_update(A.phi, i, sigma, stage, h)
+            else:  # φ(t1) = φ(t0) + h · mean slope, the slope kept for the interpolant
                 slope = (A.phi[2, i] + sigma) * (1.0 / 6.0)
                 A.gen[2, i] = slope
                 A.phi[0, i] = A.phi[0, i] + h * slope
-            else:
-                rk_update(A.phi, i, sigma, stage, h)
 
 
 @ti.func
 def cascade_step(tab: ti.template(), t0, h, t1, k, A: ti.template()):
-    """One cascade step from t0 to t1 = t0 + h, Module II by tableau ``tab`` (loops marked
-    as stages 1..4)."""
+    """One cascade step from t0 to t1 = t0 + h (loops marked as stages 1..4): Module II by
+    RK4 in stage 3's agent loop (``tab`` = `RK4_STAGES`), or by the IMEX tableau ``tab`` in the loop
+    after it, which evaluates ς(t1)."""
+    ts0 = time_scalars(t0, A)
+    tsm = time_scalars(t0 + 0.5 * h, A)
     ts1 = time_scalars(t1, A)
-    ts = [ts1] * tab.stages  # per stage of Module II: the time scalars at t0 + c h
-    for m in ti.static(range(tab.stages - 1)):
-        ts[m] = time_scalars(t0 + tab.c[m] * h, A)
     go = A.status[STATUS.flags] == 0
     for i in range(A.vw.shape[0]):  # stage 0: the first slope is ς(t0), kept from the last step
         if go:
@@ -138,18 +147,26 @@ def cascade_step(tab: ti.template(), t0, h, t1, k, A: ti.template()):
             rk_update(A.phi, i, A.gen[1, i], 0, h)
     for stage in ti.static(range(1, 4)):
         if ti.static(stage == 3):
-            _generator_stage(stage, t1, h, A)
+            _generator_stage(stage, tab, ts1, h, A, ts0, tsm)
         else:
-            _generator_stage(stage, t0 + 0.5 * h, h, A)
+            _generator_stage(stage, tab, tsm, h, A, ts0, tsm)
         _mark(k, stage, A)
     _edges(0, ts1, A, A.status[STATUS.flags] == 0, False, 0)
     go = A.status[STATUS.flags] == 0
-    for i in range(A.vw.shape[0]):  # ς(t1), then Module II's step from t0 to t1
-        if go:
-            sg1 = gather_sigma(i, A, ts1)
-            module2_step(i, A, tab, ts, h, A.gen[0, i], A.gen[1, i], A.gen[2, i],
-                         A.phi[0, i], sg1)
-            A.gen[1, i] = sg1
+    if ti.static(not tab.implicit):
+        for i in range(A.vw.shape[0]):  # ς(t1): the next step's first slope
+            if go:
+                A.gen[1, i] = gather_sigma(i, A, ts1)
+    else:
+        ts = [ts1] * tab.stages  # per IMEX stage: the time scalars at t0 + c h
+        for m in ti.static(range(tab.stages - 1)):
+            ts[m] = time_scalars(t0 + tab.c[m] * h, A)
+        for i in range(A.vw.shape[0]):  # ς(t1), then Module II's IMEX step from t0 to t1
+            if go:
+                sg1 = gather_sigma(i, A, ts1)
+                module2_imex(i, A, tab, ts, h, A.gen[0, i], A.gen[1, i], A.gen[2, i],
+                             A.phi[0, i], sg1)
+                A.gen[1, i] = sg1
     _mark(k, 4, A)
 
 
