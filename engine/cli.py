@@ -28,7 +28,8 @@ from .errors import PPCSwarmError, ScenarioError
 #: Shorthand options, the scenario key each sets, its type and its help.
 RUN_OPTIONS: tuple[tuple[str, str, type, str], ...] = (
     ("--t-end", "run.t_end", float, "horizon (s)"),
-    ("--dt", "run.dt", str, "engine step (s), or 'auto' (a quarter of RK4's bound)"),
+    ("--dt", "run.dt", str, "fixed engine step (s), or 'auto' (a quarter of RK4's bound); "
+     "also sets run.step_policy = fixed"),
     ("--sample-dt", "run.sample_dt", float, "recording interval (s)"),
     ("--backend", "run.backend", str, "executor: taichi | reference"),
     ("--precision", "run.precision", str, "engine float: f64 | f32"),
@@ -86,6 +87,8 @@ def _overrides(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, str]
                                     f"expected {'a number' if tp is float else 'an integer'}"
                                     ) from None
         out[key], origin[key] = value, flag
+    if origin.get("run.dt") == "--dt" and "run.step_policy" not in out:
+        out["run.step_policy"], origin["run.step_policy"] = "fixed", "--dt"
     return out, origin
 
 
@@ -185,18 +188,19 @@ def _report(prob, result, out) -> int:
 
 def cmd_validate(args: argparse.Namespace) -> int:
     """Run both executors and compare them."""
-    from .analysis.compare import COMPARED, validate
+    from .analysis.compare import COMPARED, REPORTED, validate
 
     prob = _load(args, COMPARED)
     val = validate(prob, rtol=args.rtol, atol=args.atol, abs_tol=args.abs_tol)
     for res in val.results.values():
         print(res.stats.describe() + f"; wall {res.wall_s:.3f} s")
     print(f"\nengine vs reference, {prob.name}: t in [0, {prob.time.t_end:g}] s, "
-          f"dt = {prob.time.dt:g} s, scaled error with rtol = {args.rtol:g}, "
+          f"{len(prob.time.sample_steps)} samples, scaled error with rtol = {args.rtol:g}, "
           f"atol = {args.atol:g}")
     rows = [(d.name, f"{d.max_abs:.3e}", f"{d.scaled:.3e}",
              f"<= {args.abs_tol:g}" if d.held else "-",
-             "ok" if d.passes(args.abs_tol) else "FAIL") for d in val.differences]
+             "reported" if d.name in REPORTED else "ok" if d.passes(args.abs_tol) else "FAIL")
+            for d in val.differences]
     _print_table(rows, ("quantity", "max |diff|", "scaled err", "abs tol", "verdict"))
     print()
     ref, ti = val.results["reference"], val.results["taichi"]

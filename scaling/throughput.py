@@ -65,31 +65,35 @@ def engine_one(family: str, n: int, precision: str, threads: int, repeats: int) 
     from engine.executors.taichi.layout import nbytes, traffic_per_step
 
     t0 = time.perf_counter()
-    prob = _problem(family, n, {"run.precision": precision, "run.threads": threads})
+    # a fixed step, one interval of many steps per launch: the per-step cost, timed by interval
+    per = 50 if n >= 10_000 else 2000
+    prob = _problem(family, n, {"run.precision": precision, "run.threads": threads,
+                                "run.step_policy": "fixed", "run.dt": 1e-4,
+                                "run.sample_dt": per * 1e-4, "run.t_end": 1000 * per * 1e-4})
     build_s = time.perf_counter() - t0
     run = TaichiExecutor(prob)
     run.warm_up()
+    run.prime()
     compile_s = run.stats.compile_s
-    k = 0
-    run.advance(k, 2)  # warm-up steps; the state keeps advancing (t stays small)
+    j = 0
+    run.advance(j, 1)  # warm-up interval; the state keeps advancing (t stays small)
     run.sync()
-    k += 2
-    t0 = time.perf_counter()
-    run.advance(k, 1)
-    run.sync()
-    k += 1
-    per_step = max(time.perf_counter() - t0, 1e-7)
-    block = max(1, int(0.2 / per_step) + 1)
+    j += 1
     samples = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        run.advance(k, block)
-        run.sync()
-        samples.append((time.perf_counter() - t0) / (block * prob.n) * 1e9)
-        k += block
+        count = 0
+        last = len(run.schedule.counts)
+        while (time.perf_counter() - t0 < 0.2 or count == 0) and j < last:
+            run.advance(j, 1)
+            run.sync()
+            j, count = j + 1, count + 1
+        samples.append((time.perf_counter() - t0) / (count * per * prob.n) * 1e9)
+    block = per
     status = run.arrays.status.to_numpy()
     row = {"kind": "engine", "family": family, "n": prob.n, "l": prob.l,
            "precision": precision, "threads": threads, "mode": run.stats.mode,
+           "integrator": f"{prob.run.integrator}:{prob.run.arm_scheme}",
            "median_ns": float(np.median(samples)), "min_ns": float(np.min(samples)),
            "repeats": repeats, "block_steps": block, "compile_s": compile_s,
            "alloc_s": run.stats.alloc_s, "build_s": build_s, "ok": bool(status[0] == 0),

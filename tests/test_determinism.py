@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import h5py
 import numpy as np
+import pytest
 
 from engine.config import load_scenario
 
@@ -47,7 +48,8 @@ def _datasets(path) -> dict[str, np.ndarray]:
     return out
 
 
-def test_one_and_two_threads_give_identical_bits(tmp_path):
+@pytest.mark.parametrize("scheme", ["rk4", "ars443"])
+def test_one_and_two_threads_give_identical_bits(tmp_path, scheme):
     toml = tmp_path / "strip.toml"
     strip_scenario(toml)
     files = []
@@ -55,7 +57,7 @@ def test_one_and_two_threads_give_identical_bits(tmp_path):
         out = tmp_path / f"t{threads}.h5"
         run_cli("run", str(toml), "--threads", str(threads), "--t-end", "0.01",
                 "--sample-dt", "0.002", "--engine-mode", "parallel", "--out", str(out),
-                check=True)
+                "--set", f"run.arm_scheme={scheme!r}", check=True)
         files.append(_datasets(out))
     assert files[0].keys() == files[1].keys() and len(files[0]) == 21  # 15 series + 6 summaries
     for name, value in files[0].items():

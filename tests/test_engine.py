@@ -64,25 +64,53 @@ def test_two_runs_with_the_same_seed_are_bit_identical():
 
 
 def test_tracking_funnel_crossing_stops_with_time_agent_and_joint():
+    """At k = 0.01 an explicit step crosses the funnel (the reference does not: a step
+    artefact, see the next test); the failure names the time, agent and joint."""
     prob = paper_problem({"controller.k": 0.01}, t_end=1.0)
     result = simulate(prob, backend="taichi", keep_frames=True)
     f = result.failure
     assert f is not None and f.kind == "tracking funnel"
-    assert (f.agent, f.joint) == (2, 0)
-    assert 0.41 < f.time < 0.42  # [D10] revised positions (0.39-0.40 with the folded ones)
+    assert (f.agent, f.joint) == (3, 0)
+    assert 0.168 < f.time < 0.169
+    assert "ars443" in f.describe()  # the hint to the funnel-preserving scheme
     # frames stop before the failure; the last written one is good
     assert result.frames[-1].time < f.time
     assert np.all(np.abs(result.frames[-1].s) < result.frames[-1].rho)
     # the same crossing in parallel mode: same time and culprit
     par = simulate(paper_problem({"controller.k": 0.01, "run.engine_mode": "parallel"},
                                  t_end=1.0), backend="taichi")
-    assert (par.failure.time, par.failure.agent, par.failure.joint) == (f.time, 2, 0)
+    assert (par.failure.time, par.failure.agent, par.failure.joint) == (f.time, 3, 0)
+
+
+@pytest.mark.parametrize("scheme", ["ars443", "ars222"])
+def test_imex_keeps_the_funnel_where_rk4_crosses_it(scheme):
+    """The same k = 0.01 case completes under the IMEX Module II, at steps of 10⁻³ (2.5 x the
+    RK4 step that crossed): every sample inside the funnel, as the reference's."""
+    ov = {"controller.k": 0.01, "run.arm_scheme": scheme, "run.dt_max": 1e-3}
+    result = simulate(paper_problem(ov, t_end=1.0), backend="taichi", keep_frames=True)
+    assert result.ok, result.failure
+    assert result.stats.h_max == pytest.approx(1e-3)
+    assert all(np.all(np.abs(f.s) < f.rho) for f in result.frames)
+    ref = simulate(paper_problem({"controller.k": 0.01}, t_end=1.0), backend="reference")
+    assert ref.ok
+
+
+def test_imex_keeps_the_funnel_at_steps_past_rk4s_bound():
+    """The paper's 20 s at safety 1 and dt_max 10⁻², IMEX: late steps above RK4's bound
+    2.785 ϱ_∞²/k = 5.0e-4, every sample inside both funnels."""
+    ov = {"run.arm_scheme": "ars443", "run.step_safety": 1.0, "run.dt_max": 1e-2}
+    prob = paper_problem(ov, t_end=20.0, sample_dt=0.05)
+    result = simulate(prob, backend="taichi", keep_frames=True)
+    assert result.ok, result.failure
+    assert result.stats.h_min > 2.785 * 0.03**2 / 5.0
+    assert all(np.all(np.abs(f.s) < f.rho) for f in result.frames)
+    assert result.metrics.tracking_margin > 0
 
 
 @pytest.mark.parametrize("mode", ["serial", "parallel"])
 def test_injected_nan_stops_with_the_agent(mode):
     prob = paper_problem({"run.engine_mode": mode}, t_end=1.0, sample_dt=0.1)
-    run = TaichiExecutor(prob)
+    run = TaichiExecutor(prob, batch=1)  # the state after a yielded frame is that frame's
     frames = []
     with pytest.raises(SimulationError) as info:
         for frame in run.frames():
@@ -100,7 +128,7 @@ def test_injected_nan_stops_with_the_agent(mode):
 @pytest.mark.parametrize("mode", ["serial", "parallel"])
 def test_agent_moved_out_of_its_edge_funnel_stops_with_the_edge(mode):
     prob = paper_problem({"run.engine_mode": mode}, t_end=1.0, sample_dt=0.1)
-    run = TaichiExecutor(prob)
+    run = TaichiExecutor(prob, batch=1)
     with pytest.raises(SimulationError) as info:
         for k, _frame in enumerate(run.frames()):
             if k == 1:
@@ -109,15 +137,18 @@ def test_agent_moved_out_of_its_edge_funnel_stops_with_the_edge(mode):
                 run.arrays.phi.from_numpy(phi)
     f = info.value.failure
     assert f.kind == "generator funnel" and f.edge == 2  # edge (0, 3), the smallest id
-    assert f.time == pytest.approx(0.1)
+    # the cascade's first check of the moved φ is its first edge loop, at t + h/2
+    assert 0.1 <= f.time <= 0.1 + run.stats.h_max
 
 
 def test_dt_too_large_is_refused_before_the_run_and_auto_picks_a_stable_one():
+    fixed = {"run.step_policy": "fixed"}
     with pytest.raises(ScenarioError) as info:
-        simulate(build_problem(load_scenario("paper", {"run.dt": 1e-3})), backend="taichi")
+        simulate(build_problem(load_scenario("paper", {"run.dt": 1e-3, **fixed})),
+                 backend="taichi")
     msg = str(info.value)
-    assert "run.dt" in msg and "2.785" in msg and "tracking funnel" in msg
-    prob = build_problem(load_scenario("paper", {"run.dt": "auto", "run.t_end": 2.0}))
+    assert "run.dt" in msg and "stability bound" in msg
+    prob = build_problem(load_scenario("paper", {"run.dt": "auto", "run.t_end": 2.0, **fixed}))
     assert prob.time.dt < prob.stiffness.rk4_dt_max
     assert simulate(prob, backend="taichi").ok
 
@@ -132,3 +163,29 @@ def test_d10_reading_decides_whether_the_square_folds(scenario, diagonal):
     assert res.ok and res.metrics.formation_error_final < 1e-3
     phi = res.frames[-1].phi
     assert np.linalg.norm(phi[1] - phi[3]) == pytest.approx(diagonal, abs=2e-3)
+
+
+@pytest.mark.parametrize("variant", ["leader-fteso", "leader-leso"])
+def test_imex_cascade_matches_reference_at_every_sample(variant, run_cached):
+    """ARS(4,4,3) at steps of at most 2·10⁻⁴ stays within 10⁻⁶ of the reference in φ, q, x̂."""
+    from .conftest import VARIANTS
+
+    ref = run_cached(variant, "reference")
+    ov = {**VARIANTS[variant], "run.arm_scheme": "ars443", "run.dt_max": 2e-4}
+    eng = simulate(paper_problem(ov), backend="taichi", keep_frames=True)
+    assert eng.ok, eng.failure
+    for a, b in zip(ref.frames, eng.frames, strict=True):
+        for name in ("phi", "q", "xhat"):
+            err = np.abs(getattr(a, name) - getattr(b, name)).max()
+            assert err <= ABS_TOL, f"{variant}: {name} differs by {err:.3g} at t = {a.time}"
+
+
+def test_cascade_rk4_is_the_whole_loop_rk4_in_registers():
+    """Module II by RK4 on Module I's stages performs the whole-loop RK4's arithmetic: the two
+    integrators agree to rounding over a second of the paper's case, on the same steps."""
+    runs = [simulate(paper_problem({"run.integrator": integ}, t_end=1.0), backend="taichi",
+                     keep_frames=True) for integ in ("cascade", "rk4")]
+    assert runs[0].stats.steps == runs[1].stats.steps
+    for a, b in zip(runs[0].frames, runs[1].frames, strict=True):
+        for name in ("phi", "q", "dq", "xhat"):
+            assert np.allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-12), name

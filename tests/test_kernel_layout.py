@@ -41,7 +41,7 @@ def test_codes_and_scalars_of_a_problem():
         P.SIG.linear, P.SIG.three_quarter, P.SIG.half, P.SIG.general]
     prob = paper_problem({"observer.beta": 1.0, "disturbance.model": "step"})
     reals, ints = scalar_params(prob)
-    assert reals[P.REAL.dt] == prob.time.dt and reals[P.REAL.k] == 5.0
+    assert reals[P.REAL.newton_tol] == 4 * np.finfo(np.float64).eps and reals[P.REAL.k] == 5.0
     assert reals[P.REAL.alpha3] == 10.0 and reals[P.REAL.d_amp] == 0.5
     assert ints[P.INT.sig_kind] == P.SIG.linear and ints[P.INT.d_model] == P.DISTURBANCE.step
     status = P.status_init()

@@ -121,7 +121,7 @@ def test_a_failed_run_leaves_a_readable_file_with_the_reason(tmp_path):
                       out=path)
     assert result.failure is not None
     with open_run(path) as run:
-        assert run.status.startswith("failed: tracking funnel at agent 2, joint 0")
+        assert run.status.startswith("failed: tracking funnel at agent 3, joint 0")
         assert len(run.times) == result.metrics.samples
         assert run.times[-1] < result.failure.time
 

@@ -129,8 +129,8 @@ def test_step_bound_is_the_engines_own_check(tmp_path):
     from engine import simulate
     from engine.executors import executor_class
 
-    prob = build_problem(load_scenario("paper", {"run.dt": 1e-3, "run.t_end": 0.01,
-                                                 "run.sample_dt": 0.01}))
+    # the bound shrinks with the funnel: 1e-3 is stable early, not at t_end = 20 s
+    prob = build_problem(load_scenario("paper", {"run.dt": 1e-3, "run.step_policy": "fixed"}))
     out = tmp_path / "never.h5"
     with pytest.raises(ScenarioError) as info:
         simulate(prob, backend="taichi", out=out)

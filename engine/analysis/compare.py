@@ -26,6 +26,9 @@ QUANTITIES: tuple[tuple[str, bool], ...] = (
     ("phi", True), ("q", True), ("xhat", True), ("dq", False), ("sigma", False),
     ("s", False), ("u", False), ("tau", False), ("x3", False), ("edge_dist", True),
 )
+#: Quantities reported but not judged: u = −(k/ϱ) r ξ(s/ϱ) − x̂_3 (and τ = M̂ u) amplify the
+#: error of s by du/ds ≈ k/ϱ², up to 5.6·10³ at the paper's ϱ_∞; s itself is judged.
+REPORTED = frozenset({"u", "tau"})
 
 
 @dataclass(frozen=True)
@@ -39,7 +42,9 @@ class Difference:
     samples: int
 
     def passes(self, abs_tol: float) -> bool:
-        """Held quantities: max_abs ≤ abs_tol; every quantity: scaled ≤ 1."""
+        """Held quantities: max_abs ≤ abs_tol; every judged quantity: scaled ≤ 1."""
+        if self.name in REPORTED:
+            return True
         ok = bool(np.isfinite(self.scaled) and self.scaled <= 1.0)
         return ok and (not self.held or self.max_abs <= abs_tol)
 

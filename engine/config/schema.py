@@ -203,11 +203,11 @@ class RunConfig:
                   "or 'fixed' (run.dt every step)"},
     )
     step_safety: float = field(
-        default=0.5, metadata=_c(gt=0, le=1, doc="'stiffness' steps: fraction of the explicit "
+        default=0.4, metadata=_c(gt=0, le=1, doc="'stiffness' steps: fraction of the explicit "
                                  "parts' stability bound at t")
     )
     dt_max: float = field(
-        default=1e-3, metadata=_c(gt=0, doc="'stiffness' steps: largest step (s), for accuracy")
+        default=4e-4, metadata=_c(gt=0, doc="'stiffness' steps: largest step (s), for accuracy")
     )
 
 

@@ -87,6 +87,9 @@ class StepSchedule:
     """
 
     integrator: str
+    #: fractions of the step at which Module II's guards check each of its stages: RK4's
+    #: (0, ½, ½, 1); an IMEX step checks its new state, at t + h
+    arm_fractions: tuple[float, ...]
     times: np.ndarray
     ticks: np.ndarray
     counts: np.ndarray
@@ -109,11 +112,14 @@ class StepSchedule:
             raise ValueError(f"tick {tick} is not on the sample grid")
         return j
 
-    def time_of(self, step: int, stage: int) -> float:
-        """The time (s) at which stage ``stage`` of global step ``step`` is evaluated."""
+    def time_of(self, step: int, stage: int, arm_stage: int | None = None) -> float:
+        """The time (s) at which loop ``stage`` of global step ``step`` is evaluated, or, for
+        a failure inside the cascade's Module II step, its stage ``arm_stage``."""
         j = int(np.searchsorted(self.first_step, step, side="right")) - 1
         j = min(max(j, 0), len(self.counts) - 1)
         c = STAGE_FRACTIONS[self.integrator][max(0, stage)]
+        if arm_stage is not None:
+            c = self.arm_fractions[min(arm_stage, len(self.arm_fractions) - 1)]
         return float(self.times[j] + (step - self.first_step[j] + c) * self.h[j])
 
     def describe(self) -> str:
@@ -138,4 +144,5 @@ def build_schedule(prob: Problem) -> StepSchedule:
         counts = np.array([max(1, math.ceil(s / a - 1e-9)) for s, a in zip(span, h_allowed,
                                                                           strict=True)],
                           dtype=np.int64)
-    return StepSchedule(run.integrator, times, ticks, counts, span / np.maximum(counts, 1))
+    arm = STAGE_FRACTIONS["rk4"] if not funnel_implicit(run) else (1.0,)
+    return StepSchedule(run.integrator, arm, times, ticks, counts, span / np.maximum(counts, 1))

@@ -1,17 +1,19 @@
 """@ti.func blocks of the cascade integrator's Module II (docs/model.md §7.2).
 
 Module II is n independent 10-state systems (q, q̇, x̂ per joint pair) driven by the
-generator through φ_i(t) and ς_i(t). It is integrated by an L-stable, globally stiffly
-accurate IMEX Runge–Kutta scheme of Ascher, Ruuth & Spiteri (1997), ARS(4,4,3) (order 3)
-or ARS(2,2,2) (order 2), with one term implicit: the tracking funnel's g(s) = −(k/ϱ) r(Λ) ξ(Λ), Λ = s/ϱ. It enters x̂̇_2 with
-unit gain and q̈ through M⁻¹M̂, and ∂s/∂x̂_2 = 1, so each implicit stage is one monotone
-scalar equation per joint (`funnel_solve`) whose root lies inside (−ϱ, ϱ) for any step:
-the discrete scheme keeps the funnel, as the continuous system does. Everything else
-(plant, observer) is explicit.
-
-A step reads the agent's state once and writes it once; its stages stay in registers.
-φ and ς at the inner stage times come from the cubic Hermite interpolant of the
-generator's step (`hermite`), whose ends are Module I's own values.
+generator through φ_i(t) and ς_i(t). The cascade integrates it per agent with the whole
+step in registers (the state read once and written once), by one of:
+- classical RK4 on Module I's own stages (`module2_rk4`): the arithmetic of the whole-loop
+  RK4, without its stage buffers;
+- an L-stable, globally stiffly accurate IMEX Runge–Kutta pair of Ascher, Ruuth & Spiteri
+  (1997), ARS(4,4,3) (order 3) or ARS(2,2,2) (order 2) (`module2_imex`), with one term
+  implicit: the tracking funnel's g(s) = −(k/ϱ) r(Λ) ξ(Λ), Λ = s/ϱ. It enters x̂̇_2 with
+  unit gain and q̈ through M⁻¹M̂, and ∂s/∂x̂_2 = 1, so each implicit stage is one monotone
+  scalar equation per joint (`funnel_solve`) whose root lies inside (−ϱ, ϱ) for any step:
+  the discrete scheme keeps the funnel, as the continuous system does. Everything else
+  (plant, observer) is explicit. φ and ς at the inner stage times come from the cubic
+  Hermite interpolant of the generator's step (`hermite`), whose ends are Module I's own
+  values.
 
 As in `blocks`, ``A`` is the argpack of `layout.EngineArrays` and names come from `params`.
 """
@@ -225,6 +227,8 @@ def module2_rk4(i, A: ti.template(), ts0, tsm, ts1, h, ph0, k1, k2, k3, k4):
             d1, d2, d3 = observer_rates(A, z[3], z[4], se, u)
             total = z[0].sum() + z[1].sum() + z[2].sum() + z[3].sum() + z[4].sum()
             ok = agent_guards(i, A, m, total, lam)
+            if ok == 0:
+                ti.atomic_min(A.status[STATUS.arm_stage], m)
             rate = [z[1], ddq, d1, d2, d3]
             for c in ti.static(range(5)):
                 if ti.static(m == 0):
@@ -309,6 +313,8 @@ def module2_imex(i, A: ti.template(), tab: ti.template(), ts, h, ph0, sg0, slope
             ti.atomic_or(A.status[STATUS.flags], FLAG.tracking)
             ti.atomic_min(A.status[STATUS.joint], 2 * i + j)
             ok = 0
+    if ok == 0:
+        ti.atomic_min(A.status[STATUS.arm_stage], 0)  # checked at t1 only
     if ok == 1:
         A.q[0, i] = last[0]
         A.dq[0, i] = last[1]

@@ -23,9 +23,9 @@ from ...frames import Frame
 from ...model.performance import performance  # ϱ_ij(t): a scalar of time, not engine state
 from ...problem import Problem
 from ..base import RunStats
-from ..schedule import build_schedule, stability_bound
+from ..schedule import build_schedule, funnel_implicit, stability_bound
 from . import layout as L
-from .params import AGENT_RECORD, EDGE_RECORD, FLAG, STATUS
+from .params import AGENT_RECORD, EDGE_RECORD, FLAG, NO_CULPRIT, STATUS
 from .runtime import ensure_runtime
 
 #: Below this many agents, `auto` mode runs serialized multi-step kernels. Measured on the
@@ -130,8 +130,10 @@ class TaichiExecutor:
                                 f"(at most {MAX_STEPS - 1})")
 
     def __init__(self, prob: Problem, start: tuple[int, dict[str, np.ndarray]] | None = None,
-                 stats: EngineStats | None = None) -> None:
-        """``start`` = (step, state arrays of `state`) continues a checkpointed run."""
+                 stats: EngineStats | None = None, batch: int | None = None) -> None:
+        """``start`` = (step, state arrays of `state`) continues a checkpointed run; ``batch``
+        caps the samples per launch (`record_batch` by default; 1: the state after each
+        yielded frame is that frame's)."""
         run = prob.run
         self.prob = prob
         info = ensure_runtime(run.precision, run.threads)
@@ -149,7 +151,7 @@ class TaichiExecutor:
         self.stats.n = prob.n
         self.stats.h_min = float(self.schedule.h.min())
         self.stats.h_max = float(self.schedule.h.max())
-        self.batch = record_batch(prob, self.stats.mode)
+        self.batch = record_batch(prob, self.stats.mode) if batch is None else batch
         t_alloc = time.perf_counter()
         self.arrays = L.allocate(prob, run.precision, self.schedule, self.batch)
         self.start_sample = 0
@@ -236,7 +238,9 @@ class TaichiExecutor:
         return self.arrays.status.to_numpy()
 
     def _failure(self, status: np.ndarray) -> Failure:
-        t = self.schedule.time_of(int(status[STATUS.step]), int(status[STATUS.stage]))
+        arm = int(status[STATUS.arm_stage])
+        t = self.schedule.time_of(int(status[STATUS.step]), int(status[STATUS.stage]),
+                                  arm if arm < NO_CULPRIT else None)
         flags = int(status[STATUS.flags])
         if flags & FLAG.nonfinite:
             return Failure(t, "non-finite state", agent=int(status[STATUS.agent]))
@@ -245,7 +249,9 @@ class TaichiExecutor:
             i, j = self.prob.edges.ends[e]
             return Failure(t, "generator funnel", edge=e, detail=f"agents {i}-{j}")
         jnt = int(status[STATUS.joint])
-        return Failure(t, "tracking funnel", agent=jnt // 2, joint=jnt % 2)
+        hint = "" if funnel_implicit(self.prob.run) else (
+            "explicit step; run.arm_scheme = \"ars443\" keeps the funnel for any step")
+        return Failure(t, "tracking funnel", agent=jnt // 2, joint=jnt % 2, detail=hint)
 
     def _frames(self, j0: int, count: int) -> list[Frame]:
         """Decode record slots 0 .. count − 1 as the samples j0 .. j0 + count − 1."""
@@ -315,7 +321,8 @@ class TaichiExecutor:
             self.advance(j0, count)
             status = self._status()
             stats.step_s += time.perf_counter() - t0
-            done = int(status[STATUS.samples]) if self.stats.mode == "serial" else count
+            # records written by this launch before a failure (parallel mode records after)
+            done = int(status[STATUS.samples]) if self.stats.mode == "serial" else 0
             t0 = time.perf_counter()
             if status[STATUS.flags]:
                 failed_at = int(status[STATUS.step])

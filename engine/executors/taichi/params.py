@@ -57,7 +57,7 @@ def codes(*names: str) -> SimpleNamespace:
     return ns
 
 
-#: Real scalars of a run (`par`): the solver tolerance, both funnels, gains, gravity, v0, disturbance.
+#: Real scalars of a run (`par`): solver tolerance, both funnels, gains, gravity, v0, disturbance.
 REAL = Table(
     "newton_tol",  # relative tolerance of the cascade's per-joint funnel solve
     "g_rho_inf", "g_decay", "g_t_f", "g_kappa",  # generator funnel ϱ_ij
@@ -89,8 +89,10 @@ AGENT_RECORD = Table(("phi", 2), ("sigma", 2), ("q", 2), ("dq", 2), ("xhat", 6),
                      ("s", 2), ("rho", 2), ("u", 2), ("tau", 2))
 EDGE_RECORD = Table("edge_dist", "edge_varpi")
 
-#: Slots of the in-kernel guard `status` (int32), its flags, and "no culprit yet".
-STATUS = Table("flags", "step", "edge", "joint", "agent", "stage", "samples")
+#: Slots of the in-kernel guard `status` (int32), its flags, and "no culprit yet". Besides the
+#: failing step and loop (``stage``), ``arm_stage`` is the earliest stage of the cascade's
+#: Module II step (in registers, inside one loop) that failed.
+STATUS = Table("flags", "step", "edge", "joint", "agent", "stage", "samples", "arm_stage")
 FLAG = SimpleNamespace(generator=1, tracking=2, nonfinite=4)
 NO_CULPRIT = 2**31 - 1
 

@@ -196,6 +196,7 @@ def advance_serial(kind: ti.template(), j0: ti.i32, count: ti.i32, A: Arrays):
     """Sample intervals j0 .. j0 + count − 1 of the schedule in one launch on one thread,
     each followed by its record into slot j − j0; stops at a guard. ``status.samples``
     counts the records written."""
+    A.status[STATUS.samples] = 0
     ti.loop_config(serialize=True)
     for jj in range(count):
         if A.status[STATUS.flags] == 0:

@@ -1,0 +1,142 @@
+"""Time to solution: integrator × step policy on the paper's case, error against the reference.
+
+    python -m scaling.timetosolution [--t-end 20] [--quick]
+
+What users pay for is the horizon at a stated accuracy, not a step. For each engine
+configuration (whole-loop RK4 or the cascade; Module II by RK4, ARS(4,4,3) or ARS(2,2,2);
+fixed step or the stiffness schedule of docs/model.md §7.3, at several ``dt_max``) this runs
+the paper's case over ``--t-end`` simulated seconds with 2001 samples and reports, side by
+side in one run:
+- the steps taken and the smallest and largest step;
+- stepping, recording and compile time (compile apart, measured by the executor), and the
+  wall time after compile;
+- the largest |engine − reference| over every sample in φ, q and x̂ (the reference is
+  scipy's DOP853 at rtol 1e-10, run once in this script, its time reported too), and the
+  smallest tracking-funnel margin 1 − |s|/ϱ;
+- whether the run completed (a guard failure is reported with its time and culprit).
+
+The configurations run in one process (one Taichi runtime; each integrator compiles once).
+Writes ``results/scaling/timetosolution.{md,json,png}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+import numpy as np
+
+from .common import OUT, machine, pyplot
+
+#: (label, overrides) of each engine configuration.
+CONFIGS: list[tuple[str, dict]] = [
+    ("rk4 fixed 1e-4 (before)", {"run.integrator": "rk4", "run.step_policy": "fixed"}),
+    ("rk4 stiffness", {"run.integrator": "rk4"}),
+    ("cascade rk4 fixed 1e-4", {"run.step_policy": "fixed"}),
+    ("cascade rk4 stiffness (default)", {}),
+    ("cascade rk4 stiffness 0.5", {"run.step_safety": 0.5}),
+    *[(f"cascade ars443 dt_max {h:g}", {"run.arm_scheme": "ars443", "run.dt_max": h})
+      for h in (1e-3, 5e-4, 3e-4, 2e-4)],
+    *[(f"cascade ars222 dt_max {h:g}", {"run.arm_scheme": "ars222", "run.dt_max": h})
+      for h in (1e-3, 5e-4, 2.5e-4)],
+    ("cascade ars443 safety 1, dt_max 1e-2",
+     {"run.arm_scheme": "ars443", "run.step_safety": 1.0, "run.dt_max": 1e-2}),
+]
+
+
+def _errors(frames, ref) -> dict:
+    out = {}
+    for name in ("phi", "q", "xhat"):
+        out[f"err_{name}"] = max(
+            float(np.max(np.abs(np.asarray(getattr(f, name)) - np.asarray(getattr(ref[f.step],
+                                                                              name)))))
+            for f in frames if f.step in ref)
+    out["min_margin"] = min(float(np.min(1.0 - np.abs(f.s) / f.rho)) for f in frames)
+    return out
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--t-end", type=float, default=20.0)
+    ap.add_argument("--quick", action="store_true", help="four configurations only")
+    args = ap.parse_args(argv)
+    from engine import build_problem, load_scenario
+    from engine.runner import simulate
+
+    base = {"run.t_end": args.t_end}
+    t0 = time.perf_counter()
+    ref_run = simulate(build_problem(load_scenario("paper", base)), backend="reference",
+                       keep_frames=True)
+    ref_s = time.perf_counter() - t0
+    ref = {f.step: f for f in ref_run.frames}
+    rows = [{"config": "reference DOP853 rtol 1e-10", "steps": ref_run.stats.steps,
+             "wall_s": ref_s, "ok": ref_run.ok}]
+    configs = CONFIGS[:4] if args.quick else CONFIGS
+    for label, ov in configs:
+        prob = build_problem(load_scenario("paper", {**base, **ov}))
+        res = simulate(prob, keep_frames=True)
+        st = res.stats
+        row = {"config": label, "integrator": st.integrator, "arm_scheme": prob.run.arm_scheme,
+               "step_policy": prob.run.step_policy, "step_safety": prob.run.step_safety,
+               "dt_max": prob.run.dt_max, "steps": st.steps, "h_min": st.h_min,
+               "h_max": st.h_max, "step_s": st.step_s, "record_s": st.record_s,
+               "compile_s": st.compile_s, "wall_s": res.wall_s,
+               "after_compile_s": res.wall_s - st.compile_s,
+               "ns_per_agent_step": st.ns_per_agent_step, "ok": res.ok,
+               "failure": res.failure.describe() if res.failure else "",
+               **_errors(res.frames, ref)}
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "timetosolution.json").write_text(json.dumps({"machine": machine(), "rows": rows},
+                                                        indent=1))
+    _table(rows, args.t_end)
+    _plot(rows)
+
+
+def _table(rows: list[dict], t_end: float) -> None:
+    lines = [
+        "# Time to solution: the paper's case", "",
+        f"Machine: {machine()}; f64, all threads, one process. Horizon {t_end:g} s, 2001 "
+        "samples. Error: largest |engine − reference| over every sample (reference: scipy "
+        "DOP853, rtol 1e-10, atol 1e-12; its own time in the "
+        "first row). Compile time apart; `after compile` is the run's wall time minus it.", "",
+        "| configuration | steps | h (s) | stepping (s) | recording (s) | after compile (s) "
+        "| compile (s) | err φ | err q | err x̂ | min 1−|s|/ϱ | completed |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        if "step_s" not in r:
+            lines.append(f"| {r['config']} | {r['steps']} | adaptive | | | {r['wall_s']:.2f} "
+                         "| | | | | | yes |")
+            continue
+        ok = "yes" if r["ok"] else f"no: {r['failure']}"
+        lines.append(
+            f"| {r['config']} | {r['steps']} | {r['h_min']:.2g}–{r['h_max']:.2g} "
+            f"| {r['step_s']:.3f} | {r['record_s']:.3f} | {r['after_compile_s']:.3f} "
+            f"| {r['compile_s']:.2f} | {r['err_phi']:.1e} | {r['err_q']:.1e} "
+            f"| {r['err_xhat']:.1e} | {r['min_margin']:.3f} | {ok} |")
+    (OUT / "timetosolution.md").write_text("\n".join(lines) + "\n")
+
+
+def _plot(rows: list[dict]) -> None:
+    plt = pyplot()
+    if plt is None:
+        return
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    for r in rows:
+        if "step_s" not in r or not r["ok"]:
+            continue
+        ax.loglog(r["step_s"], r["err_xhat"], "o")
+        ax.annotate(r["config"], (r["step_s"], r["err_xhat"]), fontsize=6)
+    ax.axhline(1e-6, color="0.6", lw=0.8, ls="--")
+    ax.set_xlabel("stepping time (s), paper case, 20 s simulated")
+    ax.set_ylabel("max |x̂ − x̂_ref|")
+    ax.set_title("time to solution against accuracy")
+    fig.tight_layout()
+    fig.savefig(OUT / "timetosolution.png", dpi=120)
+
+
+if __name__ == "__main__":
+    main()
