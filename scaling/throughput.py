@@ -41,6 +41,14 @@ import numpy as np
 
 from .common import OUT, ROOT, machine, pyplot, stream_bandwidth, write_rows_h5
 
+#: Horizon of the time-to-solution table (s): the paper's.
+T_SOLUTION = 20.0
+#: The largest fixed RK4 step whose 20 s paper run stays within 1e-6 of the reference in φ,
+#: q and x̂ (results/scaling/timetosolution.md): the step the fixed-step peers and the numpy
+#: baseline need for the engine's accuracy. Their RK4 is the engine's whole-loop RK4 (same
+#: right-hand side, checked), so their error at a step is the engine's.
+PEER_DT = 2e-4
+
 
 def _problem(family: str, n: int, extra: dict | None = None):
     from engine import build_problem, load_scenario
@@ -91,7 +99,11 @@ def engine_one(family: str, n: int, precision: str, threads: int, repeats: int) 
         samples.append((time.perf_counter() - t0) / (count * per * prob.n) * 1e9)
     block = per
     status = run.arrays.status.to_numpy()
+    from engine.executors.schedule import stiffness_counts
+
+    steps_20s = int(stiffness_counts(prob, np.linspace(0.0, T_SOLUTION, 2001)).sum())
     row = {"kind": "engine", "family": family, "n": prob.n, "l": prob.l,
+           "steps_20s": steps_20s,
            "precision": precision, "threads": threads, "mode": run.stats.mode,
            "integrator": f"{prob.run.integrator}:{prob.run.arm_scheme}",
            "median_ns": float(np.median(samples)), "min_ns": float(np.min(samples)),
@@ -122,6 +134,40 @@ def span(backend: str, t_span: float) -> dict:
     else:
         row.update(nfev=st.nfev, method=st.method)
     return row
+
+
+def peers_one(family: str, n: int, repeats: int, budget_s: float) -> list[dict]:
+    """The numba and JAX peers (`scaling.peers`), each checked against the reference's
+    right-hand side first, timed by blocks of RK4 steps of the same fixed dt."""
+    from .peers.flat import check_peer, flatten, initial_state
+    from .peers.jax_loop import JaxPeer
+    from .peers.numba_loop import NumbaPeer
+
+    prob = _problem(family, n)
+    flat, rows = flatten(prob), []
+    for cls in (NumbaPeer, JaxPeer):
+        t0 = time.perf_counter()
+        peer = cls(flat)
+        err = check_peer(peer.rhs, prob)
+        y = peer.advance(initial_state(prob), 0.0, 1e-4, 1)  # compile (count is static in JAX)
+        t1 = time.perf_counter()
+        y = peer.advance(y, 1e-4, 1e-4, 1)
+        per_step = max(time.perf_counter() - t1, 1e-7)
+        block = max(1, min(int(0.2 / per_step) + 1, int(budget_s / repeats / per_step) + 1))
+        y = peer.advance(y, 2e-4, 1e-4, block)  # compiles this block length
+        compile_s = time.perf_counter() - t0 - per_step * (block + 1)
+        samples, t = [], 2e-4 + block * 1e-4
+        for _ in range(repeats):
+            t1 = time.perf_counter()
+            y = peer.advance(y, t, 1e-4, block)
+            samples.append((time.perf_counter() - t1) / (block * prob.n) * 1e9)
+            t += block * 1e-4
+        rows.append({"kind": "peer", "peer": cls.name, "family": family, "n": prob.n,
+                     "median_ns": float(np.median(samples)), "min_ns": float(np.min(samples)),
+                     "repeats": repeats, "block_steps": block, "rhs_error": err,
+                     "compile_s": max(0.0, compile_s),
+                     "finite": bool(np.all(np.isfinite(np.asarray(y))))})
+    return rows
 
 
 def baseline_one(family: str, n: int, repeats: int, budget_s: float) -> dict:
@@ -193,6 +239,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--engine", nargs=3, metavar=("PRECISION", "THREADS", "REPEATS"))
     p.add_argument("--baseline", nargs=2, metavar=("REPEATS", "BUDGET_S"))
+    p.add_argument("--peers", nargs=2, metavar=("REPEATS", "BUDGET_S"))
+    p.add_argument("--no-peers", action="store_true", help="skip the numba and JAX peers")
     p.add_argument("--span", nargs=2, metavar=("BACKEND", "SECONDS"))
     p.add_argument("--sizes", nargs="+", type=int,
                    default=[4, 100, 1000, 10_000, 100_000, 1_000_000])
@@ -232,6 +280,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.span:
         print(json.dumps(span(args.span[0], float(args.span[1]))), flush=True)
         return 0
+    if args.peers:
+        for fam, n in configs:
+            for row in peers_one(fam, n, int(args.peers[0]), float(args.peers[1])):
+                print(json.dumps(row), flush=True)
+        return 0
     common = ["--sizes", *map(str, args.sizes), "--families", *args.families,
               "--bandwidth-mb", str(args.bandwidth_mb)]
     rows: list[dict] = []
@@ -241,6 +294,9 @@ def main(argv: list[str] | None = None) -> int:
                            args.timeout)
     rows += _child(["--baseline", str(args.repeats), str(args.baseline_budget), *common],
                    args.timeout)
+    if not args.no_peers:
+        rows += _child(["--peers", str(args.repeats), str(args.baseline_budget), *common],
+                       args.timeout)
     if args.reference_span > 0 and 4 in args.sizes:
         rows += _child(["--span", "taichi", str(args.reference_span)], args.timeout)
         rows += _child(["--span", "reference", str(args.reference_span)], args.timeout)
@@ -320,6 +376,32 @@ def table(rows: list[dict], configs: list[tuple[str, int]], args, desc: str) -> 
         L.append(f"| {fam} | {fit_exponent(rows, fam):.3f} | {top['median_ns']:.0f} "
                  f"(n = {top['n']}) | {per:.0f} | {floor:.0f} | "
                  f"{top['median_ns'] / floor:.2f} |")
+    L += ["", f"## Time to solution: {T_SOLUTION:g} s simulated within 1e-6 (f64, 2 threads)", "",
+          "Engine: the steps of its default schedule (cascade, Module II by RK4, stiffness "
+          "policy; docs/model.md §7.3) for this scenario × its measured cost per step. Peers "
+          f"and baseline: fixed-step RK4 at {PEER_DT:g} s, the largest fixed step within 1e-6 "
+          "on the paper's case (results/scaling/timetosolution.md), × their measured cost. "
+          "Compile time apart (engine: see above; peers: the column).", "",
+          "| family | n | engine steps | engine (s) | numba (s) | JAX (s) | numpy (s) | "
+          "numba / engine | JAX / engine | peers' compile (s, numba / JAX) |",
+          "|---|---|---|---|---|---|---|---|---|---|"]
+    for fam, n in configs:
+        e = _get(rows, kind="engine", family=fam, n=n, precision="f64", threads=2)
+        if not e:
+            continue
+        n_ = e["n"]
+        t_e = e["steps_20s"] * e["median_ns"] * n_ * 1e-9
+
+        def tts(r: dict | None, n_: int = n_) -> float:
+            return T_SOLUTION / PEER_DT * r["median_ns"] * n_ * 1e-9 if r else float("nan")
+
+        nb = _get(rows, kind="peer", peer="numba", family=fam, n=n)
+        jx = _get(rows, kind="peer", peer="jax", family=fam, n=n)
+        b = _get(rows, kind="baseline", family=fam, n=n)
+        comp = " / ".join(f"{r['compile_s']:.1f}" if r else "–" for r in (nb, jx))
+        L.append(f"| {fam} | {n_} | {e['steps_20s']} | {t_e:.3g} | {tts(nb):.3g} | "
+                 f"{tts(jx):.3g} | {tts(b):.3g} | {tts(nb) / t_e:.2f}× | {tts(jx) / t_e:.2f}× "
+                 f"| {comp} |")
     se = _get(rows, kind="span_engine")
     sr = _get(rows, kind="span_reference")
     if se or sr:
@@ -327,7 +409,7 @@ def table(rows: list[dict], configs: list[tuple[str, int]], args, desc: str) -> 
         if se:
             L.append(f"- engine (f64, default threads): {se['t_span']:g} s simulated in "
                      f"{se['after_compile_s']:.2f} s wall after compile and init "
-                     f"({se['steps']} RK4 steps: stepping {se['step_s']:.2f} s, recording "
+                     f"({se['steps']} steps: stepping {se['step_s']:.2f} s, recording "
                      f"{se['record_s']:.2f} s; compile {se['compile_s']:.2f} s, init "
                      f"{se['init_s']:.2f} s)")
         if sr:

@@ -32,6 +32,8 @@ from .common import OUT, machine, pyplot
 #: (label, overrides) of each engine configuration.
 CONFIGS: list[tuple[str, dict]] = [
     ("rk4 fixed 1e-4 (before)", {"run.integrator": "rk4", "run.step_policy": "fixed"}),
+    *[(f"rk4 fixed {h:g}", {"run.integrator": "rk4", "run.step_policy": "fixed", "run.dt": h})
+      for h in (2e-4, 2.5e-4, 4e-4)],
     ("rk4 stiffness", {"run.integrator": "rk4"}),
     ("cascade rk4 fixed 1e-4", {"run.step_policy": "fixed"}),
     ("cascade rk4 stiffness (default)", {}),

@@ -130,6 +130,17 @@ class StepSchedule:
                 f"({self.integrator})")
 
 
+def stiffness_counts(prob: Problem, times: np.ndarray) -> np.ndarray:
+    """[S] steps of the ``"stiffness"`` policy in each interval of the sample times [S + 1]."""
+    run = prob.run
+    span = np.diff(times)
+    bound = np.array([stability_bound(prob, float(t)) for t in times])
+    h_allowed = np.minimum(run.step_safety * np.minimum(bound[:-1], bound[1:]), run.dt_max)
+    return np.array([max(1, math.ceil(s / a - 1e-9)) for s, a in zip(span, h_allowed,
+                                                                     strict=True)],
+                    dtype=np.int64)
+
+
 def build_schedule(prob: Problem) -> StepSchedule:
     """The step sequence of ``prob`` under its ``run.integrator`` and ``run.step_policy``."""
     run, grid = prob.run, prob.time
@@ -139,10 +150,6 @@ def build_schedule(prob: Problem) -> StepSchedule:
     if run.step_policy == "fixed":
         counts = np.diff(ticks).astype(np.int64)
     else:
-        bound = np.array([stability_bound(prob, float(t)) for t in times])
-        h_allowed = np.minimum(run.step_safety * np.minimum(bound[:-1], bound[1:]), run.dt_max)
-        counts = np.array([max(1, math.ceil(s / a - 1e-9)) for s, a in zip(span, h_allowed,
-                                                                          strict=True)],
-                          dtype=np.int64)
+        counts = stiffness_counts(prob, times)
     arm = STAGE_FRACTIONS["rk4"] if not funnel_implicit(run) else (1.0,)
     return StepSchedule(run.integrator, arm, times, ticks, counts, span / np.maximum(counts, 1))

@@ -1,0 +1,50 @@
+"""The benchmark peers (numba, JAX) solve the engine's problem: the same right-hand side as
+the reference, and the same RK4 trajectory as the engine's whole-loop RK4 at the same step."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from engine import build_problem, load_scenario
+from engine.runner import simulate
+from scaling.peers.flat import check_peer, flatten, initial_state
+from scaling.peers.jax_loop import JaxPeer
+from scaling.peers.numba_loop import NumbaPeer
+
+PEERS = [NumbaPeer, JaxPeer]
+
+
+@pytest.mark.parametrize("peer", PEERS, ids=lambda c: c.name)
+@pytest.mark.parametrize("scenario", ["paper", "strip"])
+def test_peer_rhs_is_the_reference_rhs(peer, scenario):
+    ov = {"graph.n": 60} if scenario == "strip" else {}
+    prob = build_problem(load_scenario(scenario, ov))
+    assert check_peer(peer(flatten(prob)).rhs, prob) <= 1e-11
+
+
+def test_check_peer_rejects_a_wrong_rhs():
+    prob = build_problem(load_scenario("paper"))
+    good = NumbaPeer(flatten(prob)).rhs
+
+    def wrong(t, y):
+        out = good(t, y)
+        out[1, 7] += 1e-6  # one observer rate off by 1e-6
+        return out
+
+    with pytest.raises(AssertionError, match="differs from the reference"):
+        check_peer(wrong, prob)
+
+
+@pytest.mark.parametrize("peer", PEERS, ids=lambda c: c.name)
+def test_peer_trajectory_is_the_engines_rk4(peer):
+    """0.2 s of the paper's case at dt = 1e-4: the peer's RK4 lands where the engine's
+    whole-loop RK4 does (the same scheme; only the order of floating-point sums differs)."""
+    prob = build_problem(load_scenario("paper", {
+        "run.t_end": 0.2, "run.sample_dt": 0.2, "run.integrator": "rk4",
+        "run.step_policy": "fixed"}))
+    eng = simulate(prob, backend="taichi", keep_frames=True).frames[-1]
+    y = np.asarray(peer(flatten(prob)).advance(initial_state(prob), 0.0, 1e-4, 2000))
+    for got, want in ((y[:, 0:2], eng.phi), (y[:, 2:4], eng.q),
+                      (y[:, 6:12], eng.xhat.reshape(-1, 6))):
+        assert np.abs(got - want).max() < 1e-10
