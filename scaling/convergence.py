@@ -14,9 +14,9 @@ tracking error |q − φ|, and both funnel margins. Reported per run:
 - the conditioning σ_{2n−3}/σ_max of R at the target (where the rank is computed);
 - the smallest generator and tracking funnel margins over the run.
 
-"never" means the quantity had not settled by ``--t-end``; the table says so. dt is
-2.5e-4 s by default (inside the RK4 bound 2.785/λ of every family; the scenario files
-use 1e-4 for accuracy); the time series go to ``results/scaling/convergence.h5`` and the
+"never" means the quantity had not settled by ``--t-end``; the table says so. The engine
+steps by its default schedule (docs/model.md §7.3); ``--dt`` is the sample grid's tick
+(2.5e-4 s by default). The time series go to ``results/scaling/convergence.h5`` and the
 table and plot to ``convergence.md`` / ``convergence.png``.
 """
 

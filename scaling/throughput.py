@@ -74,7 +74,7 @@ def engine_one(family: str, n: int, precision: str, threads: int, repeats: int) 
 
     t0 = time.perf_counter()
     # a fixed step, one interval of many steps per launch: the per-step cost, timed by interval
-    per = 50 if n >= 10_000 else 2000
+    per = int(max(5, min(2000, 5_000_000 // n)))
     prob = _problem(family, n, {"run.precision": precision, "run.threads": threads,
                                 "run.step_policy": "fixed", "run.dt": 1e-4,
                                 "run.sample_dt": per * 1e-4, "run.t_end": 1000 * per * 1e-4})

@@ -47,13 +47,21 @@ CONFIGS: list[tuple[str, dict]] = [
 ]
 
 
+def _key(t: float) -> int:
+    """A sample time as an integer key (samples lie on a 10⁻⁴ s grid; runs with another
+    tick number their steps differently)."""
+    return round(t * 1e6)
+
+
 def _errors(frames, ref) -> dict:
     out = {}
+    pairs = [(f, ref[_key(f.time)]) for f in frames if _key(f.time) in ref]
+    if len(pairs) != len(frames):
+        raise AssertionError(f"{len(frames) - len(pairs)} samples not on the reference's grid")
     for name in ("phi", "q", "xhat"):
         out[f"err_{name}"] = max(
-            float(np.max(np.abs(np.asarray(getattr(f, name)) - np.asarray(getattr(ref[f.step],
-                                                                              name)))))
-            for f in frames if f.step in ref)
+            float(np.max(np.abs(np.asarray(getattr(f, name)) - np.asarray(getattr(r, name)))))
+            for f, r in pairs)
     out["min_margin"] = min(float(np.min(1.0 - np.abs(f.s) / f.rho)) for f in frames)
     return out
 
@@ -71,7 +79,7 @@ def main(argv: list[str] | None = None) -> None:
     ref_run = simulate(build_problem(load_scenario("paper", base)), backend="reference",
                        keep_frames=True)
     ref_s = time.perf_counter() - t0
-    ref = {f.step: f for f in ref_run.frames}
+    ref = {_key(f.time): f for f in ref_run.frames}
     rows = [{"config": "reference DOP853 rtol 1e-10", "steps": ref_run.stats.steps,
              "wall_s": ref_s, "ok": ref_run.ok}]
     configs = CONFIGS[:4] if args.quick else CONFIGS

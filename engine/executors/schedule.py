@@ -26,13 +26,12 @@ Every interval ends exactly on its sample time.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..config.schema import RunConfig
-from ..model.performance import performance
+from ..model.params import Performance
 from ..model.stiffness import RK4_REAL_STABILITY
 from ..problem import Problem
 
@@ -53,15 +52,28 @@ class Rates:
     observer: float
 
 
-def rates_at(prob: Problem, t: float) -> Rates:
-    """The closed loop's fastest linear rates at time t (s)."""
+def _performance(t: np.ndarray, perf: Performance, rho0: float) -> np.ndarray:
+    """ϱ(t) for an array of times (docs/model.md §2, §3.3)."""
+    if perf.form == "exponential":
+        factor = np.exp(-perf.decay * t)
+    else:
+        factor = np.where(t < perf.t_f, np.clip(1.0 - t / perf.t_f, 0.0, None) ** perf.kappa, 0.0)
+    return (rho0 - perf.rho_inf) * factor + perf.rho_inf
+
+
+def rates_at(prob: Problem, t: float | np.ndarray) -> Rates:
+    """The closed loop's fastest linear rates at time(s) t (s): floats, or arrays like t."""
     stiff, ctl, gen = prob.stiffness, prob.controller, prob.generator.performance
-    rho_min = float(performance(t, ctl.performance, float(np.min(ctl.rho0))))
+    tt = np.asarray(t, dtype=float)
+    rho_min = _performance(tt, ctl.performance, float(np.min(ctl.rho0)))
     tracking = ctl.k / rho_min**2
-    generator = stiff.generator
+    generator = stiff.generator * np.ones_like(tt)
     if not prob.generator.gradient:
-        generator *= (gen.rho_inf / float(performance(t, gen, 1.0))) ** 2
-    return Rates(tracking, generator, stiff.observer)
+        generator = generator * (gen.rho_inf / _performance(tt, gen, 1.0)) ** 2
+    observer = stiff.observer * np.ones_like(tt)
+    if tt.ndim == 0:
+        return Rates(float(tracking), float(generator), float(observer))
+    return Rates(tracking, generator, observer)
 
 
 def funnel_implicit(run: RunConfig) -> bool:
@@ -70,12 +82,12 @@ def funnel_implicit(run: RunConfig) -> bool:
     return run.integrator == "cascade" and run.arm_scheme != "rk4"
 
 
-def stability_bound(prob: Problem, t: float) -> float:
-    """The largest stable step (s) of the explicit parts of ``prob``'s integrator at time t."""
+def stability_bound(prob: Problem, t: float | np.ndarray) -> float | np.ndarray:
+    """The largest stable step (s) of the explicit parts of ``prob``'s integrator at time(s) t."""
     r = rates_at(prob, t)
     if not funnel_implicit(prob.run):
-        return RK4_REAL_STABILITY / max(r.tracking, r.generator, r.observer)
-    return min(RK4_REAL_STABILITY / r.generator, ERK2_REAL_STABILITY / r.observer)
+        return RK4_REAL_STABILITY / np.maximum(np.maximum(r.tracking, r.generator), r.observer)
+    return np.minimum(RK4_REAL_STABILITY / r.generator, ERK2_REAL_STABILITY / r.observer)
 
 
 @dataclass(frozen=True)
@@ -134,11 +146,9 @@ def stiffness_counts(prob: Problem, times: np.ndarray) -> np.ndarray:
     """[S] steps of the ``"stiffness"`` policy in each interval of the sample times [S + 1]."""
     run = prob.run
     span = np.diff(times)
-    bound = np.array([stability_bound(prob, float(t)) for t in times])
+    bound = stability_bound(prob, times)
     h_allowed = np.minimum(run.step_safety * np.minimum(bound[:-1], bound[1:]), run.dt_max)
-    return np.array([max(1, math.ceil(s / a - 1e-9)) for s, a in zip(span, h_allowed,
-                                                                     strict=True)],
-                    dtype=np.int64)
+    return np.maximum(1, np.ceil(span / h_allowed - 1e-9)).astype(np.int64)
 
 
 def build_schedule(prob: Problem) -> StepSchedule:
