@@ -44,10 +44,18 @@ from .common import OUT, ROOT, machine, pyplot, stream_bandwidth, write_rows_h5
 #: Horizon of the time-to-solution table (s): the paper's.
 T_SOLUTION = 20.0
 #: The largest fixed RK4 step whose 20 s paper run stays within 1e-6 of the reference in φ,
-#: q and x̂ (results/scaling/timetosolution.md): the step the fixed-step peers and the numpy
-#: baseline need for the engine's accuracy. Their RK4 is the engine's whole-loop RK4 (same
-#: right-hand side, checked), so their error at a step is the engine's.
-PEER_DT = 2e-4
+#: q and x̂ (results/scaling/timetosolution.md), and the smallest step of the engine's
+#: schedule there: a fixed step must hold at the stiffest time, so the fixed-step peers and
+#: the numpy baseline take PEER_DT / PAPER_H_MIN times the engine's smallest step of each
+#: scenario, at most PEER_DT. Their RK4 is the engine's whole-loop RK4 (same right-hand
+#: side, checked), so their error at a step is the engine's.
+PEER_DT = 2.5e-4
+PAPER_H_MIN = 2e-4
+
+
+def peer_step(engine_row: dict) -> float:
+    """The fixed step (s) of the peers and the baseline for an engine row's scenario."""
+    return min(PEER_DT, engine_row["h_min_20s"] * PEER_DT / PAPER_H_MIN)
 
 
 def _problem(family: str, n: int, extra: dict | None = None):
@@ -101,9 +109,9 @@ def engine_one(family: str, n: int, precision: str, threads: int, repeats: int) 
     status = run.arrays.status.to_numpy()
     from engine.executors.schedule import stiffness_counts
 
-    steps_20s = int(stiffness_counts(prob, np.linspace(0.0, T_SOLUTION, 2001)).sum())
+    counts = stiffness_counts(prob, np.linspace(0.0, T_SOLUTION, 2001))
     row = {"kind": "engine", "family": family, "n": prob.n, "l": prob.l,
-           "steps_20s": steps_20s,
+           "steps_20s": int(counts.sum()), "h_min_20s": T_SOLUTION / 2000 / int(counts.max()),
            "precision": precision, "threads": threads, "mode": run.stats.mode,
            "integrator": f"{prob.run.integrator}:{prob.run.arm_scheme}",
            "median_ns": float(np.median(samples)), "min_ns": float(np.min(samples)),
@@ -255,6 +263,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--bandwidth-mb", type=int, default=256)
     p.add_argument("--timeout", type=float, default=3600.0)
     p.add_argument("--out", default=str(OUT))
+    p.add_argument("--table-only", action="store_true",
+                   help="rewrite table and plot from the last run's rows (throughput.json)")
     args = p.parse_args(argv)
     configs = [("paper" if n == 4 else f, n) for f in args.families for n in args.sizes]
     configs = list(dict.fromkeys(configs))
@@ -285,6 +295,14 @@ def main(argv: list[str] | None = None) -> int:
             for row in peers_one(fam, n, int(args.peers[0]), float(args.peers[1])):
                 print(json.dumps(row), flush=True)
         return 0
+    out = Path(args.out)
+    if args.table_only:
+        saved = json.loads((out / "throughput.json").read_text())
+        text = table(saved["rows"], [tuple(c) for c in saved["configs"]], args, saved["machine"])
+        (out / "throughput.md").write_text(text)
+        plot(saved["rows"], [tuple(c) for c in saved["configs"]], out / "throughput.png",
+             saved["machine"])
+        return 0
     common = ["--sizes", *map(str, args.sizes), "--families", *args.families,
               "--bandwidth-mb", str(args.bandwidth_mb)]
     rows: list[dict] = []
@@ -300,9 +318,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.reference_span > 0 and 4 in args.sizes:
         rows += _child(["--span", "taichi", str(args.reference_span)], args.timeout)
         rows += _child(["--span", "reference", str(args.reference_span)], args.timeout)
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     desc = machine()
+    (out / "throughput.json").write_text(json.dumps(
+        {"machine": desc, "configs": configs, "repeats": args.repeats, "rows": rows}, indent=1))
     write_rows_h5(out / "throughput.h5", rows, {"machine": desc, "argv": " ".join(
         sys.argv[1:] if argv is None else argv)})
     text = table(rows, configs, args, desc)
@@ -379,12 +398,13 @@ def table(rows: list[dict], configs: list[tuple[str, int]], args, desc: str) -> 
     L += ["", f"## Time to solution: {T_SOLUTION:g} s simulated within 1e-6 (f64, 2 threads)", "",
           "Engine: the steps of its default schedule (cascade, Module II by RK4, stiffness "
           "policy; docs/model.md §7.3) for this scenario × its measured cost per step. Peers "
-          f"and baseline: fixed-step RK4 at {PEER_DT:g} s, the largest fixed step within 1e-6 "
-          "on the paper's case (results/scaling/timetosolution.md), × their measured cost. "
-          "Compile time apart (engine: see above; peers: the column).", "",
-          "| family | n | engine steps | engine (s) | numba (s) | JAX (s) | numpy (s) | "
-          "numba / engine | JAX / engine | peers' compile (s, numba / JAX) |",
-          "|---|---|---|---|---|---|---|---|---|---|"]
+          f"and baseline: fixed-step RK4 at the largest fixed step within 1e-6 on the paper's "
+          f"case, {PEER_DT:g} s (results/scaling/timetosolution.md), scaled down where the "
+          "scenario is stiffer (`peer_step`) × their measured cost. Compile time apart "
+          "(engine: see above; peers: the column).", "",
+          "| family | n | engine steps | engine (s) | peer step (s) | numba (s) | JAX (s) | "
+          "numpy (s) | numba / engine | JAX / engine | peers' compile (s, numba / JAX) |",
+          "|---|---|---|---|---|---|---|---|---|---|---|"]
     for fam, n in configs:
         e = _get(rows, kind="engine", family=fam, n=n, precision="f64", threads=2)
         if not e:
@@ -392,14 +412,16 @@ def table(rows: list[dict], configs: list[tuple[str, int]], args, desc: str) -> 
         n_ = e["n"]
         t_e = e["steps_20s"] * e["median_ns"] * n_ * 1e-9
 
-        def tts(r: dict | None, n_: int = n_) -> float:
-            return T_SOLUTION / PEER_DT * r["median_ns"] * n_ * 1e-9 if r else float("nan")
+        h = peer_step(e)
+
+        def tts(r: dict | None, n_: int = n_, h: float = h) -> float:
+            return T_SOLUTION / h * r["median_ns"] * n_ * 1e-9 if r else float("nan")
 
         nb = _get(rows, kind="peer", peer="numba", family=fam, n=n)
         jx = _get(rows, kind="peer", peer="jax", family=fam, n=n)
         b = _get(rows, kind="baseline", family=fam, n=n)
         comp = " / ".join(f"{r['compile_s']:.1f}" if r else "–" for r in (nb, jx))
-        L.append(f"| {fam} | {n_} | {e['steps_20s']} | {t_e:.3g} | {tts(nb):.3g} | "
+        L.append(f"| {fam} | {n_} | {e['steps_20s']} | {t_e:.3g} | {h:.3g} | {tts(nb):.3g} | "
                  f"{tts(jx):.3g} | {tts(b):.3g} | {tts(nb) / t_e:.2f}× | {tts(jx) / t_e:.2f}× "
                  f"| {comp} |")
     se = _get(rows, kind="span_engine")

@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -70,7 +71,9 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--t-end", type=float, default=20.0)
     ap.add_argument("--quick", action="store_true", help="four configurations only")
+    ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args(argv)
+    out = Path(args.out)
     from engine import build_problem, load_scenario
     from engine.runner import simulate
 
@@ -98,14 +101,14 @@ def main(argv: list[str] | None = None) -> None:
                **_errors(res.frames, ref)}
         rows.append(row)
         print(json.dumps(row), flush=True)
-    OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / "timetosolution.json").write_text(json.dumps({"machine": machine(), "rows": rows},
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "timetosolution.json").write_text(json.dumps({"machine": machine(), "rows": rows},
                                                         indent=1))
-    _table(rows, args.t_end)
-    _plot(rows)
+    _table(rows, args.t_end, out)
+    _plot(rows, out)
 
 
-def _table(rows: list[dict], t_end: float) -> None:
+def _table(rows: list[dict], t_end: float, out: Path) -> None:
     lines = [
         "# Time to solution: the paper's case", "",
         f"Machine: {machine()}; f64, all threads, one process. Horizon {t_end:g} s, 2001 "
@@ -127,10 +130,10 @@ def _table(rows: list[dict], t_end: float) -> None:
             f"| {r['step_s']:.3f} | {r['record_s']:.3f} | {r['after_compile_s']:.3f} "
             f"| {r['compile_s']:.2f} | {r['err_phi']:.1e} | {r['err_q']:.1e} "
             f"| {r['err_xhat']:.1e} | {r['min_margin']:.3f} | {ok} |")
-    (OUT / "timetosolution.md").write_text("\n".join(lines) + "\n")
+    (out / "timetosolution.md").write_text("\n".join(lines) + "\n")
 
 
-def _plot(rows: list[dict]) -> None:
+def _plot(rows: list[dict], out: Path) -> None:
     plt = pyplot()
     if plt is None:
         return
@@ -145,7 +148,7 @@ def _plot(rows: list[dict]) -> None:
     ax.set_ylabel("max |x̂ − x̂_ref|")
     ax.set_title("time to solution against accuracy")
     fig.tight_layout()
-    fig.savefig(OUT / "timetosolution.png", dpi=120)
+    fig.savefig(out / "timetosolution.png", dpi=120)
 
 
 if __name__ == "__main__":

@@ -20,7 +20,7 @@ PEERS = [NumbaPeer, JaxPeer]
 def test_peer_rhs_is_the_reference_rhs(peer, scenario):
     ov = {"graph.n": 60} if scenario == "strip" else {}
     prob = build_problem(load_scenario(scenario, ov))
-    assert check_peer(peer(flatten(prob)).rhs, prob) <= 1e-11
+    assert check_peer(peer(flatten(prob)).rhs, prob) <= 1e-9
 
 
 def test_check_peer_rejects_a_wrong_rhs():

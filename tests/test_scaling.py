@@ -66,3 +66,16 @@ def test_convergence_script_at_a_tiny_size(tmp_path):
     with h5py.File(tmp_path / "convergence.h5") as f:
         assert f["series/sheet/30/t"].shape[0] == 7  # samples every 0.05 s
         assert 0 < f["rows/conditioning"][0] < 1
+
+
+def test_time_to_solution_benchmark_at_a_short_horizon(tmp_path):
+    from scaling import timetosolution
+
+    timetosolution.main(["--t-end", "0.2", "--quick", "--out", str(tmp_path)])
+    md = (tmp_path / "timetosolution.md").read_text()
+    assert "| cascade rk4 stiffness (default) |" in md and "| reference DOP853" in md
+    import json
+
+    rows = json.loads((tmp_path / "timetosolution.json").read_text())["rows"]
+    assert all(r["ok"] for r in rows)
+    assert all(r["err_xhat"] < 1e-6 for r in rows if "err_xhat" in r)

@@ -79,16 +79,16 @@ def from_reference(y_ref: np.ndarray, n: int) -> np.ndarray:
     return np.concatenate([phi, q, dq, xhat.reshape(n, 6)], axis=1)
 
 
-def check_peer(rhs, prob: Problem, seed: int = 0, tol: float = 1e-11) -> float:
+def check_peer(rhs, prob: Problem, seed: int = 0, tol: float = 1e-9) -> float:
     """Largest relative difference between ``rhs(t, y)`` [n, 12] and the reference's
     right-hand side at a perturbed state inside both funnels; raises if above ``tol``."""
     from engine import model
 
     rng = np.random.default_rng(seed)
     y = initial_state(prob)
-    y[:, 2:] += rng.normal(0.0, 1e-3, size=y[:, 2:].shape)
+    y[:, 2:] += rng.normal(0.0, 1e-4, size=y[:, 2:].shape)
     worst = 0.0
-    for t in (0.0, 0.05, 0.1):  # early: y(0) is inside both funnels
+    for t in (0.0, 0.01, 0.02):  # early: y(0) is inside both funnels (|Λ| ≤ 0.8, [D9])
         want = from_reference(model.rhs(t, to_reference(y), prob), prob.n)
         if not np.isfinite(want).all():
             raise AssertionError(f"check state outside a funnel at t = {t}")

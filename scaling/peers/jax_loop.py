@@ -65,7 +65,11 @@ class JaxPeer:
             ddq = jnp.stack([m22 * r[:, 0] - m12 * r[:, 1], m11 * r[:, 1] - m12 * r[:, 0]], 1) \
                 / det[:, None]
             eps = q - x1
-            se = jnp.sign(eps) * jnp.abs(eps) ** a
+            if a == 0.75:  # the paper's exponent by square roots, as the engine does
+                r = jnp.sqrt(jnp.abs(eps))
+                se = jnp.sign(eps) * r * jnp.sqrt(r)
+            else:
+                se = jnp.sign(eps) * jnp.abs(eps) ** a
             return jnp.concatenate([sigma, dq, ddq, x2 + a1 * se, x3 + a2 * se + u, a3 * se], 1)
 
         def advance(y, t0, dt, count):

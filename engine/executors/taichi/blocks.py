@@ -134,25 +134,32 @@ def tracking_law(i, A: ti.template(), ts, ph, sigma, xh1, xh2, xh3):
 
 
 @ti.func
-def arm_dynamics(i, A: ti.template(), ts, qq, w, u):
-    """§3.1: τ = M̂ u [D4] and q̈ = M⁻¹(τ + d − C q̇ − G) with a4 in G1 [D3]."""
+def bias_torque(i, A: ti.template(), ts, qq, w):
+    """§3.1: d − C(q, q̇) q̇ − G(q) of agent i, with a4 in G1 [D3] and d [D5] from ``ts``."""
     th = A.theta[i]
-    tn = A.theta_hat[i]
-    c1 = ti.cos(qq[0])
-    c2 = ti.cos(qq[1])
     s2 = ti.sin(qq[1])
+    c1 = ti.cos(qq[0])
     c12 = ti.cos(qq[0] + qq[1])
-    tau = ti.Vector([
-        (tn[0] + tn[1] + 2.0 * tn[2] * c2) * u[0] + (tn[1] + tn[2] * c2) * u[1],
-        (tn[1] + tn[2] * c2) * u[0] + tn[1] * u[1],
-    ])
     h = th[2] * s2
     cdq = ti.Vector([-h * w[1] * w[0] - h * (w[0] + w[1]) * w[1], h * w[0] * w[0]])
     grav = A.reals[REAL.grav]
     gq = ti.Vector([th[3] * grav * c1 + th[4] * grav * c12, th[4] * grav * c12])
     cp = A.cpsi[i]
     dist = ti.Vector([ts[4] * cp[0] + ts[5] * cp[1] + ts[6], ts[5] * cp[0] - ts[4] * cp[1] + ts[6]])
-    rhs = tau + dist - cdq - gq
+    return dist - cdq - gq
+
+
+@ti.func
+def arm_dynamics(i, A: ti.template(), ts, qq, w, u):
+    """§3.1: τ = M̂ u [D4] and q̈ = M⁻¹(τ + d − C q̇ − G)."""
+    th = A.theta[i]
+    tn = A.theta_hat[i]
+    c2 = ti.cos(qq[1])
+    tau = ti.Vector([
+        (tn[0] + tn[1] + 2.0 * tn[2] * c2) * u[0] + (tn[1] + tn[2] * c2) * u[1],
+        (tn[1] + tn[2] * c2) * u[0] + tn[1] * u[1],
+    ])
+    rhs = tau + bias_torque(i, A, ts, qq, w)
     m11 = th[0] + th[1] + 2.0 * th[2] * c2
     m12 = th[1] + th[2] * c2
     m22 = th[1]

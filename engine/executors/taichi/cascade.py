@@ -23,7 +23,14 @@ from dataclasses import dataclass
 
 import taichi as ti
 
-from .blocks import agent_guards, arm_dynamics, observer_rates, sig_pow, tracking_law
+from .blocks import (
+    agent_guards,
+    arm_dynamics,
+    bias_torque,
+    observer_rates,
+    sig_pow,
+    tracking_law,
+)
 from .params import FLAG, REAL, STATUS
 
 
@@ -108,11 +115,12 @@ def funnel_solve(lam_star, beta, tol):
             lo = x
             x = 0.5 * (lo + hi)
     for _ in range(NEWTON_MAX):
-        f = funnel_residual(x, beta, a)
+        at = atanh(x)
+        om = 1.0 / (1.0 - x * x)
+        f = x + beta * at * om - a  # funnel_residual, sharing artanh with the slope
         if not (f > 0.0):
             break
-        om = 1.0 / (1.0 - x * x)
-        df = 1.0 + beta * (1.0 + 2.0 * x * atanh(x)) * om * om
+        df = 1.0 + beta * (1.0 + 2.0 * x * at) * om * om
         step = f / df
         x -= step
         if step <= tol * x:
@@ -166,17 +174,7 @@ def explicit_rates(i, A: ti.template(), ts, mm, qq, w, xh1, xh2, xh3):
     q̈_E = M⁻¹(−M̂ x̂_3 + d − C q̇ − G), x̂̇_1 = x̂_2 + α1 sig^a ε, x̂̇_2 = α2 sig^a ε (its
     x̂_3 + u cancels to the implicit g), x̂̇_3 = α3 sig^a ε, with ε = q − x̂_1.
     """
-    th = A.theta[i]
-    s2 = ti.sin(qq[1])
-    c1 = ti.cos(qq[0])
-    c12 = ti.cos(qq[0] + qq[1])
-    h = th[2] * s2
-    cdq = ti.Vector([-h * w[1] * w[0] - h * (w[0] + w[1]) * w[1], h * w[0] * w[0]])
-    grav = A.reals[REAL.grav]
-    gq = ti.Vector([th[3] * grav * c1 + th[4] * grav * c12, th[4] * grav * c12])
-    cp = A.cpsi[i]
-    dist = ti.Vector([ts[4] * cp[0] + ts[5] * cp[1] + ts[6], ts[5] * cp[0] - ts[4] * cp[1] + ts[6]])
-    ddq = solve_m(mm, dist - cdq - gq - nominal_times(mm, xh3))
+    ddq = solve_m(mm, bias_torque(i, A, ts, qq, w) - nominal_times(mm, xh3))
     se = sig_pow(qq - xh1, A)
     p = ti.static(A.reals)
     return w, ddq, xh2 + p[REAL.alpha1] * se, p[REAL.alpha2] * se, p[REAL.alpha3] * se
@@ -200,6 +198,16 @@ def tracking_rho(i, A: ti.template(), ts):
     """ϱ_i(t) per joint from E_track(t) = ts[1]."""
     t_inf = A.reals[REAL.t_rho_inf]
     return (A.rho0[i] - t_inf) * ts[1] + t_inf
+
+
+@ti.func
+def store_state(i, A: ti.template(), y):
+    """Write agent i's Module II state y = (q, q̇, x̂_1, x̂_2, x̂_3) into buffer 0."""
+    A.q[0, i] = y[0]
+    A.dq[0, i] = y[1]
+    A.xh1[0, i] = y[2]
+    A.xh2[0, i] = y[3]
+    A.xh3[0, i] = y[4]
 
 
 @ti.func
@@ -243,11 +251,7 @@ def module2_rk4(i, A: ti.template(), ts0, tsm, ts1, h, ph0, k1, k2, k3, k4):
                 else:
                     z[c] = y0[c] + (h / 6.0) * (acc[c] + rate[c])
     if ok == 1:
-        A.q[0, i] = z[0]
-        A.dq[0, i] = z[1]
-        A.xh1[0, i] = z[2]
-        A.xh2[0, i] = z[3]
-        A.xh3[0, i] = z[4]
+        store_state(i, A, z)
 
 
 @ti.func
@@ -316,8 +320,4 @@ def module2_imex(i, A: ti.template(), tab: ti.template(), ts, h, ph0, sg0, slope
     if ok == 0:
         ti.atomic_min(A.status[STATUS.arm_stage], 0)  # checked at t1 only
     if ok == 1:
-        A.q[0, i] = last[0]
-        A.dq[0, i] = last[1]
-        A.xh1[0, i] = last[2]
-        A.xh2[0, i] = last[3]
-        A.xh3[0, i] = last[4]
+        store_state(i, A, last)
