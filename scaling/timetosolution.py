@@ -48,6 +48,11 @@ CONFIGS: list[tuple[str, dict]] = [
 ]
 
 
+#: The configurations of ``--quick``.
+QUICK = ("rk4 fixed 1e-4 (before)", "rk4 fixed 0.00025", "cascade rk4 stiffness (default)",
+         "cascade ars443 dt_max 0.001")
+
+
 def _key(t: float) -> int:
     """A sample time as an integer key (samples lie on a 10⁻⁴ s grid; runs with another
     tick number their steps differently)."""
@@ -70,7 +75,7 @@ def _errors(frames, ref) -> dict:
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--t-end", type=float, default=20.0)
-    ap.add_argument("--quick", action="store_true", help="four configurations only")
+    ap.add_argument("--quick", action="store_true", help="the four configurations of QUICK")
     ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args(argv)
     out = Path(args.out)
@@ -85,7 +90,7 @@ def main(argv: list[str] | None = None) -> None:
     ref = {_key(f.time): f for f in ref_run.frames}
     rows = [{"config": "reference DOP853 rtol 1e-10", "steps": ref_run.stats.steps,
              "wall_s": ref_s, "ok": ref_run.ok}]
-    configs = CONFIGS[:4] if args.quick else CONFIGS
+    configs = [c for c in CONFIGS if c[0] in QUICK] if args.quick else CONFIGS
     for label, ov in configs:
         prob = build_problem(load_scenario("paper", {**base, **ov}))
         res = simulate(prob, keep_frames=True)
