@@ -17,6 +17,10 @@ from .executors import RunStats, executor_class
 from .frames import Frame
 from .problem import Problem, build_problem, checkpoint_mark
 
+#: Frames are accounted for (metrics, file) in batches of at most this many, and at every
+#: checkpoint: the metrics are vectorised over a batch.
+FLUSH_EVERY = 256
+
 
 @dataclass
 class RunResult:
@@ -73,22 +77,37 @@ def simulate(prob: Problem, backend: str | None = None, out: str | Path | None =
     checkpoints = writer is not None and cls.resumable and every > 0
     last_mark = checkpoint_mark((start[0] if start else 0) * prob.time.dt, every)
     failure = None
+    pending: list[Frame] = []  # frames not yet accounted for (metrics, file, list)
+
+    def flush() -> None:
+        for frame, summary in zip(pending, acc.add_batch(pending) if pending else [],
+                                  strict=True):
+            if writer is not None:
+                writer.append(frame, summary)
+            if frames is not None:
+                frames.append(frame)
+        pending.clear()
+
     begin = time.perf_counter()
     try:
         for frame in executor.frames():
-            summary = acc.add(frame)
-            if writer is not None:
-                writer.append(frame, summary)
-                mark = checkpoint_mark(frame.time, every)
-                if checkpoints and mark > last_mark:
-                    writer.checkpoint(frame.step, frame.time, executor.state(), acc.state())
-                    last_mark = mark
-            if frames is not None:
-                frames.append(frame)
+            pending.append(frame)
+            mark = checkpoint_mark(frame.time, every)
+            due = checkpoints and mark > last_mark
+            # A checkpoint is taken before the executor is asked for the next frame: the
+            # executor's state is then this frame's (its record batches end there).
+            if due or len(pending) >= FLUSH_EVERY:
+                flush()
+            if due:
+                writer.checkpoint(frame.step, frame.time, executor.state(), acc.state())
+                last_mark = mark
+        flush()
     except SimulationError as exc:
+        flush()
         failure = exc.failure
     except BaseException as exc:
         if writer is not None:
+            flush()
             writer.close(f"error: {type(exc).__name__}: {exc}", acc.result())
         raise
     wall = time.perf_counter() - begin

@@ -143,47 +143,71 @@ class MetricsAccumulator:
 
     def add(self, f: Frame) -> dict[str, np.ndarray]:
         """Account for one frame; returns its per-sample summary (see `SUMMARY`)."""
-        p, m, t = self.prob, self.m, f.time
-        m.samples += 1
-        m.t_last = t
-        rel = generator_margin(f.edge_varpi / f.rho_gen, p.edges)
-        e = int(np.argmin(rel))
-        if rel[e] < m.generator_margin:
-            m.generator_margin, m.generator_margin_at = float(rel[e]), (t, e)
-        d = f.edge_dist
-        m.distance_min = min(m.distance_min, float(d.min()))
-        m.distance_max = max(m.distance_max, float(d.max()))
-        m.collision_clearance = min(m.collision_clearance, float((d - p.edges.r).min()))
-        m.connectivity_clearance = min(m.connectivity_clearance, float((p.edges.R - d).min()))
-        clear, i, j = self._pair_clearance(f.phi) if self._pairs else (np.inf, -1, -1)
-        if clear < m.pair_clearance:
-            m.pair_clearance, m.pair_clearance_at = clear, (t, i, j)
-        trk = 1.0 - np.abs(f.s) / f.rho
-        a, jn = np.unravel_index(int(np.argmin(trk)), trk.shape)
-        if trk[a, jn] < m.tracking_margin:
-            m.tracking_margin, m.tracking_margin_at = float(trk[a, jn]), (t, int(a), int(jn))
-        err = np.abs(f.observer_error()).max(axis=2).T  # [3, n]
-        above = err >= self._obs_tol
-        self._last_bad_obs[above] = t
-        m.observer_error_final = err.max(axis=1)
-        m.sigma_peak = max(m.sigma_peak, float(np.sqrt((f.sigma**2).sum(1)).max()))
-        m.tau_peak = max(m.tau_peak, float(np.abs(f.tau).max()))
-        form = float(np.abs(d - p.edges.delta).max())
-        track = float(np.abs(f.q - f.phi).max())
-        if form >= self._form_tol:
-            self._last_bad_form = t
-        if track >= self._track_tol:
-            self._last_bad_track = t
-        m.formation_error_final, m.tracking_error_final = form, track
-        self._times.append(t)
-        return {
-            "generator_margin_min": np.float64(rel[e]),
-            "tracking_margin_min": np.float64(trk[a, jn]),
-            "formation_error_max": np.float64(form),
-            "tracking_error_max": np.float64(track),
-            "observer_error_max": err.max(axis=1),
-            "observer_within_tol": (~above).sum(axis=1).astype(np.float64),
-        }
+        return self.add_batch([f])[0]
+
+    def add_batch(self, frames: list[Frame]) -> list[dict[str, np.ndarray]]:
+        """Account for consecutive frames at once (the same result as `add` on each in turn,
+        vectorised over the B frames); returns their per-sample summaries."""
+        p, m = self.prob, self.m
+        t = np.array([f.time for f in frames])  # [B]
+        stack = {name: np.stack([getattr(f, name) for f in frames])
+                 for name in ("edge_varpi", "edge_dist", "s", "rho", "xhat", "q", "dq", "x3",
+                              "sigma", "tau", "phi")}
+        rho_gen = np.array([f.rho_gen for f in frames])
+        rows = np.arange(len(frames))
+        rel = generator_margin(stack["edge_varpi"] / rho_gen[:, None], p.edges)  # [B, l]
+        e_min = np.argmin(rel, axis=1)
+        rel_min = rel[rows, e_min]
+        d = stack["edge_dist"]  # [B, l]
+        d_lo, d_hi = d.min(axis=1), d.max(axis=1)
+        coll = (d - p.edges.r).min(axis=1)
+        conn = (p.edges.R - d).min(axis=1)
+        trk = (1.0 - np.abs(stack["s"]) / stack["rho"]).reshape(len(frames), -1)  # [B, 2n]
+        k_min = np.argmin(trk, axis=1)
+        trk_min = trk[rows, k_min]
+        truth = np.stack([stack["q"], stack["dq"], stack["x3"]], axis=2)  # [B, n, 3, 2]
+        err = np.abs(stack["xhat"] - truth).max(axis=3).transpose(0, 2, 1)  # [B, 3, n]
+        above = err >= self._obs_tol[None]
+        sigma_pk = np.sqrt((stack["sigma"] ** 2).sum(2)).max(axis=1)
+        tau_pk = np.abs(stack["tau"]).reshape(len(frames), -1).max(axis=1)
+        form = np.abs(d - p.edges.delta).max(axis=1)
+        track = np.abs(stack["q"] - stack["phi"]).reshape(len(frames), -1).max(axis=1)
+        out = []
+        for b, tb in enumerate(t.tolist()):  # the running extrema, frame by frame, in order
+            m.samples += 1
+            m.t_last = tb
+            if rel_min[b] < m.generator_margin:
+                m.generator_margin, m.generator_margin_at = float(rel_min[b]), (tb, int(e_min[b]))
+            m.distance_min = min(m.distance_min, float(d_lo[b]))
+            m.distance_max = max(m.distance_max, float(d_hi[b]))
+            m.collision_clearance = min(m.collision_clearance, float(coll[b]))
+            m.connectivity_clearance = min(m.connectivity_clearance, float(conn[b]))
+            clear, i, j = (self._pair_clearance(stack["phi"][b]) if self._pairs
+                           else (np.inf, -1, -1))
+            if clear < m.pair_clearance:
+                m.pair_clearance, m.pair_clearance_at = clear, (tb, i, j)
+            if trk_min[b] < m.tracking_margin:
+                a, jn = divmod(int(k_min[b]), 2)
+                m.tracking_margin, m.tracking_margin_at = float(trk_min[b]), (tb, a, jn)
+            self._last_bad_obs[above[b]] = tb
+            m.sigma_peak = max(m.sigma_peak, float(sigma_pk[b]))
+            m.tau_peak = max(m.tau_peak, float(tau_pk[b]))
+            if form[b] >= self._form_tol:
+                self._last_bad_form = tb
+            if track[b] >= self._track_tol:
+                self._last_bad_track = tb
+            self._times.append(tb)
+            out.append({
+                "generator_margin_min": np.float64(rel_min[b]),
+                "tracking_margin_min": np.float64(trk_min[b]),
+                "formation_error_max": np.float64(form[b]),
+                "tracking_error_max": np.float64(track[b]),
+                "observer_error_max": err[b].max(axis=1),
+                "observer_within_tol": (~above[b]).sum(axis=1).astype(np.float64),
+            })
+        m.observer_error_final = err[-1].max(axis=1)
+        m.formation_error_final, m.tracking_error_final = float(form[-1]), float(track[-1])
+        return out
 
     # -- checkpoints: the whole accumulator as arrays, restored bit for bit
 
