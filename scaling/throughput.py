@@ -4,7 +4,10 @@
                                  [--families strip sheet random] [--repeats 5]
                                  [--reference-span 20]
 
-One RK4 step of the full closed loop is the unit. Each (precision, threads) pair runs in a
+One step of the engine's default integrator (the cascade, docs/model.md §7.2) at a fixed
+dt is the unit; the time-to-solution table multiplies it by the step count of the default
+schedule (§7.3). The numba and JAX peers (`scaling.peers`) run in their own process, each
+checked against the reference's right-hand side first. Each (precision, threads) pair runs in a
 fresh process (both are fixed per process by `ti.init`) with an empty Taichi offline cache
 (so the compile times are cold), which first reports its import and
 ``ti.init`` time and the machine's memory bandwidth with that many threads (a Taichi

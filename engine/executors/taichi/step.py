@@ -5,10 +5,11 @@ Two integrators share the kernels (a compile-time ``kind``):
 - `RK4`: one classical RK4 step of the whole closed loop, its four stages unrolled
   statically; each stage is an edge loop (forces) followed by an agent loop (gather,
   controller, plant, observer, RK4 update).
-- `CASCADE` (docs/model.md §7.2): Module I by RK4 on its own (an agent loop that reuses
+- the cascade kinds (docs/model.md §7.2): Module I by RK4 on its own (an agent loop that reuses
   the step's first slope, three edge + agent loops), then one edge loop at the new φ that
-  gives ς(t1) and, in the same agent loop, Module II's whole ARS(2,2,2) step in registers
-  (`cascade.module2_step`). ς(t1) is the next step's first slope (first same as last).
+  gives ς(t1), the next step's first slope (first same as last). Module II's whole step
+  runs per agent in registers: by RK4 inside the third agent loop (`cascade.module2_rk4`),
+  or by an IMEX tableau inside the last one (`cascade.module2_imex`).
 
 Called at kernel top level (`step_parallel`), a step's loops run in parallel. Called inside
 a serialized loop (`advance_serial`), the same code runs many steps in one launch, which is
