@@ -40,6 +40,8 @@ from .model.stiffness import Stiffness, estimate_stiffness
 
 #: `run.dt = "auto"` takes this fraction of RK4's stability bound.
 AUTO_DT_FRACTION = 0.25
+#: Steps of the sample grid (t_end / dt) must stay below this: step indices are 32-bit.
+MAX_TICKS = 2**31 - 1
 
 
 @dataclass(frozen=True)
@@ -233,6 +235,10 @@ def _time_grid(run: RunConfig, stiff: Stiffness) -> TimeGrid:
         raise ScenarioError("run.sample_dt", run.sample_dt,
                             f"must be a whole multiple of run.dt = {dt:g}")
     steps = run.t_end / dt
+    if not steps < MAX_TICKS:
+        raise ScenarioError("run.dt", dt, f"gives {steps:.3g} steps of the sample grid over "
+                            f"run.t_end = {run.t_end:g} s; at most {MAX_TICKS - 1} (32-bit "
+                            "step indices)")
     if abs(steps - round(steps)) > 1e-9 * steps:
         raise ScenarioError("run.t_end", run.t_end, f"must be a whole multiple of run.dt = {dt:g}")
     n_steps, every = round(steps), round(ratio)

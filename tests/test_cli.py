@@ -25,6 +25,8 @@ BAD = [
     (["run", "paper", "--t-end", "-1"], "--t-end (run.t_end)", "must be > 0"),
     (["run", "paper", "--t-end", "abc"], "--t-end (run.t_end)", "expected a number"),
     (["run", "paper", "--dt", "0.01"], "--dt (run.dt)", "stability bound"),
+    (["run", "paper", "--dt", "1e-300"], "--dt (run.dt)", "32-bit step indices"),
+    (["run", "paper", "--set", "run.dt_max=1e-300"], "run.dt_max", "32-bit step indices"),
     (["run", "paper", "--backend", "cuda"], "--backend (run.backend)", "one of"),
     (["run", "paper", "--threads", "-2"], "--threads (run.threads)", "must be >= 0"),
     (["run", "no-such-scenario"], "scenario", "neither a built-in"),

@@ -31,10 +31,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config.schema import RunConfig
+from ..errors import ScenarioError
 from ..model.params import Performance
 from ..model.stiffness import RK4_REAL_STABILITY
 from ..problem import Problem
 
+#: Global step indices are 32-bit in the kernels.
+MAX_STEPS = 2**31 - 1
 #: The explicit tableau of ARS(2,2,2) has R(z) = 1 + z + z²/2: stable for |λ h| ≤ 2.
 ERK2_REAL_STABILITY = 2.0
 #: Fraction of each integrator's step at which a stage is evaluated (for failure times):
@@ -148,7 +151,12 @@ def stiffness_counts(prob: Problem, times: np.ndarray) -> np.ndarray:
     span = np.diff(times)
     bound = stability_bound(prob, times)
     h_allowed = np.minimum(run.step_safety * np.minimum(bound[:-1], bound[1:]), run.dt_max)
-    return np.maximum(1, np.ceil(span / h_allowed - 1e-9)).astype(np.int64)
+    counts = np.maximum(1.0, np.ceil(span / h_allowed - 1e-9))
+    if not counts.sum() < MAX_STEPS:
+        raise ScenarioError("run.dt_max", run.dt_max,
+                            f"gives {counts.sum():.3g} steps; at most {MAX_STEPS - 1} "
+                            "(32-bit step indices)")
+    return counts.astype(np.int64)
 
 
 def build_schedule(prob: Problem) -> StepSchedule:

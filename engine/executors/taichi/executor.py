@@ -23,7 +23,7 @@ from ...frames import Frame
 from ...model.performance import performance  # ϱ_ij(t): a scalar of time, not engine state
 from ...problem import Problem
 from ..base import RunStats
-from ..schedule import build_schedule, funnel_implicit, stability_bound
+from ..schedule import MAX_STEPS, build_schedule, funnel_implicit, stability_bound
 from . import layout as L
 from .params import AGENT_RECORD, EDGE_RECORD, FLAG, NO_CULPRIT, STATUS
 from .runtime import ensure_runtime
@@ -38,8 +38,6 @@ MAX_THREADS_PER_CPU = 4
 #: bytes of records.
 RECORD_BATCH_MAX = 256
 RECORD_BATCH_BYTES = 16 * 2**20
-#: Global step indices are int32 in the kernels.
-MAX_STEPS = 2**31 - 1
 
 
 @dataclass
