@@ -147,7 +147,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     prob = _load(args)
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    return _report(prob, simulate(prob, out=args.out), args.out)
+    return _report(prob, simulate(prob, out=args.out, overwrite=args.overwrite), args.out)
 
 
 def cmd_resume(args: argparse.Namespace) -> int:
@@ -332,7 +332,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     r = sub.add_parser("run", help="run a scenario and print its metrics")
     _add_scenario_args(r)
-    r.add_argument("--out", default=None, help="HDF5 file to write (H5MD layout)")
+    r.add_argument("--out", default=None, help="HDF5 file to write (H5MD layout); must not "
+                   "exist unless --overwrite")
+    r.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     r.set_defaults(fn=cmd_run)
     v = sub.add_parser("validate", help="run both executors and compare them")
     _add_scenario_args(v)

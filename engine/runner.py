@@ -42,8 +42,11 @@ class RunResult:
 
 
 def simulate(prob: Problem, backend: str | None = None, out: str | Path | None = None,
-             keep_frames: bool = False, resume: tuple | None = None) -> RunResult:
+             keep_frames: bool = False, resume: tuple | None = None,
+             overwrite: bool = False) -> RunResult:
     """Run ``prob`` on ``backend`` (default: the scenario's ``run.backend``).
+
+    ``out`` must not exist unless ``overwrite`` (`RunFileError`, before any compute).
 
     The executor checks the problem first (`Executor.check`), before any file is touched.
     ``resume`` is ``H5MDWriter.reopen(...)``'s (writer, checkpoint): the run continues
@@ -68,7 +71,7 @@ def simulate(prob: Problem, backend: str | None = None, out: str | Path | None =
     elif out is not None:
         from .io.writer import H5MDWriter
 
-        writer = H5MDWriter(out, prob, backend)
+        writer = H5MDWriter(out, prob, backend, overwrite=overwrite)
     if writer is not None:
         from .io.writer import BackgroundWriter
 

@@ -11,7 +11,7 @@ from engine.cli import main
 from engine.io.reader import RunFileError
 from engine.runner import simulate
 
-from .conftest import paper_problem
+from .conftest import paper_problem, run_cli
 
 PER_AGENT = {
     "particles/virtual/position": (4, 2), "particles/virtual/velocity": (4, 2),
@@ -144,3 +144,16 @@ def test_inspect_prints_the_summary(paper_file, capsys):
     assert main(["inspect", str(path)]) == 0
     out = capsys.readouterr().out
     assert "status    complete" in out and "samples   21" in out
+
+
+def test_an_existing_run_file_is_never_overwritten_unasked(tmp_path):
+    path = tmp_path / "keep.h5"
+    simulate(paper_problem(t_end=0.02, sample_dt=0.01), backend="taichi", out=path)
+    before = path.read_bytes()
+    proc = run_cli("run", "paper", "--t-end", "0.02", "--sample-dt", "0.01", "--out", str(path))
+    assert proc.returncode == 2 and "exists" in proc.stderr and "--overwrite" in proc.stderr
+    assert "Traceback" not in proc.stderr and path.read_bytes() == before
+    run_cli("run", "paper", "--t-end", "0.04", "--sample-dt", "0.01", "--out", str(path),
+            "--overwrite", check=True)
+    with open_run(path) as run:
+        assert run.status == "complete" and len(run.times) == 5

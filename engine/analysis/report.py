@@ -190,8 +190,9 @@ def decisions(prob: Problem) -> list[str]:
 
 
 def _one(prob: Problem, backend: str, path: Path, keep: bool) -> RunResult:
-    path.parent.mkdir(parents=True, exist_ok=True)  # the writer truncates an old file
-    return simulate(prob, backend, out=path, keep_frames=keep)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # the report owns its --out folder: a rerun replaces the run files it wrote before
+    return simulate(prob, backend, out=path, keep_frames=keep, overwrite=True)
 
 
 def write_report(scenario: str, out: Path, overrides: dict[str, Any] | None = None,

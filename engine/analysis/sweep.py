@@ -158,7 +158,8 @@ def run_variant(scenario: str, overrides: dict[str, Any], path: str,
     on a guard still gives a row (its status says where it stopped); one whose process
     fails gives a row with ``status = "error: …"``.
     """
-    cmd = [sys.executable, "-m", "engine", "run", scenario, "--out", path]
+    # the sweep owns its --out folder: a rerun replaces the variant files it wrote before
+    cmd = [sys.executable, "-m", "engine", "run", scenario, "--out", path, "--overwrite"]
     for key, value in overrides.items():
         cmd += ["--set", f"{key}={toml_value(value)}"]
     start = time.perf_counter()

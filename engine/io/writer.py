@@ -38,6 +38,7 @@ import numpy as np
 
 from .._version import __version__
 from ..analysis.metrics import SUMMARY, Metrics
+from ..errors import RunFileError
 from ..frames import Frame
 from ..problem import Problem
 from . import checkpoint
@@ -62,7 +63,10 @@ class H5MDWriter:
     """
 
     def __init__(self, path: str | Path, prob: Problem, backend: str,
-                 _reopen: bool = False) -> None:
+                 _reopen: bool = False, overwrite: bool = False) -> None:
+        """Create the run file ``path``; an existing file is refused (`RunFileError`) unless
+        ``overwrite``. The file is created exclusively (HDF5 mode "w-"), so of two writers
+        racing for one path, one is refused."""
         self.path = Path(path)
         self.prob = prob
         rec = prob.record
@@ -73,7 +77,13 @@ class H5MDWriter:
         if _reopen:
             self._f = h5py.File(self.path, "r+", libver="latest")
         else:
-            self._f = h5py.File(self.path, "w", libver="latest")
+            if self.path.exists() and not overwrite:
+                raise RunFileError(f"{self.path}: exists; give --overwrite (overwrite=True) to "
+                                   "replace it, or another --out")
+            try:
+                self._f = h5py.File(self.path, "w" if overwrite else "w-", libver="latest")
+            except FileExistsError:
+                raise RunFileError(f"{self.path}: created by another writer meanwhile") from None
             self._create(backend)
         self._bind()
         self._f.swmr_mode = True
