@@ -28,6 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
+from engine.analysis.compare import compare
+
 from .common import OUT, machine, pyplot
 
 #: (label, overrides) of each engine configuration.
@@ -53,21 +55,12 @@ QUICK = ("rk4 fixed 1e-4 (before)", "rk4 fixed 0.00025", "cascade rk4 stiffness 
          "cascade ars443 dt_max 0.001")
 
 
-def _key(t: float) -> int:
-    """A sample time as an integer key (samples lie on a 10⁻⁴ s grid; runs with another
-    tick number their steps differently)."""
-    return round(t * 1e6)
-
-
 def _errors(frames, ref) -> dict:
-    out = {}
-    pairs = [(f, ref[_key(f.time)]) for f in frames if _key(f.time) in ref]
-    if len(pairs) != len(frames):
-        raise AssertionError(f"{len(frames) - len(pairs)} samples not on the reference's grid")
-    for name in ("phi", "q", "xhat"):
-        out[f"err_{name}"] = max(
-            float(np.max(np.abs(np.asarray(getattr(f, name)) - np.asarray(getattr(r, name)))))
-            for f, r in pairs)
+    diffs = {d.name: d for d in compare(ref, frames)}
+    if diffs["phi"].samples != len(frames):
+        raise AssertionError(f"{len(frames) - diffs['phi'].samples} samples not on the "
+                             "reference's grid")
+    out = {f"err_{name}": diffs[name].max_abs for name in ("phi", "q", "xhat")}
     out["min_margin"] = min(float(np.min(1.0 - np.abs(f.s) / f.rho)) for f in frames)
     return out
 
@@ -87,7 +80,7 @@ def main(argv: list[str] | None = None) -> None:
     ref_run = simulate(build_problem(load_scenario("paper", base)), backend="reference",
                        keep_frames=True)
     ref_s = time.perf_counter() - t0
-    ref = {_key(f.time): f for f in ref_run.frames}
+    ref = ref_run.frames
     rows = [{"config": "reference DOP853 rtol 1e-10", "steps": ref_run.stats.steps,
              "wall_s": ref_s, "ok": ref_run.ok}]
     configs = [c for c in CONFIGS if c[0] in QUICK] if args.quick else CONFIGS

@@ -51,9 +51,10 @@ class Difference:
 
 def compare(ref: list[Frame], other: list[Frame], rtol: float = 1e-6,
             atol: float = 1e-6) -> list[Difference]:
-    """Differences per quantity over the samples both runs share (matched by step)."""
-    by_step = {f.step: f for f in other}
-    pairs = [(a, by_step[a.step]) for a in ref if a.step in by_step]
+    """Differences per quantity over the samples both runs share, matched by time (to
+    1 ns: runs on other sample-grid ticks number their steps differently)."""
+    by_time = {_time_key(f): f for f in other}
+    pairs = [(a, by_time[_time_key(a)]) for a in ref if _time_key(a) in by_time]
     out = []
     for name, held in QUANTITIES:
         if not pairs:
@@ -65,6 +66,10 @@ def compare(ref: list[Frame], other: list[Frame], rtol: float = 1e-6,
         scaled = float(np.sqrt(np.mean((diff / (atol + rtol * np.abs(y_ref))) ** 2)))
         out.append(Difference(name, float(diff.max()), scaled, held, len(pairs)))
     return out
+
+
+def _time_key(f: Frame) -> int:
+    return round(f.time * 1e9)
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,7 @@ import numpy as np
 
 from ..config.schema import RunConfig
 from ..errors import ScenarioError
-from ..model.params import Performance
+from ..model.performance import performance
 from ..model.stiffness import RK4_REAL_STABILITY
 from ..problem import Problem
 
@@ -55,24 +55,15 @@ class Rates:
     observer: float
 
 
-def _performance(t: np.ndarray, perf: Performance, rho0: float) -> np.ndarray:
-    """ϱ(t) for an array of times (docs/model.md §2, §3.3)."""
-    if perf.form == "exponential":
-        factor = np.exp(-perf.decay * t)
-    else:
-        factor = np.where(t < perf.t_f, np.clip(1.0 - t / perf.t_f, 0.0, None) ** perf.kappa, 0.0)
-    return (rho0 - perf.rho_inf) * factor + perf.rho_inf
-
-
 def rates_at(prob: Problem, t: float | np.ndarray) -> Rates:
     """The closed loop's fastest linear rates at time(s) t (s): floats, or arrays like t."""
     stiff, ctl, gen = prob.stiffness, prob.controller, prob.generator.performance
     tt = np.asarray(t, dtype=float)
-    rho_min = _performance(tt, ctl.performance, float(np.min(ctl.rho0)))
+    rho_min = performance(tt, ctl.performance, float(np.min(ctl.rho0)))
     tracking = ctl.k / rho_min**2
     generator = stiff.generator * np.ones_like(tt)
     if not prob.generator.gradient:
-        generator = generator * (gen.rho_inf / _performance(tt, gen, 1.0)) ** 2
+        generator = generator * (gen.rho_inf / performance(tt, gen, 1.0)) ** 2
     observer = stiff.observer * np.ones_like(tt)
     if tt.ndim == 0:
         return Rates(float(tracking), float(generator), float(observer))
@@ -115,11 +106,6 @@ class StepSchedule:
         """[S + 1] the global index of each interval's first step (the last: the total)."""
         return np.concatenate([[0], np.cumsum(self.counts)])
 
-    @property
-    def total_steps(self) -> int:
-        """Steps over the whole horizon."""
-        return int(self.counts.sum())
-
     def interval_of_tick(self, tick: int) -> int:
         """Index j of the sample whose tick is ``tick`` (a sample of the grid)."""
         j = int(np.searchsorted(self.ticks, tick))
@@ -136,13 +122,6 @@ class StepSchedule:
         if arm_stage is not None:
             c = self.arm_fractions[min(arm_stage, len(self.arm_fractions) - 1)]
         return float(self.times[j] + (step - self.first_step[j] + c) * self.h[j])
-
-    def describe(self) -> str:
-        """One line: steps, and the smallest and largest step."""
-        if len(self.h) == 0:
-            return "no steps"
-        return (f"{self.total_steps} steps, h from {self.h.min():.3g} to {self.h.max():.3g} s "
-                f"({self.integrator})")
 
 
 def stiffness_counts(prob: Problem, times: np.ndarray) -> np.ndarray:
@@ -170,4 +149,4 @@ def build_schedule(prob: Problem) -> StepSchedule:
     else:
         counts = stiffness_counts(prob, times)
     arm = STAGE_FRACTIONS["rk4"] if not funnel_implicit(run) else (1.0,)
-    return StepSchedule(run.integrator, arm, times, ticks, counts, span / np.maximum(counts, 1))
+    return StepSchedule(run.integrator, arm, times, ticks, counts, span / counts)

@@ -99,21 +99,18 @@ def funnel_solve(lam_star, beta, tol):
     ∞ on (−1, 1), so the root is unique, has the sign of Λ* and |Λ| < min(|Λ*|, 1): the
     solve never leaves the funnel, whatever Λ* (the explicit predictor may lie outside).
     For a = |Λ*| the start x0 = a/(1 + β) lies at or right of the root (artanh(x)/(1 − x²)
-    ≥ x); when x0 ≥ 1, bisection of [0, 1) finds a point right of it. Newton from the right
+    ≥ x); when x0 ≥ 1, halving the gap to 1 from ½ finds a point right of it. Newton from the right
     of the root of an increasing convex function decreases monotonically to it, so every
     iterate stays in [root, x0] ⊂ [0, 1). Stops when a step falls below ``tol`` × x.
     """
     a = ti.abs(lam_star)
     x = a / (1.0 + beta)
-    if not (x < 1.0):  # the predictor is far outside: bracket from the right first
-        lo = 0.0
-        hi = 1.0
+    if not (x < 1.0):  # the predictor is far outside: halve the gap to 1 until right of it
         x = 0.5
         for _ in range(NEWTON_MAX):
             if funnel_residual(x, beta, a) >= 0.0:
                 break
-            lo = x
-            x = 0.5 * (lo + hi)
+            x = 0.5 * (x + 1.0)
     for _ in range(NEWTON_MAX):
         at = atanh(x)
         om = 1.0 / (1.0 - x * x)

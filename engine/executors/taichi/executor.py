@@ -23,7 +23,7 @@ from ...frames import Frame
 from ...model.performance import performance  # ϱ_ij(t): a scalar of time, not engine state
 from ...problem import Problem
 from ..base import RunStats
-from ..schedule import MAX_STEPS, build_schedule, funnel_implicit, stability_bound
+from ..schedule import build_schedule, funnel_implicit, stability_bound
 from . import layout as L
 from .params import AGENT_RECORD, EDGE_RECORD, FLAG, NO_CULPRIT, STATUS
 from .runtime import ensure_runtime
@@ -104,7 +104,8 @@ class TaichiExecutor:
     def check(cls, prob: Problem) -> None:
         """The thread count must lie within `MAX_THREADS_PER_CPU` × this machine's CPUs
         (Taichi hangs creating 10⁵ threads); a fixed step inside the stability bound of the
-        integrator's explicit parts over the horizon; the step count within 32 bits."""
+        integrator's explicit parts over the horizon; the schedule's step count within 32
+        bits (`build_schedule` refuses more)."""
         cpus = os.cpu_count() or 1
         run = prob.run
         if run.threads > MAX_THREADS_PER_CPU * cpus:
@@ -113,19 +114,14 @@ class TaichiExecutor:
                                 f"x the {cpus} CPUs of this machine; 0 uses them all)")
         if run.step_policy == "fixed":
             dt = prob.time.dt
-            bound = min(stability_bound(prob, float(t)) for t in (0.0, prob.time.t_end))
+            bound = float(np.min(stability_bound(prob, np.array([0.0, prob.time.t_end]))))
             if dt > bound:
                 raise ScenarioError(
                     "run.dt", dt,
                     f"exceeds the stability bound {bound:.4g} s of the {run.integrator} "
                     f"integrator's explicit parts (docs/model.md §7); use a smaller dt, "
                     f"dt = \"auto\", or run.step_policy = \"stiffness\"")
-        total = build_schedule(prob).total_steps
-        if total >= MAX_STEPS:
-            raise ScenarioError("run.dt" if run.step_policy == "fixed" else "run.dt_max",
-                                run.dt if run.step_policy == "fixed" else run.dt_max,
-                                f"gives {total} steps; the engine counts steps in 32 bits "
-                                f"(at most {MAX_STEPS - 1})")
+        build_schedule(prob)
 
     def __init__(self, prob: Problem, start: tuple[int, dict[str, np.ndarray]] | None = None,
                  stats: EngineStats | None = None, batch: int | None = None) -> None:
@@ -159,7 +155,6 @@ class TaichiExecutor:
             for name in L.STATE_NAMES:
                 full = np.broadcast_to(np.asarray(start[1][name], dtype=npreal), (3, prob.n, 2))
                 getattr(self.arrays, name).from_numpy(np.ascontiguousarray(full))
-        self.state_sample = self.start_sample  #: the sample whose state buffer 0 holds
         self.args = self.arrays.pack()
         self.stats.alloc_s = time.perf_counter() - t_alloc
 
@@ -209,9 +204,9 @@ class TaichiExecutor:
                 step(self.kind, t_a + s * h, h, t1, int(first[j] + s), self.args)
 
     def prime(self) -> None:
-        """The cascade's first slope at the state's sample (nothing for RK4)."""
+        """The cascade's first slope at the start sample (nothing for RK4)."""
         if self.kind != self.k.RK4:
-            j = self.state_sample
+            j = self.start_sample
             self.k.prime(float(self.schedule.times[j]), int(self.schedule.first_step[j]),
                          self.args)
 
@@ -259,10 +254,9 @@ class TaichiExecutor:
             np.float64, copy=False))
         n, out = self.prob.n, []
         for slot in range(count):
-            tick = int(self.schedule.ticks[j0 + slot])
-            t = tick * self.prob.time.dt
+            t = float(self.schedule.times[j0 + slot])
             out.append(Frame(
-                step=tick, time=t,
+                step=int(self.schedule.ticks[j0 + slot]), time=t,
                 **{k: v[slot] for k, v in rec.items() if k != "xhat"},
                 xhat=rec["xhat"][slot].reshape(n, 3, 2),
                 edge_dist=erec["edge_dist"][slot, :, 0], edge_varpi=erec["edge_varpi"][slot, :, 0],
@@ -323,16 +317,12 @@ class TaichiExecutor:
             done = int(status[STATUS.samples]) if self.stats.mode == "serial" else 0
             t0 = time.perf_counter()
             if status[STATUS.flags]:
-                failed_at = int(status[STATUS.step])
-                stats.steps += max(0, failed_at - int(first[j0]))
+                stats.steps += max(0, int(status[STATUS.step]) - int(first[j0]))
                 frames = self._frames(j0 + 1, done) if done else []
-            elif self.stats.mode == "serial":
-                stats.steps += int(first[j0 + count] - first[j0])
-                frames = self._frames(j0 + 1, count)
             else:
                 stats.steps += int(first[j0 + count] - first[j0])
-                frames = self._record(j0 + count)
-            self.state_sample = j0 + count
+                frames = (self._frames(j0 + 1, count) if self.stats.mode == "serial"
+                          else self._record(j0 + count))
             stats.record_s += time.perf_counter() - t0
             for frame in frames:
                 stats.frames += 1

@@ -14,9 +14,9 @@ split:
 - state, each ``[3, n]`` of 2-vectors: buffer 0 is the state y at the current step,
   buffer 1 the RK4 stage input, buffer 2 the RK4 accumulator k1 + 2k2 + 2k3;
 - scratch and outputs: the per-edge force of the current stage, the cascade's generator
-  outputs of the current step (φ(t), ς(t) and RK4's mean slope, which Module II
-  interpolates), the record columns of the last ``B`` samples (`AGENT_RECORD`,
-  `EDGE_RECORD`), and ``status``, the in-kernel guard.
+  outputs of the current step (φ(t0), ς(t0) and the slopes Module II reads: k2, k3, or
+  RK4's mean slope for the interpolant), the record columns of the last ``B`` samples
+  (`AGENT_RECORD`, `EDGE_RECORD`), and ``status``, the in-kernel guard.
 """
 
 from __future__ import annotations
