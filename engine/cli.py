@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import argparse
 import sys
+import textwrap
+import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -23,22 +25,74 @@ from typing import Any
 
 import numpy as np
 
-from .errors import PPCSwarmError, ScenarioError
+from .errors import Note, PPCSwarmError, ScenarioError
 
-#: Shorthand options, the scenario key each sets, its type and its help.
+#: Shorthand options, the scenario key each sets, its type and its help (the default is
+#: the scenario's, shown with each option).
 RUN_OPTIONS: tuple[tuple[str, str, type, str], ...] = (
     ("--t-end", "run.t_end", float, "horizon (s)"),
-    ("--dt", "run.dt", str, "fixed engine step (s), or 'auto' (a quarter of RK4's bound); "
-     "also sets run.step_policy = fixed"),
+    ("--dt", "run.dt", str, "tick of the sample grid and fixed engine step (s), or 'auto' "
+     "(a quarter of RK4's bound); also sets run.step_policy = fixed"),
     ("--sample-dt", "run.sample_dt", float, "recording interval (s)"),
-    ("--backend", "run.backend", str, "executor: taichi | reference"),
+    ("--backend", "run.backend", str, "executor: taichi (the engine) | reference (numpy/scipy)"),
     ("--precision", "run.precision", str, "engine float: f64 | f32"),
-    ("--threads", "run.threads", int, "engine CPU threads (0: all)"),
+    ("--threads", "run.threads", int, "engine CPU threads, 0: all (at most 4 per CPU)"),
     ("--seed", "run.seed", int, "seed of every random choice"),
-    ("--engine-mode", "run.engine_mode", str, "auto | serial | parallel kernels"),
+    ("--engine-mode", "run.engine_mode", str, "auto | serial | parallel kernels (auto: "
+     "serial below 1536 agents)"),
     ("--checkpoint-every", "record.checkpoint_every", float,
-     "simulated seconds between checkpoints (0: none)"),
+     "simulated seconds between checkpoints, 0: none (resume then restarts from t = 0)"),
 )
+
+#: Exit status of ``ppc-swarm`` (also in ``--help`` and README).
+EXIT_CODES: tuple[tuple[int, str], ...] = (
+    (0, "success"),
+    (1, "a comparison (validate) or check (graph check, sweep) that failed"),
+    (2, "bad input or an unusable file: one line, before any compute"),
+    (3, "a run stopped by a guard (funnel crossed, non-finite state); the file says when"),
+    (4, "no space left on the run file's disk; free space, then resume"),
+    (130, "interrupted by SIGINT (Ctrl-C); the file is resumable"),
+    (143, "interrupted by SIGTERM; the file is resumable"),
+)
+
+EPILOG = "\n".join([
+    "exit status:", *(f"  {code:3d}  {text}" for code, text in EXIT_CODES), "",
+    textwrap.fill("run files: --out never replaces an existing file unless --overwrite is "
+                  "given, and never one that is not a ppc-swarm run file; a file being "
+                  "written is locked (RUN.h5.lock beside it). resume continues a stopped or "
+                  "killed run from its last checkpoint (record.checkpoint_every > 0; without "
+                  "checkpoints it reruns from t = 0).", 88),
+    "docs: README.md, docs/model.md (the model, its claims), docs/output.md (the files)"])
+
+
+def _default(key: str) -> str:
+    """The schema default of ``section.key``, for help texts."""
+    from .config.schema import Scenario
+
+    section, name = key.split(".")
+    value = getattr(getattr(Scenario(), section), name)
+    return str(value)
+
+
+def _number(kind: type, low: float, strict: bool):
+    """An argparse type: a ``kind`` number above (``strict``) or at least ``low``."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{text!r}: expected {'an integer' if kind is int else 'a number'}") from None
+        if not (value > low if strict else value >= low) or value != value:
+            raise argparse.ArgumentTypeError(
+                f"{text!r}: expected a number {'>' if strict else '>='} {low:g}")
+        return value
+    parse.__name__ = kind.__name__
+    return parse
+
+
+POSITIVE_INT = _number(int, 0, strict=True)
+POSITIVE = _number(float, 0.0, strict=True)
+NON_NEGATIVE = _number(float, 0.0, strict=False)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -52,13 +106,18 @@ def _add_set(p: argparse.ArgumentParser) -> None:
                    help="override any scenario key (TOML value); repeatable")
 
 
-def _add_scenario_args(p: argparse.ArgumentParser, run_options: bool = True) -> None:
-    p.add_argument("scenario", help="built-in scenario name or path to a TOML file")
+def _add_scenario_args(p: argparse.ArgumentParser, run_options: bool = True,
+                       default: str | None = None) -> None:
+    if default is None:
+        p.add_argument("scenario", help="built-in scenario name or path to a TOML file")
+    else:
+        p.add_argument("scenario", nargs="?", default=default,
+                       help=f"built-in scenario name or path to a TOML file (default {default})")
     _add_set(p)
     if run_options:
         for flag, key, _tp, text in RUN_OPTIONS:
             p.add_argument(flag, dest=key.replace(".", "__"), default=None, metavar="VALUE",
-                           help=f"{text} (sets {key})")
+                           help=f"{text}; sets {key} (scenario default {_default(key)})")
 
 
 def _overrides(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, str]]:
@@ -227,8 +286,12 @@ def cmd_scenario(args: argparse.Namespace) -> int:
     sc = _scenario(args)
     if args.check:
         from .problem import build_problem
+        from .resources import available, estimate
 
         build_problem(sc)
+        free = available()
+        print(f"# memory: {estimate(sc).describe()}"
+              + (f"; {free / 2**30:.3g} GiB available" if free is not None else ""))
     print(sc.to_toml(), end="")
     return 0
 
@@ -325,11 +388,15 @@ def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``ppc-swarm``."""
     from ._version import __version__
 
-    p = _Parser(prog="ppc-swarm", description=__doc__.split("\n\n")[0],
-                epilog="exit status: 0 ok; 1 a failed comparison or check; 2 bad input or "
-                "an unusable file; 3 a run stopped by a guard")
+    p = _Parser(prog="ppc-swarm", formatter_class=argparse.RawDescriptionHelpFormatter,
+                description="Simulate swarms of two-link arms under the modular "
+                "prescribed-performance formation controller (Shi, Han, Zhang & Zhang, "
+                "Electronics 2025): the Taichi engine, the numpy/scipy reference, HDF5 run "
+                "files (H5MD). Scenarios are built-in names (scenario list) or TOML files.",
+                epilog=EPILOG)
     p.add_argument("--version", action="version", version=f"ppc-swarm {__version__}")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser,
+                           metavar="COMMAND")
     r = sub.add_parser("run", help="run a scenario and print its metrics")
     _add_scenario_args(r)
     r.add_argument("--out", default=None, help="HDF5 file to write (H5MD layout); must not "
@@ -337,17 +404,20 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     r.set_defaults(fn=cmd_run)
     v = sub.add_parser("validate", help="run both executors and compare them")
-    _add_scenario_args(v)
-    v.add_argument("--abs-tol", type=float, default=1e-6,
+    _add_scenario_args(v, default="paper")
+    v.add_argument("--abs-tol", type=NON_NEGATIVE, default=1e-6,
                    help="max |diff| allowed on phi, q, xhat, edge lengths (default 1e-6)")
-    v.add_argument("--rtol", type=float, default=1e-6, help="rtol of the scaled error")
-    v.add_argument("--atol", type=float, default=1e-6, help="atol of the scaled error")
+    v.add_argument("--rtol", type=NON_NEGATIVE, default=1e-6,
+                   help="rtol of the scaled error (default 1e-6)")
+    v.add_argument("--atol", type=NON_NEGATIVE, default=1e-6,
+                   help="atol of the scaled error (default 1e-6)")
     v.set_defaults(fn=cmd_validate)
     s = sub.add_parser("scenario", help="show a resolved scenario or list built-ins")
     s.add_argument("action", choices=["show", "list"], help="show one, or list the built-ins")
     s.add_argument("scenario", nargs="?", help="built-in name or TOML path (show)")
     _add_set(s)
-    s.add_argument("--check", action="store_true", help="also build the problem (all checks)")
+    s.add_argument("--check", action="store_true",
+                   help="also build the problem (every check) and print its memory estimate")
     s.set_defaults(fn=cmd_scenario)
     g = sub.add_parser("graph", help="certify a scenario's graph, or draw it")
     g.add_argument("action", choices=["check", "show"], help="certify in full, or draw")
@@ -356,20 +426,22 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--out", default="graph.png", help="PNG to write (show; default graph.png)")
     g.set_defaults(fn=cmd_graph)
     i = sub.add_parser("inspect", help="summarise a run file (and verify its checksums)")
-    i.add_argument("file", help="run file (HDF5)")
+    i.add_argument("file", help="run file (HDF5) written by ppc-swarm run/resume/report")
     i.add_argument("--no-verify", action="store_true", help="skip reading every chunk")
     i.set_defaults(fn=cmd_inspect)
     res = sub.add_parser("resume", help="continue a stopped or killed run into its file "
                          "(needs record.checkpoint_every > 0)")
     res.add_argument("file", help="run file (HDF5) written by the taichi backend")
-    res.add_argument("--t-end", type=float, default=None, help="new horizon (s)")
+    res.add_argument("--t-end", type=POSITIVE, default=None,
+                     help="new horizon (s), at least the file's (default: the file's own)")
     res.set_defaults(fn=cmd_resume)
     pl = sub.add_parser("plot", help="draw the paper's Figures 2-9 from a run file")
-    pl.add_argument("file", help="run file (HDF5)")
+    pl.add_argument("file", help="run file (HDF5) written by ppc-swarm run/resume/report")
     pl.add_argument("--out", required=True, help="folder for <figure>.png")
     pl.add_argument("--pdf", action="store_true", help="also write PDF")
-    pl.add_argument("--max-lines", type=int, default=12,
-                    help="above this many recorded agents/edges, draw percentile bands")
+    pl.add_argument("--max-lines", type=POSITIVE_INT, default=12,
+                    help="above this many recorded agents/edges, draw percentile bands "
+                    "(default 12)")
     pl.add_argument("--only", nargs="+", default=None, metavar="FIGURE",
                     help="draw only these figures (names as fig3_edge_errors)")
     pl.set_defaults(fn=cmd_plot)
@@ -390,15 +462,29 @@ def build_parser() -> argparse.ArgumentParser:
     sw.add_argument("--out", required=True, help="folder for the variant files and summary")
     sw.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                     help="run on this Dask scheduler instead of locally")
-    sw.add_argument("--workers", type=int, default=1, help="local variants at a time")
-    sw.add_argument("--timeout", type=float, default=None, help="seconds per variant")
+    sw.add_argument("--workers", type=POSITIVE_INT, default=1,
+                    help="local variants at a time (default 1)")
+    sw.add_argument("--timeout", type=POSITIVE, default=None,
+                    help="seconds per variant (default: none)")
     sw.set_defaults(fn=cmd_sweep)
     return p
 
 
+def _show_note(message, category, *_args, **_kwargs) -> None:
+    """Print a `Note` as one line; other warnings as Python would."""
+    if issubclass(category, Note):
+        print(f"ppc-swarm: note: {message}", file=sys.stderr)
+    else:
+        _python_showwarning(message, category, *_args, **_kwargs)
+
+
+_python_showwarning = warnings.showwarning
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point; returns the exit status."""
+    """Entry point; returns the exit status (`EXIT_CODES`)."""
     args = build_parser().parse_args(argv)
+    warnings.showwarning = _show_note
     try:
         return int(args.fn(args) or 0)
     except BrokenPipeError:  # output piped into `head` and the like
@@ -407,3 +493,12 @@ def main(argv: list[str] | None = None) -> int:
     except PPCSwarmError as exc:
         print(f"ppc-swarm: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except KeyboardInterrupt:  # a second Ctrl-C, or one outside a run
+        print("ppc-swarm: interrupted", file=sys.stderr)
+        return 130
+    except OSError as exc:  # the operating system refused something (a file, the disk)
+        where = f" ({exc.filename})" if getattr(exc, "filename", None) else ""
+        print(f"ppc-swarm: error: {exc.strerror or exc}{where}", file=sys.stderr)
+        return 2
+    finally:
+        warnings.showwarning = _python_showwarning

@@ -8,8 +8,13 @@
 - `SimulationError` (exit 3): a numerical failure during a run (a funnel crossed, a
   non-finite state, a failed solve), with the simulated time and the culprit; the output
   written so far stays readable and its ``status`` names the failure.
+- `DiskFullError` (exit 4): the run file's disk filled up; the run stopped before HDF5
+  ran out of space, the file is readable and ``resume`` continues it once space is free.
+- `Interrupted` (exit 130 for SIGINT, 143 for SIGTERM): the run stopped at the next
+  sample, checkpointed when checkpoints are on; ``resume`` continues it.
 
-The CLI prints any `PPCSwarmError` as one line and exits with its ``exit_code``.
+The CLI prints any `PPCSwarmError` as one line and exits with its ``exit_code``; a `Note`
+warning is printed as one ``ppc-swarm: note:`` line.
 """
 
 from __future__ import annotations
@@ -48,6 +53,59 @@ class MissingExtraError(PPCSwarmError, ImportError):
         self.module, self.extra = module, extra
         super().__init__(f"{purpose} needs {module}, which is not installed: "
                          f"pip install 'ppc-swarm[{extra}]'")
+
+
+class DiskFullError(PPCSwarmError, OSError):
+    """No space left for the next batch of a run file; names the disk and the bytes."""
+
+    exit_code = 4
+
+    def __init__(self, path, size: int, free: int, time: float, kept: float | None) -> None:
+        self.path, self.size, self.free, self.time = path, size, free, time
+        held = "no samples" if kept is None else f"samples up to t = {kept:.6g} s"
+        super().__init__(
+            f"{path}: no space left on device at t = {time:.6g} s ({size} bytes written, "
+            f"{held}; {free} bytes free on {_mount(path)}); free space, then `ppc-swarm "
+            f"resume {path}` continues from the last checkpoint")
+
+    @property
+    def status(self) -> str:
+        """The file's status line."""
+        return f"error: no space left on device at t = {self.time:.6g} s"
+
+
+class Interrupted(PPCSwarmError):
+    """A run stopped by SIGINT or SIGTERM at a sample (``exit_code`` 128 + signal)."""
+
+    def __init__(self, signame: str, signum: int, time: float, out=None,
+                 checkpointed: bool = False) -> None:
+        self.signame, self.time, self.exit_code = signame, time, 128 + signum
+        where = ""
+        if out is not None:
+            where = (f"; {out} is checkpointed there: `ppc-swarm resume {out}` continues it"
+                     if checkpointed else f"; `ppc-swarm resume {out}` reruns it from t = 0 "
+                     "(no checkpoints: record.checkpoint_every = 0)")
+        super().__init__(f"interrupted by {signame} at t = {time:.6g} s{where}")
+
+    @property
+    def status(self) -> str:
+        """The file's status line."""
+        return f"interrupted by {self.signame} at t = {self.time:.6g} s"
+
+
+class Note(UserWarning):
+    """A one-line notice (a stale lock taken over, …): the CLI prints it on stderr."""
+
+
+def _mount(path) -> str:
+    """The mount point that holds ``path``."""
+    import os
+    from pathlib import Path
+
+    p = Path(path).resolve().parent
+    while not os.path.ismount(p) and p != p.parent:
+        p = p.parent
+    return str(p)
 
 
 def require(module: str, extra: str, purpose: str):

@@ -25,7 +25,7 @@ from .config.schema import MetricsConfig, RecordConfig, RunConfig, Scenario
 from .errors import ScenarioError
 from .graph.certificate import Certificate
 from .graph.incidence import incidence_csr
-from .graph.resolve import ResolvedGraph, resolve_graph
+from .graph.resolve import ResolvedGraph, check_distances, resolve_graph
 from .model.generator import generator_velocity
 from .model.params import (
     ArmParams,
@@ -37,6 +37,7 @@ from .model.params import (
     Performance,
 )
 from .model.stiffness import Stiffness, estimate_stiffness
+from .resources import check_memory
 
 #: `run.dt = "auto"` takes this fraction of RK4's stability bound.
 AUTO_DT_FRACTION = 0.25
@@ -115,9 +116,11 @@ class Problem:
 def build_problem(sc: Scenario) -> Problem:
     """Resolve and check ``sc``; raises `ScenarioError` naming the first bad key."""
     n = sc.graph.n
+    check_memory(sc)  # before anything of size n is built
     graph = resolve_graph(sc)
     generator = _generator_params(sc)
     edges = _edge_arrays(sc, graph, generator)
+    check_distances(sc, graph.edges, graph.delta)
     arms, q0, dq0 = _arm_params(sc, graph.phi0)
     observer = _observer_gains(sc)
     xhat0 = np.zeros((n, 3, 2))
@@ -174,12 +177,18 @@ def _generator_params(sc: Scenario) -> GeneratorParams:
         v_weight[gen.leader] = float(n)
     else:
         v_weight = np.ones(n)
+    r_i = per_agent(gen.safety_radius, n, "generator.safety_radius")
+    big_r = per_agent(gen.comm_radius, n, "generator.comm_radius")
+    if not np.all(big_r > r_i):  # else every edge's interval (r_ij, R_ij) is empty
+        a = int(np.argmax(~(big_r > r_i)))
+        raise ScenarioError("generator.comm_radius", gen.comm_radius,
+                            f"must exceed generator.safety_radius for every agent (agent {a}: "
+                            f"R_i = {big_r[a]:g} m <= r_i = {r_i[a]:g} m); no distance "
+                            "would be admissible")
     return GeneratorParams(
         gen.law, Performance(gen.form, gen.rho_inf, gen.decay, gen.t_f, gen.kappa),
         gen.velocity_mode, gen.leader, v_weight,
-        gen.velocity_amplitude, gen.velocity_frequency,
-        per_agent(gen.safety_radius, n, "generator.safety_radius"),
-        per_agent(gen.comm_radius, n, "generator.comm_radius"))
+        gen.velocity_amplitude, gen.velocity_frequency, r_i, big_r)
 
 
 def _arm_params(sc: Scenario, phi0: np.ndarray) -> tuple[ArmParams, np.ndarray, np.ndarray]:

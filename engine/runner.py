@@ -7,19 +7,66 @@ continues a run file from its last checkpoint.
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from .analysis.metrics import Metrics, MetricsAccumulator
-from .errors import Failure, RunFileError, ScenarioError, SimulationError
+from .errors import (
+    DiskFullError,
+    Failure,
+    Interrupted,
+    RunFileError,
+    ScenarioError,
+    SimulationError,
+)
 from .executors import RunStats, executor_class
 from .frames import Frame
 from .problem import Problem, build_problem, checkpoint_mark
 
-#: Frames are accounted for (metrics, file) in batches of at most this many, and at every
-#: checkpoint: the metrics are vectorised over a batch.
+#: Frames are accounted for (metrics, file) in batches of at most this many (and at most
+#: ``record.buffer_mb`` of frames), and at every checkpoint: the metrics are vectorised
+#: over a batch.
 FLUSH_EVERY = 256
+
+
+def flush_every(prob: Problem) -> int:
+    """Frames per accounting batch: `FLUSH_EVERY`, fewer when frames are large (at least 1)."""
+    whole = 8 * (24 * prob.n + 2 * prob.l) + 1024  # bytes of one frame
+    return max(1, min(FLUSH_EVERY, int(prob.record.buffer_mb * 2**20) // whole))
+
+
+class StopRequest:
+    """SIGINT and SIGTERM, caught while a run is on (main thread only): the first asks the
+    run to stop at the next sample where its state can be checkpointed; a second SIGINT
+    raises KeyboardInterrupt at once (the file then reads ``error: KeyboardInterrupt``)."""
+
+    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self._old: dict[int, object] = {}
+
+    def __enter__(self) -> StopRequest:
+        if threading.current_thread() is threading.main_thread():
+            for sig in self.SIGNALS:
+                self._old[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+    def _handle(self, signum: int, _frame: object) -> None:
+        if self.signum is not None and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        self.signum = signum
+
+    def interrupted(self, t: float, out: Path | None, checkpointed: bool) -> Interrupted:
+        """The error that reports this stop."""
+        return Interrupted(signal.Signals(self.signum).name, self.signum, t, out, checkpointed)
 
 
 @dataclass
@@ -46,17 +93,39 @@ def simulate(prob: Problem, backend: str | None = None, out: str | Path | None =
              overwrite: bool = False) -> RunResult:
     """Run ``prob`` on ``backend`` (default: the scenario's ``run.backend``).
 
-    ``out`` must not exist unless ``overwrite`` (`RunFileError`, before any compute).
+    ``out`` must not exist unless ``overwrite``, and is refused (`RunFileError`, before any
+    compute) by `engine.io.writer.check_target`'s rules; the file is created only after
+    the executor is built, so a failing engine leaves no file behind.
 
     The executor checks the problem first (`Executor.check`), before any file is touched.
     ``resume`` is ``H5MDWriter.reopen(...)``'s (writer, checkpoint): the run continues
     from the checkpoint into that file (use `resume` for a file). A numerical failure does
     not raise: it ends the run, is written to the file's ``status`` and is returned in
-    ``RunResult.failure`` with the frames so far.
+    ``RunResult.failure`` with the frames so far. SIGINT or SIGTERM stops the run at the
+    next sample whose state can be stored, checkpoints it (when checkpoints are on),
+    writes the status ``interrupted by SIG… at t = …`` and raises `Interrupted`; a full
+    disk raises `DiskFullError` with the status ``error: no space left on device at t =
+    …``. Either file is resumable.
     """
     backend = backend or prob.run.backend
     cls = executor_class(backend)
     cls.check(prob)
+    if resume is None and out is not None:
+        from .io.writer import check_target
+
+        check_target(out, overwrite)
+    try:
+        with StopRequest() as stop:
+            return _run(prob, backend, cls, out, keep_frames, resume, overwrite, stop)
+    except BaseException:
+        if resume is not None:
+            resume[0].lock.release()
+        raise
+
+
+def _run(prob: Problem, backend: str, cls, out, keep_frames: bool, resume, overwrite: bool,
+         stop: StopRequest) -> RunResult:
+    """`simulate`'s run, with ``stop`` watching for signals."""
     acc = MetricsAccumulator(prob)
     frames: list[Frame] | None = [] if keep_frames else None
     every = prob.record.checkpoint_every
@@ -68,7 +137,8 @@ def simulate(prob: Problem, backend: str | None = None, out: str | Path | None =
         if point["metrics"] is not None:
             acc.restore(point["metrics"], point["times"])
         out = writer.path
-    elif out is not None:
+    executor = cls(prob, start=start)
+    if writer is None and out is not None:
         from .io.writer import H5MDWriter
 
         writer = H5MDWriter(out, prob, backend, overwrite=overwrite)
@@ -76,11 +146,11 @@ def simulate(prob: Problem, backend: str | None = None, out: str | Path | None =
         from .io.writer import BackgroundWriter
 
         writer = BackgroundWriter(writer)
-    executor = cls(prob, start=start)
     checkpoints = writer is not None and cls.resumable and every > 0
     last_mark = checkpoint_mark((start[0] if start else 0) * prob.time.dt, every)
     failure = None
     pending: list[Frame] = []  # frames not yet accounted for (metrics, file, list)
+    batch = flush_every(prob)
 
     def flush() -> None:
         for frame, summary in zip(pending, acc.add_batch(pending) if pending else [],
@@ -99,15 +169,24 @@ def simulate(prob: Problem, backend: str | None = None, out: str | Path | None =
             due = checkpoints and mark > last_mark
             # A checkpoint is taken before the executor is asked for the next frame: the
             # executor's state is then this frame's (its record batches end there).
-            if due or len(pending) >= FLUSH_EVERY:
+            if due or len(pending) >= batch:
                 flush()
             if due:
                 writer.checkpoint(frame.step, frame.time, executor.state(), acc.state())
                 last_mark = mark
+            if stop.signum is not None and (not cls.resumable or executor.state_step == frame.step):
+                flush()
+                if checkpoints and not due:
+                    writer.checkpoint(frame.step, frame.time, executor.state(), acc.state())
+                raise stop.interrupted(frame.time, out, checkpoints)
         flush()
     except SimulationError as exc:
         flush()
         failure = exc.failure
+    except (Interrupted, DiskFullError) as exc:
+        if writer is not None:
+            writer.close(exc.status, acc.result())
+        raise
     except BaseException as exc:
         if writer is not None:
             flush()
@@ -148,20 +227,31 @@ def resume(path: str | Path, t_end: float | None = None,
     the file was already complete).
     """
     from .io.layout import FORMAT_VERSION
+    from .io.lock import describe, holder, is_live
     from .io.reader import open_run
     from .io.writer import H5MDWriter
 
     path = Path(path)
+    if is_live(path):
+        raise RunFileError(f"{path}: being written by {describe(holder(path))}; a live run "
+                           "cannot be resumed (wait for it to end or stop it first)")
     with open_run(path) as run:
         sc, status, backend = run.scenario, run.status, str(run.attrs.get("backend"))
         n_file, samples, ck = int(run.attrs["n"]), len(run.times), run.checkpoint
         version = run.format_version
+        if not status.startswith("failed"):  # everything resume keeps must read back
+            run.verify(samples=None if status == "complete" else
+                       0 if ck is None else ck["samples"])
     if not executor_class(backend).resumable:
         raise RunFileError(f"{path}: written by the {backend} backend, which cannot resume "
                            "bit for bit (rerun it)")
     if version != FORMAT_VERSION:
         raise RunFileError(f"{path}: format version {version}; resume needs version "
                            f"{FORMAT_VERSION} (rerun it with this ppc-swarm)")
+    if t_end is not None and not t_end >= sc.run.t_end:
+        raise ScenarioError("--t-end", t_end, f"expected at least the file's horizon "
+                            f"{sc.run.t_end:g} s (resume continues or extends a run; it "
+                            "cannot shorten one)")
     horizon = sc.run.t_end if t_end is None else t_end
     plan = ResumePlan(path, status, samples, horizon,
                       complete=status == "complete" and horizon <= sc.run.t_end)

@@ -152,7 +152,7 @@ def test_family_with_explicit_edges_is_refused():
 
 def test_an_explicit_non_laman_graph_names_the_failing_set():
     sc = load_scenario("paper", {"graph.edges": [[0, 1], [0, 2], [1, 2], [0, 3], [1, 3]],
-                                 "graph.distances": [1.0, 1.0, 1.0, 1.0, 1.0]})
+                                 "graph.distances": [1.0, 1.414, 1.0, 1.0, 1.414]})
     # 5 edges on 4 agents, K4 minus an edge: Laman, and the peel certifies it exactly
     cert = build_problem(sc).certificate
     assert cert.decided_by == "peel" and cert.minimally_infinitesimally_rigid

@@ -462,9 +462,15 @@ def plot_run(path: str | Path, out: str | Path, pdf: bool = False, max_lines: in
              only: list[str] | None = None) -> tuple[list[Path], str]:
     """Draw the figures of the run file ``path`` into the folder ``out`` (PNG, and PDF with
     ``pdf``); returns the paths written and the run's status (`ppc-swarm plot`)."""
+    from ..io.paths import output_folder
     from ..io.reader import open_run
 
+    output_folder(out)
     with open_run(path) as run:
-        figs = draw(run, max_lines=max_lines, only=only)
+        try:
+            figs = draw(run, max_lines=max_lines, only=only)
+        except (OSError, RuntimeError) as exc:  # a chunk that fails its checksum
+            raise RunFileError(f"{path}: corrupt data ({str(exc).split('(')[0].strip()}); "
+                               "`ppc-swarm inspect` names the dataset") from None
         return save(figs, out, ("png", "pdf") if pdf else ("png",)), run.status
 

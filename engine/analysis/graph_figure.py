@@ -20,6 +20,9 @@ def draw_graph(prob: Problem, out: str | Path) -> None:
         raise ScenarioError("graph.n", prob.n,
                             f"too large to draw ({prob.l} edges > {MAX_DRAWN_EDGES}); "
                             "use a smaller --set graph.n")
+    from ..io.paths import output_file
+
+    output_file(out)
     plt = pyplot()
     from matplotlib.collections import LineCollection
 

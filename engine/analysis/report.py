@@ -30,6 +30,7 @@ import numpy as np
 
 from .._version import __version__
 from ..config.loading import load_scenario
+from ..io.paths import output_folder
 from ..io.provenance import machine, versions
 from ..io.reader import open_run
 from ..model.generator import generator_margin
@@ -190,7 +191,6 @@ def decisions(prob: Problem) -> list[str]:
 
 
 def _one(prob: Problem, backend: str, path: Path, keep: bool) -> RunResult:
-    path.parent.mkdir(parents=True, exist_ok=True)
     # the report owns its --out folder: a rerun replaces the run files it wrote before
     return simulate(prob, backend, out=path, keep_frames=keep, overwrite=True)
 
@@ -200,7 +200,7 @@ def write_report(scenario: str, out: Path, overrides: dict[str, Any] | None = No
     """Run everything and write ``out`` (see the module docstring); returns the numbers."""
     overrides = dict(overrides or {})
     prob = build_problem(load_scenario(scenario, overrides))
-    out.mkdir(parents=True, exist_ok=True)
+    output_folder(out)
     small = prob.n <= REFERENCE_MAX_N
     t0 = time.perf_counter()
     eng = _one(prob, "taichi", out / "runs" / "taichi.h5", keep=small)

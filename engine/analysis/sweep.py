@@ -45,6 +45,7 @@ import numpy as np
 
 from ..config.toml import toml_value
 from ..errors import ScenarioError, require
+from ..io.paths import output_folder
 
 #: Summary columns read from each run file's metrics (see `engine.metrics.Metrics`).
 METRIC_COLUMNS = (
@@ -212,8 +213,7 @@ def run_sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None,
               progress: Callable[[int, int, dict], None] | None = None) -> list[dict[str, Any]]:
     """Run every variant of ``spec`` into ``out``; returns the rows in variant order."""
     variants = validate(spec)
-    out = Path(out).resolve()
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_folder(Path(out).resolve())
     log = out / "summary.jsonl"
     done = _finished(log)
     rows: dict[int, dict[str, Any]] = {}

@@ -33,6 +33,9 @@ def load_scenario(name_or_path: str | Path, overrides: dict[str, Any] | None = N
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(str(source), "<file>", f"is not valid TOML: {exc}") from None
+    if not data:
+        raise ScenarioError(str(source), "<file>", "holds no keys: a scenario needs at least "
+                            "[graph] (see `ppc-swarm scenario show paper`)")
     for dotted, value in (overrides or {}).items():
         set_dotted(data, dotted, value)
     return scenario_from_dict(data)
@@ -44,7 +47,19 @@ def _read_source(name_or_path: str | Path) -> tuple[str, str]:
         res = _BUILTIN / f"{name_or_path}.toml"
         return res.read_text(encoding="utf-8"), f"scenario {name_or_path!s}"
     if path.is_file():
-        return path.read_text(encoding="utf-8"), str(path)
+        try:
+            raw = path.read_bytes()
+        except OSError as exc:
+            raise ScenarioError("scenario", str(path), f"cannot be read ({exc.strerror})"
+                                ) from None
+        try:
+            return raw.decode("utf-8"), str(path)
+        except UnicodeDecodeError as exc:
+            raise ScenarioError("scenario", str(path),
+                                f"is not a UTF-8 text (TOML) file (byte 0x{raw[exc.start]:02x} "
+                                f"at offset {exc.start})") from None
+    if path.exists():
+        raise ScenarioError("scenario", str(path), "is not a file (a TOML scenario expected)")
     raise ScenarioError(
         "scenario",
         str(name_or_path),

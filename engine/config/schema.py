@@ -69,6 +69,11 @@ class GraphConfig:
         metadata=_c(ge=0, doc="families: pebble game and rank of R up to this n; explicit "
                     "graphs: the numerical rank (when the peel does not certify) up to it"),
     )
+    distance_tol: float = field(
+        default=1e-3,
+        metadata=_c(ge=0, doc="explicit graphs: largest relative |‖φ*_i − φ*_j‖ − Δ_ij| / Δ_ij "
+                    "when both distances and target are given"),
+    )
     rigidity_tol: float = field(
         default=1e-12,
         metadata=_c(gt=0, lt=1, doc="rank R counts σ > tol·σ_max; a peeled triangle's aspect "

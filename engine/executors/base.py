@@ -57,4 +57,6 @@ class Executor(Protocol):
         """Yield a frame at every sample step; raise `SimulationError` on a guard."""
 
     def state(self) -> dict[str, np.ndarray]:
-        """The integration state at the last frame, for a checkpoint (resumable only)."""
+        """The integration state at sample step `state_step`, for a checkpoint (resumable
+        only). A resumable executor's ``state_step`` is the ``Frame.step`` of that state:
+        the last frame yielded at every sample where a checkpoint is due."""

@@ -16,6 +16,7 @@ from ..config.schema import Scenario
 from ..errors import ScenarioError
 from .certificate import Certificate, certify
 from .families import build_family
+from .realise import realise
 
 
 @dataclass(frozen=True)
@@ -61,6 +62,8 @@ def _explicit_graph(sc: Scenario) -> ResolvedGraph:
     target = shaped(g.target, (n, 2), "graph.target") if g.target else None
     if g.distances:
         delta = shaped(g.distances, (l,), "graph.distances")
+        if target is None and l == 2 * n - 3:
+            target = realise(n, edges, delta, runtime=(sc.run.precision, sc.run.threads))
     elif target is not None:
         delta = np.linalg.norm(target[edges[:, 0]] - target[edges[:, 1]], axis=1)
         if np.any(delta <= 0):
@@ -85,6 +88,25 @@ def _explicit_graph(sc: Scenario) -> ResolvedGraph:
     if target is not None and not cert.infinitesimally_rigid:
         raise ScenarioError("graph.target", "<positions>", _not_certified(cert, g.certify_limit))
     return ResolvedGraph(edges, target, delta, phi0, cert)
+
+
+def check_distances(sc: Scenario, edges: np.ndarray, delta: np.ndarray) -> None:
+    """Explicit distances given beside a target must be realised by it: relative error
+    at most ``graph.distance_tol`` on every edge (`ScenarioError` on the worst edge)."""
+    g = sc.graph
+    if g.family != "explicit" or not g.distances or not g.target:
+        return
+    target = np.asarray(g.target, dtype=float)
+    realised = np.linalg.norm(target[edges[:, 0]] - target[edges[:, 1]], axis=1)
+    rel = np.abs(realised - delta) / delta
+    e = int(np.argmax(rel))
+    if rel[e] > g.distance_tol:
+        i, j = (int(v) for v in edges[e])
+        raise ScenarioError(
+            f"graph.distances[{e}]", float(delta[e]),
+            f"edge {e} ({i}, {j}) is {realised[e]:.6g} m long in graph.target (relative "
+            f"error {rel[e]:.3g} > graph.distance_tol = {g.distance_tol:g}): the target must "
+            "realise the distances")
 
 
 def _not_certified(cert: Certificate, limit: int) -> str:

@@ -44,16 +44,22 @@ CLOCK = "observables/generator_funnel"
 STATUS_LEN = 256
 
 
+#: At most this many samples per chunk along time. A SWMR writer writes a partly filled
+#: chunk anew at every flush (checkpoints flush), and HDF5 does not reuse the space it
+#: leaves; short chunks keep that waste to the last chunk of each series.
+CHUNK_ROWS = 256
+
+
 def chunk(item: tuple[int, ...], target_bytes: int = 256 * 1024) -> tuple[int, ...]:
-    """Chunk of ~256 KiB (10 KiB – 1 MiB): whole frames along time when a frame is small,
-    else one frame split into slabs of agents (fast both frame-wise and per agent)."""
+    """Chunk of at most ~256 KiB: up to `CHUNK_ROWS` whole frames along time when a frame
+    is small, else one frame split into slabs of agents (fast frame-wise and per agent)."""
     per_frame = int(np.prod(item, dtype=np.int64)) * 8 if item else 8
     if per_frame >= target_bytes:
         rows = max(1, target_bytes // max(1, per_frame // item[0]))
         pieces = -(-item[0] // rows)
         rows = -(-item[0] // pieces)  # equal slabs: a ragged last chunk wasted up to 15 %
         return (1, rows, *item[1:])
-    return (max(1, min(4096, target_bytes // per_frame)), *item)
+    return (max(1, min(CHUNK_ROWS, target_bytes // per_frame)), *item)
 
 
 def recorded_ids(choice: str | int, total: int, seed: int, salt: int) -> np.ndarray:

@@ -47,6 +47,11 @@ def _open(path: Path) -> h5py.File:
     try:  # a writer killed in SWMR mode leaves the file marked as open for writing
         return h5py.File(path, "r", swmr=True)
     except OSError as exc:
+        if "lock" in str(exc).lower():
+            from .lock import describe, holder
+
+            raise RunFileError(f"{path}: locked by a process writing it ({describe(holder(path))}"
+                               "); retry once it has finished") from None
         reason = str(exc).split("(", 1)[0].strip() or "unreadable"
         raise RunFileError(f"{path}: HDF5 file is truncated or damaged ({reason})") from None
 
@@ -214,10 +219,12 @@ class RunFile:
         except (OSError, RuntimeError) as exc:
             raise RunFileError(f"{self.path}: corrupt data in {ds.name} ({exc})") from None
 
-    def verify(self) -> int:
+    def verify(self, samples: int | None = None) -> int:
         """Read every chunk of every dataset (Fletcher-32 checks them); returns the count.
 
-        Raises `RunFileError` naming the first dataset whose data does not read back.
+        With ``samples``, the time series are checked only over their first ``samples``
+        samples (what `resume` keeps). Raises `RunFileError` naming the first dataset whose
+        data does not read back.
         """
         count = 0
         datasets: list[h5py.Dataset] = []
@@ -229,7 +236,15 @@ class RunFile:
                     ds[()]
                     count += 1
                     continue
-                for chunk in ds.iter_chunks():
+                series = ds.maxshape and ds.maxshape[0] is None
+                if series and samples is not None:
+                    if samples == 0:
+                        continue
+                    sel = (slice(0, min(samples, ds.shape[0])),) + (slice(None),) * (ds.ndim - 1)
+                    chunks = ds.iter_chunks(sel)
+                else:
+                    chunks = ds.iter_chunks()
+                for chunk in chunks:
                     ds[chunk]
                     count += 1
             except (OSError, RuntimeError) as exc:

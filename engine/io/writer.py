@@ -31,6 +31,9 @@ kill at any moment leaves a consistent checkpoint.
 
 from __future__ import annotations
 
+import errno
+import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import h5py
@@ -38,12 +41,13 @@ import numpy as np
 
 from .._version import __version__
 from ..analysis.metrics import SUMMARY, Metrics
-from ..errors import RunFileError
+from ..errors import DiskFullError, RunFileError
 from ..frames import Frame
 from ..problem import Problem
 from . import checkpoint
 from .layout import (
     AGENT_SERIES,
+    CHUNK_ROWS,
     CLOCK,
     EDGE_SERIES,
     FORMAT_VERSION,
@@ -51,7 +55,47 @@ from .layout import (
     chunk,
     recorded_ids,
 )
+from .lock import RunLock, describe, holder, is_live
+from .paths import output_file
 from .provenance import versions
+
+#: The `Frame` attributes indexed by agent, and by edge.
+AGENT_ATTRS = tuple(attr for _, attr, _ in AGENT_SERIES)
+EDGE_ATTRS = ("edge_dist", "edge_varpi")
+
+#: Free space kept on the run file's disk beyond each batch (bytes): enough to write the
+#: final status and close the file cleanly when the disk fills up.
+DISK_RESERVE = 2**20
+
+
+def check_target(path: str | Path, overwrite: bool = False, _locked: bool = False) -> Path:
+    """Refuse (`RunFileError`, before any compute) a run-file path that cannot be written
+    as asked: a folder, a folder that cannot be created or written, a file being written
+    by a live run, an existing file without ``overwrite``, and, even with ``overwrite``, a
+    file that is not a ppc-swarm run file. Creates missing parent folders."""
+    path = output_file(path)
+    if not _locked and is_live(path):
+        raise RunFileError(f"{path}: being written by {describe(holder(path))}; wait for that "
+                           "run to end or stop it first")
+    if path.exists():
+        if not overwrite:
+            raise RunFileError(f"{path}: exists; give --overwrite (overwrite=True) to replace "
+                               "it, `ppc-swarm resume` to continue it, or another --out")
+        if not is_run_file(path):
+            raise RunFileError(f"{path}: exists and is not a ppc-swarm run file; refusing to "
+                               "overwrite it even with --overwrite")
+    return path
+
+
+def is_run_file(path: str | Path) -> bool:
+    """True when ``path`` opens as a run file written by ppc-swarm."""
+    from .reader import open_run
+
+    try:
+        with open_run(path):
+            return True
+    except RunFileError:
+        return False
 
 
 class H5MDWriter:
@@ -63,10 +107,10 @@ class H5MDWriter:
     """
 
     def __init__(self, path: str | Path, prob: Problem, backend: str,
-                 _reopen: bool = False, overwrite: bool = False) -> None:
-        """Create the run file ``path``; an existing file is refused (`RunFileError`) unless
-        ``overwrite``. The file is created exclusively (HDF5 mode "w-"), so of two writers
-        racing for one path, one is refused."""
+                 overwrite: bool = False, _lock: RunLock | None = None) -> None:
+        """Create the run file ``path`` (`check_target`'s rules; `RunFileError`). The writer
+        holds the file's `RunLock` until `close`, and creates the file exclusively (HDF5
+        mode "w-"), so of two writers racing for one path, one is refused."""
         self.path = Path(path)
         self.prob = prob
         rec = prob.record
@@ -74,19 +118,29 @@ class H5MDWriter:
         self.edge_ids = recorded_ids(rec.edges, prob.l, prob.run.seed, 12)
         self._series = [s for s in AGENT_SERIES if self.agent_ids.size] + [
             s for s in EDGE_SERIES if self.edge_ids.size]
-        if _reopen:
-            self._f = h5py.File(self.path, "r+", libver="latest")
-        else:
-            if self.path.exists() and not overwrite:
-                raise RunFileError(f"{self.path}: exists; give --overwrite (overwrite=True) to "
-                                   "replace it, or another --out")
-            try:
-                self._f = h5py.File(self.path, "w" if overwrite else "w-", libver="latest")
-            except FileExistsError:
-                raise RunFileError(f"{self.path}: created by another writer meanwhile") from None
-            self._create(backend)
-        self._bind()
-        self._f.swmr_mode = True
+        self.full: DiskFullError | None = None  #: set when the disk filled up: no more writes
+        reopen = _lock is not None
+        if not reopen:
+            check_target(self.path, overwrite)
+        self.lock = _lock or RunLock(self.path).acquire()
+        try:
+            if reopen:
+                self._f = h5py.File(self.path, "r+", libver="latest")
+            else:
+                check_target(self.path, overwrite, _locked=True)  # again, now the lock is ours
+                try:
+                    self._f = h5py.File(self.path, "w" if overwrite else "w-", libver="latest")
+                except FileExistsError:
+                    raise RunFileError(f"{self.path}: created by another writer meanwhile"
+                                       ) from None
+                except OSError as exc:
+                    raise RunFileError(f"{self.path}: cannot create ({_reason(exc)})") from None
+                self._create(backend)
+            self._bind()
+            self._f.swmr_mode = True
+        except BaseException:
+            self.lock.release()
+            raise
         self._frames: list[tuple[Frame, dict[str, np.ndarray]]] = []
         m, k = self.agent_ids.size, self.edge_ids.size
         per_frame = 8 * (m * 24 + k * 4 + 16)
@@ -116,12 +170,10 @@ class H5MDWriter:
             box.attrs["boundary"] = np.array([b"none", b"none"])
             f[group].create_dataset("id", data=self.agent_ids)
         clock = f.create_group(CLOCK)
-        step = clock.create_dataset("step", (0,), np.int64, maxshape=(None,), chunks=(4096,),
-                                    **filters)
-        time = clock.create_dataset("time", (0,), np.float64, maxshape=(None,), chunks=(4096,),
-                                    **filters)
-        clock.create_dataset("value", (0,), np.float64, maxshape=(None,), chunks=(4096,),
-                             **filters)
+        series = {"maxshape": (None,), "chunks": (CHUNK_ROWS,), **filters}
+        step = clock.create_dataset("step", (0,), np.int64, **series)
+        time = clock.create_dataset("time", (0,), np.float64, **series)
+        clock.create_dataset("value", (0,), np.float64, **series)
         elements = [(p, self._item(kind)) for p, _, kind in self._series]
         elements += [(f"observables/summary/{name}", shape) for name, shape in SUMMARY.items()]
         for path_, item in elements:
@@ -163,36 +215,63 @@ class H5MDWriter:
     # ------------------------------------------------------------------ writing
 
     def append(self, frame: Frame, summary: dict[str, np.ndarray]) -> None:
-        """Buffer one frame and its summary; a full buffer is written and flushed."""
+        """Buffer one frame (only its recorded agents and edges) and its summary; a full
+        buffer is written and flushed."""
+        ids, eids = self.agent_ids, self.edge_ids
+        if ids.size < self.prob.n:
+            frame = replace(frame, **{a: np.asarray(getattr(frame, a))[ids] for a in AGENT_ATTRS})
+        if eids.size < self.prob.l:
+            frame = replace(frame, **{a: np.asarray(getattr(frame, a))[eids] for a in EDGE_ATTRS})
         self._frames.append((frame, summary))
         if len(self._frames) >= self.batch:
             self.flush()
 
+    def _ensure_space(self, frames: int) -> None:
+        """Stop (`DiskFullError`) before writing ``frames`` frames that would leave less
+        than `DISK_RESERVE` free: the file stays consistent and resumable."""
+        m, k = self.agent_ids.size, self.edge_ids.size
+        need = frames * 8 * (m * 24 + k * 4 + 16 + 32) + DISK_RESERVE
+        free = shutil.disk_usage(self.path.parent).free
+        if free < need:
+            self._disk_full(free)
+
+    def _disk_full(self, free: int) -> None:
+        """Drop the buffered frames (`resume` recomputes them) and raise `DiskFullError`."""
+        t = self._frames[-1][0].time
+        kept = float(self._time[self.written - 1]) if self.written else None
+        self._frames = []
+        self.full = DiskFullError(self.path, self.path.stat().st_size, free, t, kept)
+        raise self.full
+
     def flush(self) -> None:
         """Write the buffered frames in one slice per dataset and flush the file."""
-        if not self._frames:
+        if not self._frames or self.full:
             return
+        self._ensure_space(len(self._frames))
+        try:
+            self._write()
+        except OSError as exc:  # the disk filled between the check and the write
+            if getattr(exc, "errno", None) == errno.ENOSPC or "No space" in str(exc):
+                self._disk_full(0)
+            raise
+
+    def _write(self) -> None:
         frames = [f for f, _ in self._frames]
         k0 = self.written
         k1 = k0 + len(frames)
-        ids, eids = self.agent_ids, self.edge_ids
-        all_agents = ids.size == self.prob.n
-        all_edges = eids.size == self.prob.l
+        eids = self.edge_ids
         for ds, values in ((self._step, [f.step for f in frames]),
                            (self._time, [f.time for f in frames]),
                            (self._rho, [f.rho_gen for f in frames])):
             ds.resize((k1,))
             ds[k0:k1] = np.asarray(values)
-        for path_, attr, kind in self._series:
+        for path_, attr, _kind in self._series:
             if attr == "_lower":
                 block = np.stack([-self.prob.edges.h_lo[eids] * f.rho_gen for f in frames])
             elif attr == "_upper":
                 block = np.stack([self.prob.edges.h_hi[eids] * f.rho_gen for f in frames])
-            else:
-                sel = None if (all_agents if kind != "l" else all_edges) else (
-                    ids if kind != "l" else eids)
+            else:  # the frames hold the recorded columns only (`append`)
                 block = np.stack([np.asarray(getattr(f, attr), dtype=np.float64)
-                                  if sel is None else np.asarray(getattr(f, attr))[sel]
                                   for f in frames])
             ds = self._ds[path_]
             ds.resize((k1, *ds.shape[1:]))
@@ -208,14 +287,31 @@ class H5MDWriter:
                    metrics_state: dict[str, np.ndarray]) -> None:
         """Store the integration state at ``step`` (a recorded sample) crash-safely."""
         self.flush()
+        if self.full:
+            return
         checkpoint.write(self._f, step, self.written, time, state, metrics_state)
 
     def close(self, status: str, metrics: Metrics | None = None,
               extra: dict[str, object] | None = None) -> None:
-        """Flush, then record metrics and the final ``status`` (written last)."""
-        self.flush()
-        self._status[()] = status.encode()[:STATUS_LEN]
-        self._f.close()
+        """Flush, then record metrics and the final ``status`` (written last), and release
+        the lock. After a full disk only the status is written (no metrics: the samples
+        since the last checkpoint are missing, and `resume` recomputes them)."""
+        try:
+            try:
+                self.flush()
+            except DiskFullError:
+                pass
+            if self.full is not None:  # whatever the caller thought, the file is short
+                status = self.full.status
+            self._status[()] = status.encode()[:STATUS_LEN]
+            self._f.close()
+            if not self.full:
+                self._finish(status, metrics, extra)
+        finally:
+            self.lock.release()
+
+    def _finish(self, status: str, metrics: Metrics | None,
+                extra: dict[str, object] | None) -> None:
         with h5py.File(self.path, "r+") as f:
             par = f["parameters"]
             if metrics is not None:
@@ -243,7 +339,18 @@ class H5MDWriter:
         """
         from .h5clear import clear_status_flags
 
-        clear_status_flags(path)
+        lock = RunLock(path).acquire()
+        try:
+            clear_status_flags(path)
+            point = cls._cut(path, prob, backend)
+            return cls(path, prob, backend, _lock=lock), point
+        except BaseException:
+            lock.release()
+            raise
+
+    @staticmethod
+    def _cut(path: str | Path, prob: Problem, backend: str) -> dict:
+        """Cut the file back to its active checkpoint; returns the checkpoint."""
         with h5py.File(path, "r+", libver="latest") as f:
             point = checkpoint.read(f) or {"step": 0, "samples": 0, "time": 0.0,
                                            "state": None, "metrics": None}
@@ -265,7 +372,16 @@ class H5MDWriter:
             par.create_dataset("scenario", data=prob.scenario_toml, dtype=h5py.string_dtype())
             par.attrs["backend"] = backend
             par.attrs["resumed_from_step"] = point["step"]
-        return cls(path, prob, backend, _reopen=True), point
+        return point
+
+
+def _reason(exc: OSError) -> str:
+    """The OS's words for an h5py OSError ('Permission denied', 'Read-only file system')."""
+    text = str(exc)
+    for key in ("error message = '", "errno = "):
+        if key in text:
+            return text.split(key, 1)[1].split("'", 1)[0].split(",")[0]
+    return exc.strerror or text.split("(", 1)[0].strip()
 
 
 class BackgroundWriter:
@@ -273,10 +389,10 @@ class BackgroundWriter:
 
     Calls are queued in order (frames, checkpoints, close) on a bounded queue; h5py releases
     the GIL while HDF5 compresses and writes chunks, so stepping continues meanwhile. The
-    queue holds at most one writer batch (``record.buffer_mb`` of frames, at least two
-    frames), so the writer's memory stays within about twice its buffer; when the disk is
-    slower than the simulation, the simulation waits. An error on the writer thread is
-    raised by the next call.
+    queue holds at most ``record.buffer_mb`` of whole frames (at least two), and the writer
+    keeps only the recorded columns, so its memory stays within about twice its buffer;
+    when the disk is slower than the simulation, the simulation waits. An error on the
+    writer thread is raised by the next call.
     """
 
     def __init__(self, writer: H5MDWriter) -> None:
@@ -285,7 +401,10 @@ class BackgroundWriter:
 
         self.writer = writer
         self.path = writer.path
-        self._queue: queue.Queue = queue.Queue(maxsize=max(2, writer.batch))
+        prob = writer.prob
+        whole = 8 * (24 * prob.n + 2 * prob.l) + 1024  # bytes of one queued (whole) frame
+        depth = min(writer.batch, int(prob.record.buffer_mb * 2**20) // whole)
+        self._queue: queue.Queue = queue.Queue(maxsize=max(2, depth))
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._work, name="h5md-writer", daemon=True)
         self._thread.start()
@@ -296,7 +415,7 @@ class BackgroundWriter:
             if item is None:
                 return
             method, args = item
-            if self._error is None:
+            if self._error is None or method == "close":  # close always runs
                 try:
                     getattr(self.writer, method)(*args)
                 except BaseException as exc:  # re-raised on the simulation thread

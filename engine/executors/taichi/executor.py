@@ -156,6 +156,8 @@ class TaichiExecutor:
                 full = np.broadcast_to(np.asarray(start[1][name], dtype=npreal), (3, prob.n, 2))
                 getattr(self.arrays, name).from_numpy(np.ascontiguousarray(full))
         self.args = self.arrays.pack()
+        #: the sample step (``Frame.step``) of the state `state` returns
+        self.state_step = int(prob.time.sample_steps[self.start_sample])
         self.stats.alloc_s = time.perf_counter() - t_alloc
 
     # ------------------------------------------------------------------ kernels
@@ -311,6 +313,7 @@ class TaichiExecutor:
         for j0, count in self._batches(self.start_sample):
             t0 = time.perf_counter()
             self.advance(j0, count)
+            self.state_step = int(self.prob.time.sample_steps[j0 + count])
             status = self._status()
             stats.step_s += time.perf_counter() - t0
             # records written by this launch before a failure (parallel mode records after)

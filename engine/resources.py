@@ -1,0 +1,78 @@
+"""The memory a scenario needs, estimated before anything is built, against what is free.
+
+The estimate is per agent and measured (peak RSS on the 2-core development box, f64, the
+strip and random families at n = 2·10⁵ and 10⁶): the graph build and the `Problem` take
+about 800 B per agent, the engine's arrays 900–1000 B, and each whole `Frame` in flight
+8·(24n + 2l) B. The constants below carry a margin over those numbers, so a scenario
+that passes fits; one that does not is refused with the estimate and the free memory.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+from .config.schema import Scenario
+from .errors import ScenarioError
+
+#: Bytes per agent: graph build and problem arrays; each executor's own arrays.
+PROBLEM_BYTES = 1000
+EXECUTOR_BYTES = {"taichi": 1200, "reference": 4000}
+#: Whole frames held at once beyond the buffers (the executor's, the runner's, the queue's).
+FRAMES_IN_FLIGHT = 3
+
+
+@dataclass(frozen=True)
+class MemoryEstimate:
+    """Peak memory of one run of a scenario (bytes)."""
+
+    problem: int  #: graph build and problem arrays
+    executor: int  #: the executor's arrays
+    frames: int  #: frames in flight and the writer's buffers
+
+    @property
+    def total(self) -> int:
+        """The sum (bytes)."""
+        return self.problem + self.executor + self.frames
+
+    def describe(self) -> str:
+        """'about 2.9 GB (problem 1.0 GB, executor 1.2 GB, frames 0.7 GB)'."""
+        gb = 2.0**30
+        return (f"about {self.total / gb:.3g} GiB (graph and problem {self.problem / gb:.3g}, "
+                f"executor {self.executor / gb:.3g}, frames and buffers {self.frames / gb:.3g})")
+
+
+def estimate(sc: Scenario, backend: str | None = None) -> MemoryEstimate:
+    """The memory ``sc`` needs on ``backend`` (default ``run.backend``)."""
+    n = sc.graph.n
+    l = max(len(sc.graph.edges), 2 * n - 3)
+    frame = 8 * (24 * n + 2 * l) + 1024
+    buffers = int(3 * sc.record.buffer_mb * 2**20)  # runner batch, writer queue, writer buffer
+    per_agent = EXECUTOR_BYTES.get(backend or sc.run.backend, max(EXECUTOR_BYTES.values()))
+    return MemoryEstimate(PROBLEM_BYTES * n, per_agent * n, FRAMES_IN_FLIGHT * frame + buffers)
+
+
+def available() -> int | None:
+    """Memory available to a new allocation (bytes): MemAvailable, else free pages."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_memory(sc: Scenario) -> MemoryEstimate:
+    """Refuse (`ScenarioError` on ``graph.n``) a scenario that cannot fit in memory."""
+    need = estimate(sc)
+    free = available()
+    if free is not None and need.total > free:
+        raise ScenarioError("graph.n", sc.graph.n,
+                            f"needs {need.describe()}, more than the {free / 2**30:.3g} GiB "
+                            "available; use fewer agents or a larger machine")
+    return need
