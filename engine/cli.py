@@ -483,7 +483,10 @@ _python_showwarning = warnings.showwarning
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit status (`EXIT_CODES`)."""
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:  # a usage error (one line, 2), --help or --version (0)
+        return int(exc.code or 0)
     warnings.showwarning = _show_note
     try:
         return int(args.fn(args) or 0)
