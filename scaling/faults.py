@@ -389,6 +389,7 @@ def main() -> int:
                 ok = (code == expected.get(name) or code == -1) and "TRACEBACK" not in line \
                     and "DIFFERS" not in line
                 rows.append((name, code, line, ok))
+        rows = [(n, c, ln.replace(str(work), "$WORK"), ok) for n, c, ln, ok in rows]
     width = max(len(r[0]) for r in rows)
     for name, code, line, ok in rows:
         print(f"{'ok ' if ok else 'BAD'} {name:{width}s} {code:4d}  {line}")
