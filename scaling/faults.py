@@ -96,7 +96,7 @@ def _scenario_text(name: str) -> str:
     return (resources.files("engine.config") / "scenarios" / f"{name}.toml").read_text("utf-8")
 
 
-def corrupt_chunk(path: Path, element: str = "particles/arms/position/value") -> None:
+def corrupt_chunk(path: Path, element: str = "particles/arms/joint_angle/value") -> None:
     """Flip bytes in the first chunk of ``element`` (its Fletcher-32 then fails)."""
     with h5py.File(path, "r") as f:
         info = f[element].id.get_chunk_info(0)

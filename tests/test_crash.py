@@ -83,12 +83,12 @@ def test_decimated_recording_keeps_summaries_for_every_sample(tmp_path):
         assert run.value("observables/summary/tracking_margin_min").shape == (21,)
         within = run.value("observables/summary/observer_within_tol")[()]
         assert within.shape == (21, 3) and within[0, 0] == 200  # x̂_1(0) = q(0) for all
-        sel = run.select("particles/arms/position", agents=ids[[1, 4]])
+        sel = run.select("particles/arms/joint_angle", agents=ids[[1, 4]])
         np.testing.assert_array_equal(sel, run.position("arms")[:, [1, 4]])
         with pytest.raises(RunFileError, match="not recorded"):
-            run.select("particles/arms/position", agents=[int(np.setdiff1d(np.arange(200),
+            run.select("particles/arms/joint_angle", agents=[int(np.setdiff1d(np.arange(200),
                                                                              ids)[0])])
-        assert run.value("particles/arms/position").compression == "gzip"
+        assert run.value("particles/arms/joint_angle").compression == "gzip"
 
 
 def test_truncated_and_corrupt_files_give_one_line_errors(uninterrupted, tmp_path, capsys):

@@ -73,7 +73,7 @@ def test_f32_engine_agrees_with_the_reference(tmp_path, run_cached):
     with h5py.File(out, "r") as f:
         assert f["parameters"].attrs["status"] == "complete"
         for path, attr in (("particles/virtual/position", "phi"),
-                           ("particles/arms/position", "q"),
+                           ("particles/arms/joint_angle", "q"),
                            ("particles/arms/observer", "xhat")):
             value = f[f"{path}/value"][()]
             expect = np.stack([getattr(fr, attr) for fr in ref.frames])

@@ -15,7 +15,7 @@ from .conftest import paper_problem, run_cli
 
 PER_AGENT = {
     "particles/virtual/position": (4, 2), "particles/virtual/velocity": (4, 2),
-    "particles/arms/position": (4, 2), "particles/arms/velocity": (4, 2),
+    "particles/arms/joint_angle": (4, 2), "particles/arms/joint_rate": (4, 2),
     "particles/arms/torque": (4, 2), "particles/arms/observer": (4, 3, 2),
     "particles/arms/surface": (4, 2), "particles/arms/funnel": (4, 2),
     "particles/arms/control": (4, 2), "particles/arms/disturbance": (4, 2),
@@ -37,8 +37,17 @@ def test_h5md_layout(paper_file):
     path, prob, _ = paper_file
     with h5py.File(path, "r") as f:
         assert list(f["h5md"].attrs["version"]) == [1, 1]
-        assert f["h5md/creator"].attrs["name"] == "ppc-swarm"
-        assert "version" in f["h5md/creator"].attrs
+        # H5MD 1.1: fixed-length strings in a scalar dataspace
+        for group, key in (("creator", "name"), ("creator", "version"), ("author", "name")):
+            attr = f[f"h5md/{group}"].attrs.get_id(key)
+            assert attr.shape == () and not attr.get_type().is_variable_str(), (group, key)
+        assert f["h5md/creator"].attrs["name"] == b"ppc-swarm"
+        assert f["h5md/modules/units"].attrs["system"] == b"SI"
+        assert f["particles/virtual/position/value"].attrs["unit"] == b"m"
+        assert f["particles/arms/joint_angle/value"].attrs["unit"] == b"rad"
+        assert f["particles/arms/torque/time"].attrs["unit"] == b"s"
+        ref = f["connectivity/edges"].attrs["particles_group"]
+        assert isinstance(ref, h5py.Reference) and f[ref].name == "/particles/virtual"
         for group in ("particles/virtual", "particles/arms"):
             assert f[f"{group}/box"].attrs["dimension"] == 2
         for element, item in PER_AGENT.items():
@@ -47,9 +56,9 @@ def test_h5md_layout(paper_file):
             assert grp["step"].shape == grp["time"].shape == (21,)
             assert np.all(np.diff(grp["step"][()]) > 0)
             assert grp["value"].chunks is not None and grp["value"].fletcher32
-        np.testing.assert_allclose(f["particles/arms/position/time"][()],
+        np.testing.assert_allclose(f["particles/arms/joint_angle/time"][()],
                                    np.linspace(0, 1, 21), atol=1e-12)
-        assert f["particles/arms/position/step"][-1] == 10000
+        assert f["particles/arms/joint_angle/step"][-1] == 10000
         np.testing.assert_array_equal(f["connectivity/edges"][()],
                                       [[0, 1], [0, 2], [0, 3], [1, 2], [2, 3]])
         np.testing.assert_array_equal(f["connectivity/distances"][()], prob.edges.delta)
@@ -75,7 +84,7 @@ def test_every_series_round_trips_through_open_run(paper_file):
     frames = result.frames
     expect = {
         "particles/virtual/position": "phi", "particles/virtual/velocity": "sigma",
-        "particles/arms/position": "q", "particles/arms/velocity": "dq",
+        "particles/arms/joint_angle": "q", "particles/arms/joint_rate": "dq",
         "particles/arms/torque": "tau", "particles/arms/observer": "xhat",
         "particles/arms/surface": "s", "particles/arms/funnel": "rho",
         "particles/arms/control": "u", "particles/arms/disturbance": "x3",

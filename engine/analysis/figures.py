@@ -41,9 +41,9 @@ NEEDS: dict[str, str] = {
     "fig2_trajectories": "particles/virtual/position",
     "fig3_edge_errors": "observables/edges/squared_error",
     "fig4_generator_controls": "particles/virtual/velocity",
-    "fig5_joint_tracking": "particles/arms/position",
+    "fig5_joint_tracking": "particles/arms/joint_angle",
     "fig6_surfaces": "particles/arms/surface",
-    "fig7_joint_velocities": "particles/arms/velocity",
+    "fig7_joint_velocities": "particles/arms/joint_rate",
     "fig8_observer_errors": "particles/arms/observer",
     "fig9_torques": "particles/arms/torque",
     "summary": "observables/summary/tracking_margin_min",
@@ -298,7 +298,7 @@ def fig5_joint_tracking(s: Series):
             _band(ax, s.t, s.bands("particles/virtual/position", lambda a: a[:, :, k]),
                   color="C3", label="φ")
 
-    fig = _agent_axes("fig5_joint_tracking", s, "particles/arms/position",
+    fig = _agent_axes("fig5_joint_tracking", s, "particles/arms/joint_angle",
                       ("q_1 (rad); φ_x (m) dashed", "q_2 (rad); φ_y (m) dashed"),
                       lambda a, k: a[:, :, k], overlay=overlay)
     return fig
@@ -329,7 +329,7 @@ def fig6_surfaces(s: Series):
 
 
 def fig7_joint_velocities(s: Series):
-    return _agent_axes("fig7_joint_velocities", s, "particles/arms/velocity",
+    return _agent_axes("fig7_joint_velocities", s, "particles/arms/joint_rate",
                        ("q̇_1 (rad/s)", "q̇_2 (rad/s)"), lambda a, k: a[:, :, k])
 
 
@@ -338,7 +338,7 @@ def fig8_observer_errors(s: Series):
     plt = pyplot()
     fig, axes = plt.subplots(3, 2, figsize=(9, 7.5), sharex=True)
     units = ("rad", "rad/s", "rad/s²")
-    true = ("particles/arms/position", "particles/arms/velocity", "particles/arms/disturbance")
+    true = ("particles/arms/joint_angle", "particles/arms/joint_rate", "particles/arms/disturbance")
     obs = s.run.value("particles/arms/observer")
     for k in range(3):
         x = s.run.value(true[k])

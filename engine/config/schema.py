@@ -241,8 +241,9 @@ class RecordConfig:
     edges: Literal["all", "none"] | int = field(
         default="all", metadata=_c(ge=1, doc="per-edge series: all, none, or N seeded ids")
     )
-    compression: Literal["lzf", "gzip", "none"] = "lzf"
-    gzip_level: int = field(default=4, metadata=_c(ge=1, le=9, doc="gzip level"))
+    #: gzip (deflate) is decoded by every HDF5 tool; LZF only by h5py (or a loaded plugin)
+    compression: Literal["gzip", "lzf", "none"] = "gzip"
+    gzip_level: int = field(default=1, metadata=_c(ge=1, le=9, doc="gzip level"))
     buffer_mb: float = field(default=16.0, metadata=_c(gt=0, doc="frames buffered before a write"))
     checkpoint_every: float = field(
         default=0.0, metadata=_c(ge=0, doc="simulated seconds between checkpoints; 0: none")

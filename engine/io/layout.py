@@ -10,30 +10,43 @@ from __future__ import annotations
 import numpy as np
 
 #: Version of this layout, written as ``/parameters@format_version``. Files without it
-#: were written before versioning (read as version 0: same series, no resume).
-FORMAT_VERSION = 1
+#: were written before versioning (read as version 0: same series, no resume). Version 2
+#: (H5MD 1.1 throughout): the arms' joint series are ``joint_angle``/``joint_rate`` (H5MD's
+#: ``position`` is a coordinate in the box), units, fixed-length strings, and a connectivity
+#: over the recorded ids.
+FORMAT_VERSION = 2
 
-#: (HDF5 path, Frame attribute, item kind) of every per-agent and per-edge time series.
-AGENT_SERIES: tuple[tuple[str, str, str], ...] = (
-    ("particles/virtual/position", "phi", "n2"),
-    ("particles/virtual/velocity", "sigma", "n2"),
-    ("particles/arms/position", "q", "n2"),
-    ("particles/arms/velocity", "dq", "n2"),
-    ("particles/arms/torque", "tau", "n2"),
-    ("particles/arms/observer", "xhat", "n32"),
-    ("particles/arms/surface", "s", "n2"),
-    ("particles/arms/funnel", "rho", "n2"),
-    ("particles/arms/control", "u", "n2"),
-    ("particles/arms/disturbance", "x3", "n2"),
+#: (HDF5 path, Frame attribute, item kind, unit) of every per-agent and per-edge series.
+AGENT_SERIES: tuple[tuple[str, str, str, str], ...] = (
+    ("particles/virtual/position", "phi", "n2", "m"),
+    ("particles/virtual/velocity", "sigma", "n2", "m s-1"),
+    ("particles/arms/joint_angle", "q", "n2", "rad"),
+    ("particles/arms/joint_rate", "dq", "n2", "rad s-1"),
+    ("particles/arms/torque", "tau", "n2", "N m"),
+    ("particles/arms/observer", "xhat", "n32", "rad, rad s-1, rad s-2"),
+    ("particles/arms/surface", "s", "n2", "rad s-1"),
+    ("particles/arms/funnel", "rho", "n2", "rad s-1"),
+    ("particles/arms/control", "u", "n2", "rad s-2"),
+    ("particles/arms/disturbance", "x3", "n2", "rad s-2"),
 )
 
 
-EDGE_SERIES: tuple[tuple[str, str, str], ...] = (
-    ("observables/edges/distance", "edge_dist", "l"),
-    ("observables/edges/squared_error", "edge_varpi", "l"),
-    ("observables/edges/lower_bound", "_lower", "l"),
-    ("observables/edges/upper_bound", "_upper", "l"),
+EDGE_SERIES: tuple[tuple[str, str, str, str], ...] = (
+    ("observables/edges/distance", "edge_dist", "l", "m"),
+    ("observables/edges/squared_error", "edge_varpi", "l", "m+2"),
+    ("observables/edges/lower_bound", "_lower", "l", "m+2"),
+    ("observables/edges/upper_bound", "_upper", "l", "m+2"),
 )
+
+#: Names of format version < 2 (read by `engine.io.reader` for older files).
+RENAMED = {"particles/arms/joint_angle": "particles/arms/position",
+           "particles/arms/joint_rate": "particles/arms/velocity"}
+
+#: Units of the summaries that have one (the rest are dimensionless margins and counts).
+SUMMARY_UNITS = {"formation_error_max": "m", "tracking_error_max": "rad"}
+
+#: Fill value of `/connectivity/edges` for an end whose agent was not recorded.
+NOT_RECORDED = -1
 
 
 #: The element that owns the shared step/time (every series hard-links them).

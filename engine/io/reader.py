@@ -1,8 +1,9 @@
 """Read a run file written by `engine.io.writer.H5MDWriter` (layout: docs/output.md).
 
 ``open_run(path)`` returns a `RunFile`: the scenario, status, metrics, ``times`` and lazy
-per-quantity access, e.g. ``run.position("arms")[t0:t1, ids]`` (positions in the recorded
-columns) or ``run.select("particles/arms/position", agents=[3, 17])`` (by agent id). A file
+per-quantity access, e.g. ``run.position("arms")[t0:t1, ids]`` (joint angles in the
+recorded columns) or ``run.select("particles/arms/joint_angle", agents=[3, 17])`` (by
+agent id). A file
 left by a killed writer (still flagged as open for SWMR writing) is opened in SWMR read
 mode, so a live run can be followed too (``run.refresh()`` sees new samples).
 
@@ -20,7 +21,7 @@ from ..config.schema import Scenario
 from ..config.validation import scenario_from_dict
 from ..errors import RunFileError, require
 from . import checkpoint
-from .layout import CLOCK, FORMAT_VERSION
+from .layout import CLOCK, FORMAT_VERSION, RENAMED
 
 
 def _open(path: Path) -> h5py.File:
@@ -68,6 +69,7 @@ class RunFile:
             self.h5.close()
             raise RunFileError(
                 f"{self.path}: not a ppc-swarm run file (no /h5md/creator)") from None
+        creator = creator.decode() if isinstance(creator, bytes) else str(creator)
         if creator != "ppc-swarm":
             self.h5.close()
             raise RunFileError(f"{self.path}: written by {creator!r}, not ppc-swarm")
@@ -161,7 +163,10 @@ class RunFile:
 
     @property
     def edges(self) -> np.ndarray:
-        """[l, 2] 0-based edge endpoints."""
+        """[l, 2] 0-based agent ids of every edge's ends (the whole graph, whatever was
+        recorded; `/connectivity/edges` marks unrecorded ends −1, as H5MD asks)."""
+        if "parameters/edges" in self.h5:
+            return self.h5["parameters/edges"][()]
         return self.h5["connectivity/edges"][()]
 
     @property
@@ -182,7 +187,10 @@ class RunFile:
         return sorted(out)
 
     def value(self, element: str) -> h5py.Dataset:
-        """The lazy ``value`` dataset of a time series, e.g. 'particles/arms/position'."""
+        """The lazy ``value`` dataset of a time series, e.g. 'particles/arms/joint_angle'
+        (files before format version 2 answer to the same names)."""
+        if self.format_version < 2:
+            element = RENAMED.get(element, element)
         try:
             return self.h5[f"{element}/value"]
         except KeyError:
@@ -190,7 +198,9 @@ class RunFile:
                                f"{', '.join(self.elements())})") from None
 
     def position(self, group: str = "virtual") -> h5py.Dataset:
-        """[T, m, 2] positions of 'virtual' agents (φ) or 'arms' (q), lazily."""
+        """[T, m, 2] φ of the 'virtual' agents (m) or q of the 'arms' (rad), lazily."""
+        if group == "arms":
+            return self.value("particles/arms/joint_angle")
         return self.value(f"particles/{group}/position")
 
     def select(self, element: str, times: slice = slice(None),

@@ -2,21 +2,23 @@
 
 Layout (T samples, n agents, m ≤ n recorded agents, l edges, k ≤ l recorded edges)::
 
-    /h5md                      version = [1, 1]; creator/{name, version}; author/name
+    /h5md                      version = [1, 1]; creator/{name, version}; author/name;
+                               modules/units (SI); every value has its ``unit``
     /particles/virtual/        box (dimension 2, boundary none); id [m] (recorded agents)
         position/{step,time,value [T, m, 2]}   φ (m)
         velocity/{step,time,value [T, m, 2]}   ς (m/s)
     /particles/arms/           box; id [m]
-        position [T, m, 2] q (rad)        velocity [T, m, 2] q̇ (rad/s)
+        joint_angle [T, m, 2] q (rad)     joint_rate [T, m, 2] q̇ (rad/s)
         torque   [T, m, 2] τ (N m)        observer [T, m, 3, 2] x̂
         surface  [T, m, 2] s              funnel   [T, m, 2] ϱ_i(t)
         control  [T, m, 2] u (rad/s²)     disturbance [T, m, 2] true x_3
-    /connectivity/edges [l, 2] (0-based), distances, r_ij, R_ij, h_lo, h_hi [l];
-                 recorded_edges [k]
+    /connectivity/edges [l, 2] ids of /particles/virtual (−1: end not recorded),
+                 distances, r_ij, R_ij, h_lo, h_hi [l]; recorded_edges [k]
     /observables/edges/{distance, squared_error, lower_bound, upper_bound} [T, k]
     /observables/generator_funnel [T]    ϱ_ij(t)
     /observables/summary/<name> [T] or [T, 3]   per-sample summaries of *all* agents/edges
-    /parameters/scenario (resolved TOML), rho0_track [n, 2], status, metrics/…
+    /parameters/scenario (resolved TOML), edges [l, 2] (all), rho0_track [n, 2], status,
+                metrics/…
                 attributes: seed, backend, versions; ``status`` written last
     /checkpoint (when record.checkpoint_every > 0): two slots, ``active`` names the valid one
 
@@ -51,7 +53,9 @@ from .layout import (
     CLOCK,
     EDGE_SERIES,
     FORMAT_VERSION,
+    NOT_RECORDED,
     STATUS_LEN,
+    SUMMARY_UNITS,
     chunk,
     recorded_ids,
 )
@@ -59,8 +63,13 @@ from .lock import RunLock, describe, holder, is_live
 from .paths import output_file
 from .provenance import versions
 
+#: HDF5 file-format bounds: the 1.10 format, the oldest that SWMR needs and one that every
+#: HDF5 ≥ 1.10 reader (h5dump, HDFView, MATLAB, older h5py) opens. "latest" under HDF5 2.x
+#: writes layout messages that HDF5 1.x cannot read.
+LIBVER = ("v110", "v110")
+
 #: The `Frame` attributes indexed by agent, and by edge.
-AGENT_ATTRS = tuple(attr for _, attr, _ in AGENT_SERIES)
+AGENT_ATTRS = tuple(attr for _, attr, *_ in AGENT_SERIES)
 EDGE_ATTRS = ("edge_dist", "edge_varpi")
 
 #: Free space kept on the run file's disk beyond each batch (bytes): enough to write the
@@ -125,11 +134,11 @@ class H5MDWriter:
         self.lock = _lock or RunLock(self.path).acquire()
         try:
             if reopen:
-                self._f = h5py.File(self.path, "r+", libver="latest")
+                self._f = h5py.File(self.path, "r+", libver=LIBVER)
             else:
                 check_target(self.path, overwrite, _locked=True)  # again, now the lock is ours
                 try:
-                    self._f = h5py.File(self.path, "w" if overwrite else "w-", libver="latest")
+                    self._f = h5py.File(self.path, "w" if overwrite else "w-", libver=LIBVER)
                 except FileExistsError:
                     raise RunFileError(f"{self.path}: created by another writer meanwhile"
                                        ) from None
@@ -162,8 +171,13 @@ class H5MDWriter:
             filters.update(compression="gzip", compression_opts=rec.gzip_level)
         h5 = f.create_group("h5md")
         h5.attrs["version"] = np.array([1, 1], dtype=np.int32)
-        h5.create_group("creator").attrs.update({"name": "ppc-swarm", "version": __version__})
-        h5.create_group("author").attrs["name"] = "ppc-swarm user"
+        # H5MD 1.1: fixed-length strings in a scalar dataspace
+        h5.create_group("creator").attrs.update({"name": np.bytes_("ppc-swarm"),
+                                                 "version": np.bytes_(__version__)})
+        h5.create_group("author").attrs["name"] = np.bytes_("ppc-swarm user")
+        units = h5.create_group("modules/units")
+        units.attrs["version"] = np.array([1, 0], dtype=np.int32)
+        units.attrs["system"] = np.bytes_("SI")
         for group in ("particles/virtual", "particles/arms"):
             box = f.create_group(f"{group}/box")
             box.attrs["dimension"] = np.int32(2)
@@ -173,24 +187,32 @@ class H5MDWriter:
         series = {"maxshape": (None,), "chunks": (CHUNK_ROWS,), **filters}
         step = clock.create_dataset("step", (0,), np.int64, **series)
         time = clock.create_dataset("time", (0,), np.float64, **series)
+        time.attrs["unit"] = np.bytes_("s")
         clock.create_dataset("value", (0,), np.float64, **series)
-        elements = [(p, self._item(kind)) for p, _, kind in self._series]
-        elements += [(f"observables/summary/{name}", shape) for name, shape in SUMMARY.items()]
-        for path_, item in elements:
+        elements = [(p, self._item(kind), unit) for p, _, kind, unit in self._series]
+        elements += [(f"observables/summary/{name}", shape, SUMMARY_UNITS.get(name))
+                     for name, shape in SUMMARY.items()]
+        for path_, item, unit in elements:
             grp = f.create_group(path_)
             grp["step"], grp["time"] = step, time
-            grp.create_dataset("value", (0, *item), np.float64, maxshape=(None, *item),
-                               chunks=chunk(item), **filters)
+            value = grp.create_dataset("value", (0, *item), np.float64,
+                                       maxshape=(None, *item), chunks=chunk(item), **filters)
+            if unit:
+                value.attrs["unit"] = np.bytes_(unit)
         con = f.create_group("connectivity")
         e = prob.edges
-        con.create_dataset("edges", data=e.ends.astype(np.int32)).attrs[
-            "particles_group"] = "/particles/virtual"
+        # H5MD: the values are ids of /particles/virtual; an end not recorded is the fill
+        ends = e.ends.astype(np.int32)
+        shown = np.where(np.isin(ends, self.agent_ids), ends, NOT_RECORDED).astype(np.int32)
+        edges = con.create_dataset("edges", data=shown, fillvalue=np.int32(NOT_RECORDED))
+        edges.attrs["particles_group"] = f["particles/virtual"].ref
         con["distances"] = e.delta
         con["r_ij"], con["R_ij"] = e.r, e.R
         con["h_lo"], con["h_hi"] = e.h_lo, e.h_hi
         con["recorded_edges"] = self.edge_ids
         par = f.create_group("parameters")
         par.create_dataset("scenario", data=prob.scenario_toml, dtype=h5py.string_dtype())
+        par["edges"] = ends  # the whole graph, whatever was recorded
         par["rho0_track"] = prob.controller.rho0
         par["rho0_raised"] = prob.controller.rho0_raised
         par.attrs.update({"format_version": FORMAT_VERSION, "seed": prob.run.seed,
@@ -207,7 +229,7 @@ class H5MDWriter:
         self._step = f[f"{CLOCK}/step"]
         self._time = f[f"{CLOCK}/time"]
         self._rho = f[f"{CLOCK}/value"]
-        self._ds = {p: f[f"{p}/value"] for p, _, _ in self._series}
+        self._ds = {p: f[f"{p}/value"] for p, *_ in self._series}
         self._summary = {name: f[f"observables/summary/{name}/value"] for name in SUMMARY}
         self._status = f["parameters/status"]
         self._status[()] = b"running"
@@ -265,7 +287,7 @@ class H5MDWriter:
                            (self._rho, [f.rho_gen for f in frames])):
             ds.resize((k1,))
             ds[k0:k1] = np.asarray(values)
-        for path_, attr, _kind in self._series:
+        for path_, attr, _kind, _unit in self._series:
             if attr == "_lower":
                 block = np.stack([-self.prob.edges.h_lo[eids] * f.rho_gen for f in frames])
             elif attr == "_upper":
@@ -351,7 +373,7 @@ class H5MDWriter:
     @staticmethod
     def _cut(path: str | Path, prob: Problem, backend: str) -> dict:
         """Cut the file back to its active checkpoint; returns the checkpoint."""
-        with h5py.File(path, "r+", libver="latest") as f:
+        with h5py.File(path, "r+", libver=LIBVER) as f:
             point = checkpoint.read(f) or {"step": 0, "samples": 0, "time": 0.0,
                                            "state": None, "metrics": None}
             k = point["samples"]
