@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from .errors import Note, PPCSwarmError, ScenarioError
+from .progress import enabled as progress_enabled
 
 #: Shorthand options, the scenario key each sets, its type and its help (the default is
 #: the scenario's, shown with each option).
@@ -99,6 +100,11 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> None:  # one line, exit 2, no usage dump
         print(f"ppc-swarm: error: {message}", file=sys.stderr)
         raise SystemExit(2)
+
+
+def _add_quiet(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress bar (it is drawn on stderr only when that is a terminal)")
 
 
 def _add_set(p: argparse.ArgumentParser) -> None:
@@ -206,7 +212,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     prob = _load(args)
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    return _report(prob, simulate(prob, out=args.out, overwrite=args.overwrite), args.out)
+    result = simulate(prob, out=args.out, overwrite=args.overwrite,
+                      progress=progress_enabled(args.quiet))
+    return _report(prob, result, args.out)
 
 
 def cmd_resume(args: argparse.Namespace) -> int:
@@ -217,7 +225,8 @@ def cmd_resume(args: argparse.Namespace) -> int:
         print(f"resuming {plan.path} from step {point['step']} (t = {point['time']:g} s, "
               f"{point['samples']} samples kept of {plan.samples})")
 
-    plan, result = resume(args.file, args.t_end, announce=announce)
+    plan, result = resume(args.file, args.t_end, announce=announce,
+                          progress=progress_enabled(args.quiet))
     if result is None:
         print(f"{args.file}: complete ({plan.samples} samples up to t = {plan.t_end:g} s); "
               "nothing to resume (give --t-end to extend)")
@@ -250,7 +259,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
     from .analysis.compare import COMPARED, REPORTED, validate
 
     prob = _load(args, COMPARED)
-    val = validate(prob, rtol=args.rtol, atol=args.atol, abs_tol=args.abs_tol)
+    val = validate(prob, rtol=args.rtol, atol=args.atol, abs_tol=args.abs_tol,
+                   progress=progress_enabled(args.quiet))
     for res in val.results.values():
         print(res.stats.describe() + f"; wall {res.wall_s:.3f} s")
     print(f"\nengine vs reference, {prob.name}: t in [0, {prob.time.t_end:g}] s, "
@@ -402,6 +412,7 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default=None, help="HDF5 file to write (H5MD layout); must not "
                    "exist unless --overwrite")
     r.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
+    _add_quiet(r)
     r.set_defaults(fn=cmd_run)
     v = sub.add_parser("validate", help="run both executors and compare them")
     _add_scenario_args(v, default="paper")
@@ -411,6 +422,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="rtol of the scaled error (default 1e-6)")
     v.add_argument("--atol", type=NON_NEGATIVE, default=1e-6,
                    help="atol of the scaled error (default 1e-6)")
+    _add_quiet(v)
     v.set_defaults(fn=cmd_validate)
     s = sub.add_parser("scenario", help="show a resolved scenario or list built-ins")
     s.add_argument("action", choices=["show", "list"], help="show one, or list the built-ins")
@@ -434,6 +446,7 @@ def build_parser() -> argparse.ArgumentParser:
     res.add_argument("file", help="run file (HDF5) written by the taichi backend")
     res.add_argument("--t-end", type=POSITIVE, default=None,
                      help="new horizon (s), at least the file's (default: the file's own)")
+    _add_quiet(res)
     res.set_defaults(fn=cmd_resume)
     pl = sub.add_parser("plot", help="draw the paper's Figures 2-9 from a run file")
     pl.add_argument("file", help="run file (HDF5) written by ppc-swarm run/resume/report")

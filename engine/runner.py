@@ -32,6 +32,10 @@ from .problem import Problem, build_problem, checkpoint_mark
 FLUSH_EVERY = 256
 
 
+#: With a progress bar, frames are also accounted for after this many wall seconds.
+PROGRESS_EVERY = 0.5
+
+
 def flush_every(prob: Problem) -> int:
     """Frames per accounting batch: `FLUSH_EVERY`, fewer when frames are large (at least 1)."""
     whole = 8 * (24 * prob.n + 2 * prob.l) + 1024  # bytes of one frame
@@ -90,7 +94,7 @@ class RunResult:
 
 def simulate(prob: Problem, backend: str | None = None, out: str | Path | None = None,
              keep_frames: bool = False, resume: tuple | None = None,
-             overwrite: bool = False) -> RunResult:
+             overwrite: bool = False, progress: bool = False) -> RunResult:
     """Run ``prob`` on ``backend`` (default: the scenario's ``run.backend``).
 
     ``out`` must not exist unless ``overwrite``, and is refused (`RunFileError`, before any
@@ -105,7 +109,8 @@ def simulate(prob: Problem, backend: str | None = None, out: str | Path | None =
     next sample whose state can be stored, checkpoints it (when checkpoints are on),
     writes the status ``interrupted by SIG… at t = …`` and raises `Interrupted`; a full
     disk raises `DiskFullError` with the status ``error: no space left on device at t =
-    …``. Either file is resumable.
+    …``. Either file is resumable. ``progress`` draws a bar on stderr
+    (`engine.progress.RunProgress`).
     """
     backend = backend or prob.run.backend
     cls = executor_class(backend)
@@ -116,7 +121,8 @@ def simulate(prob: Problem, backend: str | None = None, out: str | Path | None =
         check_target(out, overwrite)
     try:
         with StopRequest() as stop:
-            return _run(prob, backend, cls, out, keep_frames, resume, overwrite, stop)
+            return _run(prob, backend, cls, out, keep_frames, resume, overwrite, stop,
+                        progress)
     except BaseException:
         if resume is not None:
             resume[0].lock.release()
@@ -124,7 +130,7 @@ def simulate(prob: Problem, backend: str | None = None, out: str | Path | None =
 
 
 def _run(prob: Problem, backend: str, cls, out, keep_frames: bool, resume, overwrite: bool,
-         stop: StopRequest) -> RunResult:
+         stop: StopRequest, progress: bool) -> RunResult:
     """`simulate`'s run, with ``stop`` watching for signals."""
     acc = MetricsAccumulator(prob)
     frames: list[Frame] | None = [] if keep_frames else None
@@ -152,13 +158,22 @@ def _run(prob: Problem, backend: str, cls, out, keep_frames: bool, resume, overw
     pending: list[Frame] = []  # frames not yet accounted for (metrics, file, list)
     batch = flush_every(prob)
 
+    bar = None
+    if progress:
+        from .progress import RunProgress
+
+        bar = RunProgress(f"{prob.name} ({backend})", prob.time.t_end,
+                          t0=(start[0] if start else 0) * prob.time.dt)
+
     def flush() -> None:
-        for frame, summary in zip(pending, acc.add_batch(pending) if pending else [],
-                                  strict=True):
+        summaries = acc.add_batch(pending) if pending else []
+        for frame, summary in zip(pending, summaries, strict=True):
             if writer is not None:
                 writer.append(frame, summary)
             if frames is not None:
                 frames.append(frame)
+        if bar is not None and pending:
+            bar.advance(pending[-1].time, summaries, getattr(executor.stats, "steps", None))
         pending.clear()
 
     begin = time.perf_counter()
@@ -169,7 +184,8 @@ def _run(prob: Problem, backend: str, cls, out, keep_frames: bool, resume, overw
             due = checkpoints and mark > last_mark
             # A checkpoint is taken before the executor is asked for the next frame: the
             # executor's state is then this frame's (its record batches end there).
-            if due or len(pending) >= batch:
+            if due or len(pending) >= batch or (
+                    bar is not None and time.perf_counter() - bar.shown > PROGRESS_EVERY):
                 flush()
             if due:
                 writer.checkpoint(frame.step, frame.time, executor.state(), acc.state())
@@ -192,6 +208,9 @@ def _run(prob: Problem, backend: str, cls, out, keep_frames: bool, resume, overw
             flush()
             writer.close(f"error: {type(exc).__name__}: {exc}", acc.result())
         raise
+    finally:
+        if bar is not None:
+            bar.close()
     wall = time.perf_counter() - begin
     metrics = acc.result()
     if writer is not None:
@@ -216,8 +235,8 @@ class ResumePlan:
     complete: bool  #: nothing to do: the file already reaches t_end
 
 
-def resume(path: str | Path, t_end: float | None = None,
-           announce=None) -> tuple[ResumePlan, RunResult | None]:
+def resume(path: str | Path, t_end: float | None = None, announce=None,
+           progress: bool = False) -> tuple[ResumePlan, RunResult | None]:
     """Continue the run file ``path`` from its last checkpoint, into the same file.
 
     ``t_end`` extends the horizon (default: the file's own). Refuses, with `RunFileError`,
@@ -274,4 +293,4 @@ def resume(path: str | Path, t_end: float | None = None,
     writer, point = H5MDWriter.reopen(path, prob, backend)
     if announce is not None:
         announce(plan, point)
-    return plan, simulate(prob, backend=backend, resume=(writer, point))
+    return plan, simulate(prob, backend=backend, resume=(writer, point), progress=progress)

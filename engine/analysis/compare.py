@@ -88,13 +88,15 @@ class Validation:
 
 
 def validate(prob: Problem, rtol: float = 1e-6, atol: float = 1e-6,
-             abs_tol: float = 1e-6) -> Validation:
+             abs_tol: float = 1e-6, progress: bool = False) -> Validation:
     """Run ``prob`` on the reference and on the engine, and compare them sample by sample.
 
     Each executor checks the problem for itself (the engine's step bound included).
+    ``progress`` draws a bar per run on stderr.
     """
     for name in COMPARED:  # every check first, before any compute
         executor_class(name).check(prob)
-    results = {name: simulate(prob, backend=name, keep_frames=True) for name in COMPARED}
+    results = {name: simulate(prob, backend=name, keep_frames=True, progress=progress)
+               for name in COMPARED}
     diffs = compare(results["reference"].frames, results["taichi"].frames, rtol=rtol, atol=atol)
     return Validation(results, diffs, abs_tol)

@@ -1,0 +1,60 @@
+"""Progress of a run on stderr: simulated time, rate, ETA and the worst funnel margins.
+
+`RunProgress` wraps a tqdm bar over the simulated horizon. The runner calls `advance`
+with the time reached and the per-sample summaries of the frames just accounted for;
+the bar shows the simulated time, the steps per second of wall time, the ETA and the
+smallest generator and tracking margins so far. `enabled` decides whether a command
+shows one: only when stderr is a terminal and ``--quiet`` was not given, so logs and
+pipes get the final summary alone.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+
+def enabled(quiet: bool = False) -> bool:
+    """True when a progress bar should be drawn (stderr is a terminal, not ``--quiet``)."""
+    return not quiet and sys.stderr.isatty()
+
+
+class RunProgress:
+    """A bar over [t0, t_end] (s) of one run; ``label`` names it (scenario, backend)."""
+
+    def __init__(self, label: str, t_end: float, t0: float = 0.0, file=None) -> None:
+        from tqdm import tqdm
+
+        self.t_end = t_end
+        self._bar = tqdm(total=t_end, initial=t0, desc=label, unit="s", unit_scale=False,
+                         file=file or sys.stderr, dynamic_ncols=True, leave=False,
+                         bar_format="{desc}: t = {n:.3g}/{total:.3g} s |{bar}| "
+                         "{elapsed}<{remaining}{postfix}")
+        self._t = t0
+        self.shown = time.perf_counter()  #: wall time of the last update (s)
+        self.worst = {"generator": np.inf, "tracking": np.inf}
+
+    def advance(self, t: float, summaries: Sequence[dict[str, np.ndarray]],
+                steps: int | None = None) -> None:
+        """The run reached ``t`` (s); ``summaries`` are the frames' per-sample summaries and
+        ``steps`` the executor's steps so far (for the rate)."""
+        for s in summaries:
+            self.worst["generator"] = min(self.worst["generator"],
+                                          float(s["generator_margin_min"]))
+            self.worst["tracking"] = min(self.worst["tracking"], float(s["tracking_margin_min"]))
+        self._bar.update(t - self._t)
+        self._t = t
+        elapsed = self._bar.format_dict.get("elapsed", 0.0) or 0.0
+        post = {"margins": f"gen {self.worst['generator']:.3g} / track "
+                           f"{self.worst['tracking']:.3g}"}
+        if steps and elapsed > 0:
+            post["rate"] = f"{steps / elapsed:.3g} steps/s"
+        self._bar.set_postfix(post, refresh=True)
+        self.shown = time.perf_counter()
+
+    def close(self) -> None:
+        """Remove the bar (the command prints its summary after)."""
+        self._bar.close()
