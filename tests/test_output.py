@@ -114,6 +114,12 @@ def test_to_xarray(paper_file):
         ds = run.to_xarray()
         assert ds["arms_observer"].dims == ("time", "agent", "state", "axis")
         assert ds.sizes["time"] == 21
+        eager = run.to_xarray(lazy=False)
+        angle = ds["arms_joint_angle"]
+        assert angle.chunks is not None  # dask-backed: nothing read yet
+        np.testing.assert_array_equal(angle.isel(agent=slice(0, 2)).mean("time").values,
+                                      eager["arms_joint_angle"].isel(agent=slice(0, 2))
+                                      .mean("time").values)
 
 
 def test_scenario_round_trips_through_the_file(paper_file):

@@ -262,9 +262,16 @@ class RunFile:
                                    f"({str(exc).split('(')[0].strip()})") from None
         return count
 
-    def to_xarray(self):
-        """The per-agent and per-edge series as an ``xarray.Dataset`` (extra ``xarray``)."""
+    def to_xarray(self, lazy: bool = True):
+        """The per-agent and per-edge series as an ``xarray.Dataset`` (extra ``xarray``).
+
+        ``lazy`` (the default): every variable is a dask array over the file's own HDF5
+        chunks, so a selection reads only the chunks it touches and memory stays bounded
+        on files larger than RAM; keep this `RunFile` open while computing. ``lazy=False``
+        reads everything into memory.
+        """
         xr = require("xarray", "xarray", "RunFile.to_xarray")
+        da = require("dask.array", "xarray", "RunFile.to_xarray(lazy=True)") if lazy else None
         t = self.times
         data = {}
         for element in self.elements():
@@ -276,7 +283,9 @@ class RunFile:
             if element.startswith("observables/summary") and ds.ndim == 2:
                 dims[1] = "state"
             dims += {4: ["state", "axis"], 3: ["axis"]}.get(ds.ndim, [])
-            data[name] = (dims[: ds.ndim], self._read(ds, (slice(None),)))
+            values = (da.from_array(ds, chunks=ds.chunks or ds.shape, lock=True, name=False)
+                      if da is not None else self._read(ds, (slice(None),)))
+            data[name] = (dims[: ds.ndim], values)
         coords = {"time": t}
         if "particles/virtual/id" in self.h5:
             coords["agent"] = self.agent_ids
