@@ -278,6 +278,6 @@ def _controller_params(sc: Scenario, x0: InitialState, edges: EdgeArrays,
                 f"joint {jnt} has |s(0)| = {abs(s0[a, jnt]):.6g} >= rho0; raise rho0 or use "
                 f"rho0_rule = 'auto'")
         return ControllerParams(ctl.k, ctl.lam, perf, np.full((n, 2), ctl.rho0),
-                                np.zeros((n, 2), bool))
+                                np.zeros((n, 2), bool), ctl.feedforward)
     rho0 = np.maximum(ctl.rho0, ctl.rho0_margin * np.abs(s0))
-    return ControllerParams(ctl.k, ctl.lam, perf, rho0, rho0 > ctl.rho0)
+    return ControllerParams(ctl.k, ctl.lam, perf, rho0, rho0 > ctl.rho0, ctl.feedforward)

@@ -135,6 +135,9 @@ class ControllerConfig:
     rho0_margin: float = field(
         default=1.25, metadata=_c(gt=1, doc="auto rule: ϱ_i0 = max(ϱ_0, margin·|s_i(0)|) [D9]")
     )
+    #: τ = M̂ u (none, the paper's eq.), τ = M̂ u + Ĝ(q) (gravity), or τ = M̂ u + Ĉ(q, q̇) q̇ +
+    #: Ĝ(q) (model), with the nominal θ̂ (docs/model.md §3.3)
+    feedforward: Literal["none", "gravity", "model"] = "none"
 
 
 @dataclass(frozen=True)

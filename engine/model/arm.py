@@ -41,6 +41,18 @@ def gravity(q: np.ndarray, theta: np.ndarray, g: float) -> np.ndarray:
     return pair(theta[:, 3] * g * np.cos(q[:, 0]) + g2, g2)
 
 
+def applied_torque(q: np.ndarray, dq: np.ndarray, u: np.ndarray, arms, feedforward: str
+                   ) -> np.ndarray:
+    """τ [n, 2] (N·m): M̂(q) u [D4], plus Ĝ(q) ("gravity") or Ĉ(q, q̇) q̇ + Ĝ(q) ("model"),
+    all with the controller's nominal θ̂ (``controller.feedforward``)."""
+    tau = sym_matvec(inertia(q, arms.theta_hat), u)
+    if feedforward in ("gravity", "model"):
+        tau = tau + gravity(q, arms.theta_hat, arms.g)
+    if feedforward == "model":
+        tau = tau + coriolis_times_rate(q, dq, arms.theta_hat)
+    return tau
+
+
 def disturbance(t: float, d: Disturbance, n: int) -> np.ndarray:
     """d_i(t) [n, 2] (N·m): A[sin(ωt+ψ_i), cos(ωt+ψ_i)], a step A[1, 1] for t ≥ t_s, or 0."""
     if d.model == "sine":

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .arm import acceleration, inertia, sym_matvec
+from .arm import acceleration, applied_torque
 from .controller import tracking_law
 from .generator import EdgeSignals, generator_velocity
 from .observer import observer_derivative
@@ -32,7 +32,7 @@ class ClosedLoop:
     rho: np.ndarray  #: [n, 2] tracking funnel ϱ_i(t) per joint
     s: np.ndarray  #: [n, 2] surface s = e2 + λ e1
     u: np.ndarray  #: [n, 2] virtual control u (rad/s²)
-    tau: np.ndarray  #: [n, 2] torque τ = M̂ u (N·m)
+    tau: np.ndarray  #: [n, 2] torque τ = M̂ u (+ the feedforward) (N·m)
     ddq: np.ndarray  #: [n, 2] joint acceleration q̈ (rad/s²)
     x3: np.ndarray  #: [n, 2] true total disturbance x_3 = q̈ − u (rad/s²)
     dxhat: np.ndarray  #: [n, 3, 2] observer derivative
@@ -44,7 +44,7 @@ def closed_loop(t: float, phi: np.ndarray, q: np.ndarray, dq: np.ndarray, xhat: 
     sigma, sig_e = generator_velocity(phi, t, prm.edges, prm.generator)
     trk = tracking_law(t, phi, sigma, xhat, prm.controller)
     arms = prm.arms
-    tau = sym_matvec(inertia(q, arms.theta_hat), trk.u)  # [D4]
+    tau = applied_torque(q, dq, trk.u, arms, prm.controller.feedforward)  # [D4]
     ddq = acceleration(t, q, dq, tau, arms.theta, arms.g, arms.disturbance)
     dxhat = observer_derivative(q, xhat, trk.u, prm.observer)
     return ClosedLoop(sigma, sig_e, trk.rho, trk.s, trk.u, tau, ddq, ddq - trk.u, dxhat)

@@ -123,6 +123,7 @@ class ControllerParams:
     performance: Performance  #: ϱ_i(t) without ϱ_i0
     rho0: np.ndarray  #: [n, 2] ϱ_i0 per joint after the [D9] rule
     rho0_raised: np.ndarray  #: [n, 2] bool, True where [D9] raised ϱ_i0 above ϱ_0
+    feedforward: str = "none"  #: "none" | "gravity" | "model": what τ adds to M̂ u
 
 
 class Parameters(Protocol):

@@ -10,7 +10,18 @@ name from `engine.executors.taichi.params`.
 
 import taichi as ti
 
-from .params import AGENT_RECORD, DISTURBANCE, EDGE_RECORD, FLAG, FORM, INT, REAL, SIG, STATUS
+from .params import (
+    AGENT_RECORD,
+    DISTURBANCE,
+    EDGE_RECORD,
+    FEEDFORWARD,
+    FLAG,
+    FORM,
+    INT,
+    REAL,
+    SIG,
+    STATUS,
+)
 
 #: Stage of the "record a sample" evaluation (reads buffer 0, writes the record columns).
 RECORD = -1
@@ -150,15 +161,32 @@ def bias_torque(i, A: ti.template(), ts, qq, w):
 
 
 @ti.func
+def feedforward_torque(i, A: ti.template(), qq, w):
+    """§3.3: what τ adds to M̂ u: 0, Ĝ(q) ("gravity") or Ĉ(q, q̇) q̇ + Ĝ(q) ("model"), with
+    the nominal θ̂ (``controller.feedforward``)."""
+    ff = ti.Vector([0.0, 0.0])
+    kind = A.ints[INT.feedforward]
+    if kind != FEEDFORWARD.none:
+        tn = A.theta_hat[i]
+        grav = A.reals[REAL.grav]
+        c12 = ti.cos(qq[0] + qq[1])
+        ff = ti.Vector([tn[3] * grav * ti.cos(qq[0]) + tn[4] * grav * c12, tn[4] * grav * c12])
+        if kind == FEEDFORWARD.model:
+            h = tn[2] * ti.sin(qq[1])
+            ff += ti.Vector([-h * w[1] * w[0] - h * (w[0] + w[1]) * w[1], h * w[0] * w[0]])
+    return ff
+
+
+@ti.func
 def arm_dynamics(i, A: ti.template(), ts, qq, w, u):
-    """§3.1: τ = M̂ u [D4] and q̈ = M⁻¹(τ + d − C q̇ − G)."""
+    """§3.1: τ = M̂ u [D4] (+ the feedforward) and q̈ = M⁻¹(τ + d − C q̇ − G)."""
     th = A.theta[i]
     tn = A.theta_hat[i]
     c2 = ti.cos(qq[1])
     tau = ti.Vector([
         (tn[0] + tn[1] + 2.0 * tn[2] * c2) * u[0] + (tn[1] + tn[2] * c2) * u[1],
         (tn[1] + tn[2] * c2) * u[0] + tn[1] * u[1],
-    ])
+    ]) + feedforward_torque(i, A, qq, w)
     rhs = tau + bias_torque(i, A, ts, qq, w)
     m11 = th[0] + th[1] + 2.0 * th[2] * c2
     m12 = th[1] + th[2] * c2

@@ -27,6 +27,7 @@ from .blocks import (
     agent_guards,
     arm_dynamics,
     bias_torque,
+    feedforward_torque,
     observer_rates,
     sig_pow,
     tracking_law,
@@ -168,10 +169,12 @@ def nominal_times(mm, u):
 def explicit_rates(i, A: ti.template(), ts, mm, qq, w, xh1, xh2, xh3):
     """The explicit part of Module II's rates: (q̇, q̈ without the funnel term, x̂̇_1..3).
 
-    q̈_E = M⁻¹(−M̂ x̂_3 + d − C q̇ − G), x̂̇_1 = x̂_2 + α1 sig^a ε, x̂̇_2 = α2 sig^a ε (its
-    x̂_3 + u cancels to the implicit g), x̂̇_3 = α3 sig^a ε, with ε = q − x̂_1.
+    q̈_E = M⁻¹(−M̂ x̂_3 + f + d − C q̇ − G) with f the feedforward, x̂̇_1 = x̂_2 + α1 sig^a ε,
+    x̂̇_2 = α2 sig^a ε (its x̂_3 + u cancels to the implicit g), x̂̇_3 = α3 sig^a ε, with
+    ε = q − x̂_1.
     """
-    ddq = solve_m(mm, bias_torque(i, A, ts, qq, w) - nominal_times(mm, xh3))
+    ddq = solve_m(mm, bias_torque(i, A, ts, qq, w) + feedforward_torque(i, A, qq, w)
+                  - nominal_times(mm, xh3))
     se = sig_pow(qq - xh1, A)
     p = ti.static(A.reals)
     return w, ddq, xh2 + p[REAL.alpha1] * se, p[REAL.alpha2] * se, p[REAL.alpha3] * se

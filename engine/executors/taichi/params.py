@@ -69,7 +69,7 @@ REAL = Table(
     "d_amp", "d_omega", "d_step_time",  # disturbance [D5]
 )
 #: Integer scalars of a run (`ipar`): which form or model each part uses (codes below).
-INT = Table("g_form", "t_form", "d_model", "sig_kind", "gradient")
+INT = Table("g_form", "t_form", "d_model", "sig_kind", "gradient", "feedforward")
 
 #: Performance forms, disturbance models, and how sig^a(ε) is evaluated: any a by
 #: exp(a ln|ε|), a = 1, and the exponents of β = 0.5 (a = 3/4: √|ε| · √√|ε|) and β = 0
@@ -77,6 +77,7 @@ INT = Table("g_form", "t_form", "d_model", "sig_kind", "gradient")
 FORM = codes("exponential", "finite_time")
 DISTURBANCE = codes("none", "sine", "step")
 SIG = codes("general", "linear", "three_quarter", "half")
+FEEDFORWARD = codes("none", "gravity", "model")
 
 
 def sig_kind(a: float) -> int:
