@@ -338,6 +338,14 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    """Write a run file in a form another tool reads."""
+    from .io.export import export_h5md3d
+
+    print(f"wrote {export_h5md3d(args.file, args.out, overwrite=args.overwrite)}")
+    return 0
+
+
 def cmd_graph(args: argparse.Namespace) -> int:
     """Certify a scenario's graph (always in full), or draw it."""
     if args.action == "show":
@@ -441,6 +449,14 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("file", help="run file (HDF5) written by ppc-swarm run/resume/report")
     i.add_argument("--no-verify", action="store_true", help="skip reading every chunk")
     i.set_defaults(fn=cmd_inspect)
+    ex = sub.add_parser("export", help="write a run file for another tool (MDAnalysis)")
+    ex.add_argument("file", help="run file (HDF5) written by ppc-swarm")
+    ex.add_argument("--to", choices=["h5md3d"], default="h5md3d",
+                    help="h5md3d: the virtual agents as 3-D H5MD (z = 0, nm) for MDAnalysis "
+                    "(default)")
+    ex.add_argument("out", help="file to write")
+    ex.add_argument("--overwrite", action="store_true", help="replace an existing OUT")
+    ex.set_defaults(fn=cmd_export)
     res = sub.add_parser("resume", help="continue a stopped or killed run into its file "
                          "(needs record.checkpoint_every > 0)")
     res.add_argument("file", help="run file (HDF5) written by the taichi backend")

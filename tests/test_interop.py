@@ -125,3 +125,22 @@ def test_an_hdf5_1x_reader_reads_every_dataset(layout, files, old_hdf5_python):
     assert old.keys() == new.keys()
     differ = [k for k in new if old[k] != new[k]]
     assert not differ, differ
+
+
+def test_mdanalysis_reads_the_h5md3d_export(files, tmp_path):
+    mda = pytest.importorskip("MDAnalysis")
+    out = tmp_path / "swarm_md.h5"
+    assert main(["export", str(files["all"]), "--to", "h5md3d", str(out)]) == 0
+    assert main(["export", str(files["all"]), str(out)]) == 2  # never overwritten unasked
+    with h5py.File(files["all"], "r") as raw:
+        phi = raw["particles/virtual/position/value"][()]
+        sigma = raw["particles/virtual/velocity/value"][()]
+        times = raw["particles/virtual/position/time"][()]
+    u = mda.Universe.empty(phi.shape[1], trajectory=True)
+    u.load_new(str(out), format="H5MD")
+    assert u.trajectory.n_frames == phi.shape[0]
+    ts = u.trajectory[7]
+    assert ts.time == pytest.approx(times[7] * 1e12)  # MDAnalysis works in ps
+    np.testing.assert_allclose(ts.positions[:, :2], phi[7] * 1e10, rtol=1e-6)  # in Å
+    np.testing.assert_array_equal(ts.positions[:, 2], 0.0)
+    np.testing.assert_allclose(ts.velocities[:, :2], sigma[7] * 1e-2, rtol=1e-6)  # Å/ps
