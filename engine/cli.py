@@ -338,6 +338,15 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_watch(args: argparse.Namespace) -> int:
+    """Follow a live run file until it ends; exit 0 complete, 3 failed, 1 otherwise."""
+    from .analysis.watch import watch
+
+    status = watch(args.file, interval=args.interval)
+    print(f"{args.file}: {status}")
+    return 0 if status == "complete" else 3 if status.startswith("failed") else 1
+
+
 def cmd_export(args: argparse.Namespace) -> int:
     """Write a run file in a form another tool reads."""
     from .io.export import export_h5md3d
@@ -449,6 +458,11 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("file", help="run file (HDF5) written by ppc-swarm run/resume/report")
     i.add_argument("--no-verify", action="store_true", help="skip reading every chunk")
     i.set_defaults(fn=cmd_inspect)
+    wa = sub.add_parser("watch", help="follow a run file while it is written (SWMR)")
+    wa.add_argument("file", help="run file (HDF5) of a live or finished run")
+    wa.add_argument("--interval", type=POSITIVE, default=1.0,
+                    help="seconds between refreshes (default 1)")
+    wa.set_defaults(fn=cmd_watch)
     ex = sub.add_parser("export", help="write a run file for another tool (MDAnalysis)")
     ex.add_argument("file", help="run file (HDF5) written by ppc-swarm")
     ex.add_argument("--to", choices=["h5md3d"], default="h5md3d",

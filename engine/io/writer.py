@@ -63,6 +63,9 @@ from .lock import RunLock, describe, holder, is_live
 from .paths import output_file
 from .provenance import versions
 
+#: The writer's own opens after the first pass ``locking=False``: HDF5's file lock would
+#: refuse them while any reader (``watch``, ``inspect``) has the file open, and `RunLock`
+#: already keeps every other writer out.
 #: HDF5 file-format bounds: the 1.10 format, the oldest that SWMR needs and one that every
 #: HDF5 ≥ 1.10 reader (h5dump, HDFView, MATLAB, older h5py) opens. "latest" under HDF5 2.x
 #: writes layout messages that HDF5 1.x cannot read.
@@ -134,7 +137,7 @@ class H5MDWriter:
         self.lock = _lock or RunLock(self.path).acquire()
         try:
             if reopen:
-                self._f = h5py.File(self.path, "r+", libver=LIBVER)
+                self._f = h5py.File(self.path, "r+", libver=LIBVER, locking=False)
             else:
                 check_target(self.path, overwrite, _locked=True)  # again, now the lock is ours
                 try:
@@ -334,7 +337,7 @@ class H5MDWriter:
 
     def _finish(self, status: str, metrics: Metrics | None,
                 extra: dict[str, object] | None) -> None:
-        with h5py.File(self.path, "r+") as f:
+        with h5py.File(self.path, "r+", locking=False) as f:
             par = f["parameters"]
             if metrics is not None:
                 if "metrics" in par:
@@ -373,7 +376,7 @@ class H5MDWriter:
     @staticmethod
     def _cut(path: str | Path, prob: Problem, backend: str) -> dict:
         """Cut the file back to its active checkpoint; returns the checkpoint."""
-        with h5py.File(path, "r+", libver=LIBVER) as f:
+        with h5py.File(path, "r+", libver=LIBVER, locking=False) as f:
             point = checkpoint.read(f) or {"step": 0, "samples": 0, "time": 0.0,
                                            "state": None, "metrics": None}
             k = point["samples"]
