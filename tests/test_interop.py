@@ -9,7 +9,6 @@ once per machine (pip, a few seconds); without a package index the test is skipp
 
 from __future__ import annotations
 
-import hashlib
 import json
 import subprocess
 import sys
@@ -114,14 +113,9 @@ def test_an_hdf5_1x_reader_reads_every_dataset(layout, files, old_hdf5_python):
     old = json.loads(subprocess.run([str(old_hdf5_python), "-c", DIGEST, str(path)],
                                     capture_output=True, text=True, check=True).stdout)
     assert old.pop("__hdf5__").startswith("1.")
-    new = {}
-    with h5py.File(path, "r") as f:
-        def visit(name, obj):
-            if isinstance(obj, h5py.Dataset):
-                data = obj[()]
-                new[name] = hashlib.sha256(data.tobytes() if hasattr(data, "tobytes")
-                                           else repr(data).encode()).hexdigest()
-        f.visititems(visit)
+    new = json.loads(subprocess.run([sys.executable, "-c", DIGEST, str(path)],
+                                    capture_output=True, text=True, check=True).stdout)
+    new.pop("__hdf5__")  # this environment's library
     assert old.keys() == new.keys()
     differ = [k for k in new if old[k] != new[k]]
     assert not differ, differ

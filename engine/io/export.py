@@ -19,6 +19,7 @@ import numpy as np
 
 from .._version import __version__
 from ..errors import RunFileError
+from .layout import write_h5md_root
 from .paths import output_file
 from .reader import open_run
 
@@ -41,14 +42,7 @@ def export_h5md3d(src: str | Path, dst: str | Path, overwrite: bool = False) -> 
         times, steps = run.times, run.steps
         t, m = run.position("virtual").shape[:2]
         with h5py.File(dst, "w", libver=("v110", "v110")) as f:
-            h5 = f.create_group("h5md")
-            h5.attrs["version"] = np.array([1, 1], dtype=np.int32)
-            h5.create_group("creator").attrs.update({"name": np.bytes_("ppc-swarm"),
-                                                     "version": np.bytes_(__version__)})
-            h5.create_group("author").attrs["name"] = np.bytes_("ppc-swarm user")
-            units = h5.create_group("modules/units")
-            units.attrs["version"] = np.array([1, 0], dtype=np.int32)
-            units.attrs["system"] = np.bytes_("SI")
+            write_h5md_root(f, __version__)
             grp = f.create_group("particles/agents")
             box = grp.create_group("box")
             box.attrs["dimension"] = np.int32(3)

@@ -53,6 +53,19 @@ NOT_RECORDED = -1
 CLOCK = "observables/generator_funnel"
 
 
+def write_h5md_root(f, creator_version: str) -> None:
+    """``/h5md`` of a new file: version [1, 1], author and creator as fixed-length scalar
+    strings (H5MD 1.1), and the units module (SI). ``f`` is an open, writable h5py File."""
+    h5 = f.create_group("h5md")
+    h5.attrs["version"] = np.array([1, 1], dtype=np.int32)
+    h5.create_group("creator").attrs.update({"name": np.bytes_("ppc-swarm"),
+                                             "version": np.bytes_(creator_version)})
+    h5.create_group("author").attrs["name"] = np.bytes_("ppc-swarm user")
+    units = h5.create_group("modules/units")
+    units.attrs["version"] = np.array([1, 0], dtype=np.int32)
+    units.attrs["system"] = np.bytes_("SI")
+
+
 #: Bytes of the fixed-length `/parameters/status` string.
 STATUS_LEN = 256
 

@@ -58,6 +58,7 @@ from .layout import (
     SUMMARY_UNITS,
     chunk,
     recorded_ids,
+    write_h5md_root,
 )
 from .lock import RunLock, describe, holder, is_live
 from .paths import output_file
@@ -172,15 +173,7 @@ class H5MDWriter:
             filters["compression"] = "lzf"
         elif rec.compression == "gzip":
             filters.update(compression="gzip", compression_opts=rec.gzip_level)
-        h5 = f.create_group("h5md")
-        h5.attrs["version"] = np.array([1, 1], dtype=np.int32)
-        # H5MD 1.1: fixed-length strings in a scalar dataspace
-        h5.create_group("creator").attrs.update({"name": np.bytes_("ppc-swarm"),
-                                                 "version": np.bytes_(__version__)})
-        h5.create_group("author").attrs["name"] = np.bytes_("ppc-swarm user")
-        units = h5.create_group("modules/units")
-        units.attrs["version"] = np.array([1, 0], dtype=np.int32)
-        units.attrs["system"] = np.bytes_("SI")
+        write_h5md_root(f, __version__)
         for group in ("particles/virtual", "particles/arms"):
             box = f.create_group(f"{group}/box")
             box.attrs["dimension"] = np.int32(2)
