@@ -172,3 +172,21 @@ def test_an_existing_run_file_is_never_overwritten_unasked(tmp_path):
             "--overwrite", check=True)
     with open_run(path) as run:
         assert run.status == "complete" and len(run.times) == 5
+
+
+def test_a_version_1_file_answers_to_the_current_names(paper_file, tmp_path):
+    import shutil
+
+    path, _, result = paper_file
+    old = tmp_path / "v1.h5"
+    shutil.copy(path, old)
+    with h5py.File(old, "r+") as f:  # the names and version of format 1
+        f.move("particles/arms/joint_angle", "particles/arms/position")
+        f.move("particles/arms/joint_rate", "particles/arms/velocity")
+        f["parameters"].attrs["format_version"] = 1
+    with open_run(old) as run:
+        assert "particles/arms/joint_angle" in run.elements()
+        np.testing.assert_array_equal(run.position("arms")[()],
+                                      np.stack([f.q for f in result.frames]))
+        np.testing.assert_array_equal(run.select("particles/arms/joint_rate", agents=[2]),
+                                      np.stack([f.dq[[2]] for f in result.frames]))

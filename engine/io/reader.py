@@ -180,10 +180,14 @@ class RunFile:
         return self.h5["connectivity/recorded_edges"][()]
 
     def elements(self) -> list[str]:
-        """Paths of every time series in the file."""
+        """Paths of every time series in the file, by their current names (the names of
+        format version < 2 are translated)."""
         out: list[str] = []
         self.h5.visititems(lambda name, obj: out.append(name.rsplit("/", 1)[0])
                            if isinstance(obj, h5py.Dataset) and name.endswith("/value") else None)
+        if self.format_version < 2:
+            current = {old: new for new, old in RENAMED.items()}
+            out = [current.get(name, name) for name in out]
         return sorted(out)
 
     def value(self, element: str) -> h5py.Dataset:
