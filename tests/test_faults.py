@@ -13,7 +13,7 @@ from engine.cli import main
 from scaling import faults
 
 #: The live run of the process classes: caught alive, stopped, resumed (a few s each).
-LIVE = ["strip", "--set", "graph.n=2000", "--t-end", "3", "--checkpoint-every", "0.5"]
+LIVE = ["strip", "--set", "graph.n=2000", "--t-end", "5", "--checkpoint-every", "0.5"]
 
 
 @pytest.fixture(scope="module")
