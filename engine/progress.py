@@ -28,7 +28,6 @@ class RunProgress:
     def __init__(self, label: str, t_end: float, t0: float = 0.0, file=None) -> None:
         from tqdm import tqdm
 
-        self.t_end = t_end
         self._bar = tqdm(total=t_end, initial=t0, desc=label, unit="s", unit_scale=False,
                          file=file or sys.stderr, dynamic_ncols=True, leave=False,
                          bar_format="{desc}: t = {n:.3g}/{total:.3g} s |{bar}| "

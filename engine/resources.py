@@ -22,6 +22,12 @@ EXECUTOR_BYTES = {"taichi": 1200, "reference": 4000}
 FRAMES_IN_FLIGHT = 3
 
 
+def frame_bytes(n: int, l: int) -> int:
+    """Bytes of one whole `Frame` of n agents and l edges (24 floats per agent, 2 per edge,
+    and the object's own overhead)."""
+    return 8 * (24 * n + 2 * l) + 1024
+
+
 @dataclass(frozen=True)
 class MemoryEstimate:
     """Peak memory of one run of a scenario (bytes)."""
@@ -46,7 +52,7 @@ def estimate(sc: Scenario, backend: str | None = None) -> MemoryEstimate:
     """The memory ``sc`` needs on ``backend`` (default ``run.backend``)."""
     n = sc.graph.n
     l = max(len(sc.graph.edges), 2 * n - 3)
-    frame = 8 * (24 * n + 2 * l) + 1024
+    frame = frame_bytes(n, l)
     buffers = int(3 * sc.record.buffer_mb * 2**20)  # runner batch, writer queue, writer buffer
     per_agent = EXECUTOR_BYTES.get(backend or sc.run.backend, max(EXECUTOR_BYTES.values()))
     return MemoryEstimate(PROBLEM_BYTES * n, per_agent * n, FRAMES_IN_FLIGHT * frame + buffers)

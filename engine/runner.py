@@ -25,6 +25,7 @@ from .errors import (
 from .executors import RunStats, executor_class
 from .frames import Frame
 from .problem import Problem, build_problem, checkpoint_mark
+from .resources import frame_bytes
 
 #: Frames are accounted for (metrics, file) in batches of at most this many (and at most
 #: ``record.buffer_mb`` of frames), and at every checkpoint: the metrics are vectorised
@@ -38,7 +39,7 @@ PROGRESS_EVERY = 0.5
 
 def flush_every(prob: Problem) -> int:
     """Frames per accounting batch: `FLUSH_EVERY`, fewer when frames are large (at least 1)."""
-    whole = 8 * (24 * prob.n + 2 * prob.l) + 1024  # bytes of one frame
+    whole = frame_bytes(prob.n, prob.l)
     return max(1, min(FLUSH_EVERY, int(prob.record.buffer_mb * 2**20) // whole))
 
 
@@ -246,14 +247,13 @@ def resume(path: str | Path, t_end: float | None = None, announce=None,
     the file was already complete).
     """
     from .io.layout import FORMAT_VERSION
-    from .io.lock import describe, holder, is_live
+    from .io.lock import busy, is_live
     from .io.reader import open_run
     from .io.writer import H5MDWriter
 
     path = Path(path)
     if is_live(path):
-        raise RunFileError(f"{path}: being written by {describe(holder(path))}; a live run "
-                           "cannot be resumed (wait for it to end or stop it first)")
+        raise busy(path, "a live run cannot be resumed (wait for it to end or stop it first)")
     with open_run(path) as run:
         sc, status, backend = run.scenario, run.status, str(run.attrs.get("backend"))
         n_file, samples, ck = int(run.attrs["n"]), len(run.times), run.checkpoint

@@ -45,6 +45,11 @@ def describe(info: dict | None) -> str:
     return f"PID {info.get('pid')} on {info.get('host')} since {started}"
 
 
+def busy(path: str | Path, advice: str) -> RunFileError:
+    """The error for ``path`` being written by a live process (named from its lock file)."""
+    return RunFileError(f"{path}: being written by {describe(holder(path))}; {advice}")
+
+
 def is_live(path: str | Path) -> bool:
     """True while a process holds the lock of ``path`` (a writer is running)."""
     lp = lock_path(path)
@@ -82,9 +87,8 @@ class RunLock:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except BlockingIOError:
                 os.close(fd)
-                raise RunFileError(
-                    f"{self.path}: being written by {describe(holder(self.path))} (lock "
-                    f"{self.file}); wait for that run to end or stop it first") from None
+                raise busy(self.path, f"lock {self.file}; wait for that run to end or stop "
+                           "it first") from None
             try:  # a holder that released and unlinked meanwhile: lock the new file
                 same = os.fstat(fd).st_ino == os.stat(self.file).st_ino
             except FileNotFoundError:

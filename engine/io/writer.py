@@ -46,6 +46,7 @@ from ..analysis.metrics import SUMMARY, Metrics
 from ..errors import DiskFullError, RunFileError
 from ..frames import Frame
 from ..problem import Problem
+from ..resources import frame_bytes
 from . import checkpoint
 from .layout import (
     AGENT_SERIES,
@@ -60,13 +61,10 @@ from .layout import (
     recorded_ids,
     write_h5md_root,
 )
-from .lock import RunLock, describe, holder, is_live
+from .lock import RunLock, busy, is_live
 from .paths import output_file
 from .provenance import versions
 
-#: The writer's own opens after the first pass ``locking=False``: HDF5's file lock would
-#: refuse them while any reader (``watch``, ``inspect``) has the file open, and `RunLock`
-#: already keeps every other writer out.
 #: HDF5 file-format bounds: the 1.10 format, the oldest that SWMR needs and one that every
 #: HDF5 ≥ 1.10 reader (h5dump, HDFView, MATLAB, older h5py) opens. "latest" under HDF5 2.x
 #: writes layout messages that HDF5 1.x cannot read.
@@ -88,8 +86,7 @@ def check_target(path: str | Path, overwrite: bool = False, _locked: bool = Fals
     file that is not a ppc-swarm run file. Creates missing parent folders."""
     path = output_file(path)
     if not _locked and is_live(path):
-        raise RunFileError(f"{path}: being written by {describe(holder(path))}; wait for that "
-                           "run to end or stop it first")
+        raise busy(path, "wait for that run to end or stop it first")
     if path.exists():
         if not overwrite:
             raise RunFileError(f"{path}: exists; give --overwrite (overwrite=True) to replace "
@@ -117,6 +114,10 @@ class H5MDWriter:
     ``append`` buffers frames (bounded by ``record.buffer_mb``) and writes them in one slice
     per dataset; ``checkpoint`` stores the integration state; ``close`` records metrics and
     the final status. `H5MDWriter.reopen` continues a file from its last checkpoint.
+
+    The writer's own opens after the first (the resume's cut, the reopening, the final
+    metrics) pass ``locking=False``: HDF5's file lock would refuse them while any reader
+    (``watch``, ``inspect``) has the file open, and `RunLock` keeps every other writer out.
     """
 
     def __init__(self, path: str | Path, prob: Problem, backend: str,
@@ -156,8 +157,8 @@ class H5MDWriter:
             raise
         self._frames: list[tuple[Frame, dict[str, np.ndarray]]] = []
         m, k = self.agent_ids.size, self.edge_ids.size
-        per_frame = 8 * (m * 24 + k * 4 + 16)
-        self.batch = max(1, min(4096, int(rec.buffer_mb * 2**20) // per_frame))
+        self._recorded_bytes = 8 * (m * 24 + k * 4 + 16)  # one buffered frame's columns
+        self.batch = max(1, min(4096, int(rec.buffer_mb * 2**20) // self._recorded_bytes))
         self.written = self._time.shape[0]
 
     # ------------------------------------------------------------------ layout
@@ -247,8 +248,7 @@ class H5MDWriter:
     def _ensure_space(self, frames: int) -> None:
         """Stop (`DiskFullError`) before writing ``frames`` frames that would leave less
         than `DISK_RESERVE` free: the file stays consistent and resumable."""
-        m, k = self.agent_ids.size, self.edge_ids.size
-        need = frames * 8 * (m * 24 + k * 4 + 16 + 32) + DISK_RESERVE
+        need = frames * (self._recorded_bytes + 8 * 32) + DISK_RESERVE  # + the summaries
         free = shutil.disk_usage(self.path.parent).free
         if free < need:
             self._disk_full(free)
@@ -420,7 +420,7 @@ class BackgroundWriter:
         self.writer = writer
         self.path = writer.path
         prob = writer.prob
-        whole = 8 * (24 * prob.n + 2 * prob.l) + 1024  # bytes of one queued (whole) frame
+        whole = frame_bytes(prob.n, prob.l)  # the queue holds whole frames
         depth = min(writer.batch, int(prob.record.buffer_mb * 2**20) // whole)
         self._queue: queue.Queue = queue.Queue(maxsize=max(2, depth))
         self._error: BaseException | None = None
