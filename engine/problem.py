@@ -62,6 +62,17 @@ class TimeGrid:
     dt: float  #: fixed step of the engine (s)
     n_steps: int  #: t_end / dt
     sample_steps: np.ndarray = field(repr=False)  #: [T] step of every sample, 0 and n_steps in
+    #: ticks per control period of a digital controller (``controller.sample_period`` / dt);
+    #: 0: continuous control
+    control_every: int = 0
+
+    @property
+    def control_ticks(self) -> np.ndarray:
+        """[K] ticks of the control instants 0, P, 2P, … ≤ n_steps (P = ``control_every``);
+        empty for continuous control."""
+        if self.control_every <= 0:
+            return np.zeros(0, dtype=np.int64)
+        return np.arange(0, self.n_steps + 1, self.control_every, dtype=np.int64)
 
     @property
     def t_end(self) -> float:
@@ -131,7 +142,7 @@ def build_problem(sc: Scenario) -> Problem:
     return Problem(
         name=sc.name, n=n, l=edges.count, edges=edges, generator=generator, arms=arms,
         observer=observer, controller=controller, initial=initial,
-        time=_time_grid(sc.run, stiffness), target=graph.target,
+        time=_time_grid(sc.run, stiffness, sc.controller.sample_period), target=graph.target,
         certificate=graph.certificate, stiffness=stiffness, run=sc.run, record=sc.record,
         metrics_config=sc.metrics, scenario=sc)
 
@@ -230,8 +241,9 @@ def _observer_gains(sc: Scenario) -> ObserverGains:
     return ObserverGains(alpha, obs.beta, (obs.beta + 1.0) / 2.0)
 
 
-def _time_grid(run: RunConfig, stiff: Stiffness) -> TimeGrid:
-    """dt (given, or "auto": a quarter of RK4's bound dividing sample_dt) and the samples."""
+def _time_grid(run: RunConfig, stiff: Stiffness, sample_period: float = 0.0) -> TimeGrid:
+    """dt (given, or "auto": a quarter of RK4's bound dividing sample_dt), the samples and
+    the control instants of a digital controller (``controller.sample_period``, on ticks)."""
     if run.sample_dt > run.t_end:
         raise ScenarioError("run.sample_dt", run.sample_dt, f"must be <= run.t_end = {run.t_end}")
     if run.dt == "auto":
@@ -254,7 +266,15 @@ def _time_grid(run: RunConfig, stiff: Stiffness) -> TimeGrid:
     samples = np.arange(0, n_steps + 1, every, dtype=np.int64)
     if samples[-1] != n_steps:
         samples = np.append(samples, n_steps)
-    return TimeGrid(dt, n_steps, samples)
+    control = 0
+    if sample_period > 0:
+        per = sample_period / dt
+        if abs(per - round(per)) > 1e-9 * per or round(per) < 1:
+            raise ScenarioError("controller.sample_period", sample_period,
+                                f"must be 0 (continuous) or a whole multiple of run.dt = {dt:g} "
+                                "(control instants lie on the time grid)")
+        control = round(per)
+    return TimeGrid(dt, n_steps, samples, control)
 
 
 def _controller_params(sc: Scenario, x0: InitialState, edges: EdgeArrays,
@@ -278,6 +298,7 @@ def _controller_params(sc: Scenario, x0: InitialState, edges: EdgeArrays,
                 f"joint {jnt} has |s(0)| = {abs(s0[a, jnt]):.6g} >= rho0; raise rho0 or use "
                 f"rho0_rule = 'auto'")
         return ControllerParams(ctl.k, ctl.lam, perf, np.full((n, 2), ctl.rho0),
-                                np.zeros((n, 2), bool), ctl.feedforward)
+                                np.zeros((n, 2), bool), ctl.feedforward, ctl.sample_period)
     rho0 = np.maximum(ctl.rho0, ctl.rho0_margin * np.abs(s0))
-    return ControllerParams(ctl.k, ctl.lam, perf, rho0, rho0 > ctl.rho0, ctl.feedforward)
+    return ControllerParams(ctl.k, ctl.lam, perf, rho0, rho0 > ctl.rho0, ctl.feedforward,
+                            ctl.sample_period)

@@ -138,6 +138,11 @@ class ControllerConfig:
     #: τ = M̂ u (none, the paper's eq.), τ = M̂ u + Ĝ(q) (gravity), or τ = M̂ u + Ĉ(q, q̇) q̇ +
     #: Ĝ(q) (model), with the nominal θ̂ (docs/model.md §3.3)
     feedforward: Literal["none", "gravity", "model"] = "none"
+    sample_period: float = field(
+        default=0.0,
+        metadata=_c(ge=0, doc="digital controller: u and τ computed at every multiple of this "
+                    "period (s) and held between (zero-order hold); 0: continuous"),
+    )
 
 
 @dataclass(frozen=True)

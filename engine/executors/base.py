@@ -60,3 +60,9 @@ class Executor(Protocol):
         """The integration state at sample step `state_step`, for a checkpoint (resumable
         only). A resumable executor's ``state_step`` is the ``Frame.step`` of that state:
         the last frame yielded at every sample where a checkpoint is due."""
+
+
+def held_hint(prob: Problem) -> str:
+    """What a tracking-funnel failure under a digital controller says about its period."""
+    return (f"u and τ held for controller.sample_period = {prob.controller.sample_period:g} s "
+            "between control instants; a shorter period keeps the funnel longer")

@@ -23,7 +23,7 @@ from ..errors import Failure, ScenarioError, SimulationError
 from ..frames import Frame
 from ..model.generator import generator_margin, generator_velocity
 from ..problem import Problem
-from .base import RunStats
+from .base import RunStats, held_hint
 
 #: ``run.method`` → the public scipy solver class (what ``solve_ivp(method=...)`` uses).
 SOLVERS: dict[str, type[si.OdeSolver]] = {
@@ -77,10 +77,12 @@ class ReferenceExecutor:
         raise NotImplementedError("the reference executor is not resumable")
 
 
-def frame_at(prob: Problem, step: int, t: float, y: np.ndarray) -> Frame:
-    """Build a `Frame` from the packed state y [12 n] at time t."""
+def frame_at(prob: Problem, step: int, t: float, y: np.ndarray,
+             held: model.Held | None = None) -> Frame:
+    """Build a `Frame` from the packed state y [12 n] at time t (``held``: the digital
+    controller's output in force at t, as `model.closed_loop`)."""
     phi, q, dq, xhat = model.unpack(y, prob.n)
-    cl = model.closed_loop(t, phi, q, dq, xhat, prob)
+    cl = model.closed_loop(t, phi, q, dq, xhat, prob, held)
     e = cl.edges
     return Frame(
         step=step, time=t, phi=phi.copy(), sigma=cl.sigma, q=q.copy(), dq=dq.copy(),
@@ -133,59 +135,88 @@ def _locate(prob: Problem, t: float, y: np.ndarray) -> Failure:
         i, j = prob.edges.ends[e]
         return Failure(t, "generator funnel", edge=e, detail=f"agents {i}-{j}")
     k = int(np.argmax(~(trk > 0).ravel()))
-    return Failure(t, "tracking funnel", agent=k // 2, joint=k % 2)
+    hint = held_hint(prob) if prob.time.control_every > 0 else ""
+    return Failure(t, "tracking funnel", agent=k // 2, joint=k % 2, detail=hint)
 
 
 def simulate_reference(prob: Problem, stats: SolverStats | None = None) -> Iterator[Frame]:
     """Yield the frames of ``prob`` on its sample grid, integrated by the reference solver.
 
+    Continuous control integrates [0, T] with one solver. A digital controller
+    (``controller.sample_period`` > 0) restarts the solver at every control instant t_k with
+    the output (u, τ) computed there (`model.control`) held until t_{k+1}; a sample at t_k
+    shows the new output (the hold is right-continuous).
+
     Raises `SimulationError` after the last good frame when a funnel is crossed, a state
     goes non-finite or the solver fails.
     """
-    run = prob.run
+    run, grid = prob.run, prob.time
     stats = stats if stats is not None else SolverStats()
     stats.method = run.method
-    times = prob.time.sample_times
-    steps = prob.time.sample_steps
+    times, steps = grid.sample_times, grid.sample_steps
     x0 = prob.initial
-    y0 = model.pack(x0.phi, x0.q, x0.dq, x0.xhat)
-    t_end = float(times[-1])
-
-    def fun(t: float, y: np.ndarray) -> np.ndarray:
-        return model.rhs(t, y, prob)
-
+    y = model.pack(x0.phi, x0.q, x0.dq, x0.xhat)
+    digital = grid.control_every > 0
+    # segment ends: the control instants (digital) or just the horizon
+    ends = grid.control_ticks[1:] * grid.dt if digital else np.zeros(0)
+    ends = np.append(ends[ends < grid.t_end - 1e-12 * grid.t_end], float(times[-1]))
     start = _time.perf_counter()
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        if not _min_margin(prob, 0.0, y0) > 0:
-            raise SimulationError(locate_failure(prob, 0.0, y0))
-        yield frame_at(prob, int(steps[0]), 0.0, y0)
-        solver = SOLVERS[run.method](fun, 0.0, y0, t_end, rtol=run.rtol, atol=run.atol)
-        k = 1
-        while k < len(times):
-            message = solver.step()
-            if solver.status == "failed":
-                stats.wall_s = _time.perf_counter() - start
-                raise SimulationError(
-                    Failure(solver.t, "solver", detail=f"{run.method}: {message}"))
-            stats.steps += 1
-            stats.nfev = solver.nfev
-            t_new = solver.t
-            dense = solver.dense_output()
-            if not _min_margin(prob, t_new, solver.y) > 0:
-                t_fail = _crossing_time(prob, dense, solver.t_old, t_new)
-                while k < len(times) and times[k] < t_fail:
-                    yield frame_at(prob, int(steps[k]), float(times[k]), dense(times[k]))
-                    k += 1
-                stats.wall_s = _time.perf_counter() - start
-                raise SimulationError(_at(locate_failure(prob, t_new, solver.y), t_fail))
-            while k < len(times) and times[k] <= t_new + 1e-12 * max(1.0, t_new):
-                tk = float(times[k])
-                yk = solver.y if k == len(times) - 1 else dense(tk)
-                yield frame_at(prob, int(steps[k]), tk, yk)
-                k += 1
-            if solver.status == "finished":
-                break
+        if not _min_margin(prob, 0.0, y) > 0:
+            raise SimulationError(locate_failure(prob, 0.0, y))
+        t_a, k, held = 0.0, 0, None
+        for t_b in ends.tolist():
+            held = model.control(t_a, y, prob) if digital else None
+            segment = _segment(prob, stats, t_a, float(t_b), y, held, times, steps, k, start)
+            y = yield from segment
+            k = int(np.searchsorted(times, t_b - 1e-12 * max(1.0, t_b)))
+            t_a = float(t_b)
+        if digital and grid.n_steps % grid.control_every == 0:
+            held = model.control(t_a, y, prob)  # the last sample is a control instant
+        yield frame_at(prob, int(steps[-1]), float(times[-1]), y, held)
     stats.wall_s = _time.perf_counter() - start
+
+
+def _segment(prob: Problem, stats: SolverStats, t_a: float, t_b: float, y_a: np.ndarray,
+             held: model.Held | None, times: np.ndarray, steps: np.ndarray, k: int,
+             start: float):
+    """Integrate [t_a, t_b] from y_a with ``held`` fixed; yield the frames of the samples
+    times[k:] in [t_a, t_b) and return the state at t_b (a generator's return value)."""
+    run = prob.run
+
+    def fun(t: float, y: np.ndarray) -> np.ndarray:
+        return model.rhs(t, y, prob, held)
+
+    def before_end(tk: float) -> bool:
+        return tk < t_b - 1e-12 * max(1.0, t_b)
+
+    if k < len(times) and abs(times[k] - t_a) <= 1e-12 * max(1.0, t_a):
+        yield frame_at(prob, int(steps[k]), float(times[k]), y_a, held)
+        k += 1
+    solver = SOLVERS[run.method](fun, t_a, y_a, t_b, rtol=run.rtol, atol=run.atol)
+    nfev0 = stats.nfev
+    while True:
+        message = solver.step()
+        if solver.status == "failed":
+            stats.wall_s = _time.perf_counter() - start
+            raise SimulationError(Failure(solver.t, "solver", detail=f"{run.method}: {message}"))
+        stats.steps += 1
+        stats.nfev = nfev0 + solver.nfev
+        t_new = solver.t
+        dense = solver.dense_output()
+        if not _min_margin(prob, t_new, solver.y) > 0:
+            t_fail = _crossing_time(prob, dense, solver.t_old, t_new)
+            while k < len(times) and times[k] < t_fail and before_end(times[k]):
+                yield frame_at(prob, int(steps[k]), float(times[k]), dense(times[k]), held)
+                k += 1
+            stats.wall_s = _time.perf_counter() - start
+            raise SimulationError(_at(locate_failure(prob, t_new, solver.y), t_fail))
+        while (k < len(times) and times[k] <= t_new + 1e-12 * max(1.0, t_new)
+               and before_end(times[k])):
+            yield frame_at(prob, int(steps[k]), float(times[k]), dense(float(times[k])), held)
+            k += 1
+        if solver.status == "finished":
+            return solver.y
 
 
 def _at(failure: Failure, t: float) -> Failure:

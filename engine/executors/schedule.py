@@ -26,6 +26,7 @@ Every interval ends exactly on its sample time.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -100,6 +101,18 @@ class StepSchedule:
     ticks: np.ndarray
     counts: np.ndarray
     h: np.ndarray
+    #: a digital controller (`TimeGrid.control_every` > 0) latches its output after step
+    #: ``latch_first[j] + m · latch_every[j]`` (m = 0, 1, …) of interval j, whose ends are its
+    #: control instants; −1: no control instant in the interval. [S] int64 each
+    latch_first: np.ndarray = None  # type: ignore[assignment]
+    latch_every: np.ndarray = None  # type: ignore[assignment]
+
+    def latches_after(self, j: int) -> np.ndarray:
+        """The steps of interval j (0-based within it) after which the controller latches."""
+        first, every = int(self.latch_first[j]), int(self.latch_every[j])
+        if first < 0:
+            return np.zeros(0, dtype=np.int64)
+        return np.arange(first, int(self.counts[j]), every, dtype=np.int64)
 
     @property
     def first_step(self) -> np.ndarray:
@@ -148,5 +161,37 @@ def build_schedule(prob: Problem) -> StepSchedule:
         counts = np.diff(ticks).astype(np.int64)
     else:
         counts = stiffness_counts(prob, times)
+    counts, first, every = control_latches(ticks, counts, prob.time.control_every)
+    if not counts.sum() < MAX_STEPS:
+        raise ScenarioError("controller.sample_period", prob.controller.sample_period,
+                            f"gives {counts.sum():.3g} steps; at most {MAX_STEPS - 1} "
+                            "(32-bit step indices)")
     arm = STAGE_FRACTIONS["rk4"] if not funnel_implicit(run) else (1.0,)
-    return StepSchedule(run.integrator, arm, times, ticks, counts, span / counts)
+    return StepSchedule(run.integrator, arm, times, ticks, counts, span / counts, first, every)
+
+
+def control_latches(ticks: np.ndarray, counts: np.ndarray, period: int
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Step counts [S] raised so that every control instant (each multiple of ``period``
+    ticks) inside or at the end of an interval ends a step, with the latching steps
+    (`StepSchedule.latch_first`, `latch_every`). ``period`` 0: continuous control, the counts
+    unchanged and no latches."""
+    s = len(counts)
+    first = np.full(s, -1, dtype=np.int64)
+    every = np.ones(s, dtype=np.int64)
+    if period <= 0:
+        return counts, first, every
+    counts = counts.copy()
+    for j in range(s):
+        a, b = int(ticks[j]), int(ticks[j + 1])
+        o1 = (-a) % period or period  # ticks from a to the first instant in (a, b]
+        if o1 > b - a:
+            continue
+        span = b - a
+        several = o1 + period <= span
+        g = math.gcd(span, o1, period) if several else math.gcd(span, o1)
+        base = span // g  # counts must be a multiple of it for the instants to end steps
+        counts[j] = -(-int(counts[j]) // base) * base
+        first[j] = (o1 * counts[j]) // span - 1
+        every[j] = (period * counts[j]) // span if several else counts[j]
+    return counts, first, every

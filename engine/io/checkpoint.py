@@ -4,7 +4,8 @@ A checkpoint is written into the inactive slot, flushed, and only then made acti
 kill at any moment leaves one consistent checkpoint (docs/output.md). The slots are
 created with the file, because nothing can be created once the writer is in SWMR mode.
 
-Each slot holds the per-agent state [n, 2] for every name of `engine.frames.STATE_NAMES`,
+Each slot holds the per-agent state [n, 2] for every name of `engine.frames.STATE_NAMES`
+and `HELD_NAMES` (a digital controller's hold),
 the step, the number of samples written, the time, and the metrics accumulator's state.
 """
 
@@ -13,7 +14,7 @@ from __future__ import annotations
 import h5py
 import numpy as np
 
-from ..frames import STATE_NAMES
+from ..frames import HELD_NAMES, STATE_NAMES
 
 GROUP = "checkpoint"
 #: Room for the metrics accumulator's scalars (padded with NaN).
@@ -29,7 +30,7 @@ def create_slots(f: h5py.File, n: int) -> None:
         for name in ("step", "samples"):
             g.create_dataset(name, data=np.int64(-1))
         g.create_dataset("time", data=np.float64(np.nan))
-        for name in STATE_NAMES:
+        for name in STATE_NAMES + HELD_NAMES:
             g.create_dataset(name, (n, 2), np.float64)
         g.create_dataset("last_bad_obs", (3, n), np.float64)
         g.create_dataset("metrics_scalars", (METRICS_SCALARS,), np.float64)
@@ -43,6 +44,9 @@ def write(f: h5py.File, step: int, samples: int, time: float, state: dict[str, n
     slot = ck["1" if active == 0 else "0"]
     for name in STATE_NAMES:
         slot[name][...] = state[name]
+    for name in HELD_NAMES:  # a digital controller's hold (files before it have no slot)
+        if name in state and name in slot:
+            slot[name][...] = state[name]
     slot["last_bad_obs"][...] = metrics_state["last_bad_obs"]
     scalars = np.full(METRICS_SCALARS, np.nan)
     scalars[: metrics_state["scalars"].size] = metrics_state["scalars"]
@@ -66,7 +70,8 @@ def read(f: h5py.File, state: bool = True) -> dict | None:
     point: dict = {"step": int(slot["step"][()]), "samples": int(slot["samples"][()]),
                    "time": float(slot["time"][()])}
     if state:
-        point["state"] = {name: slot[name][()] for name in STATE_NAMES}
+        point["state"] = {name: slot[name][()] for name in STATE_NAMES + HELD_NAMES
+                          if name in slot}
         point["metrics"] = {"scalars": slot["metrics_scalars"][()],
                             "last_bad_obs": slot["last_bad_obs"][()]}
     return point

@@ -5,14 +5,16 @@ holds the funnels; `closed_loop` puts them together (the reference's right-hand 
 `stiffness` gives the rates that bound an explicit step; `params` the parts they read.
 """
 
-from .closed_loop import ClosedLoop, closed_loop, pack, rhs, unpack
+from .closed_loop import ClosedLoop, Held, closed_loop, control, pack, rhs, unpack
 from .generator import EdgeSignals, edge_signals, generator_velocity, reference_velocity
 from .performance import performance, sig_pow
 
 __all__ = [
     "ClosedLoop",
     "EdgeSignals",
+    "Held",
     "closed_loop",
+    "control",
     "edge_signals",
     "generator_velocity",
     "pack",

@@ -38,16 +38,37 @@ class ClosedLoop:
     dxhat: np.ndarray  #: [n, 3, 2] observer derivative
 
 
+#: The output of a digital controller held between its control instants: (u, τ), each [n, 2].
+Held = tuple[np.ndarray, np.ndarray]
+
+
 def closed_loop(t: float, phi: np.ndarray, q: np.ndarray, dq: np.ndarray, xhat: np.ndarray,
-                prm: Parameters) -> ClosedLoop:
-    """Evaluate generator, controller, plant and observer at time t (s)."""
+                prm: Parameters, held: Held | None = None) -> ClosedLoop:
+    """Evaluate generator, controller, plant and observer at time t (s).
+
+    ``held`` = (u, τ) of the last control instant (a digital controller, docs/model.md §3.4):
+    the plant and the observer then take those instead of the tracking law's u(t) and its
+    torque; s and ϱ are still those of the instant (the funnel holds at every t)."""
     sigma, sig_e = generator_velocity(phi, t, prm.edges, prm.generator)
     trk = tracking_law(t, phi, sigma, xhat, prm.controller)
     arms = prm.arms
-    tau = applied_torque(q, dq, trk.u, arms, prm.controller.feedforward)  # [D4]
+    if held is None:
+        u = trk.u
+        tau = applied_torque(q, dq, u, arms, prm.controller.feedforward)  # [D4]
+    else:
+        u, tau = held
     ddq = acceleration(t, q, dq, tau, arms.theta, arms.g, arms.disturbance)
-    dxhat = observer_derivative(q, xhat, trk.u, prm.observer)
-    return ClosedLoop(sigma, sig_e, trk.rho, trk.s, trk.u, tau, ddq, ddq - trk.u, dxhat)
+    dxhat = observer_derivative(q, xhat, u, prm.observer)
+    return ClosedLoop(sigma, sig_e, trk.rho, trk.s, u, tau, ddq, ddq - u, dxhat)
+
+
+def control(t: float, y: np.ndarray, prm: Parameters) -> Held:
+    """The controller's output (u, τ) at the control instant t (s) from the packed state y:
+    what a digital controller computes there and holds until its next instant."""
+    phi, q, dq, xhat = unpack(y, prm.n)
+    sigma, _ = generator_velocity(phi, t, prm.edges, prm.generator)
+    u = tracking_law(t, phi, sigma, xhat, prm.controller).u
+    return u, applied_torque(q, dq, u, prm.arms, prm.controller.feedforward)
 
 
 def pack(phi: np.ndarray, q: np.ndarray, dq: np.ndarray, xhat: np.ndarray) -> np.ndarray:
@@ -66,8 +87,8 @@ def unpack(y: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, n
     )
 
 
-def rhs(t: float, y: np.ndarray, prm: Parameters) -> np.ndarray:
-    """dy/dt of the whole closed loop, y as in `pack`."""
+def rhs(t: float, y: np.ndarray, prm: Parameters, held: Held | None = None) -> np.ndarray:
+    """dy/dt of the whole closed loop, y as in `pack` (``held``: as `closed_loop`)."""
     phi, q, dq, xhat = unpack(y, prm.n)
-    cl = closed_loop(t, phi, q, dq, xhat, prm)
+    cl = closed_loop(t, phi, q, dq, xhat, prm, held)
     return pack(cl.sigma, dq, cl.ddq, cl.dxhat)

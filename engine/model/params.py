@@ -124,6 +124,7 @@ class ControllerParams:
     rho0: np.ndarray  #: [n, 2] ϱ_i0 per joint after the [D9] rule
     rho0_raised: np.ndarray  #: [n, 2] bool, True where [D9] raised ϱ_i0 above ϱ_0
     feedforward: str = "none"  #: "none" | "gravity" | "model": what τ adds to M̂ u
+    sample_period: float = 0.0  #: zero-order hold period of u and τ (s); 0: continuous
 
 
 class Parameters(Protocol):

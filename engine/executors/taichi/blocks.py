@@ -178,22 +178,51 @@ def feedforward_torque(i, A: ti.template(), qq, w):
 
 
 @ti.func
-def arm_dynamics(i, A: ti.template(), ts, qq, w, u):
-    """§3.1: τ = M̂ u [D4] (+ the feedforward) and q̈ = M⁻¹(τ + d − C q̇ − G)."""
-    th = A.theta[i]
+def commanded_torque(i, A: ti.template(), qq, w, u):
+    """§3.3: τ = M̂(q) u [D4] plus the feedforward."""
     tn = A.theta_hat[i]
     c2 = ti.cos(qq[1])
-    tau = ti.Vector([
+    return ti.Vector([
         (tn[0] + tn[1] + 2.0 * tn[2] * c2) * u[0] + (tn[1] + tn[2] * c2) * u[1],
         (tn[1] + tn[2] * c2) * u[0] + tn[1] * u[1],
     ]) + feedforward_torque(i, A, qq, w)
+
+
+@ti.func
+def arm_dynamics(i, A: ti.template(), ts, qq, w, u):
+    """§3.1: the applied (u, τ) and q̈ = M⁻¹(τ + d − C q̇ − G).
+
+    Continuous control applies the tracking law's u with τ = `commanded_torque`; a digital
+    controller (``INT.digital``) the (u, τ) held since its last control instant (§3.4)."""
+    u_applied = u
+    tau = ti.Vector([0.0, 0.0])
+    if A.ints[INT.digital] != 0:
+        u_applied = A.held[0, i]
+        tau = A.held[1, i]
+    else:
+        tau = commanded_torque(i, A, qq, w, u)
+    th = A.theta[i]
+    c2 = ti.cos(qq[1])
     rhs = tau + bias_torque(i, A, ts, qq, w)
     m11 = th[0] + th[1] + 2.0 * th[2] * c2
     m12 = th[1] + th[2] * c2
     m22 = th[1]
     inv_det = 1.0 / (m11 * m22 - m12 * m12)
     ddq = ti.Vector([m22 * rhs[0] - m12 * rhs[1], m11 * rhs[1] - m12 * rhs[0]]) * inv_det
-    return tau, ddq
+    return u_applied, tau, ddq
+
+
+@ti.func
+def latch_agent(i, A: ti.template(), ts):
+    """§3.4: a digital controller's output at a control instant, from the state in buffer 0
+    (the forces of buffer 0 at this instant must be computed): u of the tracking law and
+    τ = `commanded_torque`, into ``held``."""
+    sigma = gather_sigma(i, A, ts)
+    qq = A.q[0, i]
+    _, _, _, u = tracking_law(i, A, ts, A.phi[0, i], sigma, A.xh1[0, i], A.xh2[0, i],
+                              A.xh3[0, i])
+    A.held[0, i] = u
+    A.held[1, i] = commanded_torque(i, A, qq, A.dq[0, i], u)
 
 
 @ti.func
@@ -301,8 +330,8 @@ def agent_stage(i, stage: ti.template(), ts, A: ti.template(), dt, slot):
     xh1 = A.xh1[b, i]
     xh2 = A.xh2[b, i]
     xh3 = A.xh3[b, i]
-    s, rho, Lam, u = tracking_law(i, A, ts, ph, sigma, xh1, xh2, xh3)
-    tau, ddq = arm_dynamics(i, A, ts, qq, w, u)
+    s, rho, Lam, u_law = tracking_law(i, A, ts, ph, sigma, xh1, xh2, xh3)
+    u, tau, ddq = arm_dynamics(i, A, ts, qq, w, u_law)
     se = sig_pow(qq - xh1, A)
     state_sum = ph.sum() + qq.sum() + w.sum() + xh1.sum() + xh2.sum() + xh3.sum()
     ok = agent_guards(i, A, stage, state_sum, Lam)

@@ -229,8 +229,8 @@ def module2_rk4(i, A: ti.template(), ts0, tsm, ts1, h, ph0, k1, k2, k3, k4):
     ok = 1
     for m in ti.static(range(4)):
         if ok == 1:
-            _, _, lam, u = tracking_law(i, A, ts[m], ph[m], sg[m], z[2], z[3], z[4])
-            _, ddq = arm_dynamics(i, A, ts[m], z[0], z[1], u)
+            _, _, lam, u_law = tracking_law(i, A, ts[m], ph[m], sg[m], z[2], z[3], z[4])
+            u, _, ddq = arm_dynamics(i, A, ts[m], z[0], z[1], u_law)
             se = sig_pow(z[0] - z[2], A)
             d1, d2, d3 = observer_rates(A, z[3], z[4], se, u)
             total = z[0].sum() + z[1].sum() + z[2].sum() + z[3].sum() + z[4].sum()

@@ -19,10 +19,10 @@ from typing import ClassVar
 import numpy as np
 
 from ...errors import Failure, ScenarioError, SimulationError
-from ...frames import Frame
+from ...frames import HELD_NAMES, Frame
 from ...model.performance import performance  # ϱ_ij(t): a scalar of time, not engine state
 from ...problem import Problem
-from ..base import RunStats
+from ..base import RunStats, held_hint
 from ..schedule import build_schedule, funnel_implicit, stability_bound
 from . import layout as L
 from .params import AGENT_RECORD, EDGE_RECORD, FLAG, NO_CULPRIT, STATUS
@@ -121,6 +121,12 @@ class TaichiExecutor:
                     f"exceeds the stability bound {bound:.4g} s of the {run.integrator} "
                     f"integrator's explicit parts (docs/model.md §7); use a smaller dt, "
                     f"dt = \"auto\", or run.step_policy = \"stiffness\"")
+        if prob.time.control_every > 0 and funnel_implicit(run):
+            raise ScenarioError(
+                "controller.sample_period", prob.controller.sample_period,
+                f"a digital controller holds u and τ between its instants; run.arm_scheme = "
+                f"\"{run.arm_scheme}\" treats the funnel term implicitly, as a function of the "
+                "state: use run.arm_scheme = \"rk4\" (or run.integrator = \"rk4\")")
         build_schedule(prob)
 
     def __init__(self, prob: Problem, start: tuple[int, dict[str, np.ndarray]] | None = None,
@@ -135,6 +141,7 @@ class TaichiExecutor:
 
         self.k = kernels
         self.kind = kernels.kind_of(run.integrator, run.arm_scheme)
+        self.digital = prob.time.control_every > 0
         self.schedule = build_schedule(prob)
         self.stats = stats if stats is not None else EngineStats()
         self.stats.mode = choose_mode(prob)
@@ -155,6 +162,9 @@ class TaichiExecutor:
             for name in L.STATE_NAMES:
                 full = np.broadcast_to(np.asarray(start[1][name], dtype=npreal), (3, prob.n, 2))
                 getattr(self.arrays, name).from_numpy(np.ascontiguousarray(full))
+            if self.digital:
+                held = np.stack([start[1][name] for name in HELD_NAMES]).astype(npreal)
+                self.arrays.held.from_numpy(np.ascontiguousarray(held))
         self.args = self.arrays.pack()
         #: the sample step (``Frame.step``) of the state `state` returns
         self.state_step = int(prob.time.sample_steps[self.start_sample])
@@ -183,6 +193,8 @@ class TaichiExecutor:
             self.k.record(0, 0.0, 0, self.args)
             if self.kind != self.k.RK4:
                 self.k.prime(0.0, 0, self.args)
+            if self.digital:
+                self.k.latch(0.0, self.args)
             self.sync()
             return time.perf_counter() - t0
 
@@ -201,16 +213,22 @@ class TaichiExecutor:
         first = sch.first_step
         for j in range(j0, j0 + count):
             t_a, h, m = float(sch.times[j]), float(sch.h[j]), int(sch.counts[j])
+            latches = set(sch.latches_after(j).tolist())
             for s in range(m):
                 t1 = float(sch.times[j + 1]) if s == m - 1 else t_a + (s + 1) * h
                 step(self.kind, t_a + s * h, h, t1, int(first[j] + s), self.args)
+                if s in latches:
+                    self.k.latch(t1, self.args)
 
     def prime(self) -> None:
-        """The cascade's first slope at the start sample (nothing for RK4)."""
+        """The cascade's first slope at the start sample (nothing for RK4), and a digital
+        controller's first output at t = 0 (a resumed run restores the held one)."""
+        j = self.start_sample
         if self.kind != self.k.RK4:
-            j = self.start_sample
             self.k.prime(float(self.schedule.times[j]), int(self.schedule.first_step[j]),
                          self.args)
+        if self.digital and j == 0:
+            self.k.latch(0.0, self.args)
 
     @staticmethod
     def sync() -> None:
@@ -246,6 +264,8 @@ class TaichiExecutor:
         jnt = int(status[STATUS.joint])
         hint = "" if funnel_implicit(self.prob.run) else (
             "explicit step; run.arm_scheme = \"ars443\" keeps the funnel for any step")
+        if self.digital:
+            hint = held_hint(self.prob)
         return Failure(t, "tracking funnel", agent=jnt // 2, joint=jnt % 2, detail=hint)
 
     def _frames(self, j0: int, count: int) -> list[Frame]:
@@ -337,6 +357,11 @@ class TaichiExecutor:
         """The current state (buffer 0) as float64 [n, 2] arrays, named as `STATE_NAMES`:
         everything a step reads that changes (the rest is the `Problem`; the disturbance
         is a function of time and no random numbers are drawn during a run). It is the
-        state of the last frame yielded (batches end where a run may checkpoint)."""
-        return {name: getattr(self.arrays, name).to_numpy()[0].astype(np.float64)
-                for name in L.STATE_NAMES}
+        state of the last frame yielded (batches end where a run may checkpoint). A digital
+        controller adds its held output (`HELD_NAMES`)."""
+        out = {name: getattr(self.arrays, name).to_numpy()[0].astype(np.float64)
+               for name in L.STATE_NAMES}
+        if self.digital:  # the zero-order hold's output, latched at the last control instant
+            held = self.arrays.held.to_numpy().astype(np.float64)
+            out.update(zip(HELD_NAMES, held, strict=True))
+        return out

@@ -10,9 +10,11 @@ split:
   incidence, θ, θ̂, ϱ_i0, velocity weights, disturbance phases, and the scalar parameters
   ``reals``/``ints`` (`engine.executors.taichi.params.REAL` / `INT`);
 - the step schedule (`engine.executors.schedule.StepSchedule`): per sample interval its
-  start time, step, step count and first global step;
+  start time, step, step count and first global step, and the steps after which a digital
+  controller latches its output;
 - state, each ``[3, n]`` of 2-vectors: buffer 0 is the state y at the current step,
   buffer 1 the RK4 stage input, buffer 2 the RK4 accumulator k1 + 2k2 + 2k3;
+- a digital controller's held output (u, τ), the state of its zero-order hold;
 - scratch and outputs: the per-edge force of the current stage, the cascade's generator
   outputs of the current step (φ(t0), ς(t0) and the slopes Module II reads: k2, k3, or
   RK4's mean slope for the interpolant), the record columns of the last ``B`` samples
@@ -65,6 +67,9 @@ class EngineArrays:
     sched_h: object  #: [S] real, the step in each interval (s)
     sched_m: object  #: [S] i32, steps in each interval
     sched_k: object  #: [S + 1] i32, global index of each interval's first step
+    sched_lf: object  #: [S] i32, a digital controller's first latching step in each interval
+    #: (its end is a control instant), −1 for none
+    sched_le: object  #: [S] i32, steps between latching steps after the first
     # state [3, n] of 2-vectors
     phi: object  #: φ (m)
     q: object  #: q (rad)
@@ -73,6 +78,7 @@ class EngineArrays:
     xh2: object  #: x̂_2 (rad/s)
     xh3: object  #: x̂_3 (rad/s²)
     # scratch / outputs
+    held: object  #: [2, n] 2-vectors: a digital controller's held u (rad/s²) and τ (N·m)
     force: object  #: [l] 2-vector k p ξ (φ_i − φ_j) of the current stage
     gen: object  #: [4, n] 2-vectors: φ(t0), ς(t0) = k1, then k2, k3 (Module II by RK4) or the
     #: mean slope (φ(t1) − φ(t0))/h (by an IMEX tableau)
@@ -110,6 +116,8 @@ def _shapes(n: int, l: int, s: int = 1, b: int = 1) -> dict[str, tuple[str, tupl
         "ints": ("i32", (INT.size,), 1),
         "sched_t": ("real", (s + 1,), 1), "sched_h": ("real", (s,), 1),
         "sched_m": ("i32", (s,), 1), "sched_k": ("i32", (s + 1,), 1),
+        "sched_lf": ("i32", (s,), 1), "sched_le": ("i32", (s,), 1),
+        "held": ("real", (2, n), 2),
         **{name: ("real", (3, n), 2) for name in STATE_NAMES},
         "force": ("real", (l,), 2), "gen": ("real", (4, n), 2),
         "edge_rec": ("real", (b, l, EDGE_RECORD.size), 1),
@@ -160,6 +168,7 @@ def scalar_params(prob: Problem) -> tuple[np.ndarray, np.ndarray]:
         "d_model": DISTURBANCE.of(d.model), "sig_kind": sig_kind(obs.a),
         "gradient": int(prob.generator.gradient),
         "feedforward": FEEDFORWARD.of(prob.controller.feedforward),
+        "digital": int(prob.time.control_every > 0),
     }, dtype=np.int32)
     return real, ints
 
@@ -184,7 +193,8 @@ def allocate(prob: Problem, precision: str, schedule: StepSchedule, batch: int) 
                           np.sin(prob.arms.disturbance.psi)], 1),
         "reals": real, "ints": ints, "status": status_init(),
         "sched_t": schedule.times, "sched_h": schedule.h, "sched_m": schedule.counts,
-        "sched_k": schedule.first_step,
+        "sched_k": schedule.first_step, "sched_lf": schedule.latch_first,
+        "sched_le": schedule.latch_every,
     }
     state0 = dict(zip(STATE_NAMES, (x0.phi, x0.q, x0.dq, x0.xhat[:, 0], x0.xhat[:, 1],
                                     x0.xhat[:, 2]), strict=True))

@@ -34,6 +34,7 @@ from .blocks import (
     agent_stage,
     edge_stage,
     gather_sigma,
+    latch_agent,
     rk_update,
     time_scalars,
 )
@@ -180,6 +181,18 @@ def _step(kind: ti.template(), t0, h, t1, k, A: ti.template()):
 
 
 @ti.func
+def _latch(t, A: ti.template()):
+    """A digital controller's control instant t: its output from the current state into
+    ``held`` (an edge loop for ς(t), then an agent loop), unless a guard has failed."""
+    ts = time_scalars(t, A)
+    _edges(0, ts, A, A.status[STATUS.flags] == 0, False, 0)
+    go = A.status[STATUS.flags] == 0
+    for i in range(A.vw.shape[0]):
+        if go:
+            latch_agent(i, A, ts)
+
+
+@ti.func
 def _record(slot, t, k, A: ti.template()):
     """Evaluate the closed loop at the current state and time t into record slot ``slot``."""
     _stage(RECORD, t, A, 0.0, slot)
@@ -195,7 +208,8 @@ def step_parallel(kind: ti.template(), t0: float, h: float, t1: float, k: ti.i32
 @ti.kernel
 def advance_serial(kind: ti.template(), j0: ti.i32, count: ti.i32, A: Arrays):
     """Sample intervals j0 .. j0 + count − 1 of the schedule in one launch on one thread,
-    each followed by its record into slot j − j0; stops at a guard. ``status.samples``
+    each followed by its record into slot j − j0; a digital controller latches after the
+    steps that end on its control instants; stops at a guard. ``status.samples``
     counts the records written."""
     A.status[STATUS.samples] = 0
     ti.loop_config(serialize=True)
@@ -207,16 +221,26 @@ def advance_serial(kind: ti.template(), j0: ti.i32, count: ti.i32, A: Arrays):
             h = A.sched_h[j]
             m = A.sched_m[j]
             k0 = A.sched_k[j]
+            lf = A.sched_lf[j]
+            le = A.sched_le[j]
             for s in range(m):
                 if A.status[STATUS.flags] == 0:
                     t1 = t_a + (s + 1) * h
                     if s == m - 1:
                         t1 = t_b
                     _step(kind, t_a + s * h, h, t1, k0 + s, A)
+                    if lf >= 0 and s >= lf and (s - lf) % le == 0:
+                        _latch(t1, A)
             if A.status[STATUS.flags] == 0:
                 _record(jj, t_b, A.sched_k[j + 1], A)
                 if A.status[STATUS.flags] == 0:
                     A.status[STATUS.samples] = jj + 1
+
+
+@ti.kernel
+def latch(t: float, A: Arrays):
+    """A digital controller's control instant t (parallel loops): its output into ``held``."""
+    _latch(t, A)
 
 
 @ti.kernel

@@ -1,0 +1,89 @@
+"""``controller.sample_period``: a digital controller whose u and τ are computed at each
+control instant and held between them (docs/model.md §3.4), the same in both executors,
+resumable bit for bit from a checkpoint between two instants, and refused or reported
+clearly where it cannot work."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from engine.analysis.compare import validate
+from engine.cli import main
+from engine.errors import ScenarioError
+from engine.executors.schedule import build_schedule, control_latches
+from engine.runner import simulate
+from scaling.crash import series
+
+from .conftest import paper_problem, run_cli
+
+
+@pytest.mark.parametrize(("period", "sample_dt"), [(1e-3, 0.01), (3e-3, 1e-3)])
+def test_engine_matches_reference_with_a_held_torque(period, sample_dt):
+    """1 ms: ten instants per sample; 3 ms: samples between instants (τ held across them)."""
+    prob = paper_problem({"controller.sample_period": period}, t_end=1.0, sample_dt=sample_dt)
+    val = validate(prob)
+    assert val.ok, [(d.name, d.max_abs) for d in val.differences]
+    for res in val.results.values():
+        tau = np.stack([f.tau for f in res.frames])  # [T, n, 2]
+        u = np.stack([f.u for f in res.frames])
+        if period > sample_dt:  # samples at 0, 1, 2 ms share the output latched at 0
+            np.testing.assert_array_equal(tau[1], tau[0])
+            np.testing.assert_array_equal(u[2], u[0])
+            assert not np.array_equal(tau[3], tau[2])  # t = 3 ms: a new instant
+        else:
+            assert not np.array_equal(tau[1], tau[0])
+    # the held torque differs from the continuous controller's
+    cont = simulate(paper_problem(t_end=1.0, sample_dt=0.01), "taichi", keep_frames=True)
+    assert not np.allclose(cont.frames[-1].tau, val.results["taichi"].frames[-1].tau)
+
+
+def test_control_instants_end_steps_in_every_interval():
+    ticks = np.arange(0, 1001, 100)
+    for period in (7, 10, 30, 100, 250):
+        counts, first, every = control_latches(ticks, np.full(10, 37), period)
+        for j in range(10):
+            a, b = ticks[j], ticks[j + 1]
+            instants = [t for t in range(a + 1, b + 1) if t % period == 0]
+            latch = np.arange(first[j], counts[j], every[j]) if first[j] >= 0 else []
+            ends = [a + (s + 1) * (b - a) / counts[j] for s in latch]
+            assert ends == [float(t) for t in instants], (period, j)
+            assert counts[j] >= 37
+    sch = build_schedule(paper_problem({"controller.sample_period": 0.0037}, t_end=0.1))
+    assert sch.latch_first.max() >= 0
+
+
+def test_a_checkpoint_between_instants_resumes_bit_for_bit(tmp_path):
+    run = ["paper", "--sample-dt", "0.001", "--checkpoint-every", "0.25",
+           "--set", "controller.sample_period=0.003"]
+    full, part = tmp_path / "full.h5", tmp_path / "part.h5"
+    run_cli("run", *run, "--t-end", "1", "--out", str(full), check=True)
+    run_cli("run", *run, "--t-end", "0.5", "--out", str(part), check=True)  # 0.5: mid-period
+    run_cli("resume", str(part), "--t-end", "1", check=True)
+    assert series(part) == series(full)
+
+
+def test_bad_periods_are_refused_before_any_compute(capsys):
+    with pytest.raises(ScenarioError, match=r"controller\.sample_period.*whole multiple"):
+        paper_problem({"controller.sample_period": 1.5e-4})
+    with pytest.raises(ScenarioError, match=r"controller\.sample_period"):
+        paper_problem({"controller.sample_period": -0.01})
+    from engine.executors.taichi.executor import TaichiExecutor
+
+    with pytest.raises(ScenarioError, match=r"arm_scheme"):
+        TaichiExecutor.check(paper_problem({"controller.sample_period": 0.001,
+                                            "run.arm_scheme": "ars443"}))
+    assert main(["run", "paper", "--set", "controller.sample_period=0.00015",
+                 "--t-end", "0.1", "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "controller.sample_period" in err[0], err
+
+
+@pytest.mark.parametrize("backend", ["taichi", "reference"])
+def test_a_period_too_long_for_the_funnel_stops_with_its_period(backend):
+    prob = paper_problem({"controller.sample_period": 0.05}, t_end=2.0, sample_dt=0.01)
+    res = simulate(prob, backend)
+    f = res.failure
+    assert f is not None and f.kind == "tracking funnel", f
+    assert "controller.sample_period = 0.05 s" in f.describe()
+    assert 0.0 < f.time < 2.0
