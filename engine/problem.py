@@ -231,13 +231,16 @@ def _arm_params(sc: Scenario, phi0: np.ndarray) -> tuple[ArmParams, np.ndarray, 
 
 
 def _observer_gains(sc: Scenario) -> ObserverGains:
-    """α from ``observer.alpha`` or the bandwidth form (3ω_o, 3ω_o², ω_o³); a = (β + 1)/2."""
+    """α from ``observer.alpha`` or the bandwidth form (3ω_o, 3ω_o², ω_o³), then scaled to
+    (α1 c, α2 c², α3 c³) by ``observer.scale``; a = (β + 1)/2."""
     obs = sc.observer
     if obs.bandwidth is not None:
         w = obs.bandwidth
         alpha = (3.0 * w, 3.0 * w**2, w**3)
     else:
         alpha = obs.alpha
+    c = obs.scale
+    alpha = (alpha[0] * c, alpha[1] * c**2, alpha[2] * c**3)
     return ObserverGains(alpha, obs.beta, (obs.beta + 1.0) / 2.0)
 
 

@@ -68,9 +68,15 @@ def test_every_figure_per_agent_lines(files, tmp_path):
     axes = figs["fig8_observer_errors"].axes
     assert len(axes) == 6 and all(ax.get_yscale() == "log" for ax in axes)
     assert all(len(ax.get_lines()) == 5 for ax in axes)
-    # Fig. 2: a path per agent, circles at four instants (+ R_i at the last)
+    # ... whose axes start at the data (x̂_1(0) = q(0) exactly: not drawn), not at 1e-16
+    assert all(ax.get_ylim()[0] > 1e-12 for ax in axes)
+    # Fig. 2: the formation at t = 0 and at the end, a safety circle per agent at the end,
+    # one id label per agent and instant, 5 edges at each instant
     ax = figs["fig2_trajectories"].axes[0]
-    assert len(ax.patches) == 4 * 4 + 4
+    assert len(ax.patches) == 4
+    labels = sorted(t.get_text() for t in ax.texts if t.get_text().isdigit())
+    assert labels == sorted([str(i) for i in range(4)] * 2)
+    assert len([ln for ln in _lines(ax, "--") if len(ln.get_xdata()) == 2]) == 5
     # the summary figure: margins, errors and observer errors over all agents
     axes = figs["summary"].axes
     assert len(axes) == 4 and len(axes[3].get_lines()) == 3
@@ -122,7 +128,7 @@ def test_plot_cli(files, tmp_path):
 def test_claims_follow_the_metrics():
     base = simulate(paper_problem(t_end=0.5, sample_dt=0.05), "taichi")
     table = claims.evaluate(base.problem, base.metrics, base.failure)
-    by = {(c.section, c.statement[:20]): c for c in table}
+    by = {(c.section, c.statement[:20], c.definition): c for c in table}
     first = {c.section: c for c in reversed(table)}
     assert first["5.1"].verdict == claims.HOLDS
     assert first["5.3"].verdict == claims.HOLDS
@@ -164,8 +170,13 @@ def test_report_writes_everything(tmp_path):
                  "FTESO against LESO", "plain gradient law", "[D9]", "[D10]",
                  "--set run.t_end=0.2"):
         assert part in text
-    rows = re.findall(r"^\| 5\.\d\*? \|", text, flags=re.M)
-    assert len(rows) == 11
+    table = text.split("## Claims", 1)[1].split("\n\n| § |", 1)[1].split("\n\n", 1)[0]
+    rows = re.findall(r"^\| 5\.\d\*? \|", table, flags=re.M)
+    assert len(rows) == 13  # with both definitions of the tracking claims
+    assert "`paper_folded`: measured" in table and "paper's (x̂)" in text
+    for part in ("## What each claim needs", "## A digital controller", "2ϱ_∞²/k",
+                 "runs/paper_folded-reference.h5"):
+        assert part in text
     # 16 observer rows + 4 generator rows, each with a run status
     assert text.count("| complete |") >= 20
     assert sorted(p.name for p in (out / "figures").iterdir()) == sorted(

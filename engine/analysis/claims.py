@@ -29,6 +29,12 @@ class Claim:
     measured: str  #: the number(s)
     verdict: str  #: HOLDS, FAILS or NOT_REACHED
     margin: float = np.nan  #: the deciding number (> 0 holds), NaN where none
+    #: for a claim on the tracking errors: PAPER (the paper's e_1 = x̂_1 − φ, built on the
+    #: observer's estimate [D7]) or TRUE (the arm's own q − φ); "" for the other claims
+    definition: str = ""
+
+
+PAPER, TRUE = "paper's (x̂)", "true (q)"
 
 
 def _never(row: np.ndarray) -> int:
@@ -74,10 +80,18 @@ def evaluate(prob: Problem, m: Metrics, failure: Failure | None = None) -> list[
             verdict(m.pair_clearance > 0), m.pair_clearance))
     t_t, a_t, j_t = m.tracking_margin_at
     out.append(Claim(
-        "5.3", "tracking surfaces stay inside |s_i| < ϱ_i for all t (Fig. 6)",
+        "5.3", "tracking surfaces stay inside |s_i| < ϱ_i for all t (Fig. 6): s of the paper's "
+        "errors, s = (x̂_2 − ς) + λ (x̂_1 − φ), what the controller sees",
         "min over samples, agents and joints of 1 − |s|/ϱ",
         f"{m.tracking_margin:.4g} (agent {int(a_t)} joint {int(j_t)}, t = {t_t:.4g} s)",
-        verdict(m.tracking_margin > 0, "tracking funnel"), m.tracking_margin))
+        verdict(m.tracking_margin > 0, "tracking funnel"), m.tracking_margin, PAPER))
+    t_t, a_t, j_t = m.true_tracking_margin_at
+    out.append(Claim(
+        "5.3", "tracking surfaces stay inside |s_i| < ϱ_i for all t: s of the true errors, "
+        "(q̇ − ς) + λ (q − φ)", "min over samples, agents and joints of 1 − |s_true|/ϱ",
+        f"{m.true_tracking_margin:.4g} (agent {int(a_t)} joint {int(j_t)}, t = {t_t:.4g} s)",
+        NOT_REACHED if stopped and m.true_tracking_margin > 0 else
+        verdict(m.true_tracking_margin > 0), m.true_tracking_margin, TRUE))
     settle = m.observer_settle
     for k in range(3):
         row = settle[k] if settle.size else np.zeros(0)
@@ -98,21 +112,49 @@ def evaluate(prob: Problem, m: Metrics, failure: Failure | None = None) -> list[
         "max ‖ς_i‖ (m/s) and max |τ_i| (N·m) over samples",
         f"{m.sigma_peak:.4g} m/s, {m.tau_peak:.4g} N·m", HOLDS if bounded else FAILS))
     def converges(statement: str, metric: str, unit: str, final: float, settle: float,
-                  tol: float) -> Claim:
+                  tol: float, definition: str = "") -> Claim:
         settled = bool(np.isfinite(settle))
         return Claim(
             "5.6", statement, f"{metric} at {end}; time it stays below {tol:g} {unit}",
             f"{final:.4g} {unit}" + (f", settled at {settle:.4g} s" if settled
                                      else ", never settles"),
             NOT_REACHED if stopped and not settled else (HOLDS if settled else FAILS),
-            tol - final)
+            tol - final, definition)
 
     out.append(converges("formation distance errors converge (Fig. 2–3)",
                          "max_e |‖φ_i − φ_j‖ − Δ_ij|", "m", m.formation_error_final,
                          m.formation_settle, mc.formation_tol))
-    out.append(converges("tracking errors q_i − φ_i converge (Fig. 5)", "max |q_i − φ_i|",
-                         "rad", m.tracking_error_final, m.tracking_settle, mc.tracking_tol))
+    out.append(converges("tracking errors converge (Fig. 6): the paper's e_1 = x̂_1 − φ_i",
+                         "max |x̂_1 − φ_i|", "rad", m.estimate_error_final, m.estimate_settle,
+                         mc.tracking_tol, PAPER))
+    out.append(converges("tracking errors converge (Fig. 5, joints against references): the "
+                         "true q_i − φ_i", "max |q_i − φ_i|", "rad", m.tracking_error_final,
+                         m.tracking_settle, mc.tracking_tol, TRUE))
     return out
+
+
+def definitions_differ(claims: list[Claim]) -> list[str]:
+    """One line per claim whose verdict under the paper's error definition differs from the
+    verdict under the true one (the estimate can converge where the arm does not)."""
+    out = []
+    for c in claims:
+        if c.definition != PAPER:
+            continue
+        twin = next((t for t in claims if t.section == c.section and t.definition == TRUE), None)
+        if twin is not None and twin.verdict != c.verdict:
+            out.append(f"§{c.section}: {c.verdict} with the paper's x̂-based errors, "
+                       f"{twin.verdict} with the true ones: the observer's estimate x̂_1 "
+                       "follows φ, the arm's q " + ("does not" if twin.verdict == FAILS
+                                                    else "does"))
+    return out
+
+
+def _mark(verdict: str) -> str:
+    return {"holds": "**holds**", "does not hold": "**does not hold**"}.get(verdict, verdict)
+
+
+def _row(cells: tuple[str, ...]) -> str:
+    return "| " + " | ".join(x.replace("|", "\\|") for x in cells) + " |"
 
 
 def markdown(claims: list[Claim]) -> str:
@@ -120,8 +162,23 @@ def markdown(claims: list[Claim]) -> str:
     lines = ["| § | the paper's claim | metric | measured | verdict |",
              "|---|---|---|---|---|"]
     for c in claims:
-        mark = {"holds": "**holds**", "does not hold": "**does not hold**"}.get(c.verdict,
-                                                                              c.verdict)
-        cells = (c.section, c.statement, c.metric, c.measured, mark)
-        lines.append("| " + " | ".join(x.replace("|", "\\|") for x in cells) + " |")
+        lines.append(_row((c.section, c.statement, c.metric, c.measured, _mark(c.verdict))))
+    return "\n".join(lines)
+
+
+def markdown_side_by_side(tables: dict[str, list[Claim]]) -> str:
+    """The claims of several runs (name → table, the same claims in the same order) as one
+    Markdown table: the claim and its metric once, then measured and verdict per run."""
+    names = list(tables)
+    first = tables[names[0]]
+    head = ["§", "the paper's claim", "metric"]
+    for name in names:
+        head += [f"`{name}`: measured", "verdict"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for k, c in enumerate(first):
+        cells = [c.section, c.statement, c.metric]
+        for name in names:
+            other = tables[name][k]
+            cells += [other.measured, _mark(other.verdict)]
+        lines.append(_row(tuple(cells)))
     return "\n".join(lines)

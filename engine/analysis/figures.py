@@ -26,7 +26,7 @@ from .mpl import pyplot
 
 #: name → (paper figure, title). Every name is one file ``<name>.png`` (and ``.pdf``).
 FIGURES: dict[str, tuple[int, str]] = {
-    "fig2_trajectories": (2, "Virtual agents φ_i with safety and communication circles"),
+    "fig2_trajectories": (2, "Virtual agents φ_i: the formation at t = 0 and at the end"),
     "fig3_edge_errors": (3, "Generator edge errors ϖ_ij inside their funnel"),
     "fig4_generator_controls": (4, "Generator controls ς_i"),
     "fig5_joint_tracking": (5, "Arm joints q_i against their references φ_i"),
@@ -116,6 +116,16 @@ def _band(ax, t: np.ndarray, b: np.ndarray, color: str = "C0", label: str = "") 
     ax.plot(t, b[2], color=color, lw=1.2, label=f"{label} median".strip())
 
 
+def _log_axis(ax, *values: np.ndarray) -> None:
+    """A log y axis that starts where the data does: half the smallest positive value
+    (exact zeros, such as x̂_1(0) − q(0), are not drawn on a log axis)."""
+    ax.set_yscale("log")
+    positive = [v[np.isfinite(v) & (v > 0)] for v in values]
+    positive = [v for v in positive if v.size]
+    if positive:
+        ax.set_ylim(bottom=0.5 * float(min(v.min() for v in positive)))
+
+
 def _legend(ax, many: bool = False) -> None:
     if ax.get_legend_handles_labels()[0]:
         ax.legend(fontsize=7, ncol=2 if many else 1, loc="best")
@@ -177,35 +187,66 @@ def _title(fig, name: str, s: Series) -> None:
 # ---------------------------------------------------------------------- the figures
 
 
+def _labels(ax, p: np.ndarray, ids: np.ndarray, color: str, r: float) -> None:
+    """Agent ids beside the points p [m, 2], pushed away from their centroid; agents closer
+    than ``r`` share one label ("1, 3") instead of overlapping."""
+    centre = p.mean(axis=0)
+    done: set[int] = set()
+    for c in range(len(ids)):
+        if c in done:
+            continue
+        group = [d for d in range(len(ids)) if d not in done
+                 and np.linalg.norm(p[d] - p[c]) < r]
+        done.update(group)
+        away = p[c] - centre
+        norm = np.linalg.norm(away)
+        offset = away / norm if norm > 0 else np.array([0.0, 1.0])
+        ax.annotate(", ".join(str(int(ids[d])) for d in group), p[c], fontsize=8,
+                    color=color, xytext=tuple(12 * offset), textcoords="offset points",
+                    ha="center", va="center")
+
+
 def fig2_trajectories(s: Series):
-    """Paths of φ_i, with circles r_i (solid) and R_i (dashed) at a few instants."""
+    """The formation at t = 0 (open markers, dashed edges) and at t = T (filled markers,
+    solid edges, safety circles r_i), with the paths between them; agents that end on
+    one point stay visible as concentric markers and share a label."""
     plt = pyplot()
     from matplotlib.patches import Circle
 
     fig, ax = plt.subplots(figsize=(7, 6.5))
-    T = s.t.size
-    instants = sorted({0, T // 3, (2 * T) // 3, T - 1}) if T else []
     ds = s.run.position("virtual")
-    if s.lines:
+    T = s.t.size
+    if s.lines and T:
         phi = ds[()]
-        for c, aid in enumerate(s.ids):
-            ax.plot(phi[:, c, 0], phi[:, c, 1], color=f"C{c % 10}", lw=1.0,
-                    label=f"agent {aid}")
-        for idx in instants:
-            p = phi[idx]
-            for c, aid in enumerate(s.ids):
-                ax.add_patch(Circle(p[c], s.r[aid], fill=False, color=f"C{c % 10}", lw=0.8))
-                if idx == instants[-1]:
-                    ax.add_patch(Circle(p[c], s.R[aid], fill=False, ls="--",
-                                        color=f"C{c % 10}", lw=0.6))
-            rec = set(s.ids.tolist())
+        first, last = phi[0], phi[-1]
+        rec = set(s.ids.tolist())
+        cols = {aid: np.searchsorted(s.ids, aid) for aid in rec}
+        for idx, style, width in ((0, "--", 0.8), (T - 1, "-", 1.3)):
             for i, j in s.edges:
                 if i in rec and j in rec:
-                    a, b = np.searchsorted(s.ids, [i, j])
-                    ax.plot(p[[a, b], 0], p[[a, b], 1], color="0.5", lw=0.6, ls="-")
-            ax.annotate(f"t = {s.t[idx]:.3g} s", p.mean(axis=0), fontsize=7, color="0.3")
-    else:
-        for m, idx in enumerate(instants):
+                    a, b = cols[i], cols[j]
+                    ax.plot(phi[idx, [a, b], 0], phi[idx, [a, b], 1], color="0.35", lw=width,
+                            ls=style, zorder=1)
+        size = np.linspace(11, 5, max(2, s.ids.size))  # first agents largest: stacks show
+        for c, aid in enumerate(s.ids):
+            color = f"C{c % 10}"
+            ax.plot(phi[:, c, 0], phi[:, c, 1], color=color, lw=0.9, alpha=0.6, zorder=2,
+                    label=f"agent {aid}")
+            ax.plot(*first[c], "o", mfc="white", mec=color, mew=1.5, ms=size[c], zorder=3)
+            ax.plot(*last[c], "o", color=color, ms=size[c], zorder=4)
+            ax.add_patch(Circle(last[c], s.r[aid], fill=False, color=color, lw=0.8, zorder=2))
+        r_min = float(np.min(s.r[s.ids]))
+        _labels(ax, first, s.ids, "0.25", r_min / 2)
+        _labels(ax, last, s.ids, "k", r_min / 2)
+        ax.plot([], [], "o", mfc="white", mec="0.3", ls="--", color="0.35",
+                label="t = 0 (edges dashed)")
+        ax.plot([], [], "o", color="0.3", ls="-", label=f"t = {s.t[-1]:.3g} s (edges solid)")
+        ax.plot([], [], color="0.3", lw=0.8, label="safety circle r_i at the end")
+        R = float(np.min(s.R[s.ids]))
+        ax.text(0.99, 0.01, f"communication radius R_i ≥ {R:g} m", transform=ax.transAxes,
+                fontsize=7, ha="right", va="bottom", color="0.3")
+    elif T:
+        for m, idx in enumerate(sorted({0, T - 1})):
             p = ds[idx]
             ax.scatter(p[:, 0], p[:, 1], s=2, color=f"C{m}", label=f"t = {s.t[idx]:.3g} s")
     ax.set_aspect("equal", adjustable="datalim")
@@ -346,18 +387,19 @@ def fig8_observer_errors(s: Series):
             ax = axes[k, j]
             if s.lines:
                 err = np.abs(obs[:, :, k, j] - x[:, :, j])
+                drawn = np.where(err > 0, err, np.nan)
                 for c, aid in enumerate(s.ids):
-                    ax.plot(s.t, np.maximum(err[:, c], 1e-16), color=f"C{c % 10}", lw=1.0,
-                            label=f"agent {aid}")
+                    ax.plot(s.t, drawn[:, c], color=f"C{c % 10}", lw=1.0, label=f"agent {aid}")
             else:
                 b = np.empty((5, s.t.size))
                 for sl in s.blocks("particles/arms/observer"):
                     err = np.abs(obs[sl, :, k, j] - x[sl, :, j])
                     b[:, sl] = np.nanpercentile(err, [0, 5, 50, 95, 100], axis=1)
-                _band(ax, s.t, np.maximum(b, 1e-16))
+                drawn = np.where(b > 0, b, np.nan)
+                _band(ax, s.t, drawn)
             tol = s.scenario.metrics.observer_tol[k]
             ax.axhline(tol, color="k", ls=":", lw=0.8, label=f"tol {tol:g}")
-            ax.set_yscale("log")
+            _log_axis(ax, drawn, np.array([tol]))
             ax.set_ylabel(f"|x̂_{k + 1} − x_{k + 1}| ({units[k]})")
             ax.set_title(f"joint {j + 1}", fontsize=8)
             _decorate(ax, s, legend=k == 0 and j == 0, many=s.lines and s.ids.size > 4)
@@ -383,17 +425,20 @@ def summary(s: Series):
             ("tracking_margin_min", "min tracking funnel margin 1 − |s|/ϱ", False),
             ("formation_error_max", "max |‖φ_i − φ_j‖ − Δ_ij| (m)", True))
     for ax, (name, label, log) in zip(axes.flat[:3], rows, strict=True):
-        ax.plot(s.t, s.run.value(base + name)[()], color="C0", lw=1.2, label=label)
+        values = s.run.value(base + name)[()]
+        ax.plot(s.t, values, color="C0", lw=1.2, label=label)
         if not log:
             ax.axhline(0.0, color="k", ls="--", lw=0.8, label="funnel boundary")
         else:
-            ax.set_yscale("log")
+            _log_axis(ax, values)
         ax.set_ylabel(label)
     ax = axes.flat[3]
     obs = s.run.value(base + "observer_error_max")[()]
+    drawn = np.where(obs > 0, obs, np.nan)
     for k, unit in enumerate(("rad", "rad/s", "rad/s²")):
-        ax.semilogy(s.t, np.maximum(obs[:, k], 1e-16), color=f"C{k}", lw=1.1,
-                    label=f"max |x̂_{k + 1} − x_{k + 1}| ({unit})")
+        ax.plot(s.t, drawn[:, k], color=f"C{k}", lw=1.1,
+                label=f"max |x̂_{k + 1} − x_{k + 1}| ({unit})")
+    _log_axis(ax, drawn)
     ax.set_ylabel("observer error")
     for ax in axes.flat:
         _decorate(ax, s)

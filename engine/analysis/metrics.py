@@ -11,13 +11,17 @@ Definitions (every minimum / maximum is over all recorded samples):
   ‖φ_i − φ_j‖ − (r_i + r_j) (m), with the pair and time; the paper's guarantee covers
   edges only, so this is reported, not required. Computed up to ``metrics.pair_limit``
   agents (+inf above it).
-- ``tracking_margin``: min over agents and joints of 1 − |s|/ϱ_i (claim 3).
+- ``tracking_margin``: min over agents and joints of 1 − |s|/ϱ_i (claim 3), s of the
+  paper's errors [D7], built on the estimate x̂; ``true_tracking_margin`` the same for the
+  surface of the true errors, (q̇ − ς) + λ (q − φ).
 - ``observer_settle``: [3, n] time (s) after which max over joints of |x̂_k − x_k| stays
   below ``metrics.observer_tol[k]`` to the end (NaN if it never does) (claim 4).
 - ``sigma_peak`` = max ‖ς_i‖ (m/s), ``tau_peak`` = max |τ| (N·m) (claim 5).
 - ``formation_error_final`` = max_e |‖φ_i − φ_j‖ − Δ_ij| and ``tracking_error_final`` =
   max |q_i − φ_i| at the last sample, with the times after which each stays below its
-  tolerance (claim 6).
+  tolerance (claim 6); ``estimate_error_final`` / ``estimate_settle`` the same for the
+  paper's own tracking error e_1 = x̂_1 − φ (§3.2.2 of the paper, [D7]), with the tracking
+  tolerance.
 """
 
 from __future__ import annotations
@@ -56,6 +60,10 @@ class Metrics:
     formation_settle: float = np.nan
     tracking_error_final: float = np.nan
     tracking_settle: float = np.nan
+    true_tracking_margin: float = np.inf
+    true_tracking_margin_at: tuple[float, int, int] = (np.nan, -1, -1)  #: (time, agent, joint)
+    estimate_error_final: float = np.nan
+    estimate_settle: float = np.nan
 
     def as_dict(self) -> dict[str, float | list]:
         """Plain dict (lists for arrays), for HDF5 attributes and JSON."""
@@ -122,6 +130,9 @@ _STATE_FIELDS = (
     "pair_clearance_at", "tracking_margin", "tracking_margin_at", "observer_error_final",
     "sigma_peak", "tau_peak", "formation_error_final", "tracking_error_final",
 )
+#: Fields added after the first checkpoints were written: they follow the last-bad times in
+#: the checkpoint's scalars (NaN there in older files: restored to their initial values).
+_LATER_FIELDS = ("true_tracking_margin", "true_tracking_margin_at", "estimate_error_final")
 
 
 class MetricsAccumulator:
@@ -133,6 +144,7 @@ class MetricsAccumulator:
         self._last_bad_obs = np.full((3, prob.n), -np.inf)  # time of last sample above tol
         self._last_bad_form = -np.inf
         self._last_bad_track = -np.inf
+        self._last_bad_est = -np.inf
         self._times: list[float] = []
         mc = prob.metrics_config
         self._obs_tol = np.asarray(mc.observer_tol)[:, None]
@@ -172,6 +184,11 @@ class MetricsAccumulator:
         tau_pk = np.abs(stack["tau"]).reshape(len(frames), -1).max(axis=1)
         form = np.abs(d - p.edges.delta).max(axis=1)
         track = np.abs(stack["q"] - stack["phi"]).reshape(len(frames), -1).max(axis=1)
+        est = np.abs(stack["xhat"][:, :, 0] - stack["phi"]).reshape(len(frames), -1).max(axis=1)
+        s_true = (stack["dq"] - stack["sigma"]) + p.controller.lam * (stack["q"] - stack["phi"])
+        true = (1.0 - np.abs(s_true) / stack["rho"]).reshape(len(frames), -1)  # [B, 2n]
+        kt_min = np.argmin(true, axis=1)
+        true_min = true[rows, kt_min]
         out = []
         for b, tb in enumerate(t.tolist()):  # the running extrema, frame by frame, in order
             m.samples += 1
@@ -189,6 +206,11 @@ class MetricsAccumulator:
             if trk_min[b] < m.tracking_margin:
                 a, jn = divmod(int(k_min[b]), 2)
                 m.tracking_margin, m.tracking_margin_at = float(trk_min[b]), (tb, a, jn)
+            if true_min[b] < m.true_tracking_margin:
+                a, jn = divmod(int(kt_min[b]), 2)
+                m.true_tracking_margin, m.true_tracking_margin_at = float(true_min[b]), (tb, a, jn)
+            if est[b] >= self._track_tol:
+                self._last_bad_est = tb
             self._last_bad_obs[above[b]] = tb
             m.sigma_peak = max(m.sigma_peak, float(sigma_pk[b]))
             m.tau_peak = max(m.tau_peak, float(tau_pk[b]))
@@ -207,6 +229,7 @@ class MetricsAccumulator:
             })
         m.observer_error_final = err[-1].max(axis=1)
         m.formation_error_final, m.tracking_error_final = float(form[-1]), float(track[-1])
+        m.estimate_error_final = float(est[-1])
         return out
 
     # -- checkpoints: the whole accumulator as arrays, restored bit for bit
@@ -215,16 +238,30 @@ class MetricsAccumulator:
         """Everything `restore` needs, as float64 arrays (sample times come from the file)."""
         scalars = [np.asarray(getattr(self.m, name), dtype=float).ravel()
                    for name in _STATE_FIELDS]
+        later = [np.asarray(getattr(self.m, name), dtype=float).ravel() for name in _LATER_FIELDS]
         return {
-            "scalars": np.concatenate([*scalars, [self._last_bad_form, self._last_bad_track]]),
+            "scalars": np.concatenate([*scalars, [self._last_bad_form, self._last_bad_track],
+                                       *later, [self._last_bad_est]]),
             "last_bad_obs": self._last_bad_obs.copy(),
         }
 
     def restore(self, state: dict[str, np.ndarray], times: np.ndarray) -> None:
         """Continue from `state` after the samples at ``times``."""
         flat = np.asarray(state["scalars"], dtype=float)
-        k = 0
-        for name in _STATE_FIELDS:
+        k = self._restore_fields(flat, 0, _STATE_FIELDS)
+        self._last_bad_form, self._last_bad_track = float(flat[k]), float(flat[k + 1])
+        k += 2
+        if k < flat.size and not np.isnan(flat[k]):  # a checkpoint with the later fields
+            k = self._restore_fields(flat, k, _LATER_FIELDS)
+            self._last_bad_est = float(flat[k])
+        else:  # an older checkpoint: the later metrics cover the samples after it only
+            self._last_bad_est = float(times[-1]) if len(times) else -np.inf
+        self._last_bad_obs = np.asarray(state["last_bad_obs"], dtype=float).copy()
+        self._times = [float(t) for t in times]
+
+    def _restore_fields(self, flat: np.ndarray, k: int, names: tuple[str, ...]) -> int:
+        """Set the `Metrics` fields ``names`` from ``flat[k:]``; returns the next offset."""
+        for name in names:
             current = getattr(self.m, name)
             size = np.asarray(current).size
             chunk = flat[k : k + size]
@@ -238,9 +275,7 @@ class MetricsAccumulator:
             else:
                 value = float(chunk[0])
             setattr(self.m, name, value)
-        self._last_bad_form, self._last_bad_track = float(flat[k]), float(flat[k + 1])
-        self._last_bad_obs = np.asarray(state["last_bad_obs"], dtype=float).copy()
-        self._times = [float(t) for t in times]
+        return k
 
     def _pair_clearance(self, phi: np.ndarray) -> tuple[float, int, int]:
         """Smallest ‖φ_i − φ_j‖ − (r_i + r_j) over all pairs, and the pair."""
@@ -265,6 +300,7 @@ class MetricsAccumulator:
         m.observer_settle = settle_times(self._last_bad_obs, times)
         m.formation_settle = float(settle_times(np.array(self._last_bad_form), times))
         m.tracking_settle = float(settle_times(np.array(self._last_bad_track), times))
+        m.estimate_settle = float(settle_times(np.array(self._last_bad_est), times))
         return m
 
 

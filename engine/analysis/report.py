@@ -34,10 +34,12 @@ from ..io.paths import output_folder
 from ..io.provenance import machine, versions
 from ..io.reader import open_run
 from ..model.generator import generator_margin
+from ..model.performance import performance
 from ..problem import Problem, build_problem
 from ..runner import RunResult, simulate
-from . import claims, figures
+from . import claims, figures, readings
 from .compare import compare
+from .digital import PeriodSearch, longest_period
 from .metrics import describe_settle
 
 #: Above this many agents the reference executor (scipy, one process) is skipped.
@@ -50,6 +52,12 @@ OBSERVERS: dict[str, dict[str, Any]] = {
     "LESO β=1, ω_o=20": {"observer.beta": 1.0, "observer.bandwidth": 20.0},
 }
 MODES = ("leader", "broadcast")
+#: Scenarios a report runs beside its own, in the same claims table: the paper's case and
+#: its first reading of [D10], which folds the square (docs/model.md §4).
+COMPANIONS: dict[str, tuple[str, ...]] = {"paper": ("paper_folded",)}
+#: Grid (s) of the control-period search (docs/model.md §3.4), and its longest period.
+PERIOD_RESOLUTION = 1e-5
+PERIOD_MAX = 0.05
 
 
 @dataclass
@@ -195,30 +203,134 @@ def _one(prob: Problem, backend: str, path: Path, keep: bool) -> RunResult:
     return simulate(prob, backend, out=path, keep_frames=keep, overwrite=True)
 
 
+@dataclass
+class Case:
+    """One scenario of the report on both executors (the reference up to `REFERENCE_MAX_N`)."""
+
+    scenario: str
+    prob: Problem
+    eng: RunResult
+    ref: RunResult | None
+    table: list[claims.Claim]  #: claims of the reference run (the engine's above its limit)
+    eng_table: list[claims.Claim]
+    diffs: list  #: `compare` of the two runs' frames
+
+    @property
+    def primary(self) -> RunResult:
+        return self.ref if self.ref is not None else self.eng
+
+
+def run_case(scenario: str, overrides: dict[str, Any], runs: Path, prefix: str = "") -> Case:
+    """Run ``scenario`` on both executors into ``runs/<prefix>taichi.h5`` and
+    ``…reference.h5``, compare them and judge the claims."""
+    prob = build_problem(load_scenario(scenario, overrides))
+    small = prob.n <= REFERENCE_MAX_N
+    eng = _one(prob, "taichi", runs / f"{prefix}taichi.h5", keep=small)
+    ref = _one(prob, "reference", runs / f"{prefix}reference.h5", keep=True) if small else None
+    primary = ref if ref is not None else eng
+    table = claims.evaluate(prob, primary.metrics, primary.failure)
+    eng_table = claims.evaluate(prob, eng.metrics, eng.failure)
+    diffs = compare(ref.frames, eng.frames) if ref is not None else []
+    for res in (eng, ref):
+        if res is not None:
+            res.frames = None  # compared; the figures read the files
+    return Case(scenario, prob, eng, ref, table, eng_table, diffs)
+
+
+def _engine(scenario: str, base: dict[str, Any]):
+    """``run(extra)`` → (problem, metrics, failure) of an engine run of ``scenario``."""
+    def run(extra: dict[str, Any]):
+        prob = build_problem(load_scenario(scenario, {**base, **extra}))
+        res = simulate(prob, "taichi")
+        return prob, res.metrics, res.failure
+    return run
+
+
+def claim_needs(case: Case, overrides: dict[str, Any]) -> tuple[list[readings.Need], int]:
+    """`readings.search` on the engine for the claims that fail on ``case``, each found
+    reading confirmed on the reference (when the scenario is small enough for it)."""
+    needs, runs = readings.search(case.prob, _engine(case.scenario, overrides), case.table)
+    confirmed: dict[str, list[claims.Claim]] = {}
+    for need in needs:
+        if need.found is None or case.ref is None:
+            continue
+        label = need.found.reading.label
+        if label not in confirmed:
+            prob = build_problem(load_scenario(case.scenario, {
+                **overrides, **need.found.reading.overrides}))
+            res = simulate(prob, "reference")
+            confirmed[label] = claims.evaluate(prob, res.metrics, res.failure)
+        need.confirmed = confirmed[label][need.index]
+    return needs, runs
+
+
+@dataclass
+class DigitalFinding:
+    """The longest control period of a scenario (docs/model.md §3.4), engine and reference."""
+
+    search: PeriodSearch
+    bound: float  #: the linearised hold's bound 2 ϱ_∞²/k (s)
+    reference: dict[float, str]  #: period (s) → how the reference run at it ended
+
+
+def digital_finding(case: Case, overrides: dict[str, Any]) -> DigitalFinding:
+    """Search the longest period on the engine; run both ends of the bracket on the
+    reference."""
+    base = {**overrides, "run.dt": PERIOD_RESOLUTION}
+
+    def prob_at(period: float) -> Problem:
+        return build_problem(load_scenario(case.scenario, {
+            **base, "controller.sample_period": period}))
+
+    found = longest_period(lambda T: simulate(prob_at(T), "taichi").failure,
+                           PERIOD_RESOLUTION, PERIOD_MAX)
+    ref: dict[float, str] = {}
+    if case.ref is not None:
+        for period in (found.holds, found.fails):
+            if 0 < period < np.inf:
+                res = simulate(prob_at(period), "reference")
+                ref[period] = _status(res)
+    ctl = case.prob.controller
+    return DigitalFinding(found, 2.0 * ctl.performance.rho_inf**2 / ctl.k, ref)
+
+
 def write_report(scenario: str, out: Path, overrides: dict[str, Any] | None = None,
                  pdf: bool = False, studies: bool = True) -> dict[str, Any]:
     """Run everything and write ``out`` (see the module docstring); returns the numbers."""
     overrides = dict(overrides or {})
-    prob = build_problem(load_scenario(scenario, overrides))
     output_folder(out)
-    small = prob.n <= REFERENCE_MAX_N
     t0 = time.perf_counter()
-    eng = _one(prob, "taichi", out / "runs" / "taichi.h5", keep=small)
-    ref = _one(prob, "reference", out / "runs" / "reference.h5", keep=True) if small else None
-    primary = ref if ref is not None else eng
-    with open_run(primary.out) as run:
+    main = run_case(scenario, overrides, out / "runs")
+    others = [run_case(name, overrides, out / "runs", f"{name}-")
+              for name in COMPANIONS.get(scenario, ())]
+    with open_run(main.primary.out) as run:
         figs = figures.draw(run)
         fig_paths = figures.save(figs, out / "figures", ("png", "pdf") if pdf else ("png",))
-    table = claims.evaluate(prob, primary.metrics, primary.failure)
-    eng_claims = claims.evaluate(prob, eng.metrics, eng.failure)
-    diffs = compare(ref.frames, eng.frames) if ref is not None else []
+    needs, reading_runs = claim_needs(main, overrides) if studies else ([], 0)
+    digital = digital_finding(main, overrides) if studies else None
     obs_rows = observer_study(scenario, overrides) if studies else []
     gen_rows = generator_study(scenario, overrides) if studies else []
     wall = time.perf_counter() - t0
     numbers = {
-        "claims": [c.__dict__ for c in table],
-        "engine_claims": [c.__dict__ for c in eng_claims],
-        "validation": [d.__dict__ for d in diffs],
+        "claims": [c.__dict__ for c in main.table],
+        "engine_claims": [c.__dict__ for c in main.eng_table],
+        "validation": [d.__dict__ for d in main.diffs],
+        "companions": {c.scenario: {"claims": [r.__dict__ for r in c.table],
+                                    "validation": [d.__dict__ for d in c.diffs]}
+                       for c in others},
+        "needs": [{"claim": n.claim.__dict__, "reading": n.found.reading.label if n.found
+                   else None, "overrides": n.found.reading.overrides if n.found else None,
+                   "engine": n.found.table[n.index].__dict__ if n.found else None,
+                   "reference": n.confirmed.__dict__ if n.confirmed else None,
+                   "best": n.best.__dict__ if n.best and not n.found else None}
+                  for n in needs],
+        "reading_runs": reading_runs,
+        "digital": None if digital is None else {
+            "holds_s": digital.search.holds, "fails_s": digital.search.fails,
+            "resolution_s": digital.search.resolution, "bound_s": digital.bound,
+            "failure": digital.search.failure.describe() if digital.search.failure else None,
+            "runs": digital.search.runs,
+            "reference": {f"{k:g}": v for k, v in digital.reference.items()}},
         "observer_study": [{"label": v.label, "overrides": v.overrides, "status":
                             _status(v.result), "metrics": v.result.metrics.as_dict()}
                            for v in obs_rows],
@@ -227,7 +339,7 @@ def write_report(scenario: str, out: Path, overrides: dict[str, Any] | None = No
                              "metrics": v.result.metrics.as_dict()} for v in gen_rows],
     }
     (out / "studies.json").write_text(json.dumps(numbers, indent=1, default=_jsonable) + "\n")
-    text = _readme(scenario, overrides, prob, eng, ref, table, eng_claims, diffs, obs_rows,
+    text = _readme(scenario, overrides, main, others, needs, reading_runs, digital, obs_rows,
                    gen_rows, fig_paths, out, wall)
     (out / "README.md").write_text(text)
     return numbers
@@ -241,18 +353,89 @@ def _jsonable(x: object) -> object:
     return str(x)
 
 
-def _run_line(res: RunResult) -> str:
-    return (f"| {res.backend} | {_status(res)} | {res.stats.describe()} | {res.wall_s:.1f} s | "
-            f"`runs/{res.out.name}` |")
+def _run_line(scenario: str, res: RunResult) -> str:
+    rel = res.out.relative_to(res.out.parent.parent).as_posix()
+    return (f"| `{scenario}` | {res.backend} | {_status(res)} | {res.stats.describe()} | "
+            f"{res.wall_s:.1f} s | `{rel}` |")
 
 
-def _readme(scenario: str, overrides: dict, prob: Problem, eng: RunResult,
-            ref: RunResult | None, table: list[claims.Claim], eng_claims: list[claims.Claim],
-            diffs: list, obs_rows: list[Variant], gen_rows: list[Variant],
-            fig_paths: list[Path], out: Path, wall: float) -> str:
+def _validation(case: Case) -> list[str]:
+    """The engine-against-reference table of one case, and what a row above 1 means."""
+    prob, diffs = case.prob, case.diffs
+    L = ["| quantity | max \\|Δ\\| | scaled RMS |", "|---|---|---|"]
+    L += [f"| {d.name} | {d.max_abs:.3e} | {d.scaled:.3e} |" for d in diffs]
+    loose = [d.name for d in diffs if not d.scaled <= 1.0]
+    state = [d.name for d in diffs if d.held and not d.scaled <= 1.0]
+    if loose:
+        ctl = prob.controller
+        gain = ctl.k / ctl.performance.rho_inf**2
+        L += ["", f"Above 1: {', '.join(loose)}. " + (
+            "These are derived signals, not state: u = −(k/ϱ) r ξ(s/ϱ) multiplies a "
+            f"difference in s by about k/ϱ_∞² = {gain:.3g} once ϱ has decayed (and τ = "
+            "M̂ u inherits it), so the state's ~1e-7 agreement shows up as the max |Δ| "
+            "above." if not state else
+            f"State quantities ({', '.join(state)}) disagree beyond the tolerance: the "
+            "engine and the reference do not agree on this run.")]
+    return L
+
+
+def _same_verdicts(case: Case) -> str:
+    pairs = list(zip(case.table, case.eng_table, strict=True))
+    if all(a.verdict == b.verdict for a, b in pairs):
+        return f"`{case.scenario}`: the engine's run gives the same verdict on every row."
+    return f"`{case.scenario}`: the engine's run gives different verdicts: " + "; ".join(
+        f"{a.section} {a.verdict} vs {b.verdict}" for a, b in pairs if a.verdict != b.verdict)
+
+
+def _needs_table(needs: list[readings.Need], confirmed_on: str) -> list[str]:
+    L = ["| § | claim | smallest reading under which it holds | measured (engine) | verdict "
+         f"(engine) | {confirmed_on} |", "|---|---|---|---|---|---|"]
+    for n in needs:
+        c = n.claim
+        name = c.statement + (f" [{c.definition}]" if c.definition else "")
+        if n.found is None:
+            best = n.best.measured if n.best is not None else "–"
+            L.append(claims._row((c.section, name, "none of the readings", f"best: {best}",
+                                  "does not hold", "–")))
+            continue
+        row = n.found.table[n.index]
+        conf = (f"{n.confirmed.verdict}: {n.confirmed.measured}" if n.confirmed is not None
+                else "–")
+        L.append(claims._row((c.section, name, n.found.reading.label, row.measured,
+                              f"**{row.verdict}**", conf)))
+    return L
+
+
+def _digital(d: DigitalFinding, prob: Problem) -> list[str]:
+    s = d.search
+    ctl = prob.controller
+    gain = ctl.k / ctl.performance.rho_inf**2
+    L = [f"Longest `controller.sample_period` that keeps every funnel over {prob.time.t_end:g} "
+         f"s with the scenario's gains (engine, {s.resolution * 1e3:g} ms grid, doubling then "
+         f"bisection, {s.runs} runs): {s.describe()}."]
+    if 0 < s.holds < np.inf:
+        L[0] += f" That is a control rate of at least {1.0 / s.holds / 1e3:.3g} kHz."
+    rho_end = float(np.min(performance(prob.time.t_end, ctl.performance, ctl.rho0)))
+    L += ["", "The linearised hold bounds it. Near Λ = 0 the tracking law is u ≈ −(k/ϱ²) s, and "
+          "holding u for T maps s to (1 − kT/ϱ²) s per period, which shrinks only for "
+          f"T < 2ϱ²/k. Once ϱ = ϱ_∞, k/ϱ_∞² = {gain:.4g} s⁻¹ and the bound is 2ϱ_∞²/k = "
+          f"{d.bound * 1e3:.4g} ms: the funnel's floor, not the plant, sets the rate a digital "
+          f"controller needs. At this run's horizon the narrowest funnel is ϱ = {rho_end:.4g}, "
+          f"where the bound is {2 * rho_end**2 / ctl.k * 1e3:.4g} ms."]
+    if d.reference:
+        L += ["", "Both ends on the reference executor: " + "; ".join(
+            f"{T * 1e3:.4g} ms: {how}" for T, how in d.reference.items()) + "."]
+    return L
+
+
+def _readme(scenario: str, overrides: dict, main: Case, others: list[Case],
+            needs: list[readings.Need], reading_runs: int, digital: DigitalFinding | None,
+            obs_rows: list[Variant], gen_rows: list[Variant], fig_paths: list[Path], out: Path,
+            wall: float) -> str:
+    prob, ref = main.prob, main.ref
     sets = " ".join(f"--set {k}={json.dumps(v)}" for k, v in overrides.items())
     cmd = f"ppc-swarm report {scenario} --out {out.as_posix()}" + (f" {sets}" if sets else "")
-    held = sum(c.verdict == claims.HOLDS for c in table)
+    cases = [main, *others]
     L = [f"# {prob.name}: the paper's case reproduced" if scenario == "paper"
          else f"# {prob.name}: report", "",
          f"Made by `{cmd}` (every number below is computed by that command; {wall:.0f} s "
@@ -260,44 +443,57 @@ def _readme(scenario: str, overrides: dict, prob: Problem, eng: RunResult,
          f"{__version__}.", "",
          f"Scenario `{prob.name}`: n = {prob.n} agents, l = {prob.l} edges, t ∈ [0, "
          f"{prob.time.t_end:g}] s, samples every {prob.run.sample_dt:g} s. Ids are 0-based "
-         "(agent 0 is the paper's agent 1).", "",
-         "## Runs", "", "| executor | status | how | wall | file |", "|---|---|---|---|---|",
-         _run_line(eng)]
-    if ref is not None:
-        L.append(_run_line(ref))
-    else:
+         "(agent 0 is the paper's agent 1)."]
+    if others:
+        L += ["", "Beside it, with the same overrides: " + ", ".join(
+            f"`{c.scenario}` ({c.prob.scenario.description})" for c in others) + "."]
+    L += ["", "## Runs", "", "| scenario | executor | status | how | wall | file |",
+          "|---|---|---|---|---|---|"]
+    for c in cases:
+        L.append(_run_line(c.scenario, c.eng))
+        if c.ref is not None:
+            L.append(_run_line(c.scenario, c.ref))
+    if ref is None:
         L += ["", f"The reference executor was skipped: n = {prob.n} > {REFERENCE_MAX_N}."]
-    if diffs:
-        L += ["", "## Engine against reference", "",
-              "Max |engine − reference| over every common sample, agent and component, and "
-              "the scaled RMS error with rtol = atol = 1e-6 (< 1: agreement).", "",
-              "| quantity | max \\|Δ\\| | scaled RMS |", "|---|---|---|"]
-        L += [f"| {d.name} | {d.max_abs:.3e} | {d.scaled:.3e} |" for d in diffs]
-        loose = [d.name for d in diffs if not d.scaled <= 1.0]
-        state = [d.name for d in diffs if d.held and not d.scaled <= 1.0]
-        if loose:
-            ctl = prob.controller
-            gain = ctl.k / ctl.performance.rho_inf**2
-            L += ["", f"Above 1: {', '.join(loose)}. " + (
-                "These are derived signals, not state: u = −(k/ϱ) r ξ(s/ϱ) multiplies a "
-                f"difference in s by about k/ϱ_∞² = {gain:.3g} once ϱ has decayed (and τ = "
-                "M̂ u inherits it), so the state's ~1e-7 agreement shows up as the max |Δ| "
-                "above." if not state else
-                f"State quantities ({', '.join(state)}) disagree beyond the tolerance: the "
-                "engine and the reference do not agree on this run.")]
+    for c in cases:
+        if c.diffs:
+            L += ["", f"## Engine against reference: `{c.scenario}`", "",
+                  "Max |engine − reference| over every common sample, agent and component, and "
+                  "the scaled RMS error with rtol = atol = 1e-6 (< 1: agreement).", ""]
+            L += _validation(c)
     src = "reference" if ref is not None else "engine"
-    L += ["", f"## Claims of docs/model.md §5 ({src} run)", "",
-          f"{held} of {len(table)} rows hold. Each verdict is computed from the run's metrics "
-          "(`engine/analysis/claims.py`); the margin of a claim that holds is its measured "
-          "number.", "",
-          claims.markdown(table)]
+    tables = {c.scenario: c.table for c in cases}
+    L += ["", f"## Claims of docs/model.md §5 ({src} runs)", "",
+          "; ".join(f"`{c.scenario}`: {sum(r.verdict == claims.HOLDS for r in c.table)} of "
+                    f"{len(c.table)} rows hold" for c in cases) + ". Each verdict is computed "
+          "from the run's metrics (`engine/analysis/claims.py`); the margin of a claim that "
+          "holds is its measured number.", "",
+          "The tracking claims appear twice. *paper's (x̂)* is the paper's own definition, "
+          "e_1 = x̂_1 − φ (§3.2.2, [D7]), built on the observer's estimate. It is what the "
+          "controller sees and what the paper's Fig. 6 shows. *true (q)* is the arm's own error "
+          "q − φ, what the paper's Fig. 5 (joints against references) shows.", "",
+          claims.markdown_side_by_side(tables)]
+    differ = [f"`{c.scenario}` {line}" for c in cases for line in claims.definitions_differ(
+        c.table)]
+    if differ:
+        L += ["", "Where the two definitions disagree:", "", *[f"- {d}" for d in differ]]
     if ref is not None:
-        same = all(a.verdict == b.verdict for a, b in zip(table, eng_claims, strict=True))
-        L += ["", "The engine's run gives " + ("the same verdict on every row." if same else
-              "different verdicts: " + "; ".join(
-                  f"{a.section} {a.verdict} vs {b.verdict}"
-                  for a, b in zip(table, eng_claims, strict=True) if a.verdict != b.verdict))]
-    L += ["", "## Figures", "", f"Drawn by `ppc-swarm plot runs/{(ref or eng).out.name} "
+        L += ["", *[f"- {_same_verdicts(c)}" for c in cases if c.ref is not None]]
+    if needs:
+        L += ["", "## What each claim needs", "",
+              f"For each claim that does not hold on `{scenario}`, the smallest change under "
+              "which it does, among the readings `engine/analysis/readings.py` lists. These are "
+              "the velocity injection [D2], the disturbance [D5], the feedforward [D4], the "
+              "observer gains (α scaled by c as (α1 c, α2 c², α3 c³), or the bandwidth form "
+              "ω_o; FTESO and LESO) and the tracking funnel's floor ϱ_∞ and decay [D8]. "
+              "\"Smallest\" means that one-group changes come before two-group ones; within "
+              "each, the listed order runs nearest the paper first. "
+              f"The search ran {reading_runs} engine runs. Each reading it found was rerun on "
+              "the reference executor (last column).", ""]
+        L += _needs_table(needs, "reference: verdict, measured")
+    if digital is not None:
+        L += ["", "## A digital controller", "", *_digital(digital, prob)]
+    L += ["", "## Figures", "", f"Drawn by `ppc-swarm plot runs/{main.primary.out.name} "
           "--out figures` (the paper's figure numbers):", ""]
     for path in fig_paths:
         if path.suffix == ".png":

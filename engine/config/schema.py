@@ -117,6 +117,10 @@ class ObserverConfig:
     bandwidth: float | None = field(
         default=None, metadata=_c(gt=0, doc="ω_o: when set, α = (3ω_o, 3ω_o², ω_o³)")
     )
+    scale: float = field(
+        default=1.0, metadata=_c(gt=0, doc="c: the gains become (α1 c, α2 c², α3 c³), the "
+                                 "observer's time scale divided by c")
+    )
 
 
 @dataclass(frozen=True)
