@@ -355,6 +355,22 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_animate(args: argparse.Namespace) -> int:
+    """Write the formation over time as MP4 or GIF."""
+    from .analysis.animate import animate
+    from .progress import TaskProgress
+
+    bar = TaskProgress("animate", enabled=progress_enabled(args.quiet), unit="frame")
+    try:
+        made = animate(args.file, args.out, fps=args.fps, max_frames=args.max_frames,
+                       max_agents=args.max_agents, overwrite=args.overwrite,
+                       progress=lambda _done, _total: bar.update())
+    finally:
+        bar.close()
+    print(f"wrote {made.path} ({made.frames} frames, {made.mode}, {made.agents} agents)")
+    return 0
+
+
 def cmd_graph(args: argparse.Namespace) -> int:
     """Certify a scenario's graph (always in full), or draw it."""
     if args.action == "show":
@@ -478,6 +494,18 @@ def build_parser() -> argparse.ArgumentParser:
                      help="new horizon (s), at least the file's (default: the file's own)")
     _add_quiet(res)
     res.set_defaults(fn=cmd_resume)
+    an = sub.add_parser("animate", help="the formation over time as MP4 or GIF")
+    an.add_argument("file", help="run file (HDF5) written by ppc-swarm")
+    an.add_argument("--out", required=True, help="swarm.mp4 or swarm.gif")
+    an.add_argument("--fps", type=POSITIVE_INT, default=20, help="frames per second (default 20)")
+    an.add_argument("--max-frames", type=POSITIVE_INT, default=400,
+                    help="at most this many frames, evenly spaced samples (default 400)")
+    an.add_argument("--max-agents", type=POSITIVE_INT, default=5000,
+                    help="above this many recorded agents, a density image per frame "
+                    "(default 5000)")
+    an.add_argument("--overwrite", action="store_true", help="replace an existing OUT")
+    _add_quiet(an)
+    an.set_defaults(fn=cmd_animate)
     pl = sub.add_parser("plot", help="draw the paper's Figures 2-9 from a run file")
     pl.add_argument("file", help="run file (HDF5) written by ppc-swarm run/resume/report")
     pl.add_argument("--out", required=True, help="folder for <figure>.png")

@@ -1,6 +1,8 @@
 """Progress of a run on stderr: simulated time, rate, ETA and the worst funnel margins.
 
-`RunProgress` wraps a tqdm bar over the simulated horizon. The runner calls `advance`
+`RunProgress` wraps a tqdm bar over the simulated horizon; `TaskProgress` one over a count
+of tasks (animation frames, the runs of a report, sweep variants, the stages of a graph
+check). The runner calls `advance`
 with the time reached and the per-sample summaries of the frames just accounted for;
 the bar shows the simulated time, the steps per second of wall time, the ETA and the
 smallest generator and tracking margins so far. `enabled` decides whether a command
@@ -57,3 +59,36 @@ class RunProgress:
     def close(self) -> None:
         """Remove the bar (the command prints its summary after)."""
         self._bar.close()
+
+
+class TaskProgress:
+    """A bar over a count of tasks (frames, runs, variants, stages): ``total`` may be None
+    when it is not known in advance (the bar then shows the count and the rate). A
+    disabled one draws nothing."""
+
+    def __init__(self, label: str, total: int | None = None, enabled: bool = True,
+                 unit: str = "task", file=None) -> None:
+        self._bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, desc=label, unit=unit, file=file or sys.stderr,
+                             dynamic_ncols=True, leave=False)
+
+    def update(self, done: int = 1, note: str | None = None) -> None:
+        """``done`` more tasks; ``note`` replaces the text after the bar (what runs now)."""
+        if self._bar is None:
+            return
+        if note is not None:
+            self._bar.set_postfix_str(note, refresh=False)
+        self._bar.update(done)
+
+    def note(self, text: str) -> None:
+        """Say what runs now, without counting a task."""
+        if self._bar is not None:
+            self._bar.set_postfix_str(text, refresh=True)
+
+    def close(self) -> None:
+        """Remove the bar."""
+        if self._bar is not None:
+            self._bar.close()

@@ -103,3 +103,13 @@ def test_period_search_when_nothing_holds():
                            0.01)
     assert found.holds == 0 and found.fails == pytest.approx(1e-5)
     assert "no period" in found.describe()
+
+
+def test_observer_scale_multiplies_the_gains_by_powers_of_c():
+    from engine.errors import ScenarioError
+
+    assert paper_problem({"observer.scale": 2.0}).observer.alpha == (14.0, 60.0, 80.0)
+    bw = paper_problem({"observer.bandwidth": 10.0, "observer.scale": 2.0}).observer.alpha
+    assert bw == pytest.approx(paper_problem({"observer.bandwidth": 20.0}).observer.alpha)
+    with pytest.raises(ScenarioError, match=r"observer\.scale"):
+        paper_problem({"observer.scale": 0.0})

@@ -1,0 +1,192 @@
+"""``ppc-swarm animate``: the virtual agents and their formation over time, as MP4 or GIF.
+
+Each frame shows the recorded virtual agents φ_i at one sample. Up to ``max_agents``
+recorded agents, it draws a point per agent and every recorded edge between two
+recorded agents, coloured by its generator-funnel margin: min((ϖ − lo)/(−lo), (hi − ϖ)/hi)
+with lo = −h̲ϱ, hi = h̄ϱ, so 1 is the funnel's centre and 0 its boundary. Above that it
+draws a density image of the agents per frame (log counts on a fixed grid). A time label
+carries the run's worst generator margin at that sample, from the per-sample summaries,
+which cover every agent.
+
+Memory stays bounded whatever the file's size: the file is read one sample at a time
+(a few more for the extent), and frames are streamed to the encoder as they are drawn.
+MP4 goes through matplotlib's FFMpegWriter with the ffmpeg binary of ``imageio-ffmpeg``,
+GIF through Pillow; both are in the ``plot`` extra. The output is written to a temporary
+file beside it and renamed at the end, so an interrupted animation leaves no partial file.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import RunFileError, require
+from ..io.paths import output_file
+from ..io.reader import RunFile, open_run
+from .mpl import pyplot
+
+#: Output formats by suffix.
+FORMATS = (".mp4", ".gif")
+#: Samples read to fix the axes' extent (evenly spaced, ends included).
+EXTENT_SAMPLES = 16
+#: Density image resolution (cells per side).
+DENSITY_BINS = 200
+
+
+@dataclass(frozen=True)
+class Animation:
+    """What `animate` wrote."""
+
+    path: Path
+    frames: int  #: frames written
+    mode: str  #: "agents" (points and edges) or "density"
+    agents: int  #: recorded agents drawn
+
+
+def frame_indices(samples: int, max_frames: int) -> np.ndarray:
+    """Sample indices of the frames: every sample, or ``max_frames`` evenly spaced
+    (first and last included)."""
+    if samples <= max_frames:
+        return np.arange(samples)
+    return np.unique(np.round(np.linspace(0, samples - 1, max_frames)).astype(np.int64))
+
+
+def _extent(positions, indices: np.ndarray) -> tuple[float, float, float, float]:
+    """(x0, x1, y0, y1) covering the agents at a few samples, padded by 5 %."""
+    picks = indices[np.unique(np.round(np.linspace(0, len(indices) - 1, EXTENT_SAMPLES))
+                              .astype(np.int64))]
+    lo, hi = np.full(2, np.inf), np.full(2, -np.inf)
+    for k in picks:
+        p = positions[int(k)]
+        lo, hi = np.minimum(lo, np.nanmin(p, axis=0)), np.maximum(hi, np.nanmax(p, axis=0))
+    span = np.maximum(hi - lo, 1e-9)
+    side = 1.05 * float(span.max())
+    mid = (lo + hi) / 2
+    return mid[0] - side / 2, mid[0] + side / 2, mid[1] - side / 2, mid[1] + side / 2
+
+
+def _writer(path: Path, fps: int):
+    """The matplotlib movie writer for ``path``'s suffix."""
+    animation = require("matplotlib.animation", "plot", "writing animations")
+    if path.suffix == ".gif":
+        require("PIL", "plot", "writing GIF animations")
+        return animation.PillowWriter(fps=fps)
+    ffmpeg = require("imageio_ffmpeg", "plot", "writing MP4 animations (its ffmpeg binary)")
+    import matplotlib
+
+    matplotlib.rcParams["animation.ffmpeg_path"] = ffmpeg.get_ffmpeg_exe()
+    return animation.FFMpegWriter(fps=fps, codec="libx264",
+                                  extra_args=["-pix_fmt", "yuv420p"])
+
+
+class _EdgeColours:
+    """Per-frame funnel margins of the recorded edges whose ends are both recorded."""
+
+    def __init__(self, run: RunFile) -> None:
+        self.ok = {"observables/edges/squared_error", "observables/edges/lower_bound",
+                   "observables/edges/upper_bound"} <= set(run.elements())
+        ids = run.agent_ids
+        col = {int(a): c for c, a in enumerate(ids)}
+        ends = run.edges[run.edge_ids] if run.edge_ids.size else np.zeros((0, 2), int)
+        keep = np.array([int(i) in col and int(j) in col for i, j in ends], dtype=bool)
+        self.rows = np.nonzero(keep)[0]  #: columns of the edge series drawn
+        self.cols = np.array([[col[int(i)], col[int(j)]] for i, j in ends[keep]],
+                             dtype=np.int64).reshape(-1, 2)  #: agent columns of their ends
+        self.run = run
+
+    def margin(self, k: int) -> np.ndarray:
+        """[e] the drawn edges' funnel margins at sample k (NaN without edge series)."""
+        if not self.ok or not self.rows.size:
+            return np.full(self.rows.size, np.nan)
+        v = self.run.value("observables/edges/squared_error")[k][self.rows]
+        lo = self.run.value("observables/edges/lower_bound")[k][self.rows]
+        hi = self.run.value("observables/edges/upper_bound")[k][self.rows]
+        return np.minimum((v - lo) / -lo, (hi - v) / hi)
+
+
+def animate(path: str | Path, out: str | Path, fps: int = 20, max_frames: int = 400,
+            max_agents: int = 5000, dpi: int = 100, overwrite: bool = False,
+            progress: Callable[[int, int], None] | None = None) -> Animation:
+    """Write the animation of run file ``path`` to ``out`` (.mp4 or .gif); see the module
+    docstring. ``progress(done, total)`` is called after each frame."""
+    out = Path(out)
+    if out.suffix not in FORMATS:
+        raise RunFileError(f"{out}: unknown animation format {out.suffix!r}; expected one of "
+                           f"{', '.join(FORMATS)}")
+    out = output_file(out)
+    if out.exists() and not overwrite:
+        raise RunFileError(f"{out}: exists; give --overwrite to replace it")
+    with open_run(path) as run:
+        if run.agent_ids.size == 0:
+            raise RunFileError(f"{path}: records no agents (record.agents = none); nothing "
+                               "to animate")
+        return _draw(run, out, fps, max_frames, max_agents, dpi, progress)
+
+
+def _draw(run: RunFile, out: Path, fps: int, max_frames: int, max_agents: int, dpi: int,
+          progress) -> Animation:
+    from matplotlib.collections import LineCollection
+    from matplotlib.colors import LogNorm, Normalize
+
+    plt = pyplot()
+    positions = run.position("virtual")
+    times = run.times
+    indices = frame_indices(len(times), max_frames)
+    m = run.agent_ids.size
+    mode = "agents" if m <= max_agents else "density"
+    x0, x1, y0, y1 = _extent(positions, indices)
+    summary = run.value("observables/summary/generator_margin_min") if (
+        "observables/summary/generator_margin_min" in run.elements()) else None
+    fig, ax = plt.subplots(figsize=(6.4, 6.0))
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(alpha=0.3)
+    norm = Normalize(0.0, 1.0)
+    edges = _EdgeColours(run) if mode == "agents" else None
+    if mode == "agents":
+        segments = LineCollection([], cmap="RdYlGn", norm=norm, lw=1.0, zorder=1)
+        ax.add_collection(segments)
+        fig.colorbar(segments, ax=ax, shrink=0.8, label="edge funnel margin (1 centre, 0 boundary)")
+        dots = ax.scatter(np.zeros(m), np.zeros(m), s=max(2.0, 30.0 / np.sqrt(m / 4.0)),
+                          color="C0", zorder=2)
+    else:
+        image = ax.imshow(np.ones((DENSITY_BINS, DENSITY_BINS)), origin="lower",
+                          extent=(x0, x1, y0, y1), cmap="magma", norm=LogNorm(1, max(2, m)),
+                          interpolation="nearest", zorder=1)
+        fig.colorbar(image, ax=ax, shrink=0.8, label="agents per cell")
+    label = ax.text(0.02, 0.98, "", transform=ax.transAxes, va="top", fontsize=9,
+                    bbox={"facecolor": "white", "alpha": 0.8, "lw": 0})
+    fig.suptitle(f"{run.scenario.name}: {m} recorded agents" + (
+        "" if mode == "agents" else " (density)"), fontsize=10)
+    writer = _writer(out, fps)
+    partial = out.with_name(f".{out.name}.partial{out.suffix}")
+    try:
+        with writer.saving(fig, str(partial), dpi):
+            for done, k in enumerate(indices.tolist(), start=1):
+                p = positions[k]
+                if mode == "agents":
+                    dots.set_offsets(p)
+                    segments.set_segments(p[edges.cols])
+                    segments.set_array(edges.margin(k))
+                else:
+                    counts, _, _ = np.histogram2d(p[:, 0], p[:, 1], bins=DENSITY_BINS,
+                                                  range=((x0, x1), (y0, y1)))
+                    image.set_data(np.where(counts.T > 0, counts.T, np.nan))
+                worst = f", min edge margin {float(summary[k]):.3f}" if summary is not None \
+                    else ""
+                label.set_text(f"t = {times[k]:.3f} s{worst}")
+                writer.grab_frame()
+                if progress is not None:
+                    progress(done, len(indices))
+        os.replace(partial, out)
+    finally:
+        plt.close(fig)
+        partial.unlink(missing_ok=True)
+    return Animation(out, len(indices), mode, m)
