@@ -10,6 +10,7 @@ each test with its verdict.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 from .config.schema import Scenario
@@ -67,8 +68,11 @@ class GraphCheck:
         return rows
 
 
-def check_graph(sc: Scenario) -> GraphCheck:
-    """Build ``sc`` (every scenario check) and certify its graph with every test."""
+def check_graph(sc: Scenario, stage: Callable[[str], None] | None = None) -> GraphCheck:
+    """Build ``sc`` (every scenario check) and certify its graph with every test;
+    ``stage(name)`` is called as each step starts (for a progress display)."""
+    if stage is not None:
+        stage("build")
     t0 = time.perf_counter()
     family = sc.graph.family != "explicit"
     prob = build_problem(replace(sc, graph=replace(sc.graph, certify_limit=0)) if family else sc)
@@ -77,5 +81,5 @@ def check_graph(sc: Scenario) -> GraphCheck:
     cert = certify(prob.target, prob.edges.ends, prob.n, full=True,
                    construction_aspect=cert.construction_aspect, tol=cert.tol,
                    rank_limit=sc.graph.certify_limit, runtime=(sc.run.precision, sc.run.threads),
-                   every_test=True)
+                   every_test=True, stage=stage)
     return GraphCheck(sc, prob, cert, build_s)

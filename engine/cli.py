@@ -349,8 +349,11 @@ def cmd_watch(args: argparse.Namespace) -> int:
 
 def cmd_export(args: argparse.Namespace) -> int:
     """Write a run file in a form another tool reads."""
-    from .io.export import export_h5md3d
+    from .io.export import export_h5md3d, export_rechunked
 
+    if args.to == "h5md":  # --chunks agent, the one re-chunking offered
+        print(f"wrote {export_rechunked(args.file, args.out, overwrite=args.overwrite)}")
+        return 0
     print(f"wrote {export_h5md3d(args.file, args.out, overwrite=args.overwrite)}")
     return 0
 
@@ -380,8 +383,13 @@ def cmd_graph(args: argparse.Namespace) -> int:
         print(f"wrote {args.out}")
         return 0
     from .certify import check_graph
+    from .progress import TaskProgress
 
-    check = check_graph(_scenario(args))
+    bar = TaskProgress("graph check", enabled=progress_enabled(args.quiet), unit="stage")
+    try:
+        check = check_graph(_scenario(args), stage=lambda name: bar.update(1, note=name))
+    finally:
+        bar.close()
     print(f"graph of {check.scenario.name} ({check.scenario.graph.family})")
     _print_table(check.rows(), ("test", "value", "verdict"))
     return 0 if check.ok else 1
@@ -403,10 +411,16 @@ def cmd_plot(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     """Run the paper's case (or a scenario) on both executors and write the report."""
     from .analysis.report import write_report
+    from .progress import TaskProgress
 
     overrides, _origin = _overrides(args)
-    write_report(args.scenario, Path(args.out), overrides, pdf=args.pdf,
-                 studies=not args.no_studies)
+    bar = TaskProgress(f"report {args.scenario}", enabled=progress_enabled(args.quiet),
+                       unit="run")
+    try:
+        write_report(args.scenario, Path(args.out), overrides, pdf=args.pdf,
+                     studies=not args.no_studies, progress=lambda note: bar.update(1, note))
+    finally:
+        bar.close()
     return 0
 
 
@@ -416,12 +430,22 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
     spec = sweep_from_args(args.file, args.scenario, args.name, args.grid, args.set)
 
+    from .progress import TaskProgress
+
+    bar = TaskProgress(f"sweep {spec.name}", enabled=progress_enabled(args.quiet),
+                       unit="variant")
+
     def progress(done: int, total: int, row: dict) -> None:
+        bar.set_total(total)
         print(f"[{done}/{total}] variant {row['variant']}: {row['status']} "
               f"({row.get('process_s', 0):.1f} s)", flush=True)
+        bar.update(1, note=f"variant {row['variant']}: {row['status']}")
 
-    rows = run_sweep(spec, args.out, scheduler=args.scheduler, workers=args.workers,
-                     timeout=args.timeout, progress=progress)
+    try:
+        rows = run_sweep(spec, args.out, scheduler=args.scheduler, workers=args.workers,
+                         timeout=args.timeout, progress=progress)
+    finally:
+        bar.close()
     bad = [r for r in rows if not str(r["status"]).startswith(("complete", "failed"))]
     print(f"{len(rows)} variants -> {Path(args.out) / 'summary.md'}")
     return 1 if bad else 0
@@ -469,6 +493,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("scenario", help="built-in scenario name or path to a TOML file")
     _add_set(g)
     g.add_argument("--out", default="graph.png", help="PNG to write (show; default graph.png)")
+    _add_quiet(g)
     g.set_defaults(fn=cmd_graph)
     i = sub.add_parser("inspect", help="summarise a run file (and verify its checksums)")
     i.add_argument("file", help="run file (HDF5) written by ppc-swarm run/resume/report")
@@ -481,9 +506,12 @@ def build_parser() -> argparse.ArgumentParser:
     wa.set_defaults(fn=cmd_watch)
     ex = sub.add_parser("export", help="write a run file for another tool (MDAnalysis)")
     ex.add_argument("file", help="run file (HDF5) written by ppc-swarm")
-    ex.add_argument("--to", choices=["h5md3d"], default="h5md3d",
+    ex.add_argument("--to", choices=["h5md3d", "h5md"], default="h5md3d",
                     help="h5md3d: the virtual agents as 3-D H5MD (z = 0, nm) for MDAnalysis "
-                    "(default)")
+                    "(default); h5md: the whole run file, re-chunked by --chunks")
+    ex.add_argument("--chunks", choices=["agent"], default="agent",
+                    help="with --to h5md: chunk the per-agent and per-edge series for "
+                    "per-agent reads (all samples of a block of agents per chunk)")
     ex.add_argument("out", help="file to write")
     ex.add_argument("--overwrite", action="store_true", help="replace an existing OUT")
     ex.set_defaults(fn=cmd_export)
@@ -521,7 +549,9 @@ def build_parser() -> argparse.ArgumentParser:
     rp.add_argument("--out", required=True, help="folder for README.md, figures and runs")
     rp.add_argument("--pdf", action="store_true", help="also write PDF figures")
     rp.add_argument("--no-studies", action="store_true",
-                    help="only the claims table (skip FTESO/LESO and PPC/gradient studies)")
+                    help="only the claims table (skip the readings search, the control period "
+                    "and the FTESO/LESO and PPC/gradient studies)")
+    _add_quiet(rp)
     rp.set_defaults(fn=cmd_report)
     sw = sub.add_parser("sweep", help="run many scenario variants (locally or on Dask)")
     sw.add_argument("file", nargs="?", help="sweep TOML (scenario, [grid], [set])")
@@ -537,6 +567,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="local variants at a time (default 1)")
     sw.add_argument("--timeout", type=POSITIVE, default=None,
                     help="seconds per variant (default: none)")
+    _add_quiet(sw)
     sw.set_defaults(fn=cmd_sweep)
     return p
 

@@ -79,9 +79,15 @@ class TaskProgress:
         """``done`` more tasks; ``note`` replaces the text after the bar (what runs now)."""
         if self._bar is None:
             return
-        if note is not None:
-            self._bar.set_postfix_str(note, refresh=False)
         self._bar.update(done)
+        if note is not None:  # drawn at once: it says what runs now
+            self._bar.set_postfix_str(note, refresh=True)
+
+    def set_total(self, total: int) -> None:
+        """The number of tasks, once known."""
+        if self._bar is not None and self._bar.total != total:
+            self._bar.total = total
+            self._bar.refresh()
 
     def note(self, text: str) -> None:
         """Say what runs now, without counting a task."""

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -98,16 +99,24 @@ def _fmt(x: float, unit: str = "") -> str:
 # ---------------------------------------------------------------------- studies
 
 
-def _run_variant(scenario: str, base: dict[str, Any], label: str, extra: dict[str, Any]
-                 ) -> Variant:
+def _quiet(_note: str) -> None:
+    """The report's progress callback when none is given."""
+
+
+Tick = Callable[[str], None]
+
+
+def _run_variant(scenario: str, base: dict[str, Any], label: str, extra: dict[str, Any],
+                 tick: Tick = _quiet) -> Variant:
     prob = build_problem(load_scenario(scenario, {**base, **extra}))
     res = simulate(prob, "taichi", keep_frames=True)
+    tick(f"study: {label}")
     var = Variant(label, extra, res, _violations(res))
     res.frames = None  # the counts are taken; drop the frames
     return var
 
 
-def observer_study(scenario: str, base: dict[str, Any]) -> list[Variant]:
+def observer_study(scenario: str, base: dict[str, Any], tick: Tick = _quiet) -> list[Variant]:
     """FTESO vs LESO (and the bandwidth form) × disturbance on/off × leader/broadcast."""
     sc = load_scenario(scenario, base)
     dist_on = sc.disturbance.model if sc.disturbance.model != "none" else "sine"
@@ -116,17 +125,19 @@ def observer_study(scenario: str, base: dict[str, Any]) -> list[Variant]:
         for dist in (dist_on, "none"):
             for label, ov in OBSERVERS.items():
                 extra = {"generator.velocity_mode": mode, "disturbance.model": dist, **ov}
-                out.append(_run_variant(scenario, base, f"{mode} / d={dist} / {label}", extra))
+                out.append(_run_variant(scenario, base, f"{mode} / d={dist} / {label}", extra,
+                                        tick))
     return out
 
 
-def generator_study(scenario: str, base: dict[str, Any]) -> list[Variant]:
+def generator_study(scenario: str, base: dict[str, Any], tick: Tick = _quiet
+                    ) -> list[Variant]:
     """Prescribed performance vs the plain gradient law, leader and broadcast."""
     out = []
     for mode in MODES:
         for law in ("ppc", "gradient"):
             extra = {"generator.velocity_mode": mode, "generator.law": law}
-            out.append(_run_variant(scenario, base, f"{mode} / {law}", extra))
+            out.append(_run_variant(scenario, base, f"{mode} / {law}", extra, tick))
     return out
 
 
@@ -220,12 +231,16 @@ class Case:
         return self.ref if self.ref is not None else self.eng
 
 
-def run_case(scenario: str, overrides: dict[str, Any], runs: Path, prefix: str = "") -> Case:
+def run_case(scenario: str, overrides: dict[str, Any], runs: Path, prefix: str = "",
+             tick: Tick = _quiet) -> Case:
     """Run ``scenario`` on both executors into ``runs/<prefix>taichi.h5`` and
     ``…reference.h5``, compare them and judge the claims."""
     prob = build_problem(load_scenario(scenario, overrides))
     small = prob.n <= REFERENCE_MAX_N
+    tick(f"{scenario}: engine")
     eng = _one(prob, "taichi", runs / f"{prefix}taichi.h5", keep=small)
+    if small:
+        tick(f"{scenario}: reference")
     ref = _one(prob, "reference", runs / f"{prefix}reference.h5", keep=True) if small else None
     primary = ref if ref is not None else eng
     table = claims.evaluate(prob, primary.metrics, primary.failure)
@@ -237,19 +252,22 @@ def run_case(scenario: str, overrides: dict[str, Any], runs: Path, prefix: str =
     return Case(scenario, prob, eng, ref, table, eng_table, diffs)
 
 
-def _engine(scenario: str, base: dict[str, Any]):
+def _engine(scenario: str, base: dict[str, Any], tick: Tick = _quiet):
     """``run(extra)`` → (problem, metrics, failure) of an engine run of ``scenario``."""
     def run(extra: dict[str, Any]):
         prob = build_problem(load_scenario(scenario, {**base, **extra}))
         res = simulate(prob, "taichi")
+        tick(f"needs: {' '.join(f'{k}={v}' for k, v in extra.items())}")
         return prob, res.metrics, res.failure
     return run
 
 
-def claim_needs(case: Case, overrides: dict[str, Any]) -> tuple[list[readings.Need], int]:
+def claim_needs(case: Case, overrides: dict[str, Any], tick: Tick = _quiet
+                ) -> tuple[list[readings.Need], int]:
     """`readings.search` on the engine for the claims that fail on ``case``, each found
     reading confirmed on the reference (when the scenario is small enough for it)."""
-    needs, runs = readings.search(case.prob, _engine(case.scenario, overrides), case.table)
+    needs, runs = readings.search(case.prob, _engine(case.scenario, overrides, tick),
+                                  case.table)
     confirmed: dict[str, list[claims.Claim]] = {}
     for need in needs:
         if need.found is None or case.ref is None:
@@ -259,6 +277,7 @@ def claim_needs(case: Case, overrides: dict[str, Any]) -> tuple[list[readings.Ne
             prob = build_problem(load_scenario(case.scenario, {
                 **overrides, **need.found.reading.overrides}))
             res = simulate(prob, "reference")
+            tick(f"needs, on the reference: {label}")
             confirmed[label] = claims.evaluate(prob, res.metrics, res.failure)
         need.confirmed = confirmed[label][need.index]
     return needs, runs
@@ -273,7 +292,8 @@ class DigitalFinding:
     reference: dict[float, str]  #: period (s) → how the reference run at it ended
 
 
-def digital_finding(case: Case, overrides: dict[str, Any]) -> DigitalFinding:
+def digital_finding(case: Case, overrides: dict[str, Any], tick: Tick = _quiet
+                    ) -> DigitalFinding:
     """Search the longest period on the engine; run both ends of the bracket on the
     reference."""
     base = {**overrides, "run.dt": PERIOD_RESOLUTION}
@@ -282,12 +302,16 @@ def digital_finding(case: Case, overrides: dict[str, Any]) -> DigitalFinding:
         return build_problem(load_scenario(case.scenario, {
             **base, "controller.sample_period": period}))
 
-    found = longest_period(lambda T: simulate(prob_at(T), "taichi").failure,
-                           PERIOD_RESOLUTION, PERIOD_MAX)
+    def engine(period: float):
+        tick(f"control period {period * 1e3:.4g} ms")
+        return simulate(prob_at(period), "taichi").failure
+
+    found = longest_period(engine, PERIOD_RESOLUTION, PERIOD_MAX)
     ref: dict[float, str] = {}
     if case.ref is not None:
         for period in (found.holds, found.fails):
             if 0 < period < np.inf:
+                tick(f"control period {period * 1e3:.4g} ms, on the reference")
                 res = simulate(prob_at(period), "reference")
                 ref[period] = _status(res)
     ctl = case.prob.controller
@@ -295,21 +319,24 @@ def digital_finding(case: Case, overrides: dict[str, Any]) -> DigitalFinding:
 
 
 def write_report(scenario: str, out: Path, overrides: dict[str, Any] | None = None,
-                 pdf: bool = False, studies: bool = True) -> dict[str, Any]:
-    """Run everything and write ``out`` (see the module docstring); returns the numbers."""
+                 pdf: bool = False, studies: bool = True, progress: Tick | None = None
+                 ) -> dict[str, Any]:
+    """Run everything and write ``out`` (see the module docstring); returns the numbers.
+    ``progress(note)`` is called as each run starts or ends (for a progress bar)."""
+    tick = progress or _quiet
     overrides = dict(overrides or {})
     output_folder(out)
     t0 = time.perf_counter()
-    main = run_case(scenario, overrides, out / "runs")
-    others = [run_case(name, overrides, out / "runs", f"{name}-")
+    main = run_case(scenario, overrides, out / "runs", tick=tick)
+    others = [run_case(name, overrides, out / "runs", f"{name}-", tick)
               for name in COMPANIONS.get(scenario, ())]
     with open_run(main.primary.out) as run:
         figs = figures.draw(run)
         fig_paths = figures.save(figs, out / "figures", ("png", "pdf") if pdf else ("png",))
-    needs, reading_runs = claim_needs(main, overrides) if studies else ([], 0)
-    digital = digital_finding(main, overrides) if studies else None
-    obs_rows = observer_study(scenario, overrides) if studies else []
-    gen_rows = generator_study(scenario, overrides) if studies else []
+    needs, reading_runs = claim_needs(main, overrides, tick) if studies else ([], 0)
+    digital = digital_finding(main, overrides, tick) if studies else None
+    obs_rows = observer_study(scenario, overrides, tick) if studies else []
+    gen_rows = generator_study(scenario, overrides, tick) if studies else []
     wall = time.perf_counter() - t0
     numbers = {
         "claims": [c.__dict__ for c in main.table],

@@ -22,6 +22,7 @@ means "not decided", never "false".
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,7 +92,8 @@ class Certificate:
 def certify(pos: np.ndarray | None, edges: np.ndarray, n: int, full: bool = True,
             construction_aspect: float | None = None, tol: float = RIGIDITY_TOL,
             rank_limit: int = 20000, runtime: tuple[str, int] = ("f64", 0),
-            every_test: bool = False) -> Certificate:
+            every_test: bool = False, stage: Callable[[str], None] | None = None
+            ) -> Certificate:
     """Certify the framework (``edges`` [l, 2] at ``pos`` [n, 2]).
 
     ``construction_aspect``: the min triangle aspect of a family's Henneberg construction,
@@ -100,7 +102,8 @@ def certify(pos: np.ndarray | None, edges: np.ndarray, n: int, full: bool = True
     pebble game (for the witness) and the numerical rank. The rank is computed up to
     ``rank_limit`` agents: where it decides rigidity, where it is cheap (a dense SVD), or
     with ``every_test`` (`ppc-swarm graph check`, which also runs the pebble game always).
-    ``runtime`` is the Taichi runtime of the compiled kernels.
+    ``runtime`` is the Taichi runtime of the compiled kernels. ``stage(name)`` is called
+    as each test starts ("peel", "pebble game", "rank"), for a progress display.
     """
     edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
     l = edges.shape[0]
@@ -109,17 +112,23 @@ def certify(pos: np.ndarray | None, edges: np.ndarray, n: int, full: bool = True
     laman_s = peel_s = rank_s = 0.0
     if construction_aspect is None:  # an explicit graph: the peel first
         t0 = time.perf_counter()
+        if stage is not None:
+            stage("peel")
         peeled = peel(pos, edges, n, tol, runtime=runtime)
         peel_s = time.perf_counter() - t0
     exact = (construction_aspect is not None and construction_aspect > tol) or (
         peeled is not None and peeled.certified)
     if full and (construction_aspect is not None or not exact or every_test):
         t0 = time.perf_counter()
+        if stage is not None:
+            stage("pebble game")
         laman = pebble_game(n, edges, runtime=runtime)
         laman_s = time.perf_counter() - t0
     wanted = not exact or every_test or 2 * n <= DENSE_COLUMNS
     if pos is not None and n <= rank_limit and wanted:
         t0 = time.perf_counter()
+        if stage is not None:
+            stage("rank")
         rank = rigidity_rank(np.asarray(pos, dtype=float), edges, tol)
         rank_s = time.perf_counter() - t0
     independent: bool | None

@@ -1,4 +1,12 @@
-"""Exports of a run file for readers with narrower rules than H5MD's.
+"""Exports of a run file: for readers with narrower rules than H5MD's, and re-chunked.
+
+``h5md`` with ``chunks = "agent"`` copies a run file whole, every object, attribute and
+hard link as it is, except that each per-agent and per-edge series ``value`` [T, m, …] is
+re-chunked from one sample per chunk (what a streaming writer must write) to about
+`CHUNK_BYTES` per chunk spanning as many samples as fit, up to all of them, and then as
+many agents. One agent's whole time series is then one chunk read instead of T. It
+is copied in blocks of at most `BLOCK_BYTES`, so memory stays bounded. Object references
+(``particles_group``) are pointed at the copy's own groups.
 
 ``h5md3d`` writes the virtual agents as an H5MD file that MDAnalysis reads: MDAnalysis
 needs 3-D boxes and positions, takes the first particles group by name, and knows no
@@ -60,4 +68,88 @@ def export_h5md3d(src: str | Path, dst: str | Path, overwrite: bool = False) -> 
                     block = np.zeros((k1 - k0, m, 3))
                     block[..., :2] = run.select(f"particles/virtual/{name}", slice(k0, k1)) * scale
                     value[k0:k1] = block
+    return dst
+
+
+#: Target size of one chunk of a re-chunked series, and the most one copy block holds.
+CHUNK_BYTES = 2**20
+BLOCK_BYTES = 256 * 2**20
+
+
+def agent_chunks(shape: tuple[int, ...], itemsize: int) -> tuple[int, ...]:
+    """Chunk shape of a [T, m, …] series for per-agent reads: all T samples if a chunk of
+    `CHUNK_BYTES` holds them (else as many as fit), then as many agents as fit."""
+    t, m, rest = shape[0], shape[1], tuple(shape[2:])
+    per = itemsize * int(np.prod(rest, dtype=np.int64))
+    tc = int(max(1, min(t, CHUNK_BYTES // per)))
+    mc = int(max(1, min(m, CHUNK_BYTES // (per * tc))))
+    return (max(1, tc), max(1, mc), *rest)
+
+
+def _per_item(name: str, ds: h5py.Dataset) -> bool:
+    """Whether ``ds`` is a per-agent or per-edge time series (re-chunked)."""
+    return (name.endswith("/value") and ds.ndim >= 2 and ds.shape[0] > 0 and ds.shape[1] > 0
+            and (name.startswith("particles/") or name.startswith("observables/edges/")))
+
+
+def _copy_rechunked(ds: h5py.Dataset, parent: h5py.Group, key: str) -> None:
+    chunks = agent_chunks(ds.shape, ds.dtype.itemsize)
+    out = parent.create_dataset(key, ds.shape, ds.dtype, chunks=chunks,
+                                maxshape=(None, *ds.shape[1:]), compression=ds.compression,
+                                compression_opts=ds.compression_opts, shuffle=ds.shuffle,
+                                fillvalue=ds.fillvalue)
+    out.attrs.update(ds.attrs)
+    per = ds.dtype.itemsize * int(np.prod(ds.shape[2:], dtype=np.int64))
+    tb = chunks[0]
+    mb = max(chunks[1], (BLOCK_BYTES // max(1, per * tb)) // chunks[1] * chunks[1])
+    for t0 in range(0, ds.shape[0], tb):
+        for a0 in range(0, ds.shape[1], mb):
+            out[t0 : t0 + tb, a0 : a0 + mb] = ds[t0 : t0 + tb, a0 : a0 + mb]
+
+
+def export_rechunked(src: str | Path, dst: str | Path, overwrite: bool = False) -> Path:
+    """Copy run file ``src`` to ``dst`` with its per-agent and per-edge series chunked for
+    per-agent reads (see the module docstring); returns ``dst``."""
+    dst = output_file(dst)
+    if dst.exists() and not overwrite:
+        raise RunFileError(f"{dst}: exists; give --overwrite to replace it")
+    with open_run(src):  # a readable run file, or one line saying why not
+        pass
+    with h5py.File(src, "r", locking=False) as f, \
+            h5py.File(dst, "w", libver=("v110", "v110")) as g:
+        g.attrs.update(f.attrs)
+        copied: dict[int, str] = {}
+        refs: list[tuple[str, str, str]] = []  # (object, attribute, target) to point anew
+
+        def visit(name: str, link) -> None:
+            if not isinstance(link, h5py.HardLink):
+                g[name] = link  # soft and external links as they are
+                return
+            obj = f[name]
+            key = hash(obj.id)
+            if key in copied:  # a second name of an object already copied: a hard link
+                g[name] = g[copied[key]]
+                return
+            copied[key] = name
+            parent, leaf = name.rsplit("/", 1) if "/" in name else ("/", name)
+            if isinstance(obj, h5py.Group):
+                grp = g.require_group(name)
+                for k, v in obj.attrs.items():
+                    if isinstance(v, h5py.Reference):
+                        refs.append((name, k, f[v].name))
+                    else:
+                        grp.attrs[k] = v
+            elif _per_item(name, obj):
+                _copy_rechunked(obj, g.require_group(parent), leaf)
+            else:
+                f.copy(obj, g.require_group(parent), name=leaf, without_attrs=True)
+                for k, v in obj.attrs.items():
+                    if isinstance(v, h5py.Reference):
+                        refs.append((name, k, f[v].name))
+                    else:
+                        g[name].attrs[k] = v
+
+        f.visititems_links(visit)
+        for name, attr, target in refs:
+            g[name].attrs[attr] = g[target].ref
     return dst
