@@ -1,28 +1,27 @@
 """``ppc-swarm report``: the paper's case reproduced, as a folder with a README.
 
-`write_report` runs the scenario on both executors (the reference only up to
-`REFERENCE_MAX_N` agents), compares them, draws Figures 2–9 from the reference run, judges
-the claims of docs/model.md §5 from the metrics (`engine.analysis.claims`), and runs two
-studies on the
-engine: the observer (FTESO β = 0.5 against LESO β = 1, and both in the bandwidth form,
-with and without the disturbance, leader and broadcast modes) and the generator
-(prescribed performance against the plain gradient law). Everything in the folder is
-written by this module; nothing in the README is typed by hand except the prose around
-the numbers; the decisions are cited from docs/model.md with the values the run used.
+`write_report` runs the scenario and its `COMPANIONS` on both executors (the reference
+only up to `REFERENCE_MAX_N` agents), compares them, draws Figures 2–9 from the reference
+run, and judges the claims of docs/model.md §5 from the metrics (`engine.analysis.claims`),
+in one table for all of them. On the engine it then finds what each failing claim needs
+(`engine.analysis.readings`), the longest control period (`engine.analysis.digital`), and
+runs the two studies of `engine.analysis.studies`. Everything in the folder is written by
+this module; nothing in the README is typed by hand except the prose around the numbers;
+the decisions are cited from docs/model.md with the values the run used.
 
 Layout of ``out``::
 
-    README.md        claims, validation, studies, decisions
+    README.md        claims, validation, needs, control period, studies, decisions
     figures/         fig2 … fig9 (.png, and .pdf on request)
-    runs/            reference.h5, taichi.h5 (H5MD; `ppc-swarm inspect` / `plot` read them)
-    studies.json     every number of the studies tables
+    runs/            reference.h5, taichi.h5, <companion>-reference.h5, … (H5MD;
+                     `ppc-swarm inspect` / `plot` / `animate` read them)
+    studies.json     every number of the tables
 """
 
 from __future__ import annotations
 
 import json
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -34,146 +33,31 @@ from ..config.loading import load_scenario
 from ..io.paths import output_folder
 from ..io.provenance import machine, versions
 from ..io.reader import open_run
-from ..model.generator import generator_margin
 from ..model.performance import performance
 from ..problem import Problem, build_problem
 from ..runner import RunResult, simulate
 from . import claims, figures, readings
 from .compare import compare
 from .digital import PeriodSearch, longest_period
-from .metrics import describe_settle
+from .studies import (
+    Tick,
+    Variant,
+    generator_study,
+    generator_table,
+    observer_study,
+    observer_table,
+    quiet,
+    status,
+)
 
 #: Above this many agents the reference executor (scipy, one process) is skipped.
 REFERENCE_MAX_N = 64
-#: Observer variants of the study: label → overrides.
-OBSERVERS: dict[str, dict[str, Any]] = {
-    "FTESO β=0.5 (paper α)": {"observer.beta": 0.5},
-    "LESO β=1 (paper α)": {"observer.beta": 1.0},
-    "FTESO β=0.5, ω_o=20": {"observer.beta": 0.5, "observer.bandwidth": 20.0},
-    "LESO β=1, ω_o=20": {"observer.beta": 1.0, "observer.bandwidth": 20.0},
-}
-MODES = ("leader", "broadcast")
 #: Scenarios a report runs beside its own, in the same claims table: the paper's case and
 #: its first reading of [D10], which folds the square (docs/model.md §4).
 COMPANIONS: dict[str, tuple[str, ...]] = {"paper": ("paper_folded",)}
 #: Grid (s) of the control-period search (docs/model.md §3.4), and its longest period.
 PERIOD_RESOLUTION = 1e-5
 PERIOD_MAX = 0.05
-
-
-@dataclass
-class Variant:
-    """One engine run of a study and what the tables read from it."""
-
-    label: str
-    overrides: dict[str, Any]
-    result: RunResult
-    violations: dict[str, int]
-
-
-def _violations(res: RunResult) -> dict[str, int]:
-    """Samples (and sample × edge pairs) outside the constraints, from the kept frames."""
-    p = res.problem
-    out = {"samples": 0, "funnel_samples": 0, "funnel_edge_samples": 0,
-           "collision_edge_samples": 0, "disconnect_edge_samples": 0}
-    for f in res.frames or []:
-        funnel = ~(generator_margin(f.edge_varpi / f.rho_gen, p.edges) > 0)
-        coll = f.edge_dist <= p.edges.r
-        disc = f.edge_dist >= p.edges.R
-        out["samples"] += 1
-        out["funnel_samples"] += int(funnel.any())
-        out["funnel_edge_samples"] += int(funnel.sum())
-        out["collision_edge_samples"] += int(coll.sum())
-        out["disconnect_edge_samples"] += int(disc.sum())
-    return out
-
-
-def _status(res: RunResult) -> str:
-    return "complete" if res.failure is None else f"stopped: {res.failure.describe()}"
-
-
-def _fmt(x: float, unit: str = "") -> str:
-    return "–" if not np.isfinite(x) else f"{x:.4g}{unit}"
-
-
-# ---------------------------------------------------------------------- studies
-
-
-def _quiet(_note: str) -> None:
-    """The report's progress callback when none is given."""
-
-
-Tick = Callable[[str], None]
-
-
-def _run_variant(scenario: str, base: dict[str, Any], label: str, extra: dict[str, Any],
-                 tick: Tick = _quiet) -> Variant:
-    prob = build_problem(load_scenario(scenario, {**base, **extra}))
-    res = simulate(prob, "taichi", keep_frames=True)
-    tick(f"study: {label}")
-    var = Variant(label, extra, res, _violations(res))
-    res.frames = None  # the counts are taken; drop the frames
-    return var
-
-
-def observer_study(scenario: str, base: dict[str, Any], tick: Tick = _quiet) -> list[Variant]:
-    """FTESO vs LESO (and the bandwidth form) × disturbance on/off × leader/broadcast."""
-    sc = load_scenario(scenario, base)
-    dist_on = sc.disturbance.model if sc.disturbance.model != "none" else "sine"
-    out = []
-    for mode in MODES:
-        for dist in (dist_on, "none"):
-            for label, ov in OBSERVERS.items():
-                extra = {"generator.velocity_mode": mode, "disturbance.model": dist, **ov}
-                out.append(_run_variant(scenario, base, f"{mode} / d={dist} / {label}", extra,
-                                        tick))
-    return out
-
-
-def generator_study(scenario: str, base: dict[str, Any], tick: Tick = _quiet
-                    ) -> list[Variant]:
-    """Prescribed performance vs the plain gradient law, leader and broadcast."""
-    out = []
-    for mode in MODES:
-        for law in ("ppc", "gradient"):
-            extra = {"generator.velocity_mode": mode, "generator.law": law}
-            out.append(_run_variant(scenario, base, f"{mode} / {law}", extra, tick))
-    return out
-
-
-def _observer_table(rows: list[Variant]) -> list[str]:
-    lines = ["| velocity mode / disturbance / observer | x̂_1 settles | x̂_2 settles | "
-             "x̂_3 settles | final max \\|x̂_3 − x_3\\| | final max \\|q − φ\\| (rad) | "
-             "min tracking margin | peak \\|τ\\| (N·m) | run |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    for v in rows:
-        m = v.result.metrics
-        s = m.observer_settle
-        lines.append(
-            f"| {v.label} | {describe_settle(s[0])} | {describe_settle(s[1])} | "
-            f"{describe_settle(s[2])} | "
-            f"{m.observer_error_final[2]:.3g} | {_fmt(m.tracking_error_final)} | "
-            f"{_fmt(m.tracking_margin)} | {_fmt(m.tau_peak)} | {_status(v.result)} |")
-    return lines
-
-
-def _generator_table(rows: list[Variant]) -> list[str]:
-    lines = ["| velocity mode / law | min edge distance (m) | min ‖φ_i−φ_j‖ − r_ij (m) | "
-             "min R_ij − ‖φ_i−φ_j‖ (m) | min funnel margin | samples outside the funnel | "
-             "edge-samples closer than r_ij | formation error settles (< tol) | "
-             "final formation error (m) | peak ‖ς‖ (m/s) | run |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
-    for v in rows:
-        m, c = v.result.metrics, v.violations
-        settle = (f"{m.formation_settle:.3g} s" if np.isfinite(m.formation_settle)
-                  else "never")
-        lines.append(
-            f"| {v.label} | {_fmt(m.distance_min)} | {_fmt(m.collision_clearance)} | "
-            f"{_fmt(m.connectivity_clearance)} | {_fmt(m.generator_margin)} | "
-            f"{c['funnel_samples']} / {c['samples']} | {c['collision_edge_samples']} | "
-            f"{settle} | {_fmt(m.formation_error_final)} | {_fmt(m.sigma_peak)} | "
-            f"{_status(v.result)} |")
-    return lines
 
 
 # ---------------------------------------------------------------------- decisions
@@ -232,7 +116,7 @@ class Case:
 
 
 def run_case(scenario: str, overrides: dict[str, Any], runs: Path, prefix: str = "",
-             tick: Tick = _quiet) -> Case:
+             tick: Tick = quiet) -> Case:
     """Run ``scenario`` on both executors into ``runs/<prefix>taichi.h5`` and
     ``…reference.h5``, compare them and judge the claims."""
     prob = build_problem(load_scenario(scenario, overrides))
@@ -252,7 +136,7 @@ def run_case(scenario: str, overrides: dict[str, Any], runs: Path, prefix: str =
     return Case(scenario, prob, eng, ref, table, eng_table, diffs)
 
 
-def _engine(scenario: str, base: dict[str, Any], tick: Tick = _quiet):
+def _engine(scenario: str, base: dict[str, Any], tick: Tick = quiet):
     """``run(extra)`` → (problem, metrics, failure) of an engine run of ``scenario``."""
     def run(extra: dict[str, Any]):
         prob = build_problem(load_scenario(scenario, {**base, **extra}))
@@ -262,7 +146,7 @@ def _engine(scenario: str, base: dict[str, Any], tick: Tick = _quiet):
     return run
 
 
-def claim_needs(case: Case, overrides: dict[str, Any], tick: Tick = _quiet
+def claim_needs(case: Case, overrides: dict[str, Any], tick: Tick = quiet
                 ) -> tuple[list[readings.Need], int]:
     """`readings.search` on the engine for the claims that fail on ``case``, each found
     reading confirmed on the reference (when the scenario is small enough for it)."""
@@ -292,7 +176,7 @@ class DigitalFinding:
     reference: dict[float, str]  #: period (s) → how the reference run at it ended
 
 
-def digital_finding(case: Case, overrides: dict[str, Any], tick: Tick = _quiet
+def digital_finding(case: Case, overrides: dict[str, Any], tick: Tick = quiet
                     ) -> DigitalFinding:
     """Search the longest period on the engine; run both ends of the bracket on the
     reference."""
@@ -313,7 +197,7 @@ def digital_finding(case: Case, overrides: dict[str, Any], tick: Tick = _quiet
             if 0 < period < np.inf:
                 tick(f"control period {period * 1e3:.4g} ms, on the reference")
                 res = simulate(prob_at(period), "reference")
-                ref[period] = _status(res)
+                ref[period] = status(res)
     ctl = case.prob.controller
     return DigitalFinding(found, 2.0 * ctl.performance.rho_inf**2 / ctl.k, ref)
 
@@ -323,7 +207,7 @@ def write_report(scenario: str, out: Path, overrides: dict[str, Any] | None = No
                  ) -> dict[str, Any]:
     """Run everything and write ``out`` (see the module docstring); returns the numbers.
     ``progress(note)`` is called as each run starts or ends (for a progress bar)."""
-    tick = progress or _quiet
+    tick = progress or quiet
     overrides = dict(overrides or {})
     output_folder(out)
     t0 = time.perf_counter()
@@ -359,10 +243,10 @@ def write_report(scenario: str, out: Path, overrides: dict[str, Any] | None = No
             "runs": digital.search.runs,
             "reference": {f"{k:g}": v for k, v in digital.reference.items()}},
         "observer_study": [{"label": v.label, "overrides": v.overrides, "status":
-                            _status(v.result), "metrics": v.result.metrics.as_dict()}
+                            status(v.result), "metrics": v.result.metrics.as_dict()}
                            for v in obs_rows],
         "generator_study": [{"label": v.label, "overrides": v.overrides, "status":
-                             _status(v.result), "violations": v.violations,
+                             status(v.result), "violations": v.violations,
                              "metrics": v.result.metrics.as_dict()} for v in gen_rows],
     }
     (out / "studies.json").write_text(json.dumps(numbers, indent=1, default=_jsonable) + "\n")
@@ -382,7 +266,7 @@ def _jsonable(x: object) -> object:
 
 def _run_line(scenario: str, res: RunResult) -> str:
     rel = res.out.relative_to(res.out.parent.parent).as_posix()
-    return (f"| `{scenario}` | {res.backend} | {_status(res)} | {res.stats.describe()} | "
+    return (f"| `{scenario}` | {res.backend} | {status(res)} | {res.stats.describe()} | "
             f"{res.wall_s:.1f} s | `{rel}` |")
 
 
@@ -534,13 +418,13 @@ def _readme(scenario: str, overrides: dict, main: Case, others: list[Case],
               f"{tuple(prob.metrics_config.observer_tol)} (k = 1, 2, 3) to the end, worst agent; "
               "`never (m of n agents)`: m of n agents never settle. ω_o = 20 replaces α by "
               "(3ω_o, 3ω_o², ω_o³).", ""]
-        L += _observer_table(obs_rows)
+        L += observer_table(obs_rows)
     if gen_rows:
         L += ["", "## Generator: prescribed performance against the plain gradient law", "",
               "`gradient` drops the log transform: ς_i = v_i − Σ_j k ϖ_ij (φ_i − φ_j), same "
               "k. The funnel is then not enforced (no guard); its margin is still measured. "
               f"Formation tolerance {prob.metrics_config.formation_tol:g} m.", ""]
-        L += _generator_table(gen_rows)
+        L += generator_table(gen_rows)
     L += ["", "## Decisions these results depend on", "",
           "Each [D#] is stated with its reason in docs/model.md (section in brackets); here "
           "with the values this run used.", ""]
