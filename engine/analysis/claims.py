@@ -153,7 +153,8 @@ def _mark(verdict: str) -> str:
     return {"holds": "**holds**", "does not hold": "**does not hold**"}.get(verdict, verdict)
 
 
-def _row(cells: tuple[str, ...]) -> str:
+def markdown_row(cells: tuple[str, ...]) -> str:
+    """One Markdown table row, with any '|' in a cell escaped."""
     return "| " + " | ".join(x.replace("|", "\\|") for x in cells) + " |"
 
 
@@ -162,7 +163,7 @@ def markdown(claims: list[Claim]) -> str:
     lines = ["| § | the paper's claim | metric | measured | verdict |",
              "|---|---|---|---|---|"]
     for c in claims:
-        lines.append(_row((c.section, c.statement, c.metric, c.measured, _mark(c.verdict))))
+        lines.append(markdown_row((c.section, c.statement, c.metric, c.measured, _mark(c.verdict))))
     return "\n".join(lines)
 
 
@@ -180,5 +181,5 @@ def markdown_side_by_side(tables: dict[str, list[Claim]]) -> str:
         for name in names:
             other = tables[name][k]
             cells += [other.measured, _mark(other.verdict)]
-        lines.append(_row(tuple(cells)))
+        lines.append(markdown_row(tuple(cells)))
     return "\n".join(lines)

@@ -123,14 +123,14 @@ def search(prob: Problem, run: Callable[[dict[str, Any]], tuple[Problem, Metrics
     runs = 0
     singles = single_readings(prob.scenario)
     for reading in itertools.chain(singles, paired_readings(singles)):
-        open_ = [n for n in needs.values() if n.found is None]
-        if not open_:
+        unmet = [n for n in needs.values() if n.found is None]
+        if not unmet:
             break
-        _p, metrics, failure = run(reading.overrides)
+        variant, metrics, failure = run(reading.overrides)
         runs += 1
-        rows = claims.evaluate(_p, metrics, failure)
+        rows = claims.evaluate(variant, metrics, failure)
         outcome = Outcome(reading, rows, failure)
-        for need in open_:
+        for need in unmet:
             row = rows[need.index]
             if row.verdict == claims.HOLDS:
                 need.found = outcome

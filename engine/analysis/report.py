@@ -306,13 +306,13 @@ def _needs_table(needs: list[readings.Need], confirmed_on: str) -> list[str]:
         name = c.statement + (f" [{c.definition}]" if c.definition else "")
         if n.found is None:
             best = n.best.measured if n.best is not None else "–"
-            L.append(claims._row((c.section, name, "none of the readings", f"best: {best}",
+            L.append(claims.markdown_row((c.section, name, "none of the readings", f"best: {best}",
                                   "does not hold", "–")))
             continue
         row = n.found.table[n.index]
         conf = (f"{n.confirmed.verdict}: {n.confirmed.measured}" if n.confirmed is not None
                 else "–")
-        L.append(claims._row((c.section, name, n.found.reading.label, row.measured,
+        L.append(claims.markdown_row((c.section, name, n.found.reading.label, row.measured,
                               f"**{row.verdict}**", conf)))
     return L
 
