@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from pathlib import Path
 
 from .common import OUT, machine
 
@@ -32,7 +33,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--t-end", type=float, default=20.0)
     ap.add_argument("--resolution", type=float, default=1e-5)
     ap.add_argument("--max-period", type=float, default=0.05)
+    ap.add_argument("--out", type=Path, default=OUT, help="folder for the tables")
     args = ap.parse_args(argv)
+    out = args.out
     from engine import build_problem, load_scenario
     from engine.analysis.digital import longest_period
     from engine.runner import simulate
@@ -57,9 +60,9 @@ def main(argv: list[str] | None = None) -> int:
                      "bound_s": bound, "failure": found.failure.describe() if found.failure
                      else "", "runs": found.runs, "wall_s": wall})
         print(f"{spec}: {found.describe()} ({found.runs} runs, {wall:.0f} s)", flush=True)
-    OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / "digital.json").write_text(json.dumps({"machine": machine(), "args": vars(args),
-                                                  "rows": rows}, indent=1) + "\n")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "digital.json").write_text(json.dumps({"machine": machine(), "args": vars(args),
+                                                  "rows": rows}, indent=1, default=str) + "\n")
     lines = ["# The longest control period the paper's gains survive", "",
              f"Made by `python -m scaling.digital --cases {' '.join(args.cases)} --t-end "
              f"{args.t_end:g} --resolution {args.resolution:g}`. Machine: {machine()}.", "",
@@ -76,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
                      f"{r['fails_s'] * 1e3:.4g} ms | {r['bound_s'] * 1e3:.4g} ms | "
                      f"{1.0 / r['holds_s'] / 1e3:.3g} kHz | {r['failure']} | {r['runs']} | "
                      f"{r['wall_s']:.0f} s |")
-    (OUT / "digital.md").write_text("\n".join(lines) + "\n")
+    (out / "digital.md").write_text("\n".join(lines) + "\n")
     return 0
 
 

@@ -40,7 +40,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--t-end", type=float, default=2.0)
     ap.add_argument("--sample-dt", type=float, default=0.002)
     ap.add_argument("--agents", type=int, default=10)
+    ap.add_argument("--out", type=Path, default=OUT, help="folder for the tables")
     args = ap.parse_args(argv)
+    out = args.out
     from engine import build_problem, load_scenario
     from engine.io.export import export_rechunked
     from engine.runner import simulate
@@ -61,10 +63,10 @@ def main(argv: list[str] | None = None) -> int:
             rows.append({"file": name, "bytes": path.stat().st_size, "shape": list(shape),
                          "chunks": list(chunks), "read_s": seconds,
                          "per_agent_ms": seconds / args.agents * 1e3})
-    OUT.mkdir(parents=True, exist_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
     info = {"machine": machine(), "args": vars(args), "export_s": export_s,
             "peak_rss_mib": max(rss0, rss) / 1024, "rows": rows}
-    (OUT / "rechunk.json").write_text(json.dumps(info, indent=1) + "\n")
+    (out / "rechunk.json").write_text(json.dumps(info, indent=1, default=str) + "\n")
     lines = ["# Per-agent reads before and after the re-chunking export", "",
              f"Made by `python -m scaling.rechunk --n {args.n} --t-end {args.t_end:g} "
              f"--sample-dt {args.sample_dt:g} --agents {args.agents}`. Machine: {machine()}.",
@@ -78,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
     for r in rows:
         lines.append(f"| {r['file']} | {r['bytes'] / 2**20:.0f} MiB | {tuple(r['shape'])} | "
                      f"{tuple(r['chunks'])} | {r['per_agent_ms']:.1f} ms |")
-    (OUT / "rechunk.md").write_text("\n".join(lines) + "\n")
+    (out / "rechunk.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0
 

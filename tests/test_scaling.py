@@ -79,3 +79,18 @@ def test_time_to_solution_benchmark_at_a_short_horizon(tmp_path):
     rows = json.loads((tmp_path / "timetosolution.json").read_text())["rows"]
     assert all(r["ok"] for r in rows)
     assert all(r["err_xhat"] < 1e-6 for r in rows if "err_xhat" in r)
+
+
+def test_control_period_and_rechunk_benchmarks_at_tiny_sizes(tmp_path):
+    from scaling import digital, rechunk
+
+    assert digital.main(["--cases", "paper", "--t-end", "0.5", "--resolution", "1e-4",
+                         "--max-period", "0.02", "--out", str(tmp_path)]) == 0
+    rows = json.loads((tmp_path / "digital.json").read_text())["rows"]
+    assert rows[0]["case"] == "paper" and 0 < rows[0]["holds_s"] < rows[0]["fails_s"]
+    assert "| paper | 4 |" in (tmp_path / "digital.md").read_text()
+    assert rechunk.main(["--n", "200", "--t-end", "0.05", "--sample-dt", "0.01",
+                         "--agents", "3", "--out", str(tmp_path)]) == 0
+    info = json.loads((tmp_path / "rechunk.json").read_text())
+    assert [r["file"] for r in info["rows"]] == ["as written", "re-chunked by agent"]
+    assert info["rows"][1]["chunks"][0] == 6  # all 6 samples in one chunk
