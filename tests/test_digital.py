@@ -87,3 +87,18 @@ def test_a_period_too_long_for_the_funnel_stops_with_its_period(backend):
     assert f is not None and f.kind == "tracking funnel", f
     assert "controller.sample_period = 0.05 s" in f.describe()
     assert 0.0 < f.time < 2.0
+
+
+def test_parallel_mode_latches_like_serial_mode_and_rk4_agrees():
+    """The parallel path latches from Python between step launches, the serial one inside
+    its kernel: the same bits. The whole-loop RK4 holds the same output as the cascade."""
+    ov = {"controller.sample_period": 0.003}
+    runs = [simulate(paper_problem({**ov, "run.engine_mode": mode}, t_end=0.3,
+                                   sample_dt=0.001), "taichi", keep_frames=True)
+            for mode in ("serial", "parallel")]
+    assert all(r.failure is None for r in runs)
+    for fa, fb in zip(runs[0].frames, runs[1].frames, strict=True):
+        for name in ("q", "dq", "xhat", "tau", "u"):
+            np.testing.assert_array_equal(getattr(fa, name), getattr(fb, name), err_msg=name)
+    val = validate(paper_problem({**ov, "run.integrator": "rk4"}, t_end=0.3, sample_dt=0.001))
+    assert val.ok, [(d.name, d.max_abs) for d in val.differences]
