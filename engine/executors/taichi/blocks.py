@@ -189,14 +189,15 @@ def commanded_torque(i, A: ti.template(), qq, w, u):
 
 
 @ti.func
-def arm_dynamics(i, A: ti.template(), ts, qq, w, u):
+def arm_dynamics(i, A: ti.template(), ts, qq, w, u, digital: ti.template()):
     """§3.1: the applied (u, τ) and q̈ = M⁻¹(τ + d − C q̇ − G).
 
     Continuous control applies the tracking law's u with τ = `commanded_torque`; a digital
-    controller (``INT.digital``) the (u, τ) held since its last control instant (§3.4)."""
+    controller (``digital``, compile-time) the (u, τ) held since its last control instant
+    (§3.4)."""
     u_applied = u
     tau = ti.Vector([0.0, 0.0])
-    if A.ints[INT.digital] != 0:
+    if ti.static(digital):
         u_applied = A.held[0, i]
         tau = A.held[1, i]
     else:
@@ -315,12 +316,13 @@ def rk_update(a: ti.template(), i, kv, stage: ti.template(), dt):
 
 
 @ti.func
-def agent_stage(i, stage: ti.template(), ts, A: ti.template(), dt, slot):
+def agent_stage(i, stage: ti.template(), ts, A: ti.template(), dt, slot, digital: ti.template()):
     """Agent i: gather ς, tracking law, arm, observer, guards, then update or record.
 
     ``stage`` 0..3 advances the RK4 stage of step ``dt``; `RECORD` writes the sample
     outputs into record slot ``slot`` and `DERIVATIVE` the right-hand side instead. An
-    agent that fails a guard does not update its state.
+    agent that fails a guard does not update its state. ``digital``: the held output
+    drives plant and observer (a digital controller, §3.4).
     """
     b = input_buffer(stage)
     sigma = gather_sigma(i, A, ts)
@@ -331,7 +333,7 @@ def agent_stage(i, stage: ti.template(), ts, A: ti.template(), dt, slot):
     xh2 = A.xh2[b, i]
     xh3 = A.xh3[b, i]
     s, rho, Lam, u_law = tracking_law(i, A, ts, ph, sigma, xh1, xh2, xh3)
-    u, tau, ddq = arm_dynamics(i, A, ts, qq, w, u_law)
+    u, tau, ddq = arm_dynamics(i, A, ts, qq, w, u_law, digital)
     se = sig_pow(qq - xh1, A)
     state_sum = ph.sum() + qq.sum() + w.sum() + xh1.sum() + xh2.sum() + xh3.sum()
     ok = agent_guards(i, A, stage, state_sum, Lam)

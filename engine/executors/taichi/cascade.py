@@ -211,7 +211,8 @@ def store_state(i, A: ti.template(), y):
 
 
 @ti.func
-def module2_rk4(i, A: ti.template(), ts0, tsm, ts1, h, ph0, k1, k2, k3, k4):
+def module2_rk4(i, A: ti.template(), ts0, tsm, ts1, h, ph0, k1, k2, k3, k4,
+                digital: ti.template()):
     """One classical RK4 step of agent i's Module II from t0 to t1 = t0 + h, in registers.
 
     Its stage inputs are Module I's own: φ0 + (h/2) k1, φ0 + (h/2) k2, φ0 + h k3 with the
@@ -230,7 +231,7 @@ def module2_rk4(i, A: ti.template(), ts0, tsm, ts1, h, ph0, k1, k2, k3, k4):
     for m in ti.static(range(4)):
         if ok == 1:
             _, _, lam, u_law = tracking_law(i, A, ts[m], ph[m], sg[m], z[2], z[3], z[4])
-            u, _, ddq = arm_dynamics(i, A, ts[m], z[0], z[1], u_law)
+            u, _, ddq = arm_dynamics(i, A, ts[m], z[0], z[1], u_law, digital)
             se = sig_pow(z[0] - z[2], A)
             d1, d2, d3 = observer_rates(A, z[3], z[4], se, u)
             total = z[0].sum() + z[1].sum() + z[2].sum() + z[3].sum() + z[4].sum()

@@ -187,10 +187,10 @@ class TaichiExecutor:
             t0 = time.perf_counter()
             a.status.from_numpy(blocked)
             if self.stats.mode == "serial":
-                self.k.advance_serial(self.kind, 0, 1, self.args)
+                self.k.advance_serial(self.kind, self.digital, 0, 1, self.args)
             else:
-                self.k.step_parallel(self.kind, 0.0, 0.0, 0.0, 0, self.args)
-            self.k.record(0, 0.0, 0, self.args)
+                self.k.step_parallel(self.kind, self.digital, 0.0, 0.0, 0.0, 0, self.args)
+            self.k.record(self.digital, 0, 0.0, 0, self.args)
             if self.kind != self.k.RK4:
                 self.k.prime(0.0, 0, self.args)
             if self.digital:
@@ -207,7 +207,7 @@ class TaichiExecutor:
         `sync` waits). Serial mode also records each interval's end into its slot; parallel
         mode records nothing."""
         if self.stats.mode == "serial":
-            self.k.advance_serial(self.kind, j0, count, self.args)
+            self.k.advance_serial(self.kind, self.digital, j0, count, self.args)
             return
         sch, step = self.schedule, self.k.step_parallel
         first = sch.first_step
@@ -216,7 +216,7 @@ class TaichiExecutor:
             latches = set(sch.latches_after(j).tolist())
             for s in range(m):
                 t1 = float(sch.times[j + 1]) if s == m - 1 else t_a + (s + 1) * h
-                step(self.kind, t_a + s * h, h, t1, int(first[j] + s), self.args)
+                step(self.kind, self.digital, t_a + s * h, h, t1, int(first[j] + s), self.args)
                 if s in latches:
                     self.k.latch(t1, self.args)
 
@@ -240,7 +240,7 @@ class TaichiExecutor:
     def derivative(self, t: float) -> dict[str, np.ndarray]:
         """f(t, y) of the current state, per state array [n, 2] (float64), with the status
         of its guards: the engine's right-hand side at one instant."""
-        self.k.evaluate(t, self.args)
+        self.k.evaluate(self.digital, t, self.args)
         self.sync()
         out = {name: getattr(self.arrays, name).to_numpy()[2].astype(np.float64)
                for name in L.STATE_NAMES}
@@ -288,7 +288,8 @@ class TaichiExecutor:
 
     def _record(self, j: int) -> list[Frame]:
         """Record sample j (the current state) into slot 0 and decode it."""
-        self.k.record(0, float(self.schedule.times[j]), int(self.schedule.first_step[j]),
+        self.k.record(self.digital, 0, float(self.schedule.times[j]),
+                      int(self.schedule.first_step[j]),
                       self.args)
         self.sync()
         status = self._status()

@@ -168,7 +168,6 @@ def scalar_params(prob: Problem) -> tuple[np.ndarray, np.ndarray]:
         "d_model": DISTURBANCE.of(d.model), "sig_kind": sig_kind(obs.a),
         "gradient": int(prob.generator.gradient),
         "feedforward": FEEDFORWARD.of(prob.controller.feedforward),
-        "digital": int(prob.time.control_every > 0),
     }, dtype=np.int32)
     return real, ints
 

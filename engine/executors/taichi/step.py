@@ -75,7 +75,7 @@ def _edges(b, ts, A: ti.template(), go, record: ti.template(), slot):
 
 
 @ti.func
-def _stage(stage: ti.template(), t, A: ti.template(), dt, slot):
+def _stage(stage: ti.template(), t, A: ti.template(), dt, slot, digital: ti.template()):
     """One evaluation of the whole closed loop at time t: edge loop, then agent loop.
 
     A loop runs only if no flag was set before it. For stage 0 that is before the step,
@@ -93,11 +93,11 @@ def _stage(stage: ti.template(), t, A: ti.template(), dt, slot):
         agents_go = edges_go
     for i in range(A.vw.shape[0]):
         if agents_go:
-            agent_stage(i, stage, ts, A, dt, slot)
+            agent_stage(i, stage, ts, A, dt, slot, digital)
 
 
 @ti.func
-def rk4_step(t0, h, t1, k, A: ti.template()):
+def rk4_step(t0, h, t1, k, A: ti.template(), digital: ti.template()):
     """One RK4 step of the whole loop from t0 to t1 = t0 + h; stages at t0, t0 + h/2 (twice), t1."""
     for stage in ti.static(range(4)):
         ts_t = t0
@@ -105,13 +105,13 @@ def rk4_step(t0, h, t1, k, A: ti.template()):
             ts_t = t0 + 0.5 * h
         elif ti.static(stage == 3):
             ts_t = t1
-        _stage(stage, ts_t, A, h, 0)
+        _stage(stage, ts_t, A, h, 0, digital)
         _mark(k, stage, A)
 
 
 @ti.func
 def _generator_stage(stage: ti.template(), tab: ti.template(), ts, h, A: ti.template(),
-                     ts0, tsm):
+                     ts0, tsm, digital: ti.template()):
     """RK4 stage 1..3 of Module I alone (time scalars ``ts``): edge loop on buffer 1, then
     the agent loop. The slopes Module II needs are kept in ``gen``: k2, k3 for RK4 (whose
     Module II step then runs in stage 3's loop), the mean slope for an IMEX tableau."""
@@ -126,7 +126,7 @@ def _generator_stage(stage: ti.template(), tab: ti.template(), ts, h, A: ti.temp
                 rk_update(A.phi, i, sigma, stage, h)
             elif ti.static(not tab.implicit):
                 module2_rk4(i, A, ts0, tsm, ts, h, A.gen[0, i], A.gen[1, i], A.gen[2, i],
-                            A.gen[3, i], sigma)
+                            A.gen[3, i], sigma, digital)
                 rk_update(A.phi, i, sigma, stage, h)
             else:  # φ(t1) = φ(t0) + h · mean slope, the slope kept for the interpolant
                 slope = (A.phi[2, i] + sigma) * (1.0 / 6.0)
@@ -135,7 +135,7 @@ def _generator_stage(stage: ti.template(), tab: ti.template(), ts, h, A: ti.temp
 
 
 @ti.func
-def cascade_step(tab: ti.template(), t0, h, t1, k, A: ti.template()):
+def cascade_step(tab: ti.template(), t0, h, t1, k, A: ti.template(), digital: ti.template()):
     """One cascade step from t0 to t1 = t0 + h (loops marked as stages 1..4): Module II by
     RK4 in stage 3's agent loop (``tab`` = `RK4_STAGES`), or by the IMEX tableau ``tab`` in the loop
     after it, which evaluates ς(t1)."""
@@ -149,9 +149,9 @@ def cascade_step(tab: ti.template(), t0, h, t1, k, A: ti.template()):
             rk_update(A.phi, i, A.gen[1, i], 0, h)
     for stage in ti.static(range(1, 4)):
         if ti.static(stage == 3):
-            _generator_stage(stage, tab, ts1, h, A, ts0, tsm)
+            _generator_stage(stage, tab, ts1, h, A, ts0, tsm, digital)
         else:
-            _generator_stage(stage, tab, tsm, h, A, ts0, tsm)
+            _generator_stage(stage, tab, tsm, h, A, ts0, tsm, digital)
         _mark(k, stage, A)
     _edges(0, ts1, A, A.status[STATUS.flags] == 0, False, 0)
     go = A.status[STATUS.flags] == 0
@@ -173,11 +173,11 @@ def cascade_step(tab: ti.template(), t0, h, t1, k, A: ti.template()):
 
 
 @ti.func
-def _step(kind: ti.template(), t0, h, t1, k, A: ti.template()):
+def _step(kind: ti.template(), digital: ti.template(), t0, h, t1, k, A: ti.template()):
     if ti.static(kind == RK4):
-        rk4_step(t0, h, t1, k, A)
+        rk4_step(t0, h, t1, k, A, digital)
     else:
-        cascade_step(_TABLEAU_OF[kind], t0, h, t1, k, A)
+        cascade_step(_TABLEAU_OF[kind], t0, h, t1, k, A, digital)
 
 
 @ti.func
@@ -193,20 +193,22 @@ def _latch(t, A: ti.template()):
 
 
 @ti.func
-def _record(slot, t, k, A: ti.template()):
+def _record(slot, t, k, A: ti.template(), digital: ti.template()):
     """Evaluate the closed loop at the current state and time t into record slot ``slot``."""
-    _stage(RECORD, t, A, 0.0, slot)
+    _stage(RECORD, t, A, 0.0, slot, digital)
     _mark(k, 0, A)
 
 
 @ti.kernel
-def step_parallel(kind: ti.template(), t0: float, h: float, t1: float, k: ti.i32, A: Arrays):
+def step_parallel(kind: ti.template(), digital: ti.template(), t0: float, h: float, t1: float,
+                  k: ti.i32, A: Arrays):
     """One step (global index k) from t0 to t1 = t0 + h, every loop parallel."""
-    _step(kind, t0, h, t1, k, A)
+    _step(kind, digital, t0, h, t1, k, A)
 
 
 @ti.kernel
-def advance_serial(kind: ti.template(), j0: ti.i32, count: ti.i32, A: Arrays):
+def advance_serial(kind: ti.template(), digital: ti.template(), j0: ti.i32, count: ti.i32,
+                   A: Arrays):
     """Sample intervals j0 .. j0 + count − 1 of the schedule in one launch on one thread,
     each followed by its record into slot j − j0; a digital controller latches after the
     steps that end on its control instants; stops at a guard. ``status.samples``
@@ -228,11 +230,12 @@ def advance_serial(kind: ti.template(), j0: ti.i32, count: ti.i32, A: Arrays):
                     t1 = t_a + (s + 1) * h
                     if s == m - 1:
                         t1 = t_b
-                    _step(kind, t_a + s * h, h, t1, k0 + s, A)
-                    if lf >= 0 and s >= lf and (s - lf) % le == 0:
-                        _latch(t1, A)
+                    _step(kind, digital, t_a + s * h, h, t1, k0 + s, A)
+                    if ti.static(digital):
+                        if lf >= 0 and s >= lf and (s - lf) % le == 0:
+                            _latch(t1, A)
             if A.status[STATUS.flags] == 0:
-                _record(jj, t_b, A.sched_k[j + 1], A)
+                _record(jj, t_b, A.sched_k[j + 1], A, digital)
                 if A.status[STATUS.flags] == 0:
                     A.status[STATUS.samples] = jj + 1
 
@@ -244,10 +247,10 @@ def latch(t: float, A: Arrays):
 
 
 @ti.kernel
-def record(slot: ti.i32, t: float, k: ti.i32, A: Arrays):
+def record(digital: ti.template(), slot: ti.i32, t: float, k: ti.i32, A: Arrays):
     """Evaluate the closed loop at the current state (time t, before global step k) into
     record slot ``slot``, with guards."""
-    _record(slot, t, k, A)
+    _record(slot, t, k, A, digital)
 
 
 @ti.kernel
@@ -262,7 +265,7 @@ def prime(t: float, k: ti.i32, A: Arrays):
 
 
 @ti.kernel
-def evaluate(t: float, A: Arrays):
+def evaluate(digital: ti.template(), t: float, A: Arrays):
     """f(t, y) of the state in buffer 0 into buffer 2 of every state array (with guards):
     the engine's right-hand side at one instant, for tests against `engine.model`."""
-    _stage(DERIVATIVE, t, A, 0.0, 0)
+    _stage(DERIVATIVE, t, A, 0.0, 0, digital)
