@@ -87,6 +87,7 @@ def make_fixtures(work: Path, run: Callable[[list[str]], int]) -> None:
     (work / "broken.toml").write_text("[graph\nn = 4\n", encoding="utf-8")
     (work / "folder.toml").mkdir(exist_ok=True)
     (work / "notes.txt").write_text("my notes\n", encoding="utf-8")
+    (work / "mine.gif").write_bytes(b"GIF89a a picture of someone's\n")
     (work / "figs").mkdir(exist_ok=True)
 
 
@@ -140,6 +141,14 @@ CASES: tuple[Case, ...] = (
          "arms.q0=[[0, 0], [0, 0], [0, 0], [0, 0], [0, 0]]", "--set", "arms.dq0=[]"),
     case("checkpoints on the reference", 2, "checkpoints need", "run", "paper", "--backend",
          "reference", "--checkpoint-every", "1"),
+    case("control period off the time grid", 2, "whole multiple of run.dt", "run", "paper",
+         "--set", "controller.sample_period=0.00015"),
+    case("negative control period", 2, "must be >= 0", "run", "paper", "--set",
+         "controller.sample_period=-0.001"),
+    case("control period with the IMEX arms", 2, "arm_scheme", "run", "paper", "--set",
+         "controller.sample_period=0.001", "--set", 'run.arm_scheme="ars443"'),
+    case("zero observer scale", 2, "must be > 0", "run", "paper", "--set",
+         "observer.scale=0"),
     # shorthand options
     case("negative horizon", 2, "must be > 0", "run", "paper", "--t-end", "-1"),
     case("horizon not a number", 2, "expected a number", "run", "paper", "--t-end", "abc"),
@@ -200,9 +209,21 @@ CASES: tuple[Case, ...] = (
          unchanged="reference.h5"),
     case("resume a text file", 2, "not an HDF5 file", "resume", _w("notes.txt"),
          unchanged="notes.txt"),
+    case("animate to an unknown format", 2, "unknown animation format", "animate",
+         _w("good.h5"), "--out", _w("swarm.avi")),
+    case("animate onto an existing file", 2, "give --overwrite", "animate", _w("good.h5"),
+         "--out", _w("mine.gif"), unchanged="mine.gif"),
+    case("animate a text file", 2, "not an HDF5 file", "animate", _w("notes.txt"), "--out",
+         _w("swarm.gif")),
+    case("re-chunk onto an existing file", 2, "give --overwrite", "export", _w("good.h5"),
+         "--to", "h5md", _w("notes.txt"), unchanged="notes.txt"),
+    case("re-chunk a text file", 2, "not an HDF5 file", "export",
+         _w("notes.txt"), "--to", "h5md", _w("copy.h5")),
     # a guard
     case("funnel crossed (a step artefact)", 3, "tracking funnel", "run", "paper", "--t-end",
          "0.5", "--set", "controller.k=0.01"),
+    case("control period too long for the funnel", 3, "controller.sample_period = 0.05 s",
+         "run", "paper", "--t-end", "2", "--set", "controller.sample_period=0.05"),
 )
 
 
