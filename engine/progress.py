@@ -89,11 +89,6 @@ class TaskProgress:
             self._bar.total = total
             self._bar.refresh()
 
-    def note(self, text: str) -> None:
-        """Say what runs now, without counting a task."""
-        if self._bar is not None:
-            self._bar.set_postfix_str(text, refresh=True)
-
     def close(self) -> None:
         """Remove the bar."""
         if self._bar is not None:

@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import RunFileError, require
-from ..io.paths import output_file
+from ..io.paths import new_output_file
 from ..io.reader import RunFile, open_run
 from .mpl import pyplot
 
@@ -117,13 +117,9 @@ def animate(path: str | Path, out: str | Path, fps: int = 20, max_frames: int = 
     if out.suffix not in FORMATS:
         raise RunFileError(f"{out}: unknown animation format {out.suffix!r}; expected one of "
                            f"{', '.join(FORMATS)}")
-    out = output_file(out)
-    if out.exists() and not overwrite:
-        raise RunFileError(f"{out}: exists; give --overwrite to replace it")
+    out = new_output_file(out, overwrite)
     with open_run(path) as run:
-        if run.agent_ids.size == 0:
-            raise RunFileError(f"{path}: records no agents (record.agents = none); nothing "
-                               "to animate")
+        run.require_agents("animate")
         return _draw(run, out, fps, max_frames, max_agents, dpi, progress)
 
 

@@ -104,8 +104,8 @@ class StepSchedule:
     #: a digital controller (`TimeGrid.control_every` > 0) latches its output after step
     #: ``latch_first[j] + m · latch_every[j]`` (m = 0, 1, …) of interval j, whose ends are its
     #: control instants; −1: no control instant in the interval. [S] int64 each
-    latch_first: np.ndarray = None  # type: ignore[assignment]
-    latch_every: np.ndarray = None  # type: ignore[assignment]
+    latch_first: np.ndarray
+    latch_every: np.ndarray
 
     def latches_after(self, j: int) -> np.ndarray:
         """The steps of interval j (0-based within it) after which the controller latches."""

@@ -26,9 +26,8 @@ import h5py
 import numpy as np
 
 from .._version import __version__
-from ..errors import RunFileError
 from .layout import write_h5md_root
-from .paths import output_file
+from .paths import new_output_file
 from .reader import open_run
 
 #: metres → the nanometres MDAnalysis reads
@@ -40,13 +39,9 @@ BLOCK = 256
 def export_h5md3d(src: str | Path, dst: str | Path, overwrite: bool = False) -> Path:
     """Write the virtual agents of run file ``src`` to ``dst`` for MDAnalysis (see the
     module docstring); returns ``dst``. An existing ``dst`` needs ``overwrite``."""
-    dst = output_file(dst)
-    if dst.exists() and not overwrite:
-        raise RunFileError(f"{dst}: exists; give --overwrite to replace it")
+    dst = new_output_file(dst, overwrite)
     with open_run(src) as run:
-        if run.agent_ids.size == 0:
-            raise RunFileError(f"{src}: records no agents (record.agents = none); nothing "
-                               "to export")
+        run.require_agents("export")
         times, steps = run.times, run.steps
         t, m = run.position("virtual").shape[:2]
         with h5py.File(dst, "w", libver=("v110", "v110")) as f:
@@ -110,9 +105,7 @@ def _copy_rechunked(ds: h5py.Dataset, parent: h5py.Group, key: str) -> None:
 def export_rechunked(src: str | Path, dst: str | Path, overwrite: bool = False) -> Path:
     """Copy run file ``src`` to ``dst`` with its per-agent and per-edge series chunked for
     per-agent reads (see the module docstring); returns ``dst``."""
-    dst = output_file(dst)
-    if dst.exists() and not overwrite:
-        raise RunFileError(f"{dst}: exists; give --overwrite to replace it")
+    dst = new_output_file(dst, overwrite)
     with open_run(src):  # a readable run file, or one line saying why not
         pass
     with h5py.File(src, "r", locking=False) as f, \

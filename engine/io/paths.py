@@ -34,6 +34,15 @@ def output_file(path: str | Path) -> Path:
     return path
 
 
+def new_output_file(path: str | Path, overwrite: bool = False) -> Path:
+    """`output_file` for a derived file (an export, an animation): an existing ``path`` is
+    refused unless ``overwrite``."""
+    path = output_file(path)
+    if path.exists() and not overwrite:
+        raise RunFileError(f"{path}: exists; give --overwrite to replace it")
+    return path
+
+
 def _make(folder: Path) -> None:
     try:
         folder.mkdir(parents=True, exist_ok=True)

@@ -174,6 +174,13 @@ class RunFile:
         """[m] ids of the agents whose series were recorded (all, or a seeded subset)."""
         return self.h5["particles/virtual/id"][()]
 
+    def require_agents(self, purpose: str) -> None:
+        """Refuse (`RunFileError`) a file that records no per-agent series, for ``purpose``
+        ("export", "animate")."""
+        if self.agent_ids.size == 0:
+            raise RunFileError(f"{self.path}: records no agents (record.agents = none); "
+                               f"nothing to {purpose}")
+
     @property
     def edge_ids(self) -> np.ndarray:
         """[k] ids of the edges whose series were recorded."""
