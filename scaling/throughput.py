@@ -53,7 +53,7 @@ T_SOLUTION = 20.0
 #: scenario, at most PEER_DT. Their RK4 is the engine's whole-loop RK4 (same right-hand
 #: side, checked), so their error at a step is the engine's.
 PEER_DT = 2.5e-4
-PAPER_H_MIN = 2e-4
+PAPER_H_MIN = 0.01 / 29
 
 
 def peer_step(engine_row: dict) -> float:
@@ -77,17 +77,38 @@ def _rss_gb() -> float:
         return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e9
 
 
-def engine_one(family: str, n: int, precision: str, threads: int, repeats: int) -> dict:
-    """Time the engine in this process (Taichi initialised with precision and threads)."""
+def schedule_20s(prob) -> dict:
+    """The default schedule of ``prob``'s scenario over `T_SOLUTION` s with 2001 samples:
+    Module I's steps, Module II's smallest step, and Module II's steps per substep count."""
+    from dataclasses import replace
+
+    from engine.executors.schedule import group_substeps, own_generator_step, stiffness_counts
+
+    p = replace(prob, run=replace(prob.run, step_policy="stiffness", generator_substeps=0))
+    times = np.linspace(0.0, T_SOLUTION, 2001)
+    arm = stiffness_counts(p, times)
+    counts, sub = (group_substeps(p, times, arm) if own_generator_step(p)
+                   else (arm, np.ones_like(arm)))
+    by_sub = {int(k): int(np.sum((counts * sub)[sub == k])) for k in np.unique(sub)}
+    return {"steps_20s": int(counts.sum()), "arm_steps_20s": by_sub,
+            "h_min_20s": float(np.min(np.diff(times) / (counts * sub)))}
+
+
+def engine_one(family: str, n: int, precision: str, threads: int, repeats: int,
+               sub: int = 1) -> dict:
+    """Time the engine in this process (Taichi initialised with precision and threads), with
+    Module II on ``sub`` substeps per step of Module I (``run.generator_substeps``)."""
 
     from engine.executors.taichi.executor import TaichiExecutor
     from engine.executors.taichi.layout import nbytes, traffic_per_step
 
     t0 = time.perf_counter()
     # a fixed step, one interval of many steps per launch: the per-step cost, timed by interval
-    per = int(max(5, min(2000, 5_000_000 // n)))
+    per = int(max(6, min(2000, 5_000_000 // n)))
+    per -= per % 6  # a multiple of every substep count a default schedule uses (1, 2, 3)
     prob = _problem(family, n, {"run.precision": precision, "run.threads": threads,
                                 "run.step_policy": "fixed", "run.dt": 1e-4,
+                                "run.generator_substeps": sub,
                                 "run.sample_dt": per * 1e-4, "run.t_end": 1000 * per * 1e-4})
     build_s = time.perf_counter() - t0
     run = TaichiExecutor(prob)
@@ -110,12 +131,9 @@ def engine_one(family: str, n: int, precision: str, threads: int, repeats: int) 
         samples.append((time.perf_counter() - t0) / (count * per * prob.n) * 1e9)
     block = per
     status = run.arrays.status.to_numpy()
-    from engine.executors.schedule import stiffness_counts
-
-    counts = stiffness_counts(prob, np.linspace(0.0, T_SOLUTION, 2001))
-    row = {"kind": "engine", "family": family, "n": prob.n, "l": prob.l,
-           "steps_20s": int(counts.sum()), "h_min_20s": T_SOLUTION / 2000 / int(counts.max()),
-           "precision": precision, "threads": threads, "mode": run.stats.mode,
+    row = {"kind": "engine", "family": family, "n": prob.n, "l": prob.l, "sub": sub,
+           **schedule_20s(prob), "precision": precision, "threads": threads,
+           "mode": run.stats.mode,
            "integrator": f"{prob.run.integrator}:{prob.run.arm_scheme}",
            "median_ns": float(np.median(samples)), "min_ns": float(np.min(samples)),
            "repeats": repeats, "block_steps": block, "compile_s": compile_s,
@@ -239,7 +257,7 @@ def fit_exponent(rows: list[dict], family: str, precision: str = "f64", threads:
     """p of log(time per step) = p log n + c over n ≥ n_min (NaN with < 2 points)."""
     pts = [(r["n"], r["median_ns"] * r["n"]) for r in rows if r.get("kind") == "engine"
            and r["family"] == family and r["precision"] == precision
-           and r["threads"] == threads and r["n"] >= n_min]
+           and r["threads"] == threads and r["n"] >= n_min and r.get("sub", 1) == 1]
     if len(pts) < 2:
         return float("nan")
     x, y = np.log([p[0] for p in pts]), np.log([p[1] for p in pts])
@@ -283,7 +301,11 @@ def main(argv: list[str] | None = None) -> int:
         bw = stream_bandwidth(threads, args.bandwidth_mb)
         print(json.dumps({"kind": "bandwidth", "precision": precision, **bw}), flush=True)
         for fam, n in configs:
-            print(json.dumps(engine_one(fam, n, precision, threads, repeats)), flush=True)
+            row = engine_one(fam, n, precision, threads, repeats)
+            print(json.dumps(row), flush=True)
+            for sub in sorted(set(map(int, row["arm_steps_20s"])) - {1}):
+                print(json.dumps(engine_one(fam, n, precision, threads, repeats, sub)),
+                      flush=True)
         return 0
     if args.baseline:
         for fam, n in configs:
@@ -345,7 +367,9 @@ def table(rows: list[dict], configs: list[tuple[str, int]], args, desc: str) -> 
     """The Markdown report of the rows."""
     L = [f"# Engine throughput ({desc})", "",
          "Made by `python -m scaling.throughput`. ns per agent-step = wall time of one RK4 "
-         "step of the full closed loop / n: median (min) of "
+         "step of the full closed loop / n (the cascade with one Module II step per step of "
+         "Module I; the time-to-solution table below also times the substep counts its "
+         "schedules use): median (min) of "
          f"{args.repeats} timed blocks of ≥ 0.2 s, each ending in ti.sync(), after compile "
          "and warm-up. Baseline: the reference's vectorised numpy RHS in the same "
          "fixed-step RK4 (same dt), measured in the same script. Memory: engine ndarrays per "
@@ -389,7 +413,7 @@ def table(rows: list[dict], configs: list[tuple[str, int]], args, desc: str) -> 
     bw2 = _get(rows, kind="bandwidth", precision="f64", threads=2)
     for fam in dict.fromkeys(f for f, _ in configs if f != "paper"):
         big = [r for r in rows if r.get("kind") == "engine" and r["family"] == fam
-               and r["precision"] == "f64" and r["threads"] == 2]
+               and r["precision"] == "f64" and r["threads"] == 2 and r.get("sub", 1) == 1]
         if not big:
             continue
         top = max(big, key=lambda r: r["n"])
@@ -399,21 +423,30 @@ def table(rows: list[dict], configs: list[tuple[str, int]], args, desc: str) -> 
                  f"(n = {top['n']}) | {per:.0f} | {floor:.0f} | "
                  f"{top['median_ns'] / floor:.2f} |")
     L += ["", f"## Time to solution: {T_SOLUTION:g} s simulated within 1e-6 (f64, 2 threads)", "",
-          "Engine: the steps of its default schedule (cascade, Module II by RK4, stiffness "
-          "policy; docs/model.md §7.3) for this scenario × its measured cost per step. Peers "
+          "Engine: the steps of its default schedule (cascade, Module I on its own steps, "
+          "Module II by RK4 on substeps of each, stiffness policy; docs/model.md §7.2–7.3) "
+          "for this scenario: per substep count, Module II's steps × the cost per agent-step "
+          "measured at that count (ns per agent-step in the column, by substep count). Peers "
           f"and baseline: fixed-step RK4 at the largest fixed step within 1e-6 on the paper's "
           f"case, {PEER_DT:g} s (results/scaling/timetosolution.md), scaled down where the "
           "scenario is stiffer (`peer_step`) × their measured cost. Compile time apart "
           "(engine: see above; peers: the column).", "",
-          "| family | n | engine steps | engine (s) | peer step (s) | numba (s) | JAX (s) | "
+          "| family | n | engine steps (Module I / II) | engine ns/agent-step by substeps | "
+          "engine (s) | peer step (s) | numba (s) | JAX (s) | "
           "numpy (s) | numba / engine | JAX / engine | peers' compile (s, numba / JAX) |",
-          "|---|---|---|---|---|---|---|---|---|---|---|"]
+          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for fam, n in configs:
-        e = _get(rows, kind="engine", family=fam, n=n, precision="f64", threads=2)
+        e = _get(rows, kind="engine", family=fam, n=n, precision="f64", threads=2, sub=1)
         if not e:
             continue
         n_ = e["n"]
-        t_e = e["steps_20s"] * e["median_ns"] * n_ * 1e-9
+        cost = {int(k): _get(rows, kind="engine", family=fam, n=n, precision="f64", threads=2,
+                             sub=int(k)) for k in e["arm_steps_20s"]}
+        t_e = sum(m * (cost[int(k)] or {"median_ns": float("nan")})["median_ns"] * n_ * 1e-9
+                  for k, m in e["arm_steps_20s"].items())
+        by_sub = ", ".join(f"{k}: {cost[int(k)]['median_ns']:.0f}" if cost[int(k)] else f"{k}: –"
+                           for k in e["arm_steps_20s"])
+        arm_total = sum(e["arm_steps_20s"].values())
 
         h = peer_step(e)
 
@@ -424,7 +457,8 @@ def table(rows: list[dict], configs: list[tuple[str, int]], args, desc: str) -> 
         jx = _get(rows, kind="peer", peer="jax", family=fam, n=n)
         b = _get(rows, kind="baseline", family=fam, n=n)
         comp = " / ".join(f"{r['compile_s']:.1f}" if r else "–" for r in (nb, jx))
-        L.append(f"| {fam} | {n_} | {e['steps_20s']} | {t_e:.3g} | {h:.3g} | {tts(nb):.3g} | "
+        L.append(f"| {fam} | {n_} | {e['steps_20s']} / {arm_total} | {by_sub} | {t_e:.3g} | "
+                 f"{h:.3g} | {tts(nb):.3g} | "
                  f"{tts(jx):.3g} | {tts(b):.3g} | {tts(nb) / t_e:.2f}× | {tts(jx) / t_e:.2f}× "
                  f"| {comp} |")
     se = _get(rows, kind="span_engine")

@@ -32,15 +32,25 @@ from engine.analysis.compare import compare
 
 from .common import OUT, machine, pyplot
 
+#: The step settings before Module I had its own step (docs/model.md §7.3).
+_BEFORE = {"run.step_safety": 0.4, "run.dt_max": 4e-4}
+_SHARED = {"run.generator_step": "shared"}
 #: (label, overrides) of each engine configuration.
 CONFIGS: list[tuple[str, dict]] = [
     ("rk4 fixed 1e-4 (before)", {"run.integrator": "rk4", "run.step_policy": "fixed"}),
     *[(f"rk4 fixed {h:g}", {"run.integrator": "rk4", "run.step_policy": "fixed", "run.dt": h})
-      for h in (2e-4, 2.5e-4, 4e-4)],
-    ("rk4 stiffness", {"run.integrator": "rk4"}),
-    ("cascade rk4 fixed 1e-4", {"run.step_policy": "fixed"}),
-    ("cascade rk4 stiffness (default)", {}),
-    ("cascade rk4 stiffness 0.5", {"run.step_safety": 0.5}),
+      for h in (2e-4, 2.5e-4, 3e-4, 4e-4)],
+    ("rk4 stiffness 0.4, dt_max 4e-4", {"run.integrator": "rk4", **_BEFORE}),
+    ("cascade rk4 shared fixed 1e-4", {"run.step_policy": "fixed", **_SHARED}),
+    ("cascade rk4 shared stiffness 0.4, dt_max 4e-4 (before)", {**_SHARED, **_BEFORE}),
+    ("cascade rk4 shared stiffness 0.7, dt_max 3.5e-4", _SHARED),
+    ("cascade rk4 own step (default)", {}),
+    ("cascade rk4 own step, fixed 1e-4", {"run.step_policy": "fixed"}),
+    ("cascade rk4 own step, dt_max 3e-4", {"run.dt_max": 3e-4}),
+    ("cascade rk4 own step, dt_max 4e-4", {"run.dt_max": 4e-4}),
+    ("cascade rk4 own step, safety 0.4", {"run.step_safety": 0.4}),
+    ("cascade rk4 own step, generator safety 0.4", {"run.generator_safety": 0.4}),
+    ("cascade rk4 own step, generator dt_max 2e-3", {"run.generator_dt_max": 2e-3}),
     *[(f"cascade ars443 dt_max {h:g}", {"run.arm_scheme": "ars443", "run.dt_max": h})
       for h in (1e-3, 5e-4, 3e-4, 2e-4)],
     *[(f"cascade ars222 dt_max {h:g}", {"run.arm_scheme": "ars222", "run.dt_max": h})
@@ -51,7 +61,7 @@ CONFIGS: list[tuple[str, dict]] = [
 
 
 #: The configurations of ``--quick``.
-QUICK = ("rk4 fixed 1e-4 (before)", "rk4 fixed 0.00025", "cascade rk4 stiffness (default)",
+QUICK = ("rk4 fixed 1e-4 (before)", "rk4 fixed 0.00025", "cascade rk4 own step (default)",
          "cascade ars443 dt_max 0.001")
 
 
@@ -90,7 +100,8 @@ def main(argv: list[str] | None = None) -> None:
         st = res.stats
         row = {"config": label, "integrator": st.integrator, "arm_scheme": prob.run.arm_scheme,
                "step_policy": prob.run.step_policy, "step_safety": prob.run.step_safety,
-               "dt_max": prob.run.dt_max, "steps": st.steps, "h_min": st.h_min,
+               "dt_max": prob.run.dt_max, "steps": st.steps, "arm_steps": st.arm_steps,
+               "h_min": st.h_min,
                "h_max": st.h_max, "step_s": st.step_s, "record_s": st.record_s,
                "compile_s": st.compile_s, "wall_s": res.wall_s,
                "after_compile_s": res.wall_s - st.compile_s,
@@ -113,8 +124,10 @@ def _table(rows: list[dict], t_end: float, out: Path) -> None:
         "samples. Error: largest |engine − reference| over every sample (reference: scipy "
         "DOP853, rtol 1e-10, atol 1e-12; its own time in the "
         "first row). Compile time apart; `after compile` is the run's wall time minus it.", "",
-        "| configuration | steps | h (s) | stepping (s) | recording (s) | after compile (s) "
-        "| compile (s) | err φ | err q | err x̂ | min 1−|s|/ϱ | completed |",
+        "Steps: Module I's and Module II's (they differ where Module I has its own step); "
+        "h: Module I's step.", "",
+        "| configuration | steps (I / II) | h (s) | stepping (s) | recording (s) "
+        "| after compile (s) | compile (s) | err φ | err q | err x̂ | min 1−|s|/ϱ | completed |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
@@ -124,7 +137,8 @@ def _table(rows: list[dict], t_end: float, out: Path) -> None:
             continue
         ok = "yes" if r["ok"] else f"no: {r['failure']}"
         lines.append(
-            f"| {r['config']} | {r['steps']} | {r['h_min']:.2g}–{r['h_max']:.2g} "
+            f"| {r['config']} | {r['steps']} / {r.get('arm_steps', r['steps'])} "
+            f"| {r['h_min']:.2g}–{r['h_max']:.2g} "
             f"| {r['step_s']:.3f} | {r['record_s']:.3f} | {r['after_compile_s']:.3f} "
             f"| {r['compile_s']:.2f} | {r['err_phi']:.1e} | {r['err_q']:.1e} "
             f"| {r['err_xhat']:.1e} | {r['min_margin']:.3f} | {ok} |")

@@ -183,8 +183,9 @@ def test_imex_cascade_matches_reference_at_every_sample(variant, run_cached):
 def test_cascade_rk4_is_the_whole_loop_rk4_in_registers():
     """Module II by RK4 on Module I's stages performs the whole-loop RK4's arithmetic: the two
     integrators agree to rounding over a second of the paper's case, on the same steps."""
-    runs = [simulate(paper_problem({"run.integrator": integ}, t_end=1.0), backend="taichi",
-                     keep_frames=True) for integ in ("cascade", "rk4")]
+    runs = [simulate(paper_problem({"run.integrator": integ, "run.generator_step": "shared"},
+                                   t_end=1.0), backend="taichi", keep_frames=True)
+            for integ in ("cascade", "rk4")]
     assert runs[0].stats.steps == runs[1].stats.steps
     for a, b in zip(runs[0].frames, runs[1].frames, strict=True):
         for name in ("phi", "q", "dq", "xhat"):

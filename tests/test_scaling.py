@@ -39,8 +39,10 @@ def test_throughput_benchmark_at_tiny_sizes(tmp_path):
     assert "reference / engine wall" in md and "Taichi triad" in md
     with h5py.File(tmp_path / "throughput.h5") as f:
         kinds = [k.decode() for k in f["rows/kind"][()]]
+        subs = [int(s) for k, s in zip(kinds, f["rows/sub"][()], strict=True) if k == "engine"]
         assert "machine" in f.attrs
-    assert kinds.count("engine") == 2 and kinds.count("baseline") == 2
+    # each size at one substep, then at the other counts its 20 s schedule uses
+    assert kinds.count("engine") == 4 and subs == [1, 2, 1, 2] and kinds.count("baseline") == 2
     assert {"init", "bandwidth", "span_engine", "span_reference"} <= set(kinds)
     assert (tmp_path / "throughput.png").stat().st_size > 10_000
 
@@ -73,7 +75,7 @@ def test_time_to_solution_benchmark_at_a_short_horizon(tmp_path):
 
     timetosolution.main(["--t-end", "0.2", "--quick", "--out", str(tmp_path)])
     md = (tmp_path / "timetosolution.md").read_text()
-    assert "| cascade rk4 stiffness (default) |" in md and "| reference DOP853" in md
+    assert "| cascade rk4 own step (default) |" in md and "| reference DOP853" in md
     import json
 
     rows = json.loads((tmp_path / "timetosolution.json").read_text())["rows"]

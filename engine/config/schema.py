@@ -220,11 +220,30 @@ class RunConfig:
                   "or 'fixed' (run.dt every step)"},
     )
     step_safety: float = field(
-        default=0.4, metadata=_c(gt=0, le=1, doc="'stiffness' steps: fraction of the explicit "
+        default=0.7, metadata=_c(gt=0, le=1, doc="'stiffness' steps: fraction of the explicit "
                                  "parts' stability bound at t")
     )
     dt_max: float = field(
-        default=4e-4, metadata=_c(gt=0, doc="'stiffness' steps: largest step (s), for accuracy")
+        default=3.5e-4, metadata=_c(gt=0, doc="'stiffness' steps: largest step (s), for accuracy")
+    )
+    generator_step: Literal["own", "shared"] = field(
+        default="own",
+        metadata={"doc": "cascade with Module II by RK4: 'own' (Module I on steps from its own "
+                  "stability bound, Module II on substeps of each, docs/model.md §7.2) or "
+                  "'shared' (one step for both)"},
+    )
+    generator_safety: float = field(
+        default=0.7, metadata=_c(gt=0, le=1, doc="'own' generator steps: fraction of Module I's "
+                                 "stability bound at t")
+    )
+    generator_substeps: int = field(
+        default=0, metadata=_c(ge=0, le=32, doc="'own' generator steps: Module II's steps per "
+                               "step of Module I; 0: the most within its bound and "
+                               "generator_dt_max")
+    )
+    generator_dt_max: float = field(
+        default=1e-3, metadata=_c(gt=0, doc="'own' generator steps: largest step (s), for the "
+                                  "accuracy of the interpolant Module II reads")
     )
 
 

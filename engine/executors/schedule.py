@@ -18,6 +18,13 @@ monotonically as the funnels shrink, so the ends bound the interval), and within
   non-stiff part of Module II by the explicit tableau (bounded by |λ h| ≤ 2, the observer's
   rate); the tracking funnel's term is implicit and sets no bound.
 
+With ``run.generator_step = "own"`` (the cascade with Module II by RK4, continuous control)
+Module I steps on its own bound instead: Module II's steps are grouped ``sub_j`` to one
+step of Module I, the most whose sum lies inside ``run.generator_safety`` × Module I's
+stability bound and ``run.generator_dt_max`` (at most `MAX_SUBSTEPS`); the stiffness policy
+rounds Module II's count up to a multiple of ``sub_j``, the fixed one takes the largest
+divisor of its count.
+
 ``step_policy = "fixed"`` takes ``run.dt`` in every interval instead. Either way the
 sequence is a function of the scenario alone: a run gives the same bits for any thread
 count, and a resumed run rebuilds the same steps for the intervals after its checkpoint.
@@ -41,6 +48,9 @@ from ..problem import Problem
 MAX_STEPS = 2**31 - 1
 #: The explicit tableau of ARS(2,2,2) has R(z) = 1 + z + z²/2: stable for |λ h| ≤ 2.
 ERK2_REAL_STABILITY = 2.0
+#: Module II steps per Module I step at most (the kernels' time-scalar table has
+#: 2 · MAX_SUBSTEPS + 1 rows).
+MAX_SUBSTEPS = 32
 #: Fraction of each integrator's step at which a stage is evaluated (for failure times):
 #: RK4's four stages; the cascade's five loops (RK4 stages of Module I, then the evaluation
 #: at t + h). Module II's guards report at the loop that steps it (3 or 4), time t + h.
@@ -77,12 +87,35 @@ def funnel_implicit(run: RunConfig) -> bool:
     return run.integrator == "cascade" and run.arm_scheme != "rk4"
 
 
-def stability_bound(prob: Problem, t: float | np.ndarray) -> float | np.ndarray:
-    """The largest stable step (s) of the explicit parts of ``prob``'s integrator at time(s) t."""
+def own_generator_step(prob: Problem) -> bool:
+    """Whether Module I steps on its own bound with Module II on substeps (``run.generator_step
+    = "own"``, the cascade with Module II by RK4 and continuous control); otherwise one step
+    serves both. A digital controller latches at step ends, so it keeps one step; the IMEX
+    pairs' step is not the tracking funnel's, so they gain nothing from substeps."""
+    run = prob.run
+    return (run.integrator == "cascade" and run.arm_scheme == "rk4"
+            and run.generator_step == "own" and prob.time.control_every == 0)
+
+
+def generator_bound(prob: Problem, t: float | np.ndarray) -> float | np.ndarray:
+    """The largest stable RK4 step (s) of Module I alone at time(s) t."""
+    return RK4_REAL_STABILITY / rates_at(prob, t).generator
+
+
+def arm_bound(prob: Problem, t: float | np.ndarray) -> float | np.ndarray:
+    """The largest stable step (s) of Module II's explicit part at time(s) t: RK4 on the
+    tracking and observer rates, or the IMEX pairs' explicit tableau on the observer's."""
     r = rates_at(prob, t)
     if not funnel_implicit(prob.run):
-        return RK4_REAL_STABILITY / np.maximum(np.maximum(r.tracking, r.generator), r.observer)
-    return np.minimum(RK4_REAL_STABILITY / r.generator, ERK2_REAL_STABILITY / r.observer)
+        return RK4_REAL_STABILITY / np.maximum(r.tracking, r.observer)
+    return ERK2_REAL_STABILITY / r.observer
+
+
+def stability_bound(prob: Problem, t: float | np.ndarray) -> float | np.ndarray:
+    """The largest stable step (s) of the explicit parts of ``prob``'s integrator at time(s) t,
+    Module I's and Module II's: the bound of one step that serves both, and of a fixed step
+    (under an own generator step, Module I's step is at least Module II's)."""
+    return np.minimum(generator_bound(prob, t), arm_bound(prob, t))
 
 
 @dataclass(frozen=True)
@@ -90,7 +123,8 @@ class StepSchedule:
     """The steps of one run: ``counts[j]`` steps of ``h[j]`` from ``times[j]`` to ``times[j+1]``.
 
     S sample intervals; ``times`` and ``ticks`` [S + 1] are the sample grid (s, and steps of
-    `TimeGrid.dt`), ``counts`` [S] int64 and ``h`` [S] (s).
+    `TimeGrid.dt`), ``counts`` [S] int64 and ``h`` [S] (s) Module I's steps, ``sub`` [S]
+    int64 Module II's steps in each (1 unless `own_generator_step`).
     """
 
     integrator: str
@@ -106,6 +140,14 @@ class StepSchedule:
     #: control instants; −1: no control instant in the interval. [S] int64 each
     latch_first: np.ndarray
     latch_every: np.ndarray
+    sub: np.ndarray
+
+    def arm_steps_before(self, step: int) -> int:
+        """Module II's steps before global step ``step`` of Module I (at the total: the run's)."""
+        first = self.first_step
+        j = min(int(np.searchsorted(first, step, side="right")) - 1, len(self.counts) - 1)
+        done = int(np.sum(self.counts[:j] * self.sub[:j]))
+        return done + (int(step) - int(first[j])) * int(self.sub[j])
 
     def latches_after(self, j: int) -> np.ndarray:
         """The steps of interval j (0-based within it) after which the controller latches."""
@@ -128,20 +170,23 @@ class StepSchedule:
 
     def time_of(self, step: int, stage: int, arm_stage: int | None = None) -> float:
         """The time (s) at which loop ``stage`` of global step ``step`` is evaluated, or, for
-        a failure inside the cascade's Module II step, its stage ``arm_stage``."""
+        a failure inside the cascade's Module II step, its stage ``arm_stage`` (substep
+        × stages + stage, `STATUS.arm_stage`)."""
         j = int(np.searchsorted(self.first_step, step, side="right")) - 1
         j = min(max(j, 0), len(self.counts) - 1)
         c = STAGE_FRACTIONS[self.integrator][max(0, stage)]
         if arm_stage is not None:
-            c = self.arm_fractions[min(arm_stage, len(self.arm_fractions) - 1)]
+            per = len(self.arm_fractions)
+            c = (arm_stage // per + self.arm_fractions[arm_stage % per]) / int(self.sub[j])
         return float(self.times[j] + (step - self.first_step[j] + c) * self.h[j])
 
 
 def stiffness_counts(prob: Problem, times: np.ndarray) -> np.ndarray:
-    """[S] steps of the ``"stiffness"`` policy in each interval of the sample times [S + 1]."""
+    """[S] steps of the ``"stiffness"`` policy in each interval of the sample times [S + 1]
+    (Module II's, before grouping under an own generator step)."""
     run = prob.run
     span = np.diff(times)
-    bound = stability_bound(prob, times)
+    bound = arm_bound(prob, times) if own_generator_step(prob) else stability_bound(prob, times)
     h_allowed = np.minimum(run.step_safety * np.minimum(bound[:-1], bound[1:]), run.dt_max)
     counts = np.maximum(1.0, np.ceil(span / h_allowed - 1e-9))
     if not counts.sum() < MAX_STEPS:
@@ -149,6 +194,53 @@ def stiffness_counts(prob: Problem, times: np.ndarray) -> np.ndarray:
                             f"gives {counts.sum():.3g} steps; at most {MAX_STEPS - 1} "
                             "(32-bit step indices)")
     return counts.astype(np.int64)
+
+
+def group_substeps(prob: Problem, times: np.ndarray, arm_counts: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(Module I's steps [S], Module II's steps per Module I step [S]) for Module II's
+    ``arm_counts`` [S] in the intervals of ``times`` [S + 1]: the most substeps whose sum
+    lies inside ``run.generator_safety`` × `generator_bound` at both ends and
+    ``run.generator_dt_max``, at most `MAX_SUBSTEPS` (``run.generator_substeps``, if set).
+    The stiffness policy rounds Module II's count up to a multiple, and where Module I is
+    the stiffer raises both counts to its steps (one substep each); the fixed policy keeps
+    its step, taking the largest divisor of its count (its step lies inside both bounds,
+    `stability_bound`)."""
+    run = prob.run
+    span = np.diff(times)
+    bound = generator_bound(prob, times)
+    big = np.minimum(run.generator_safety * np.minimum(bound[:-1], bound[1:]),
+                     run.generator_dt_max)
+    if run.generator_substeps:
+        return _forced_substeps(prob, span, bound, arm_counts, run.generator_substeps)
+    most = np.clip(np.floor(big / (span / arm_counts) + 1e-9), 1, MAX_SUBSTEPS).astype(np.int64)
+    if run.step_policy == "fixed":
+        sub = np.array([max(d for d in range(1, int(s) + 1) if m % d == 0)
+                        for m, s in zip(arm_counts, most, strict=True)], dtype=np.int64)
+        return arm_counts // sub, sub
+    own = np.maximum(1.0, np.ceil(span / big - 1e-9)).astype(np.int64)
+    counts = np.maximum(-(-arm_counts // most), np.where(most == 1, own, 0))
+    return counts, most
+
+
+def _forced_substeps(prob: Problem, span: np.ndarray, bound: np.ndarray, arm_counts: np.ndarray,
+                     sub: int) -> tuple[np.ndarray, np.ndarray]:
+    """`group_substeps` with ``run.generator_substeps`` = ``sub`` in every interval: refused
+    where it does not divide a fixed count, or where Module I's step would exceed its
+    stability bound."""
+    if prob.run.step_policy == "fixed" and np.any(arm_counts % sub):
+        m = int(arm_counts[np.argmax(arm_counts % sub != 0)])
+        raise ScenarioError("run.generator_substeps", sub,
+                            f"must divide the {m} fixed steps of a sample interval")
+    counts = -(-arm_counts // sub)
+    h = span / counts
+    worst = int(np.argmax(h / np.minimum(bound[:-1], bound[1:])))
+    if h[worst] > min(bound[worst], bound[worst + 1]):
+        raise ScenarioError("run.generator_substeps", sub,
+                            f"gives Module I steps of {h[worst]:.3g} s, above its stability "
+                            f"bound {min(bound[worst], bound[worst + 1]):.3g} s near t = "
+                            f"{float(np.cumsum(span)[worst]):.3g} s; use fewer substeps or 0")
+    return counts, np.full_like(counts, sub)
 
 
 def build_schedule(prob: Problem) -> StepSchedule:
@@ -162,12 +254,16 @@ def build_schedule(prob: Problem) -> StepSchedule:
     else:
         counts = stiffness_counts(prob, times)
     counts, first, every = control_latches(ticks, counts, prob.time.control_every)
+    sub = np.ones_like(counts)
+    if own_generator_step(prob):
+        counts, sub = group_substeps(prob, times, counts)
     if not counts.sum() < MAX_STEPS:
         raise ScenarioError("controller.sample_period", prob.controller.sample_period,
                             f"gives {counts.sum():.3g} steps; at most {MAX_STEPS - 1} "
                             "(32-bit step indices)")
     arm = STAGE_FRACTIONS["rk4"] if not funnel_implicit(run) else (1.0,)
-    return StepSchedule(run.integrator, arm, times, ticks, counts, span / counts, first, every)
+    return StepSchedule(run.integrator, arm, times, ticks, counts, span / counts, first, every,
+                        sub)
 
 
 def control_latches(ticks: np.ndarray, counts: np.ndarray, period: int

@@ -144,53 +144,96 @@ def tracking_law(i, A: ti.template(), ts, ph, sigma, xh1, xh2, xh3):
     return s, rho, Lam, u
 
 
+#: |δ| up to which `joint_trig_near` sums the Taylor series of sin δ and cos δ (its
+#: truncation error is below 10⁻²⁰ there); beyond it, the library's sin and cos of q.
+NEAR_ANGLE = 0.125
+#: Entries of the joint trigonometry vector (`joint_trig`).
+C1, S1, C2, S2, C12 = 0, 1, 2, 3, 4
+
+
 @ti.func
-def bias_torque(i, A: ti.template(), ts, qq, w):
-    """§3.1: d − C(q, q̇) q̇ − G(q) of agent i, with a4 in G1 [D3] and d [D5] from ``ts``."""
-    th = A.theta[i]
-    s2 = ti.sin(qq[1])
+def joint_trig(qq):
+    """(cos q1, sin q1, cos q2, sin q2, cos(q1 + q2)) of joint angles ``qq`` (rad), by the
+    library's sin and cos (four calls; cos(q1 + q2) by the addition formula)."""
     c1 = ti.cos(qq[0])
-    c12 = ti.cos(qq[0] + qq[1])
-    h = th[2] * s2
+    s1 = ti.sin(qq[0])
+    c2 = ti.cos(qq[1])
+    s2 = ti.sin(qq[1])
+    return ti.Vector([c1, s1, c2, s2, c1 * c2 - s1 * s2])
+
+
+@ti.func
+def joint_trig_near(base, q0, qq):
+    """`joint_trig` of ``qq`` from ``base`` = `joint_trig` of ``q0``, without library calls
+    while every |δ| = |qq − q0| ≤ `NEAR_ANGLE`: sin and cos of δ by their Taylor series
+    (Horner, to δ¹¹ and δ¹²), then the addition formulas. Within a step of Module II the
+    joints move by |q̇| h ≪ 1 rad, so its stages pay four library calls per step, not per
+    stage."""
+    d = qq - q0
+    tr = base
+    if ti.abs(d[0]) <= NEAR_ANGLE and ti.abs(d[1]) <= NEAR_ANGLE:
+        sd = ti.Vector([0.0, 0.0])
+        cd = ti.Vector([0.0, 0.0])
+        for k in ti.static(range(2)):
+            x2 = d[k] * d[k]
+            sd[k] = d[k] * (1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0 * (
+                1.0 - x2 / 72.0 * (1.0 - x2 / 110.0)))))
+            cd[k] = 1.0 - x2 / 2.0 * (1.0 - x2 / 12.0 * (1.0 - x2 / 30.0 * (1.0 - x2 / 56.0 * (
+                1.0 - x2 / 90.0 * (1.0 - x2 / 132.0)))))
+        c1 = base[C1] * cd[0] - base[S1] * sd[0]
+        s1 = base[S1] * cd[0] + base[C1] * sd[0]
+        c2 = base[C2] * cd[1] - base[S2] * sd[1]
+        s2 = base[S2] * cd[1] + base[C2] * sd[1]
+        tr = ti.Vector([c1, s1, c2, s2, c1 * c2 - s1 * s2])
+    else:
+        tr = joint_trig(qq)
+    return tr
+
+
+@ti.func
+def bias_torque(i, A: ti.template(), ts, tr, w):
+    """§3.1: d − C(q, q̇) q̇ − G(q) of agent i, with a4 in G1 [D3] and d [D5] from ``ts``
+    (``tr``: `joint_trig` of q)."""
+    th = A.theta[i]
+    h = th[2] * tr[S2]
     cdq = ti.Vector([-h * w[1] * w[0] - h * (w[0] + w[1]) * w[1], h * w[0] * w[0]])
     grav = A.reals[REAL.grav]
-    gq = ti.Vector([th[3] * grav * c1 + th[4] * grav * c12, th[4] * grav * c12])
+    gq = ti.Vector([th[3] * grav * tr[C1] + th[4] * grav * tr[C12], th[4] * grav * tr[C12]])
     cp = A.cpsi[i]
     dist = ti.Vector([ts[4] * cp[0] + ts[5] * cp[1] + ts[6], ts[5] * cp[0] - ts[4] * cp[1] + ts[6]])
     return dist - cdq - gq
 
 
 @ti.func
-def feedforward_torque(i, A: ti.template(), qq, w):
+def feedforward_torque(i, A: ti.template(), tr, w):
     """§3.3: what τ adds to M̂ u: 0, Ĝ(q) ("gravity") or Ĉ(q, q̇) q̇ + Ĝ(q) ("model"), with
-    the nominal θ̂ (``controller.feedforward``)."""
+    the nominal θ̂ (``controller.feedforward``; ``tr``: `joint_trig` of q)."""
     ff = ti.Vector([0.0, 0.0])
     kind = A.ints[INT.feedforward]
     if kind != FEEDFORWARD.none:
         tn = A.theta_hat[i]
         grav = A.reals[REAL.grav]
-        c12 = ti.cos(qq[0] + qq[1])
-        ff = ti.Vector([tn[3] * grav * ti.cos(qq[0]) + tn[4] * grav * c12, tn[4] * grav * c12])
+        ff = ti.Vector([tn[3] * grav * tr[C1] + tn[4] * grav * tr[C12], tn[4] * grav * tr[C12]])
         if kind == FEEDFORWARD.model:
-            h = tn[2] * ti.sin(qq[1])
+            h = tn[2] * tr[S2]
             ff += ti.Vector([-h * w[1] * w[0] - h * (w[0] + w[1]) * w[1], h * w[0] * w[0]])
     return ff
 
 
 @ti.func
-def commanded_torque(i, A: ti.template(), qq, w, u):
-    """§3.3: τ = M̂(q) u [D4] plus the feedforward."""
+def commanded_torque(i, A: ti.template(), tr, w, u):
+    """§3.3: τ = M̂(q) u [D4] plus the feedforward (``tr``: `joint_trig` of q)."""
     tn = A.theta_hat[i]
-    c2 = ti.cos(qq[1])
+    c2 = tr[C2]
     return ti.Vector([
         (tn[0] + tn[1] + 2.0 * tn[2] * c2) * u[0] + (tn[1] + tn[2] * c2) * u[1],
         (tn[1] + tn[2] * c2) * u[0] + tn[1] * u[1],
-    ]) + feedforward_torque(i, A, qq, w)
+    ]) + feedforward_torque(i, A, tr, w)
 
 
 @ti.func
-def arm_dynamics(i, A: ti.template(), ts, qq, w, u, digital: ti.template()):
-    """§3.1: the applied (u, τ) and q̈ = M⁻¹(τ + d − C q̇ − G).
+def arm_dynamics(i, A: ti.template(), ts, tr, w, u, digital: ti.template()):
+    """§3.1: the applied (u, τ) and q̈ = M⁻¹(τ + d − C q̇ − G) (``tr``: `joint_trig` of q).
 
     Continuous control applies the tracking law's u with τ = `commanded_torque`; a digital
     controller (``digital``, compile-time) the (u, τ) held since its last control instant
@@ -201,10 +244,10 @@ def arm_dynamics(i, A: ti.template(), ts, qq, w, u, digital: ti.template()):
         u_applied = A.held[0, i]
         tau = A.held[1, i]
     else:
-        tau = commanded_torque(i, A, qq, w, u)
+        tau = commanded_torque(i, A, tr, w, u)
     th = A.theta[i]
-    c2 = ti.cos(qq[1])
-    rhs = tau + bias_torque(i, A, ts, qq, w)
+    c2 = tr[C2]
+    rhs = tau + bias_torque(i, A, ts, tr, w)
     m11 = th[0] + th[1] + 2.0 * th[2] * c2
     m12 = th[1] + th[2] * c2
     m22 = th[1]
@@ -223,7 +266,7 @@ def latch_agent(i, A: ti.template(), ts):
     _, _, _, u = tracking_law(i, A, ts, A.phi[0, i], sigma, A.xh1[0, i], A.xh2[0, i],
                               A.xh3[0, i])
     A.held[0, i] = u
-    A.held[1, i] = commanded_torque(i, A, qq, A.dq[0, i], u)
+    A.held[1, i] = commanded_torque(i, A, joint_trig(qq), A.dq[0, i], u)
 
 
 @ti.func
@@ -333,7 +376,7 @@ def agent_stage(i, stage: ti.template(), ts, A: ti.template(), dt, slot, digital
     xh2 = A.xh2[b, i]
     xh3 = A.xh3[b, i]
     s, rho, Lam, u_law = tracking_law(i, A, ts, ph, sigma, xh1, xh2, xh3)
-    u, tau, ddq = arm_dynamics(i, A, ts, qq, w, u_law, digital)
+    u, tau, ddq = arm_dynamics(i, A, ts, joint_trig(qq), w, u_law, digital)
     se = sig_pow(qq - xh1, A)
     state_sum = ph.sum() + qq.sum() + w.sum() + xh1.sum() + xh2.sum() + xh3.sum()
     ok = agent_guards(i, A, stage, state_sum, Lam)

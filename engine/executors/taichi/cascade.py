@@ -28,6 +28,8 @@ from .blocks import (
     arm_dynamics,
     bias_torque,
     feedforward_torque,
+    joint_trig,
+    joint_trig_near,
     observer_rates,
     sig_pow,
     tracking_law,
@@ -49,7 +51,10 @@ class Tableau:
     a_e: tuple[tuple[float, ...], ...]
     a_i: tuple[tuple[float, ...], ...]
 
-    implicit: bool = True  #: False: the explicit RK4 stand-in `RK4_STAGES` (Module II by RK4)
+    implicit: bool = True  #: False: an explicit RK4 stand-in (Module II by RK4)
+    #: True: Module II reads φ, ς from the interpolant of Module I's step, after it; False:
+    #: from Module I's own stages, inside its last stage (`RK4_STAGES`)
+    interpolated: bool = True
 
     @property
     def stages(self) -> int:
@@ -57,7 +62,13 @@ class Tableau:
 
 
 #: Module II by classical RK4 on Module I's own stages (not an IMEX pair: `module2_rk4`).
-RK4_STAGES = Tableau("rk4", 4, (0.0, 0.5, 0.5, 1.0), (), (), implicit=False)
+RK4_STAGES = Tableau("rk4", 4, (0.0, 0.5, 0.5, 1.0), (), (), implicit=False,
+                     interpolated=False)
+#: Module II by classical RK4 on substeps of Module I's step, φ and ς from its interpolant
+#: (`module2_rk4_substeps`).
+RK4_SUBSTEPS = Tableau("rk4-substeps", 4, (0.0, 0.5, 0.5, 1.0), (), (), implicit=False)
+#: Row of the substep time-scalar table (``tsub``, two rows per substep) of each RK4 stage.
+_TSUB_ROW = (0, 1, 1, 2)
 
 
 _G2 = 1.0 - 1.0 / math.sqrt(2.0)
@@ -143,11 +154,12 @@ def funnel_term(s_star, rho, gh, A: ti.template()):
 
 
 @ti.func
-def arm_matrices(i, A: ti.template(), qq):
-    """M(q) and M̂(q) as (m11, m12, m22, n11, n12, n22) of agent i [D3, D4]."""
+def arm_matrices(i, A: ti.template(), tr):
+    """M(q) and M̂(q) as (m11, m12, m22, n11, n12, n22) of agent i [D3, D4] (``tr``:
+    `joint_trig` of q)."""
     th = A.theta[i]
     tn = A.theta_hat[i]
-    c2 = ti.cos(qq[1])
+    c2 = tr[2]
     return ti.Vector([th[0] + th[1] + 2.0 * th[2] * c2, th[1] + th[2] * c2, th[1],
                       tn[0] + tn[1] + 2.0 * tn[2] * c2, tn[1] + tn[2] * c2, tn[1]])
 
@@ -166,14 +178,14 @@ def nominal_times(mm, u):
 
 
 @ti.func
-def explicit_rates(i, A: ti.template(), ts, mm, qq, w, xh1, xh2, xh3):
+def explicit_rates(i, A: ti.template(), ts, mm, tr, qq, w, xh1, xh2, xh3):
     """The explicit part of Module II's rates: (q̇, q̈ without the funnel term, x̂̇_1..3).
 
     q̈_E = M⁻¹(−M̂ x̂_3 + f + d − C q̇ − G) with f the feedforward, x̂̇_1 = x̂_2 + α1 sig^a ε,
     x̂̇_2 = α2 sig^a ε (its x̂_3 + u cancels to the implicit g), x̂̇_3 = α3 sig^a ε, with
-    ε = q − x̂_1.
+    ε = q − x̂_1 (``tr``: `joint_trig` of q).
     """
-    ddq = solve_m(mm, bias_torque(i, A, ts, qq, w) + feedforward_torque(i, A, qq, w)
+    ddq = solve_m(mm, bias_torque(i, A, ts, tr, w) + feedforward_torque(i, A, tr, w)
                   - nominal_times(mm, xh3))
     se = sig_pow(qq - xh1, A)
     p = ti.static(A.reals)
@@ -227,11 +239,15 @@ def module2_rk4(i, A: ti.template(), ts0, tsm, ts1, h, ph0, k1, k2, k3, k4,
     ph = [ph0, ph0 + (0.5 * h) * k1, ph0 + (0.5 * h) * k2, ph0 + h * k3]
     sg = [k1, k2, k3, k4]
     ts = [ts0, tsm, tsm, ts1]
+    base = joint_trig(y0[0])
     ok = 1
     for m in ti.static(range(4)):
         if ok == 1:
+            tr = base
+            if ti.static(m > 0):
+                tr = joint_trig_near(base, y0[0], z[0])
             _, _, lam, u_law = tracking_law(i, A, ts[m], ph[m], sg[m], z[2], z[3], z[4])
-            u, _, ddq = arm_dynamics(i, A, ts[m], z[0], z[1], u_law, digital)
+            u, _, ddq = arm_dynamics(i, A, ts[m], tr, z[1], u_law, digital)
             se = sig_pow(z[0] - z[2], A)
             d1, d2, d3 = observer_rates(A, z[3], z[4], se, u)
             total = z[0].sum() + z[1].sum() + z[2].sum() + z[3].sum() + z[4].sum()
@@ -256,6 +272,68 @@ def module2_rk4(i, A: ti.template(), ts0, tsm, ts1, h, ph0, k1, k2, k3, k4,
 
 
 @ti.func
+def module2_rk4_substeps(i, A: ti.template(), sub, h, ph0, sg0, slope, sg1,
+                         digital: ti.template()):
+    """``sub`` classical RK4 steps of agent i's Module II over Module I's step of h, in registers.
+
+    The stage inputs φ, ς come from the cubic Hermite interpolant of Module I's step
+    (`hermite`: φ(t0) = ph0, ς(t0) = sg0, mean slope, ς(t1) = sg1) and the time scalars from
+    the table ``tsub`` (row 2 s at substep s's start, 2 s + 1 at its midpoint). The state is
+    read once and written once per step of Module I, and the joints' sin and cos cost four
+    library calls per substep (`joint_trig_near` at the later stages). Each stage checks the
+    tracking funnel (the first also finiteness); at a failure the earliest failing substep
+    × 4 + stage goes to ``status.arm_stage`` and the agent is not updated.
+    """
+    q = A.q[0, i]
+    w = A.dq[0, i]
+    x1 = A.xh1[0, i]
+    x2 = A.xh2[0, i]
+    x3 = A.xh3[0, i]
+    inv_sub = 1.0 / sub
+    hs = h * inv_sub
+    ok = 1
+    for s in range(sub):
+        if ok == 1:
+            y0 = [q, w, x1, x2, x3]
+            z = [q, w, x1, x2, x3]
+            acc = [q, w, x1, x2, x3]
+            base = joint_trig(q)
+            for m in ti.static(range(4)):
+                tr = base
+                if ti.static(m > 0):
+                    tr = joint_trig_near(base, y0[0], z[0])
+                ph, sg = hermite((s + RK4_SUBSTEPS.c[m]) * inv_sub, h, ph0, sg0, slope, sg1)
+                ts = A.tsub[2 * s + _TSUB_ROW[m]]
+                _, _, lam, u_law = tracking_law(i, A, ts, ph, sg, z[2], z[3], z[4])
+                u, _, ddq = arm_dynamics(i, A, ts, tr, z[1], u_law, digital)
+                se = sig_pow(z[0] - z[2], A)
+                d1, d2, d3 = observer_rates(A, z[3], z[4], se, u)
+                total = z[0].sum() + z[1].sum() + z[2].sum() + z[3].sum() + z[4].sum()
+                if ok == 1:
+                    if agent_guards(i, A, m, total, lam) == 0:
+                        ti.atomic_min(A.status[STATUS.arm_stage], 4 * s + m)
+                        ok = 0
+                rate = [z[1], ddq, d1, d2, d3]
+                for c in ti.static(range(5)):
+                    if ti.static(m == 0):
+                        acc[c] = rate[c]
+                        z[c] = y0[c] + (0.5 * hs) * rate[c]
+                    elif ti.static(m == 1):
+                        acc[c] = acc[c] + 2.0 * rate[c]
+                        z[c] = y0[c] + (0.5 * hs) * rate[c]
+                    elif ti.static(m == 2):
+                        acc[c] = acc[c] + 2.0 * rate[c]
+                        z[c] = y0[c] + hs * rate[c]
+                    else:
+                        z[c] = y0[c] + (hs / 6.0) * (acc[c] + rate[c])
+            if ok == 1:  # materialise the new state before overwriting the old
+                nq, nw, n1, n2, n3 = z[0], z[1], z[2], z[3], z[4]
+                q, w, x1, x2, x3 = nq, nw, n1, n2, n3
+    if ok == 1:
+        store_state(i, A, [q, w, x1, x2, x3])
+
+
+@ti.func
 def module2_imex(i, A: ti.template(), tab: ti.template(), ts, h, ph0, sg0, slope, ph1, sg1):
     """One IMEX step (tableau ``tab``) of agent i's Module II from t0 to t1 = t0 + h.
 
@@ -268,12 +346,13 @@ def module2_imex(i, A: ti.template(), tab: ti.template(), ts, h, ph0, sg0, slope
     """
     lam_s = A.reals[REAL.lam]
     y = [A.q[0, i], A.dq[0, i], A.xh1[0, i], A.xh2[0, i], A.xh3[0, i]]
-    mm = arm_matrices(i, A, y[0])
+    base = joint_trig(y[0])
+    mm = arm_matrices(i, A, base)
     # per stage: explicit rates (5 2-vectors) and implicit term (M⁻¹M̂ g, g); Python lists
     # filled at compile time (the loops over stages are static)
     ex = [y] * tab.stages
     im = [(y[0], y[0])] * tab.stages
-    r0 = explicit_rates(i, A, ts[0], mm, y[0], y[1], y[2], y[3], y[4])
+    r0 = explicit_rates(i, A, ts[0], mm, base, y[0], y[1], y[2], y[3], y[4])
     for c in ti.static(range(5)):
         ex[0][c] = r0[c]
     last = [y[0]] * 6  # the last stage: its state, then its Λ
@@ -292,14 +371,15 @@ def module2_imex(i, A: ti.template(), tab: ti.template(), ts, h, ph0, sg0, slope
             ph, sg = hermite(tab.c[m], h, ph0, sg0, slope, sg1)
         gh = h * tab.a_i[m][m]
         g, lam = funnel_term((z[3] - sg) + lam_s * (z[2] - ph), tracking_rho(i, A, ts[m]), gh, A)
-        mm = arm_matrices(i, A, z[0])
+        tr = joint_trig_near(base, y[0], z[0])
+        mm = arm_matrices(i, A, tr)
         bg = solve_m(mm, nominal_times(mm, g))  # M⁻¹ M̂ g at this stage's q
         z[1] = z[1] + gh * bg
         z[3] = z[3] + gh * g
         im[m][0] = bg
         im[m][1] = g
         if ti.static(m < tab.stages - 1):
-            r = explicit_rates(i, A, ts[m], mm, z[0], z[1], z[2], z[3], z[4])
+            r = explicit_rates(i, A, ts[m], mm, tr, z[0], z[1], z[2], z[3], z[4])
             for c in ti.static(range(5)):
                 ex[m][c] = r[c]
         else:

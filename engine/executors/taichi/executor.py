@@ -23,7 +23,7 @@ from ...frames import HELD_NAMES, Frame
 from ...model.performance import performance  # ϱ_ij(t): a scalar of time, not engine state
 from ...problem import Problem
 from ..base import RunStats, held_hint
-from ..schedule import build_schedule, funnel_implicit, stability_bound
+from ..schedule import build_schedule, funnel_implicit, own_generator_step, stability_bound
 from . import layout as L
 from .params import AGENT_RECORD, EDGE_RECORD, FLAG, NO_CULPRIT, STATUS
 from .runtime import ensure_runtime
@@ -54,7 +54,8 @@ class EngineStats(RunStats):
     compile_s: float = 0.0  #: first-call minus steady-state time of each kernel
     step_s: float = 0.0  #: wall time spent in stepping kernels after compile
     record_s: float = 0.0  #: wall time of record launches, transfers and frame decoding
-    steps: int = 0  #: steps taken
+    steps: int = 0  #: steps taken (of Module I, under the cascade's own generator step)
+    arm_steps: int = 0  #: Module II's steps taken (more than ``steps`` with substeps)
     frames: int = 0
     h_min: float = 0.0  #: smallest step of the schedule (s)
     h_max: float = 0.0  #: largest step of the schedule (s)
@@ -64,13 +65,15 @@ class EngineStats(RunStats):
 
     @property
     def ns_per_agent_step(self) -> float:
-        """Stepping wall time per agent and step (ns)."""
-        return self.step_s / max(1, self.steps * self.n) * 1e9
+        """Stepping wall time per agent and Module II step (ns): Module I's steps, however
+        many, are paid inside it."""
+        return self.step_s / max(1, self.arm_steps * self.n) * 1e9
 
     def describe(self) -> str:
         """One line: integrator, mode, precision, threads, steps and where the time went."""
+        arm = f" (Module II: {self.arm_steps} steps)" if self.arm_steps != self.steps else ""
         return (f"taichi ({self.integrator}, {self.mode}, {self.precision}, {self.threads} "
-                f"threads): {self.steps} steps of {self.h_min:.3g}..{self.h_max:.3g} s, "
+                f"threads): {self.steps} steps of {self.h_min:.3g}..{self.h_max:.3g} s{arm}, "
                 f"stepping {self.step_s:.3f} s ({self.ns_per_agent_step:.0f} ns/agent-step), "
                 f"recording {self.record_s:.3f} s, compile {self.compile_s:.2f} s, "
                 f"Taichi init {self.init_s:.2f} s")
@@ -140,7 +143,7 @@ class TaichiExecutor:
         from . import step as kernels  # import after ti.init: the kernels' module
 
         self.k = kernels
-        self.kind = kernels.kind_of(run.integrator, run.arm_scheme)
+        self.kind = kernels.kind_of(run.integrator, run.arm_scheme, own_generator_step(prob))
         self.digital = prob.time.control_every > 0
         self.schedule = build_schedule(prob)
         self.stats = stats if stats is not None else EngineStats()
@@ -189,7 +192,7 @@ class TaichiExecutor:
             if self.stats.mode == "serial":
                 self.k.advance_serial(self.kind, self.digital, 0, 1, self.args)
             else:
-                self.k.step_parallel(self.kind, self.digital, 0.0, 0.0, 0.0, 0, self.args)
+                self.k.step_parallel(self.kind, self.digital, 0.0, 0.0, 0.0, 0, 1, self.args)
             self.k.record(self.digital, 0, 0.0, 0, self.args)
             if self.kind != self.k.RK4:
                 self.k.prime(0.0, 0, self.args)
@@ -213,10 +216,12 @@ class TaichiExecutor:
         first = sch.first_step
         for j in range(j0, j0 + count):
             t_a, h, m = float(sch.times[j]), float(sch.h[j]), int(sch.counts[j])
+            sub = int(sch.sub[j])
             latches = set(sch.latches_after(j).tolist())
             for s in range(m):
                 t1 = float(sch.times[j + 1]) if s == m - 1 else t_a + (s + 1) * h
-                step(self.kind, self.digital, t_a + s * h, h, t1, int(first[j] + s), self.args)
+                step(self.kind, self.digital, t_a + s * h, h, t1, int(first[j] + s), sub,
+                     self.args)
                 if s in latches:
                     self.k.latch(t1, self.args)
 
@@ -342,9 +347,13 @@ class TaichiExecutor:
             t0 = time.perf_counter()
             if status[STATUS.flags]:
                 stats.steps += max(0, int(status[STATUS.step]) - int(first[j0]))
+                stats.arm_steps += max(0, sch.arm_steps_before(int(status[STATUS.step]))
+                                       - sch.arm_steps_before(int(first[j0])))
                 frames = self._frames(j0 + 1, done) if done else []
             else:
                 stats.steps += int(first[j0 + count] - first[j0])
+                stats.arm_steps += (sch.arm_steps_before(int(first[j0 + count]))
+                                    - sch.arm_steps_before(int(first[j0])))
                 frames = (self._frames(j0 + 1, count) if self.stats.mode == "serial"
                           else self._record(j0 + count))
             stats.record_s += time.perf_counter() - t0

@@ -10,8 +10,8 @@ split:
   incidence, θ, θ̂, ϱ_i0, velocity weights, disturbance phases, and the scalar parameters
   ``reals``/``ints`` (`engine.executors.taichi.params.REAL` / `INT`);
 - the step schedule (`engine.executors.schedule.StepSchedule`): per sample interval its
-  start time, step, step count and first global step, and the steps after which a digital
-  controller latches its output;
+  start time, step, step count and first global step, Module II's substeps per step, and
+  the steps after which a digital controller latches its output;
 - state, each ``[3, n]`` of 2-vectors: buffer 0 is the state y at the current step,
   buffer 1 the RK4 stage input, buffer 2 the RK4 accumulator k1 + 2k2 + 2k3;
 - a digital controller's held output (u, τ), the state of its zero-order hold;
@@ -29,7 +29,7 @@ import numpy as np
 
 from ...frames import STATE_NAMES
 from ...problem import Problem
-from ..schedule import StepSchedule
+from ..schedule import MAX_SUBSTEPS, StepSchedule
 from .params import (
     AGENT_RECORD,
     DISTURBANCE,
@@ -70,6 +70,7 @@ class EngineArrays:
     sched_lf: object  #: [S] i32, a digital controller's first latching step in each interval
     #: (its end is a control instant), −1 for none
     sched_le: object  #: [S] i32, steps between latching steps after the first
+    sched_sub: object  #: [S] i32, Module II's steps per step of Module I in each interval
     # state [3, n] of 2-vectors
     phi: object  #: φ (m)
     q: object  #: q (rad)
@@ -80,8 +81,10 @@ class EngineArrays:
     # scratch / outputs
     held: object  #: [2, n] 2-vectors: a digital controller's held u (rad/s²) and τ (N·m)
     force: object  #: [l] 2-vector k p ξ (φ_i − φ_j) of the current stage
-    gen: object  #: [4, n] 2-vectors: φ(t0), ς(t0) = k1, then k2, k3 (Module II by RK4) or the
-    #: mean slope (φ(t1) − φ(t0))/h (by an IMEX tableau)
+    gen: object  #: [4, n] 2-vectors: φ(t0), ς(t0) = k1, then k2, k3 (Module II by RK4 on
+    #: Module I's stages) or the mean slope (φ(t1) − φ(t0))/h (Module II from the interpolant)
+    tsub: object  #: [2 · MAX_SUBSTEPS + 1] 7-vectors: the time scalars at Module II's substep
+    #: ends and midpoints in the current step of Module I
     edge_rec: object  #: [B, l, EDGE_RECORD.size] real, the last B recorded samples
     agent_rec: object  #: [B, n, AGENT_RECORD.size] real, the last B recorded samples
     status: object  #: [STATUS.size] i32 guard (flags, step, edge, joint, agent, stage)
@@ -117,6 +120,7 @@ def _shapes(n: int, l: int, s: int = 1, b: int = 1) -> dict[str, tuple[str, tupl
         "sched_t": ("real", (s + 1,), 1), "sched_h": ("real", (s,), 1),
         "sched_m": ("i32", (s,), 1), "sched_k": ("i32", (s + 1,), 1),
         "sched_lf": ("i32", (s,), 1), "sched_le": ("i32", (s,), 1),
+        "sched_sub": ("i32", (s,), 1), "tsub": ("real", (2 * MAX_SUBSTEPS + 1,), 7),
         "held": ("real", (2, n), 2),
         **{name: ("real", (3, n), 2) for name in STATE_NAMES},
         "force": ("real", (l,), 2), "gen": ("real", (4, n), 2),
@@ -193,7 +197,7 @@ def allocate(prob: Problem, precision: str, schedule: StepSchedule, batch: int) 
         "reals": real, "ints": ints, "status": status_init(),
         "sched_t": schedule.times, "sched_h": schedule.h, "sched_m": schedule.counts,
         "sched_k": schedule.first_step, "sched_lf": schedule.latch_first,
-        "sched_le": schedule.latch_every,
+        "sched_le": schedule.latch_every, "sched_sub": schedule.sub,
     }
     state0 = dict(zip(STATE_NAMES, (x0.phi, x0.q, x0.dq, x0.xhat[:, 0], x0.xhat[:, 1],
                                     x0.xhat[:, 2]), strict=True))

@@ -9,7 +9,8 @@ Two integrators share the kernels (a compile-time ``kind``):
   the step's first slope, three edge + agent loops), then one edge loop at the new φ that
   gives ς(t1), the next step's first slope (first same as last). Module II's whole step
   runs per agent in registers: by RK4 inside the third agent loop (`cascade.module2_rk4`),
-  or by an IMEX tableau inside the last one (`cascade.module2_imex`).
+  by RK4 on ``sub`` substeps inside the last one (`cascade.module2_rk4_substeps`, Module I
+  on its own step), or by an IMEX tableau inside the last one (`cascade.module2_imex`).
 
 Called at kernel top level (`step_parallel`), a step's loops run in parallel. Called inside
 a serialized loop (`advance_serial`), the same code runs many steps in one launch, which is
@@ -38,22 +39,33 @@ from .blocks import (
     rk_update,
     time_scalars,
 )
-from .cascade import RK4_STAGES, TABLEAUS, module2_imex, module2_rk4
+from .cascade import (
+    RK4_STAGES,
+    RK4_SUBSTEPS,
+    TABLEAUS,
+    module2_imex,
+    module2_rk4,
+    module2_rk4_substeps,
+)
 from .layout import argpack_type
 from .params import INT, STATUS
 
 Arrays = argpack_type()
 
 #: Integrator kinds (compile-time): the whole-loop RK4, then the cascade with Module II by
-#: RK4 or by an IMEX tableau of `TABLEAUS`.
-KINDS = ("rk4", "cascade:rk4", "cascade:ars222", "cascade:ars443")
+#: RK4 on Module I's stages, by RK4 on substeps of Module I's own step, or by an IMEX
+#: tableau of `TABLEAUS`.
+KINDS = ("rk4", "cascade:rk4", "cascade:rk4-substeps", "cascade:ars222", "cascade:ars443")
 RK4 = 0
-_TABLEAU_OF = (None, RK4_STAGES, TABLEAUS["ars222"], TABLEAUS["ars443"])
+_TABLEAU_OF = (None, RK4_STAGES, RK4_SUBSTEPS, TABLEAUS["ars222"], TABLEAUS["ars443"])
 
 
-def kind_of(integrator: str, arm_scheme: str) -> int:
-    """The kernels' ``kind`` of ``run.integrator`` and ``run.arm_scheme``."""
-    return 0 if integrator == "rk4" else KINDS.index(f"cascade:{arm_scheme}")
+def kind_of(integrator: str, arm_scheme: str, own_generator_step: bool = False) -> int:
+    """The kernels' ``kind`` of ``run.integrator`` and ``run.arm_scheme``, Module II on
+    substeps if ``own_generator_step`` (`schedule.own_generator_step`)."""
+    if integrator == "rk4":
+        return RK4
+    return KINDS.index("cascade:rk4-substeps" if own_generator_step else f"cascade:{arm_scheme}")
 
 
 @ti.func
@@ -121,10 +133,10 @@ def _generator_stage(stage: ti.template(), tab: ti.template(), ts, h, A: ti.temp
         if go:
             sigma = gather_sigma(i, A, ts)
             if ti.static(stage < 3):
-                if ti.static(not tab.implicit):
+                if ti.static(not tab.interpolated):
                     A.gen[stage + 1, i] = sigma
                 rk_update(A.phi, i, sigma, stage, h)
-            elif ti.static(not tab.implicit):
+            elif ti.static(not tab.interpolated):
                 module2_rk4(i, A, ts0, tsm, ts, h, A.gen[0, i], A.gen[1, i], A.gen[2, i],
                             A.gen[3, i], sigma, digital)
                 rk_update(A.phi, i, sigma, stage, h)
@@ -135,10 +147,12 @@ def _generator_stage(stage: ti.template(), tab: ti.template(), ts, h, A: ti.temp
 
 
 @ti.func
-def cascade_step(tab: ti.template(), t0, h, t1, k, A: ti.template(), digital: ti.template()):
+def cascade_step(tab: ti.template(), t0, h, t1, k, sub, A: ti.template(),
+                 digital: ti.template()):
     """One cascade step from t0 to t1 = t0 + h (loops marked as stages 1..4): Module II by
-    RK4 in stage 3's agent loop (``tab`` = `RK4_STAGES`), or by the IMEX tableau ``tab`` in the loop
-    after it, which evaluates ς(t1)."""
+    RK4 in stage 3's agent loop (``tab`` = `RK4_STAGES`), or in the loop after it, which
+    evaluates ς(t1): by RK4 on ``sub`` substeps (`RK4_SUBSTEPS`) or by the IMEX tableau
+    ``tab``."""
     ts0 = time_scalars(t0, A)
     tsm = time_scalars(t0 + 0.5 * h, A)
     ts1 = time_scalars(t1, A)
@@ -155,10 +169,23 @@ def cascade_step(tab: ti.template(), t0, h, t1, k, A: ti.template(), digital: ti
         _mark(k, stage, A)
     _edges(0, ts1, A, A.status[STATUS.flags] == 0, False, 0)
     go = A.status[STATUS.flags] == 0
-    if ti.static(not tab.implicit):
+    if ti.static(not tab.interpolated):
         for i in range(A.vw.shape[0]):  # ς(t1): the next step's first slope
             if go:
                 A.gen[1, i] = gather_sigma(i, A, ts1)
+    elif ti.static(not tab.implicit):
+        hs = h / sub
+        for r in range(2 * sub + 1):  # time scalars at the substeps' ends and midpoints
+            t_r = t0 + (0.5 * hs) * r
+            if r == 2 * sub:
+                t_r = t1
+            A.tsub[r] = time_scalars(t_r, A)
+        for i in range(A.vw.shape[0]):  # ς(t1), then Module II's substeps from t0 to t1
+            if go:
+                sg1 = gather_sigma(i, A, ts1)
+                module2_rk4_substeps(i, A, sub, h, A.gen[0, i], A.gen[1, i], A.gen[2, i], sg1,
+                                     digital)
+                A.gen[1, i] = sg1
     else:
         ts = [ts1] * tab.stages  # per IMEX stage: the time scalars at t0 + c h
         for m in ti.static(range(tab.stages - 1)):
@@ -173,11 +200,11 @@ def cascade_step(tab: ti.template(), t0, h, t1, k, A: ti.template(), digital: ti
 
 
 @ti.func
-def _step(kind: ti.template(), digital: ti.template(), t0, h, t1, k, A: ti.template()):
+def _step(kind: ti.template(), digital: ti.template(), t0, h, t1, k, sub, A: ti.template()):
     if ti.static(kind == RK4):
         rk4_step(t0, h, t1, k, A, digital)
     else:
-        cascade_step(_TABLEAU_OF[kind], t0, h, t1, k, A, digital)
+        cascade_step(_TABLEAU_OF[kind], t0, h, t1, k, sub, A, digital)
 
 
 @ti.func
@@ -201,9 +228,10 @@ def _record(slot, t, k, A: ti.template(), digital: ti.template()):
 
 @ti.kernel
 def step_parallel(kind: ti.template(), digital: ti.template(), t0: float, h: float, t1: float,
-                  k: ti.i32, A: Arrays):
-    """One step (global index k) from t0 to t1 = t0 + h, every loop parallel."""
-    _step(kind, digital, t0, h, t1, k, A)
+                  k: ti.i32, sub: ti.i32, A: Arrays):
+    """One step (global index k) from t0 to t1 = t0 + h, Module II on ``sub`` substeps where
+    the kind has them, every loop parallel."""
+    _step(kind, digital, t0, h, t1, k, sub, A)
 
 
 @ti.kernel
@@ -225,12 +253,13 @@ def advance_serial(kind: ti.template(), digital: ti.template(), j0: ti.i32, coun
             k0 = A.sched_k[j]
             lf = A.sched_lf[j]
             le = A.sched_le[j]
+            sub = A.sched_sub[j]
             for s in range(m):
                 if A.status[STATUS.flags] == 0:
                     t1 = t_a + (s + 1) * h
                     if s == m - 1:
                         t1 = t_b
-                    _step(kind, digital, t_a + s * h, h, t1, k0 + s, A)
+                    _step(kind, digital, t_a + s * h, h, t1, k0 + s, sub, A)
                     if ti.static(digital):
                         if lf >= 0 and s >= lf and (s - lf) % le == 0:
                             _latch(t1, A)
