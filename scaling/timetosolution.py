@@ -39,7 +39,7 @@ _SHARED = {"run.generator_step": "shared"}
 CONFIGS: list[tuple[str, dict]] = [
     ("rk4 fixed 1e-4 (before)", {"run.integrator": "rk4", "run.step_policy": "fixed"}),
     *[(f"rk4 fixed {h:g}", {"run.integrator": "rk4", "run.step_policy": "fixed", "run.dt": h})
-      for h in (2e-4, 2.5e-4, 3e-4, 4e-4)],
+      for h in (2e-4, 2.5e-4, 3.125e-4, 4e-4)],
     ("rk4 stiffness 0.4, dt_max 4e-4", {"run.integrator": "rk4", **_BEFORE}),
     ("cascade rk4 shared fixed 1e-4", {"run.step_policy": "fixed", **_SHARED}),
     ("cascade rk4 shared stiffness 0.4, dt_max 4e-4 (before)", {**_SHARED, **_BEFORE}),
