@@ -56,6 +56,26 @@ def write_rows_h5(path: Path, rows: list[dict], attrs: dict, series: dict | None
                 g[k] = np.asarray(v)
 
 
+def read_rows_h5(path: Path, group: str = "rows") -> tuple[list[dict], dict]:
+    """The rows and series `write_rows_h5` wrote to ``path`` (numbers as float, or int where
+    whole; strings as str)."""
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        cols = {k: f[group][k][()] for k in f[group]}
+        series = {f"{a}/{b}": {k: v[()] for k, v in f[f"series/{a}/{b}"].items()}
+                  for a in f.get("series", {}) for b in f[f"series/{a}"]}
+    count = len(next(iter(cols.values()))) if cols else 0
+
+    def value(v):
+        if isinstance(v, bytes):
+            return v.decode()
+        v = float(v)
+        return int(v) if v.is_integer() else v
+
+    return [{k: value(c[i]) for k, c in cols.items()} for i in range(count)], series
+
+
 def stream_bandwidth(threads: int, mb: int = 256, repeats: int = 10) -> dict[str, float]:
     """Measured memory bandwidth (GB/s) of a Taichi triad a = b + s c over three arrays of
     ``mb`` MiB each (f64) with ``threads`` threads, the best of ``repeats``, and numpy's

@@ -28,7 +28,7 @@ import time
 
 import numpy as np
 
-from .common import OUT, machine, pyplot, write_rows_h5
+from .common import OUT, machine, pyplot, read_rows_h5, write_rows_h5
 
 
 def one(family: str, n: int, t_end: float, dt: float, sample_dt: float, tols: dict) -> dict:
@@ -94,6 +94,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--surface-tol", type=float, default=0.1, help="rad/s")
     p.add_argument("--tracking-tol", type=float, default=0.05, help="rad")
     p.add_argument("--out", default=str(OUT))
+    p.add_argument("--merge", action="store_true",
+                   help="keep the rows of OUT/convergence.h5 that this run does not redo")
     args = p.parse_args(argv)
     from pathlib import Path
 
@@ -101,13 +103,16 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     tols = {"formation": args.formation_tol, "surface": args.surface_tol,
             "tracking": args.tracking_tol}
-    rows, series = [], {}
+    rows, series = read_rows_h5(out / "convergence.h5") if args.merge else ([], {})
     for fam in args.families:
         for n in args.sizes:
             row, s = one(fam, n, args.t_end, args.dt, args.sample_dt, tols)
-            rows.append(row)
+            rows = [r for r in rows if (r["family"], r["n"]) != (fam, row["n"])] + [row]
             series[f"{fam}/{row['n']}"] = s
             print(json.dumps(row), flush=True)
+    order = ["strip", "sheet", "random"]
+    rows.sort(key=lambda r: (order.index(r["family"]) if r["family"] in order else 3,
+                             r["family"], r["n"]))
     desc = machine()
     write_rows_h5(out / "convergence.h5", rows, {"machine": desc, **{f"tol_{k}": v for k, v
                                                                      in tols.items()}},

@@ -53,7 +53,7 @@ T_SOLUTION = 20.0
 #: scenario, at most PEER_DT. Their RK4 is the engine's whole-loop RK4 (same right-hand
 #: side, checked), so their error at a step is the engine's.
 PEER_DT = 2.5e-4
-PAPER_H_MIN = 0.01 / 29
+PAPER_H_MIN = 0.01 / 30  # 29 Module II steps per sample at dt_max, rounded up for 2 substeps
 
 
 def peer_step(engine_row: dict) -> float:

@@ -68,6 +68,14 @@ def test_convergence_script_at_a_tiny_size(tmp_path):
     with h5py.File(tmp_path / "convergence.h5") as f:
         assert f["series/sheet/30/t"].shape[0] == 7  # samples every 0.05 s
         assert 0 < f["rows/conditioning"][0] < 1
+    # --merge keeps the rows it does not redo (and their series), in family order
+    assert convergence.main(["--families", "strip", "--sizes", "30", "--t-end", "0.3",
+                             "--merge", "--out", str(tmp_path)]) == 0
+    md = (tmp_path / "convergence.md").read_text()
+    assert md.index("| strip | 30 |") < md.index("| sheet | 30 |")
+    with h5py.File(tmp_path / "convergence.h5") as f:
+        assert f["series/sheet/30/t"].shape[0] == f["series/strip/30/t"].shape[0] == 7
+        assert [s.decode() for s in f["rows/family"][()]] == ["strip", "sheet"]
 
 
 def test_time_to_solution_benchmark_at_a_short_horizon(tmp_path):
