@@ -157,6 +157,8 @@ CASES: tuple[Case, ...] = (
          "run.generator_substeps=33"),
     case("unknown generator step", 2, "one of", "run", "paper", "--set",
          'run.generator_step="none"'),
+    case("generator dt_max beyond 32 bits", 2, "run.generator_dt_max", "run", "paper",
+         "--set", "run.generator_dt_max=1e-300"),
     # shorthand options
     case("negative horizon", 2, "must be > 0", "run", "paper", "--t-end", "-1"),
     case("horizon not a number", 2, "expected a number", "run", "paper", "--t-end", "abc"),

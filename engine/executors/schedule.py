@@ -22,8 +22,8 @@ With ``run.generator_step = "own"`` (the cascade with Module II by RK4, continuo
 Module I steps on its own bound instead: Module II's steps are grouped ``sub_j`` to one
 step of Module I, the most whose sum lies inside ``run.generator_safety`` × Module I's
 stability bound and ``run.generator_dt_max`` (at most `MAX_SUBSTEPS`); the stiffness policy
-rounds Module II's count up to a multiple of ``sub_j``, the fixed one takes the largest
-divisor of its count.
+rounds Module II's count up to a multiple of ``sub_j`` (where Module I is the stiffer, both
+take its steps, one substep each); the fixed policy takes the largest divisor of its count.
 
 ``step_policy = "fixed"`` takes ``run.dt`` in every interval instead. Either way the
 sequence is a function of the scenario alone: a run gives the same bits for any thread
@@ -218,8 +218,12 @@ def group_substeps(prob: Problem, times: np.ndarray, arm_counts: np.ndarray
         sub = np.array([max(d for d in range(1, int(s) + 1) if m % d == 0)
                         for m, s in zip(arm_counts, most, strict=True)], dtype=np.int64)
         return arm_counts // sub, sub
-    own = np.maximum(1.0, np.ceil(span / big - 1e-9)).astype(np.int64)
-    counts = np.maximum(-(-arm_counts // most), np.where(most == 1, own, 0))
+    own = np.maximum(1.0, np.ceil(span / big - 1e-9))
+    if not own.sum() < MAX_STEPS:
+        raise ScenarioError("run.generator_dt_max", run.generator_dt_max,
+                            f"gives {own.sum():.3g} steps; at most {MAX_STEPS - 1} "
+                            "(32-bit step indices)")
+    counts = np.maximum(-(-arm_counts // most), np.where(most == 1, own.astype(np.int64), 0))
     return counts, most
 
 

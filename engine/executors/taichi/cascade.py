@@ -3,8 +3,12 @@
 Module II is n independent 10-state systems (q, q̇, x̂ per joint pair) driven by the
 generator through φ_i(t) and ς_i(t). The cascade integrates it per agent with the whole
 step in registers (the state read once and written once), by one of:
-- classical RK4 on Module I's own stages (`module2_rk4`): the arithmetic of the whole-loop
-  RK4, without its stage buffers;
+- classical RK4 on substeps of Module I's own step (`module2_rk4_substeps`, the default):
+  φ and ς at every stage from the cubic Hermite interpolant of Module I's step (`hermite`),
+  the time scalars from a table filled once per step of Module I, the joints' sin and cos
+  once per substep (`joint_trig_near` at the later stages);
+- classical RK4 on Module I's own stages (`module2_rk4`, one shared step): the arithmetic
+  of the whole-loop RK4, without its stage buffers;
 - an L-stable, globally stiffly accurate IMEX Runge–Kutta pair of Ascher, Ruuth & Spiteri
   (1997), ARS(4,4,3) (order 3) or ARS(2,2,2) (order 2) (`module2_imex`), with one term
   implicit: the tracking funnel's g(s) = −(k/ϱ) r(Λ) ξ(Λ), Λ = s/ϱ. It enters x̂̇_2 with
