@@ -46,3 +46,20 @@ def test_settling_rules():
     assert np.isnan(settle_time(times, np.array([0.1, 0.1, 0.1, 2.0]), 1.0))
     assert describe_settle(np.array([0.5, 1.25])) == "1.25 s"
     assert describe_settle(np.array([0.5, np.nan])) == "never (1 of 2 agents)"
+
+
+def test_pair_clearance_of_a_batch_is_each_frames():
+    """The clearance vectorised over a batch of frames (n ≤ PAIRS_BATCHED) finds what the
+    per-frame search finds, pair and value, and so does the per-frame path above it."""
+    from engine.analysis import metrics
+
+    acc = MetricsAccumulator(paper_problem())
+    rng = np.random.default_rng(5)
+    for n in (4, metrics.PAIRS_BATCHED + 4):
+        acc._r_i = rng.uniform(0.1, 0.3, n)
+        phi = rng.uniform(-3.0, 3.0, size=(7, n, 2))
+        clear, i, j = acc._pair_clearances(phi)
+        for b in range(7):
+            c, ii, jj = acc._pair_clearance(phi[b])
+            assert (clear[b], i[b], j[b]) == (c, ii, jj)
+            assert ii < jj

@@ -35,6 +35,9 @@ from ..frames import Frame
 from ..model.generator import generator_margin
 from ..problem import Problem
 
+#: Up to this many agents the all-pairs clearance is vectorised over a batch of frames.
+PAIRS_BATCHED = 32
+
 
 @dataclass
 class Metrics:
@@ -189,6 +192,8 @@ class MetricsAccumulator:
         true = (1.0 - np.abs(s_true) / stack["rho"]).reshape(len(frames), -1)  # [B, 2n]
         kt_min = np.argmin(true, axis=1)
         true_min = true[rows, kt_min]
+        pairs = (self._pair_clearances(stack["phi"]) if self._pairs
+                 else (np.full(len(frames), np.inf), rows * 0 - 1, rows * 0 - 1))
         out = []
         for b, tb in enumerate(t.tolist()):  # the running extrema, frame by frame, in order
             m.samples += 1
@@ -199,10 +204,9 @@ class MetricsAccumulator:
             m.distance_max = max(m.distance_max, float(d_hi[b]))
             m.collision_clearance = min(m.collision_clearance, float(coll[b]))
             m.connectivity_clearance = min(m.connectivity_clearance, float(conn[b]))
-            clear, i, j = (self._pair_clearance(stack["phi"][b]) if self._pairs
-                           else (np.inf, -1, -1))
-            if clear < m.pair_clearance:
-                m.pair_clearance, m.pair_clearance_at = clear, (tb, i, j)
+            if pairs[0][b] < m.pair_clearance:
+                m.pair_clearance = float(pairs[0][b])
+                m.pair_clearance_at = (tb, int(pairs[1][b]), int(pairs[2][b]))
             if trk_min[b] < m.tracking_margin:
                 a, jn = divmod(int(k_min[b]), 2)
                 m.tracking_margin, m.tracking_margin_at = float(trk_min[b]), (tb, a, jn)
@@ -276,6 +280,19 @@ class MetricsAccumulator:
                 value = float(chunk[0])
             setattr(self.m, name, value)
         return k
+
+    def _pair_clearances(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """`_pair_clearance` of each of B frames' positions ``phi`` [B, n, 2]: the clearances
+        [B] and the pairs' agents i < j [B] each; vectorised over the frames for small n."""
+        b, n = phi.shape[:2]
+        if n > PAIRS_BATCHED:
+            found = [self._pair_clearance(p) for p in phi]
+            return tuple(np.array([f[k] for f in found]) for k in range(3))
+        diff = phi[:, :, None, :] - phi[:, None, :, :]  # [B, n, n, 2]
+        gap = np.sqrt((diff**2).sum(-1)) - (self._r_i[:, None] + self._r_i[None, :])
+        gap[:, np.arange(n), np.arange(n)] = np.inf
+        k = np.argmin(gap.reshape(b, -1), axis=1)
+        return gap.reshape(b, -1)[np.arange(b), k], k // n, k % n
 
     def _pair_clearance(self, phi: np.ndarray) -> tuple[float, int, int]:
         """Smallest ‖φ_i − φ_j‖ − (r_i + r_j) over all pairs, and the pair."""
