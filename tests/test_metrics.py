@@ -63,3 +63,19 @@ def test_pair_clearance_of_a_batch_is_each_frames():
             c, ii, jj = acc._pair_clearance(phi[b])
             assert (clear[b], i[b], j[b]) == (c, ii, jj)
             assert ii < jj
+
+
+def test_batches_account_like_single_frames():
+    """Frames added in batches of any size give the metrics and summaries of one at a time."""
+    frames = cached_run("leader-fteso", "taichi").frames
+    prob = paper_problem()
+    one, many = MetricsAccumulator(prob), MetricsAccumulator(prob)
+    singles = [one.add(f) for f in frames]
+    batched = [s for k in range(0, len(frames), 7) for s in many.add_batch(frames[k:k + 7])]
+    a, b = one.result().as_dict(), many.result().as_dict()
+    for key in a:
+        np.testing.assert_array_equal(np.asarray(a[key], float), np.asarray(b[key], float),
+                                      err_msg=key)
+    for x, y in zip(singles, batched, strict=True):
+        for key in x:
+            np.testing.assert_array_equal(x[key], y[key], err_msg=key)

@@ -35,6 +35,13 @@ from ..frames import Frame
 from ..model.generator import generator_margin
 from ..problem import Problem
 
+
+def _last_time(t: np.ndarray, bad: np.ndarray, before: float) -> float:
+    """The last of times ``t`` [B] where ``bad`` [B] holds, else ``before``."""
+    hits = np.flatnonzero(bad)
+    return float(t[hits[-1]]) if hits.size else before
+
+
 #: Up to this many agents the all-pairs clearance is vectorised over a batch of frames.
 PAIRS_BATCHED = 32
 
@@ -194,47 +201,52 @@ class MetricsAccumulator:
         true_min = true[rows, kt_min]
         pairs = (self._pair_clearances(stack["phi"]) if self._pairs
                  else (np.full(len(frames), np.inf), rows * 0 - 1, rows * 0 - 1))
-        out = []
-        for b, tb in enumerate(t.tolist()):  # the running extrema, frame by frame, in order
-            m.samples += 1
-            m.t_last = tb
-            if rel_min[b] < m.generator_margin:
-                m.generator_margin, m.generator_margin_at = float(rel_min[b]), (tb, int(e_min[b]))
-            m.distance_min = min(m.distance_min, float(d_lo[b]))
-            m.distance_max = max(m.distance_max, float(d_hi[b]))
-            m.collision_clearance = min(m.collision_clearance, float(coll[b]))
-            m.connectivity_clearance = min(m.connectivity_clearance, float(conn[b]))
-            if pairs[0][b] < m.pair_clearance:
-                m.pair_clearance = float(pairs[0][b])
-                m.pair_clearance_at = (tb, int(pairs[1][b]), int(pairs[2][b]))
-            if trk_min[b] < m.tracking_margin:
-                a, jn = divmod(int(k_min[b]), 2)
-                m.tracking_margin, m.tracking_margin_at = float(trk_min[b]), (tb, a, jn)
-            if true_min[b] < m.true_tracking_margin:
-                a, jn = divmod(int(kt_min[b]), 2)
-                m.true_tracking_margin, m.true_tracking_margin_at = float(true_min[b]), (tb, a, jn)
-            if est[b] >= self._track_tol:
-                self._last_bad_est = tb
-            self._last_bad_obs[above[b]] = tb
-            m.sigma_peak = max(m.sigma_peak, float(sigma_pk[b]))
-            m.tau_peak = max(m.tau_peak, float(tau_pk[b]))
-            if form[b] >= self._form_tol:
-                self._last_bad_form = tb
-            if track[b] >= self._track_tol:
-                self._last_bad_track = tb
-            self._times.append(tb)
-            out.append({
-                "generator_margin_min": np.float64(rel_min[b]),
-                "tracking_margin_min": np.float64(trk_min[b]),
-                "formation_error_max": np.float64(form[b]),
-                "tracking_error_max": np.float64(track[b]),
-                "observer_error_max": err[b].max(axis=1),
-                "observer_within_tol": (~above[b]).sum(axis=1).astype(np.float64),
-            })
+        # the running extrema: a strict improvement at the batch's first minimum is the one
+        # frame-by-frame accounting makes; "last bad" times are the batch's last such frame
+        self._improve("generator_margin", rel_min, lambda b: (t[b], int(e_min[b])))
+        self._improve("tracking_margin", trk_min, lambda b: (t[b], *divmod(int(k_min[b]), 2)))
+        self._improve("true_tracking_margin", true_min,
+                      lambda b: (t[b], *divmod(int(kt_min[b]), 2)))
+        self._improve("pair_clearance", pairs[0], lambda b: (t[b], int(pairs[1][b]),
+                                                             int(pairs[2][b])))
+        m.samples += len(frames)
+        m.t_last = float(t[-1])
+        m.distance_min = min(m.distance_min, float(d_lo.min()))
+        m.distance_max = max(m.distance_max, float(d_hi.max()))
+        m.collision_clearance = min(m.collision_clearance, float(coll.min()))
+        m.connectivity_clearance = min(m.connectivity_clearance, float(conn.min()))
+        m.sigma_peak = max(m.sigma_peak, float(sigma_pk.max()))
+        m.tau_peak = max(m.tau_peak, float(tau_pk.max()))
+        self._last_bad_est = _last_time(t, est >= self._track_tol, self._last_bad_est)
+        self._last_bad_form = _last_time(t, form >= self._form_tol, self._last_bad_form)
+        self._last_bad_track = _last_time(t, track >= self._track_tol, self._last_bad_track)
+        hit = above.any(axis=0)  # [3, n]: the last frame above tolerance, per (k, agent)
+        last = len(frames) - 1 - np.argmax(above[::-1], axis=0)
+        self._last_bad_obs[hit] = t[last[hit]]
+        self._times.extend(t.tolist())
+        obs_max = err.max(axis=2)  # [B, 3]
+        within = (~above).sum(axis=2).astype(np.float64)  # [B, 3]
+        out = [{
+            "generator_margin_min": np.float64(rel_min[b]),
+            "tracking_margin_min": np.float64(trk_min[b]),
+            "formation_error_max": np.float64(form[b]),
+            "tracking_error_max": np.float64(track[b]),
+            "observer_error_max": obs_max[b],
+            "observer_within_tol": within[b],
+        } for b in range(len(frames))]
         m.observer_error_final = err[-1].max(axis=1)
         m.formation_error_final, m.tracking_error_final = float(form[-1]), float(track[-1])
         m.estimate_error_final = float(est[-1])
         return out
+
+    def _improve(self, name: str, values: np.ndarray, where) -> None:
+        """Lower metric ``name`` to the batch's smallest of ``values`` [B] if strictly
+        smaller, with ``name + "_at"`` = ``where(b)`` of its first frame b."""
+        b = int(np.argmin(values))
+        if values[b] < getattr(self.m, name):
+            setattr(self.m, name, float(values[b]))
+            at = where(b)
+            setattr(self.m, f"{name}_at", (float(at[0]), *at[1:]))
 
     # -- checkpoints: the whole accumulator as arrays, restored bit for bit
 
