@@ -280,14 +280,16 @@ class TaichiExecutor:
         erec = EDGE_RECORD.unpack(self.arrays.edge_rec.to_numpy()[:count].astype(
             np.float64, copy=False))
         n, out = self.prob.n, []
+        times = self.schedule.times[j0:j0 + count]
+        rho_gen = performance(times, self.prob.generator.performance, 1.0)  # [count]
+        agents = {k: v for k, v in rec.items() if k != "xhat"}
         for slot in range(count):
-            t = float(self.schedule.times[j0 + slot])
             out.append(Frame(
-                step=int(self.schedule.ticks[j0 + slot]), time=t,
-                **{k: v[slot] for k, v in rec.items() if k != "xhat"},
+                step=int(self.schedule.ticks[j0 + slot]), time=float(times[slot]),
+                **{k: v[slot] for k, v in agents.items()},
                 xhat=rec["xhat"][slot].reshape(n, 3, 2),
                 edge_dist=erec["edge_dist"][slot, :, 0], edge_varpi=erec["edge_varpi"][slot, :, 0],
-                rho_gen=float(performance(t, self.prob.generator.performance, 1.0)),
+                rho_gen=float(rho_gen[slot]),
             ))
         return out
 
