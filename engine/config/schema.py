@@ -206,13 +206,14 @@ class RunConfig:
     engine_mode: Literal["auto", "serial", "parallel"] = "auto"
     integrator: Literal["cascade", "rk4"] = field(
         default="cascade",
-        metadata={"doc": "engine: 'cascade' (Module I by RK4, Module II by the funnel-preserving "
-                  "IMEX scheme, docs/model.md §7.2) or 'rk4' (one RK4 of the whole loop)"},
+        metadata={"doc": "engine: 'cascade' (Module I by RK4, Module II per agent in registers "
+                  "by run.arm_scheme, docs/model.md §7.2) or 'rk4' (one RK4 of the whole loop)"},
     )
     arm_scheme: Literal["rk4", "ars443", "ars222"] = field(
         default="rk4",
-        metadata={"doc": "cascade: Module II's scheme, RK4 on Module I's own stages, or the "
-                  "funnel-preserving IMEX ARS(4,4,3) (order 3) or ARS(2,2,2) (order 2)"},
+        metadata={"doc": "cascade: Module II's scheme, RK4 (on substeps of Module I's own "
+                  "step, or on its stages with a shared step), or the funnel-preserving IMEX "
+                  "ARS(4,4,3) (order 3) or ARS(2,2,2) (order 2)"},
     )
     step_policy: Literal["stiffness", "fixed"] = field(
         default="stiffness",
