@@ -175,6 +175,7 @@ def cascade_step(tab: ti.template(), t0, h, t1, k, sub, A: ti.template(),
                 A.gen[1, i] = gather_sigma(i, A, ts1)
     elif ti.static(not tab.implicit):
         hs = h / sub
+        ti.loop_config(serialize=True)  # a few rows: one thread, no pool dispatch
         for r in range(2 * sub + 1):  # time scalars at the substeps' ends and midpoints
             t_r = t0 + (0.5 * hs) * r
             if r == 2 * sub:
