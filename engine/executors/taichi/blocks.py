@@ -83,8 +83,20 @@ def time_scalars(t, A: ti.template()):
 
 
 @ti.func
-def edge_stage(e, b, A: ti.template(), inv_rho_g, gradient, record: ti.template(), slot):
-    """Generator edge e at buffer b: ϖ, Λ, ξ, p and the force k p ξ (φ_i − φ_j).
+def stage_position(i, b, A: ti.template(), hp, predict: ti.template()):
+    """φ_i at buffer b, or (``predict``) RK4's first stage input φ_i(t0) + hp · ς_i(t0) from
+    buffer 0 and the cascade's kept first slope, as `rk_update` would have stored it."""
+    out = A.phi[b, i]
+    if ti.static(predict):
+        out = A.phi[0, i] + hp * A.gen[1, i]
+    return out
+
+
+@ti.func
+def edge_stage(e, b, A: ti.template(), inv_rho_g, gradient, record: ti.template(), slot,
+               hp, predict: ti.template()):
+    """Generator edge e at buffer b (or at the predicted stage input, `stage_position`):
+    ϖ, Λ, ξ, p and the force k p ξ (φ_i − φ_j).
 
     ``gradient`` ≠ 0: the comparison law's force k ϖ (φ_i − φ_j), and no funnel check.
     Otherwise Λ is checked against (−h̲, h̄) (a non-finite Λ fails too), setting the
@@ -93,7 +105,7 @@ def edge_stage(e, b, A: ti.template(), inv_rho_g, gradient, record: ti.template(
     """
     i = A.ends[e][0]
     j = A.ends[e][1]
-    d = A.phi[b, i] - A.phi[b, j]
+    d = stage_position(i, b, A, hp, predict) - stage_position(j, b, A, hp, predict)
     dist2 = d.dot(d)
     par = A.epar[e]  # (Δ², h̲, h̄, k, h̄/h̲)
     varpi = dist2 - par[0]

@@ -77,13 +77,15 @@ def _mark(k, stage: ti.template(), A: ti.template()):
 
 
 @ti.func
-def _edges(b, ts, A: ti.template(), go, record: ti.template(), slot):
-    """Edge loop on buffer b: the forces (and the edge records), if ``go``."""
+def _edges(b, ts, A: ti.template(), go, record: ti.template(), slot, hp=0.0,
+           predict: ti.template() = False):
+    """Edge loop on buffer b (or on the predicted first stage input φ0 + hp ς0,
+    ``predict``): the forces (and the edge records), if ``go``."""
     gradient = A.ints[INT.gradient]
     inv_rho_g = 1.0 / ts[0]
     for e in range(A.ends.shape[0]):
         if go:
-            edge_stage(e, b, A, inv_rho_g, gradient, record, slot)
+            edge_stage(e, b, A, inv_rho_g, gradient, record, slot, hp, predict)
 
 
 @ti.func
@@ -124,10 +126,11 @@ def rk4_step(t0, h, t1, k, A: ti.template(), digital: ti.template()):
 @ti.func
 def _generator_stage(stage: ti.template(), tab: ti.template(), ts, h, A: ti.template(),
                      ts0, tsm, digital: ti.template()):
-    """RK4 stage 1..3 of Module I alone (time scalars ``ts``): edge loop on buffer 1, then
-    the agent loop. The slopes Module II needs are kept in ``gen``: k2, k3 for RK4 (whose
-    Module II step then runs in stage 3's loop), the mean slope for an IMEX tableau."""
-    _edges(1, ts, A, A.status[STATUS.flags] == 0, False, 0)
+    """RK4 stage 1..3 of Module I alone (time scalars ``ts``): edge loop on buffer 1 (stage
+    1: on φ0 + (h/2) k1, computed in the edge loop from the kept first slope k1), then the
+    agent loop. The slopes Module II needs are kept in ``gen``: k2, k3 for RK4 (whose
+    Module II step then runs in stage 3's loop), the mean slope for the interpolant."""
+    _edges(1, ts, A, A.status[STATUS.flags] == 0, False, 0, 0.5 * h, stage == 1)
     go = A.status[STATUS.flags] == 0
     for i in range(A.vw.shape[0]):
         if go:
@@ -135,13 +138,16 @@ def _generator_stage(stage: ti.template(), tab: ti.template(), ts, h, A: ti.temp
             if ti.static(stage < 3):
                 if ti.static(not tab.interpolated):
                     A.gen[stage + 1, i] = sigma
+                if ti.static(stage == 1):  # RK4's stage-0 update k1 → buffer 2, then stage 1's
+                    A.phi[2, i] = A.gen[1, i]
                 rk_update(A.phi, i, sigma, stage, h)
             elif ti.static(not tab.interpolated):
-                module2_rk4(i, A, ts0, tsm, ts, h, A.gen[0, i], A.gen[1, i], A.gen[2, i],
+                module2_rk4(i, A, ts0, tsm, ts, h, A.phi[0, i], A.gen[1, i], A.gen[2, i],
                             A.gen[3, i], sigma, digital)
                 rk_update(A.phi, i, sigma, stage, h)
-            else:  # φ(t1) = φ(t0) + h · mean slope, the slope kept for the interpolant
+            else:  # φ(t1) = φ(t0) + h · mean slope, φ(t0) and the slope kept for the interpolant
                 slope = (A.phi[2, i] + sigma) * (1.0 / 6.0)
+                A.gen[0, i] = A.phi[0, i]
                 A.gen[2, i] = slope
                 A.phi[0, i] = A.phi[0, i] + h * slope
 
@@ -156,11 +162,8 @@ def cascade_step(tab: ti.template(), t0, h, t1, k, sub, A: ti.template(),
     ts0 = time_scalars(t0, A)
     tsm = time_scalars(t0 + 0.5 * h, A)
     ts1 = time_scalars(t1, A)
-    go = A.status[STATUS.flags] == 0
-    for i in range(A.vw.shape[0]):  # stage 0: the first slope is ς(t0), kept from the last step
-        if go:
-            A.gen[0, i] = A.phi[0, i]
-            rk_update(A.phi, i, A.gen[1, i], 0, h)
+    # stage 0: the first slope is ς(t0), kept from the last step (``gen[1]``); stage 1's
+    # edge loop reads its input φ0 + (h/2) k1 directly, so no loop of its own
     for stage in ti.static(range(1, 4)):
         if ti.static(stage == 3):
             _generator_stage(stage, tab, ts1, h, A, ts0, tsm, digital)
