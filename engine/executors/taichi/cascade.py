@@ -227,6 +227,40 @@ def store_state(i, A: ti.template(), y):
 
 
 @ti.func
+def arm_rates(i, A: ti.template(), ts, ph, sg, tr, z, digital: ti.template()):
+    """Agent i's Module II rates at one RK4 stage of state z = (q, q̇, x̂_1, x̂_2, x̂_3), with
+    the generator's φ, ς = ``ph``, ``sg``, the time scalars ``ts`` and ``tr`` = `joint_trig`
+    of q: (q̈, x̂̇_1, x̂̇_2, x̂̇_3, Λ of the tracking funnel, the state's sum for the
+    finiteness guard)."""
+    _, _, lam, u_law = tracking_law(i, A, ts, ph, sg, z[2], z[3], z[4])
+    u, _, ddq = arm_dynamics(i, A, ts, tr, z[1], u_law, digital)
+    d1, d2, d3 = observer_rates(A, z[3], z[4], sig_pow(z[0] - z[2], A), u)
+    total = z[0].sum() + z[1].sum() + z[2].sum() + z[3].sum() + z[4].sum()
+    return ddq, d1, d2, d3, lam, total
+
+
+@ti.func
+def rk4_update(m: ti.template(), h, y0: ti.template(), z: ti.template(), acc: ti.template(),
+               rate: ti.template()):
+    """Classical RK4's bookkeeping after stage m (0..3) of a step of h, on the Python lists
+    of 2-vectors (filled at compile time): the accumulator k1 + 2 k2 + 2 k3 in ``acc`` and
+    the next stage input (after stage 3: the new state) in ``z``, from the step's start
+    ``y0``."""
+    for c in ti.static(range(5)):
+        if ti.static(m == 0):
+            acc[c] = rate[c]
+            z[c] = y0[c] + (0.5 * h) * rate[c]
+        elif ti.static(m == 1):
+            acc[c] = acc[c] + 2.0 * rate[c]
+            z[c] = y0[c] + (0.5 * h) * rate[c]
+        elif ti.static(m == 2):
+            acc[c] = acc[c] + 2.0 * rate[c]
+            z[c] = y0[c] + h * rate[c]
+        else:
+            z[c] = y0[c] + (h / 6.0) * (acc[c] + rate[c])
+
+
+@ti.func
 def module2_rk4(i, A: ti.template(), ts0, tsm, ts1, h, ph0, k1, k2, k3, k4,
                 digital: ti.template()):
     """One classical RK4 step of agent i's Module II from t0 to t1 = t0 + h, in registers.
@@ -250,27 +284,11 @@ def module2_rk4(i, A: ti.template(), ts0, tsm, ts1, h, ph0, k1, k2, k3, k4,
             tr = base
             if ti.static(m > 0):
                 tr = joint_trig_near(base, y0[0], z[0])
-            _, _, lam, u_law = tracking_law(i, A, ts[m], ph[m], sg[m], z[2], z[3], z[4])
-            u, _, ddq = arm_dynamics(i, A, ts[m], tr, z[1], u_law, digital)
-            se = sig_pow(z[0] - z[2], A)
-            d1, d2, d3 = observer_rates(A, z[3], z[4], se, u)
-            total = z[0].sum() + z[1].sum() + z[2].sum() + z[3].sum() + z[4].sum()
+            ddq, d1, d2, d3, lam, total = arm_rates(i, A, ts[m], ph[m], sg[m], tr, z, digital)
             ok = agent_guards(i, A, m, total, lam)
             if ok == 0:
                 ti.atomic_min(A.status[STATUS.arm_stage], m)
-            rate = [z[1], ddq, d1, d2, d3]
-            for c in ti.static(range(5)):
-                if ti.static(m == 0):
-                    acc[c] = rate[c]
-                    z[c] = y0[c] + (0.5 * h) * rate[c]
-                elif ti.static(m == 1):
-                    acc[c] = acc[c] + 2.0 * rate[c]
-                    z[c] = y0[c] + (0.5 * h) * rate[c]
-                elif ti.static(m == 2):
-                    acc[c] = acc[c] + 2.0 * rate[c]
-                    z[c] = y0[c] + h * rate[c]
-                else:
-                    z[c] = y0[c] + (h / 6.0) * (acc[c] + rate[c])
+            rk4_update(m, h, y0, z, acc, [z[1], ddq, d1, d2, d3])
     if ok == 1:
         store_state(i, A, z)
 
@@ -308,28 +326,12 @@ def module2_rk4_substeps(i, A: ti.template(), sub, h, ph0, sg0, slope, sg1,
                     tr = joint_trig_near(base, y0[0], z[0])
                 ph, sg = hermite((s + RK4_SUBSTEPS.c[m]) * inv_sub, h, ph0, sg0, slope, sg1)
                 ts = A.tsub[2 * s + _TSUB_ROW[m]]
-                _, _, lam, u_law = tracking_law(i, A, ts, ph, sg, z[2], z[3], z[4])
-                u, _, ddq = arm_dynamics(i, A, ts, tr, z[1], u_law, digital)
-                se = sig_pow(z[0] - z[2], A)
-                d1, d2, d3 = observer_rates(A, z[3], z[4], se, u)
-                total = z[0].sum() + z[1].sum() + z[2].sum() + z[3].sum() + z[4].sum()
+                ddq, d1, d2, d3, lam, total = arm_rates(i, A, ts, ph, sg, tr, z, digital)
                 if ok == 1:
                     if agent_guards(i, A, m, total, lam) == 0:
                         ti.atomic_min(A.status[STATUS.arm_stage], 4 * s + m)
                         ok = 0
-                rate = [z[1], ddq, d1, d2, d3]
-                for c in ti.static(range(5)):
-                    if ti.static(m == 0):
-                        acc[c] = rate[c]
-                        z[c] = y0[c] + (0.5 * hs) * rate[c]
-                    elif ti.static(m == 1):
-                        acc[c] = acc[c] + 2.0 * rate[c]
-                        z[c] = y0[c] + (0.5 * hs) * rate[c]
-                    elif ti.static(m == 2):
-                        acc[c] = acc[c] + 2.0 * rate[c]
-                        z[c] = y0[c] + hs * rate[c]
-                    else:
-                        z[c] = y0[c] + (hs / 6.0) * (acc[c] + rate[c])
+                rk4_update(m, hs, y0, z, acc, [z[1], ddq, d1, d2, d3])
             if ok == 1:  # materialise the new state before overwriting the old
                 nq, nw, n1, n2, n3 = z[0], z[1], z[2], z[3], z[4]
                 q, w, x1, x2, x3 = nq, nw, n1, n2, n3
