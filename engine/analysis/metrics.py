@@ -199,8 +199,9 @@ class MetricsAccumulator:
         true = (1.0 - np.abs(s_true) / stack["rho"]).reshape(len(frames), -1)  # [B, 2n]
         kt_min = np.argmin(true, axis=1)
         true_min = true[rows, kt_min]
+        none = np.full(len(frames), -1)
         pairs = (self._pair_clearances(stack["phi"]) if self._pairs
-                 else (np.full(len(frames), np.inf), rows * 0 - 1, rows * 0 - 1))
+                 else (np.full(len(frames), np.inf), none, none))
         # the running extrema: a strict improvement at the batch's first minimum is the one
         # frame-by-frame accounting makes; "last bad" times are the batch's last such frame
         self._improve("generator_margin", rel_min, lambda b: (t[b], int(e_min[b])))

@@ -209,10 +209,10 @@ def group_substeps(prob: Problem, times: np.ndarray, arm_counts: np.ndarray
     run = prob.run
     span = np.diff(times)
     bound = generator_bound(prob, times)
-    big = np.minimum(run.generator_safety * np.minimum(bound[:-1], bound[1:]),
-                     run.generator_dt_max)
     if run.generator_substeps:
         return _forced_substeps(prob, span, bound, arm_counts, run.generator_substeps)
+    big = np.minimum(run.generator_safety * np.minimum(bound[:-1], bound[1:]),
+                     run.generator_dt_max)
     most = np.clip(np.floor(big / (span / arm_counts) + 1e-9), 1, MAX_SUBSTEPS).astype(np.int64)
     if run.step_policy == "fixed":
         sub = np.array([max(d for d in range(1, int(s) + 1) if m % d == 0)
