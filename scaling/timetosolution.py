@@ -15,6 +15,11 @@ side in one run:
   smallest tracking-funnel margin 1 − |s|/ϱ;
 - whether the run completed (a guard failure is reported with its time and culprit).
 
+Then, per family (``--families``, at ``--family-n`` agents), the error of the engine's
+default schedule and of the peers' fixed RK4 step (`scaling.throughput.peer_step`) against
+a whole-loop RK4 at `FINE_DT`: the paper's accuracy sets those steps, and this shows what
+they give where the graph and its stiffness differ.
+
 The configurations run in one process (one Taichi runtime; each integrator compiles once).
 Writes ``results/scaling/timetosolution.{md,json,png}``.
 """
@@ -23,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import time
 from pathlib import Path
 
@@ -55,9 +61,16 @@ CONFIGS: list[tuple[str, dict]] = [
       for h in (1e-3, 5e-4, 3e-4, 2e-4)],
     *[(f"cascade ars222 dt_max {h:g}", {"run.arm_scheme": "ars222", "run.dt_max": h})
       for h in (1e-3, 5e-4, 2.5e-4)],
-    ("cascade ars443 safety 1, dt_max 1e-2",
-     {"run.arm_scheme": "ars443", "run.step_safety": 1.0, "run.dt_max": 1e-2}),
+    # the largest safety at which the paper's 20 s completes (at 0.95 Module I's explicit
+    # RK4 crosses the generator funnel at 3.2 s)
+    ("cascade ars443 safety 0.9, dt_max 1e-2",
+     {"run.arm_scheme": "ars443", "run.step_safety": 0.9, "run.dt_max": 1e-2}),
 ]
+
+
+#: The yardstick of the families' rows: whole-loop RK4 at this fixed step (s); on the
+#: paper's case it is within 1.2e-7 of the adaptive reference in x̂.
+FINE_DT = 5e-5
 
 
 #: The configurations of ``--quick``.
@@ -79,6 +92,9 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--t-end", type=float, default=20.0)
     ap.add_argument("--quick", action="store_true", help="the four configurations of QUICK")
+    ap.add_argument("--families", nargs="*", default=["strip", "sheet", "random"],
+                    help="families whose default schedule and peer step are checked")
+    ap.add_argument("--family-n", type=int, default=300)
     ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args(argv)
     out = Path(args.out)
@@ -110,14 +126,44 @@ def main(argv: list[str] | None = None) -> None:
                **_errors(res.frames, ref)}
         rows.append(row)
         print(json.dumps(row), flush=True)
+    families = [family_row(f, args.family_n, args.t_end) for f in args.families]
     out.mkdir(parents=True, exist_ok=True)
-    (out / "timetosolution.json").write_text(json.dumps({"machine": machine(), "rows": rows},
-                                                        indent=1))
-    _table(rows, args.t_end, out)
+    (out / "timetosolution.json").write_text(json.dumps(
+        {"machine": machine(), "rows": rows, "families": families}, indent=1))
+    _table(rows, families, args.t_end, out)
     _plot(rows, out)
 
 
-def _table(rows: list[dict], t_end: float, out: Path) -> None:
+def family_row(family: str, n: int, t_end: float) -> dict:
+    """One family at n agents over t_end: the engine's default schedule and whole-loop RK4
+    at the peers' step, each against whole-loop RK4 at `FINE_DT`."""
+    from engine import build_problem, load_scenario
+    from engine.runner import simulate
+
+    from .throughput import peer_step, schedule_20s
+
+    base = {"graph.n": n, "graph.certify_limit": 0, "run.t_end": t_end}
+
+    def run(ov: dict):
+        prob = build_problem(load_scenario(family, {**base, **ov}))
+        return prob, simulate(prob, keep_frames=True)
+
+    _, fine = run({"run.integrator": "rk4", "run.step_policy": "fixed", "run.dt": FINE_DT})
+    prob, eng = run({})
+    sample_dt = prob.run.sample_dt
+    peer = sample_dt / math.ceil(sample_dt / peer_step(schedule_20s(prob)) - 1e-9)
+    _, rk4 = run({"run.integrator": "rk4", "run.step_policy": "fixed", "run.dt": peer})
+    row = {"family": family, "n": prob.n, "fine_ok": fine.ok, "peer_dt": peer}
+    for name, res in (("engine", eng), ("peer", rk4)):
+        row[f"{name}_ok"] = res.ok
+        row[f"{name}_steps"] = res.stats.steps
+        row[f"{name}_arm_steps"] = res.stats.arm_steps
+        row.update({f"{name}_{k}": v for k, v in _errors(res.frames, fine.frames).items()})
+    print(json.dumps(row), flush=True)
+    return row
+
+
+def _table(rows: list[dict], families: list[dict], t_end: float, out: Path) -> None:
     lines = [
         "# Time to solution: the paper's case", "",
         f"Machine: {machine()}; f64, all threads, one process. Horizon {t_end:g} s, 2001 "
@@ -142,6 +188,25 @@ def _table(rows: list[dict], t_end: float, out: Path) -> None:
             f"| {r['step_s']:.3f} | {r['record_s']:.3f} | {r['after_compile_s']:.3f} "
             f"| {r['compile_s']:.2f} | {r['err_phi']:.1e} | {r['err_q']:.1e} "
             f"| {r['err_xhat']:.1e} | {r['min_margin']:.3f} | {ok} |")
+    if families:
+        lines += [
+            "", f"## The families: error against whole-loop RK4 at {FINE_DT:g} s", "",
+            "The steps that 1e-6 needs on the paper's case, on the built-in families (every "
+            f"sample over {t_end:g} s): the engine's default schedule, and whole-loop RK4 at "
+            "the peers' fixed step of throughput.md (`peer_step`; the peers' RK4 is the "
+            "engine's, so their error at a step is this).", "",
+            "| family | n | engine steps (I / II) | engine err φ | q | x̂ | peer step (s) "
+            "| peer steps | peer err φ | q | x̂ | completed |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        for f in families:
+            ok = all(f[k] for k in ("fine_ok", "engine_ok", "peer_ok"))
+            lines.append(
+                f"| {f['family']} | {f['n']} | {f['engine_steps']} / {f['engine_arm_steps']} "
+                f"| {f['engine_err_phi']:.1e} | {f['engine_err_q']:.1e} "
+                f"| {f['engine_err_xhat']:.1e} | {f['peer_dt']:.3g} | {f['peer_steps']} "
+                f"| {f['peer_err_phi']:.1e} | {f['peer_err_q']:.1e} "
+                f"| {f['peer_err_xhat']:.1e} | {'yes' if ok else 'no'} |")
     (out / "timetosolution.md").write_text("\n".join(lines) + "\n")
 
 

@@ -96,9 +96,9 @@ def test_imex_keeps_the_funnel_where_rk4_crosses_it(scheme):
 
 
 def test_imex_keeps_the_funnel_at_steps_past_rk4s_bound():
-    """The paper's 20 s at safety 1 and dt_max 10⁻², IMEX: late steps above RK4's bound
-    2.785 ϱ_∞²/k = 5.0e-4, every sample inside both funnels."""
-    ov = {"run.arm_scheme": "ars443", "run.step_safety": 1.0, "run.dt_max": 1e-2}
+    """The paper's 20 s at dt_max 10⁻², IMEX: the steps (set by the generator's bound, 1.4e-3
+    late) lie above RK4's bound 2.785 ϱ_∞²/k = 5.0e-4, every sample inside both funnels."""
+    ov = {"run.arm_scheme": "ars443", "run.dt_max": 1e-2}
     prob = paper_problem(ov, t_end=20.0, sample_dt=0.05)
     result = simulate(prob, backend="taichi", keep_frames=True)
     assert result.ok, result.failure

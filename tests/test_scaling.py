@@ -81,14 +81,18 @@ def test_convergence_script_at_a_tiny_size(tmp_path):
 def test_time_to_solution_benchmark_at_a_short_horizon(tmp_path):
     from scaling import timetosolution
 
-    timetosolution.main(["--t-end", "0.2", "--quick", "--out", str(tmp_path)])
+    timetosolution.main(["--t-end", "0.2", "--quick", "--families", "random", "--family-n",
+                         "30", "--out", str(tmp_path)])
     md = (tmp_path / "timetosolution.md").read_text()
     assert "| cascade rk4 own step (default) |" in md and "| reference DOP853" in md
+    assert "| random | 30 |" in md
     import json
 
     rows = json.loads((tmp_path / "timetosolution.json").read_text())["rows"]
     assert all(r["ok"] for r in rows)
     assert all(r["err_xhat"] < 1e-6 for r in rows if "err_xhat" in r)
+    (fam,) = json.loads((tmp_path / "timetosolution.json").read_text())["families"]
+    assert fam["engine_ok"] and fam["peer_ok"] and fam["engine_err_q"] < 1e-6
 
 
 def test_control_period_and_rechunk_benchmarks_at_tiny_sizes(tmp_path):

@@ -19,7 +19,8 @@ def _lower_ends(bound: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize(("scenario", "extra"), [
     ("paper", {}),
-    ("random", {"graph.n": 200}),  # a generator stiffer than the arms late in the run
+    # 2.5× the generator's gain: a generator stiffer than the arms late in the run
+    ("random", {"graph.n": 200, "generator.gain": 0.5}),
 ])
 def test_schedule_keeps_both_modules_inside_their_bounds(scenario, extra):
     """Every interval: Module II's step within step_safety × its bound and dt_max; Module I's
@@ -43,7 +44,7 @@ def test_forced_substeps_are_refused_in_one_line_where_they_cannot_hold():
     with pytest.raises(ScenarioError, match=r"run.generator_substeps.*must divide the 100"):
         build_schedule(paper_problem({**fixed, "run.generator_substeps": 3}))
     with pytest.raises(ScenarioError, match=r"run.generator_substeps.*above its stability"):
-        build_schedule(paper_problem({**fixed, "run.generator_substeps": 20}, t_end=20.0))
+        build_schedule(paper_problem({**fixed, "run.generator_substeps": 25}, t_end=20.0))
     sch = build_schedule(paper_problem({**fixed, "run.generator_substeps": 4}))
     assert np.all(sch.sub == 4) and np.allclose(sch.h, 4e-4)
 

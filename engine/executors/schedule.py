@@ -3,7 +3,8 @@
 Both funnels are prescribed functions of time, so the closed loop's fastest linear rates are
 known functions of time too:
 - tracking, ``k / ϱ_min(t)²`` with ϱ_min(t) the narrowest tracking funnel over all joints;
-- generator, the Gershgorin bound of `engine.model.stiffness` at ϱ_ij(t) instead of ϱ_∞
+- generator, the bound of `engine.model.stiffness` (2 λ_max of a weighted graph Laplacian,
+  or the Gershgorin bound where smaller) at ϱ_ij(t) instead of ϱ_∞
   (it scales as 1/ϱ_ij(t)²; the gradient law's bound is constant);
 - observer, the largest root of s³ + α1 s² + α2 s + α3 (constant).
 

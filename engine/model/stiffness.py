@@ -2,6 +2,14 @@
 
 They bound the step of a fixed-step explicit integrator: RK4 is stable on the negative
 real axis for |λ dt| ≤ 2.785.
+
+The generator's rate is that of its edge dynamics linearised at Λ = 0, ϖ̇ = −J ϖ with
+J = 2 R Rᵀ C [l, l] and C = diag(c_e). J's spectrum is real and ≥ 0, and its nonzero part
+is that of 2 Rᵀ C R = 2 Σ_e c_e (b_e b_eᵀ) ⊗ (d_e d_eᵀ) ≼ 2 L_w ⊗ I₂, with d_e = φ_i − φ_j
+(‖d_e‖ = Δ_e at Λ = 0), b_e = e_i − e_j and L_w the graph Laplacian of the weights
+w_e = c_e Δ_e². So λ_max(J) ≤ 2 λ_max(L_w), which is at most the Gershgorin bound of J's
+rows and 1.27–2.5× below it on the built-in families (a row sum counts every neighbour at
+full weight; the Laplacian's top eigenvector cannot align with all of them).
 """
 
 from __future__ import annotations
@@ -9,6 +17,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
 from .params import ControllerParams, EdgeArrays, GeneratorParams, ObserverGains
 
@@ -21,8 +30,11 @@ class Stiffness:
     """Estimated fastest linear rates (1/s) of the closed loop."""
 
     tracking: float  #: k / ϱ_∞² of the tracking funnel
-    generator: float  #: Gershgorin bound of the edge-error dynamics at ϱ_ij = ϱ_∞
+    #: bound of the edge-error dynamics at ϱ_ij = ϱ_∞: the smaller of `generator_gershgorin`
+    #: and 2 λ_max(L_w) (module docstring)
+    generator: float
     observer: float  #: largest |root| of s³ + α1 s² + α2 s + α3
+    generator_gershgorin: float = float("nan")  #: the rows' Gershgorin bound, for reports
 
     @property
     def fastest(self) -> tuple[str, float]:
@@ -55,6 +67,49 @@ def estimate_stiffness(n: int, e: EdgeArrays, gen: GeneratorParams, obs: Observe
     s_v = np.zeros(n)
     np.add.at(s_v, i, e.delta * c)
     np.add.at(s_v, j, e.delta * c)
-    generator = float(np.max(2.0 * e.delta * (s_v[i] + s_v[j])))
+    gershgorin = float(np.max(2.0 * e.delta * (s_v[i] + s_v[j])))
+    laplacian = 2.0 * laplacian_lambda_max(n, e.ends, c * e.delta**2)
     observer = float(np.max(np.abs(np.roots([1.0, *obs.alpha]))))
-    return Stiffness(tracking, generator, observer)
+    return Stiffness(tracking, min(gershgorin, laplacian), observer, gershgorin)
+
+
+#: Up to this many agents λ_max(L_w) is computed exactly (dense eigenvalues).
+DENSE_BELOW = 400
+#: Lanczos steps above it. From a random start, the largest Ritz value θ after k steps lies
+#: within a fraction ε of λ_max (λ_min = 0) except with probability
+#: 1.648 √n exp(−(2k − 1) √ε) (Kuczyński & Woźniakowski 1992): for k = 100 and ε = 1%,
+#: below 4·10⁻⁶ at n = 10⁶.
+LANCZOS_STEPS = 100
+#: θ is raised by this factor (the ε above), so that it bounds λ_max from above.
+LANCZOS_MARGIN = 1.01
+
+
+def laplacian_lambda_max(n: int, ends: np.ndarray, w: np.ndarray) -> float:
+    """Largest eigenvalue of the weighted graph Laplacian L_w [n, n] of edges ``ends`` [l, 2]
+    (0-based agent ids) with weights ``w`` [l] ≥ 0: exact below `DENSE_BELOW` agents, else
+    `LANCZOS_STEPS` Lanczos steps from a seeded Gaussian start, times `LANCZOS_MARGIN`.
+
+    A function of its arguments alone, bit for bit: the start is numpy's PCG64 with seed 0,
+    the products are scipy's serial CSR loop and the inner products numpy's pairwise sums
+    (no threaded BLAS), so a resumed run rebuilds the same schedule."""
+    i, j = ends[:, 0], ends[:, 1]
+    adj = sp.coo_matrix((np.r_[w, w], (np.r_[i, j], np.r_[j, i])), shape=(n, n)).tocsr()
+    lap = (sp.diags(np.asarray(adj.sum(axis=1)).ravel()) - adj).tocsr()
+    if n < DENSE_BELOW:
+        return float(np.linalg.eigvalsh(lap.toarray())[-1])
+    v = np.random.default_rng(0).standard_normal(n)
+    v /= np.sqrt(np.add.reduce(v * v))
+    v_prev = np.zeros(n)
+    alpha, beta = [], [0.0]
+    for _ in range(min(LANCZOS_STEPS, n)):
+        u = lap @ v - beta[-1] * v_prev
+        alpha.append(float(np.add.reduce(u * v)))
+        u -= alpha[-1] * v
+        b = float(np.sqrt(np.add.reduce(u * u)))
+        if b <= 1e-12 * abs(alpha[-1]):  # an invariant subspace: its Ritz values are exact
+            break
+        beta.append(b)
+        v_prev, v = v, u / b
+    k = len(alpha)
+    tri = np.diag(alpha) + np.diag(beta[1:k], 1) + np.diag(beta[1:k], -1)
+    return float(np.linalg.eigvalsh(tri)[-1]) * LANCZOS_MARGIN
