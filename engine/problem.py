@@ -16,7 +16,7 @@ step's stability bound, checkpoints) are the executor's own (`Executor.check`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -145,6 +145,15 @@ def build_problem(sc: Scenario) -> Problem:
         time=_time_grid(sc.run, stiffness, sc.controller.sample_period), target=graph.target,
         certificate=graph.certificate, stiffness=stiffness, run=sc.run, record=sc.record,
         metrics_config=sc.metrics, scenario=sc)
+
+
+def with_run(prob: Problem, **changes) -> Problem:
+    """``prob`` with ``run.<key> = value`` for each change (in its scenario too) and the
+    time grid rebuilt from them; the graph, parameters and initial state are kept (no
+    rebuild of size n), e.g. to ask what another horizon or step policy would take."""
+    run = replace(prob.run, **changes)
+    return replace(prob, run=run, scenario=replace(prob.scenario, run=run),
+                   time=_time_grid(run, prob.stiffness, prob.controller.sample_period))
 
 
 def _edge_arrays(sc: Scenario, graph: ResolvedGraph, gen: GeneratorParams) -> EdgeArrays:

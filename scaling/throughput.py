@@ -80,18 +80,16 @@ def _rss_gb() -> float:
 def schedule_20s(prob) -> dict:
     """The default schedule of ``prob``'s scenario over `T_SOLUTION` s with 2001 samples:
     Module I's steps, Module II's smallest step, and Module II's steps per substep count."""
-    from dataclasses import replace
+    from engine.executors.schedule import build_schedule
+    from engine.problem import with_run
 
-    from engine.executors.schedule import group_substeps, own_generator_step, stiffness_counts
-
-    p = replace(prob, run=replace(prob.run, step_policy="stiffness", generator_substeps=0))
-    times = np.linspace(0.0, T_SOLUTION, 2001)
-    arm = stiffness_counts(p, times)
-    counts, sub = (group_substeps(p, times, arm) if own_generator_step(p)
-                   else (arm, np.ones_like(arm)))
+    sch = build_schedule(with_run(prob, t_end=T_SOLUTION, sample_dt=T_SOLUTION / 2000,
+                                  dt=T_SOLUTION / 200_000, step_policy="stiffness",
+                                  generator_substeps=0))
+    counts, sub = sch.counts, sch.sub
     by_sub = {int(k): int(np.sum((counts * sub)[sub == k])) for k in np.unique(sub)}
     return {"steps_20s": int(counts.sum()), "arm_steps_20s": by_sub,
-            "h_min_20s": float(np.min(np.diff(times) / (counts * sub)))}
+            "h_min_20s": float(np.min(np.diff(sch.times) / (counts * sub)))}
 
 
 def engine_one(family: str, n: int, precision: str, threads: int, repeats: int,

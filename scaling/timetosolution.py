@@ -56,6 +56,11 @@ CONFIGS: list[tuple[str, dict]] = [
     ("cascade rk4 own step, dt_max 4e-4", {"run.dt_max": 4e-4}),
     ("cascade rk4 own step, safety 0.4", {"run.step_safety": 0.4}),
     ("cascade rk4 own step, generator safety 0.4", {"run.generator_safety": 0.4}),
+    # Module I's largest step: at 1e-3 smaller Module II steps grow its steps, and x̂'s error
+    ("cascade rk4 own step, fixed 1e-4, generator dt_max 1e-3",
+     {"run.step_policy": "fixed", "run.generator_dt_max": 1e-3}),
+    ("cascade rk4 own step, safety 0.4, generator dt_max 1e-3",
+     {"run.step_safety": 0.4, "run.generator_dt_max": 1e-3}),
     ("cascade rk4 own step, generator dt_max 2e-3", {"run.generator_dt_max": 2e-3}),
     *[(f"cascade ars443 dt_max {h:g}", {"run.arm_scheme": "ars443", "run.dt_max": h})
       for h in (1e-3, 5e-4, 3e-4, 2e-4)],

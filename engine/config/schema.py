@@ -243,8 +243,8 @@ class RunConfig:
                                "generator_dt_max")
     )
     generator_dt_max: float = field(
-        default=1e-3, metadata=_c(gt=0, doc="'own' generator steps: largest step (s), for the "
-                                  "accuracy of the interpolant Module II reads")
+        default=7e-4, metadata=_c(gt=0, doc="'own' generator steps: largest step (s), for the "
+                                  "accuracy of the φ and ς Module II reads")
     )
 
 
