@@ -427,7 +427,9 @@ def table(rows: list[dict], configs: list[tuple[str, int]], args, desc: str) -> 
           "measured at that count (ns per agent-step in the column, by substep count). Peers "
           f"and baseline: fixed-step RK4 at the largest fixed step within 1e-6 on the paper's "
           f"case, {PEER_DT:g} s (results/scaling/timetosolution.md), scaled down where the "
-          "scenario is stiffer (`peer_step`) × their measured cost. Compile time apart "
+          "scenario is stiffer (`peer_step`) × their measured cost. On the families both "
+          "step sequences give about 1e-6, not exactly equal errors: timetosolution.md's "
+          "second table has them against a fine RK4. Compile time apart "
           "(engine: see above; peers: the column).", "",
           "| family | n | engine steps (Module I / II) | engine ns/agent-step by substeps | "
           "engine (s) | peer step (s) | numba (s) | JAX (s) | "

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.linalg import eigvalsh_tridiagonal
 
 from .params import ControllerParams, EdgeArrays, GeneratorParams, ObserverGains
 
@@ -90,8 +91,9 @@ def laplacian_lambda_max(n: int, ends: np.ndarray, w: np.ndarray) -> float:
     `LANCZOS_STEPS` Lanczos steps from a seeded Gaussian start, times `LANCZOS_MARGIN`.
 
     A function of its arguments alone, bit for bit: the start is numpy's PCG64 with seed 0,
-    the products are scipy's serial CSR loop and the inner products numpy's pairwise sums
-    (no threaded BLAS), so a resumed run rebuilds the same schedule."""
+    the products are scipy's serial CSR loop, the inner products numpy's pairwise sums and
+    the tridiagonal eigenvalue LAPACK's bisection (no threaded BLAS), so a resumed run
+    rebuilds the same schedule."""
     i, j = ends[:, 0], ends[:, 1]
     adj = sp.coo_matrix((np.r_[w, w], (np.r_[i, j], np.r_[j, i])), shape=(n, n)).tocsr()
     lap = (sp.diags(np.asarray(adj.sum(axis=1)).ravel()) - adj).tocsr()
@@ -111,5 +113,6 @@ def laplacian_lambda_max(n: int, ends: np.ndarray, w: np.ndarray) -> float:
         beta.append(b)
         v_prev, v = v, u / b
     k = len(alpha)
-    tri = np.diag(alpha) + np.diag(beta[1:k], 1) + np.diag(beta[1:k], -1)
-    return float(np.linalg.eigvalsh(tri)[-1]) * LANCZOS_MARGIN
+    theta = eigvalsh_tridiagonal(np.array(alpha), np.array(beta[1:k]), select="i",
+                                 select_range=(k - 1, k - 1))[0]
+    return float(theta) * LANCZOS_MARGIN
