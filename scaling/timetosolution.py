@@ -73,8 +73,9 @@ CONFIGS: list[tuple[str, dict]] = [
 ]
 
 
-#: The yardstick of the families' rows: whole-loop RK4 at this fixed step (s); on the
-#: paper's case it is within 1.2e-7 of the adaptive reference in x̂.
+#: The yardstick of the families' rows: whole-loop RK4 at this fixed step (s). On the
+#: paper's case it is within 2.4e-7 of the adaptive reference in x̂ (1e-4: 1.8e-7): the two
+#: agree no closer, so the families' errors carry about that uncertainty.
 FINE_DT = 5e-5
 
 
