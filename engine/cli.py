@@ -295,15 +295,29 @@ def cmd_scenario(args: argparse.Namespace) -> int:
         raise ScenarioError("scenario show", None, "expected a scenario name or path")
     sc = _scenario(args)
     if args.check:
+        from .executors.schedule import build_schedule
         from .problem import build_problem
         from .resources import available, estimate
 
-        build_problem(sc)
+        prob = build_problem(sc)
         free = available()
         print(f"# memory: {estimate(sc).describe()}"
               + (f"; {free / 2**30:.3g} GiB available" if free is not None else ""))
+        print(f"# {_plan(prob, build_schedule(prob))}")
     print(sc.to_toml(), end="")
     return 0
+
+
+def _plan(prob, sch) -> str:
+    """One line: the engine's steps over the run and the rates that set them."""
+    st, arm = prob.stiffness, sch.counts * sch.sub
+    h_arm = sch.h / sch.sub
+    return (f"engine steps over {prob.run.t_end:g} s: {int(sch.counts.sum())} of Module I, "
+            f"{int(arm.sum())} of Module II (Module II's h {float(h_arm.min()):.3g}.."
+            f"{float(h_arm.max()):.3g} s, Module I's up to {float(sch.h.max()):.3g} s); rates "
+            f"at the funnels' floors (1/s): tracking {st.tracking:.4g}, generator "
+            f"{st.generator:.4g} (Gershgorin bound {st.generator_gershgorin:.4g}), observer "
+            f"{st.observer:.4g}")
 
 
 def cmd_inspect(args: argparse.Namespace) -> int:
@@ -486,7 +500,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("scenario", nargs="?", help="built-in name or TOML path (show)")
     _add_set(s)
     s.add_argument("--check", action="store_true",
-                   help="also build the problem (every check) and print its memory estimate")
+                   help="also build the problem (every check) and print its memory estimate "
+                        "and the engine's step plan")
     s.set_defaults(fn=cmd_scenario)
     g = sub.add_parser("graph", help="certify a scenario's graph, or draw it")
     g.add_argument("action", choices=["check", "show"], help="certify in full, or draw")

@@ -61,6 +61,8 @@ def test_unknown_key_in_a_user_file(tmp_path, capsys):
 def test_scenario_show_prints_resolved_toml_with_overrides(capsys):
     assert main(["scenario", "show", "paper", "--set", "run.t_end=3", "--check"]) == 0
     text = capsys.readouterr().out
+    # the step plan: the paper's default, two Module II steps per step of Module I
+    assert "# engine steps over 3 s: 4500 of Module I, 9000 of Module II" in text
     sc = scenario_from_dict(tomllib.loads(text))
     assert sc.run.t_end == 3.0 and sc.graph.n == 4
     assert "[metrics]" in text and "rho0_rule" in text
