@@ -310,11 +310,11 @@ def cmd_scenario(args: argparse.Namespace) -> int:
 
 def _plan(prob, sch) -> str:
     """One line: the engine's steps over the run and the rates that set them."""
-    st, arm = prob.stiffness, sch.counts * sch.sub
-    h_arm = sch.h / sch.sub
+    st = prob.stiffness
     return (f"engine steps over {prob.run.t_end:g} s: {int(sch.counts.sum())} of Module I, "
-            f"{int(arm.sum())} of Module II (Module II's h {float(h_arm.min()):.3g}.."
-            f"{float(h_arm.max()):.3g} s, Module I's up to {float(sch.h.max()):.3g} s); rates "
+            f"{int(sch.arm_counts.sum())} of Module II (Module II's h "
+            f"{float(sch.arm_h.min()):.3g}..{float(sch.arm_h.max()):.3g} s, Module I's up to "
+            f"{float(sch.h.max()):.3g} s); rates "
             f"at the funnels' floors (1/s): tracking {st.tracking:.4g}, generator "
             f"{st.generator:.4g} (Gershgorin bound {st.generator_gershgorin:.4g}), observer "
             f"{st.observer:.4g}")

@@ -86,10 +86,9 @@ def schedule_20s(prob) -> dict:
     sch = build_schedule(with_run(prob, t_end=T_SOLUTION, sample_dt=T_SOLUTION / 2000,
                                   dt=T_SOLUTION / 200_000, step_policy="stiffness",
                                   generator_substeps=0))
-    counts, sub = sch.counts, sch.sub
-    by_sub = {int(k): int(np.sum((counts * sub)[sub == k])) for k in np.unique(sub)}
-    return {"steps_20s": int(counts.sum()), "arm_steps_20s": by_sub,
-            "h_min_20s": float(np.min(np.diff(sch.times) / (counts * sub)))}
+    by_sub = {int(k): int(np.sum(sch.arm_counts[sch.sub == k])) for k in np.unique(sch.sub)}
+    return {"steps_20s": int(sch.counts.sum()), "arm_steps_20s": by_sub,
+            "h_min_20s": float(np.min(sch.arm_h))}
 
 
 def engine_one(family: str, n: int, precision: str, threads: int, repeats: int,

@@ -147,7 +147,7 @@ class StepSchedule:
         """Module II's steps before global step ``step`` of Module I (at the total: the run's)."""
         first = self.first_step
         j = min(int(np.searchsorted(first, step, side="right")) - 1, len(self.counts) - 1)
-        done = int(np.sum(self.counts[:j] * self.sub[:j]))
+        done = int(np.sum(self.arm_counts[:j]))
         return done + (int(step) - int(first[j])) * int(self.sub[j])
 
     def latches_after(self, j: int) -> np.ndarray:
@@ -156,6 +156,16 @@ class StepSchedule:
         if first < 0:
             return np.zeros(0, dtype=np.int64)
         return np.arange(first, int(self.counts[j]), every, dtype=np.int64)
+
+    @property
+    def arm_counts(self) -> np.ndarray:
+        """[S] int64 Module II's steps in each interval (``counts · sub``)."""
+        return self.counts * self.sub
+
+    @property
+    def arm_h(self) -> np.ndarray:
+        """[S] Module II's step (s) in each interval (``h / sub``)."""
+        return self.h / self.sub
 
     @property
     def first_step(self) -> np.ndarray:
