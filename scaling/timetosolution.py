@@ -156,7 +156,7 @@ def family_row(family: str, n: int, t_end: float) -> dict:
 
     _, fine = run({"run.integrator": "rk4", "run.step_policy": "fixed", "run.dt": FINE_DT})
     prob, eng = run({})
-    sample_dt = prob.run.sample_dt
+    sample_dt = prob.run.sample_dt  # the fixed step must divide it: the largest that does
     peer = sample_dt / math.ceil(sample_dt / peer_step(schedule_20s(prob)) - 1e-9)
     _, rk4 = run({"run.integrator": "rk4", "run.step_policy": "fixed", "run.dt": peer})
     row = {"family": family, "n": prob.n, "fine_ok": fine.ok, "peer_dt": peer}
