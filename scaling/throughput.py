@@ -61,7 +61,10 @@ def peer_step(engine_row: dict) -> float:
     return min(PEER_DT, engine_row["h_min_20s"] * PEER_DT / PAPER_H_MIN)
 
 
-def _problem(family: str, n: int, extra: dict | None = None):
+def family_problem(family: str, n: int, extra: dict | None = None):
+    """The built-in ``family`` at n agents (the paper's case: its own four) with the scenario
+    keys ``extra``; certified by the family's construction only (``graph.certify_limit``
+    0: no pebble game or rank of R, which benchmarks at 10⁶ need not pay)."""
     from engine import build_problem, load_scenario
 
     if family == "paper":
@@ -103,7 +106,7 @@ def engine_one(family: str, n: int, precision: str, threads: int, repeats: int,
     # a fixed step, one interval of many steps per launch: the per-step cost, timed by interval
     per = int(max(6, min(2000, 5_000_000 // n)))
     per -= per % 6  # a multiple of every substep count a default schedule uses (1, 2, 3)
-    prob = _problem(family, n, {"run.precision": precision, "run.threads": threads,
+    prob = family_problem(family, n, {"run.precision": precision, "run.threads": threads,
                                 "run.step_policy": "fixed", "run.dt": 1e-4,
                                 "run.generator_substeps": sub,
                                 "run.sample_dt": per * 1e-4, "run.t_end": 1000 * per * 1e-4})
@@ -147,7 +150,7 @@ def span(backend: str, t_span: float) -> dict:
     """One executor on the paper's case over ``t_span`` simulated seconds (no file)."""
     from engine.runner import simulate
 
-    prob = _problem("paper", 4, {"run.t_end": t_span, "run.sample_dt": 0.1})
+    prob = family_problem("paper", 4, {"run.t_end": t_span, "run.sample_dt": 0.1})
     t0 = time.perf_counter()
     res = simulate(prob, backend)
     wall = time.perf_counter() - t0
@@ -169,7 +172,7 @@ def peers_one(family: str, n: int, repeats: int, budget_s: float) -> list[dict]:
     from .peers.jax_loop import JaxPeer
     from .peers.numba_loop import NumbaPeer
 
-    prob = _problem(family, n)
+    prob = family_problem(family, n)
     flat, rows = flatten(prob), []
     for cls in (NumbaPeer, JaxPeer):
         t0 = time.perf_counter()
@@ -200,7 +203,7 @@ def baseline_one(family: str, n: int, repeats: int, budget_s: float) -> dict:
     """The numpy right-hand side of the reference, driven by the same fixed-step RK4."""
     from engine import model
 
-    prob = _problem(family, n)
+    prob = family_problem(family, n)
     y = model.pack(prob.initial.phi, prob.initial.q, prob.initial.dq, prob.initial.xhat)
     dt = prob.time.dt
 

@@ -143,15 +143,12 @@ def main(argv: list[str] | None = None) -> None:
 def family_row(family: str, n: int, t_end: float) -> dict:
     """One family at n agents over t_end: the engine's default schedule and whole-loop RK4
     at the peers' step, each against whole-loop RK4 at `FINE_DT`."""
-    from engine import build_problem, load_scenario
     from engine.runner import simulate
 
-    from .throughput import peer_step, schedule_20s
-
-    base = {"graph.n": n, "graph.certify_limit": 0, "run.t_end": t_end}
+    from .throughput import family_problem, peer_step, schedule_20s
 
     def run(ov: dict):
-        prob = build_problem(load_scenario(family, {**base, **ov}))
+        prob = family_problem(family, n, {"run.t_end": t_end, **ov})
         return prob, simulate(prob, keep_frames=True)
 
     _, fine = run({"run.integrator": "rk4", "run.step_policy": "fixed", "run.dt": FINE_DT})
