@@ -35,7 +35,7 @@ class Stiffness:
     #: and 2 λ_max(L_w) (module docstring)
     generator: float
     observer: float  #: largest |root| of s³ + α1 s² + α2 s + α3
-    generator_gershgorin: float = float("nan")  #: the rows' Gershgorin bound, for reports
+    generator_gershgorin: float  #: the rows' Gershgorin bound, for reports
 
     @property
     def fastest(self) -> tuple[str, float]:
