@@ -12,13 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from .problem import Problem
+from .state import HELD_NAMES, STATE_NAMES
 
-#: The integration state of each agent, [n, 2] per name: φ, q, q̇ and x̂_1, x̂_2, x̂_3
-#: (docs/model.md §7). A resumable executor's `state()` and a checkpoint use these names.
-STATE_NAMES = ("phi", "q", "dq", "xh1", "xh2", "xh3")
-#: A digital controller's zero-order hold, [n, 2] each: the u (rad/s²) and τ (N·m) latched
-#: at its last control instant (docs/model.md §3.4). Part of the state of such a run.
-HELD_NAMES = ("u_held", "tau_held")
+__all__ = ["HELD_NAMES", "STATE_NAMES", "Frame"]
 
 
 @dataclass(frozen=True)

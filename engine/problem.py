@@ -3,7 +3,7 @@
 A `Problem` is composed of small frozen parts:
 - the model's parameters (`EdgeArrays`, `GeneratorParams`, `ArmParams`, `ObserverGains`,
   `ControllerParams`, from `engine.model.params`);
-- the `InitialState` and the `TimeGrid`;
+- the initial `State` and the `TimeGrid`;
 - the graph certificate, the stiffness estimate, and the run, record and metrics
   settings of the scenario.
 
@@ -36,23 +36,15 @@ from .model.params import (
     ObserverGains,
     Performance,
 )
+from .model.plants import plant_class
 from .model.stiffness import Stiffness, estimate_stiffness
 from .resources import check_memory
+from .state import Dims, State
 
 #: `run.dt = "auto"` takes this fraction of RK4's stability bound.
 AUTO_DT_FRACTION = 0.25
 #: Steps of the sample grid (t_end / dt) must stay below this: step indices are 32-bit.
 MAX_TICKS = 2**31 - 1
-
-
-@dataclass(frozen=True)
-class InitialState:
-    """The state at t = 0: φ, q, q̇ [n, 2] and x̂ [n, 3, 2] = (q(0), 0, 0)."""
-
-    phi: np.ndarray  #: [n, 2] φ(0) (m)
-    q: np.ndarray  #: [n, 2] q(0) (rad)
-    dq: np.ndarray  #: [n, 2] q̇(0) (rad/s)
-    xhat: np.ndarray  #: [n, 3, 2] x̂(0)
 
 
 @dataclass(frozen=True)
@@ -108,7 +100,7 @@ class Problem:
     arms: ArmParams
     observer: ObserverGains
     controller: ControllerParams
-    initial: InitialState
+    initial: State  #: the state at t = 0, x̂(0) = (q(0), 0, 0)
     time: TimeGrid
     target: np.ndarray | None  #: [n, 2] φ* (m), if known
     certificate: Certificate
@@ -117,6 +109,11 @@ class Problem:
     record: RecordConfig  #: what the writer stores
     metrics_config: MetricsConfig  #: tolerances of the metrics
     scenario: Scenario = field(repr=False)  #: the source, for provenance (`scenario_toml`)
+
+    @property
+    def dims(self) -> Dims:
+        """(n, d, m): agents, the formation's dimension and the joints per agent [D11]."""
+        return self.initial.dims
 
     @property
     def scenario_toml(self) -> str:
@@ -134,9 +131,9 @@ def build_problem(sc: Scenario) -> Problem:
     check_distances(sc, graph.edges, graph.delta)
     arms, q0, dq0 = _arm_params(sc, graph.phi0)
     observer = _observer_gains(sc)
-    xhat0 = np.zeros((n, 3, 2))
+    xhat0 = np.zeros((n, 3, arms.joints))
     xhat0[:, 0] = q0
-    initial = InitialState(graph.phi0, q0, dq0, xhat0)
+    initial = State(graph.phi0, q0, dq0, xhat0)
     controller = _controller_params(sc, initial, edges, generator)
     stiffness = estimate_stiffness(n, edges, generator, observer, controller)
     return Problem(
@@ -212,31 +209,50 @@ def _generator_params(sc: Scenario) -> GeneratorParams:
 
 
 def _arm_params(sc: Scenario, phi0: np.ndarray) -> tuple[ArmParams, np.ndarray, np.ndarray]:
-    """θ [n, 5] (cycled, optionally banded), θ̂, the disturbance, q(0) and q̇(0) [n, 2]."""
+    """The plant (``arms.model``), θ [n, P] (cycled, optionally banded), θ̂, the disturbance,
+    q(0) and q̇(0) [n, m]. Under the output map z = q the plant's m must equal the
+    formation's dimension d [D11]."""
     arms, n = sc.arms, sc.graph.n
+    d = phi0.shape[1]
+    cls = plant_class(arms.model)
+    sets = arms.theta or cls.default_theta
+    if not sets:
+        raise ScenarioError("arms.theta", [], f"arms.model = {arms.model!r} has no default "
+                            "parameters: give its parameter sets (docs/model.md §3.1)")
+    widths = {len(row) for row in sets} | {len(row) for row in arms.nominal}
+    if len(widths) != 1:
+        raise ScenarioError("arms.nominal" if arms.nominal else "arms.theta",
+                            f"<rows of {sorted(widths)} values>",
+                            "every parameter set (theta and nominal) needs the same width")
+    m = cls.joints_of(widths.pop(), "arms.theta") or d  # 0: the plant takes m from d
+    if m != d:
+        raise ScenarioError("arms.theta", f"<{arms.model}, m = {m} joints>",
+                            f"the output map z = q [D11] needs m = d = {d} joints (one per "
+                            "coordinate of the formation)")
+    if arms.model != "serial" and arms.gravity_direction != (0.0, -1.0, 0.0):
+        raise ScenarioError("arms.gravity_direction", list(arms.gravity_direction),
+                            "applies to arms.model = 'serial' only")
+    plant = cls(m, np.array(arms.gravity_direction))
     rng = np.random.default_rng([sc.run.seed, 2])
-    theta = cycled(arms.theta, n, "arms.theta")
+    theta = cycled(sets, n, "arms.theta")
     if arms.theta_band > 0:
-        theta = theta * (1.0 + rng.uniform(-arms.theta_band, arms.theta_band, theta.shape))
+        spread = 1.0 + rng.uniform(-arms.theta_band, arms.theta_band, theta.shape)
+        theta = np.where(plant.banded(), theta * spread, theta)
     if arms.q0:
-        q0 = shaped(arms.q0, (n, 2), "arms.q0")
+        q0 = shaped(arms.q0, (n, m), "arms.q0")
     elif sc.graph.family == "explicit":
-        raise ScenarioError("arms.q0", [], f"expected [n, 2] = [{n}, 2] initial joint angles")
+        raise ScenarioError("arms.q0", [], f"expected [n, m] = [{n}, {m}] initial joint angles")
     else:
         q0 = phi0 + rng.uniform(-arms.q0_offset, arms.q0_offset, size=phi0.shape)
-    dq0 = shaped(arms.dq0, (n, 2), "arms.dq0") if arms.dq0 else np.zeros((n, 2))
+    dq0 = shaped(arms.dq0, (n, m), "arms.dq0") if arms.dq0 else np.zeros((n, m))
     theta_hat = cycled(arms.nominal, n, "arms.nominal") if arms.nominal else theta.copy()
-    for name, th in (("arms.theta", theta), ("arms.nominal", theta_hat)):
-        # M is positive definite iff a2 > 0 and det = a1 a2 + a2² − a3² cos² q2 > 0 for all q2.
-        bad = th[:, 0] * th[:, 1] + th[:, 1] ** 2 - th[:, 2] ** 2 <= 0
-        if np.any(bad):
-            k = int(np.argmax(bad))
-            raise ScenarioError(f"{name}[{k % len(arms.theta)}]", th[k].tolist(),
-                                "inertia M(q) must be positive definite: a1 a2 + a2^2 > a3^2")
-    d = sc.disturbance
-    disturbance = Disturbance(d.model, d.amplitude, d.omega, d.step_time,
-                              psi=np.arange(n) * d.phase_step)
-    return ArmParams(theta, theta_hat, arms.g, disturbance), q0, dq0
+    plant.check_params(theta, "arms.theta", len(sets))
+    if arms.nominal:
+        plant.check_params(theta_hat, "arms.nominal", len(arms.nominal))
+    dist = sc.disturbance
+    disturbance = Disturbance(dist.model, dist.amplitude, dist.omega, dist.step_time,
+                              psi=np.arange(n) * dist.phase_step)
+    return ArmParams(plant, theta, theta_hat, arms.g, disturbance), q0, dq0
 
 
 def _observer_gains(sc: Scenario) -> ObserverGains:
@@ -289,11 +305,11 @@ def _time_grid(run: RunConfig, stiff: Stiffness, sample_period: float = 0.0) -> 
     return TimeGrid(dt, n_steps, samples, control)
 
 
-def _controller_params(sc: Scenario, x0: InitialState, edges: EdgeArrays,
+def _controller_params(sc: Scenario, x0: State, edges: EdgeArrays,
                        gen: GeneratorParams) -> ControllerParams:
     """Gains and funnel; [D9]: ϱ_i0 = max(ϱ_0, margin |s_i(0)|) per joint, or refuse under
     'fixed' when the funnel does not hold at t = 0."""
-    ctl, n = sc.controller, sc.graph.n
+    ctl = sc.controller
     if ctl.rho_inf >= ctl.rho0:
         raise ScenarioError("controller.rho_inf", ctl.rho_inf,
                             f"must be < controller.rho0 = {ctl.rho0}")
@@ -309,8 +325,8 @@ def _controller_params(sc: Scenario, x0: InitialState, edges: EdgeArrays,
                 f"tracking funnel violated at t = 0 under rho0_rule = 'fixed': agent {a} "
                 f"joint {jnt} has |s(0)| = {abs(s0[a, jnt]):.6g} >= rho0; raise rho0 or use "
                 f"rho0_rule = 'auto'")
-        return ControllerParams(ctl.k, ctl.lam, perf, np.full((n, 2), ctl.rho0),
-                                np.zeros((n, 2), bool), ctl.feedforward, ctl.sample_period)
+        return ControllerParams(ctl.k, ctl.lam, perf, np.full(s0.shape, ctl.rho0),
+                                np.zeros(s0.shape, bool), ctl.feedforward, ctl.sample_period)
     rho0 = np.maximum(ctl.rho0, ctl.rho0_margin * np.abs(s0))
     return ControllerParams(ctl.k, ctl.lam, perf, rho0, rho0 > ctl.rho0, ctl.feedforward,
                             ctl.sample_period)

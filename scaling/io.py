@@ -19,7 +19,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from engine import build_problem, load_scenario, model
+from engine import build_problem, load_scenario
 from engine.analysis.metrics import MetricsAccumulator
 from engine.config import with_overrides
 from engine.executors.reference import frame_at
@@ -31,7 +31,7 @@ OUT = Path(__file__).resolve().parent.parent / "results" / "scaling"
 
 def frames_for(prob, count: int) -> list[Frame]:
     """``count`` distinct frames: the initial closed loop, shifted by k·1e-3 per frame."""
-    y0 = model.pack(prob.initial.phi, prob.initial.q, prob.initial.dq, prob.initial.xhat)
+    y0 = prob.initial.flat()
     base = frame_at(prob, 0, 0.0, y0)
     out = []
     for k in range(count):

@@ -138,7 +138,7 @@ def engine_one(family: str, n: int, precision: str, threads: int, repeats: int,
            "median_ns": float(np.median(samples)), "min_ns": float(np.min(samples)),
            "repeats": repeats, "block_steps": block, "compile_s": compile_s,
            "alloc_s": run.stats.alloc_s, "build_s": build_s, "ok": bool(status[0] == 0),
-           "engine_bytes": nbytes(prob.n, prob.l, precision),
+           "engine_bytes": nbytes(prob.dims, prob.l, prob.arms.plant.params, precision),
            "traffic_bytes": traffic_per_step(prob.n, prob.l, precision),
            "rss_gb": _rss_gb()}
     del run, prob
@@ -204,7 +204,7 @@ def baseline_one(family: str, n: int, repeats: int, budget_s: float) -> dict:
     from engine import model
 
     prob = family_problem(family, n)
-    y = model.pack(prob.initial.phi, prob.initial.q, prob.initial.dq, prob.initial.xhat)
+    y = prob.initial.flat()
     dt = prob.time.dt
 
     def step(t: float, y: np.ndarray) -> np.ndarray:
@@ -292,7 +292,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.engine:
         precision, threads, repeats = args.engine[0], int(args.engine[1]), int(args.engine[2])
         t0 = time.perf_counter()
-        from engine.executors.taichi.runtime import ensure_runtime
+        from engine.taichi_runtime import ensure_runtime
 
         info = ensure_runtime(precision, threads)
         print(json.dumps({"kind": "init", "precision": precision, "threads": threads,

@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 
 from engine.analysis.compare import validate
-from engine.model.arm import coriolis_times_rate, gravity, inertia, sym_matvec
 
 from .conftest import paper_problem
 
@@ -20,11 +19,11 @@ def test_engine_matches_reference_with_feedforward(feedforward, scheme):
     val = validate(prob)
     assert val.ok, [(d.name, d.max_abs) for d in val.differences]
     frame = val.results["taichi"].frames[10]
-    arms = prob.arms
-    expect = sym_matvec(inertia(frame.q, arms.theta_hat), frame.u) + gravity(
-        frame.q, arms.theta_hat, arms.g)
+    arms, plant = prob.arms, prob.arms.plant
+    expect = np.einsum("nij,nj->ni", plant.inertia(frame.q, arms.theta_hat), frame.u) + \
+        plant.gravity(frame.q, arms.theta_hat, arms.g)
     if feedforward == "model":
-        expect = expect + coriolis_times_rate(frame.q, frame.dq, arms.theta_hat)
+        expect = expect + plant.coriolis(frame.q, frame.dq, arms.theta_hat)
     np.testing.assert_allclose(frame.tau, expect, rtol=1e-12, atol=1e-12)
 
 

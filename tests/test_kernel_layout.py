@@ -27,12 +27,14 @@ def test_tables_pack_and_unpack_through_the_same_names():
 
 
 def test_every_table_is_contiguous_and_the_record_names_frame_fields():
-    for table in (P.REAL, P.INT, P.AGENT_RECORD, P.EDGE_RECORD, P.STATUS):
+    record = P.agent_record(3, 4)
+    assert record.widths["phi"] == 3 and record.widths["xhat"] == 12 and record.widths["tau"] == 4
+    for table in (P.REAL, P.INT, P.TIME, record, P.EDGE_RECORD, P.STATUS):
         offsets = [getattr(table, n) for n in table.names]
         widths = [table.widths[n] for n in table.names]
         assert offsets == list(np.cumsum([0, *widths[:-1]])) and table.size == sum(widths)
     fields = set(Frame.__dataclass_fields__)
-    assert set(P.AGENT_RECORD.names) | set(P.EDGE_RECORD.names) <= fields
+    assert set(record.names) | set(P.EDGE_RECORD.names) <= fields
 
 
 def test_codes_and_scalars_of_a_problem():
@@ -56,4 +58,4 @@ def test_nbytes_counts_every_allocated_array():
     for name in arrays.__dataclass_fields__:
         a = getattr(arrays, name).to_numpy()
         total += a.nbytes
-    assert total == nbytes(prob.n, prob.l, "f64")
+    assert total == nbytes(prob.dims, prob.l, prob.arms.plant.params, "f64")

@@ -8,6 +8,7 @@ import pytest
 from engine import model
 from engine.errors import SimulationError
 from engine.executors.reference import locate_failure, simulate_reference
+from engine.state import State
 
 from .conftest import VARIANTS, paper_problem
 
@@ -36,9 +37,8 @@ def test_fteso_and_leso_differ_and_both_run(run_cached):
 def test_rhs_matches_a_hand_computed_value():
     """One right-hand side at t = 0 against values worked out from docs/model.md §3 by hand."""
     prob = paper_problem()
-    y0 = model.pack(prob.initial.phi, prob.initial.q, prob.initial.dq, prob.initial.xhat)
-    phi, q, dq, xhat = model.unpack(y0, prob.n)
-    cl = model.closed_loop(0.0, phi, q, dq, xhat, prob)
+    x = State.from_flat(prob.initial.flat(), prob.dims)
+    cl = model.closed_loop(0.0, x.phi, x.q, x.dq, x.xhat, prob)
     # Agent 0 at rest: C q' = 0, d = A [sin 0, cos 0] = [0, 0.5]; x3 = M^-1 (d - G)
     th = prob.arms.theta[0]
     c2, c1, c12 = np.cos(0.3 + 0 * 1.4), np.cos(0.3), np.cos(0.3 + 1.4)
@@ -55,19 +55,19 @@ def test_rhs_matches_a_hand_computed_value():
 
 def test_locate_failure_names_the_edge_and_the_joint():
     prob = paper_problem()
-    y = model.pack(prob.initial.phi, prob.initial.q, prob.initial.dq, prob.initial.xhat)
-    phi, q, dq, xhat = (a.copy() for a in model.unpack(y, prob.n))
+    x = prob.initial
+    phi, q, dq, xhat = x.phi.copy(), x.q.copy(), x.dq.copy(), x.xhat.copy()
     far = phi.copy()
     far[3] += 20.0
-    f = locate_failure(prob, 0.0, model.pack(far, q, dq, xhat))
+    f = locate_failure(prob, 0.0, State(far, q, dq, xhat).flat())
     assert f.kind == "generator funnel" and f.edge == 2
     bad = xhat.copy()
     bad[1, 1, 0] = 100.0  # x2 estimate of agent 1 joint 0 far off: |s| > rho
-    f = locate_failure(prob, 0.0, model.pack(phi, q, dq, bad))
+    f = locate_failure(prob, 0.0, State(phi, q, dq, bad).flat())
     assert f.kind == "tracking funnel" and (f.agent, f.joint) == (1, 0)
     nan = q.copy()
     nan[2, 0] = np.nan
-    assert locate_failure(prob, 0.0, model.pack(phi, nan, dq, xhat)).agent == 2
+    assert locate_failure(prob, 0.0, State(phi, nan, dq, xhat).flat()).agent == 2
 
 
 def test_solver_failure_raises_with_the_solver_message(monkeypatch):

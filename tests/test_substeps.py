@@ -88,7 +88,7 @@ def test_joint_trig_near_matches_the_library():
     import taichi as ti
 
     from engine.executors.taichi.blocks import NEAR_ANGLE, joint_trig, joint_trig_near
-    from engine.executors.taichi.runtime import ensure_runtime
+    from engine.taichi_runtime import ensure_runtime
 
     ensure_runtime("f64")
 

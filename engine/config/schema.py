@@ -18,15 +18,8 @@ from typing import Any, Literal
 from .toml import dump_toml
 
 Vec2 = tuple[float, float]
-Theta = tuple[float, float, float, float, float]
-
-#: The four arm parameter sets of the paper (docs/model.md §3.1), a1..a5.
-PAPER_THETA: tuple[Theta, ...] = (
-    (0.64, 1.10, 0.08, 0.64, 0.32),
-    (0.76, 1.17, 0.14, 0.96, 0.44),
-    (0.91, 1.26, 0.22, 1.27, 0.58),
-    (1.10, 1.36, 0.32, 1.67, 0.73),
-)
+#: Rows of numbers whose width a later stage checks (a plant's parameters, [n, m] angles).
+Rows = tuple[tuple[float, ...], ...]
 
 
 def _c(**limits: float) -> dict[str, Any]:
@@ -151,19 +144,29 @@ class ControllerConfig:
 
 @dataclass(frozen=True)
 class ArmsConfig:
-    """Module II plants: two-link arms (docs/model.md §3.1)."""
+    """Module II plants (docs/model.md §3.1, §8): the model, its parameters and start."""
 
-    theta: tuple[Theta, ...] = field(
-        default=PAPER_THETA, metadata=_c(gt=0, doc="parameter sets a1..a5, cycled over agents")
+    #: the plant of every agent: the paper's two-link arm, a revolute chain from a link table,
+    #: or a point mass (a double integrator per coordinate)
+    model: Literal["two_link", "serial", "point_mass"] = "two_link"
+    theta: Rows = field(
+        default=(), metadata={"doc": "parameter sets, cycled over agents: two_link a1..a5, "
+                              "point_mass (mass,), serial 16 numbers per link (docs/model.md "
+                              "§3.1); empty: the model's defaults (two_link: the paper's four)"}
     )
-    nominal: tuple[Theta, ...] = field(
-        default=(), metadata=_c(gt=0, doc="controller's θ̂ sets, cycled; empty: θ̂ = θ [D4]")
+    nominal: Rows = field(
+        default=(), metadata={"doc": "controller's θ̂ sets (layout of theta), cycled; empty: "
+                              "θ̂ = θ [D4]"}
     )
-    q0: tuple[Vec2, ...] = field(default=(), metadata={"doc": "[n, 2] initial joint angles (rad)"})
-    dq0: tuple[Vec2, ...] = field(
-        default=(), metadata={"doc": "[n, 2] initial joint rates (rad/s); empty: zero"}
+    q0: Rows = field(default=(), metadata={"doc": "[n, m] initial joint angles (rad)"})
+    dq0: Rows = field(
+        default=(), metadata={"doc": "[n, m] initial joint rates (rad/s); empty: zero"}
     )
     g: float = field(default=9.81, metadata=_c(ge=0, doc="gravity (m/s²)"))
+    gravity_direction: tuple[float, float, float] = field(
+        default=(0.0, -1.0, 0.0),
+        metadata={"doc": "serial: direction of gravity in the base frame (normalised)"},
+    )
     theta_band: float = field(
         default=0.0, metadata=_c(ge=0, lt=1, doc="θ_i = cycled set · (1 + U(−band, band))")
     )
@@ -311,7 +314,6 @@ SECTIONS: dict[str, type] = {
 
 
 __all__ = [
-    "PAPER_THETA",
     "SECTIONS",
     "ArmsConfig",
     "ControllerConfig",

@@ -23,6 +23,7 @@ from ..errors import Failure, ScenarioError, SimulationError
 from ..frames import Frame
 from ..model.generator import generator_margin, generator_velocity
 from ..problem import Problem
+from ..state import State
 from .base import RunStats, held_hint
 
 #: ``run.method`` → the public scipy solver class (what ``solve_ivp(method=...)`` uses).
@@ -79,9 +80,9 @@ class ReferenceExecutor:
 
 def frame_at(prob: Problem, step: int, t: float, y: np.ndarray,
              held: model.Held | None = None) -> Frame:
-    """Build a `Frame` from the packed state y [12 n] at time t (``held``: the digital
-    controller's output in force at t, as `model.closed_loop`)."""
-    phi, q, dq, xhat = model.unpack(y, prob.n)
+    """Build a `Frame` from the packed state y (`State.flat`) at time t (``held``: the
+    digital controller's output in force at t, as `model.closed_loop`)."""
+    phi, q, dq, xhat = _unpack(y, prob)
     cl = model.closed_loop(t, phi, q, dq, xhat, prob, held)
     e = cl.edges
     return Frame(
@@ -93,9 +94,9 @@ def frame_at(prob: Problem, step: int, t: float, y: np.ndarray,
 
 def margins(prob: Problem, t: float, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Funnel margins at (t, y): generator [l] = `generator_margin` and
-    tracking [n, 2] = 1 − |s|/ϱ. Both are > 0 inside the funnels; NaN for a non-finite state.
+    tracking [n, m] = 1 − |s|/ϱ. Both are > 0 inside the funnels; NaN for a non-finite state.
     The gradient law has no generator funnel: its margins are +inf (NaN if non-finite)."""
-    phi, _q, _dq, xhat = model.unpack(y, prob.n)
+    phi, _q, _dq, xhat = _unpack(y, prob)
     sigma, e = generator_velocity(phi, t, prob.edges, prob.generator)
     gen = generator_margin(e.Lam, prob.edges)
     if prob.generator.gradient:  # no generator funnel to guard
@@ -114,14 +115,14 @@ def _min_margin(prob: Problem, t: float, y: np.ndarray) -> float:
 def locate_failure(prob: Problem, t: float, y: np.ndarray) -> Failure:
     """Which constraint fails at (t, y): non-finite state, generator edge or tracking joint.
 
-    Like the engine, it names the smallest failing id (edge e, or joint 2 i + j).
+    Like the engine, it names the smallest failing id (edge e, or joint m i + j).
     """
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         return _locate(prob, t, y)
 
 
 def _locate(prob: Problem, t: float, y: np.ndarray) -> Failure:
-    phi, q, dq, xhat = model.unpack(y, prob.n)
+    phi, q, dq, xhat = _unpack(y, prob)
     bad = ~np.isfinite(y.reshape(-1))
     if bad.any():
         per_agent = np.concatenate([
@@ -136,7 +137,14 @@ def _locate(prob: Problem, t: float, y: np.ndarray) -> Failure:
         return Failure(t, "generator funnel", edge=e, detail=f"agents {i}-{j}")
     k = int(np.argmax(~(trk > 0).ravel()))
     hint = held_hint(prob) if prob.time.control_every > 0 else ""
-    return Failure(t, "tracking funnel", agent=k // 2, joint=k % 2, detail=hint)
+    m = prob.dims.m
+    return Failure(t, "tracking funnel", agent=k // m, joint=k % m, detail=hint)
+
+
+def _unpack(y: np.ndarray, prob: Problem) -> tuple[np.ndarray, ...]:
+    """(φ, q, q̇, x̂) views into the packed y."""
+    x = State.from_flat(y, prob.dims)
+    return x.phi, x.q, x.dq, x.xhat
 
 
 def simulate_reference(prob: Problem, stats: SolverStats | None = None) -> Iterator[Frame]:
@@ -155,7 +163,7 @@ def simulate_reference(prob: Problem, stats: SolverStats | None = None) -> Itera
     stats.method = run.method
     times, steps = grid.sample_times, grid.sample_steps
     x0 = prob.initial
-    y = model.pack(x0.phi, x0.q, x0.dq, x0.xhat)
+    y = x0.flat()
     digital = grid.control_every > 0
     # segment ends: the control instants (digital) or just the horizon
     ends = grid.control_ticks[1:] * grid.dt if digital else np.zeros(0)

@@ -19,7 +19,7 @@ _KERNELS = None
 def _kernels(runtime: tuple[str, int]):
     """Initialise Taichi (the run's precision and threads) and build the kernels once."""
     global _KERNELS
-    from ..executors.taichi.runtime import ensure_runtime
+    from ..taichi_runtime import ensure_runtime
 
     ensure_runtime(*runtime)
     if _KERNELS is None:

@@ -5,7 +5,7 @@ holds the funnels; `closed_loop` puts them together (the reference's right-hand 
 `stiffness` gives the rates that bound an explicit step; `params` the parts they read.
 """
 
-from .closed_loop import ClosedLoop, Held, closed_loop, control, pack, rhs, unpack
+from .closed_loop import ClosedLoop, Held, closed_loop, control, rhs
 from .generator import EdgeSignals, edge_signals, generator_velocity, reference_velocity
 from .performance import performance, sig_pow
 
@@ -17,10 +17,8 @@ __all__ = [
     "control",
     "edge_signals",
     "generator_velocity",
-    "pack",
     "performance",
     "reference_velocity",
     "rhs",
     "sig_pow",
-    "unpack",
 ]

@@ -5,9 +5,9 @@ docs/model.md, and independent of the Taichi kernels (which must agree with it).
 order of evaluation is that of docs/model.md §7: generator, tracking law, actuation and
 plant, observer.
 
-Shapes: ``phi``, ``q``, ``dq`` are [n, 2]; the observer estimate ``xhat`` is [n, 3, 2]
-(x̂_1, x̂_2, x̂_3 per joint). Units: positions in m, joint angles in rad, rates per second,
-torques in N·m.
+Shapes: ``phi`` is [n, d]; ``q``, ``dq`` are [n, m]; the observer estimate ``xhat`` is
+[n, 3, m] (x̂_1, x̂_2, x̂_3 per joint); under the output map z = q, m = d [D11]. Units:
+positions in m, joint angles in rad, rates per second, torques in N·m.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..state import State
 from .arm import acceleration, applied_torque
 from .controller import tracking_law
 from .generator import EdgeSignals, generator_velocity
@@ -27,18 +28,18 @@ from .params import Parameters
 class ClosedLoop:
     """Everything the closed loop computes at one instant."""
 
-    sigma: np.ndarray  #: [n, 2] ς = φ̇ = ż (m/s)
+    sigma: np.ndarray  #: [n, d] ς = φ̇ = ż (m/s)
     edges: EdgeSignals
-    rho: np.ndarray  #: [n, 2] tracking funnel ϱ_i(t) per joint
-    s: np.ndarray  #: [n, 2] surface s = e2 + λ e1
-    u: np.ndarray  #: [n, 2] virtual control u (rad/s²)
-    tau: np.ndarray  #: [n, 2] torque τ = M̂ u (+ the feedforward) (N·m)
-    ddq: np.ndarray  #: [n, 2] joint acceleration q̈ (rad/s²)
-    x3: np.ndarray  #: [n, 2] true total disturbance x_3 = q̈ − u (rad/s²)
-    dxhat: np.ndarray  #: [n, 3, 2] observer derivative
+    rho: np.ndarray  #: [n, m] tracking funnel ϱ_i(t) per joint
+    s: np.ndarray  #: [n, m] surface s = e2 + λ e1
+    u: np.ndarray  #: [n, m] virtual control u (rad/s²)
+    tau: np.ndarray  #: [n, m] torque τ = M̂ u (+ the feedforward) (N·m)
+    ddq: np.ndarray  #: [n, m] joint acceleration q̈ (rad/s²)
+    x3: np.ndarray  #: [n, m] true total disturbance x_3 = q̈ − u (rad/s²)
+    dxhat: np.ndarray  #: [n, 3, m] observer derivative
 
 
-#: The output of a digital controller held between its control instants: (u, τ), each [n, 2].
+#: The output of a digital controller held between its control instants: (u, τ), each [n, m].
 Held = tuple[np.ndarray, np.ndarray]
 
 
@@ -57,7 +58,7 @@ def closed_loop(t: float, phi: np.ndarray, q: np.ndarray, dq: np.ndarray, xhat: 
         tau = applied_torque(q, dq, u, arms, prm.controller.feedforward)  # [D4]
     else:
         u, tau = held
-    ddq = acceleration(t, q, dq, tau, arms.theta, arms.g, arms.disturbance)
+    ddq = acceleration(t, q, dq, tau, arms)
     dxhat = observer_derivative(q, xhat, u, prm.observer)
     return ClosedLoop(sigma, sig_e, trk.rho, trk.s, u, tau, ddq, ddq - u, dxhat)
 
@@ -65,30 +66,14 @@ def closed_loop(t: float, phi: np.ndarray, q: np.ndarray, dq: np.ndarray, xhat: 
 def control(t: float, y: np.ndarray, prm: Parameters) -> Held:
     """The controller's output (u, τ) at the control instant t (s) from the packed state y:
     what a digital controller computes there and holds until its next instant."""
-    phi, q, dq, xhat = unpack(y, prm.n)
-    sigma, _ = generator_velocity(phi, t, prm.edges, prm.generator)
-    u = tracking_law(t, phi, sigma, xhat, prm.controller).u
-    return u, applied_torque(q, dq, u, prm.arms, prm.controller.feedforward)
-
-
-def pack(phi: np.ndarray, q: np.ndarray, dq: np.ndarray, xhat: np.ndarray) -> np.ndarray:
-    """Flatten the state into y [12 n]: φ, q, q̇ ([n, 2] each) then x̂ [n, 3, 2]."""
-    return np.concatenate([phi.ravel(), q.ravel(), dq.ravel(), xhat.ravel()])
-
-
-def unpack(y: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Inverse of `pack`: views (φ, q, q̇, x̂) into y."""
-    k = 2 * n
-    return (
-        y[:k].reshape(n, 2),
-        y[k : 2 * k].reshape(n, 2),
-        y[2 * k : 3 * k].reshape(n, 2),
-        y[3 * k :].reshape(n, 3, 2),
-    )
+    x = State.from_flat(y, prm.dims)
+    sigma, _ = generator_velocity(x.phi, t, prm.edges, prm.generator)
+    u = tracking_law(t, x.phi, sigma, x.xhat, prm.controller).u
+    return u, applied_torque(x.q, x.dq, u, prm.arms, prm.controller.feedforward)
 
 
 def rhs(t: float, y: np.ndarray, prm: Parameters, held: Held | None = None) -> np.ndarray:
-    """dy/dt of the whole closed loop, y as in `pack` (``held``: as `closed_loop`)."""
-    phi, q, dq, xhat = unpack(y, prm.n)
-    cl = closed_loop(t, phi, q, dq, xhat, prm, held)
-    return pack(cl.sigma, dq, cl.ddq, cl.dxhat)
+    """dy/dt of the whole closed loop, y = `State.flat` (``held``: as `closed_loop`)."""
+    x = State.from_flat(y, prm.dims)
+    cl = closed_loop(t, x.phi, x.q, x.dq, x.xhat, prm, held)
+    return State(cl.sigma, x.dq, cl.ddq, cl.dxhat).flat()

@@ -16,6 +16,9 @@ from typing import Protocol
 import numpy as np
 import scipy.sparse as sp
 
+from ..state import Dims
+from .plants import Plant
+
 
 @dataclass(frozen=True)
 class Performance:
@@ -97,12 +100,18 @@ class Disturbance:
 
 @dataclass(frozen=True)
 class ArmParams:
-    """Module II plants (docs/model.md §3.1) and the controller's inertia model [D4]."""
+    """Module II plants (docs/model.md §3.1, §8) and the controller's inertia model [D4]."""
 
-    theta: np.ndarray  #: [n, 5] plant parameters a1..a5
-    theta_hat: np.ndarray  #: [n, 5] the controller's nominal θ̂
+    plant: Plant  #: the plant model (``arms.model``); m = ``plant.joints``
+    theta: np.ndarray  #: [n, P] plant parameters, one row per agent (the plant's layout)
+    theta_hat: np.ndarray  #: [n, P] the controller's nominal θ̂
     g: float  #: gravity (m/s²)
     disturbance: Disturbance
+
+    @property
+    def joints(self) -> int:
+        """m, each agent's joint count."""
+        return self.plant.joints
 
 
 @dataclass(frozen=True)
@@ -121,8 +130,8 @@ class ControllerParams:
     k: float  #: funnel gain k_i
     lam: float  #: surface gain λ of s = e2 + λ e1
     performance: Performance  #: ϱ_i(t) without ϱ_i0
-    rho0: np.ndarray  #: [n, 2] ϱ_i0 per joint after the [D9] rule
-    rho0_raised: np.ndarray  #: [n, 2] bool, True where [D9] raised ϱ_i0 above ϱ_0
+    rho0: np.ndarray  #: [n, m] ϱ_i0 per joint after the [D9] rule
+    rho0_raised: np.ndarray  #: [n, m] bool, True where [D9] raised ϱ_i0 above ϱ_0
     feedforward: str = "none"  #: "none" | "gravity" | "model": what τ adds to M̂ u
     sample_period: float = 0.0  #: zero-order hold period of u and τ (s); 0: continuous
 
@@ -132,6 +141,8 @@ class Parameters(Protocol):
 
     @property
     def n(self) -> int: ...
+    @property
+    def dims(self) -> Dims: ...
     @property
     def edges(self) -> EdgeArrays: ...
     @property

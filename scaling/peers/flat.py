@@ -65,18 +65,18 @@ def initial_state(prob: Problem) -> np.ndarray:
 
 
 def to_reference(y: np.ndarray) -> np.ndarray:
-    """A peer state [n, 12] as the reference's packed y (`engine.model.pack`)."""
-    from engine import model
+    """A peer state [n, 12] as the reference's packed y (`engine.state.State.flat`)."""
+    from engine.state import State
 
-    return model.pack(y[:, 0:2], y[:, 2:4], y[:, 4:6], y[:, 6:12].reshape(-1, 3, 2))
+    return State(y[:, 0:2], y[:, 2:4], y[:, 4:6], y[:, 6:12].reshape(-1, 3, 2)).flat()
 
 
 def from_reference(y_ref: np.ndarray, n: int) -> np.ndarray:
     """The reference's packed y as a peer state [n, 12]."""
-    from engine import model
+    from engine.state import Dims, State
 
-    phi, q, dq, xhat = model.unpack(y_ref, n)
-    return np.concatenate([phi, q, dq, xhat.reshape(n, 6)], axis=1)
+    x = State.from_flat(y_ref, Dims(n, 2, 2))  # the peers are planar two-link arms
+    return np.concatenate([x.phi, x.q, x.dq, x.xhat.reshape(n, 6)], axis=1)
 
 
 def check_peer(rhs, prob: Problem, seed: int = 0, tol: float = 1e-9) -> float:

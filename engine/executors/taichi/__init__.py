@@ -1,5 +1,5 @@
 """The Taichi executor (docs/engine.md): kernels, their data, and the host loop.
 
 Import `engine.executors.taichi.executor` for `TaichiExecutor`; the kernel modules
-(`blocks`, `step`) need Taichi initialised first (`runtime.ensure_runtime`).
+(`blocks`, `step`) need Taichi initialised first (`engine.taichi_runtime.ensure_runtime`).
 """

@@ -6,7 +6,7 @@ step in registers (the state read once and written once), by one of:
 - classical RK4 on substeps of Module I's own step (`module2_rk4_substeps`, the default):
   φ and ς at every stage from the cubic Hermite interpolant of Module I's step (`hermite`),
   the time scalars from a table filled once per step of Module I, the joints' sin and cos
-  once per substep (`joint_trig_near` at the later stages);
+  once per substep (the plant's `kinematics_near` at the later stages);
 - classical RK4 on Module I's own stages (`module2_rk4`, one shared step): the arithmetic
   of the whole-loop RK4, without its stage buffers;
 - an L-stable, globally stiffly accurate IMEX Runge–Kutta pair of Ascher, Ruuth & Spiteri
@@ -19,7 +19,8 @@ step in registers (the state read once and written once), by one of:
   Hermite interpolant of the generator's step (`hermite`), whose ends are Module I's own
   values.
 
-As in `blocks`, ``A`` is the argpack of `layout.EngineArrays` and names come from `params`.
+As in `blocks`, ``A`` is the argpack of `layout.EngineArrays`, ``V`` the run's compile-time
+`variant.Variant` (the plant's equations are ``V.plant``'s) and names come from `params`.
 """
 
 import math
@@ -32,13 +33,11 @@ from .blocks import (
     arm_dynamics,
     bias_torque,
     feedforward_torque,
-    joint_trig,
-    joint_trig_near,
     observer_rates,
     sig_pow,
     tracking_law,
 )
-from .params import FLAG, REAL, STATUS
+from .params import FLAG, REAL, STATUS, TIME
 
 
 @dataclass(frozen=True)
@@ -142,14 +141,14 @@ def funnel_solve(lam_star, beta, tol):
 
 
 @ti.func
-def funnel_term(s_star, rho, gh, A: ti.template()):
+def funnel_term(s_star, rho, gh, A: ti.template(), V: ti.template()):
     """Per joint: the implicit stage's g = −(k/ϱ) r ξ at the root of s = s* + γh g(s), and its
-    Λ = s/ϱ (2-vectors; ``gh`` = γh)."""
+    Λ = s/ϱ (m-vectors; ``gh`` = γh)."""
     k = A.reals[REAL.k]
     tol = A.reals[REAL.newton_tol]
-    g = ti.Vector([0.0, 0.0])
-    lam = ti.Vector([0.0, 0.0])
-    for j in ti.static(range(2)):
+    g = ti.Vector([0.0] * V.m)
+    lam = ti.Vector([0.0] * V.m)
+    for j in ti.static(range(V.m)):
         beta = gh * k / (rho[j] * rho[j])
         x = funnel_solve(s_star[j] / rho[j], beta, tol)
         lam[j] = x
@@ -158,40 +157,23 @@ def funnel_term(s_star, rho, gh, A: ti.template()):
 
 
 @ti.func
-def arm_matrices(i, A: ti.template(), tr):
-    """M(q) and M̂(q) as (m11, m12, m22, n11, n12, n22) of agent i [D3, D4] (``tr``:
-    `joint_trig` of q)."""
-    th = A.theta[i]
-    tn = A.theta_hat[i]
-    c2 = tr[2]
-    return ti.Vector([th[0] + th[1] + 2.0 * th[2] * c2, th[1] + th[2] * c2, th[1],
-                      tn[0] + tn[1] + 2.0 * tn[2] * c2, tn[1] + tn[2] * c2, tn[1]])
+def arm_matrices(i, A: ti.template(), V: ti.template(), kin):
+    """M(q) and M̂(q) of agent i [D3, D4] in the plant's form (``kin``: its kinematics of q)."""
+    return V.plant.inertia(A.theta[i], kin), V.plant.inertia(A.theta_hat[i], kin)
 
 
 @ti.func
-def solve_m(mm, v):
-    """M⁻¹ v for M = [[m11, m12], [m12, m22]] = mm[0:3]."""
-    inv_det = 1.0 / (mm[0] * mm[2] - mm[1] * mm[1])
-    return ti.Vector([mm[2] * v[0] - mm[1] * v[1], mm[0] * v[1] - mm[1] * v[0]]) * inv_det
-
-
-@ti.func
-def nominal_times(mm, u):
-    """M̂ u for M̂ = mm[3:6]."""
-    return ti.Vector([mm[3] * u[0] + mm[4] * u[1], mm[4] * u[0] + mm[5] * u[1]])
-
-
-@ti.func
-def explicit_rates(i, A: ti.template(), ts, mm, tr, qq, w, xh1, xh2, xh3):
+def explicit_rates(i, A: ti.template(), V: ti.template(), ts, mt, mn, kin, qq, w, xh1, xh2,
+                   xh3):
     """The explicit part of Module II's rates: (q̇, q̈ without the funnel term, x̂̇_1..3).
 
     q̈_E = M⁻¹(−M̂ x̂_3 + f + d − C q̇ − G) with f the feedforward, x̂̇_1 = x̂_2 + α1 sig^a ε,
     x̂̇_2 = α2 sig^a ε (its x̂_3 + u cancels to the implicit g), x̂̇_3 = α3 sig^a ε, with
-    ε = q − x̂_1 (``tr``: `joint_trig` of q).
+    ε = q − x̂_1 (``mt``, ``mn``: M and M̂; ``kin``: the plant's kinematics of q).
     """
-    ddq = solve_m(mm, bias_torque(i, A, ts, tr, w) + feedforward_torque(i, A, tr, w)
-                  - nominal_times(mm, xh3))
-    se = sig_pow(qq - xh1, A)
+    ddq = V.plant.solve(mt, bias_torque(i, A, V, ts, kin, w) + feedforward_torque(i, A, V, kin, w)
+                        - V.plant.times(mn, xh3))
+    se = sig_pow(qq - xh1, A, V)
     p = ti.static(A.reals)
     return w, ddq, xh2 + p[REAL.alpha1] * se, p[REAL.alpha2] * se, p[REAL.alpha3] * se
 
@@ -211,9 +193,9 @@ def hermite(theta, h, ph0, sg0, slope, sg1):
 
 @ti.func
 def tracking_rho(i, A: ti.template(), ts):
-    """ϱ_i(t) per joint from E_track(t) = ts[1]."""
+    """ϱ_i(t) per joint from E_track(t) of the time scalars."""
     t_inf = A.reals[REAL.t_rho_inf]
-    return (A.rho0[i] - t_inf) * ts[1] + t_inf
+    return (A.rho0[i] - t_inf) * ts[TIME.e_track] + t_inf
 
 
 @ti.func
@@ -227,14 +209,14 @@ def store_state(i, A: ti.template(), y):
 
 
 @ti.func
-def arm_rates(i, A: ti.template(), ts, ph, sg, tr, z, digital: ti.template()):
+def arm_rates(i, A: ti.template(), V: ti.template(), ts, ph, sg, kin, z):
     """Agent i's Module II rates at one RK4 stage of state z = (q, q̇, x̂_1, x̂_2, x̂_3), with
-    the generator's φ, ς = ``ph``, ``sg``, the time scalars ``ts`` and ``tr`` = `joint_trig`
-    of q: (q̈, x̂̇_1, x̂̇_2, x̂̇_3, Λ of the tracking funnel, the state's sum for the
-    finiteness guard)."""
+    the generator's φ, ς = ``ph``, ``sg``, the time scalars ``ts`` and ``kin`` = the plant's
+    kinematics of q: (q̈, x̂̇_1, x̂̇_2, x̂̇_3, Λ of the tracking funnel, the state's sum for
+    the finiteness guard)."""
     _, _, lam, u_law = tracking_law(i, A, ts, ph, sg, z[2], z[3], z[4])
-    u, _, ddq = arm_dynamics(i, A, ts, tr, z[1], u_law, digital)
-    d1, d2, d3 = observer_rates(A, z[3], z[4], sig_pow(z[0] - z[2], A), u)
+    u, _, ddq = arm_dynamics(i, A, V, ts, kin, z[1], u_law)
+    d1, d2, d3 = observer_rates(A, z[3], z[4], sig_pow(z[0] - z[2], A, V), u)
     total = z[0].sum() + z[1].sum() + z[2].sum() + z[3].sum() + z[4].sum()
     return ddq, d1, d2, d3, lam, total
 
@@ -261,8 +243,7 @@ def rk4_update(m: ti.template(), h, y0: ti.template(), z: ti.template(), acc: ti
 
 
 @ti.func
-def module2_rk4(i, A: ti.template(), ts0, tsm, ts1, h, ph0, k1, k2, k3, k4,
-                digital: ti.template()):
+def module2_rk4(i, A: ti.template(), V: ti.template(), ts0, tsm, ts1, h, ph0, k1, k2, k3, k4):
     """One classical RK4 step of agent i's Module II from t0 to t1 = t0 + h, in registers.
 
     Its stage inputs are Module I's own: φ0 + (h/2) k1, φ0 + (h/2) k2, φ0 + h k3 with the
@@ -277,15 +258,15 @@ def module2_rk4(i, A: ti.template(), ts0, tsm, ts1, h, ph0, k1, k2, k3, k4,
     ph = [ph0, ph0 + (0.5 * h) * k1, ph0 + (0.5 * h) * k2, ph0 + h * k3]
     sg = [k1, k2, k3, k4]
     ts = [ts0, tsm, tsm, ts1]
-    base = joint_trig(y0[0])
+    base = V.plant.kinematics(y0[0])
     ok = 1
     for m in ti.static(range(4)):
         if ok == 1:
             tr = base
             if ti.static(m > 0):
-                tr = joint_trig_near(base, y0[0], z[0])
-            ddq, d1, d2, d3, lam, total = arm_rates(i, A, ts[m], ph[m], sg[m], tr, z, digital)
-            ok = agent_guards(i, A, m, total, lam)
+                tr = V.plant.kinematics_near(base, y0[0], z[0])
+            ddq, d1, d2, d3, lam, total = arm_rates(i, A, V, ts[m], ph[m], sg[m], tr, z)
+            ok = agent_guards(i, A, V, m, total, lam)
             if ok == 0:
                 ti.atomic_min(A.status[STATUS.arm_stage], m)
             rk4_update(m, h, y0, z, acc, [z[1], ddq, d1, d2, d3])
@@ -294,17 +275,16 @@ def module2_rk4(i, A: ti.template(), ts0, tsm, ts1, h, ph0, k1, k2, k3, k4,
 
 
 @ti.func
-def module2_rk4_substeps(i, A: ti.template(), sub, h, ph0, sg0, slope, sg1,
-                         digital: ti.template()):
+def module2_rk4_substeps(i, A: ti.template(), V: ti.template(), sub, h, ph0, sg0, slope, sg1):
     """``sub`` classical RK4 steps of agent i's Module II over Module I's step of h, in registers.
 
     The stage inputs φ, ς come from the cubic Hermite interpolant of Module I's step
     (`hermite`: φ(t0) = ph0, ς(t0) = sg0, mean slope, ς(t1) = sg1) and the time scalars from
     the table ``tsub`` (row 2 s at substep s's start, 2 s + 1 at its midpoint). The state is
-    read once and written once per step of Module I, and the joints' sin and cos cost four
-    library calls per substep (`joint_trig_near` at the later stages). Each stage checks the
-    tracking funnel (the first also finiteness); at a failure the earliest failing substep
-    × 4 + stage goes to ``status.arm_stage`` and the agent is not updated.
+    read once and written once per step of Module I, and the plant's kinematics cost their
+    library calls once per substep (its ``kinematics_near`` at the later stages). Each stage
+    checks the tracking funnel (the first also finiteness); at a failure the earliest
+    failing substep × 4 + stage goes to ``status.arm_stage`` and the agent is not updated.
     """
     q = A.q[0, i]
     w = A.dq[0, i]
@@ -319,16 +299,16 @@ def module2_rk4_substeps(i, A: ti.template(), sub, h, ph0, sg0, slope, sg1,
             y0 = [q, w, x1, x2, x3]
             z = [q, w, x1, x2, x3]
             acc = [q, w, x1, x2, x3]
-            base = joint_trig(q)
+            base = V.plant.kinematics(q)
             for m in ti.static(range(4)):
                 tr = base
                 if ti.static(m > 0):
-                    tr = joint_trig_near(base, y0[0], z[0])
+                    tr = V.plant.kinematics_near(base, y0[0], z[0])
                 ph, sg = hermite((s + RK4_SUBSTEPS.c[m]) * inv_sub, h, ph0, sg0, slope, sg1)
                 ts = A.tsub[2 * s + _TSUB_ROW[m]]
-                ddq, d1, d2, d3, lam, total = arm_rates(i, A, ts, ph, sg, tr, z, digital)
+                ddq, d1, d2, d3, lam, total = arm_rates(i, A, V, ts, ph, sg, tr, z)
                 if ok == 1:
-                    if agent_guards(i, A, m, total, lam) == 0:
+                    if agent_guards(i, A, V, m, total, lam) == 0:
                         ti.atomic_min(A.status[STATUS.arm_stage], 4 * s + m)
                         ok = 0
                 rk4_update(m, hs, y0, z, acc, [z[1], ddq, d1, d2, d3])
@@ -340,7 +320,8 @@ def module2_rk4_substeps(i, A: ti.template(), sub, h, ph0, sg0, slope, sg1,
 
 
 @ti.func
-def module2_imex(i, A: ti.template(), tab: ti.template(), ts, h, ph0, sg0, slope, ph1, sg1):
+def module2_imex(i, A: ti.template(), V: ti.template(), tab: ti.template(), ts, h, ph0, sg0,
+                 slope, ph1, sg1):
     """One IMEX step (tableau ``tab``) of agent i's Module II from t0 to t1 = t0 + h.
 
     ``ts[m]`` are the time scalars at t0 + c_m h. Stage 0 is explicit; every later stage is
@@ -352,13 +333,13 @@ def module2_imex(i, A: ti.template(), tab: ti.template(), ts, h, ph0, sg0, slope
     """
     lam_s = A.reals[REAL.lam]
     y = [A.q[0, i], A.dq[0, i], A.xh1[0, i], A.xh2[0, i], A.xh3[0, i]]
-    base = joint_trig(y[0])
-    mm = arm_matrices(i, A, base)
-    # per stage: explicit rates (5 2-vectors) and implicit term (M⁻¹M̂ g, g); Python lists
+    base = V.plant.kinematics(y[0])
+    mt, mn = arm_matrices(i, A, V, base)
+    # per stage: explicit rates (5 m-vectors) and implicit term (M⁻¹M̂ g, g); Python lists
     # filled at compile time (the loops over stages are static)
     ex = [y] * tab.stages
     im = [(y[0], y[0])] * tab.stages
-    r0 = explicit_rates(i, A, ts[0], mm, base, y[0], y[1], y[2], y[3], y[4])
+    r0 = explicit_rates(i, A, V, ts[0], mt, mn, base, y[0], y[1], y[2], y[3], y[4])
     for c in ti.static(range(5)):
         ex[0][c] = r0[c]
     last = [y[0]] * 6  # the last stage: its state, then its Λ
@@ -376,16 +357,17 @@ def module2_imex(i, A: ti.template(), tab: ti.template(), ts, h, ph0, sg0, slope
         if ti.static(tab.c[m] < 1.0):
             ph, sg = hermite(tab.c[m], h, ph0, sg0, slope, sg1)
         gh = h * tab.a_i[m][m]
-        g, lam = funnel_term((z[3] - sg) + lam_s * (z[2] - ph), tracking_rho(i, A, ts[m]), gh, A)
-        tr = joint_trig_near(base, y[0], z[0])
-        mm = arm_matrices(i, A, tr)
-        bg = solve_m(mm, nominal_times(mm, g))  # M⁻¹ M̂ g at this stage's q
+        g, lam = funnel_term((z[3] - sg) + lam_s * (z[2] - ph), tracking_rho(i, A, ts[m]), gh, A,
+                             V)
+        tr = V.plant.kinematics_near(base, y[0], z[0])
+        mt, mn = arm_matrices(i, A, V, tr)
+        bg = V.plant.solve(mt, V.plant.times(mn, g))  # M⁻¹ M̂ g at this stage's q
         z[1] = z[1] + gh * bg
         z[3] = z[3] + gh * g
         im[m][0] = bg
         im[m][1] = g
         if ti.static(m < tab.stages - 1):
-            r = explicit_rates(i, A, ts[m], mm, tr, z[0], z[1], z[2], z[3], z[4])
+            r = explicit_rates(i, A, V, ts[m], mt, mn, tr, z[0], z[1], z[2], z[3], z[4])
             for c in ti.static(range(5)):
                 ex[m][c] = r[c]
         else:
@@ -399,10 +381,10 @@ def module2_imex(i, A: ti.template(), tab: ti.template(), ts, h, ph0, sg0, slope
         ti.atomic_or(A.status[STATUS.flags], FLAG.nonfinite)
         ti.atomic_min(A.status[STATUS.agent], i)
         ok = 0
-    for j in ti.static(range(2)):
+    for j in ti.static(range(V.m)):
         if not (ti.abs(lam_last[j]) < 1.0):
             ti.atomic_or(A.status[STATUS.flags], FLAG.tracking)
-            ti.atomic_min(A.status[STATUS.joint], 2 * i + j)
+            ti.atomic_min(A.status[STATUS.joint], V.m * i + j)
             ok = 0
     if ok == 0:
         ti.atomic_min(A.status[STATUS.arm_stage], 0)  # checked at t1 only

@@ -5,7 +5,7 @@ The schedule (`engine.executors.schedule`) fixes every step before the run. Smal
 and records each sample into its own slot of two packed arrays; large n (parallel mode)
 launches one parallel kernel per step and one `record` per sample. After each launch it
 reads the small ``status`` guard (never a whole field); the records are copied in one
-transfer per batch and decoded through `AGENT_RECORD` / `EDGE_RECORD`.
+transfer per batch and decoded through the variant's record columns and `EDGE_RECORD`.
 """
 
 from __future__ import annotations
@@ -19,14 +19,15 @@ from typing import ClassVar
 import numpy as np
 
 from ...errors import Failure, ScenarioError, SimulationError
-from ...frames import HELD_NAMES, Frame
+from ...frames import Frame
 from ...model.performance import performance  # ϱ_ij(t): a scalar of time, not engine state
 from ...problem import Problem
+from ...state import HELD_NAMES, STATE_NAMES
+from ...taichi_runtime import ensure_runtime
 from ..base import RunStats, held_hint
 from ..schedule import build_schedule, funnel_implicit, own_generator_step, stability_bound
 from . import layout as L
-from .params import AGENT_RECORD, EDGE_RECORD, FLAG, NO_CULPRIT, STATUS
-from .runtime import ensure_runtime
+from .params import EDGE_RECORD, FLAG, NO_CULPRIT, STATUS, agent_record
 
 #: Below this many agents, `auto` mode runs serialized multi-step kernels. Measured on the
 #: strip (ns per agent-step, serial / parallel on 2 threads): n = 1024: 1396 / 1707;
@@ -92,7 +93,8 @@ def record_batch(prob: Problem, mode: str) -> int:
     them), one in parallel mode; at most `RECORD_BATCH_BYTES` of records."""
     if mode != "serial":
         return 1
-    per_sample = 8 * (prob.n * AGENT_RECORD.size + prob.l * EDGE_RECORD.size)
+    dims = prob.dims
+    per_sample = 8 * (prob.n * agent_record(dims.d, dims.m).size + prob.l * EDGE_RECORD.size)
     return int(max(1, min(RECORD_BATCH_MAX, RECORD_BATCH_BYTES // per_sample,
                           len(prob.time.sample_steps) - 1)))
 
@@ -141,10 +143,13 @@ class TaichiExecutor:
         self.prob = prob
         info = ensure_runtime(run.precision, run.threads)
         from . import step as kernels  # import after ti.init: the kernels' module
+        from .variant import variant
 
         self.k = kernels
         self.kind = kernels.kind_of(run.integrator, run.arm_scheme, own_generator_step(prob))
         self.digital = prob.time.control_every > 0
+        dims = prob.dims
+        self.variant = variant(dims.d, dims.m, prob.arms.plant.name, self.digital)
         self.schedule = build_schedule(prob)
         self.stats = stats if stats is not None else EngineStats()
         self.stats.mode = choose_mode(prob)
@@ -162,8 +167,9 @@ class TaichiExecutor:
         if start is not None:
             self.start_sample = self.schedule.interval_of_tick(start[0])
             npreal = np.float64 if run.precision == "f64" else np.float32
-            for name in L.STATE_NAMES:
-                full = np.broadcast_to(np.asarray(start[1][name], dtype=npreal), (3, prob.n, 2))
+            for name in STATE_NAMES:
+                part = np.asarray(start[1][name], dtype=npreal)
+                full = np.broadcast_to(part, (3, *part.shape))
                 getattr(self.arrays, name).from_numpy(np.ascontiguousarray(full))
             if self.digital:
                 held = np.stack([start[1][name] for name in HELD_NAMES]).astype(npreal)
@@ -190,14 +196,14 @@ class TaichiExecutor:
             t0 = time.perf_counter()
             a.status.from_numpy(blocked)
             if self.stats.mode == "serial":
-                self.k.advance_serial(self.kind, self.digital, 0, 1, self.args)
+                self.k.advance_serial(self.kind, self.variant, 0, 1, self.args)
             else:
-                self.k.step_parallel(self.kind, self.digital, 0.0, 0.0, 0.0, 0, 1, self.args)
-            self.k.record(self.digital, 0, 0.0, 0, self.args)
+                self.k.step_parallel(self.kind, self.variant, 0.0, 0.0, 0.0, 0, 1, self.args)
+            self.k.record(self.variant, 0, 0.0, 0, self.args)
             if self.kind != self.k.RK4:
-                self.k.prime(0.0, 0, self.args)
+                self.k.prime(self.variant, 0.0, 0, self.args)
             if self.digital:
-                self.k.latch(0.0, self.args)
+                self.k.latch(self.variant, 0.0, self.args)
             self.sync()
             return time.perf_counter() - t0
 
@@ -210,7 +216,7 @@ class TaichiExecutor:
         `sync` waits). Serial mode also records each interval's end into its slot; parallel
         mode records nothing."""
         if self.stats.mode == "serial":
-            self.k.advance_serial(self.kind, self.digital, j0, count, self.args)
+            self.k.advance_serial(self.kind, self.variant, j0, count, self.args)
             return
         sch, step = self.schedule, self.k.step_parallel
         first = sch.first_step
@@ -220,20 +226,20 @@ class TaichiExecutor:
             latches = set(sch.latches_after(j).tolist())
             for s in range(m):
                 t1 = float(sch.times[j + 1]) if s == m - 1 else t_a + (s + 1) * h
-                step(self.kind, self.digital, t_a + s * h, h, t1, int(first[j] + s), sub,
+                step(self.kind, self.variant, t_a + s * h, h, t1, int(first[j] + s), sub,
                      self.args)
                 if s in latches:
-                    self.k.latch(t1, self.args)
+                    self.k.latch(self.variant, t1, self.args)
 
     def prime(self) -> None:
         """The cascade's first slope at the start sample (nothing for RK4), and a digital
         controller's first output at t = 0 (a resumed run restores the held one)."""
         j = self.start_sample
         if self.kind != self.k.RK4:
-            self.k.prime(float(self.schedule.times[j]), int(self.schedule.first_step[j]),
-                         self.args)
+            self.k.prime(self.variant, float(self.schedule.times[j]),
+                         int(self.schedule.first_step[j]), self.args)
         if self.digital and j == 0:
-            self.k.latch(0.0, self.args)
+            self.k.latch(self.variant, 0.0, self.args)
 
     @staticmethod
     def sync() -> None:
@@ -243,12 +249,13 @@ class TaichiExecutor:
         ti.sync()
 
     def derivative(self, t: float) -> dict[str, np.ndarray]:
-        """f(t, y) of the current state, per state array [n, 2] (float64), with the status
-        of its guards: the engine's right-hand side at one instant."""
-        self.k.evaluate(self.digital, t, self.args)
+        """f(t, y) of the current state, per state array ([n, d] or [n, m], float64, named
+        as `STATE_NAMES`), with the status of its guards: the engine's right-hand side at
+        one instant."""
+        self.k.evaluate(self.variant, t, self.args)
         self.sync()
         out = {name: getattr(self.arrays, name).to_numpy()[2].astype(np.float64)
-               for name in L.STATE_NAMES}
+               for name in STATE_NAMES}
         out["status"] = self._status()
         return out
 
@@ -266,16 +273,16 @@ class TaichiExecutor:
             e = int(status[STATUS.edge])
             i, j = self.prob.edges.ends[e]
             return Failure(t, "generator funnel", edge=e, detail=f"agents {i}-{j}")
-        jnt = int(status[STATUS.joint])
+        jnt, m = int(status[STATUS.joint]), self.variant.m
         hint = "" if funnel_implicit(self.prob.run) else (
             "explicit step; run.arm_scheme = \"ars443\" keeps the funnel for any step")
         if self.digital:
             hint = held_hint(self.prob)
-        return Failure(t, "tracking funnel", agent=jnt // 2, joint=jnt % 2, detail=hint)
+        return Failure(t, "tracking funnel", agent=jnt // m, joint=jnt % m, detail=hint)
 
     def _frames(self, j0: int, count: int) -> list[Frame]:
         """Decode record slots 0 .. count − 1 as the samples j0 .. j0 + count − 1."""
-        rec = AGENT_RECORD.unpack(self.arrays.agent_rec.to_numpy()[:count].astype(
+        rec = self.variant.record.unpack(self.arrays.agent_rec.to_numpy()[:count].astype(
             np.float64, copy=False))
         erec = EDGE_RECORD.unpack(self.arrays.edge_rec.to_numpy()[:count].astype(
             np.float64, copy=False))
@@ -287,7 +294,7 @@ class TaichiExecutor:
             out.append(Frame(
                 step=int(self.schedule.ticks[j0 + slot]), time=float(times[slot]),
                 **{k: v[slot] for k, v in agents.items()},
-                xhat=rec["xhat"][slot].reshape(n, 3, 2),
+                xhat=rec["xhat"][slot].reshape(n, 3, self.variant.m),
                 edge_dist=erec["edge_dist"][slot, :, 0], edge_varpi=erec["edge_varpi"][slot, :, 0],
                 rho_gen=float(rho_gen[slot]),
             ))
@@ -295,7 +302,7 @@ class TaichiExecutor:
 
     def _record(self, j: int) -> list[Frame]:
         """Record sample j (the current state) into slot 0 and decode it."""
-        self.k.record(self.digital, 0, float(self.schedule.times[j]),
+        self.k.record(self.variant, 0, float(self.schedule.times[j]),
                       int(self.schedule.first_step[j]),
                       self.args)
         self.sync()
@@ -366,14 +373,15 @@ class TaichiExecutor:
                 raise SimulationError(self._failure(status))
 
     def state(self) -> dict[str, np.ndarray]:
-        """The current state (buffer 0) as float64 [n, 2] arrays, named as `STATE_NAMES`:
+        """The current state (buffer 0) as float64 arrays by name (`State.named`):
         everything a step reads that changes (the rest is the `Problem`; the disturbance
         is a function of time and no random numbers are drawn during a run). It is the
         state of the last frame yielded (batches end where a run may checkpoint). A digital
         controller adds its held output (`HELD_NAMES`)."""
         out = {name: getattr(self.arrays, name).to_numpy()[0].astype(np.float64)
-               for name in L.STATE_NAMES}
+               for name in STATE_NAMES}
+        held = {}
         if self.digital:  # the zero-order hold's output, latched at the last control instant
-            held = self.arrays.held.to_numpy().astype(np.float64)
-            out.update(zip(HELD_NAMES, held, strict=True))
-        return out
+            held = dict(zip(HELD_NAMES, self.arrays.held.to_numpy().astype(np.float64),
+                            strict=True))
+        return {**out, **held}

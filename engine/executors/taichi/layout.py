@@ -12,13 +12,14 @@ split:
 - the step schedule (`engine.executors.schedule.StepSchedule`): per sample interval its
   start time, step, step count and first global step, Module II's substeps per step, and
   the steps after which a digital controller latches its output;
-- state, each ``[3, n]`` of 2-vectors: buffer 0 is the state y at the current step,
-  buffer 1 the RK4 stage input, buffer 2 the RK4 accumulator k1 + 2k2 + 2k3;
+- state, each ``[3, n]`` of d-vectors (φ) or m-vectors (the rest): buffer 0 is the state
+  y at the current step, buffer 1 the RK4 stage input, buffer 2 the RK4 accumulator
+  k1 + 2k2 + 2k3;
 - a digital controller's held output (u, τ), the state of its zero-order hold;
 - scratch and outputs: the per-edge force of the current stage, the cascade's generator
   outputs of the current step (φ(t0), ς(t0) and the slopes Module II reads: k2, k3, or
   RK4's mean slope for the interpolant), the record columns of the last ``B`` samples
-  (`AGENT_RECORD`, `EDGE_RECORD`), and ``status``, the in-kernel guard.
+  (`params.agent_record`, `EDGE_RECORD`), and ``status``, the in-kernel guard.
 """
 
 from __future__ import annotations
@@ -27,11 +28,10 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ...frames import STATE_NAMES
 from ...problem import Problem
+from ...state import STATE_NAMES, Dims
 from ..schedule import MAX_SUBSTEPS, StepSchedule
 from .params import (
-    AGENT_RECORD,
     DISTURBANCE,
     EDGE_RECORD,
     FEEDFORWARD,
@@ -39,6 +39,8 @@ from .params import (
     INT,
     REAL,
     STATUS,
+    TIME,
+    agent_record,
     sig_kind,
     status_init,
 )
@@ -55,9 +57,9 @@ class EngineArrays:
     offs: object  #: [n + 1] i32 CSR offsets
     inc_e: object  #: [2l] i32 incident edge ids
     inc_s: object  #: [2l] real, +1 first endpoint, −1 second
-    theta: object  #: [n] 5-vector a1..a5
-    theta_hat: object  #: [n] 5-vector, controller's nominal θ̂
-    rho0: object  #: [n] 2-vector ϱ_i0 per joint
+    theta: object  #: [n] P-vector, the plant's parameter row θ_i
+    theta_hat: object  #: [n] P-vector, controller's nominal θ̂_i
+    rho0: object  #: [n] m-vector ϱ_i0 per joint
     vw: object  #: [n] real, velocity weight (v_i = vw_i v0)
     cpsi: object  #: [n] 2-vector (cos ψ_i, sin ψ_i)
     reals: object  #: [REAL.size] real scalars
@@ -71,7 +73,7 @@ class EngineArrays:
     #: (its end is a control instant), −1 for none
     sched_le: object  #: [S] i32, steps between latching steps after the first
     sched_sub: object  #: [S] i32, Module II's steps per step of Module I in each interval
-    # state [3, n] of 2-vectors
+    # state [3, n] of d-vectors (φ) and m-vectors
     phi: object  #: φ (m)
     q: object  #: q (rad)
     dq: object  #: q̇ (rad/s)
@@ -79,14 +81,14 @@ class EngineArrays:
     xh2: object  #: x̂_2 (rad/s)
     xh3: object  #: x̂_3 (rad/s²)
     # scratch / outputs
-    held: object  #: [2, n] 2-vectors: a digital controller's held u (rad/s²) and τ (N·m)
-    force: object  #: [l] 2-vector k p ξ (φ_i − φ_j) of the current stage
-    gen: object  #: [4, n] 2-vectors: φ(t0), ς(t0) = k1, then k2, k3 (Module II by RK4 on
+    held: object  #: [2, n] m-vectors: a digital controller's held u (rad/s²) and τ (N·m)
+    force: object  #: [l] d-vector k p ξ (φ_i − φ_j) of the current stage
+    gen: object  #: [4, n] d-vectors: φ(t0), ς(t0) = k1, then k2, k3 (Module II by RK4 on
     #: Module I's stages) or the mean slope (φ(t1) − φ(t0))/h (Module II from the interpolant)
-    tsub: object  #: [2 · MAX_SUBSTEPS + 1] 7-vectors: the time scalars at Module II's substep
-    #: ends and midpoints in the current step of Module I
+    tsub: object  #: [2 · MAX_SUBSTEPS + 1] `TIME` vectors: the time scalars at Module II's
+    #: substep ends and midpoints in the current step of Module I
     edge_rec: object  #: [B, l, EDGE_RECORD.size] real, the last B recorded samples
-    agent_rec: object  #: [B, n, AGENT_RECORD.size] real, the last B recorded samples
+    agent_rec: object  #: [B, n, record size] real, the last B recorded samples
     status: object  #: [STATUS.size] i32 guard (flags, step, edge, joint, agent, stage)
 
     def pack(self) -> object:
@@ -107,34 +109,47 @@ def argpack_type() -> object:
 _ARGPACK = None
 
 
-def _shapes(n: int, l: int, s: int = 1, b: int = 1) -> dict[str, tuple[str, tuple[int, ...], int]]:
-    """Per array: (element kind "real" or "i32", shape, components per element), for n agents,
-    l edges, s sample intervals and a record batch of b samples."""
+#: Endpoints per edge.
+ENDS = 2
+#: The generator's per-edge constants (Δ², h̲, h̄, k, h̄/h̲) in `EngineArrays.epar`.
+EDGE_PARAMS = 5
+#: Rows of `EngineArrays.gen`: φ(t0), ς(t0) and two slopes.
+GENERATOR_ROWS = 4
+
+
+def _shapes(dims: Dims, l: int, params: int, s: int = 1, b: int = 1
+            ) -> dict[str, tuple[str, tuple[int, ...], int]]:
+    """Per array: (element kind "real" or "i32", shape, components per element), for
+    ``dims`` (n agents, dimension d, m joints), l edges, ``params`` plant parameters per
+    agent, s sample intervals and a record batch of b samples."""
+    n, d, m = dims.n, dims.d, dims.m
+    state = {name: ("real", (3, n), d if name == "phi" else m) for name in STATE_NAMES}
     return {
-        "ends": ("i32", (l,), 2), "epar": ("real", (l,), 5),
-        "offs": ("i32", (n + 1,), 1), "inc_e": ("i32", (2 * l,), 1),
-        "inc_s": ("real", (2 * l,), 1), "theta": ("real", (n,), 5),
-        "theta_hat": ("real", (n,), 5), "rho0": ("real", (n,), 2), "vw": ("real", (n,), 1),
+        "ends": ("i32", (l,), ENDS), "epar": ("real", (l,), EDGE_PARAMS),
+        "offs": ("i32", (n + 1,), 1), "inc_e": ("i32", (ENDS * l,), 1),
+        "inc_s": ("real", (ENDS * l,), 1), "theta": ("real", (n,), params),
+        "theta_hat": ("real", (n,), params), "rho0": ("real", (n,), m), "vw": ("real", (n,), 1),
         "cpsi": ("real", (n,), 2), "reals": ("real", (REAL.size,), 1),
         "ints": ("i32", (INT.size,), 1),
         "sched_t": ("real", (s + 1,), 1), "sched_h": ("real", (s,), 1),
         "sched_m": ("i32", (s,), 1), "sched_k": ("i32", (s + 1,), 1),
         "sched_lf": ("i32", (s,), 1), "sched_le": ("i32", (s,), 1),
-        "sched_sub": ("i32", (s,), 1), "tsub": ("real", (2 * MAX_SUBSTEPS + 1,), 7),
-        "held": ("real", (2, n), 2),
-        **{name: ("real", (3, n), 2) for name in STATE_NAMES},
-        "force": ("real", (l,), 2), "gen": ("real", (4, n), 2),
+        "sched_sub": ("i32", (s,), 1), "tsub": ("real", (2 * MAX_SUBSTEPS + 1,), TIME.size),
+        "held": ("real", (2, n), m),
+        **state,
+        "force": ("real", (l,), d), "gen": ("real", (GENERATOR_ROWS, n), d),
         "edge_rec": ("real", (b, l, EDGE_RECORD.size), 1),
-        "agent_rec": ("real", (b, n, AGENT_RECORD.size), 1),
+        "agent_rec": ("real", (b, n, agent_record(d, m).size), 1),
         "status": ("i32", (STATUS.size,), 1),
     }
 
 
-def nbytes(n: int, l: int, precision: str = "f64", s: int = 1, b: int = 1) -> int:
+def nbytes(dims: Dims, l: int, params: int, precision: str = "f64", s: int = 1, b: int = 1
+           ) -> int:
     """Bytes of every ndarray `allocate` creates (arguments as `_shapes`)."""
     r = 8 if precision == "f64" else 4
     return sum(int(np.prod(shape)) * comp * (r if kind == "real" else 4)
-               for kind, shape, comp in _shapes(n, l, s, b).values())
+               for kind, shape, comp in _shapes(dims, l, params, s, b).values())
 
 
 def traffic_per_step(n: int, l: int, precision: str = "f64") -> int:
@@ -163,7 +178,9 @@ def scalar_params(prob: Problem) -> tuple[np.ndarray, np.ndarray]:
         "t_rho_inf": t.rho_inf, "t_decay": t.decay, "t_t_f": t.t_f, "t_kappa": t.kappa,
         "k": ctl.k, "lam": ctl.lam,
         "alpha1": obs.alpha[0], "alpha2": obs.alpha[1], "alpha3": obs.alpha[2], "a": obs.a,
-        "grav": prob.arms.g,
+        "grav": prob.arms.g, "gdir_x": prob.arms.plant.gravity_direction[0],
+        "gdir_y": prob.arms.plant.gravity_direction[1],
+        "gdir_z": prob.arms.plant.gravity_direction[2],
         "v_amp": prob.generator.v_amplitude, "v_freq": prob.generator.v_frequency,
         "d_amp": d.amplitude, "d_omega": d.omega, "d_step_time": d.step_time,
     })
@@ -183,7 +200,7 @@ def allocate(prob: Problem, precision: str, schedule: StepSchedule, batch: int) 
 
     real_t = ti.f64 if precision == "f64" else ti.f32
     npreal = np.float64 if precision == "f64" else np.float32
-    n, l, e = prob.n, prob.l, prob.edges
+    dims, l, e = prob.dims, prob.l, prob.edges
     real, ints = scalar_params(prob)
     x0 = prob.initial
     values = {
@@ -199,16 +216,16 @@ def allocate(prob: Problem, precision: str, schedule: StepSchedule, batch: int) 
         "sched_k": schedule.first_step, "sched_lf": schedule.latch_first,
         "sched_le": schedule.latch_every, "sched_sub": schedule.sub,
     }
-    state0 = dict(zip(STATE_NAMES, (x0.phi, x0.q, x0.dq, x0.xhat[:, 0], x0.xhat[:, 1],
-                                    x0.xhat[:, 2]), strict=True))
+    state0 = x0.named()
     arrays = {}
-    for name, (kind, shape, comp) in _shapes(n, l, len(schedule.counts), batch).items():
+    shapes = _shapes(dims, l, prob.arms.plant.params, len(schedule.counts), batch)
+    for name, (kind, shape, comp) in shapes.items():
         dtype = ti.i32 if kind == "i32" else real_t
         elem = dtype if comp == 1 else ti.types.vector(comp, dtype)
         a = ti.ndarray(elem, shape=shape)
         npdtype = np.int32 if kind == "i32" else npreal
         if name in state0:
-            data = np.broadcast_to(state0[name], (3, n, 2))
+            data = np.broadcast_to(state0[name], (3, *state0[name].shape))
         else:
             data = values.get(name, np.zeros((*shape, comp) if comp > 1 else shape))
         a.from_numpy(np.ascontiguousarray(data, dtype=npdtype))

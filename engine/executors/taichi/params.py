@@ -64,7 +64,7 @@ REAL = Table(
     "t_rho_inf", "t_decay", "t_t_f", "t_kappa",  # tracking funnel ϱ_i (without ϱ_i0)
     "k", "lam",  # tracking gain k and surface gain λ
     "alpha1", "alpha2", "alpha3", "a",  # observer gains and exponent a = (β + 1)/2
-    "grav",
+    "grav", "gdir_x", "gdir_y", "gdir_z",  # |g| and its direction (serial chains)
     "v_amp", "v_freq",  # v0 = A_v [sin ω_v t, cos ω_v t]
     "d_amp", "d_omega", "d_step_time",  # disturbance [D5]
 )
@@ -85,9 +85,20 @@ def sig_kind(a: float) -> int:
     return SIG.of({1.0: "linear", 0.75: "three_quarter", 0.5: "half"}.get(float(a), "general"))
 
 
-#: Columns of `agent_rec` per agent (a sample's outputs) and of `edge_rec` per edge.
-AGENT_RECORD = Table(("phi", 2), ("sigma", 2), ("q", 2), ("dq", 2), ("xhat", 6), ("x3", 2),
-                     ("s", 2), ("rho", 2), ("u", 2), ("tau", 2))
+#: Entries of the time-scalar vector every stage computes once (`blocks.time_scalars`):
+#: ϱ_ij(t), E_track(t), v0 (two entries: A_v sin ω_v t, A_v cos ω_v t), A sin ωt, A cos ωt of
+#: the disturbance and its step term.
+TIME = Table("rho_g", "e_track", ("v0", 2), "d_sin", "d_cos", "d_step")
+
+
+def agent_record(d: int, m: int) -> Table:
+    """Columns of `agent_rec` per agent (a sample's outputs) for dimension d and m joints:
+    φ, ς [d]; q, q̇ [m]; x̂ [3 m] (x̂_1, x̂_2, x̂_3 by joint); x_3, s, ϱ, u, τ [m]."""
+    return Table(("phi", d), ("sigma", d), ("q", m), ("dq", m), ("xhat", 3 * m), ("x3", m),
+                 ("s", m), ("rho", m), ("u", m), ("tau", m))
+
+
+#: Columns of `edge_rec` per edge.
 EDGE_RECORD = Table("edge_dist", "edge_varpi")
 
 #: Slots of the in-kernel guard `status` (int32), its flags, and "no culprit yet". Besides the

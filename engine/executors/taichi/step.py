@@ -89,7 +89,7 @@ def _edges(b, ts, A: ti.template(), go, record: ti.template(), slot, hp=0.0,
 
 
 @ti.func
-def _stage(stage: ti.template(), t, A: ti.template(), dt, slot, digital: ti.template()):
+def _stage(stage: ti.template(), t, A: ti.template(), dt, slot, V: ti.template()):
     """One evaluation of the whole closed loop at time t: edge loop, then agent loop.
 
     A loop runs only if no flag was set before it. For stage 0 that is before the step,
@@ -107,11 +107,11 @@ def _stage(stage: ti.template(), t, A: ti.template(), dt, slot, digital: ti.temp
         agents_go = edges_go
     for i in range(A.vw.shape[0]):
         if agents_go:
-            agent_stage(i, stage, ts, A, dt, slot, digital)
+            agent_stage(i, stage, ts, A, dt, slot, V)
 
 
 @ti.func
-def rk4_step(t0, h, t1, k, A: ti.template(), digital: ti.template()):
+def rk4_step(t0, h, t1, k, A: ti.template(), V: ti.template()):
     """One RK4 step of the whole loop from t0 to t1 = t0 + h; stages at t0, t0 + h/2 (twice), t1."""
     for stage in ti.static(range(4)):
         ts_t = t0
@@ -119,13 +119,13 @@ def rk4_step(t0, h, t1, k, A: ti.template(), digital: ti.template()):
             ts_t = t0 + 0.5 * h
         elif ti.static(stage == 3):
             ts_t = t1
-        _stage(stage, ts_t, A, h, 0, digital)
+        _stage(stage, ts_t, A, h, 0, V)
         _mark(k, stage, A)
 
 
 @ti.func
 def _generator_stage(stage: ti.template(), tab: ti.template(), ts, h, A: ti.template(),
-                     ts0, tsm, digital: ti.template()):
+                     ts0, tsm, V: ti.template()):
     """RK4 stage 1..3 of Module I alone (time scalars ``ts``): edge loop on buffer 1 (stage
     1: on φ0 + (h/2) k1, computed in the edge loop from the kept first slope k1), then the
     agent loop. The slopes Module II needs are kept in ``gen``: k2, k3 for RK4 (whose
@@ -134,7 +134,7 @@ def _generator_stage(stage: ti.template(), tab: ti.template(), ts, h, A: ti.temp
     go = A.status[STATUS.flags] == 0
     for i in range(A.vw.shape[0]):
         if go:
-            sigma = gather_sigma(i, A, ts)
+            sigma = gather_sigma(i, A, V, ts)
             if ti.static(stage < 3):
                 if ti.static(not tab.interpolated):
                     A.gen[stage + 1, i] = sigma
@@ -142,8 +142,8 @@ def _generator_stage(stage: ti.template(), tab: ti.template(), ts, h, A: ti.temp
                     A.phi[2, i] = A.gen[1, i]
                 rk_update(A.phi, i, sigma, stage, h)
             elif ti.static(not tab.interpolated):
-                module2_rk4(i, A, ts0, tsm, ts, h, A.phi[0, i], A.gen[1, i], A.gen[2, i],
-                            A.gen[3, i], sigma, digital)
+                module2_rk4(i, A, V, ts0, tsm, ts, h, A.phi[0, i], A.gen[1, i], A.gen[2, i],
+                            A.gen[3, i], sigma)
                 rk_update(A.phi, i, sigma, stage, h)
             else:  # φ(t1) = φ(t0) + h · mean slope, φ(t0) and the slope kept for the interpolant
                 slope = (A.phi[2, i] + sigma) * (1.0 / 6.0)
@@ -153,8 +153,7 @@ def _generator_stage(stage: ti.template(), tab: ti.template(), ts, h, A: ti.temp
 
 
 @ti.func
-def cascade_step(tab: ti.template(), t0, h, t1, k, sub, A: ti.template(),
-                 digital: ti.template()):
+def cascade_step(tab: ti.template(), t0, h, t1, k, sub, A: ti.template(), V: ti.template()):
     """One cascade step from t0 to t1 = t0 + h (loops marked as stages 1..4): Module II by
     RK4 in stage 3's agent loop (``tab`` = `RK4_STAGES`), or in the loop after it, which
     evaluates ς(t1): by RK4 on ``sub`` substeps (`RK4_SUBSTEPS`) or by the IMEX tableau
@@ -166,16 +165,16 @@ def cascade_step(tab: ti.template(), t0, h, t1, k, sub, A: ti.template(),
     # edge loop reads its input φ0 + (h/2) k1 directly, so no loop of its own
     for stage in ti.static(range(1, 4)):
         if ti.static(stage == 3):
-            _generator_stage(stage, tab, ts1, h, A, ts0, tsm, digital)
+            _generator_stage(stage, tab, ts1, h, A, ts0, tsm, V)
         else:
-            _generator_stage(stage, tab, tsm, h, A, ts0, tsm, digital)
+            _generator_stage(stage, tab, tsm, h, A, ts0, tsm, V)
         _mark(k, stage, A)
     _edges(0, ts1, A, A.status[STATUS.flags] == 0, False, 0)
     go = A.status[STATUS.flags] == 0
     if ti.static(not tab.interpolated):
         for i in range(A.vw.shape[0]):  # ς(t1): the next step's first slope
             if go:
-                A.gen[1, i] = gather_sigma(i, A, ts1)
+                A.gen[1, i] = gather_sigma(i, A, V, ts1)
     elif ti.static(not tab.implicit):
         hs = h / sub
         ti.loop_config(serialize=True)  # a few rows: one thread, no pool dispatch
@@ -186,9 +185,8 @@ def cascade_step(tab: ti.template(), t0, h, t1, k, sub, A: ti.template(),
             A.tsub[r] = time_scalars(t_r, A)
         for i in range(A.vw.shape[0]):  # ς(t1), then Module II's substeps from t0 to t1
             if go:
-                sg1 = gather_sigma(i, A, ts1)
-                module2_rk4_substeps(i, A, sub, h, A.gen[0, i], A.gen[1, i], A.gen[2, i], sg1,
-                                     digital)
+                sg1 = gather_sigma(i, A, V, ts1)
+                module2_rk4_substeps(i, A, V, sub, h, A.gen[0, i], A.gen[1, i], A.gen[2, i], sg1)
                 A.gen[1, i] = sg1
     else:
         ts = [ts1] * tab.stages  # per IMEX stage: the time scalars at t0 + c h
@@ -196,23 +194,23 @@ def cascade_step(tab: ti.template(), t0, h, t1, k, sub, A: ti.template(),
             ts[m] = time_scalars(t0 + tab.c[m] * h, A)
         for i in range(A.vw.shape[0]):  # ς(t1), then Module II's IMEX step from t0 to t1
             if go:
-                sg1 = gather_sigma(i, A, ts1)
-                module2_imex(i, A, tab, ts, h, A.gen[0, i], A.gen[1, i], A.gen[2, i],
+                sg1 = gather_sigma(i, A, V, ts1)
+                module2_imex(i, A, V, tab, ts, h, A.gen[0, i], A.gen[1, i], A.gen[2, i],
                              A.phi[0, i], sg1)
                 A.gen[1, i] = sg1
     _mark(k, 4, A)
 
 
 @ti.func
-def _step(kind: ti.template(), digital: ti.template(), t0, h, t1, k, sub, A: ti.template()):
+def _step(kind: ti.template(), V: ti.template(), t0, h, t1, k, sub, A: ti.template()):
     if ti.static(kind == RK4):
-        rk4_step(t0, h, t1, k, A, digital)
+        rk4_step(t0, h, t1, k, A, V)
     else:
-        cascade_step(_TABLEAU_OF[kind], t0, h, t1, k, sub, A, digital)
+        cascade_step(_TABLEAU_OF[kind], t0, h, t1, k, sub, A, V)
 
 
 @ti.func
-def _latch(t, A: ti.template()):
+def _latch(t, A: ti.template(), V: ti.template()):
     """A digital controller's control instant t: its output from the current state into
     ``held`` (an edge loop for ς(t), then an agent loop), unless a guard has failed."""
     ts = time_scalars(t, A)
@@ -220,26 +218,26 @@ def _latch(t, A: ti.template()):
     go = A.status[STATUS.flags] == 0
     for i in range(A.vw.shape[0]):
         if go:
-            latch_agent(i, A, ts)
+            latch_agent(i, A, V, ts)
 
 
 @ti.func
-def _record(slot, t, k, A: ti.template(), digital: ti.template()):
+def _record(slot, t, k, A: ti.template(), V: ti.template()):
     """Evaluate the closed loop at the current state and time t into record slot ``slot``."""
-    _stage(RECORD, t, A, 0.0, slot, digital)
+    _stage(RECORD, t, A, 0.0, slot, V)
     _mark(k, 0, A)
 
 
 @ti.kernel
-def step_parallel(kind: ti.template(), digital: ti.template(), t0: float, h: float, t1: float,
+def step_parallel(kind: ti.template(), V: ti.template(), t0: float, h: float, t1: float,
                   k: ti.i32, sub: ti.i32, A: Arrays):
     """One step (global index k) from t0 to t1 = t0 + h, Module II on ``sub`` substeps where
-    the kind has them, every loop parallel."""
-    _step(kind, digital, t0, h, t1, k, sub, A)
+    the kind has them, every loop parallel (``V``: the run's `variant.Variant`)."""
+    _step(kind, V, t0, h, t1, k, sub, A)
 
 
 @ti.kernel
-def advance_serial(kind: ti.template(), digital: ti.template(), j0: ti.i32, count: ti.i32,
+def advance_serial(kind: ti.template(), V: ti.template(), j0: ti.i32, count: ti.i32,
                    A: Arrays):
     """Sample intervals j0 .. j0 + count − 1 of the schedule in one launch on one thread,
     each followed by its record into slot j − j0; a digital controller latches after the
@@ -263,42 +261,42 @@ def advance_serial(kind: ti.template(), digital: ti.template(), j0: ti.i32, coun
                     t1 = t_a + (s + 1) * h
                     if s == m - 1:
                         t1 = t_b
-                    _step(kind, digital, t_a + s * h, h, t1, k0 + s, sub, A)
-                    if ti.static(digital):
+                    _step(kind, V, t_a + s * h, h, t1, k0 + s, sub, A)
+                    if ti.static(V.digital):
                         if lf >= 0 and s >= lf and (s - lf) % le == 0:
-                            _latch(t1, A)
+                            _latch(t1, A, V)
             if A.status[STATUS.flags] == 0:
-                _record(jj, t_b, A.sched_k[j + 1], A, digital)
+                _record(jj, t_b, A.sched_k[j + 1], A, V)
                 if A.status[STATUS.flags] == 0:
                     A.status[STATUS.samples] = jj + 1
 
 
 @ti.kernel
-def latch(t: float, A: Arrays):
+def latch(V: ti.template(), t: float, A: Arrays):
     """A digital controller's control instant t (parallel loops): its output into ``held``."""
-    _latch(t, A)
+    _latch(t, A, V)
 
 
 @ti.kernel
-def record(digital: ti.template(), slot: ti.i32, t: float, k: ti.i32, A: Arrays):
+def record(V: ti.template(), slot: ti.i32, t: float, k: ti.i32, A: Arrays):
     """Evaluate the closed loop at the current state (time t, before global step k) into
     record slot ``slot``, with guards."""
-    _record(slot, t, k, A, digital)
+    _record(slot, t, k, A, V)
 
 
 @ti.kernel
-def prime(t: float, k: ti.i32, A: Arrays):
+def prime(V: ti.template(), t: float, k: ti.i32, A: Arrays):
     """The cascade's first slope: ς(t) of the current φ into ``gen[1]``, with the generator
     funnel's guard (run once at the start of a run or a resume, before global step k)."""
     ts = time_scalars(t, A)
     _edges(0, ts, A, True, False, 0)
     for i in range(A.vw.shape[0]):
-        A.gen[1, i] = gather_sigma(i, A, ts)
+        A.gen[1, i] = gather_sigma(i, A, V, ts)
     _mark(k, 0, A)
 
 
 @ti.kernel
-def evaluate(digital: ti.template(), t: float, A: Arrays):
+def evaluate(V: ti.template(), t: float, A: Arrays):
     """f(t, y) of the state in buffer 0 into buffer 2 of every state array (with guards):
     the engine's right-hand side at one instant, for tests against `engine.model`."""
-    _stage(DERIVATIVE, t, A, 0.0, 0, digital)
+    _stage(DERIVATIVE, t, A, 0.0, 0, V)

@@ -11,7 +11,7 @@ import os
 import time
 from dataclasses import dataclass
 
-from ...errors import EngineError
+from .errors import EngineError
 
 
 @dataclass(frozen=True)

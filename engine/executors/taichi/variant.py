@@ -1,0 +1,37 @@
+"""What the engine's kernels specialise on at compile time: one `Variant` per run shape.
+
+The formation's dimension d, the joint count m, the plant's Taichi form and whether a
+digital controller holds u and τ are fixed for a run and known before its first launch,
+so the kernels take them as one template argument: ``ti.static`` loops over d and m,
+the plant's ``@ti.func`` methods called directly (no branch on a plant name inside a
+kernel), and the record columns of these sizes. `variant` returns one object per
+combination, so Taichi compiles each kernel once per variant and process.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from functools import cache
+
+from ...model.plants import plant_class
+from .params import Table, agent_record
+
+
+@dataclass(frozen=True, eq=False)
+class Variant:
+    """The compile-time choices of a run's kernels."""
+
+    d: int  #: the formation's dimension (φ, ς are d-vectors)
+    m: int  #: joints per agent (q, q̇, x̂_k, u, τ are m-vectors)
+    plant: object  #: the plant's Taichi form (``Plant.taichi_form``)
+    digital: bool  #: a digital controller's held (u, τ) drives plant and observer
+    record: Table  #: the per-agent record columns (`params.agent_record` of d, m)
+
+
+@cache
+def variant(d: int, m: int, plant: str, digital: bool) -> Variant:
+    """The one `Variant` of these choices (Taichi must be initialised)."""
+    module, cls = plant_class(plant).taichi_form.split(":")
+    form = getattr(importlib.import_module(module), cls)(m)
+    return Variant(d, m, form, digital, agent_record(d, m))

@@ -1,0 +1,220 @@
+"""Serial revolute chains of m = 2…6 joints, planar or spatial, from a link table (numpy).
+
+Parameter row θ_i: `LINK` = 16 numbers per link k = 1..m, in the frame of link k at
+q_k = 0 (frames are not rotated at q = 0):
+
+====== ===== ===========================================================================
+column width meaning
+====== ===== ===========================================================================
+axis   3     joint k's axis (normalised on use; spread by no band)
+offset 3     joint k's origin in the frame of link k − 1 (the base for k = 1) (m)
+mass   1     link mass (kg)
+com    3     link centre of mass in its own frame (m)
+inertia 6    rotational inertia about the centre of mass, (Ixx, Iyy, Izz, Ixy, Ixz, Iyz)
+             (kg·m²)
+====== ===== ===========================================================================
+
+Kinematics: R_0 = I, p_0 = 0; p_k = p_{k−1} + R_{k−1} offset_k, R_k = R_{k−1} Rot(axis_k,
+q_k). Gravity g · ``gravity_direction`` in the base frame. M by the composite-rigid-body
+algorithm and C q̇ + G by recursive Newton–Euler (Featherstone, *Rigid Body Dynamics
+Algorithms*, 2008, ch. 5–6), both in spatial vectors (angular first) at the base origin,
+vectorised over agents. Checked against Pinocchio in tests/test_plants.py.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import numpy as np
+
+from ...errors import ScenarioError
+from .base import Plant, width_error
+
+#: Numbers per link in a parameter row (module docstring), and the offsets of its columns.
+LINK = 16
+AXIS, OFFSET, MASS, COM, INERTIA = 0, 3, 6, 7, 10
+#: Joint counts a serial chain may have.
+MIN_JOINTS, MAX_JOINTS = 2, 6
+
+
+def link_row(axis, offset, mass, com, inertia) -> tuple[float, ...]:
+    """One link's 16 numbers in the order of the module docstring's table."""
+    out = (*map(float, axis), *map(float, offset), float(mass), *map(float, com),
+           *map(float, inertia))
+    if len(out) != LINK:
+        raise ValueError(f"a link has {LINK} numbers, got {len(out)}")
+    return out
+
+
+def planar_two_link_row(theta: tuple[float, ...] | np.ndarray) -> tuple[float, ...]:
+    """A planar serial chain (axes z, links along x, gravity −y) with the dynamics of the
+    two-link parameters θ = (a1, …, a5) of docs/model.md §3.1.
+
+    With link lengths l1, centres lc1, lc2 and inertias I1, I2 about z: a1 = m1 lc1² + m2 l1²
+    + I1, a2 = m2 lc2² + I2, a3 = m2 l1 lc2, a4 = m1 lc1 + m2 l1, a5 = m2 lc2. Five equations
+    for seven unknowns: the masses are chosen so that each link's inertia is half its
+    a-term, m2 = 2 a5²/a2 (I2 = a2/2) and m1 = 2 (a4 − m2 l1)²/(a1 − m2 l1²)
+    (I1 = (a1 − m2 l1²)/2). `ValueError` where no such chain exists.
+    """
+    a1, a2, a3, a4, a5 = (float(x) for x in theta)
+    m2 = 2.0 * a5**2 / a2
+    lc2 = a5 / m2
+    l1 = a3 / a5
+    rest = a1 - m2 * l1**2
+    if not (rest > 0 and a4 - m2 * l1 > 0):
+        raise ValueError(f"no planar chain has θ = {tuple(theta)}")
+    m1 = 2.0 * (a4 - m2 * l1) ** 2 / rest
+    lc1 = (a4 - m2 * l1) / m1
+    i1, i2 = rest / 2.0, a2 / 2.0
+    z = (0.0, 0.0, 1.0)
+    return (link_row(z, (0, 0, 0), m1, (lc1, 0, 0), (i1, i1, i1, 0, 0, 0))
+            + link_row(z, (l1, 0, 0), m2, (lc2, 0, 0), (i2, i2, i2, 0, 0, 0)))
+
+
+def skew(v: np.ndarray) -> np.ndarray:
+    """[…, 3, 3] cross-product matrices [v]× of v [..., 3]."""
+    out = np.zeros((*v.shape[:-1], 3, 3))
+    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
+    return out
+
+
+def rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Rodrigues: [n, 3, 3] rotations by ``angle`` [n] about unit ``axis`` [n, 3]."""
+    k = skew(axis)
+    s, c = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
+    return np.eye(3)[None] + s * k + (1.0 - c) * (k @ k)
+
+
+def inertia_matrix(six: np.ndarray) -> np.ndarray:
+    """[n, 3, 3] symmetric inertia from (Ixx, Iyy, Izz, Ixy, Ixz, Iyz) [n, 6]."""
+    xx, yy, zz, xy, xz, yz = (six[:, k] for k in range(6))
+    return np.stack([np.stack([xx, xy, xz], -1), np.stack([xy, yy, yz], -1),
+                     np.stack([xz, yz, zz], -1)], -2)
+
+
+def motion_cross(v: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """v ×ₘ w of spatial motion vectors [n, 6] (angular first)."""
+    return np.concatenate([np.cross(v[:, :3], w[:, :3]),
+                           np.cross(v[:, :3], w[:, 3:]) + np.cross(v[:, 3:], w[:, :3])], 1)
+
+
+def force_cross(v: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """v ×* f of a spatial motion vector and a spatial force [n, 6] (moment first)."""
+    return np.concatenate([np.cross(v[:, :3], f[:, :3]) + np.cross(v[:, 3:], f[:, 3:]),
+                           np.cross(v[:, :3], f[:, 3:])], 1)
+
+
+class Serial(Plant):
+    """A revolute chain from a link table (module docstring)."""
+
+    name: ClassVar[str] = "serial"
+    taichi_form: ClassVar[str] = "engine.model.plants.serial_ti:SerialForm"
+
+    @classmethod
+    def joints_of(cls, width: int, key: str) -> int:
+        m, rest = divmod(width, LINK)
+        if rest or not MIN_JOINTS <= m <= MAX_JOINTS:
+            raise width_error(key, width, f"serial takes {LINK} numbers per link (axis 3, "
+                              f"offset 3, mass, com 3, inertia 6) for {MIN_JOINTS}..{MAX_JOINTS} "
+                              "links")
+        return m
+
+    @property
+    def params(self) -> int:
+        return LINK * self.joints
+
+    def banded(self) -> np.ndarray:
+        keep = np.ones(self.params, dtype=bool)
+        for k in range(self.joints):
+            keep[k * LINK + AXIS : k * LINK + AXIS + 3] = False
+        return keep
+
+    def check_params(self, theta: np.ndarray, key: str, sets: int) -> None:
+        for k in range(self.joints):
+            cols = theta[:, k * LINK : (k + 1) * LINK]
+            axis_ok = np.linalg.norm(cols[:, AXIS : AXIS + 3], axis=1) > 1e-12
+            eig = np.linalg.eigvalsh(inertia_matrix(cols[:, INERTIA:]))
+            # a rigid body's principal moments obey the triangle inequality
+            tri = eig.sum(1)[:, None] - 2.0 * eig
+            bad = ~axis_ok | ~(cols[:, MASS] > 0) | ~(eig[:, 0] >= 0) | ~(tri.min(1) >= -1e-12
+                                                                         * eig[:, 2])
+            if np.any(bad):
+                a = int(np.argmax(bad))
+                raise ScenarioError(f"{key}[{a % sets}]", f"<link {k}: {cols[a].tolist()}>",
+                                    "each link needs a nonzero axis, mass > 0 and a physical "
+                                    "inertia (positive semidefinite, principal moments obeying "
+                                    "the triangle inequality)")
+
+    # -------------------------------------------------------------- kinematics
+
+    def _links(self, theta: np.ndarray, k: int):
+        c = theta[:, k * LINK : (k + 1) * LINK]
+        axis = c[:, AXIS : AXIS + 3] / np.linalg.norm(c[:, AXIS : AXIS + 3], axis=1)[:, None]
+        return axis, c[:, OFFSET : OFFSET + 3], c[:, MASS], c[:, COM : COM + 3], c[:, INERTIA:]
+
+    def _bodies(self, q: np.ndarray, theta: np.ndarray):
+        """Per link k: the motion subspace S_k [n, 6] and the spatial inertia I_k [n, 6, 6],
+        both at the base origin."""
+        n = q.shape[0]
+        rot, pos = np.broadcast_to(np.eye(3), (n, 3, 3)), np.zeros((n, 3))
+        subspace, inertia = [], []
+        for k in range(self.joints):
+            axis, offset, mass, com, six = self._links(theta, k)
+            pos = pos + np.einsum("nij,nj->ni", rot, offset)
+            z = np.einsum("nij,nj->ni", rot, axis)  # the axis in the base frame
+            rot = rot @ rotation(axis, q[:, k])
+            c = pos + np.einsum("nij,nj->ni", rot, com)
+            ic = rot @ inertia_matrix(six) @ np.swapaxes(rot, 1, 2)
+            cx = skew(c)
+            spatial = np.zeros((n, 6, 6))
+            spatial[:, :3, :3] = ic - mass[:, None, None] * (cx @ cx)
+            spatial[:, :3, 3:] = mass[:, None, None] * cx
+            spatial[:, 3:, :3] = -mass[:, None, None] * cx
+            spatial[:, 3:, 3:] = mass[:, None, None] * np.eye(3)
+            subspace.append(np.concatenate([z, np.cross(pos, z)], 1))
+            inertia.append(spatial)
+        return subspace, inertia
+
+    # -------------------------------------------------------------- dynamics
+
+    def inertia(self, q: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """CRBA: M_ij = S_iᵀ I^c_max(i,j) S_j with the composite inertias I^c_k = Σ_{j≥k} I_j."""
+        subspace, inertia = self._bodies(q, theta)
+        m = self.joints
+        out = np.zeros((q.shape[0], m, m))
+        composite = np.zeros_like(inertia[0])
+        for k in reversed(range(m)):
+            composite = composite + inertia[k]
+            force = np.einsum("nij,nj->ni", composite, subspace[k])  # I^c_k S_k
+            for j in range(k + 1):
+                out[:, j, k] = out[:, k, j] = np.einsum("ni,ni->n", subspace[j], force)
+        return out
+
+    def _rnea(self, q: np.ndarray, dq: np.ndarray, theta: np.ndarray, g: float) -> np.ndarray:
+        """RNEA at q̈ = 0: C q̇ + G, the base accelerating at −g⃗ (gravity as a fiction)."""
+        subspace, inertia = self._bodies(q, theta)
+        n = q.shape[0]
+        vel = np.zeros((n, 6))
+        acc = np.zeros((n, 6))
+        acc[:, 3:] = -g * self.gravity_direction
+        forces = []
+        for k in range(self.joints):
+            vj = subspace[k] * dq[:, k, None]
+            vel = vel + vj
+            acc = acc + motion_cross(vel, vj)
+            iv = np.einsum("nij,nj->ni", inertia[k], vel)
+            forces.append(np.einsum("nij,nj->ni", inertia[k], acc) + force_cross(vel, iv))
+        out = np.zeros((n, self.joints))
+        total = np.zeros((n, 6))
+        for k in reversed(range(self.joints)):
+            total = total + forces[k]
+            out[:, k] = np.einsum("ni,ni->n", subspace[k], total)
+        return out
+
+    def coriolis(self, q: np.ndarray, dq: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        return self._rnea(q, dq, theta, 0.0)
+
+    def gravity(self, q: np.ndarray, theta: np.ndarray, g: float) -> np.ndarray:
+        return self._rnea(q, np.zeros_like(q), theta, g)
