@@ -29,6 +29,7 @@ CASES = {
     "nominal inertia, no disturbance": ("paper", {"arms.nominal": [[0.7, 1.2, 0.1, 0.7, 0.3]],
                                                   "disturbance.model": "none"}),
     "random family": ("random", {"graph.n": 60}),
+    "point masses": ("paper_point_mass", {"arms.theta": [[1.0], [2.5]]}),
 }
 
 

@@ -82,30 +82,36 @@ def test_a_crossing_inside_the_substeps_is_timed_at_its_stage(mode):
     assert 0.16 < f.time < 0.17
 
 
-def test_joint_trig_near_matches_the_library():
+@pytest.mark.parametrize("plant", ["two_link", "serial"])
+def test_kinematics_near_matches_the_library(plant):
     """The stages' sin and cos by the addition formulas and Taylor series agree with the
-    library's to 2 ulp for |δ| ≤ 1/8, and are the library's beyond."""
+    library's to 2 ulp for |δ| ≤ 1/8, and are the library's beyond (each plant's form)."""
     import taichi as ti
 
-    from engine.executors.taichi.blocks import NEAR_ANGLE, joint_trig, joint_trig_near
+    from engine.model.plants.trig_ti import NEAR_ANGLE
     from engine.taichi_runtime import ensure_runtime
 
     ensure_runtime("f64")
+    from engine.executors.taichi.variant import variant
+
+    form = variant(2, 2, plant, False).plant
+    width = 5 if plant == "two_link" else 4
 
     @ti.kernel
-    def differences(q0: ti.types.ndarray(), q: ti.types.ndarray(), out: ti.types.ndarray()):
+    def differences(form: ti.template(), q0: ti.types.ndarray(), q: ti.types.ndarray(),
+                    out: ti.types.ndarray()):
         for i in range(q.shape[0]):
             a = ti.Vector([q0[i, 0], q0[i, 1]])
             b = ti.Vector([q[i, 0], q[i, 1]])
-            near = joint_trig_near(joint_trig(a), a, b)
-            exact = joint_trig(b)
-            for c in ti.static(range(5)):
+            near = form.kinematics_near(form.kinematics(a), a, b)
+            exact = form.kinematics(b)
+            for c in ti.static(range(width)):
                 out[i, c] = near[c] - exact[c]
 
     rng = np.random.default_rng(3)
     q0 = rng.uniform(-4.0, 4.0, size=(4000, 2))
     delta = rng.uniform(-NEAR_ANGLE, NEAR_ANGLE, size=q0.shape) * np.logspace(-8, 0, 4000)[:, None]
     delta[-5:] = [[0.2, 0.0], [0.0, -0.3], [1.0, 1.0], [NEAR_ANGLE, -NEAR_ANGLE], [0.0, 0.0]]
-    out = np.zeros((4000, 5))
-    differences(q0, q0 + delta, out)
+    out = np.zeros((4000, width))
+    differences(form, q0, q0 + delta, out)
     assert np.abs(out).max() < 4.5e-16

@@ -181,6 +181,13 @@ def disturbance(i, A: ti.template(), V: ti.template(), ts):
 
 
 @ti.func
+def param_row(a: ti.template(), i, V: ti.template()):
+    """Agent i's parameter row of ``a`` (``A.theta`` or ``A.theta_hat``, [n, P]) as a
+    P-vector."""
+    return ti.Vector([a[i, c] for c in ti.static(range(V.params))])
+
+
+@ti.func
 def gravity_direction(A: ti.template()):
     """The unit direction of gravity in the base frame (plants that use it)."""
     return ti.Vector([A.reals[REAL.gdir_x], A.reals[REAL.gdir_y], A.reals[REAL.gdir_z]])
@@ -190,8 +197,8 @@ def gravity_direction(A: ti.template()):
 def bias_torque(i, A: ti.template(), V: ti.template(), ts, kin, w):
     """§3.1: d − C(q, q̇) q̇ − G(q) of agent i with its true θ (``kin``: the plant's
     kinematics of q)."""
-    return V.plant.net_load(A.theta[i], kin, w, disturbance(i, A, V, ts), A.reals[REAL.grav],
-                            gravity_direction(A))
+    return V.plant.net_load(param_row(A.theta, i, V), kin, w, disturbance(i, A, V, ts),
+                            A.reals[REAL.grav], gravity_direction(A))
 
 
 @ti.func
@@ -201,7 +208,7 @@ def feedforward_torque(i, A: ti.template(), V: ti.template(), kin, w):
     ff = ti.Vector([0.0] * V.m)
     kind = A.ints[INT.feedforward]
     if kind != FEEDFORWARD.none:
-        tn = A.theta_hat[i]
+        tn = param_row(A.theta_hat, i, V)
         ff = V.plant.gravity(tn, kin, A.reals[REAL.grav], gravity_direction(A))
         if kind == FEEDFORWARD.model:
             ff += V.plant.coriolis(tn, kin, w)
@@ -211,8 +218,8 @@ def feedforward_torque(i, A: ti.template(), V: ti.template(), kin, w):
 @ti.func
 def commanded_torque(i, A: ti.template(), V: ti.template(), kin, w, u):
     """§3.3: τ = M̂(q) u [D4] plus the feedforward (``kin``: the plant's kinematics of q)."""
-    return V.plant.times(V.plant.inertia(A.theta_hat[i], kin), u) + feedforward_torque(
-        i, A, V, kin, w)
+    nominal = V.plant.inertia(param_row(A.theta_hat, i, V), kin)
+    return V.plant.times(nominal, u) + feedforward_torque(i, A, V, kin, w)
 
 
 @ti.func
@@ -230,7 +237,7 @@ def arm_dynamics(i, A: ti.template(), V: ti.template(), ts, kin, w, u):
         tau = A.held[1, i]
     else:
         tau = commanded_torque(i, A, V, kin, w, u)
-    mass, load = V.plant.dynamics(A.theta[i], kin, w, disturbance(i, A, V, ts),
+    mass, load = V.plant.dynamics(param_row(A.theta, i, V), kin, w, disturbance(i, A, V, ts),
                                   A.reals[REAL.grav], gravity_direction(A))
     ddq = V.plant.solve(mass, tau + load)
     return u_applied, tau, ddq

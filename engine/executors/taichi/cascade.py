@@ -34,6 +34,7 @@ from .blocks import (
     bias_torque,
     feedforward_torque,
     observer_rates,
+    param_row,
     sig_pow,
     tracking_law,
 )
@@ -159,7 +160,8 @@ def funnel_term(s_star, rho, gh, A: ti.template(), V: ti.template()):
 @ti.func
 def arm_matrices(i, A: ti.template(), V: ti.template(), kin):
     """M(q) and M̂(q) of agent i [D3, D4] in the plant's form (``kin``: its kinematics of q)."""
-    return V.plant.inertia(A.theta[i], kin), V.plant.inertia(A.theta_hat[i], kin)
+    return (V.plant.inertia(param_row(A.theta, i, V), kin),
+            V.plant.inertia(param_row(A.theta_hat, i, V), kin))
 
 
 @ti.func

@@ -57,8 +57,8 @@ class EngineArrays:
     offs: object  #: [n + 1] i32 CSR offsets
     inc_e: object  #: [2l] i32 incident edge ids
     inc_s: object  #: [2l] real, +1 first endpoint, −1 second
-    theta: object  #: [n] P-vector, the plant's parameter row θ_i
-    theta_hat: object  #: [n] P-vector, controller's nominal θ̂_i
+    theta: object  #: [n, P] real, the plant's parameter row θ_i (`blocks.param_row`)
+    theta_hat: object  #: [n, P] real, controller's nominal θ̂_i
     rho0: object  #: [n] m-vector ϱ_i0 per joint
     vw: object  #: [n] real, velocity weight (v_i = vw_i v0)
     cpsi: object  #: [n] 2-vector (cos ψ_i, sin ψ_i)
@@ -127,8 +127,8 @@ def _shapes(dims: Dims, l: int, params: int, s: int = 1, b: int = 1
     return {
         "ends": ("i32", (l,), ENDS), "epar": ("real", (l,), EDGE_PARAMS),
         "offs": ("i32", (n + 1,), 1), "inc_e": ("i32", (ENDS * l,), 1),
-        "inc_s": ("real", (ENDS * l,), 1), "theta": ("real", (n,), params),
-        "theta_hat": ("real", (n,), params), "rho0": ("real", (n,), m), "vw": ("real", (n,), 1),
+        "inc_s": ("real", (ENDS * l,), 1), "theta": ("real", (n, params), 1),
+        "theta_hat": ("real", (n, params), 1), "rho0": ("real", (n,), m), "vw": ("real", (n,), 1),
         "cpsi": ("real", (n,), 2), "reals": ("real", (REAL.size,), 1),
         "ints": ("i32", (INT.size,), 1),
         "sched_t": ("real", (s + 1,), 1), "sched_h": ("real", (s,), 1),

@@ -25,6 +25,7 @@ class Variant:
     d: int  #: the formation's dimension (φ, ς are d-vectors)
     m: int  #: joints per agent (q, q̇, x̂_k, u, τ are m-vectors)
     plant: object  #: the plant's Taichi form (``Plant.taichi_form``)
+    params: int  #: P, the width of the plant's parameter row θ_i
     digital: bool  #: a digital controller's held (u, τ) drives plant and observer
     record: Table  #: the per-agent record columns (`params.agent_record` of d, m)
 
@@ -32,6 +33,7 @@ class Variant:
 @cache
 def variant(d: int, m: int, plant: str, digital: bool) -> Variant:
     """The one `Variant` of these choices (Taichi must be initialised)."""
-    module, cls = plant_class(plant).taichi_form.split(":")
-    form = getattr(importlib.import_module(module), cls)(m)
-    return Variant(d, m, form, digital, agent_record(d, m))
+    cls = plant_class(plant)
+    module, name = cls.taichi_form.split(":")
+    form = getattr(importlib.import_module(module), name)(m)
+    return Variant(d, m, form, cls(m).params, digital, agent_record(d, m))
