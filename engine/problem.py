@@ -27,6 +27,7 @@ from .graph.certificate import Certificate
 from .graph.incidence import incidence_csr
 from .graph.resolve import ResolvedGraph, check_distances, resolve_graph
 from .model.generator import generator_velocity
+from .model.laws import law_of
 from .model.params import (
     ArmParams,
     ControllerParams,
@@ -203,7 +204,7 @@ def _generator_params(sc: Scenario) -> GeneratorParams:
                             f"R_i = {big_r[a]:g} m <= r_i = {r_i[a]:g} m); no distance "
                             "would be admissible")
     return GeneratorParams(
-        gen.law, Performance(gen.form, gen.rho_inf, gen.decay, gen.t_f, gen.kappa),
+        law_of(gen.law), Performance(gen.form, gen.rho_inf, gen.decay, gen.t_f, gen.kappa),
         gen.velocity_mode, gen.leader, v_weight,
         gen.velocity_amplitude, gen.velocity_frequency, r_i, big_r)
 

@@ -57,8 +57,7 @@ def evaluate(prob: Problem, m: Metrics, failure: Failure | None = None) -> list[
     out.append(Claim(
         "5.1", "generator edges stay inside their funnel −h̲ϱ < ϖ < h̄ϱ for all t (Fig. 3)",
         "min over samples and edges of min((Λ+h̲)/h̲, (h̄−Λ)/h̄), Λ = ϖ/ϱ_ij (1 = centre, "
-        "0 = boundary)" + (" — gradient law: no funnel enforced" if prob.generator.gradient
-                           else ""),
+        "0 = boundary)" + prob.generator.law.claim_note,
         f"{m.generator_margin:.4g} (edge {int(e_g)}, t = {t_g:.4g} s)",
         verdict(m.generator_margin > 0, "generator funnel"), m.generator_margin))
     out.append(Claim(

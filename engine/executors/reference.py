@@ -95,11 +95,12 @@ def frame_at(prob: Problem, step: int, t: float, y: np.ndarray,
 def margins(prob: Problem, t: float, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Funnel margins at (t, y): generator [l] = `generator_margin` and
     tracking [n, m] = 1 − |s|/ϱ. Both are > 0 inside the funnels; NaN for a non-finite state.
-    The gradient law has no generator funnel: its margins are +inf (NaN if non-finite)."""
+    A law without a generator funnel (the gradient law) has margins +inf (NaN if
+    non-finite)."""
     phi, _q, _dq, xhat = _unpack(y, prob)
     sigma, e = generator_velocity(phi, t, prob.edges, prob.generator)
     gen = generator_margin(e.Lam, prob.edges)
-    if prob.generator.gradient:  # no generator funnel to guard
+    if not prob.generator.law.funnel:  # no generator funnel to guard
         gen = np.where(np.isfinite(e.varpi), np.inf, np.nan)
     ctl = prob.controller
     s = (xhat[:, 1] - sigma) + ctl.lam * (xhat[:, 0] - phi)

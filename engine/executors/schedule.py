@@ -73,9 +73,7 @@ def rates_at(prob: Problem, t: float | np.ndarray) -> Rates:
     tt = np.asarray(t, dtype=float)
     rho_min = performance(tt, ctl.performance, float(np.min(ctl.rho0)))
     tracking = ctl.k / rho_min**2
-    generator = stiff.generator * np.ones_like(tt)
-    if not prob.generator.gradient:
-        generator = generator * (gen.rho_inf / performance(tt, gen, 1.0)) ** 2
+    generator = stiff.generator * prob.generator.law.rate_factor(tt, gen)
     observer = stiff.observer * np.ones_like(tt)
     if tt.ndim == 0:
         return Rates(float(tracking), float(generator), float(observer))

@@ -54,10 +54,11 @@ def generator_velocity(phi: np.ndarray, t: float, e: EdgeArrays,
                        gen: GeneratorParams) -> tuple[np.ndarray, EdgeSignals]:
     """ς = −R(φ)ᵀ P K ξ + v [n, 2] (m/s), and the edge signals it was computed from.
 
-    Under the comparison law (``generator.law = "gradient"``): ς = v − Rᵀ K ϖ.
+    The weight is the law's (``generator.law``, `engine.model.laws`): k p ξ for the
+    paper's; k ϖ for the comparison law, ς = v − Rᵀ K ϖ.
     """
     sig_e = edge_signals(phi, t, e, gen)
-    weight = e.k * sig_e.varpi if gen.gradient else e.k * sig_e.p * sig_e.xi
+    weight = gen.law.edge_weight(sig_e.varpi, sig_e.xi, sig_e.p, e)
     force = weight[:, None] * sig_e.diff  # [l, 2]
     # Σ_{j∈N_i} over the signed incidence matrix B [n, l]: ς = v − B (k p ξ (φ_i − φ_j)).
     sigma = reference_velocity(t, gen) - e.incidence @ force

@@ -11,13 +11,16 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numpy as np
 import scipy.sparse as sp
 
 from ..state import Dims
 from .plants import Plant
+
+if TYPE_CHECKING:
+    from .laws import Law
 
 
 @dataclass(frozen=True)
@@ -71,7 +74,7 @@ class EdgeArrays:
 class GeneratorParams:
     """Module I (docs/model.md §2): the law, its funnel and the reference velocity."""
 
-    law: str  #: "ppc" (the paper's log transform) or "gradient" (comparison, no funnel)
+    law: Law  #: the Module I law (``generator.law``: "ppc", or "gradient" for comparison)
     performance: Performance  #: ϱ_ij(t), ϱ_ij(0) = 1
     velocity_mode: str  #: "leader" or "broadcast" [D2]
     leader: int  #: the leader's id in leader mode
@@ -80,11 +83,6 @@ class GeneratorParams:
     v_frequency: float  #: ω_v (rad/s)
     safety_radius: np.ndarray  #: [n] r_i (m)
     comm_radius: np.ndarray  #: [n] R_i (m)
-
-    @property
-    def gradient(self) -> bool:
-        """True for the comparison law ς = v − Σ k ϖ (φ_i − φ_j)."""
-        return self.law == "gradient"
 
 
 @dataclass(frozen=True)

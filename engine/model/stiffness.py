@@ -58,12 +58,10 @@ def estimate_stiffness(n: int, e: EdgeArrays, gen: GeneratorParams, obs: Observe
                        ctl: ControllerParams) -> Stiffness:
     """The three rates of docs/model.md §7 for n agents with these parameters."""
     tracking = ctl.k / ctl.performance.rho_inf**2
-    # Linearised edge dynamics at Λ = 0: d(k p ξ)/dϖ = k (1/h̲ + 1/h̄)² / (2 ϱ²), and the
-    # Gershgorin row sum of ϖ̇ = −J ϖ is bounded by 2 Δ_e (S_i + S_j), S_v = Σ_{f∋v} Δ_f c_f.
-    if gen.gradient:  # d(k ϖ)/dϖ = k
-        c = np.asarray(e.k, dtype=float) * np.ones_like(e.delta)
-    else:
-        c = e.k * (1.0 / e.h_lo + 1.0 / e.h_hi) ** 2 / (2.0 * gen.performance.rho_inf**2)
+    # Linearised edge dynamics at Λ = 0: the law's slope c_e (d(k p ξ)/dϖ = k (1/h̲ + 1/h̄)²
+    # / (2 ϱ²) for the paper's), and the Gershgorin row sum of ϖ̇ = −J ϖ is bounded by
+    # 2 Δ_e (S_i + S_j), S_v = Σ_{f∋v} Δ_f c_f.
+    c = gen.law.slope(e, gen.performance)
     i, j = e.ends[:, 0], e.ends[:, 1]
     s_v = np.zeros(n)
     np.add.at(s_v, i, e.delta * c)

@@ -41,8 +41,10 @@ def flatten(prob: Problem) -> Flat:
     gen, ctl, d = prob.generator, prob.controller, prob.arms.disturbance
     if gen.performance.form != "exponential" or ctl.performance.form != "exponential":
         raise ScenarioError("generator.form", gen.performance.form, "peers: exponential only")
-    if gen.gradient:
-        raise ScenarioError("generator.law", "gradient", "peers: the log-transform law only")
+    if gen.law.name != "ppc":
+        raise ScenarioError("generator.law", gen.law.name, "peers: the log-transform law only")
+    if prob.arms.plant.name != "two_link":
+        raise ScenarioError("arms.model", prob.arms.plant.name, "peers: two_link arms only")
     if d.model not in ("sine", "none"):
         raise ScenarioError("disturbance.model", d.model, "peers: sine or none")
     e = prob.edges

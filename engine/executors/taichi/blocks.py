@@ -101,15 +101,14 @@ def stage_position(i, b, A: ti.template(), hp, predict: ti.template()):
 
 
 @ti.func
-def edge_stage(e, b, A: ti.template(), inv_rho_g, gradient, record: ti.template(), slot,
-               hp, predict: ti.template()):
+def edge_stage(e, b, A: ti.template(), V: ti.template(), inv_rho_g, record: ti.template(),
+               slot, hp, predict: ti.template()):
     """Generator edge e at buffer b (or at the predicted stage input, `stage_position`):
-    ϖ, Λ, ξ, p and the force k p ξ (φ_i − φ_j).
+    ϖ, Λ and the law's force (``V.law``: k p ξ (φ_i − φ_j) for the paper's).
 
-    ``gradient`` ≠ 0: the comparison law's force k ϖ (φ_i − φ_j), and no funnel check.
-    Otherwise Λ is checked against (−h̲, h̄) (a non-finite Λ fails too), setting the
-    generator flag and the smallest such edge id in ``status``. ``record`` stores the
-    edge's record columns in record slot ``slot``.
+    An edge outside the funnel the law keeps (a non-finite Λ included) sets the generator
+    flag and the smallest such edge id in ``status``. ``record`` stores the edge's record
+    columns in record slot ``slot``.
     """
     i = A.ends[e][0]
     j = A.ends[e][1]
@@ -118,20 +117,14 @@ def edge_stage(e, b, A: ti.template(), inv_rho_g, gradient, record: ti.template(
     par = A.epar[e]  # (Δ², h̲, h̄, k, h̄/h̲)
     varpi = dist2 - par[0]
     Lam = varpi * inv_rho_g
-    lo = par[1]
-    hi = par[2]
     # two divisions: ξ = ½ ln[(h̄/h̲)(Λ + h̲) / (h̄ − Λ)], p = (1/(Λ + h̲) + 1/(h̄ − Λ)) / ϱ
-    a_lo = 1.0 / (Lam + lo)
-    b_hi = 1.0 / (hi - Lam)
-    if gradient:  # the comparison law without the log transform: k ϖ (φ_i − φ_j)
-        A.force[e] = (par[3] * varpi) * d
-    else:
-        xi = 0.5 * ti.log(par[4] * (Lam + lo) * b_hi)
-        p = (a_lo + b_hi) * inv_rho_g
-        A.force[e] = (par[3] * p * xi) * d
-        if ti.math.isnan(Lam) or not (Lam > -lo and Lam < hi):
-            ti.atomic_or(A.status[STATUS.flags], FLAG.generator)
-            ti.atomic_min(A.status[STATUS.edge], e)
+    a_lo = 1.0 / (Lam + par[1])
+    b_hi = 1.0 / (par[2] - Lam)
+    force, inside = V.law.edge_force(d, varpi, Lam, a_lo, b_hi, inv_rho_g, par)
+    A.force[e] = force
+    if inside == 0:
+        ti.atomic_or(A.status[STATUS.flags], FLAG.generator)
+        ti.atomic_min(A.status[STATUS.edge], e)
     if ti.static(record):
         A.edge_rec[slot, e, EDGE_RECORD.edge_dist] = ti.sqrt(dist2)
         A.edge_rec[slot, e, EDGE_RECORD.edge_varpi] = varpi

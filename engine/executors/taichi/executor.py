@@ -149,7 +149,8 @@ class TaichiExecutor:
         self.kind = kernels.kind_of(run.integrator, run.arm_scheme, own_generator_step(prob))
         self.digital = prob.time.control_every > 0
         dims = prob.dims
-        self.variant = variant(dims.d, dims.m, prob.arms.plant.name, self.digital)
+        self.variant = variant(dims.d, dims.m, prob.generator.law.name, prob.arms.plant.name,
+                               self.digital)
         self.schedule = build_schedule(prob)
         self.stats = stats if stats is not None else EngineStats()
         self.stats.mode = choose_mode(prob)

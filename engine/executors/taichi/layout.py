@@ -187,7 +187,6 @@ def scalar_params(prob: Problem) -> tuple[np.ndarray, np.ndarray]:
     ints = INT.pack({
         "g_form": FORM.of(g.form), "t_form": FORM.of(t.form),
         "d_model": DISTURBANCE.of(d.model), "sig_kind": sig_kind(obs.a),
-        "gradient": int(prob.generator.gradient),
         "feedforward": FEEDFORWARD.of(prob.controller.feedforward),
     }, dtype=np.int32)
     return real, ints

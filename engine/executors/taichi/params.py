@@ -69,7 +69,7 @@ REAL = Table(
     "d_amp", "d_omega", "d_step_time",  # disturbance [D5]
 )
 #: Integer scalars of a run (`ipar`): which form or model each part uses (codes below).
-INT = Table("g_form", "t_form", "d_model", "sig_kind", "gradient", "feedforward")
+INT = Table("g_form", "t_form", "d_model", "sig_kind", "feedforward")
 
 #: Performance forms, disturbance models, and how sig^a(ε) is evaluated: any a by
 #: exp(a ln|ε|), a = 1, and the exponents of β = 0.5 (a = 3/4: √|ε| · √√|ε|) and β = 0

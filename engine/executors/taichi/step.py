@@ -48,7 +48,7 @@ from .cascade import (
     module2_rk4_substeps,
 )
 from .layout import argpack_type
-from .params import INT, STATUS
+from .params import STATUS, TIME
 
 Arrays = argpack_type()
 
@@ -77,15 +77,14 @@ def _mark(k, stage: ti.template(), A: ti.template()):
 
 
 @ti.func
-def _edges(b, ts, A: ti.template(), go, record: ti.template(), slot, hp=0.0,
+def _edges(b, ts, A: ti.template(), V: ti.template(), go, record: ti.template(), slot, hp=0.0,
            predict: ti.template() = False):
     """Edge loop on buffer b (or on the predicted first stage input φ0 + hp ς0,
     ``predict``): the forces (and the edge records), if ``go``."""
-    gradient = A.ints[INT.gradient]
-    inv_rho_g = 1.0 / ts[0]
+    inv_rho_g = 1.0 / ts[TIME.rho_g]
     for e in range(A.ends.shape[0]):
         if go:
-            edge_stage(e, b, A, inv_rho_g, gradient, record, slot, hp, predict)
+            edge_stage(e, b, A, V, inv_rho_g, record, slot, hp, predict)
 
 
 @ti.func
@@ -101,7 +100,7 @@ def _stage(stage: ti.template(), t, A: ti.template(), dt, slot, V: ti.template()
     ts = time_scalars(t, A)
     b = 0 if ti.static(stage == 0 or stage < 0) else 1
     edges_go = A.status[STATUS.flags] == 0 or ti.static(stage < 0)
-    _edges(b, ts, A, edges_go, stage == RECORD, slot)
+    _edges(b, ts, A, V, edges_go, stage == RECORD, slot)
     agents_go = A.status[STATUS.flags] == 0 or ti.static(stage < 0)
     if ti.static(stage == 0):
         agents_go = edges_go
@@ -130,7 +129,7 @@ def _generator_stage(stage: ti.template(), tab: ti.template(), ts, h, A: ti.temp
     1: on φ0 + (h/2) k1, computed in the edge loop from the kept first slope k1), then the
     agent loop. The slopes Module II needs are kept in ``gen``: k2, k3 for RK4 (whose
     Module II step then runs in stage 3's loop), the mean slope for the interpolant."""
-    _edges(1, ts, A, A.status[STATUS.flags] == 0, False, 0, 0.5 * h, stage == 1)
+    _edges(1, ts, A, V, A.status[STATUS.flags] == 0, False, 0, 0.5 * h, stage == 1)
     go = A.status[STATUS.flags] == 0
     for i in range(A.vw.shape[0]):
         if go:
@@ -169,7 +168,7 @@ def cascade_step(tab: ti.template(), t0, h, t1, k, sub, A: ti.template(), V: ti.
         else:
             _generator_stage(stage, tab, tsm, h, A, ts0, tsm, V)
         _mark(k, stage, A)
-    _edges(0, ts1, A, A.status[STATUS.flags] == 0, False, 0)
+    _edges(0, ts1, A, V, A.status[STATUS.flags] == 0, False, 0)
     go = A.status[STATUS.flags] == 0
     if ti.static(not tab.interpolated):
         for i in range(A.vw.shape[0]):  # ς(t1): the next step's first slope
@@ -214,7 +213,7 @@ def _latch(t, A: ti.template(), V: ti.template()):
     """A digital controller's control instant t: its output from the current state into
     ``held`` (an edge loop for ς(t), then an agent loop), unless a guard has failed."""
     ts = time_scalars(t, A)
-    _edges(0, ts, A, A.status[STATUS.flags] == 0, False, 0)
+    _edges(0, ts, A, V, A.status[STATUS.flags] == 0, False, 0)
     go = A.status[STATUS.flags] == 0
     for i in range(A.vw.shape[0]):
         if go:
@@ -289,7 +288,7 @@ def prime(V: ti.template(), t: float, k: ti.i32, A: Arrays):
     """The cascade's first slope: ς(t) of the current φ into ``gen[1]``, with the generator
     funnel's guard (run once at the start of a run or a resume, before global step k)."""
     ts = time_scalars(t, A)
-    _edges(0, ts, A, True, False, 0)
+    _edges(0, ts, A, V, True, False, 0)
     for i in range(A.vw.shape[0]):
         A.gen[1, i] = gather_sigma(i, A, V, ts)
     _mark(k, 0, A)

@@ -1,11 +1,12 @@
 """What the engine's kernels specialise on at compile time: one `Variant` per run shape.
 
-The formation's dimension d, the joint count m, the plant's Taichi form and whether a
-digital controller holds u and τ are fixed for a run and known before its first launch,
-so the kernels take them as one template argument: ``ti.static`` loops over d and m,
-the plant's ``@ti.func`` methods called directly (no branch on a plant name inside a
-kernel), and the record columns of these sizes. `variant` returns one object per
-combination, so Taichi compiles each kernel once per variant and process.
+The formation's dimension d, the joint count m, the Module I law's and the plant's
+Taichi forms and whether a digital controller holds u and τ are fixed for a run and known
+before its first launch, so the kernels take them as one template argument: ``ti.static``
+loops over d and m, the law's and the plant's ``@ti.func`` methods called directly (no
+branch on a law or plant name inside a kernel), and the record columns of these sizes.
+`variant` returns one object per combination, so Taichi compiles each kernel once per
+variant and process.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ import importlib
 from dataclasses import dataclass
 from functools import cache
 
+from ...model.laws import law_of
 from ...model.plants import plant_class
 from .params import Table, agent_record
 
@@ -24,16 +26,21 @@ class Variant:
 
     d: int  #: the formation's dimension (φ, ς are d-vectors)
     m: int  #: joints per agent (q, q̇, x̂_k, u, τ are m-vectors)
+    law: object  #: the Module I law's Taichi form (``Law.taichi_form``)
     plant: object  #: the plant's Taichi form (``Plant.taichi_form``)
     params: int  #: P, the width of the plant's parameter row θ_i
     digital: bool  #: a digital controller's held (u, τ) drives plant and observer
     record: Table  #: the per-agent record columns (`params.agent_record` of d, m)
 
 
+def _load(path: str) -> type:
+    module, name = path.split(":")
+    return getattr(importlib.import_module(module), name)
+
+
 @cache
-def variant(d: int, m: int, plant: str, digital: bool) -> Variant:
+def variant(d: int, m: int, law: str, plant: str, digital: bool) -> Variant:
     """The one `Variant` of these choices (Taichi must be initialised)."""
     cls = plant_class(plant)
-    module, name = cls.taichi_form.split(":")
-    form = getattr(importlib.import_module(module), name)(m)
-    return Variant(d, m, form, cls(m).params, digital, agent_record(d, m))
+    return Variant(d, m, _load(law_of(law).taichi_form)(), _load(cls.taichi_form)(m),
+                   cls(m).params, digital, agent_record(d, m))
