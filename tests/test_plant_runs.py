@@ -24,6 +24,12 @@ def _series(result, name: str) -> np.ndarray:
     return np.stack([getattr(f, name) for f in result.frames])
 
 
+#: How close the two forms' runs must be: the engine steps on one fixed schedule, so only
+#: rounding separates them (measured 2e-13 in τ); the reference's adaptive steps (rtol 1e-10)
+#: are chosen anew from each form's arithmetic (measured 3e-9 in q).
+FORM_TOL = {"taichi": 1e-11, "reference": 1e-7}
+
+
 @pytest.mark.parametrize("backend", ["reference", "taichi"])
 def test_serial_chains_equal_the_two_link_closed_form(backend):
     ov = {"run.t_end": 2.0, "run.sample_dt": 0.05}
@@ -36,7 +42,7 @@ def test_serial_chains_equal_the_two_link_closed_form(backend):
     for name in FIELDS:
         a, b = _series(closed, name), _series(chain, name)
         err = np.abs(a - b).max() / (1.0 + np.abs(a).max())
-        assert err < 1e-9, f"{backend}: {name} differs by {err:.3g} (relative)"
+        assert err < FORM_TOL[backend], f"{backend}: {name} differs by {err:.3g} (relative)"
 
 
 def test_point_mass_agents_engine_matches_reference_over_20_s():
