@@ -13,7 +13,6 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .analysis.metrics import Metrics, MetricsAccumulator
 from .errors import (
     DiskFullError,
     Failure,
@@ -24,6 +23,7 @@ from .errors import (
 )
 from .executors import RunStats, executor_class
 from .frames import Frame
+from .metrics import Metrics, MetricsAccumulator
 from .problem import Problem, build_problem, checkpoint_mark
 from .resources import frame_bytes
 

@@ -34,9 +34,9 @@ from .common import OUT, machine, pyplot, read_rows_h5, write_rows_h5
 def one(family: str, n: int, t_end: float, dt: float, sample_dt: float, tols: dict) -> dict:
     """Run one family at size n and reduce every sample; returns the row and series."""
     from engine import build_problem, load_scenario
-    from engine.analysis.metrics import settle_time
     from engine.errors import SimulationError
     from engine.executors.taichi.executor import TaichiExecutor
+    from engine.metrics import settle_time
     from engine.model.generator import generator_margin
 
     ov = {"graph.n": n, "run.t_end": t_end, "run.dt": dt, "run.sample_dt": sample_dt,

@@ -20,11 +20,11 @@ from dataclasses import replace
 from pathlib import Path
 
 from engine import build_problem, load_scenario
-from engine.analysis.metrics import MetricsAccumulator
 from engine.config import with_overrides
 from engine.executors.reference import frame_at
 from engine.frames import Frame
 from engine.io.writer import H5MDWriter
+from engine.metrics import MetricsAccumulator
 
 OUT = Path(__file__).resolve().parent.parent / "results" / "scaling"
 

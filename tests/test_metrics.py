@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from engine.analysis.metrics import (
+from engine.metrics import (
     MetricsAccumulator,
     describe_settle,
     settle_time,
@@ -51,7 +51,7 @@ def test_settling_rules():
 def test_pair_clearance_of_a_batch_is_each_frames():
     """The clearance vectorised over a batch of frames (n ≤ PAIRS_BATCHED) finds what the
     per-frame search finds, pair and value, and so does the per-frame path above it."""
-    from engine.analysis import metrics
+    from engine import metrics
 
     acc = MetricsAccumulator(paper_problem())
     rng = np.random.default_rng(5)

@@ -1,6 +1,6 @@
 """The paper's claims (docs/model.md §5) judged from a run's metrics: statement, metric, verdict.
 
-Nothing here is typed in by hand: every number comes from `engine.analysis.metrics.Metrics` of the
+Nothing here is typed in by hand: every number comes from `engine.metrics.Metrics` of the
 run (or from its failure), so a perturbed run gives a different table. Verdicts are
 ``holds``, ``does not hold`` or ``not reached`` (the run stopped before the claim could
 be judged).
@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import Failure
+from ..metrics import Metrics
 from ..problem import Problem
-from .metrics import Metrics
 
 HOLDS, FAILS, NOT_REACHED = "holds", "does not hold", "not reached"
 

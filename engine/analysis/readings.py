@@ -21,9 +21,9 @@ from typing import Any
 
 from ..config.schema import Scenario
 from ..errors import Failure
+from ..metrics import Metrics
 from ..problem import Problem
 from . import claims
-from .metrics import Metrics
 
 #: Observer scalings c of (α1 c, α2 c², α3 c³) and bandwidths ω_o (rad/s), nearest first.
 SCALES = (2.0, 5.0, 10.0, 20.0, 50.0)

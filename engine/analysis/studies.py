@@ -18,10 +18,10 @@ from typing import Any
 import numpy as np
 
 from ..config.loading import load_scenario
+from ..metrics import describe_settle
 from ..model.generator import generator_margin
 from ..problem import build_problem
 from ..runner import RunResult, simulate
-from .metrics import describe_settle
 
 #: A progress callback: called with a note as each run ends.
 Tick = Callable[[str], None]

@@ -42,9 +42,9 @@ import h5py
 import numpy as np
 
 from .._version import __version__
-from ..analysis.metrics import SUMMARY, Metrics
 from ..errors import DiskFullError, RunFileError
 from ..frames import Frame
+from ..metrics import SUMMARY, Metrics
 from ..problem import Problem
 from ..resources import frame_bytes
 from . import checkpoint

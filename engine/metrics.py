@@ -31,9 +31,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..frames import Frame
-from ..model.generator import generator_margin
-from ..problem import Problem
+from .frames import Frame
+from .model.generator import generator_margin
+from .problem import Problem
 
 
 def _last_time(t: np.ndarray, bad: np.ndarray, before: float) -> float:
