@@ -23,16 +23,16 @@ class Frame:
 
     step: int  #: step index (t = step · dt)
     time: float  #: simulated time (s)
-    phi: np.ndarray  #: [n, 2] virtual positions φ (m)
-    sigma: np.ndarray  #: [n, 2] virtual velocities ς (m/s)
-    q: np.ndarray  #: [n, 2] joint angles (rad)
-    dq: np.ndarray  #: [n, 2] joint rates (rad/s)
+    phi: np.ndarray  #: [n, d] virtual positions φ (m)
+    sigma: np.ndarray  #: [n, d] virtual velocities ς (m/s)
+    q: np.ndarray  #: [n, m] joint angles (rad)
+    dq: np.ndarray  #: [n, m] joint rates (rad/s)
     xhat: np.ndarray  #: [n, 3, 2] observer state x̂_1, x̂_2, x̂_3
-    x3: np.ndarray  #: [n, 2] true total disturbance x_3 = q̈ − u (rad/s²)
-    s: np.ndarray  #: [n, 2] tracking surface s
-    rho: np.ndarray  #: [n, 2] tracking funnel ϱ_i(t)
-    u: np.ndarray  #: [n, 2] virtual control u (rad/s²)
-    tau: np.ndarray  #: [n, 2] joint torque τ (N·m)
+    x3: np.ndarray  #: [n, m] true total disturbance x_3 = q̈ − u (rad/s²)
+    s: np.ndarray  #: [n, m] tracking surface s
+    rho: np.ndarray  #: [n, m] tracking funnel ϱ_i(t)
+    u: np.ndarray  #: [n, m] virtual control u (rad/s²)
+    tau: np.ndarray  #: [n, m] joint torque τ (N·m)
     edge_dist: np.ndarray  #: [l] ‖φ_i − φ_j‖ (m)
     edge_varpi: np.ndarray  #: [l] squared distance error ϖ_ij (m²)
     rho_gen: float  #: generator funnel ϱ_ij(t) (all edges)

@@ -205,9 +205,11 @@ class MetricsAccumulator:
         # the running extrema: a strict improvement at the batch's first minimum is the one
         # frame-by-frame accounting makes; "last bad" times are the batch's last such frame
         self._improve("generator_margin", rel_min, lambda b: (t[b], int(e_min[b])))
-        self._improve("tracking_margin", trk_min, lambda b: (t[b], *divmod(int(k_min[b]), 2)))
+        joints = self.prob.dims.m  # a flat joint index is m · agent + joint
+        self._improve("tracking_margin", trk_min,
+                      lambda b: (t[b], *divmod(int(k_min[b]), joints)))
         self._improve("true_tracking_margin", true_min,
-                      lambda b: (t[b], *divmod(int(kt_min[b]), 2)))
+                      lambda b: (t[b], *divmod(int(kt_min[b]), joints)))
         self._improve("pair_clearance", pairs[0], lambda b: (t[b], int(pairs[1][b]),
                                                              int(pairs[2][b])))
         m.samples += len(frames)

@@ -4,7 +4,7 @@ A checkpoint is written into the inactive slot, flushed, and only then made acti
 kill at any moment leaves one consistent checkpoint (docs/output.md). The slots are
 created with the file, because nothing can be created once the writer is in SWMR mode.
 
-Each slot holds the per-agent state [n, 2] for every name of `engine.frames.STATE_NAMES`
+Each slot holds the per-agent state ([n, d] or [n, m]) for every name of `engine.state.STATE_NAMES`
 and `HELD_NAMES` (a digital controller's hold),
 the step, the number of samples written, the time, and the metrics accumulator's state.
 """
@@ -14,15 +14,16 @@ from __future__ import annotations
 import h5py
 import numpy as np
 
-from ..frames import HELD_NAMES, STATE_NAMES
+from ..state import HELD_NAMES, STATE_NAMES
 
 GROUP = "checkpoint"
 #: Room for the metrics accumulator's scalars (padded with NaN).
 METRICS_SCALARS = 64
 
 
-def create_slots(f: h5py.File, n: int) -> None:
-    """Create the empty checkpoint group (``active`` = −1: no valid slot yet)."""
+def create_slots(f: h5py.File, n: int, shapes: dict[str, tuple[int, ...]]) -> None:
+    """Create the empty checkpoint group (``active`` = −1: no valid slot yet); ``shapes``
+    gives each state array's shape by name (`State.named` of the initial state)."""
     ck = f.create_group(GROUP)
     ck.create_dataset("active", data=np.int64(-1))
     for slot in ("0", "1"):
@@ -31,7 +32,7 @@ def create_slots(f: h5py.File, n: int) -> None:
             g.create_dataset(name, data=np.int64(-1))
         g.create_dataset("time", data=np.float64(np.nan))
         for name in STATE_NAMES + HELD_NAMES:
-            g.create_dataset(name, (n, 2), np.float64)
+            g.create_dataset(name, shapes.get(name, shapes["q"]), np.float64)
         g.create_dataset("last_bad_obs", (3, n), np.float64)
         g.create_dataset("metrics_scalars", (METRICS_SCALARS,), np.float64)
 

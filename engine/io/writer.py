@@ -219,7 +219,8 @@ class H5MDWriter:
             par.attrs[f"version_{key}"] = value
         par.create_dataset("status", (), h5py.string_dtype(length=STATUS_LEN))
         if rec.checkpoint_every > 0:
-            checkpoint.create_slots(f, prob.n)
+            checkpoint.create_slots(f, prob.n, {name: a.shape for name, a in
+                                                prob.initial.named().items()})
 
     def _bind(self) -> None:
         f = self._f

@@ -12,7 +12,7 @@ from .performance import performance
 
 @dataclass(frozen=True)
 class Tracking:
-    """The tracking law at one instant, each [n, 2]."""
+    """The tracking law at one instant, each [n, m]."""
 
     s: np.ndarray  #: surface s = e2 + λ e1 (rad/s)
     rho: np.ndarray  #: funnel ϱ_i(t) per joint (rad/s)

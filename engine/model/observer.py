@@ -10,7 +10,7 @@ from .performance import sig_pow
 
 def observer_derivative(q: np.ndarray, xhat: np.ndarray, u: np.ndarray,
                         gains: ObserverGains) -> np.ndarray:
-    """dx̂/dt [n, 3, 2] from the measured q [n, 2], the estimate x̂ [n, 3, 2] and u [n, 2].
+    """dx̂/dt [n, 3, m] from the measured q [n, m], the estimate x̂ [n, 3, m] and u [n, m].
 
     With ε = q − x̂_1: x̂̇_1 = x̂_2 + α1 sig^a(ε), x̂̇_2 = x̂_3 + α2 sig^a(ε) + u,
     x̂̇_3 = α3 sig^a(ε); a = (β + 1)/2 (a = 1: the linear ESO).
