@@ -39,23 +39,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config.schema import RunConfig
 from ..errors import ScenarioError
 from ..model.performance import performance
 from ..model.stiffness import RK4_REAL_STABILITY
 from ..problem import Problem
+from .schemes import Scheme, scheme_of
 
 #: Global step indices are 32-bit in the kernels.
 MAX_STEPS = 2**31 - 1
-#: The explicit tableau of ARS(2,2,2) has R(z) = 1 + z + z²/2: stable for |λ h| ≤ 2.
-ERK2_REAL_STABILITY = 2.0
 #: Module II steps per Module I step at most (the kernels' time-scalar table has
 #: 2 · MAX_SUBSTEPS + 1 rows).
 MAX_SUBSTEPS = 32
-#: Fraction of each integrator's step at which a stage is evaluated (for failure times):
-#: RK4's four stages; the cascade's five loops (RK4 stages of Module I, then the evaluation
-#: at t + h). Module II's guards report at the loop that steps it (3 or 4), time t + h.
-STAGE_FRACTIONS = {"rk4": (0.0, 0.5, 0.5, 1.0), "cascade": (0.0, 0.5, 0.5, 1.0, 1.0)}
 
 
 @dataclass(frozen=True)
@@ -80,20 +74,11 @@ def rates_at(prob: Problem, t: float | np.ndarray) -> Rates:
     return Rates(tracking, generator, observer)
 
 
-def funnel_implicit(run: RunConfig) -> bool:
-    """Whether ``run`` integrates the tracking funnel's term implicitly (a cascade with an
-    IMEX Module II); otherwise every term is explicit RK4."""
-    return run.integrator == "cascade" and run.arm_scheme != "rk4"
-
-
-def own_generator_step(prob: Problem) -> bool:
-    """Whether Module I steps on its own bound with Module II on substeps (``run.generator_step
-    = "own"``, the cascade with Module II by RK4 and continuous control); otherwise one step
-    serves both. A digital controller latches at step ends, so it keeps one step; the IMEX
-    pairs' step is not the tracking funnel's, so they gain nothing from substeps."""
+def scheme(prob: Problem) -> Scheme:
+    """The integration scheme of ``prob``'s run settings (`schemes.scheme_of`)."""
     run = prob.run
-    return (run.integrator == "cascade" and run.arm_scheme == "rk4"
-            and run.generator_step == "own" and prob.time.control_every == 0)
+    return scheme_of(run.integrator, run.arm_scheme, run.generator_step,
+                     prob.time.control_every > 0)
 
 
 def generator_bound(prob: Problem, t: float | np.ndarray) -> float | np.ndarray:
@@ -104,10 +89,9 @@ def generator_bound(prob: Problem, t: float | np.ndarray) -> float | np.ndarray:
 def arm_bound(prob: Problem, t: float | np.ndarray) -> float | np.ndarray:
     """The largest stable step (s) of Module II's explicit part at time(s) t: RK4 on the
     tracking and observer rates, or the IMEX pairs' explicit tableau on the observer's."""
-    r = rates_at(prob, t)
-    if not funnel_implicit(prob.run):
-        return RK4_REAL_STABILITY / np.maximum(r.tracking, r.observer)
-    return ERK2_REAL_STABILITY / r.observer
+    r, s = rates_at(prob, t), scheme(prob)
+    rate = r.observer if s.implicit else np.maximum(r.tracking, r.observer)
+    return s.arm_stability / rate
 
 
 def stability_bound(prob: Problem, t: float | np.ndarray) -> float | np.ndarray:
@@ -123,12 +107,13 @@ class StepSchedule:
 
     S sample intervals; ``times`` and ``ticks`` [S + 1] are the sample grid (s, and steps of
     `TimeGrid.dt`), ``counts`` [S] int64 and ``h`` [S] (s) Module I's steps, ``sub`` [S]
-    int64 Module II's steps in each (1 unless `own_generator_step`).
+    int64 Module II's steps in each (1 unless the scheme has substeps).
     """
 
-    integrator: str
-    #: fractions of the step at which Module II's guards check each of its stages: RK4's
-    #: (0, ½, ½, 1); an IMEX step checks its new state, at t + h
+    #: fractions of the step at which each loop is evaluated (`Scheme.loop_fractions`)
+    loop_fractions: tuple[float, ...]
+    #: fractions of the step at which Module II's guards check each of its stages
+    #: (`Scheme.arm_fractions`)
     arm_fractions: tuple[float, ...]
     times: np.ndarray
     ticks: np.ndarray
@@ -183,7 +168,7 @@ class StepSchedule:
         × stages + stage, `STATUS.arm_stage`)."""
         j = int(np.searchsorted(self.first_step, step, side="right")) - 1
         j = min(max(j, 0), len(self.counts) - 1)
-        c = STAGE_FRACTIONS[self.integrator][max(0, stage)]
+        c = self.loop_fractions[max(0, stage)]
         if arm_stage is not None:
             per = len(self.arm_fractions)
             c = (arm_stage // per + self.arm_fractions[arm_stage % per]) / int(self.sub[j])
@@ -195,7 +180,7 @@ def stiffness_counts(prob: Problem, times: np.ndarray) -> np.ndarray:
     (Module II's, before grouping under an own generator step)."""
     run = prob.run
     span = np.diff(times)
-    bound = arm_bound(prob, times) if own_generator_step(prob) else stability_bound(prob, times)
+    bound = arm_bound(prob, times) if scheme(prob).substeps else stability_bound(prob, times)
     h_allowed = np.minimum(run.step_safety * np.minimum(bound[:-1], bound[1:]), run.dt_max)
     counts = np.maximum(1.0, np.ceil(span / h_allowed - 1e-9))
     if not counts.sum() < MAX_STEPS:
@@ -268,15 +253,15 @@ def build_schedule(prob: Problem) -> StepSchedule:
         counts = stiffness_counts(prob, times)
     counts, first, every = control_latches(ticks, counts, prob.time.control_every)
     sub = np.ones_like(counts)
-    if own_generator_step(prob):
+    s = scheme(prob)
+    if s.substeps:
         counts, sub = group_substeps(prob, times, counts)
     if not counts.sum() < MAX_STEPS:
         raise ScenarioError("controller.sample_period", prob.controller.sample_period,
                             f"gives {counts.sum():.3g} steps; at most {MAX_STEPS - 1} "
                             "(32-bit step indices)")
-    arm = STAGE_FRACTIONS["rk4"] if not funnel_implicit(run) else (1.0,)
-    return StepSchedule(run.integrator, arm, times, ticks, counts, span / counts, first, every,
-                        sub)
+    return StepSchedule(s.loop_fractions, s.arm_fractions, times, ticks, counts, span / counts,
+                        first, every, sub)
 
 
 def control_latches(ticks: np.ndarray, counts: np.ndarray, period: int

@@ -23,11 +23,9 @@ As in `blocks`, ``A`` is the argpack of `layout.EngineArrays`, ``V`` the run's c
 `variant.Variant` (the plant's equations are ``V.plant``'s) and names come from `params`.
 """
 
-import math
-from dataclasses import dataclass
-
 import taichi as ti
 
+from ..schemes import RK4_SUBSTEPS
 from .blocks import (
     agent_guards,
     arm_dynamics,
@@ -40,57 +38,9 @@ from .blocks import (
 )
 from .params import FLAG, REAL, STATUS, TIME
 
-
-@dataclass(frozen=True)
-class Tableau:
-    """A globally stiffly accurate IMEX Runge–Kutta pair (the new state is the last stage).
-
-    ``a_e``, ``a_i`` [stages][stages] (explicit strictly lower, implicit lower with the
-    SDIRK diagonal; row 0 and column 0 of ``a_i`` are zero), ``c`` [stages] (c_last = 1).
-    """
-
-    name: str
-    order: int
-    c: tuple[float, ...]
-    a_e: tuple[tuple[float, ...], ...]
-    a_i: tuple[tuple[float, ...], ...]
-
-    implicit: bool = True  #: False: an explicit RK4 stand-in (Module II by RK4)
-    #: True: Module II reads φ, ς from the interpolant of Module I's step, after it; False:
-    #: from Module I's own stages, inside its last stage (`RK4_STAGES`)
-    interpolated: bool = True
-
-    @property
-    def stages(self) -> int:
-        return len(self.c)
-
-
-#: Module II by classical RK4 on Module I's own stages (not an IMEX pair: `module2_rk4`).
-RK4_STAGES = Tableau("rk4", 4, (0.0, 0.5, 0.5, 1.0), (), (), implicit=False,
-                     interpolated=False)
-#: Module II by classical RK4 on substeps of Module I's step, φ and ς from its interpolant
-#: (`module2_rk4_substeps`).
-RK4_SUBSTEPS = Tableau("rk4-substeps", 4, (0.0, 0.5, 0.5, 1.0), (), (), implicit=False)
 #: Row of the substep time-scalar table (``tsub``, two rows per substep) of each RK4 stage.
 _TSUB_ROW = (0, 1, 1, 2)
 
-
-_G2 = 1.0 - 1.0 / math.sqrt(2.0)
-_D2 = 1.0 - 1.0 / (2.0 * _G2)
-#: ARS(2,2,2): second order, γ = 1 − 1/√2, δ = 1 − 1/(2γ) (Ascher, Ruuth & Spiteri 1997, §2.6).
-ARS222 = Tableau("ars222", 2, (0.0, _G2, 1.0),
-                 ((0.0, 0.0, 0.0), (_G2, 0.0, 0.0), (_D2, 1.0 - _D2, 0.0)),
-                 ((0.0, 0.0, 0.0), (0.0, _G2, 0.0), (0.0, 1.0 - _G2, _G2)))
-#: ARS(4,4,3): third order, γ = 1/2 (Ascher, Ruuth & Spiteri 1997, §2.8).
-ARS443 = Tableau(
-    "ars443", 3, (0.0, 0.5, 2.0 / 3.0, 0.5, 1.0),
-    ((0.0, 0.0, 0.0, 0.0, 0.0), (0.5, 0.0, 0.0, 0.0, 0.0),
-     (11.0 / 18.0, 1.0 / 18.0, 0.0, 0.0, 0.0), (5.0 / 6.0, -5.0 / 6.0, 0.5, 0.0, 0.0),
-     (0.25, 1.75, 0.75, -1.75, 0.0)),
-    ((0.0, 0.0, 0.0, 0.0, 0.0), (0.0, 0.5, 0.0, 0.0, 0.0),
-     (0.0, 1.0 / 6.0, 0.5, 0.0, 0.0), (0.0, -0.5, 0.5, 0.5, 0.0),
-     (0.0, 1.5, -1.5, 0.5, 0.5)))
-TABLEAUS = {t.name: t for t in (ARS222, ARS443)}
 #: Newton iterations of `funnel_solve` at most (it converges in 2–5 from its start).
 NEWTON_MAX = 60
 

@@ -25,7 +25,7 @@ from ...problem import Problem
 from ...state import HELD_NAMES, STATE_NAMES
 from ...taichi_runtime import ensure_runtime
 from ..base import RunStats, held_hint
-from ..schedule import build_schedule, funnel_implicit, own_generator_step, stability_bound
+from ..schedule import build_schedule, scheme, stability_bound
 from . import layout as L
 from .params import EDGE_RECORD, FLAG, NO_CULPRIT, STATUS, agent_record
 
@@ -126,7 +126,7 @@ class TaichiExecutor:
                     f"exceeds the stability bound {bound:.4g} s of the {run.integrator} "
                     f"integrator's explicit parts (docs/model.md §7); use a smaller dt, "
                     f"dt = \"auto\", or run.step_policy = \"stiffness\"")
-        if prob.time.control_every > 0 and funnel_implicit(run):
+        if prob.time.control_every > 0 and scheme(prob).implicit:
             raise ScenarioError(
                 "controller.sample_period", prob.controller.sample_period,
                 f"a digital controller holds u and τ between its instants; run.arm_scheme = "
@@ -146,7 +146,7 @@ class TaichiExecutor:
         from .variant import variant
 
         self.k = kernels
-        self.kind = kernels.kind_of(run.integrator, run.arm_scheme, own_generator_step(prob))
+        self.scheme = scheme(prob)  #: the `Scheme`, the kernels' compile-time ``S``
         self.digital = prob.time.control_every > 0
         dims = prob.dims
         self.variant = variant(dims.d, dims.m, prob.generator.law.name, prob.arms.plant.name,
@@ -197,11 +197,11 @@ class TaichiExecutor:
             t0 = time.perf_counter()
             a.status.from_numpy(blocked)
             if self.stats.mode == "serial":
-                self.k.advance_serial(self.kind, self.variant, 0, 1, self.args)
+                self.k.advance_serial(self.scheme, self.variant, 0, 1, self.args)
             else:
-                self.k.step_parallel(self.kind, self.variant, 0.0, 0.0, 0.0, 0, 1, self.args)
+                self.k.step_parallel(self.scheme, self.variant, 0.0, 0.0, 0.0, 0, 1, self.args)
             self.k.record(self.variant, 0, 0.0, 0, self.args)
-            if self.kind != self.k.RK4:
+            if not self.scheme.whole_loop:
                 self.k.prime(self.variant, 0.0, 0, self.args)
             if self.digital:
                 self.k.latch(self.variant, 0.0, self.args)
@@ -217,7 +217,7 @@ class TaichiExecutor:
         `sync` waits). Serial mode also records each interval's end into its slot; parallel
         mode records nothing."""
         if self.stats.mode == "serial":
-            self.k.advance_serial(self.kind, self.variant, j0, count, self.args)
+            self.k.advance_serial(self.scheme, self.variant, j0, count, self.args)
             return
         sch, step = self.schedule, self.k.step_parallel
         first = sch.first_step
@@ -227,7 +227,7 @@ class TaichiExecutor:
             latches = set(sch.latches_after(j).tolist())
             for s in range(m):
                 t1 = float(sch.times[j + 1]) if s == m - 1 else t_a + (s + 1) * h
-                step(self.kind, self.variant, t_a + s * h, h, t1, int(first[j] + s), sub,
+                step(self.scheme, self.variant, t_a + s * h, h, t1, int(first[j] + s), sub,
                      self.args)
                 if s in latches:
                     self.k.latch(self.variant, t1, self.args)
@@ -236,7 +236,7 @@ class TaichiExecutor:
         """The cascade's first slope at the start sample (nothing for RK4), and a digital
         controller's first output at t = 0 (a resumed run restores the held one)."""
         j = self.start_sample
-        if self.kind != self.k.RK4:
+        if not self.scheme.whole_loop:
             self.k.prime(self.variant, float(self.schedule.times[j]),
                          int(self.schedule.first_step[j]), self.args)
         if self.digital and j == 0:
@@ -275,7 +275,7 @@ class TaichiExecutor:
             i, j = self.prob.edges.ends[e]
             return Failure(t, "generator funnel", edge=e, detail=f"agents {i}-{j}")
         jnt, m = int(status[STATUS.joint]), self.variant.m
-        hint = "" if funnel_implicit(self.prob.run) else (
+        hint = "" if self.scheme.implicit else (
             "explicit step; run.arm_scheme = \"ars443\" keeps the funnel for any step")
         if self.digital:
             hint = held_hint(self.prob)

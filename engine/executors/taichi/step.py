@@ -1,16 +1,17 @@
 """The engine's kernels: a step of either integrator, whole sample intervals with their
 records, a record, the cascade's priming evaluation, and the right-hand side at one instant.
 
-Two integrators share the kernels (a compile-time ``kind``):
-- `RK4`: one classical RK4 step of the whole closed loop, its four stages unrolled
-  statically; each stage is an edge loop (forces) followed by an agent loop (gather,
-  controller, plant, observer, RK4 update).
-- the cascade kinds (docs/model.md §7.2): Module I by RK4 on its own (an agent loop that reuses
-  the step's first slope, three edge + agent loops), then one edge loop at the new φ that
-  gives ς(t1), the next step's first slope (first same as last). Module II's whole step
-  runs per agent in registers: by RK4 inside the third agent loop (`cascade.module2_rk4`),
-  by RK4 on ``sub`` substeps inside the last one (`cascade.module2_rk4_substeps`, Module I
-  on its own step), or by an IMEX tableau inside the last one (`cascade.module2_imex`).
+The kernels take the scheme (`engine.executors.schemes.Scheme`) as a compile-time ``S``:
+- the whole-loop RK4 (``S.whole_loop``): one classical RK4 step of the whole closed loop,
+  its four stages unrolled statically; each stage is an edge loop (forces) followed by an
+  agent loop (gather, controller, plant, observer, RK4 update).
+- the cascade (docs/model.md §7.2, Module II by ``S.tableau``): Module I by RK4 on its own
+  (an agent loop that reuses the step's first slope, three edge + agent loops), then one
+  edge loop at the new φ that gives ς(t1), the next step's first slope (first same as
+  last). Module II's whole step runs per agent in registers: by RK4 inside the third agent
+  loop (`cascade.module2_rk4`), by RK4 on ``sub`` substeps inside the last one
+  (`cascade.module2_rk4_substeps`, Module I on its own step), or by an IMEX tableau inside
+  the last one (`cascade.module2_imex`).
 
 Called at kernel top level (`step_parallel`), a step's loops run in parallel. Called inside
 a serialized loop (`advance_serial`), the same code runs many steps in one launch, which is
@@ -39,33 +40,11 @@ from .blocks import (
     rk_update,
     time_scalars,
 )
-from .cascade import (
-    RK4_STAGES,
-    RK4_SUBSTEPS,
-    TABLEAUS,
-    module2_imex,
-    module2_rk4,
-    module2_rk4_substeps,
-)
+from .cascade import module2_imex, module2_rk4, module2_rk4_substeps
 from .layout import argpack_type
 from .params import STATUS, TIME
 
 Arrays = argpack_type()
-
-#: Integrator kinds (compile-time): the whole-loop RK4, then the cascade with Module II by
-#: RK4 on Module I's stages, by RK4 on substeps of Module I's own step, or by an IMEX
-#: tableau of `TABLEAUS`.
-KINDS = ("rk4", "cascade:rk4", "cascade:rk4-substeps", "cascade:ars222", "cascade:ars443")
-RK4 = 0
-_TABLEAU_OF = (None, RK4_STAGES, RK4_SUBSTEPS, TABLEAUS["ars222"], TABLEAUS["ars443"])
-
-
-def kind_of(integrator: str, arm_scheme: str, own_generator_step: bool = False) -> int:
-    """The kernels' ``kind`` of ``run.integrator`` and ``run.arm_scheme``, Module II on
-    substeps if ``own_generator_step`` (`schedule.own_generator_step`)."""
-    if integrator == "rk4":
-        return RK4
-    return KINDS.index("cascade:rk4-substeps" if own_generator_step else f"cascade:{arm_scheme}")
 
 
 @ti.func
@@ -154,7 +133,7 @@ def _generator_stage(stage: ti.template(), tab: ti.template(), ts, h, A: ti.temp
 @ti.func
 def cascade_step(tab: ti.template(), t0, h, t1, k, sub, A: ti.template(), V: ti.template()):
     """One cascade step from t0 to t1 = t0 + h (loops marked as stages 1..4): Module II by
-    RK4 in stage 3's agent loop (``tab`` = `RK4_STAGES`), or in the loop after it, which
+    RK4 in stage 3's agent loop (``tab`` = `schemes.RK4_STAGES`), or in the loop after it, which
     evaluates ς(t1): by RK4 on ``sub`` substeps (`RK4_SUBSTEPS`) or by the IMEX tableau
     ``tab``."""
     ts0 = time_scalars(t0, A)
@@ -201,11 +180,11 @@ def cascade_step(tab: ti.template(), t0, h, t1, k, sub, A: ti.template(), V: ti.
 
 
 @ti.func
-def _step(kind: ti.template(), V: ti.template(), t0, h, t1, k, sub, A: ti.template()):
-    if ti.static(kind == RK4):
+def _step(S: ti.template(), V: ti.template(), t0, h, t1, k, sub, A: ti.template()):
+    if ti.static(S.whole_loop):
         rk4_step(t0, h, t1, k, A, V)
     else:
-        cascade_step(_TABLEAU_OF[kind], t0, h, t1, k, sub, A, V)
+        cascade_step(S.tableau, t0, h, t1, k, sub, A, V)
 
 
 @ti.func
@@ -228,15 +207,16 @@ def _record(slot, t, k, A: ti.template(), V: ti.template()):
 
 
 @ti.kernel
-def step_parallel(kind: ti.template(), V: ti.template(), t0: float, h: float, t1: float,
+def step_parallel(S: ti.template(), V: ti.template(), t0: float, h: float, t1: float,
                   k: ti.i32, sub: ti.i32, A: Arrays):
-    """One step (global index k) from t0 to t1 = t0 + h, Module II on ``sub`` substeps where
-    the kind has them, every loop parallel (``V``: the run's `variant.Variant`)."""
-    _step(kind, V, t0, h, t1, k, sub, A)
+    """One step (global index k) of scheme ``S`` (`schemes.Scheme`) from t0 to t1 = t0 + h,
+    Module II on ``sub`` substeps where the scheme has them, every loop parallel (``V``: the
+    run's `variant.Variant`)."""
+    _step(S, V, t0, h, t1, k, sub, A)
 
 
 @ti.kernel
-def advance_serial(kind: ti.template(), V: ti.template(), j0: ti.i32, count: ti.i32,
+def advance_serial(S: ti.template(), V: ti.template(), j0: ti.i32, count: ti.i32,
                    A: Arrays):
     """Sample intervals j0 .. j0 + count − 1 of the schedule in one launch on one thread,
     each followed by its record into slot j − j0; a digital controller latches after the
@@ -260,7 +240,7 @@ def advance_serial(kind: ti.template(), V: ti.template(), j0: ti.i32, count: ti.
                     t1 = t_a + (s + 1) * h
                     if s == m - 1:
                         t1 = t_b
-                    _step(kind, V, t_a + s * h, h, t1, k0 + s, sub, A)
+                    _step(S, V, t_a + s * h, h, t1, k0 + s, sub, A)
                     if ti.static(V.digital):
                         if lf >= 0 and s >= lf and (s - lf) % le == 0:
                             _latch(t1, A, V)
