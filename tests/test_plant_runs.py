@@ -56,7 +56,8 @@ def test_point_mass_agents_engine_matches_reference_over_20_s():
 
 
 @pytest.mark.parametrize(("overrides", "match"), [
-    ({"arms.model": "serial"}, "has no default parameters"),
+    ({"arms.model": "serial", "arms.theta": []}, "has no default parameters"),
+    ({"arms.model": "serial"}, "serial takes 16 numbers per link"),
     ({"arms.model": "serial", "arms.theta": [[0.0] * 48]},
      "the output map z = q \\[D11\\] needs m = d = 2"),
     ({"arms.model": "point_mass", "arms.theta": [[1.0, 2.0]]}, "point_mass takes 1 parameter"),
