@@ -94,7 +94,7 @@ def test_kinematics_near_matches_the_library(plant):
     ensure_runtime("f64")
     from engine.executors.taichi.variant import variant
 
-    form = variant(2, 2, plant, False).plant
+    form = variant(2, 2, "ppc", plant, False).plant
     width = 5 if plant == "two_link" else 4
 
     @ti.kernel
