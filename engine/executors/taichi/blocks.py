@@ -4,8 +4,9 @@ Written independently of `engine.model` (the numpy reference); the two are check
 against each other at single instants (tests/test_rhs.py) and over whole runs. All
 arithmetic is in Taichi's default float (f64 or f32, set at `ti.init`). Per agent, φ and
 ς are d-vectors and the joint quantities m-vectors; ``V`` is the run's compile-time
-`variant.Variant` (d, m, the plant's Taichi form, digital control, record columns), and
-the plant's equations are its form's methods (``V.plant.inertia`` …). ``A`` is the
+`variant.Variant` (d, m, the law's and the plant's Taichi forms, digital control, record
+columns): the law's edge force and the plant's equations are those forms' methods
+(``V.law.edge_force``, ``V.plant.inertia`` …). ``A`` is the
 argpack of `engine.executors.taichi.layout.EngineArrays`, and every scalar, column and
 code is a name from `engine.executors.taichi.params`.
 """
@@ -224,7 +225,7 @@ def arm_dynamics(i, A: ti.template(), V: ti.template(), ts, kin, w, u):
     controller (``V.digital``, compile-time) the (u, τ) held since its last control instant
     (§3.4)."""
     u_applied = u
-    tau = u
+    tau = u  # an m-vector, set below
     if ti.static(V.digital):
         u_applied = A.held[0, i]
         tau = A.held[1, i]
