@@ -21,7 +21,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from .config.arrays import cycled, per_agent, shaped
-from .config.schema import MetricsConfig, RecordConfig, RunConfig, Scenario
+from .config.schema import ArmsConfig, MetricsConfig, RecordConfig, RunConfig, Scenario
 from .errors import ScenarioError
 from .graph.certificate import Certificate
 from .graph.incidence import incidence_csr
@@ -230,7 +230,7 @@ def _arm_params(sc: Scenario, phi0: np.ndarray) -> tuple[ArmParams, np.ndarray, 
         raise ScenarioError("arms.theta", f"<{arms.model}, m = {m} joints>",
                             f"the output map z = q [D11] needs m = d = {d} joints (one per "
                             "coordinate of the formation)")
-    if arms.model != "serial" and arms.gravity_direction != (0.0, -1.0, 0.0):
+    if arms.model != "serial" and arms.gravity_direction != ArmsConfig().gravity_direction:
         raise ScenarioError("arms.gravity_direction", list(arms.gravity_direction),
                             "applies to arms.model = 'serial' only")
     plant = cls(m, np.array(arms.gravity_direction))

@@ -21,9 +21,10 @@ from ...errors import ScenarioError
 class Plant:
     """A fully actuated plant: M(q), C(q, q̇) q̇ and G(q) per agent.
 
-    Subclasses set ``name``, ``taichi_form`` and ``params_per_joint`` (or override
-    `joints_of`), and implement `inertia`, `coriolis` and `gravity`; the generic `solve` and
-    `inertia_times` use the dense M. A subclass with a closed form may override them.
+    Subclasses set ``name`` and ``taichi_form`` (and ``default_theta`` where they have one),
+    implement `joints_of`, `params`, `check_params`, `inertia`, `coriolis` and `gravity`;
+    the generic `solve` and `inertia_times` use the dense M. A subclass with a closed form
+    may override them.
 
     Parameters
     ----------

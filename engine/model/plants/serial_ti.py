@@ -224,19 +224,14 @@ class SerialForm:
 
     @ti.func
     def coriolis(self, th, kin, w):
-        _, bias = _dynamics(self.joints, [th[c] for c in ti.static(range(self.width))],
-                            [kin[c] for c in ti.static(range(2 * self.joints))],
-                            [w[k] for k in ti.static(range(self.joints))], [0.0, 0.0, 0.0],
-                            False)
-        return ti.Vector(bias)
+        """C q̇: `net_load` without disturbance and gravity, negated (exactly)."""
+        return -self.net_load(th, kin, w, w * 0.0, 0.0, ti.Vector([0.0, 0.0, 0.0]))
 
     @ti.func
     def gravity(self, th, kin, grav, gdir):
-        _, bias = _dynamics(self.joints, [th[c] for c in ti.static(range(self.width))],
-                            [kin[c] for c in ti.static(range(2 * self.joints))],
-                            [0.0] * self.joints,
-                            [grav * gdir[0], grav * gdir[1], grav * gdir[2]], False)
-        return ti.Vector(bias)
+        """G: `net_load` at rest without disturbance, negated (exactly)."""
+        rest = ti.Vector([0.0] * self.joints)
+        return -self.net_load(th, kin, rest, rest, grav, gdir)
 
     @ti.func
     def times(self, mm, u):
