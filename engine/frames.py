@@ -27,7 +27,7 @@ class Frame:
     sigma: np.ndarray  #: [n, d] virtual velocities ς (m/s)
     q: np.ndarray  #: [n, m] joint angles (rad)
     dq: np.ndarray  #: [n, m] joint rates (rad/s)
-    xhat: np.ndarray  #: [n, 3, 2] observer state x̂_1, x̂_2, x̂_3
+    xhat: np.ndarray  #: [n, 3, m] observer state x̂_1, x̂_2, x̂_3
     x3: np.ndarray  #: [n, m] true total disturbance x_3 = q̈ − u (rad/s²)
     s: np.ndarray  #: [n, m] tracking surface s
     rho: np.ndarray  #: [n, m] tracking funnel ϱ_i(t)
@@ -42,7 +42,7 @@ class Frame:
         return -prob.edges.h_lo * self.rho_gen, prob.edges.h_hi * self.rho_gen
 
     def observer_error(self) -> np.ndarray:
-        """[n, 3, 2] x̂_k − x_k with x = (q, q̇, x_3)."""
+        """[n, 3, m] x̂_k − x_k with x = (q, q̇, x_3)."""
         truth = np.stack([self.q, self.dq, self.x3], axis=1)
         return self.xhat - truth
 

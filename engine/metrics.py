@@ -36,6 +36,19 @@ from .model.generator import generator_margin
 from .problem import Problem
 
 
+def _as_field(current: object, stored: np.ndarray) -> object:
+    """A checkpointed float array ``stored`` as the type of the `Metrics` field whose
+    value is ``current`` (a (time, index, …) tuple, an array, an int or a float)."""
+    flat = np.asarray(stored, dtype=float).ravel()
+    if isinstance(current, tuple):
+        return tuple(float(v) if i == 0 else int(v) for i, v in enumerate(flat))
+    if isinstance(current, np.ndarray):
+        return flat.reshape(np.shape(current)).copy()
+    if isinstance(current, int):
+        return int(flat[0])
+    return float(flat[0])
+
+
 def _last_time(t: np.ndarray, bad: np.ndarray, before: float) -> float:
     """The last of times ``t`` [B] where ``bad`` [B] holds, else ``before``."""
     hits = np.flatnonzero(bad)
@@ -140,9 +153,39 @@ _STATE_FIELDS = (
     "pair_clearance_at", "tracking_margin", "tracking_margin_at", "observer_error_final",
     "sigma_peak", "tau_peak", "formation_error_final", "tracking_error_final",
 )
-#: Fields added after the first checkpoints were written: they follow the last-bad times in
-#: the checkpoint's scalars (NaN there in older files: restored to their initial values).
+#: Fields added after the first checkpoints were written: a checkpoint of the fixed
+#: layout (format 2) holds them after the last-bad times, NaN where it predates them.
 _LATER_FIELDS = ("true_tracking_margin", "true_tracking_margin_at", "estimate_error_final")
+#: The accumulator's own "last sample above tolerance" times (s), beside the fields.
+_LAST_BAD = ("last_bad_form", "last_bad_track", "last_bad_est")
+
+
+def state_shapes(n: int) -> dict[str, tuple[int, ...]]:
+    """The shape of each named array of `MetricsAccumulator.state` for ``n`` agents: what a
+    checkpoint allocates before the run (nothing can be created in SWMR mode)."""
+    blank = Metrics()
+    shapes = {name: np.shape(getattr(blank, name)) for name in _STATE_FIELDS + _LATER_FIELDS}
+    shapes.update({name: () for name in _LAST_BAD})
+    shapes["last_bad_obs"] = (3, n)
+    return shapes
+
+
+def _from_fixed_layout(flat: np.ndarray, last_bad_obs: np.ndarray) -> dict[str, np.ndarray]:
+    """The named state held by a checkpoint of the fixed layout (``metrics_scalars`` and
+    ``last_bad_obs``, format 2): the fields in order, then the later ones unless NaN."""
+    shapes = state_shapes(last_bad_obs.shape[1])
+    state: dict[str, np.ndarray] = {"last_bad_obs": last_bad_obs}
+    blocks = ([*_STATE_FIELDS, "last_bad_form", "last_bad_track"],
+              [*_LATER_FIELDS, "last_bad_est"])
+    k = 0
+    for block in blocks:
+        if k >= flat.size or np.isnan(flat[k]):
+            break  # an older checkpoint: the later metrics are not in it
+        for name in block:
+            size = int(np.prod(shapes[name]))
+            state[name] = flat[k : k + size].reshape(shapes[name])
+            k += size
+    return state
 
 
 class MetricsAccumulator:
@@ -254,47 +297,28 @@ class MetricsAccumulator:
     # -- checkpoints: the whole accumulator as arrays, restored bit for bit
 
     def state(self) -> dict[str, np.ndarray]:
-        """Everything `restore` needs, as float64 arrays (sample times come from the file)."""
-        scalars = [np.asarray(getattr(self.m, name), dtype=float).ravel()
-                   for name in _STATE_FIELDS]
-        later = [np.asarray(getattr(self.m, name), dtype=float).ravel() for name in _LATER_FIELDS]
-        return {
-            "scalars": np.concatenate([*scalars, [self._last_bad_form, self._last_bad_track],
-                                       *later, [self._last_bad_est]]),
-            "last_bad_obs": self._last_bad_obs.copy(),
-        }
+        """Everything `restore` needs, by name (`state_shapes`), as float64 arrays; the
+        sample times come from the file."""
+        out = {name: np.asarray(getattr(self.m, name), dtype=float)
+               for name in _STATE_FIELDS + _LATER_FIELDS}
+        out.update({name: np.float64(getattr(self, f"_{name}")) for name in _LAST_BAD})
+        out["last_bad_obs"] = self._last_bad_obs.copy()
+        return out
 
     def restore(self, state: dict[str, np.ndarray], times: np.ndarray) -> None:
-        """Continue from `state` after the samples at ``times``."""
-        flat = np.asarray(state["scalars"], dtype=float)
-        k = self._restore_fields(flat, 0, _STATE_FIELDS)
-        self._last_bad_form, self._last_bad_track = float(flat[k]), float(flat[k + 1])
-        k += 2
-        if k < flat.size and not np.isnan(flat[k]):  # a checkpoint with the later fields
-            k = self._restore_fields(flat, k, _LATER_FIELDS)
-            self._last_bad_est = float(flat[k])
-        else:  # an older checkpoint: the later metrics cover the samples after it only
-            self._last_bad_est = float(times[-1]) if len(times) else -np.inf
+        """Continue from `state` (by name; or a checkpoint's fixed layout, ``scalars`` and
+        ``last_bad_obs``) after the samples at ``times``."""
+        if "scalars" in state:
+            state = _from_fixed_layout(np.asarray(state["scalars"], dtype=float),
+                                       np.asarray(state["last_bad_obs"], dtype=float))
+        for name in _STATE_FIELDS + _LATER_FIELDS:
+            if name in state:  # a later field missing: it covers the samples after it only
+                setattr(self.m, name, _as_field(getattr(self.m, name), state[name]))
+        for name in _LAST_BAD:
+            setattr(self, f"_{name}", float(state[name]) if name in state
+                    else float(times[-1]) if len(times) else -np.inf)
         self._last_bad_obs = np.asarray(state["last_bad_obs"], dtype=float).copy()
         self._times = [float(t) for t in times]
-
-    def _restore_fields(self, flat: np.ndarray, k: int, names: tuple[str, ...]) -> int:
-        """Set the `Metrics` fields ``names`` from ``flat[k:]``; returns the next offset."""
-        for name in names:
-            current = getattr(self.m, name)
-            size = np.asarray(current).size
-            chunk = flat[k : k + size]
-            k += size
-            if isinstance(current, tuple):
-                value: object = tuple(float(v) if i == 0 else int(v) for i, v in enumerate(chunk))
-            elif isinstance(current, np.ndarray):
-                value = chunk.reshape(np.shape(current)).copy()
-            elif isinstance(current, int):
-                value = int(chunk[0])
-            else:
-                value = float(chunk[0])
-            setattr(self.m, name, value)
-        return k
 
     def _pair_clearances(self, phi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """`_pair_clearance` of each of B frames' positions ``phi`` [B, n, 2]: the clearances

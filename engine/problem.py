@@ -103,7 +103,7 @@ class Problem:
     controller: ControllerParams
     initial: State  #: the state at t = 0, x̂(0) = (q(0), 0, 0)
     time: TimeGrid
-    target: np.ndarray | None  #: [n, 2] φ* (m), if known
+    target: np.ndarray | None  #: [n, d] φ* (m), if known
     certificate: Certificate
     stiffness: Stiffness
     run: RunConfig  #: executor, precision, threads, seed, solver settings

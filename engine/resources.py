@@ -14,6 +14,8 @@ from dataclasses import dataclass
 
 from .config.schema import Scenario
 from .errors import ScenarioError
+from .graph.rigidity import PLANE, rigid_rank
+from .state import OBSERVER_ORDER, Dims
 
 #: Bytes per agent: graph build and problem arrays; each executor's own arrays.
 PROBLEM_BYTES = 1000
@@ -22,10 +24,12 @@ EXECUTOR_BYTES = {"taichi": 1200, "reference": 4000}
 FRAMES_IN_FLIGHT = 3
 
 
-def frame_bytes(n: int, l: int) -> int:
-    """Bytes of one whole `Frame` of n agents and l edges (24 floats per agent, 2 per edge,
-    and the object's own overhead)."""
-    return 8 * (24 * n + 2 * l) + 1024
+def frame_bytes(dims: Dims, l: int) -> int:
+    """Bytes of one whole `Frame` of ``dims`` (n agents in R^d, m joints each) and l edges:
+    φ and ς (d each), the seven joint series and x̂ (m each, x̂ three times), 2 per edge,
+    and the object's own overhead (24 floats per agent when d = m = 2)."""
+    per_agent = 2 * dims.d + (7 + OBSERVER_ORDER) * dims.m
+    return 8 * (per_agent * dims.n + 2 * l) + 1024
 
 
 @dataclass(frozen=True)
@@ -51,8 +55,9 @@ class MemoryEstimate:
 def estimate(sc: Scenario, backend: str | None = None) -> MemoryEstimate:
     """The memory ``sc`` needs on ``backend`` (default ``run.backend``)."""
     n = sc.graph.n
-    l = max(len(sc.graph.edges), 2 * n - 3)
-    frame = frame_bytes(n, l)
+    dims = Dims(n, PLANE, PLANE)  # the output map z = q has m = d [D11]
+    l = max(len(sc.graph.edges), rigid_rank(n, dims.d))
+    frame = frame_bytes(dims, l)
     buffers = int(3 * sc.record.buffer_mb * 2**20)  # runner batch, writer queue, writer buffer
     per_agent = EXECUTOR_BYTES.get(backend or sc.run.backend, max(EXECUTOR_BYTES.values()))
     return MemoryEstimate(PROBLEM_BYTES * n, per_agent * n, FRAMES_IN_FLIGHT * frame + buffers)

@@ -39,7 +39,7 @@ PROGRESS_EVERY = 0.5
 
 def flush_every(prob: Problem) -> int:
     """Frames per accounting batch: `FLUSH_EVERY`, fewer when frames are large (at least 1)."""
-    whole = frame_bytes(prob.n, prob.l)
+    whole = frame_bytes(prob.dims, prob.l)
     return max(1, min(FLUSH_EVERY, int(prob.record.buffer_mb * 2**20) // whole))
 
 

@@ -159,6 +159,21 @@ CASES: tuple[Case, ...] = (
          'run.generator_step="none"'),
     case("generator dt_max beyond 32 bits", 2, "run.generator_dt_max", "run", "paper",
          "--set", "run.generator_dt_max=1e-300"),
+    # plants (arms.model, its parameter rows, docs/model.md §8)
+    case("unknown plant", 2, "expected one of 'two_link'", "run", "paper",
+         "--set", 'arms.model="scara"'),
+    case("plant rows of the wrong width", 2, "arms.theta", "run", "paper", "--set",
+         'arms.model="serial"'),
+    case("serial chain with m != d", 2, "needs m = d = 2", "run", "paper", "--set",
+         'arms.model="serial"', "--set", "arms.theta=[[" + ", ".join(
+             ["0, 0, 1, 0, 0, 0, 1, 0.5, 0, 0, 0.01, 0.01, 0.01, 0, 0, 0"] * 3) + "]]"),
+    case("serial link of negative mass", 2, "mass", "run", "paper", "--set",
+         'arms.model="serial"', "--set", "arms.theta=[[" + ", ".join(
+             ["0, 0, 1, 0, 0, 0, -1, 0.5, 0, 0, 0.01, 0.01, 0.01, 0, 0, 0"] * 2) + "]]"),
+    case("gravity direction on a two-link arm", 2, "applies to arms.model = 'serial' only",
+         "run", "paper", "--set", "arms.gravity_direction=[0, 0, -1]"),
+    case("point mass of zero mass", 2, "arms.theta", "run", "paper_point_mass", "--set",
+         "arms.theta=[[0.0]]"),
     # shorthand options
     case("negative horizon", 2, "must be > 0", "run", "paper", "--t-end", "-1"),
     case("horizon not a number", 2, "expected a number", "run", "paper", "--t-end", "abc"),

@@ -37,6 +37,63 @@ def test_state_and_restore_continue_exactly_like_an_uninterrupted_run():
                                       err_msg=key)
 
 
+def _fixed_layout(state: dict[str, np.ndarray], later: bool) -> dict[str, np.ndarray]:
+    """``state`` as a checkpoint of format 2 held it: the scalars in their fixed order in
+    64 places padded with NaN (without the later fields in the oldest files)."""
+    from engine import metrics
+
+    names = [*metrics._STATE_FIELDS, "last_bad_form", "last_bad_track"]
+    if later:
+        names += [*metrics._LATER_FIELDS, "last_bad_est"]
+    flat = np.concatenate([np.asarray(state[name], float).ravel() for name in names])
+    scalars = np.full(64, np.nan)
+    scalars[: flat.size] = flat
+    return {"scalars": scalars, "last_bad_obs": state["last_bad_obs"]}
+
+
+def test_a_checkpoint_of_the_fixed_layout_restores_as_the_named_one():
+    """Files of format 2 keep resuming: their fixed layout decodes to the same state by
+    name; without the later fields those restart from the checkpoint."""
+    frames = cached_run("leader-fteso", "taichi").frames
+    prob = paper_problem()
+    acc = MetricsAccumulator(prob)
+    for f in frames[:50]:
+        acc.add(f)
+    named = acc.state()
+    times = np.array([f.time for f in frames[:50]])
+    restored = MetricsAccumulator(prob)
+    restored.restore(_fixed_layout(named, later=True), times)
+    for key, value in named.items():
+        np.testing.assert_array_equal(restored.state()[key], value, err_msg=key)
+    oldest = MetricsAccumulator(prob)
+    oldest.restore(_fixed_layout(named, later=False), times)
+    assert oldest.m.true_tracking_margin == np.inf
+    assert oldest._last_bad_est == times[-1]
+    assert oldest.m.tracking_margin == acc.m.tracking_margin
+
+
+def test_a_checkpoint_stores_the_accumulator_by_name(tmp_path):
+    import h5py
+
+    from engine.io import checkpoint
+    from engine.metrics import state_shapes
+
+    prob = paper_problem()
+    acc = MetricsAccumulator(prob)
+    for f in cached_run("leader-fteso", "taichi").frames[:20]:
+        acc.add(f)
+    named = {name: a for name, a in prob.initial.named().items()}
+    with h5py.File(tmp_path / "c.h5", "w") as f:
+        checkpoint.create_slots(f, {k: a.shape for k, a in named.items()},
+                                state_shapes(prob.n))
+        checkpoint.write(f, 7, 20, 0.5, named, acc.state())
+        point = checkpoint.read(f)
+        assert sorted(f["checkpoint/0/metrics"]) == sorted(state_shapes(prob.n))
+    assert point["metrics"].keys() == acc.state().keys()
+    for key, value in acc.state().items():
+        np.testing.assert_array_equal(point["metrics"][key], value, err_msg=key)
+
+
 def test_settling_rules():
     times = np.array([0.0, 1.0, 2.0, 3.0])
     np.testing.assert_array_equal(settle_times(np.array([-np.inf, 1.0, 3.0]), times),

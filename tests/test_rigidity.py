@@ -20,17 +20,18 @@ from engine.graph.pebble import pebble_game
 from engine.graph.peel import peel
 
 
-def exact_rank(pos: list[tuple[F, F]], edges: list[tuple[int, int]]) -> int:
-    """Rank of R over the rationals, by Gaussian elimination."""
-    n = len(pos)
+def exact_rank(pos: list[tuple[F, ...]], edges: list[tuple[int, int]]) -> int:
+    """Rank of R over the rationals, by Gaussian elimination (positions in R^d)."""
+    n, d = len(pos), len(pos[0])
     rows = []
     for i, j in edges:
-        row = [F(0)] * (2 * n)
-        dx, dy = pos[i][0] - pos[j][0], pos[i][1] - pos[j][1]
-        row[2 * i], row[2 * i + 1], row[2 * j], row[2 * j + 1] = dx, dy, -dx, -dy
+        row = [F(0)] * (d * n)
+        for k in range(d):
+            row[d * i + k] = pos[i][k] - pos[j][k]
+            row[d * j + k] = -(pos[i][k] - pos[j][k])
         rows.append(row)
     rank, col = 0, 0
-    while rank < len(rows) and col < 2 * n:
+    while rank < len(rows) and col < d * n:
         pivot = next((r for r in range(rank, len(rows)) if rows[r][col] != 0), None)
         if pivot is None:
             col += 1
@@ -164,6 +165,46 @@ def test_the_known_answers_are_what_the_cases_claim():
     assert not rigid("collinear Henneberg step")
     assert rigid("Henneberg, 1e-6 off the line") and rigid("Henneberg, 1e-9 off the line")
     assert not rigid("non-Laman with 2n-3 edges")
+
+
+#: Frameworks in R^3 with their exact rank's verdict: rigid iff rank R = 3n − 6 ([D11]).
+SPATIAL = {
+    # the triangular bipyramid: a triangle and two apexes off its plane, 9 = 3·5 − 6 edges
+    "bipyramid": ([(0, 0, 0), (4, 0, 0), (1, 3, 0), (2, 1, 3), (1, 2, -2)],
+                  [(0, 1), (1, 2), (0, 2), (3, 0), (3, 1), (3, 2), (4, 0), (4, 1), (4, 2)],
+                  True),
+    # the bipyramid less one edge: a hinge about the edge (0, 1)
+    "hinge": ([(0, 0, 0), (4, 0, 0), (1, 3, 0), (2, 1, 3), (1, 2, -2)],
+              [(0, 1), (1, 2), (0, 2), (3, 0), (3, 1), (4, 0), (4, 1), (4, 2)], False),
+    # an octahedron (12 = 3·6 − 6 edges, Cauchy: rigid when convex and generic)
+    "octahedron": ([(3, 0, 0), (-3, 1, 0), (0, 3, 1), (1, -3, 0), (0, 1, 3), (1, 0, -3)],
+                   [(0, 2), (0, 3), (0, 4), (0, 5), (1, 2), (1, 3), (1, 4), (1, 5), (2, 4),
+                    (2, 5), (3, 4), (3, 5)], True),
+    # an octahedron with four coplanar vertices (its equator 0, 2, 1, 3): still convex,
+    # so still infinitesimally rigid (Dehn); coplanarity alone is no flex
+    "octahedron, flat equator": (
+        [(3, 0, 0), (-3, 0, 0), (0, 3, 0), (0, -3, 0), (0, 1, 3), (1, 0, -3)],
+        [(0, 2), (0, 3), (0, 4), (0, 5), (1, 2), (1, 3), (1, 4), (1, 5), (2, 4), (2, 5),
+         (3, 4), (3, 5)], True),
+    # the bipyramid with an apex in its base's plane: that apex moves off the plane
+    "bipyramid, apex in the base plane": (
+        [(0, 0, 0), (4, 0, 0), (1, 3, 0), (2, 1, 3), (5, 4, 0)],
+        [(0, 1), (1, 2), (0, 2), (3, 0), (3, 1), (3, 2), (4, 0), (4, 1), (4, 2)], False),
+}
+
+
+@pytest.mark.parametrize("case", sorted(SPATIAL))
+def test_the_rank_in_space_is_the_exact_one(case):
+    """R and its numerical rank in d = 3 (d columns per vertex, 6 trivial motions) agree
+    with the exact rank over the rationals on frameworks whose rigidity is known."""
+    from engine.graph.rigidity import rigid_rank, rigidity_rank
+
+    pos, edges, rigid = SPATIAL[case]
+    exact = exact_rank([tuple(F(c) for c in p) for p in pos], edges)
+    assert (exact == 3 * len(pos) - 6) == rigid, case
+    res = rigidity_rank(np.array(pos, float), np.array(edges), 1e-12)
+    assert res.rank == exact and res.infinitesimally_rigid == rigid, case
+    assert rigid_rank(len(pos), 3) == 3 * len(pos) - 6
 
 
 def test_messages_print_the_compared_quantity():

@@ -57,5 +57,5 @@ def test_laws_contribute_their_weight_slope_and_funnel():
     assert ppc.funnel and not grad.funnel and grad.claim_note
     # the paper's slope scales as 1/ϱ(t)²: at t = 0 (ϱ = 1) it is ϱ_∞² of its late value
     assert ppc.rate_factor(0.0, perf) == pytest.approx(perf.rho_inf**2)
-    with pytest.raises(ScenarioError, match="generator.law"):
+    with pytest.raises(ScenarioError, match=r"generator\.law"):
         law_of("barrier")

@@ -140,16 +140,21 @@ def _decorate(ax, s: Series, legend: bool = True, many: bool = False) -> None:
 
 
 def _agent_axes(fig_name: str, s: Series, element: str | tuple[str, ...],
-                ylabels: tuple[str, str], pick: Callable[..., np.ndarray], log: bool = False,
+                ylabel: str, pick: Callable[..., np.ndarray], log: bool = False,
                 overlay: Callable | None = None):
-    """Two stacked axes (joint/axis 0 and 1): a line per agent or the bands.
+    """Stacked axes, one per component (a joint, or a coordinate of R^d): a line per agent
+    or the bands.
 
-    ``pick(*blocks, k)`` gives the [t, m] values of component k from the blocks of the
-    series named by ``element`` (one name, or several read together).
+    ``pick(*blocks, k)`` gives the [t, a] values of component k from the blocks of the
+    series named by ``element`` (one name, or several read together). ``ylabel`` is
+    formatted per component with ``{k}`` (the joint, from 1) and ``{x}`` (x, y, z).
     """
     names = (element,) if isinstance(element, str) else element
     plt = pyplot()
-    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    components = s.run.value(names[0]).shape[-1]
+    fig, axes = plt.subplots(components, 1, figsize=(8, 3 * components), sharex=True,
+                             squeeze=False)
+    axes = axes[:, 0]
     whole = [s.read(name) for name in names] if s.lines else []  # read once for both axes
     for k, ax in enumerate(axes):
         if s.lines:
@@ -164,7 +169,7 @@ def _agent_axes(fig_name: str, s: Series, element: str | tuple[str, ...],
                 overlay(ax, None, k)
         if log:
             ax.set_yscale("log")
-        ax.set_ylabel(ylabels[k])
+        ax.set_ylabel(ylabel.format(k=k + 1, x="xyz"[k] if k < 3 else f"{k + 1}"))
         _decorate(ax, s, many=s.lines and s.ids.size > 4)
     axes[-1].set_xlabel("time t (s)")
     _title(fig, fig_name, s)
@@ -326,7 +331,7 @@ def fig3_edge_errors(s: Series):
 
 def fig4_generator_controls(s: Series):
     return _agent_axes("fig4_generator_controls", s, "particles/virtual/velocity",
-                       ("ς_x (m/s)", "ς_y (m/s)"), lambda a, k: a[:, :, k])
+                       "ς_{x} (m/s)", lambda a, k: a[:, :, k])
 
 
 def fig5_joint_tracking(s: Series):
@@ -340,7 +345,7 @@ def fig5_joint_tracking(s: Series):
                   color="C3", label="φ")
 
     fig = _agent_axes("fig5_joint_tracking", s, "particles/arms/joint_angle",
-                      ("q_1 (rad); φ_x (m) dashed", "q_2 (rad); φ_y (m) dashed"),
+                      "q_{k} (rad); φ_{x} (m) dashed",
                       lambda a, k: a[:, :, k], overlay=overlay)
     return fig
 
@@ -355,7 +360,7 @@ def fig6_surfaces(s: Series):
 
     if s.lines:
         fig = _agent_axes("fig6_surfaces", s, "particles/arms/surface",
-                          ("s_1 (rad/s), ±ϱ dashed", "s_2 (rad/s), ±ϱ dashed"),
+                          "s_{k} (rad/s), ±ϱ dashed",
                           lambda a, k: a[:, :, k], overlay=overlay)
         for ax in fig.axes:  # ϱ starts at ϱ_0 ≥ 6: zoom on the surfaces
             lim = max(float(np.nanmax(np.abs(line.get_ydata()))) for line in ax.get_lines()
@@ -363,7 +368,7 @@ def fig6_surfaces(s: Series):
             ax.set_ylim(-1.3 * lim, 1.3 * lim)
         return fig
     fig = _agent_axes("fig6_surfaces", s, ("particles/arms/surface", "particles/arms/funnel"),
-                      ("s_1 / ϱ_1", "s_2 / ϱ_2"), lambda a, r, k: a[:, :, k] / r[:, :, k],
+                      "s_{k} / ϱ_{k}", lambda a, r, k: a[:, :, k] / r[:, :, k],
                       overlay=lambda ax, c, k: (ax.axhline(1, color="k", ls="--", lw=0.8),
                                                 ax.axhline(-1, color="k", ls="--", lw=0.8)))
     return fig
@@ -371,19 +376,21 @@ def fig6_surfaces(s: Series):
 
 def fig7_joint_velocities(s: Series):
     return _agent_axes("fig7_joint_velocities", s, "particles/arms/joint_rate",
-                       ("q̇_1 (rad/s)", "q̇_2 (rad/s)"), lambda a, k: a[:, :, k])
+                       "q̇_{k} (rad/s)", lambda a, k: a[:, :, k])
 
 
 def fig8_observer_errors(s: Series):
-    """|x̂_k − x_k| for k = 1, 2, 3 (rows), joint 1 and 2 (columns), log scale."""
+    """|x̂_k − x_k| for k = 1, 2, 3 (rows), one column per joint (m), log scale."""
     plt = pyplot()
-    fig, axes = plt.subplots(3, 2, figsize=(9, 7.5), sharex=True)
+    obs = s.run.value("particles/arms/observer")
+    order, joints = obs.shape[2], obs.shape[3]
+    fig, axes = plt.subplots(order, joints, figsize=(4.5 * joints, 7.5), sharex=True,
+                             squeeze=False)
     units = ("rad", "rad/s", "rad/s²")
     true = ("particles/arms/joint_angle", "particles/arms/joint_rate", "particles/arms/disturbance")
-    obs = s.run.value("particles/arms/observer")
-    for k in range(3):
+    for k in range(order):
         x = s.run.value(true[k])
-        for j in range(2):
+        for j in range(joints):
             ax = axes[k, j]
             if s.lines:
                 err = np.abs(obs[:, :, k, j] - x[:, :, j])
@@ -411,7 +418,7 @@ def fig8_observer_errors(s: Series):
 
 def fig9_torques(s: Series):
     return _agent_axes("fig9_torques", s, "particles/arms/torque",
-                       ("τ_1 (N·m)", "τ_2 (N·m)"), lambda a, k: a[:, :, k])
+                       "τ_{k} (N·m)", lambda a, k: a[:, :, k])
 
 
 def summary(s: Series):

@@ -29,7 +29,7 @@ import numpy as np
 
 from .pebble import LamanResult, pebble_game
 from .peel import PeelResult, peel
-from .rigidity import DENSE_COLUMNS, RankResult, rigidity_rank
+from .rigidity import DENSE_COLUMNS, PLANE, RankResult, rigid_rank, rigidity_rank
 
 #: Default of ``graph.rigidity_tol``: σ_{2n−3}/σ_max, and a peeled triangle's aspect, must
 #: exceed it. It sits 5000× above the ~2e-16 relative error of float64 singular values.
@@ -58,7 +58,7 @@ class Certificate:
     @property
     def edge_count_ok(self) -> bool:
         """l = 2n − 3."""
-        return self.l == 2 * self.n - 3
+        return self.l == rigid_rank(self.n, PLANE)
 
     @property
     def minimally_infinitesimally_rigid(self) -> bool | None:
@@ -76,7 +76,7 @@ class Certificate:
         """One line for the CLI."""
         laman = ("not run" if self.laman is None
                  else ("holds" if self.laman.minimally_rigid else "FAILS"))
-        parts = [f"n = {self.n}, l = {self.l} (2n-3 = {2 * self.n - 3})",
+        parts = [f"n = {self.n}, l = {self.l} (2n-3 = {rigid_rank(self.n, PLANE)})",
                  f"max degree {self.max_degree}", f"Laman (pebble game) {laman}"]
         if self.construction_aspect is not None:
             parts.append(f"Henneberg min aspect {self.construction_aspect:.3g}")
@@ -124,7 +124,7 @@ def certify(pos: np.ndarray | None, edges: np.ndarray, n: int, full: bool = True
             stage("pebble game")
         laman = pebble_game(n, edges, runtime=runtime)
         laman_s = time.perf_counter() - t0
-    wanted = not exact or every_test or 2 * n <= DENSE_COLUMNS
+    wanted = not exact or every_test or PLANE * n <= DENSE_COLUMNS
     if pos is not None and n <= rank_limit and wanted:
         t0 = time.perf_counter()
         if stage is not None:
@@ -133,7 +133,7 @@ def certify(pos: np.ndarray | None, edges: np.ndarray, n: int, full: bool = True
         rank_s = time.perf_counter() - t0
     independent: bool | None
     if construction_aspect is not None and construction_aspect > tol:
-        by, rigid, independent = "construction", True, l == 2 * n - 3
+        by, rigid, independent = "construction", True, l == rigid_rank(n, PLANE)
     elif exact:
         by, rigid, independent = "peel", True, True
     elif rank is not None and rank.infinitesimally_rigid is not None:

@@ -23,6 +23,7 @@ import numpy as np
 
 from .compiled import COMPILED_FROM, peel_compiled
 from .families import triangle_aspect_pairs
+from .rigidity import PLANE, rigid_rank
 
 
 @dataclass(frozen=True)
@@ -101,7 +102,7 @@ def peel(pos: np.ndarray | None, edges: np.ndarray, n: int, tol: float,
     positions, the peel still decides the combinatorial part (``min_aspect`` is NaN).
     """
     order, anchors = peel_sequence(n, edges, compiled, runtime)
-    complete = len(order) == n - 2 and len(edges) == 2 * n - 3
+    complete = len(order) == n - 2 and len(edges) == rigid_rank(n, PLANE)
     if pos is None or order.size == 0:
         return PeelResult(int(order.size), complete, float("nan"), -1, tol)
     aspect = triangle_aspect_pairs(np.asarray(pos, dtype=float), anchors)[order]

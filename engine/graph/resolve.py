@@ -17,6 +17,7 @@ from ..errors import ScenarioError
 from .certificate import Certificate, certify
 from .families import build_family
 from .realise import realise
+from .rigidity import PLANE, rigid_rank
 
 
 @dataclass(frozen=True)
@@ -62,7 +63,7 @@ def _explicit_graph(sc: Scenario) -> ResolvedGraph:
     target = shaped(g.target, (n, 2), "graph.target") if g.target else None
     if g.distances:
         delta = shaped(g.distances, (l,), "graph.distances")
-        if target is None and l == 2 * n - 3:
+        if target is None and l == rigid_rank(n, PLANE):
             target = realise(n, edges, delta, runtime=(sc.run.precision, sc.run.threads))
     elif target is not None:
         delta = np.linalg.norm(target[edges[:, 0]] - target[edges[:, 1]], axis=1)
@@ -79,7 +80,7 @@ def _explicit_graph(sc: Scenario) -> ResolvedGraph:
     if not cert.edge_count_ok:
         raise ScenarioError(
             "graph.edges", f"<{l} edges>",
-            f"a minimally rigid graph on n = {n} agents has 2n-3 = {2 * n - 3} edges")
+            f"a minimally rigid graph on n = {n} agents has 2n-3 = {rigid_rank(n, PLANE)} edges")
     if cert.laman is not None and not cert.laman.independent:
         raise ScenarioError(
             "graph.edges", f"<{l} edges>",

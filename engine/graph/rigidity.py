@@ -1,4 +1,9 @@
-"""The rigidity matrix R(φ) and its numerical rank (docs/model.md §1)."""
+"""The rigidity matrix R(φ) and its numerical rank (docs/model.md §1), in any dimension d.
+
+A framework of n agents in R^d has d(d+1)/2 trivial motions (d translations and d(d−1)/2
+rotations), so it is infinitesimally rigid iff rank R = dn − d(d+1)/2 ([D11]; 2n − 3 in
+the plane, 3n − 6 in space).
+"""
 
 from __future__ import annotations
 
@@ -8,50 +13,66 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+#: The dimension of the graphs built and certified today: the Henneberg families, Laman's
+#: count with its pebble game, and the peel of degree-2 vertices are the plane's.
+PLANE = 2
+
+
+def trivial_motions(d: int) -> int:
+    """d(d+1)/2: the rigid motions of R^d (3 in the plane, 6 in space)."""
+    return d * (d + 1) // 2
+
+
+def rigid_rank(n: int, d: int) -> int:
+    """dn − d(d+1)/2: the rank of R of an infinitesimally rigid framework of n ≥ d agents,
+    and the edge count of a minimally rigid graph."""
+    return d * n - trivial_motions(d)
+
 
 def rigidity_matrix(pos: np.ndarray, edges: np.ndarray) -> sp.csr_matrix:
-    """R(φ) [l, 2n]: row e = (φ_i − φ_j)ᵀ in the columns of i, −(φ_i − φ_j)ᵀ in those of j.
+    """R(φ) [l, dn]: row e = (φ_i − φ_j)ᵀ in the d columns of i, −(φ_i − φ_j)ᵀ in those of j.
 
-    ``pos`` is [n, 2] (m), ``edges`` [l, 2] 0-based.
+    ``pos`` is [n, d] (m), ``edges`` [l, 2] 0-based (each row an edge's two ends).
     """
-    n, l = pos.shape[0], edges.shape[0]
+    (n, d), l = pos.shape, edges.shape[0]
     i, j = edges[:, 0], edges[:, 1]
-    diff = pos[i] - pos[j]
-    rows = np.repeat(np.arange(l), 4)
-    cols = np.stack([2 * i, 2 * i + 1, 2 * j, 2 * j + 1], axis=1).ravel()
+    diff = pos[i] - pos[j]  # [l, d]
+    axis = np.arange(d)
+    rows = np.repeat(np.arange(l), 2 * d)
+    cols = np.concatenate([d * i[:, None] + axis, d * j[:, None] + axis], axis=1).ravel()
     vals = np.concatenate([diff, -diff], axis=1).ravel()
-    return sp.csr_matrix((vals, (rows, cols)), shape=(l, 2 * n))
+    return sp.csr_matrix((vals, (rows, cols)), shape=(l, d * n))
 
 
-#: Frameworks with 2n at most this take the dense SVD of R (exact singular values).
+#: Frameworks with dn at most this take the dense SVD of R (exact singular values).
 DENSE_COLUMNS = 1200
-#: The sparse path squares R (RᵀR), so it resolves σ_{2n−3}/σ_max only above about √ of
-#: this many float64 epsilons.
+#: The sparse path squares R (RᵀR), so it resolves σ_{dn−d(d+1)/2}/σ_max only above about
+#: √ of this many float64 epsilons.
 SPARSE_RESOLUTION = 1e3 * np.finfo(float).eps
 
 
 @dataclass(frozen=True)
 class RankResult:
-    """The numerical rank of R(φ) [l, 2n], judged on its own singular values.
+    """The numerical rank of R(φ) [l, dn], judged on its own singular values.
 
-    rank = #{σ_k > tol · σ_max}. A framework is infinitesimally rigid iff rank = 2n − 3
-    (for any edge count), and its rows are independent iff rank = l. Its conditioning is
-    σ_{2n−3}/σ_max: the smallest singular value of the non-trivial part (R always has the
-    3 trivial motions, translations and rotation, in its null space) against the largest.
-    None means the method could not decide.
+    rank = #{σ_k > tol · σ_max}. With k = dn − d(d+1)/2 (`rigid_rank`), a framework is
+    infinitesimally rigid iff rank = k (for any edge count), and its rows are independent
+    iff rank = l. Its conditioning is σ_k/σ_max: the smallest singular value of the
+    non-trivial part (R always has the d(d+1)/2 trivial motions in its null space) against
+    the largest; the names say 2n − 3, the plane's k. None means the method could not decide.
     """
 
     method: str  #: "dense SVD of R" or "sparse eigenvalues of RᵀR"
     rank: int | None  #: the numerical rank (dense SVD only)
     sigma_max: float
-    sigma_2n3: float  #: the (2n − 3)-th largest singular value (0 when l < 2n − 3)
+    sigma_2n3: float  #: the k-th largest singular value, k = `rigid_rank` (0 when l < k)
     tol: float  #: `graph.rigidity_tol`
     infinitesimally_rigid: bool | None
     independent_rows: bool | None
 
     @property
     def conditioning(self) -> float:
-        """σ_{2n−3}/σ_max (0 for an under-braced framework)."""
+        """σ_k/σ_max, k = dn − d(d+1)/2 (0 for an under-braced framework)."""
         return self.sigma_2n3 / self.sigma_max if self.sigma_max > 0 else 0.0
 
     def describe(self) -> str:
@@ -64,21 +85,21 @@ class RankResult:
 
 
 def rigidity_rank(pos: np.ndarray, edges: np.ndarray, tol: float) -> RankResult:
-    """The rank of R at ``pos`` [n, 2]: dense SVD up to `DENSE_COLUMNS` columns, else the
-    smallest eigenvalues of the sparse RᵀR [2n, 2n] by shift-invert (which squares the
+    """The rank of R at ``pos`` [n, d]: dense SVD up to `DENSE_COLUMNS` columns, else the
+    smallest eigenvalues of the sparse RᵀR [dn, dn] by shift-invert (which squares the
     singular values, so it decides only above `SPARSE_RESOLUTION`)."""
-    n, l = pos.shape[0], edges.shape[0]
+    (n, d), l = pos.shape, edges.shape[0]
     r = rigidity_matrix(pos, edges)
-    k = 2 * n - 3
-    if 2 * n <= DENSE_COLUMNS:
+    k, trivial = rigid_rank(n, d), trivial_motions(d)
+    if d * n <= DENSE_COLUMNS:
         sigma = np.linalg.svd(r.toarray(), compute_uv=False)
         smax = float(sigma[0]) if sigma.size else 0.0
         s_k = float(sigma[k - 1]) if sigma.size >= k else 0.0
         rank = int((sigma > tol * smax).sum())
         return RankResult("dense SVD of R", rank, smax, s_k, tol, rank == k, rank == l)
-    # σ_{2n−3}² is the smallest eigenvalue of R Rᵀ [l, l] when l = 2n − 3 (no trivial
-    # zeros there), else the 4th smallest of RᵀR [2n, 2n] (after the 3 trivial motions).
-    gram, index = ((r @ r.T).tocsc(), 0) if l == k else ((r.T @ r).tocsc(), 3)
+    # σ_k² is the smallest eigenvalue of R Rᵀ [l, l] when l = k (no trivial zeros there),
+    # else the (trivial + 1)-th smallest of RᵀR [dn, dn] (after the trivial motions).
+    gram, index = ((r @ r.T).tocsc(), 0) if l == k else ((r.T @ r).tocsc(), trivial)
     method = "sparse eigenvalues of R Rᵀ" if l == k else "sparse eigenvalues of RᵀR"
     try:
         # σ_max to 1e-4 is plenty for a ratio; the top of the spectrum is clustered

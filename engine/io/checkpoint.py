@@ -6,7 +6,10 @@ created with the file, because nothing can be created once the writer is in SWMR
 
 Each slot holds the per-agent state ([n, d] or [n, m]) for every name of `engine.state.STATE_NAMES`
 and `HELD_NAMES` (a digital controller's hold),
-the step, the number of samples written, the time, and the metrics accumulator's state.
+the step, the number of samples written, the time, and the metrics accumulator's state by
+name in the slot's group ``metrics`` (`engine.metrics.state_shapes`). Files of format 2
+hold the accumulator's state in a fixed layout instead (``metrics_scalars``,
+``last_bad_obs``); `read` passes that on as it is, and the accumulator decodes it.
 """
 
 from __future__ import annotations
@@ -17,13 +20,15 @@ import numpy as np
 from ..state import HELD_NAMES, STATE_NAMES
 
 GROUP = "checkpoint"
-#: Room for the metrics accumulator's scalars (padded with NaN).
-METRICS_SCALARS = 64
+#: Each slot's group of the metrics accumulator's named state.
+METRICS = "metrics"
 
 
-def create_slots(f: h5py.File, n: int, shapes: dict[str, tuple[int, ...]]) -> None:
+def create_slots(f: h5py.File, shapes: dict[str, tuple[int, ...]],
+                 metrics_shapes: dict[str, tuple[int, ...]]) -> None:
     """Create the empty checkpoint group (``active`` = −1: no valid slot yet); ``shapes``
-    gives each state array's shape by name (`State.named` of the initial state)."""
+    gives each state array's shape by name (`State.named` of the initial state),
+    ``metrics_shapes`` each of the metrics accumulator's (`engine.metrics.state_shapes`)."""
     ck = f.create_group(GROUP)
     ck.create_dataset("active", data=np.int64(-1))
     for slot in ("0", "1"):
@@ -33,8 +38,9 @@ def create_slots(f: h5py.File, n: int, shapes: dict[str, tuple[int, ...]]) -> No
         g.create_dataset("time", data=np.float64(np.nan))
         for name in STATE_NAMES + HELD_NAMES:
             g.create_dataset(name, shapes.get(name, shapes["q"]), np.float64)
-        g.create_dataset("last_bad_obs", (3, n), np.float64)
-        g.create_dataset("metrics_scalars", (METRICS_SCALARS,), np.float64)
+        metrics = g.create_group(METRICS)
+        for name, shape in metrics_shapes.items():
+            metrics.create_dataset(name, shape, np.float64)
 
 
 def write(f: h5py.File, step: int, samples: int, time: float, state: dict[str, np.ndarray],
@@ -48,10 +54,8 @@ def write(f: h5py.File, step: int, samples: int, time: float, state: dict[str, n
     for name in HELD_NAMES:  # a digital controller's hold (files before it have no slot)
         if name in state and name in slot:
             slot[name][...] = state[name]
-    slot["last_bad_obs"][...] = metrics_state["last_bad_obs"]
-    scalars = np.full(METRICS_SCALARS, np.nan)
-    scalars[: metrics_state["scalars"].size] = metrics_state["scalars"]
-    slot["metrics_scalars"][...] = scalars
+    for name, value in metrics_state.items():
+        slot[METRICS][name][...] = value
     slot["step"][()] = step
     slot["samples"][()] = samples
     slot["time"][()] = time
@@ -73,6 +77,9 @@ def read(f: h5py.File, state: bool = True) -> dict | None:
     if state:
         point["state"] = {name: slot[name][()] for name in STATE_NAMES + HELD_NAMES
                           if name in slot}
-        point["metrics"] = {"scalars": slot["metrics_scalars"][()],
-                            "last_bad_obs": slot["last_bad_obs"][()]}
+        if METRICS in slot:
+            point["metrics"] = {name: ds[()] for name, ds in slot[METRICS].items()}
+        else:  # format 2: the fixed layout
+            point["metrics"] = {"scalars": slot["metrics_scalars"][()],
+                                "last_bad_obs": slot["last_bad_obs"][()]}
     return point

@@ -17,17 +17,19 @@ import numpy as np
 FORMAT_VERSION = 2
 
 #: (HDF5 path, Frame attribute, item kind, unit) of every per-agent and per-edge series.
+#: Item kinds: "nd" a d-vector per agent (Module I, R^d), "nm" one value per joint,
+#: "n3m" the observer's three states per joint, "l" one value per edge.
 AGENT_SERIES: tuple[tuple[str, str, str, str], ...] = (
-    ("particles/virtual/position", "phi", "n2", "m"),
-    ("particles/virtual/velocity", "sigma", "n2", "m s-1"),
-    ("particles/arms/joint_angle", "q", "n2", "rad"),
-    ("particles/arms/joint_rate", "dq", "n2", "rad s-1"),
-    ("particles/arms/torque", "tau", "n2", "N m"),
-    ("particles/arms/observer", "xhat", "n32", "rad, rad s-1, rad s-2"),
-    ("particles/arms/surface", "s", "n2", "rad s-1"),
-    ("particles/arms/funnel", "rho", "n2", "rad s-1"),
-    ("particles/arms/control", "u", "n2", "rad s-2"),
-    ("particles/arms/disturbance", "x3", "n2", "rad s-2"),
+    ("particles/virtual/position", "phi", "nd", "m"),
+    ("particles/virtual/velocity", "sigma", "nd", "m s-1"),
+    ("particles/arms/joint_angle", "q", "nm", "rad"),
+    ("particles/arms/joint_rate", "dq", "nm", "rad s-1"),
+    ("particles/arms/torque", "tau", "nm", "N m"),
+    ("particles/arms/observer", "xhat", "n3m", "rad, rad s-1, rad s-2"),
+    ("particles/arms/surface", "s", "nm", "rad s-1"),
+    ("particles/arms/funnel", "rho", "nm", "rad s-1"),
+    ("particles/arms/control", "u", "nm", "rad s-2"),
+    ("particles/arms/disturbance", "x3", "nm", "rad s-2"),
 )
 
 

@@ -1,23 +1,24 @@
 """The run-file writer: H5MD 1.1 layout, streamed, crash-safe, checkpointed, resumable.
 
-Layout (T samples, n agents, m ≤ n recorded agents, l edges, k ≤ l recorded edges)::
+Layout (T samples, n agents, a ≤ n recorded agents, l edges, k ≤ l recorded edges; d the
+formation's dimension, m the joints per agent, [D11])::
 
     /h5md                      version = [1, 1]; creator/{name, version}; author/name;
                                modules/units (SI); every value has its ``unit``
-    /particles/virtual/        box (dimension 2, boundary none); id [m] (recorded agents)
-        position/{step,time,value [T, m, 2]}   φ (m)
-        velocity/{step,time,value [T, m, 2]}   ς (m/s)
-    /particles/arms/           box; id [m]
-        joint_angle [T, m, 2] q (rad)     joint_rate [T, m, 2] q̇ (rad/s)
-        torque   [T, m, 2] τ (N m)        observer [T, m, 3, 2] x̂
-        surface  [T, m, 2] s              funnel   [T, m, 2] ϱ_i(t)
-        control  [T, m, 2] u (rad/s²)     disturbance [T, m, 2] true x_3
+    /particles/virtual/        box (dimension d, boundary none); id [a] (recorded agents)
+        position/{step,time,value [T, a, d]}   φ (m)
+        velocity/{step,time,value [T, a, d]}   ς (m/s)
+    /particles/arms/           box (dimension m); id [a]
+        joint_angle [T, a, m] q (rad)     joint_rate [T, a, m] q̇ (rad/s)
+        torque   [T, a, m] τ (N m)        observer [T, a, 3, m] x̂
+        surface  [T, a, m] s              funnel   [T, a, m] ϱ_i(t)
+        control  [T, a, m] u (rad/s²)     disturbance [T, a, m] true x_3
     /connectivity/edges [l, 2] ids of /particles/virtual (−1: end not recorded),
                  distances, r_ij, R_ij, h_lo, h_hi [l]; recorded_edges [k]
     /observables/edges/{distance, squared_error, lower_bound, upper_bound} [T, k]
     /observables/generator_funnel [T]    ϱ_ij(t)
     /observables/summary/<name> [T] or [T, 3]   per-sample summaries of *all* agents/edges
-    /parameters/scenario (resolved TOML), edges [l, 2] (all), rho0_track [n, 2], status,
+    /parameters/scenario (resolved TOML), edges [l, 2] (all), rho0_track [n, m], status,
                 metrics/…
                 attributes: seed, backend, versions; ``status`` written last
     /checkpoint (when record.checkpoint_every > 0): two slots, ``active`` names the valid one
@@ -44,9 +45,10 @@ import numpy as np
 from .._version import __version__
 from ..errors import DiskFullError, RunFileError
 from ..frames import Frame
-from ..metrics import SUMMARY, Metrics
+from ..metrics import SUMMARY, Metrics, state_shapes
 from ..problem import Problem
 from ..resources import frame_bytes
+from ..state import OBSERVER_ORDER
 from . import checkpoint
 from .layout import (
     AGENT_SERIES,
@@ -164,8 +166,9 @@ class H5MDWriter:
     # ------------------------------------------------------------------ layout
 
     def _item(self, kind: str) -> tuple[int, ...]:
-        m, k = self.agent_ids.size, self.edge_ids.size
-        return {"n2": (m, 2), "n32": (m, 3, 2), "l": (k,), "": ()}[kind]
+        agents, edges, dims = self.agent_ids.size, self.edge_ids.size, self.prob.dims
+        return {"nd": (agents, dims.d), "nm": (agents, dims.m),
+                "n3m": (agents, OBSERVER_ORDER, dims.m), "l": (edges,), "": ()}[kind]
 
     def _create(self, backend: str) -> None:
         f, prob, rec = self._f, self.prob, self.prob.record
@@ -175,10 +178,11 @@ class H5MDWriter:
         elif rec.compression == "gzip":
             filters.update(compression="gzip", compression_opts=rec.gzip_level)
         write_h5md_root(f, __version__)
-        for group in ("particles/virtual", "particles/arms"):
+        dims = prob.dims  # Module I's box is R^d; the arms' coordinates are their m joints
+        for group, dimension in (("particles/virtual", dims.d), ("particles/arms", dims.m)):
             box = f.create_group(f"{group}/box")
-            box.attrs["dimension"] = np.int32(2)
-            box.attrs["boundary"] = np.array([b"none", b"none"])
+            box.attrs["dimension"] = np.int32(dimension)
+            box.attrs["boundary"] = np.array([b"none"] * dimension)
             f[group].create_dataset("id", data=self.agent_ids)
         clock = f.create_group(CLOCK)
         series = {"maxshape": (None,), "chunks": (CHUNK_ROWS,), **filters}
@@ -219,8 +223,8 @@ class H5MDWriter:
             par.attrs[f"version_{key}"] = value
         par.create_dataset("status", (), h5py.string_dtype(length=STATUS_LEN))
         if rec.checkpoint_every > 0:
-            checkpoint.create_slots(f, prob.n, {name: a.shape for name, a in
-                                                prob.initial.named().items()})
+            checkpoint.create_slots(f, {name: a.shape for name, a in
+                                        prob.initial.named().items()}, state_shapes(prob.n))
 
     def _bind(self) -> None:
         f = self._f
@@ -421,7 +425,7 @@ class BackgroundWriter:
         self.writer = writer
         self.path = writer.path
         prob = writer.prob
-        whole = frame_bytes(prob.n, prob.l)  # the queue holds whole frames
+        whole = frame_bytes(prob.dims, prob.l)  # the queue holds whole frames
         depth = min(writer.batch, int(prob.record.buffer_mb * 2**20) // whole)
         self._queue: queue.Queue = queue.Queue(maxsize=max(2, depth))
         self._error: BaseException | None = None

@@ -29,7 +29,7 @@ class EdgeSignals:
 
 
 def edge_signals(phi: np.ndarray, t: float, e: EdgeArrays, gen: GeneratorParams) -> EdgeSignals:
-    """ϖ, Λ, ξ and p of every edge at positions ``phi`` [n, 2] (m) and time t (s)."""
+    """ϖ, Λ, ξ and p of every edge at positions ``phi`` [n, d] (m) and time t (s)."""
     diff = phi[e.ends[:, 0]] - phi[e.ends[:, 1]]
     dist2 = (diff * diff).sum(axis=1)
     varpi = dist2 - e.delta**2
@@ -44,7 +44,7 @@ def edge_signals(phi: np.ndarray, t: float, e: EdgeArrays, gen: GeneratorParams)
 def reference_velocity(t: float, g: GeneratorParams) -> np.ndarray:
     """v_i(t) = w_i v0(t), v0 = A_v [sin ω_v t, cos ω_v t]; w from the velocity mode [D2].
 
-    Returns [n, 2] (m/s).
+    Returns [n, d] (m/s).
     """
     v0 = g.v_amplitude * np.array([np.sin(g.v_frequency * t), np.cos(g.v_frequency * t)])
     return g.v_weight[:, None] * v0[None, :]
@@ -52,7 +52,7 @@ def reference_velocity(t: float, g: GeneratorParams) -> np.ndarray:
 
 def generator_velocity(phi: np.ndarray, t: float, e: EdgeArrays,
                        gen: GeneratorParams) -> tuple[np.ndarray, EdgeSignals]:
-    """ς = −R(φ)ᵀ P K ξ + v [n, 2] (m/s), and the edge signals it was computed from.
+    """ς = −R(φ)ᵀ P K ξ + v [n, d] (m/s), and the edge signals it was computed from.
 
     The weight is the law's (``generator.law``, `engine.model.laws`): k p ξ for the
     paper's; k ϖ for the comparison law, ς = v − Rᵀ K ϖ.

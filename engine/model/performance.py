@@ -11,7 +11,7 @@ def performance(t: float | np.ndarray, perf: Performance,
                 rho0: np.ndarray | float) -> np.ndarray | float:
     """ϱ(t) = (ϱ_0 − ϱ_∞) E(t) + ϱ_∞, E(t) = e^{−l t} or (1 − t/T_f)^κ before T_f.
 
-    ``rho0`` is ϱ_0: a scalar (1 for the generator) or an array (ϱ_i0 [n, 2] for tracking);
+    ``rho0`` is ϱ_0: a scalar (1 for the generator) or an array (ϱ_i0 [n, m] for tracking);
     t a time or an array of times (s). The result broadcasts their shapes.
     """
     if perf.form == "exponential":
