@@ -13,6 +13,12 @@ Public API (each ``ppc-swarm`` command is one of these calls)::
     run = open_run("run.h5")                           # read it back
 """
 
+import os
+
+# Taichi prints a banner to stdout when imported, into anything a user pipes; the versions
+# it names are in every run file's provenance (`engine.io.provenance`).
+os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "0")
+
 from ._version import __version__
 from .config import Scenario, load_scenario
 from .errors import (

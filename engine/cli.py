@@ -356,7 +356,7 @@ def cmd_watch(args: argparse.Namespace) -> int:
     """Follow a live run file until it ends; exit 0 complete, 3 failed, 1 otherwise."""
     from .analysis.watch import watch
 
-    status = watch(args.file, interval=args.interval)
+    status = watch(args.file, interval=args.interval, wait=args.wait)
     print(f"{args.file}: {status}")
     return 0 if status == "complete" else 3 if status.startswith("failed") else 1
 
@@ -518,6 +518,9 @@ def build_parser() -> argparse.ArgumentParser:
     wa.add_argument("file", help="run file (HDF5) of a live or finished run")
     wa.add_argument("--interval", type=POSITIVE, default=1.0,
                     help="seconds between refreshes (default 1)")
+    wa.add_argument("--wait", type=NON_NEGATIVE, default=120.0,
+                    help="seconds to wait for a run that has not created its file yet "
+                    "(default 120; 0: refuse a missing file at once)")
     wa.set_defaults(fn=cmd_watch)
     ex = sub.add_parser("export", help="write a run file for another tool (MDAnalysis)")
     ex.add_argument("file", help="run file (HDF5) written by ppc-swarm")

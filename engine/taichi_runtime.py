@@ -7,6 +7,8 @@ the same process that asks for another precision or thread count gets `EngineErr
 
 from __future__ import annotations
 
+import contextlib
+import io
 import os
 import time
 from dataclasses import dataclass
@@ -43,17 +45,25 @@ def ensure_runtime(precision: str = "f64", threads: int = 0, arch: str = "cpu") 
     start = time.perf_counter()
     import taichi as ti
 
+    # ti.init prints "[Taichi] Starting on arch=…" to stdout unconditionally, into anything
+    # a user pipes; the arch is in the run's summary line and its provenance instead
+    with contextlib.redirect_stdout(io.StringIO()):
+        _init(ti, arch, precision, want_threads)
+    _RUNTIME = RuntimeInfo(precision, want_threads, arch, time.perf_counter() - start)
+    return _RUNTIME
+
+
+def _init(ti, arch: str, precision: str, threads: int) -> None:
+    """`ti.init` for the CPU (or CUDA) with our fixed settings (module ``ti``)."""
     ti.init(
         arch=ti.cuda if arch == "cuda" else ti.cpu,
         default_fp=ti.f64 if precision == "f64" else ti.f32,
         default_ip=ti.i32,
         fast_math=False,  # bitwise reproducibility (docs/engine.md)
-        cpu_max_num_threads=want_threads,
+        cpu_max_num_threads=threads,
         offline_cache=True,
         log_level=ti.WARN,
     )
-    _RUNTIME = RuntimeInfo(precision, want_threads, arch, time.perf_counter() - start)
-    return _RUNTIME
 
 
 def runtime() -> RuntimeInfo | None:

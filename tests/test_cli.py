@@ -71,3 +71,24 @@ def test_scenario_show_prints_resolved_toml_with_overrides(capsys):
 def test_scenario_list(capsys):
     assert main(["scenario", "list"]) == 0
     assert "paper" in capsys.readouterr().out.split()
+
+
+def test_figures_without_the_plot_extra_name_it(tmp_path, capsys, monkeypatch):
+    """`plot` and `animate` without matplotlib: one line naming the extra, exit code of a
+    missing extra, no traceback and no output file (README's first hour, found by a user)."""
+    import sys
+
+    from engine.errors import MissingExtraError
+
+    run = tmp_path / "r.h5"
+    run_cli("run", "paper", "--t-end", "0.05", "--out", str(run), check=True)
+    for name in [m for m in sys.modules if m == "matplotlib" or m.startswith("matplotlib.")]:
+        monkeypatch.delitem(sys.modules, name)
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # import matplotlib: ImportError
+    code = MissingExtraError("matplotlib", "plot", "").exit_code
+    for argv in (["animate", str(run), "--out", str(tmp_path / "a.gif")],
+                 ["plot", str(run), "--out", str(tmp_path / "figs")]):
+        assert main(argv) == code, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "plot" in err[0] and "Traceback" not in err[0], (argv, err)
+    assert not (tmp_path / "a.gif").exists()

@@ -107,3 +107,35 @@ def test_truncated_and_corrupt_files_give_one_line_errors(uninterrupted, tmp_pat
         assert main(["inspect", str(path)]) == 2
         err = capsys.readouterr().err.strip()
         assert err.count("\n") == 0 and fragment in err, err
+
+
+def test_stopped_before_the_first_step_resumes_without_a_second_t0(tmp_path, monkeypatch):
+    """A stop that lands on the first sample (Ctrl-C right after `run` starts) leaves a
+    checkpoint at t = 0 with that sample written; resume continues after it, so the file
+    ends with the uninterrupted run's samples, none twice (found following README)."""
+    from engine import build_problem, load_scenario, resume, simulate
+    from engine.errors import Interrupted
+    from engine.runner import StopRequest
+
+    enter = StopRequest.__enter__
+
+    def stopped_at_once(self):
+        out = enter(self)
+        self.signum = signal.SIGINT  # as if Ctrl-C came before the first step
+        return out
+
+    prob = build_problem(load_scenario("paper", {"run.t_end": 0.2, "run.sample_dt": 0.01,
+                                                 "record.checkpoint_every": 0.1}))
+    path = tmp_path / "early.h5"
+    with monkeypatch.context() as patch:
+        patch.setattr(StopRequest, "__enter__", stopped_at_once)
+        with pytest.raises(Interrupted):
+            simulate(prob, "taichi", out=path)
+    with open_run(path) as run:
+        assert len(run.times) == 1 and run.checkpoint["samples"] == 1
+    resume(path)
+    simulate(prob, "taichi", out=tmp_path / "whole.h5")
+    with open_run(path) as a, open_run(tmp_path / "whole.h5") as b:
+        assert a.status == "complete"
+        np.testing.assert_array_equal(a.times, b.times)  # 21 samples, t = 0 once
+        np.testing.assert_array_equal(a.position("arms"), b.position("arms"))

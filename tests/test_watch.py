@@ -36,3 +36,26 @@ def test_watch_stops_on_a_killed_run(tmp_path):
     proc.wait()
     status = watch(path, interval=0.2, out=io.StringIO(), timeout=60)
     assert status.startswith("running (no live writer")
+
+
+def test_watch_started_before_the_file_waits_for_it(tmp_path):
+    """`watch` right after `run` (README's order): the run compiles before it creates its
+    file, so watch says it waits, then follows the run; no "no such file", no "inf"."""
+    path = tmp_path / "early.h5"
+    proc = engine("run", *LIVE, "--out", str(path))
+    out = io.StringIO()
+    status = watch(path, interval=0.2, out=out, timeout=300, wait=300)
+    code, err = finish(proc)
+    assert code == 0, err
+    lines = out.getvalue().splitlines()
+    assert status == "complete" and "inf" not in out.getvalue()
+    assert "waiting for the run to create it" in lines[0]  # a fresh process needs seconds
+
+
+def test_watch_of_a_file_that_never_comes_is_one_line(tmp_path):
+    import pytest
+
+    from engine.errors import RunFileError
+
+    with pytest.raises(RunFileError, match="no run file after waiting 0.2 s"):
+        watch(tmp_path / "never.h5", interval=0.05, out=io.StringIO(), wait=0.2)

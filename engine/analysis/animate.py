@@ -125,10 +125,10 @@ def animate(path: str | Path, out: str | Path, fps: int = 20, max_frames: int = 
 
 def _draw(run: RunFile, out: Path, fps: int, max_frames: int, max_agents: int, dpi: int,
           progress) -> Animation:
+    plt = pyplot()  # first: without the plot extra, the one line naming it
     from matplotlib.collections import LineCollection
     from matplotlib.colors import LogNorm, Normalize
 
-    plt = pyplot()
     positions = run.position("virtual")
     times = run.times
     indices = frame_indices(len(times), max_frames)

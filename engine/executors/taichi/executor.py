@@ -165,6 +165,9 @@ class TaichiExecutor:
         t_alloc = time.perf_counter()
         self.arrays = L.allocate(prob, run.precision, self.schedule, self.batch)
         self.start_sample = 0
+        #: a continued run yields the samples after its start only (its start sample, even
+        #: the one at t = 0 of a run stopped before its first step, is in the file)
+        self.resumed = start is not None
         if start is not None:
             self.start_sample = self.schedule.interval_of_tick(start[0])
             npreal = np.float64 if run.precision == "f64" else np.float32
@@ -339,7 +342,7 @@ class TaichiExecutor:
         stats.step_s += time.perf_counter() - t0
         if status[STATUS.flags]:
             raise SimulationError(self._failure(status))
-        if self.start_sample == 0:
+        if not self.resumed:
             t0 = time.perf_counter()
             frames = self._record(0)
             stats.record_s += time.perf_counter() - t0
