@@ -392,10 +392,19 @@ def cmd_graph(args: argparse.Namespace) -> int:
     """Certify a scenario's graph (always in full), or draw it."""
     if args.action == "show":
         from .analysis.graph_figure import draw_graph
+        from .analysis.mpl import image_format
+        from .io.paths import new_output_file
 
-        draw_graph(_load(args, backends=()), args.out)
-        print(f"wrote {args.out}")
+        out = args.out or "graph.png"
+        new_output_file(out, args.overwrite)  # refused before the graph is built and certified
+        image_format(out)
+        draw_graph(_load(args, backends=()), out, overwrite=args.overwrite)
+        print(f"wrote {out}")
         return 0
+    for option, value in (("--out", args.out), ("--overwrite", args.overwrite or None)):
+        if value is not None:
+            raise ScenarioError(option, value, "applies to `graph show` only (`graph check` "
+                                "writes nothing)")
     from .certify import check_graph
     from .progress import TaskProgress
 
@@ -507,7 +516,11 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("action", choices=["check", "show"], help="certify in full, or draw")
     g.add_argument("scenario", help="built-in scenario name or path to a TOML file")
     _add_set(g)
-    g.add_argument("--out", default="graph.png", help="PNG to write (show; default graph.png)")
+    g.add_argument("--out", default=None,
+                   help="image to write (show only; default graph.png; the suffix names the "
+                   "format)")
+    g.add_argument("--overwrite", action="store_true",
+                   help="replace an existing --out (show only)")
     _add_quiet(g)
     g.set_defaults(fn=cmd_graph)
     i = sub.add_parser("inspect", help="summarise a run file (and verify its checksums)")

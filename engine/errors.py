@@ -10,6 +10,8 @@
   written so far stays readable and its ``status`` names the failure.
 - `DiskFullError` (exit 4): the run file's disk filled up; the run stopped before HDF5
   ran out of space, the file is readable and ``resume`` continues it once space is free.
+- `NoSpaceError` (exit 4): the disk filled while writing a derived file (an export, a
+  figure, a report); nothing was left under the file's final name.
 - `Interrupted` (exit 130 for SIGINT, 143 for SIGTERM): the run stopped at the next
   sample, checkpointed when checkpoints are on; ``resume`` continues it.
 
@@ -74,14 +76,28 @@ class DiskFullError(PPCSwarmError, OSError):
         return f"error: no space left on device at t = {self.time:.6g} s"
 
 
+class NoSpaceError(PPCSwarmError, OSError):
+    """No space left while writing a derived file; names it (nothing left under its name)."""
+
+    exit_code = 4
+
+    def __init__(self, path) -> None:
+        self.path = path
+        super().__init__(f"{path}: no space left on device while writing it ({_free(path)} "
+                         f"bytes free on {_mount(path)}); nothing was written under that name")
+
+
 class Interrupted(PPCSwarmError):
     """A run stopped by SIGINT or SIGTERM at a sample (``exit_code`` 128 + signal)."""
 
     def __init__(self, signame: str, signum: int, time: float, out=None,
-                 checkpointed: bool = False) -> None:
+                 checkpointed: bool = False, resumable: bool = True) -> None:
         self.signame, self.time, self.exit_code = signame, time, 128 + signum
-        where = ""
-        if out is not None:
+        where = ""  # the advice is a command that then works
+        if out is not None and not resumable:
+            where = (f"; {out} holds the samples so far (this backend cannot resume: rerun "
+                     "the scenario to continue)")
+        elif out is not None:
             where = (f"; {out} is checkpointed there: `ppc-swarm resume {out}` continues it"
                      if checkpointed else f"; `ppc-swarm resume {out}` reruns it from t = 0 "
                      "(no checkpoints: record.checkpoint_every = 0)")
@@ -106,6 +122,17 @@ def _mount(path) -> str:
     while not os.path.ismount(p) and p != p.parent:
         p = p.parent
     return str(p)
+
+
+def _free(path) -> int:
+    """Bytes free on the disk that holds ``path`` (−1 if it cannot be asked)."""
+    import shutil
+    from pathlib import Path
+
+    try:
+        return shutil.disk_usage(Path(path).resolve().parent).free
+    except OSError:
+        return -1
 
 
 def require(module: str, extra: str, purpose: str):

@@ -69,9 +69,11 @@ class StopRequest:
             raise KeyboardInterrupt
         self.signum = signum
 
-    def interrupted(self, t: float, out: Path | None, checkpointed: bool) -> Interrupted:
-        """The error that reports this stop."""
-        return Interrupted(signal.Signals(self.signum).name, self.signum, t, out, checkpointed)
+    def interrupted(self, t: float, out: Path | None, checkpointed: bool,
+                    resumable: bool) -> Interrupted:
+        """The error that reports this stop (its advice fits the executor: ``resumable``)."""
+        return Interrupted(signal.Signals(self.signum).name, self.signum, t, out, checkpointed,
+                           resumable)
 
 
 @dataclass
@@ -195,7 +197,7 @@ def _run(prob: Problem, backend: str, cls, out, keep_frames: bool, resume, overw
                 flush()
                 if checkpoints and not due:
                     writer.checkpoint(frame.step, frame.time, executor.state(), acc.state())
-                raise stop.interrupted(frame.time, out, checkpoints)
+                raise stop.interrupted(frame.time, out, checkpoints, cls.resumable)
         flush()
     except SimulationError as exc:
         flush()

@@ -158,7 +158,7 @@ CASES: tuple[Case, ...] = (
     case("unknown generator step", 2, "one of", "run", "paper", "--set",
          'run.generator_step="none"'),
     case("generator dt_max beyond 32 bits", 2, "run.generator_dt_max", "run", "paper",
-         "--set", "run.generator_dt_max=1e-300"),
+         "--set", "run.generator_dt_max=1e-50"),
     # plants (arms.model, its parameter rows, docs/model.md §8)
     case("unknown plant", 2, "expected one of 'two_link'", "run", "paper",
          "--set", 'arms.model="scara"'),
@@ -174,14 +174,24 @@ CASES: tuple[Case, ...] = (
          "run", "paper", "--set", "arms.gravity_direction=[0, 0, -1]"),
     case("point mass of zero mass", 2, "arms.theta", "run", "paper_point_mass", "--set",
          "arms.theta=[[0.0]]"),
+    # numbers at the edge of float64 and of 64-bit storage, control characters
+    case("funnel floor of 1e-300", 2, "magnitude in", "run", "paper", "--set",
+         "controller.rho_inf=1e-300"),
+    case("observer scale of 1e300", 2, "magnitude in", "run", "paper", "--set",
+         "observer.scale=1e300"),
+    case("seed beyond 64 bits", 2, "fits 64 bits", "run", "paper", "--set",
+         "run.seed=100000000000000000000"),
+    case("NUL in the name", 2, "no NUL", "run", "paper", "--set", 'name="a\\u0000b"'),
+    case("gains past the 32-bit step count", 2, "stability bound", "run", "paper", "--set",
+         "controller.k=1e50"),
     # shorthand options
     case("negative horizon", 2, "must be > 0", "run", "paper", "--t-end", "-1"),
     case("horizon not a number", 2, "expected a number", "run", "paper", "--t-end", "abc"),
     case("step above the stability bound", 2, "stability bound", "run", "paper", "--dt", "0.01"),
     case("step count beyond 32 bits", 2, "32-bit step indices", "run", "paper", "--dt",
-         "1e-300"),
+         "1e-50"),
     case("dt_max beyond 32 bits", 2, "32-bit step indices", "run", "paper", "--set",
-         "run.dt_max=1e-300"),
+         "run.dt_max=1e-50"),
     case("unknown backend", 2, "one of", "run", "paper", "--backend", "cuda"),
     case("negative threads", 2, "must be >= 0", "run", "paper", "--threads", "-2"),
     case("huge thread count", 2, "run.threads", "run", "paper", "--threads", "100000"),
@@ -349,10 +359,11 @@ def disk_full(work: Path) -> list[tuple[str, int, str]]:
     assert code == 0, err
     script = f"""
 set -u
-mnt={work}/mnt; ro={work}/ro
-mkdir -p $mnt $ro
+mnt={work}/mnt; ro={work}/ro; small={work}/small
+mkdir -p $mnt $ro $small
 mount -t tmpfs -o size=8m tmpfs $mnt || exit 90
 mount -t tmpfs -o ro,size=1m tmpfs $ro || exit 90
+mount -t tmpfs -o size=1m tmpfs $small || exit 90
 head -c 6000000 /dev/zero > $mnt/filler
 {sys.executable} -m engine run paper --checkpoint-every 2 --out $mnt/run.h5 2> {work}/full.err
 echo $? > {work}/full.rc
@@ -363,6 +374,9 @@ echo $? > {work}/resume.rc
 cp $mnt/run.h5 {work}/resumed.h5
 {sys.executable} -m engine run paper --out $ro/run.h5 2> {work}/ro.err
 echo $? > {work}/ro.rc
+{sys.executable} -m engine run paper --out $small/run.h5 > {work}/final.out 2> {work}/final.err
+echo $? > {work}/final.rc
+{sys.executable} -m engine inspect $small/run.h5 --no-verify > {work}/final.inspect 2>&1
 """
     proc = subprocess.run(["unshare", "--user", "--map-root-user", "--mount", "bash", "-c",
                            script], capture_output=True, text=True)
@@ -370,15 +384,23 @@ echo $? > {work}/ro.rc
         return [("no space left on device", -1, "skipped: cannot mount a tmpfs here "
                  f"({proc.stderr.strip()[:80]})")]
     rc = int((work / "full.rc").read_text())
-    status = [ln for ln in (work / "full.inspect").read_text().splitlines()
-              if ln.startswith("status")]
+    status = [_status_line(work / "full.inspect")]
     same = int((work / "resume.rc").read_text()) == 0 and digest(work / "resumed.h5") == \
         digest(full)
     return [("no space left on device, then resume", rc,
-             _line((work / "full.err").read_text()) + (" | " + status[0] if status else "")
+             _line((work / "full.err").read_text()) + " | " + status[0]
              + ("" if same else " [RESUME DIFFERS]")),
             ("--out in a read-only folder", int((work / "ro.rc").read_text()),
-             _line((work / "ro.err").read_text()))]
+             _line((work / "ro.err").read_text())),
+            # no checkpoints: every sample waits in the buffer for the run's final write
+            ("no space at the final write", int((work / "final.rc").read_text()),
+             _line((work / "final.err").read_text()) + " | " + _status_line(work / "final.inspect")
+             + (" [SAID WROTE]" if "wrote" in (work / "final.out").read_text() else ""))]
+
+
+def _status_line(inspect: Path) -> str:
+    """The ``status`` line of a saved `ppc-swarm inspect` output ('' if none)."""
+    return next((ln for ln in inspect.read_text().splitlines() if ln.startswith("status")), "")
 
 
 def _line(err: str, prefix: str = "error") -> str:
@@ -430,10 +452,10 @@ def main() -> int:
                         "SIGINT, then resume": 130, "SIGTERM, then resume": 143,
                         "SIGKILL, then resume (stale lock)": 0, "two concurrent resumes": 2,
                         "no space left on device, then resume": 4,
-                        "--out in a read-only folder": 2}
+                        "--out in a read-only folder": 2, "no space at the final write": 4}
             for name, code, line in live_conflicts(work) + disk_full(work):
                 ok = (code == expected.get(name) or code == -1) and "TRACEBACK" not in line \
-                    and "DIFFERS" not in line
+                    and "DIFFERS" not in line and "SAID WROTE" not in line
                 rows.append((name, code, line, ok))
         rows = [(n, c, ln.replace(str(work), "$WORK"), ok) for n, c, ln, ok in rows]
     width = max(len(r[0]) for r in rows)

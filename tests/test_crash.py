@@ -139,3 +139,45 @@ def test_stopped_before_the_first_step_resumes_without_a_second_t0(tmp_path, mon
         assert a.status == "complete"
         np.testing.assert_array_equal(a.times, b.times)  # 21 samples, t = 0 once
         np.testing.assert_array_equal(a.position("arms"), b.position("arms"))
+
+
+#: Damage a resume must find before it writes: (what is done, the path inside the file).
+DAMAGE = (
+    ("delete", "checkpoint/0/q"), ("delete", "checkpoint/0/metrics/tracking_margin"),
+    ("delete", "observables/summary/tracking_margin_min/value"),
+    ("delete", "particles/arms/torque/value"), ("delete", "parameters/status"),
+    ("retype", "checkpoint/0/phi"), ("retype", "observables/generator_funnel/time"),
+    ("nan", "checkpoint/0/xh2"),
+)
+
+
+@pytest.mark.parametrize("damage", DAMAGE, ids=[f"{a} {p}" for a, p in DAMAGE])
+def test_a_resume_refused_on_a_damaged_file_leaves_it_as_it_was(damage, tmp_path, capsys):
+    """Transactional resume: everything it needs is read and checked before its first
+    write, so a damaged file gets one line and keeps every byte (exit 2, no traceback)."""
+    import hashlib
+
+    from engine import build_problem, load_scenario, simulate
+
+    action, name = damage
+    path = tmp_path / "short.h5"
+    prob = build_problem(load_scenario("paper", {"run.t_end": 0.2, "run.sample_dt": 0.01,
+                                                 "record.checkpoint_every": 0.1}))
+    simulate(prob, "taichi", out=path)
+    with h5py.File(path, "r+") as f:
+        f["checkpoint/active"][()] = 0  # the damaged slot is the one resume reads
+        if action == "delete":
+            del f[name]
+        elif action == "retype":
+            shape = f[name].shape
+            del f[name]
+            f.create_dataset(name, data=np.zeros((2, *shape[1:]), dtype="S4") if shape
+                             else np.bytes_("x"))
+        else:
+            f[name][(0,) * f[name].ndim] = np.nan
+    before = hashlib.sha256(path.read_bytes()).hexdigest()
+    code = main(["resume", str(path), "--t-end", "0.4"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and err.count("\n") == 0 and "Traceback" not in err, err
+    assert str(path) in err and "resume" in err, err
+    assert hashlib.sha256(path.read_bytes()).hexdigest() == before

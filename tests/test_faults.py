@@ -62,7 +62,10 @@ def test_a_full_disk_stops_cleanly_and_resumes_bit_for_bit(tmp_path):
     rows = faults.disk_full(tmp_path)
     if rows[0][1] == -1:
         pytest.skip(rows[0][2])
-    (_name, code, line), (_ro, ro_code, ro_line) = rows
+    (_name, code, line), (_ro, ro_code, ro_line), (_final, final_code, final_line) = rows
+    assert final_code == 4 and "no space left on device" in final_line, final_line
+    assert "status    error: no space left on device" in final_line, final_line
+    assert "SAID WROTE" not in final_line, final_line
     assert code == 4, line
     assert "no space left on device at t =" in line and "bytes free" in line
     assert "status    error: no space left on device" in line

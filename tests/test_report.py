@@ -10,6 +10,7 @@ import pytest
 
 from engine.analysis import claims, figures
 from engine.analysis.compare import compare
+from engine.io.paths import OwnedFolder
 from engine.io.reader import RunFileError, open_run
 from engine.runner import simulate
 
@@ -115,7 +116,8 @@ def test_stopped_run_is_marked(files):
 def test_plot_cli(files, tmp_path):
     out = tmp_path / "figs"
     proc = run_cli("plot", files["ref"], "--out", str(out), check=True)
-    assert sorted(p.name for p in out.iterdir()) == sorted(f"{n}.png" for n in figures.FIGURES)
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        [OwnedFolder.MANIFEST, *(f"{n}.png" for n in figures.FIGURES)])  # and nothing partial
     assert proc.stdout.count(".png") == 9
     bad = tmp_path / "x.h5"
     bad.write_bytes(b"not hdf5")

@@ -57,5 +57,5 @@ def test_watch_of_a_file_that_never_comes_is_one_line(tmp_path):
 
     from engine.errors import RunFileError
 
-    with pytest.raises(RunFileError, match="no run file after waiting 0.2 s"):
+    with pytest.raises(RunFileError, match=r"no run file after waiting 0\.2 s"):
         watch(tmp_path / "never.h5", interval=0.05, out=io.StringIO(), wait=0.2)

@@ -17,7 +17,6 @@ file beside it and renamed at the end, so an interrupted animation leaves no par
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import RunFileError, require
-from ..io.paths import new_output_file
+from ..io.paths import new_output_file, staged
 from ..io.reader import RunFile, open_run
 from .mpl import pyplot
 
@@ -120,11 +119,11 @@ def animate(path: str | Path, out: str | Path, fps: int = 20, max_frames: int = 
     out = new_output_file(out, overwrite)
     with open_run(path) as run:
         run.require_agents("animate")
-        return _draw(run, out, fps, max_frames, max_agents, dpi, progress)
+        return _draw(run, out, overwrite, fps, max_frames, max_agents, dpi, progress)
 
 
-def _draw(run: RunFile, out: Path, fps: int, max_frames: int, max_agents: int, dpi: int,
-          progress) -> Animation:
+def _draw(run: RunFile, out: Path, overwrite: bool, fps: int, max_frames: int,
+          max_agents: int, dpi: int, progress) -> Animation:
     plt = pyplot()  # first: without the plot extra, the one line naming it
     from matplotlib.collections import LineCollection
     from matplotlib.colors import LogNorm, Normalize
@@ -162,9 +161,8 @@ def _draw(run: RunFile, out: Path, fps: int, max_frames: int, max_agents: int, d
     fig.suptitle(f"{run.scenario.name}: {m} recorded agents" + (
         "" if mode == "agents" else " (density)"), fontsize=10)
     writer = _writer(out, fps)
-    partial = out.with_name(f".{out.name}.partial{out.suffix}")
     try:
-        with writer.saving(fig, str(partial), dpi):
+        with staged(out, overwrite) as partial, writer.saving(fig, str(partial), dpi):
             for done, k in enumerate(indices.tolist(), start=1):
                 p = positions[k]
                 if mode == "agents":
@@ -181,8 +179,6 @@ def _draw(run: RunFile, out: Path, fps: int, max_frames: int, max_agents: int, d
                 writer.grab_frame()
                 if progress is not None:
                     progress(done, len(indices))
-        os.replace(partial, out)
     finally:
         plt.close(fig)
-        partial.unlink(missing_ok=True)
     return Animation(out, len(indices), mode, m)

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import RunFileError, ScenarioError
+from ..io.paths import OwnedFolder
 from ..io.reader import RunFile
 from .mpl import pyplot
 
@@ -491,21 +492,27 @@ def draw(run: RunFile, max_lines: int = MAX_LINES, only: list[str] | None = None
     return {name: DRAW[name](s) for name in names}
 
 
-def save(figs: dict, out: str | Path, formats: tuple[str, ...] = ("png",),
-         dpi: int = 120) -> list[Path]:
-    """Write each figure as ``out/<name>.<fmt>``; closes them; returns the paths."""
+def save(figs: dict, out: str | Path | OwnedFolder, formats: tuple[str, ...] = ("png",),
+         dpi: int = 120, under: str = "") -> list[Path]:
+    """Write each figure as ``<name>.<fmt>`` into the folder ``out`` (in its subfolder
+    ``under``), each through the folder's guard (`OwnedFolder`: never over a file it did
+    not write, never a partial file under the final name); closes them; returns the paths."""
     plt = pyplot()
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    folder = out if isinstance(out, OwnedFolder) else OwnedFolder(out, "plot")
+    names = [f"{under}/{name}.{fmt}" if under else f"{name}.{fmt}"
+             for name in figs for fmt in formats]
+    for name in names:  # every refusal before the first figure is written
+        folder.claim(name)
     paths = []
     for name, fig in figs.items():
         for fmt in formats:
-            path = out / f"{name}.{fmt}"
+            rel = f"{under}/{name}.{fmt}" if under else f"{name}.{fmt}"
             # fixed metadata: the same run gives the same bytes
             meta = {"Software": None} if fmt == "png" else {"Creator": None, "Producer": None,
                                                              "CreationDate": None}
-            fig.savefig(path, dpi=dpi, metadata=meta)
-            paths.append(path)
+            with folder.write(rel) as tmp:
+                fig.savefig(tmp, dpi=dpi, metadata=meta, format=fmt)
+            paths.append(folder.path / rel)
         plt.close(fig)
     return paths
 
@@ -514,15 +521,14 @@ def plot_run(path: str | Path, out: str | Path, pdf: bool = False, max_lines: in
              only: list[str] | None = None) -> tuple[list[Path], str]:
     """Draw the figures of the run file ``path`` into the folder ``out`` (PNG, and PDF with
     ``pdf``); returns the paths written and the run's status (`ppc-swarm plot`)."""
-    from ..io.paths import output_folder
     from ..io.reader import open_run
 
-    output_folder(out)
+    folder = OwnedFolder(out, "plot")
     with open_run(path) as run:
         try:
             figs = draw(run, max_lines=max_lines, only=only)
         except (OSError, RuntimeError) as exc:  # a chunk that fails its checksum
             raise RunFileError(f"{path}: corrupt data ({str(exc).split('(')[0].strip()}); "
                                "`ppc-swarm inspect` names the dataset") from None
-        return save(figs, out, ("png", "pdf") if pdf else ("png",)), run.status
+        return save(figs, folder, ("png", "pdf") if pdf else ("png",)), run.status
 

@@ -8,22 +8,24 @@ import numpy as np
 
 from ..errors import ScenarioError
 from ..problem import Problem
-from .mpl import pyplot
+from .mpl import image_format, pyplot
 
 #: Drawing more edges than this gives an unreadable picture; `graph show` refuses.
 MAX_DRAWN_EDGES = 20000
 
 
-def draw_graph(prob: Problem, out: str | Path) -> None:
-    """Draw the target formation φ*, edges coloured by desired length Δ_ij (m)."""
+def draw_graph(prob: Problem, out: str | Path, overwrite: bool = False) -> None:
+    """Draw the target formation φ*, edges coloured by desired length Δ_ij (m), into the
+    image ``out`` (its suffix names the format); an existing ``out`` needs ``overwrite``."""
     if prob.l > MAX_DRAWN_EDGES:
         raise ScenarioError("graph.n", prob.n,
                             f"too large to draw ({prob.l} edges > {MAX_DRAWN_EDGES}); "
                             "use a smaller --set graph.n")
-    from ..io.paths import output_file
+    from ..io.paths import new_output_file, staged
 
-    output_file(out)
+    out = new_output_file(out, overwrite)
     plt = pyplot()
+    fmt = image_format(out)
     from matplotlib.collections import LineCollection
 
     pos = prob.target if prob.target is not None else prob.initial.phi
@@ -39,5 +41,8 @@ def draw_graph(prob: Problem, out: str | Path) -> None:
     ax.set_title(f"{prob.name}: n = {prob.n}, l = {prob.l}")
     fig.colorbar(lines, ax=ax, label="desired distance Δ_ij (m)")
     fig.tight_layout()
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
+    try:
+        with staged(out, overwrite) as tmp:
+            fig.savefig(tmp, dpi=120, format=fmt)
+    finally:
+        plt.close(fig)

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from ..errors import require
+from pathlib import Path
+
+from ..errors import RunFileError, require
 
 
 def pyplot():
@@ -12,3 +14,17 @@ def pyplot():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def image_format(path: str | Path) -> str:
+    """The image format named by ``path``'s suffix ('png', 'pdf', 'svg', …), refused
+    (`RunFileError`, before anything is drawn) when matplotlib cannot write it."""
+    pyplot()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    formats = FigureCanvasAgg.get_supported_filetypes()
+    suffix = Path(path).suffix.lower().lstrip(".")
+    if suffix not in formats:
+        raise RunFileError(f"{path}: unknown image format {suffix or '(no suffix)'!r}; "
+                           f"expected a suffix of {', '.join(sorted(formats))}")
+    return suffix

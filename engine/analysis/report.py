@@ -30,7 +30,7 @@ import numpy as np
 
 from .._version import __version__
 from ..config.loading import load_scenario
-from ..io.paths import output_folder
+from ..io.paths import OwnedFolder
 from ..io.provenance import machine, versions
 from ..io.reader import open_run
 from ..model.performance import performance
@@ -209,14 +209,18 @@ def write_report(scenario: str, out: Path, overrides: dict[str, Any] | None = No
     ``progress(note)`` is called as each run starts or ends (for a progress bar)."""
     tick = progress or quiet
     overrides = dict(overrides or {})
-    output_folder(out)
+    folder = OwnedFolder(out, "report")
+    for name in ("README.md", "studies.json", *(f"figures/{fig}.{fmt}" for fig in figures.DRAW
+                                                for fmt in ("png", "pdf"))):
+        folder.claim(name)  # a user's own file there is refused before any compute
     t0 = time.perf_counter()
     main = run_case(scenario, overrides, out / "runs", tick=tick)
     others = [run_case(name, overrides, out / "runs", f"{name}-", tick)
               for name in COMPANIONS.get(scenario, ())]
     with open_run(main.primary.out) as run:
         figs = figures.draw(run)
-        fig_paths = figures.save(figs, out / "figures", ("png", "pdf") if pdf else ("png",))
+        fig_paths = figures.save(figs, folder, ("png", "pdf") if pdf else ("png",),
+                                 under="figures")
     needs, reading_runs = claim_needs(main, overrides, tick) if studies else ([], 0)
     digital = digital_finding(main, overrides, tick) if studies else None
     obs_rows = observer_study(scenario, overrides, tick) if studies else []
@@ -249,10 +253,10 @@ def write_report(scenario: str, out: Path, overrides: dict[str, Any] | None = No
                              status(v.result), "violations": v.violations,
                              "metrics": v.result.metrics.as_dict()} for v in gen_rows],
     }
-    (out / "studies.json").write_text(json.dumps(numbers, indent=1, default=_jsonable) + "\n")
+    folder.write_text("studies.json", json.dumps(numbers, indent=1, default=_jsonable) + "\n")
     text = _readme(scenario, overrides, main, others, needs, reading_runs, digital, obs_rows,
                    gen_rows, fig_paths, out, wall)
-    (out / "README.md").write_text(text)
+    folder.write_text("README.md", text)
     return numbers
 
 

@@ -45,7 +45,7 @@ import numpy as np
 
 from ..config.toml import toml_value
 from ..errors import ScenarioError, require
-from ..io.paths import output_folder
+from ..io.paths import OwnedFolder
 
 #: Summary columns read from each run file's metrics (see `engine.metrics.Metrics`).
 METRIC_COLUMNS = (
@@ -213,7 +213,10 @@ def run_sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None,
               progress: Callable[[int, int, dict], None] | None = None) -> list[dict[str, Any]]:
     """Run every variant of ``spec`` into ``out``; returns the rows in variant order."""
     variants = validate(spec)
-    out = output_folder(Path(out).resolve())
+    folder = OwnedFolder(Path(out).resolve(), "sweep")
+    out = folder.path
+    for name in SUMMARY_FILES:  # a user's own summary there is refused before any run
+        folder.claim(name)
     log = out / "summary.jsonl"
     done = _finished(log)
     rows: dict[int, dict[str, Any]] = {}
@@ -229,13 +232,18 @@ def run_sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None,
     for index, row in _execute(spec.scenario, todo, scheduler, workers, timeout):
         row = {"variant": index, **_plain(row)}
         rows[index] = row
-        with log.open("a") as fh:
+        with log.open("a") as fh:  # appended row by row: a kill keeps every finished one
             fh.write(json.dumps(row) + "\n")
+        folder.own("summary.jsonl")
         if progress is not None:
             progress(len(rows), len(variants), row)
     ordered = [rows[i] for i in range(len(variants))]
-    write_summary(spec, ordered, out)
+    write_summary(spec, ordered, folder)
     return ordered
+
+
+#: The files a sweep writes into its folder beside the variants' run files.
+SUMMARY_FILES = ("summary.jsonl", "summary.csv", "summary.md")
 
 
 def _execute(scenario: str, todo: list[tuple[int, dict, str]], scheduler: str | None,
@@ -281,12 +289,13 @@ def _plain(x: Any) -> Any:
     return x
 
 
-def write_summary(spec: SweepSpec, rows: list[dict[str, Any]], out: Path) -> None:
-    """``summary.csv`` and ``summary.md``: one row per variant, grid keys first."""
+def write_summary(spec: SweepSpec, rows: list[dict[str, Any]], folder: OwnedFolder) -> None:
+    """``summary.csv`` and ``summary.md`` in ``folder``: one row per variant, grid keys
+    first."""
     keys = list(spec.grid)
     cols = ["variant", *keys, "status", "n", "l", "wall_s", "ns_per_agent_step",
             *METRIC_COLUMNS, "file"]
-    with (out / "summary.csv").open("w", newline="") as fh:
+    with folder.write("summary.csv") as tmp, tmp.open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(cols)
         for r in rows:
@@ -296,7 +305,7 @@ def write_summary(spec: SweepSpec, rows: list[dict[str, Any]], out: Path) -> Non
              "", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     for r in rows:
         lines.append("| " + " | ".join(_fmt(_cell(r, c, keys)) for c in cols) + " |")
-    (out / "summary.md").write_text("\n".join(lines) + "\n")
+    folder.write_text("summary.md", "\n".join(lines) + "\n")
 
 
 def _cell(row: dict[str, Any], col: str, keys: list[str]) -> Any:

@@ -56,9 +56,7 @@ def scenario_from_dict(data: dict[str, Any]) -> Scenario:
     kwargs: dict[str, Any] = {}
     for key in ("name", "description"):
         if key in data:
-            if not isinstance(data[key], str):
-                raise ScenarioError(key, data[key], "expected a string")
-            kwargs[key] = data[key]
+            kwargs[key] = _coerce(data[key], str, key, {})
     for section, cls in SECTIONS.items():
         if section in data:
             kwargs[section] = _build_section(section, cls, data[section])
@@ -140,23 +138,39 @@ def _coerce(value: Any, tp: Any, path: str, meta: Any) -> Any:
         value = float(value)
         if not math.isfinite(value):
             raise ScenarioError(path, value, "expected a finite number")
+        if value != 0.0 and not MAGNITUDE[0] <= abs(value) <= MAGNITUDE[1]:
+            raise ScenarioError(path, value, f"expected 0 or a magnitude in [{MAGNITUDE[0]:g}, "
+                                f"{MAGNITUDE[1]:g}] (the model's squares, cubes and "
+                                "reciprocals of it must stay finite in float64)")
         _check_limits(value, path, meta)
         return value
     if tp is int:  # numpy integers count: they are numbers.Integral
         if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Integral):
             raise ScenarioError(path, value, "expected an integer")
         value = int(value)
+        if not -(2**63) <= value < 2**63:
+            raise ScenarioError(path, value, "expected an integer that fits 64 bits (it is "
+                                "stored as one)")
         _check_limits(value, path, meta)
         return value
     if tp is str:
         if not isinstance(value, str):
             raise ScenarioError(path, value, "expected a string")
+        if any(ord(c) < 32 and c not in "\t\n" for c in value):
+            raise ScenarioError(path, value, "expected printable text (no NUL or control "
+                                "characters: file attributes and names end at them)")
         return value
     if tp is bool:
         if not isinstance(value, bool):
             raise ScenarioError(path, value, "expected true or false")
         return value
     raise TypeError(f"unsupported field type {tp!r} at {path}")  # programming error
+
+
+#: The magnitudes a nonzero real key may take: the model squares, cubes and inverts its
+#: numbers (ϱ∞⁻², the observer gains' powers of their scale), and every such value must stay
+#: a finite float64 (about 1.8e308) for the checks that follow to be about the model.
+MAGNITUDE = (1e-60, 1e60)
 
 
 def _check_limits(value: float, path: str, meta: Any) -> None:

@@ -184,9 +184,17 @@ def stiffness_counts(prob: Problem, times: np.ndarray) -> np.ndarray:
     h_allowed = np.minimum(run.step_safety * np.minimum(bound[:-1], bound[1:]), run.dt_max)
     counts = np.maximum(1.0, np.ceil(span / h_allowed - 1e-9))
     if not counts.sum() < MAX_STEPS:
-        raise ScenarioError("run.dt_max", run.dt_max,
-                            f"gives {counts.sum():.3g} steps; at most {MAX_STEPS - 1} "
-                            "(32-bit step indices)")
+        worst = int(np.argmin(h_allowed))
+        if h_allowed[worst] >= run.dt_max:  # the user's own cap sets the step
+            raise ScenarioError("run.dt_max", run.dt_max,
+                                f"gives {counts.sum():.3g} steps; at most {MAX_STEPS - 1} "
+                                "(32-bit step indices)")
+        # else the closed loop's stiffness sets it: name the bound, not a key left default
+        raise ScenarioError("the closed loop's stability bound", f"{h_allowed[worst]:.3g} s",
+                            f"near t = {float(times[worst]):.3g} s needs {counts.sum():.3g} "
+                            f"steps, at most {MAX_STEPS - 1} (32-bit step indices); lower "
+                            "the gains that set it (controller.k, observer.scale, "
+                            "generator.gain) or shorten run.t_end")
     return counts.astype(np.int64)
 
 

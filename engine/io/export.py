@@ -26,8 +26,10 @@ import h5py
 import numpy as np
 
 from .._version import __version__
+from ..errors import RunFileError
 from .layout import write_h5md_root
-from .paths import new_output_file
+from .lock import busy, is_live
+from .paths import new_output_file, staged, written_by_ppc_swarm
 from .reader import open_run
 
 #: metres → the nanometres MDAnalysis reads
@@ -36,15 +38,27 @@ NM_PER_M = 1e9
 BLOCK = 256
 
 
+def _target(src: str | Path, dst: str | Path, overwrite: bool) -> Path:
+    """``dst`` checked by the output guard (an existing file is replaced only with
+    ``overwrite`` and only if ppc-swarm wrote it), for a ``src`` no live run is writing (an
+    export of a growing file would hold a fraction of its samples)."""
+    if is_live(src):
+        raise busy(src, "export it once that run has ended")
+    if Path(dst).resolve() == Path(src).resolve():
+        raise RunFileError(f"{dst}: is the run file being exported; give another --out")
+    return new_output_file(dst, overwrite, ours=written_by_ppc_swarm,
+                           kind="an HDF5 file ppc-swarm wrote")
+
+
 def export_h5md3d(src: str | Path, dst: str | Path, overwrite: bool = False) -> Path:
     """Write the virtual agents of run file ``src`` to ``dst`` for MDAnalysis (see the
     module docstring); returns ``dst``. An existing ``dst`` needs ``overwrite``."""
-    dst = new_output_file(dst, overwrite)
-    with open_run(src) as run:
+    dst = _target(src, dst, overwrite)
+    with open_run(src) as run, staged(dst, overwrite) as tmp:
         run.require_agents("export")
         times, steps = run.times, run.steps
-        t, m = run.position("virtual").shape[:2]
-        with h5py.File(dst, "w", libver=("v110", "v110")) as f:
+        t, m, d = run.position("virtual").shape
+        with h5py.File(tmp, "w", libver=("v110", "v110")) as f:
             write_h5md_root(f, __version__)
             grp = f.create_group("particles/agents")
             box = grp.create_group("box")
@@ -61,7 +75,7 @@ def export_h5md3d(src: str | Path, dst: str | Path, overwrite: bool = False) -> 
                 for k0 in range(0, t, BLOCK):
                     k1 = min(t, k0 + BLOCK)
                     block = np.zeros((k1 - k0, m, 3))
-                    block[..., :2] = run.select(f"particles/virtual/{name}", slice(k0, k1)) * scale
+                    block[..., :d] = run.select(f"particles/virtual/{name}", slice(k0, k1)) * scale
                     value[k0:k1] = block
     return dst
 
@@ -105,11 +119,11 @@ def _copy_rechunked(ds: h5py.Dataset, parent: h5py.Group, key: str) -> None:
 def export_rechunked(src: str | Path, dst: str | Path, overwrite: bool = False) -> Path:
     """Copy run file ``src`` to ``dst`` with its per-agent and per-edge series chunked for
     per-agent reads (see the module docstring); returns ``dst``."""
-    dst = new_output_file(dst, overwrite)
+    dst = _target(src, dst, overwrite)
     with open_run(src):  # a readable run file, or one line saying why not
         pass
-    with h5py.File(src, "r", locking=False) as f, \
-            h5py.File(dst, "w", libver=("v110", "v110")) as g:
+    with staged(dst, overwrite) as tmp, h5py.File(src, "r", locking=False) as f, \
+            h5py.File(tmp, "w", libver=("v110", "v110")) as g:
         g.attrs.update(f.attrs)
         copied: dict[int, str] = {}
         refs: list[tuple[str, str, str]] = []  # (object, attribute, target) to point anew

@@ -19,9 +19,9 @@ import numpy as np
 
 from ..config.schema import Scenario
 from ..config.validation import scenario_from_dict
-from ..errors import RunFileError, require
+from ..errors import PPCSwarmError, RunFileError, require
 from . import checkpoint
-from .layout import CLOCK, FORMAT_VERSION, RENAMED
+from .layout import AGENT_SERIES, CLOCK, EDGE_SERIES, FORMAT_VERSION, RENAMED
 
 
 def _open(path: Path) -> h5py.File:
@@ -88,6 +88,70 @@ class RunFile:
             reason = str(exc).split("(", 1)[0].strip()
             raise RunFileError(f"{self.path}: HDF5 file is truncated or damaged ({reason})"
                                ) from None
+        try:
+            self._check_layout()
+        except BaseException:
+            self.h5.close()
+            raise
+
+    def _check_layout(self) -> None:
+        """Refuse (`RunFileError` naming the path inside the file) a file missing what the
+        readers use, or holding it with the wrong type or rank: the datasets of the layout
+        (docs/output.md), the attributes read as numbers, the stored scenario (TOML of a
+        valid scenario), and, once the run has ended, one length for every series."""
+        def bad(name: str, expected: str) -> RunFileError:
+            return RunFileError(f"{self.path}: /{name} is missing or not {expected}; the file "
+                                "is damaged or was not written by ppc-swarm")
+
+        h5 = self.h5
+        numeric = ("i", "u", "f")
+        want: list[tuple[str, tuple[str, ...], tuple[int, ...]]] = [
+            (f"{CLOCK}/step", ("i", "u"), (1,)), (f"{CLOCK}/time", ("f",), (1,)),
+            (f"{CLOCK}/value", ("f",), (1,)), ("particles/virtual/id", ("i", "u"), (1,)),
+            ("parameters/status", ("S", "O"), (0,)), ("parameters/scenario", ("S", "O"), (0,)),
+        ]
+        if "connectivity/recorded_edges" in h5 or self.format_version >= 2:
+            want.append(("connectivity/recorded_edges", ("i", "u"), (1,)))
+        want.append(("parameters/edges" if "parameters/edges" in h5 else "connectivity/edges",
+                     ("i", "u"), (2,)))
+        for name, kinds, ranks in want:
+            ds = h5.get(name)
+            if not isinstance(ds, h5py.Dataset) or ds.dtype.kind not in kinds \
+                    or ds.ndim not in ranks:
+                raise bad(name, f"a dataset of rank {ranks[0]}")
+        agents = h5["particles/virtual/id"].shape[0]
+        edges = h5["connectivity/recorded_edges"].shape[0] \
+            if "connectivity/recorded_edges" in h5 else 1
+        series = [(p, (3, 4)) for p, *_ in AGENT_SERIES if agents] + \
+            [(p, (2,)) for p, *_ in EDGE_SERIES if edges]
+        lengths = {CLOCK: h5[f"{CLOCK}/time"].shape[0]}
+        for element, ranks in series:
+            name = f"{RENAMED.get(element, element) if self.format_version < 2 else element}/value"
+            ds = h5.get(name)
+            if ds is None and element.startswith("observables/edges/"):
+                continue  # bounds of files before they were recorded
+            if not isinstance(ds, h5py.Dataset) or ds.dtype.kind not in numeric \
+                    or ds.ndim not in ranks or ds.shape[1] != (agents if ranks[0] > 2 else edges):
+                raise bad(name, "a series of the recorded agents or edges")
+            lengths[name] = ds.shape[0]
+        attrs = h5["parameters"].attrs
+        for key in ("n", "l", "seed", "dt", "format_version"):
+            value = attrs.get(key)
+            if (value is None and key in ("n", "l")) or (
+                    value is not None and np.asarray(value).dtype.kind not in numeric):
+                raise bad(f"parameters@{key}", "a number")
+        if not isinstance(attrs.get("backend", ""), str | bytes):
+            raise bad("parameters@backend", "text")
+        try:
+            self.scenario  # noqa: B018  (parsed once: a stored scenario that does not read)
+        except (ValueError, PPCSwarmError) as exc:
+            raise RunFileError(f"{self.path}: its stored scenario (/parameters/scenario) is "
+                               f"not a valid scenario ({str(exc).splitlines()[0][:160]})") from None
+        status = self.status
+        if status != "running" and len(set(lengths.values())) > 1:
+            short = min(lengths, key=lengths.get)
+            raise RunFileError(f"{self.path}: /{short} holds {lengths[short]} samples, the "
+                               f"clock {lengths[CLOCK]}; the file is damaged")
 
     def __enter__(self) -> RunFile:
         return self
@@ -119,10 +183,14 @@ class RunFile:
     def status(self) -> str:
         """'complete', 'failed: …', 'error: …' or 'running' (a killed or live run)."""
         par = self.h5["parameters"]
-        if "status" in par.attrs:
-            return str(par.attrs["status"])
-        raw = par["status"][()]
-        return raw.decode().rstrip("\x00") if isinstance(raw, bytes) else str(raw)
+        raw = par.attrs["status"] if "status" in par.attrs else par["status"][()]
+        if isinstance(raw, np.ndarray) and raw.ndim == 0:
+            raw = raw[()]
+        if isinstance(raw, bytes):
+            return raw.decode(errors="replace").rstrip("\x00")
+        if not isinstance(raw, str):
+            raise RunFileError(f"{self.path}: /parameters status is not text")
+        return raw
 
     @property
     def metrics(self) -> dict[str, np.ndarray]:
@@ -130,6 +198,9 @@ class RunFile:
         grp = self.h5.get("parameters/metrics")
         if grp is None:
             return {}
+        if not isinstance(grp, h5py.Group):
+            raise RunFileError(f"{self.path}: /parameters/metrics is not a group; the file "
+                               "is damaged")
         out = {k: np.asarray(v) for k, v in grp.attrs.items()}
         out.update({k: grp[k][()] for k in grp})
         return dict(sorted(out.items()))
@@ -147,7 +218,11 @@ class RunFile:
     @property
     def checkpoint(self) -> dict[str, float] | None:
         """Step, sample count and time of the active checkpoint, or None."""
-        return checkpoint.read(self.h5, state=False)
+        try:
+            return checkpoint.read(self.h5, state=False)
+        except (KeyError, ValueError, TypeError, OSError) as exc:
+            raise RunFileError(f"{self.path}: its checkpoint (/checkpoint) cannot be read "
+                               f"({str(exc).split('(')[0].strip()}); the file is damaged") from None
 
     # ------------------------------------------------------------------ the samples
 

@@ -34,7 +34,6 @@ kill at any moment leaves a consistent checkpoint.
 
 from __future__ import annotations
 
-import errno
 import shutil
 from dataclasses import replace
 from pathlib import Path
@@ -64,7 +63,7 @@ from .layout import (
     write_h5md_root,
 )
 from .lock import RunLock, busy, is_live
-from .paths import output_file
+from .paths import no_space, output_file
 from .provenance import versions
 
 #: HDF5 file-format bounds: the 1.10 format, the oldest that SWMR needs and one that every
@@ -166,9 +165,7 @@ class H5MDWriter:
     # ------------------------------------------------------------------ layout
 
     def _item(self, kind: str) -> tuple[int, ...]:
-        agents, edges, dims = self.agent_ids.size, self.edge_ids.size, self.prob.dims
-        return {"nd": (agents, dims.d), "nm": (agents, dims.m),
-                "n3m": (agents, OBSERVER_ORDER, dims.m), "l": (edges,), "": ()}[kind]
+        return item_shape(kind, self.agent_ids.size, self.edge_ids.size, self.prob.dims)
 
     def _create(self, backend: str) -> None:
         f, prob, rec = self._f, self.prob, self.prob.record
@@ -274,7 +271,7 @@ class H5MDWriter:
         try:
             self._write()
         except OSError as exc:  # the disk filled between the check and the write
-            if getattr(exc, "errno", None) == errno.ENOSPC or "No space" in str(exc):
+            if no_space(exc):
                 self._disk_full(0)
             raise
 
@@ -327,11 +324,21 @@ class H5MDWriter:
             if self.full is not None:  # whatever the caller thought, the file is short
                 status = self.full.status
             self._status[()] = status.encode()[:STATUS_LEN]
+            kept = float(self._time[self.written - 1]) if self.written else None
             self._f.close()
             if not self.full:
-                self._finish(status, metrics, extra)
+                try:
+                    self._finish(status, metrics, extra)
+                except OSError as exc:  # the final write itself found the disk full
+                    if not no_space(exc):
+                        raise
+                    self.full = DiskFullError(self.path, self.path.stat().st_size, 0,
+                                              kept or 0.0, kept)
+                    _mark(self.path, self.full.status)
         finally:
             self.lock.release()
+        if self.full is not None:  # never "wrote" for a file short of what it was asked
+            raise self.full
 
     def _finish(self, status: str, metrics: Metrics | None,
                 extra: dict[str, object] | None) -> None:
@@ -364,6 +371,7 @@ class H5MDWriter:
 
         lock = RunLock(path).acquire()
         try:
+            preflight(path, prob)  # all it will need, read and checked before any write
             clear_status_flags(path)
             point = cls._cut(path, prob, backend)
             return cls(path, prob, backend, _lock=lock), point
@@ -396,6 +404,73 @@ class H5MDWriter:
             par.attrs["backend"] = backend
             par.attrs["resumed_from_step"] = point["step"]
         return point
+
+
+def item_shape(kind: str, agents: int, edges: int, dims) -> tuple[int, ...]:
+    """One sample's shape of a series of item ``kind`` (`engine.io.layout.AGENT_SERIES`)
+    for ``agents`` recorded agents and ``edges`` recorded edges of a problem of ``dims``."""
+    return {"nd": (agents, dims.d), "nm": (agents, dims.m),
+            "n3m": (agents, OBSERVER_ORDER, dims.m), "l": (edges,), "": ()}[kind]
+
+
+def preflight(path: str | Path, prob: Problem) -> None:
+    """Read and check everything `H5MDWriter.reopen` will use, before it writes a byte: the
+    checkpoint (its state shaped as ``prob``'s), the clock, every recorded series and
+    summary with its sample shape, and the parameters it rewrites. A damaged file is
+    refused (`RunFileError` naming the path inside it) and left as it was."""
+    rec = prob.record
+    agents = recorded_ids(rec.agents, prob.n, prob.run.seed, 11).size
+    edges = recorded_ids(rec.edges, prob.l, prob.run.seed, 12).size
+    series = [s for s in AGENT_SERIES if agents] + [s for s in EDGE_SERIES if edges]
+    want: dict[str, tuple[int, ...]] = {f"{CLOCK}/{name}": () for name in ("step", "time",
+                                                                          "value")}
+    want.update({f"{p}/value": item_shape(kind, agents, edges, prob.dims)
+                 for p, _, kind, _ in series})
+    want.update({f"observables/summary/{name}/value": shape for name, shape in SUMMARY.items()})
+    try:
+        with h5py.File(path, "r", libver=LIBVER, locking=False, swmr=True) as f:
+            for name, item in want.items():
+                ds = f.get(name)
+                if not isinstance(ds, h5py.Dataset) or ds.shape[1:] != item \
+                        or ds.maxshape[0] is not None:
+                    raise RunFileError(f"{path}: {name} is missing or not a series of "
+                                       f"samples shaped {list(item)}; cannot resume it")
+            for name in ("parameters/status", "parameters/scenario"):
+                if not isinstance(f.get(name), h5py.Dataset):
+                    raise RunFileError(f"{path}: {name} is missing; cannot resume it")
+            point = checkpoint.read(f)
+            clock = int(f[f"{CLOCK}/time"].shape[0])
+    except (KeyError, ValueError, TypeError, OSError) as exc:
+        raise RunFileError(f"{path}: its checkpoint cannot be read ({exc}); cannot resume "
+                           "it") from None
+    if point is None:
+        return
+    if not 0 <= point["samples"] <= clock or point["step"] < 0:
+        raise RunFileError(f"{path}: its checkpoint names {point['samples']} samples at step "
+                           f"{point['step']}, not a point of the file; cannot resume it")
+    for name, initial in prob.initial.named().items():
+        got = point["state"].get(name)
+        if got is None or got.shape != initial.shape or not np.isfinite(got).all():
+            raise RunFileError(f"{path}: checkpoint/{name} is missing, not shaped "
+                               f"{list(initial.shape)} or not finite; cannot resume it")
+    shapes = state_shapes(prob.n)
+    metrics = point["metrics"]
+    expected = {"scalars": None, "last_bad_obs": (3, prob.n)} if "scalars" in metrics \
+        else shapes
+    for name, shape in expected.items():
+        if name not in metrics or (shape is not None and np.shape(metrics[name]) != shape):
+            raise RunFileError(f"{path}: the checkpoint's metrics state {name!r} is missing "
+                               "or misshapen; cannot resume it")
+
+
+def _mark(path: Path, status: str) -> None:
+    """Write ``status`` into the closed run file's ``/parameters/status`` (the fixed-length
+    dataset needs no new space); best effort: the disk may refuse even that."""
+    try:
+        with h5py.File(path, "r+", locking=False) as f:
+            f["parameters/status"][()] = status.encode()[:STATUS_LEN]
+    except OSError:
+        pass
 
 
 def _reason(exc: OSError) -> str:
