@@ -87,6 +87,15 @@ class NoSpaceError(PPCSwarmError, OSError):
                          f"bytes free on {_mount(path)}); nothing was written under that name")
 
 
+class CommandInterrupted(PPCSwarmError):
+    """A long command other than a run (a sweep) stopped by SIGINT or SIGTERM after
+    stopping its children and recording their state (``exit_code`` 128 + signal)."""
+
+    def __init__(self, signum: int, message: str) -> None:
+        self.exit_code = 128 + signum
+        super().__init__(message)
+
+
 class Interrupted(PPCSwarmError):
     """A run stopped by SIGINT or SIGTERM at a sample (``exit_code`` 128 + signal)."""
 

@@ -81,3 +81,30 @@ def test_sweep_cli_with_a_file_and_a_stopping_variant(tmp_path):
     proc = run_cli("sweep", "--scenario", "paper", "--grid", "graph.nope=[1]", "--out",
                    str(tmp_path / "x"))
     assert proc.returncode == 2 and "graph.nope" in proc.stderr
+
+
+def test_sigterm_stops_the_variants_records_them_and_the_same_command_continues(tmp_path):
+    """SIGTERM to a local sweep: its running variant stops at a sample (checkpointed) and
+    is not orphaned, the summary says interrupted, the exit status is 143 with one line,
+    and the same command then finishes the sweep."""
+    import signal
+
+    from engine.io.lock import is_live
+    from scaling.faults import engine, finish, wait_for_samples
+
+    argv = ["sweep", "--scenario", "strip", "--grid", "graph.n=[3000, 3001]", "--set",
+            "run.t_end=3", "--set", "record.checkpoint_every=0.5", "--set", "run.threads=1",
+            "--name", "s", "--out", str(tmp_path), "--quiet"]
+    proc = engine(*argv)
+    first = tmp_path / "s-0000.h5"
+    wait_for_samples(first, 2, proc)  # the first variant is running (not a sleep)
+    proc.send_signal(signal.SIGTERM)
+    code, err = finish(proc)
+    lines = [ln for ln in err.splitlines() if ln.startswith("ppc-swarm")]
+    assert code == 143 and len(lines) == 1 and "sweep interrupted by SIGTERM" in lines[0], err
+    assert not is_live(first)  # the variant's process ended with the sweep
+    md = (tmp_path / "summary.md").read_text()
+    assert "interrupted" in md
+    code, err = finish(engine(*argv))
+    assert code == 0, err
+    assert (tmp_path / "summary.md").read_text().count("| complete |") == 2

@@ -31,8 +31,10 @@ from __future__ import annotations
 import csv
 import itertools
 import json
+import signal
 import subprocess
 import sys
+import threading
 import time
 import tomllib
 from collections.abc import Callable, Iterable
@@ -44,7 +46,7 @@ from typing import Any
 import numpy as np
 
 from ..config.toml import toml_value
-from ..errors import ScenarioError, require
+from ..errors import CommandInterrupted, ScenarioError, require
 from ..io.paths import OwnedFolder
 
 #: Summary columns read from each run file's metrics (see `engine.metrics.Metrics`).
@@ -151,26 +153,84 @@ def _label(overrides: dict[str, Any], spec: SweepSpec) -> str:
 # ---------------------------------------------------------------------- one variant
 
 
+class _Stop:
+    """SIGINT and SIGTERM caught while a local sweep runs (main thread only): the first
+    passes the signal to every running variant (each stops at its next sample, checkpointed
+    if its scenario has checkpoints, and says so in its file) and starts no more."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self.children: set[subprocess.Popen] = set()
+        self.lock = threading.Lock()
+        self._old: dict[int, object] = {}
+
+    def __enter__(self) -> _Stop:
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                self._old[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+    def _handle(self, signum: int, _frame: object) -> None:
+        with self.lock:
+            first = self.signum is None
+            self.signum = signum
+            children = list(self.children)
+        if first:
+            for child in children:
+                if child.poll() is None:
+                    child.send_signal(signum)
+
+
+#: The stop of the sweep running in this process (None outside one, or on Dask workers).
+_STOP: _Stop | None = None
+
+
 def run_variant(scenario: str, overrides: dict[str, Any], path: str,
                 timeout: float | None = None) -> dict[str, Any]:
     """Run one variant in a fresh process into ``path`` and return its summary row.
 
     Runs on whichever machine calls it (a Dask worker, or this one). A variant that stops
     on a guard still gives a row (its status says where it stopped); one whose process
-    fails gives a row with ``status = "error: …"``.
+    fails gives a row with ``status = "error: …"``; one the sweep's stop reached gives its
+    file's ``interrupted by …`` status, or ``interrupted before it started``.
     """
     # the sweep owns its --out folder: a rerun replaces the variant files it wrote before
-    cmd = [sys.executable, "-m", "engine", "run", scenario, "--out", path, "--overwrite"]
+    cmd = [sys.executable, "-m", "engine", "run", scenario, "--out", path, "--overwrite",
+           "--quiet"]
     for key, value in overrides.items():
         cmd += ["--set", f"{key}={toml_value(value)}"]
+    row: dict[str, Any] = {"file": Path(path).name, "overrides": overrides}
+    stop = _STOP
     start = time.perf_counter()
+    if stop is not None:
+        with stop.lock:
+            if stop.signum is not None:
+                return {**row, "process_s": 0.0, "status": "interrupted before it started"}
+            # its own session: a Ctrl-C at the terminal reaches the sweep only, which passes
+            # it on once (a second SIGINT would stop a run without its checkpoint)
+            proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                    text=True, start_new_session=True)
+            stop.children.add(proc)
+    else:
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
-        err = proc.stderr.strip().splitlines()[-1] if proc.returncode not in (0, 3) else ""
+        _, stderr = proc.communicate(timeout=timeout)
+        lines = stderr.strip().splitlines()
+        err = (lines[-1] if lines else f"exit {proc.returncode}") \
+            if proc.returncode not in (0, 3, 130, 143) else ""
     except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
         err = f"timeout after {timeout} s"
-    row: dict[str, Any] = {"file": Path(path).name, "overrides": overrides,
-                           "process_s": time.perf_counter() - start}
+    finally:
+        if stop is not None:
+            with stop.lock:
+                stop.children.discard(proc)
+    row["process_s"] = time.perf_counter() - start
     if err and not Path(path).exists():
         return {**row, "status": f"error: {err}"}
     row.update(read_row(path))
@@ -225,23 +285,39 @@ def run_sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None,
         path = out / f"{spec.name}-{index:04d}.h5"
         prev = done.get(index)
         if prev is not None and prev.get("overrides") == _plain(overrides) and path.exists() \
+                and str(prev.get("status")).startswith(FINAL) \
                 and read_row(path).get("status") == prev.get("status"):
-            rows[index] = prev
+            rows[index] = prev  # finished before: kept (an interrupted one runs again)
         else:
             todo.append((index, overrides, str(path)))
-    for index, row in _execute(spec.scenario, todo, scheduler, workers, timeout):
-        row = {"variant": index, **_plain(row)}
-        rows[index] = row
-        with log.open("a") as fh:  # appended row by row: a kill keeps every finished one
-            fh.write(json.dumps(row) + "\n")
-        folder.own("summary.jsonl")
-        if progress is not None:
-            progress(len(rows), len(variants), row)
+    global _STOP
+    with _Stop() as stop:
+        _STOP = None if scheduler else stop
+        try:
+            for index, row in _execute(spec.scenario, todo, scheduler, workers, timeout):
+                row = {"variant": index, **_plain(row)}
+                rows[index] = row
+                with log.open("a") as fh:  # appended row by row: a kill keeps every one
+                    fh.write(json.dumps(row) + "\n")
+                folder.own("summary.jsonl")
+                if progress is not None:
+                    progress(len(rows), len(variants), row)
+        finally:
+            _STOP = None
     ordered = [rows[i] for i in range(len(variants))]
     write_summary(spec, ordered, folder)
+    if stop.signum is not None:
+        finished = sum(str(r["status"]).startswith(FINAL) for r in ordered)
+        raise CommandInterrupted(stop.signum, (
+            f"sweep interrupted by {signal.Signals(stop.signum).name}: {finished} of "
+            f"{len(ordered)} variants finished, the rest stopped and marked interrupted in "
+            f"{out / 'summary.md'}; the same sweep command continues it (finished variants "
+            "are kept)"))
     return ordered
 
 
+#: Statuses of a variant that has run to its end (kept when the sweep is run again).
+FINAL = ("complete", "failed")
 #: The files a sweep writes into its folder beside the variants' run files.
 SUMMARY_FILES = ("summary.jsonl", "summary.csv", "summary.md")
 
