@@ -132,9 +132,16 @@ def _overrides(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, str]
 
     out: dict[str, Any] = {}
     origin: dict[str, str] = {}
+
+    def put(key: str, value: Any, option: str) -> None:
+        if key in out and out[key] != value:  # a conflict is refused, not settled by order
+            raise ScenarioError(key, value, f"set twice, to {out[key]!r} by {origin[key]} and "
+                                f"to {value!r} by {option}; give it once")
+        out[key], origin[key] = value, option
+
     for text in args.set:
         key, value = parse_override(text)
-        out[key], origin[key] = value, "--set"
+        put(key, value, "--set")
     for flag, key, tp, _text in RUN_OPTIONS:
         raw = getattr(args, key.replace(".", "__"), None)
         if raw is None:
@@ -151,7 +158,7 @@ def _overrides(args: argparse.Namespace) -> tuple[dict[str, Any], dict[str, str]
                 raise ScenarioError(f"{flag} ({key})", raw,
                                     f"expected {'a number' if tp is float else 'an integer'}"
                                     ) from None
-        out[key], origin[key] = value, flag
+        put(key, value, flag)
     if origin.get("run.dt") == "--dt" and "run.step_policy" not in out:
         out["run.step_policy"], origin["run.step_policy"] = "fixed", "--dt"
     return out, origin

@@ -118,12 +118,12 @@ def test_option_combinations_of_every_reading_command(data, small_run, tmp_path_
     run = str(small_run)
     before = _digest(small_run)
     command = data.draw(st.sampled_from([
-        ["inspect", run], ["inspect", run, "--no-verify"], ["export", run],
+        ["inspect", run], ["inspect", run, "--no-verify"], ["export", run, str(work / "x.h5")],
         ["plot", run], ["animate", run], ["graph", "show", "paper"],
         ["graph", "check", "paper"], ["scenario", "show", "paper"], ["watch", run],
     ]))
     options = {
-        "export": ["--to", "--chunks", "--out", "--overwrite"],
+        "export": ["--to", "--chunks", "--overwrite"],
         "plot": ["--out", "--pdf", "--max-lines", "--only"],
         "animate": ["--out", "--fps", "--max-frames", "--max-agents", "--dpi", "--overwrite"],
         "graph": ["--out", "--overwrite", "--set"], "scenario": ["--set"],
@@ -214,7 +214,7 @@ def test_a_damaged_run_file_gives_one_line_and_stays_as_it_was(damage, command, 
     done = [_mutate(path, kind, pick) for kind, pick in damage]
     before = _digest(path)
     argv = [*command.split(), str(path)]
-    argv += {"export": ["--out", str(work / "x.h5")], "plot": ["--out", str(work / "figs"),
+    argv += {"export": [str(work / "x.h5")], "plot": ["--out", str(work / "figs"),
                                                               "--only", "fig3_edge_errors"],
              "watch": ["--wait", "0", "--interval", "0.01"]}.get(command.split()[0], [])
     code, err = _cli(argv, capsys)
@@ -232,3 +232,26 @@ def test_the_magnitude_rule_names_the_key():
     assert load_scenario("paper", {"disturbance.amplitude": 0.0}).disturbance.amplitude == 0.0
     assert math.isclose(load_scenario("paper", {"controller.rho_inf": 1e-60}).controller.rho_inf,
                         1e-60)
+
+
+@CAMPAIGN
+@given(contents=st.one_of(st.binary(max_size=64), st.sampled_from([
+    b"[1, 2]", b'{"pid": "x", "started": "y"}', b'{"started": 1e300}', b"null", b'"text"',
+    b'{"pid": 1, "host": {"a": 1}, "started": -1e20}'])))
+def test_a_lock_file_with_any_contents_is_taken_over_with_one_note(contents, tmp_path_factory):
+    """A stale lock file (no process holds it) with anything in it: the writer takes it
+    over with one note naming it, whatever the contents, and describes its holder."""
+    from engine.errors import Note
+    from engine.io.lock import RunLock, busy, lock_path
+
+    path = tmp_path_factory.mktemp("lock") / "run.h5"
+    lock_path(path).write_bytes(contents)
+    assert "\n" not in str(busy(path, "advice"))
+    with warnings.catch_warnings(record=True) as seen:
+        warnings.simplefilter("always")
+        lock = RunLock(path).acquire()
+        lock.release()
+    notes = [w for w in seen if issubclass(w.category, Note)]
+    assert len(seen) == len(notes) <= 1
+    if contents.strip():
+        assert len(notes) == 1 and "stale lock" in str(notes[0].message)

@@ -45,7 +45,7 @@ def _target(src: str | Path, dst: str | Path, overwrite: bool) -> Path:
     if is_live(src):
         raise busy(src, "export it once that run has ended")
     if Path(dst).resolve() == Path(src).resolve():
-        raise RunFileError(f"{dst}: is the run file being exported; give another --out")
+        raise RunFileError(f"{dst}: is the run file being exported; give another output path")
     return new_output_file(dst, overwrite, ours=written_by_ppc_swarm,
                            kind="an HDF5 file ppc-swarm wrote")
 

@@ -32,17 +32,31 @@ def holder(path: str | Path) -> dict | None:
     """Who holds (or last held) the lock of ``path``: host, pid, started, command; None
     when there is no lock file or it is unreadable."""
     try:
-        return json.loads(lock_path(path).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        return parse_holder(lock_path(path).read_bytes())
+    except OSError:
         return None
+
+
+def parse_holder(raw: bytes) -> dict | None:
+    """A lock file's contents as we write them (a JSON object), else None: a lock file may
+    hold anything (another tool's, a damaged one), and only its lock counts."""
+    try:
+        info = json.loads(raw)
+    except (ValueError, UnicodeDecodeError):
+        return None
+    return info if isinstance(info, dict) else None
 
 
 def describe(info: dict | None) -> str:
     """'PID 123 on host since 2026-12-15 11:30:00' (or 'an unknown process')."""
     if not info:
         return "an unknown process"
-    started = time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(info.get("started", 0)))
-    return f"PID {info.get('pid')} on {info.get('host')} since {started}"
+    try:
+        since = " since " + time.strftime("%Y-%m-%d %H:%M:%S",
+                                          time.localtime(float(info.get("started", 0))))
+    except (TypeError, ValueError, OverflowError, OSError):
+        since = ""
+    return f"PID {info.get('pid')!s:.20} on {info.get('host')!s:.64}{since}"
 
 
 def busy(path: str | Path, advice: str) -> RunFileError:
@@ -98,10 +112,7 @@ class RunLock:
             os.close(fd)
         old = os.read(fd, 4096)
         if old.strip():
-            try:
-                info = json.loads(old)
-            except ValueError:
-                info = None
+            info = parse_holder(old)
             self.stale = (f"{self.file}: stale lock of {describe(info)} (that process is gone, "
                           "killed or crashed); taken over")
             warnings.warn(self.stale, Note, stacklevel=2)

@@ -39,7 +39,10 @@ def output_folder(path: str | Path) -> Path:
 
 
 def output_file(path: str | Path) -> Path:
-    """``path`` as a file that can be created in a writable folder (created if missing)."""
+    """``path`` as a file that can be created in a writable folder (created if missing);
+    a path ending in a separator names a folder and is refused."""
+    if str(path).endswith(("/", os.sep)):
+        raise RunFileError(f"{path}: names a folder (it ends in {os.sep}); give a file path")
     path = Path(path)
     if path.is_dir():
         raise RunFileError(f"{path}: is a folder; give a file path")

@@ -20,6 +20,7 @@ import numpy as np
 from ..config.schema import Scenario
 from ..config.validation import scenario_from_dict
 from ..errors import PPCSwarmError, RunFileError, require
+from ..metrics import SUMMARY
 from . import checkpoint
 from .layout import AGENT_SERIES, CLOCK, EDGE_SERIES, FORMAT_VERSION, RENAMED
 
@@ -124,6 +125,9 @@ class RunFile:
             if "connectivity/recorded_edges" in h5 else 1
         series = [(p, (3, 4)) for p, *_ in AGENT_SERIES if agents] + \
             [(p, (2,)) for p, *_ in EDGE_SERIES if edges]
+        if "observables/summary" in h5 or self.format_version >= 2:  # summaries: all or none
+            series += [(f"observables/summary/{name}", (1 + len(shape),))
+                       for name, shape in SUMMARY.items()]
         lengths = {CLOCK: h5[f"{CLOCK}/time"].shape[0]}
         for element, ranks in series:
             name = f"{RENAMED.get(element, element) if self.format_version < 2 else element}/value"
@@ -131,7 +135,9 @@ class RunFile:
             if ds is None and element.startswith("observables/edges/"):
                 continue  # bounds of files before they were recorded
             if not isinstance(ds, h5py.Dataset) or ds.dtype.kind not in numeric \
-                    or ds.ndim not in ranks or ds.shape[1] != (agents if ranks[0] > 2 else edges):
+                    or ds.ndim not in ranks or (ds.ndim > 1 and not element.startswith(
+                        "observables/summary") and ds.shape[1] != (agents if ranks[0] > 2
+                                                                   else edges)):
                 raise bad(name, "a series of the recorded agents or edges")
             lengths[name] = ds.shape[0]
         attrs = h5["parameters"].attrs
