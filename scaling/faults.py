@@ -443,6 +443,9 @@ def main() -> int:
     ap.add_argument("--only", nargs="+", default=None)
     ap.add_argument("--no-processes", action="store_true",
                     help="skip the live-run, signal and disk classes")
+    ap.add_argument("--campaign", choices=["ci", "deep", "none"], default="ci",
+                    help="also run the generated campaign (tests/test_campaign.py) at CI's "
+                    "size or the deep one, and report it")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory(prefix="ppc-faults-") as tmp:
         work = Path(tmp)
@@ -467,13 +470,59 @@ def main() -> int:
     summary = (f"{len(rows)} classes: {len(rows) - bad} as expected, {bad} not; "
                f"{tracebacks} tracebacks; {lost} files lost or changed")
     print(summary)
+    generated, generated_ok = ("", True) if args.campaign == "none" or args.only else \
+        generated_campaign(args.campaign)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     table = ["| class | exit | message | verdict |", "|---|---|---|---|"]
     table += [f"| {n} | {c} | {ln.replace('|', '/')} | {'ok' if ok else 'UNEXPECTED'} |"
               for n, c, ln, ok in rows]
     args.out.write_text("# Fault campaign (`python -m scaling.faults`)\n\n"
-                        f"{summary}.\n\n" + "\n".join(table) + "\n", encoding="utf-8")
-    return 1 if bad else 0
+                        f"{summary}.\n\n" + "\n".join(table) + "\n" + generated,
+                        encoding="utf-8")
+    return 1 if bad or not generated_ok else 0
+
+
+#: The properties of the generated campaign, as `tests/test_campaign.py` names them.
+PROPERTIES = {
+    "test_any_override_is_accepted_or_refused_by_name_before_compute":
+        "1–3 overrides of any schema keys, values of any type and magnitude: built and "
+        "scheduled, or one line by name; no warning",
+    "test_option_combinations_of_every_reading_command":
+        "inspect, export, plot, animate, graph, scenario, watch with 0–3 options drawn "
+        "(valid, out of range, unknown, conflicting): the invariants; the input unchanged",
+    "test_a_damaged_run_file_gives_one_line_and_stays_as_it_was":
+        "a run file with 1–3 datasets or attributes deleted, retyped or cut short, read by "
+        "inspect, export, plot, resume, watch: the invariants; unchanged unless resumed",
+    "test_a_lock_file_with_any_contents_is_taken_over_with_one_note":
+        "a stale lock file holding any bytes: taken over with one note",
+}
+
+
+def generated_campaign(size: str) -> tuple[str, bool]:
+    """Run `tests/test_campaign.py` (``size`` "ci" or "deep") in a child pytest; returns
+    its Markdown section (each property, its examples and verdict, the wall time) and
+    whether every property held."""
+    import os
+    import re
+
+    env = {**os.environ, "PPC_CAMPAIGN": size}
+    start = time.perf_counter()
+    proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-rA", "-p",
+                           "no:cacheprovider", "tests/test_campaign.py"], capture_output=True,
+                          text=True, env=env)
+    wall = time.perf_counter() - start
+    verdicts = {name: verdict for verdict, name in
+                re.findall(r"^(PASSED|FAILED) \S+::(\w+)", proc.stdout, re.M)}
+    examples = 2000 if size == "deep" else 100
+    lines = ["", f"## Generated campaign (`tests/test_campaign.py`, hypothesis, {examples} "
+             f"examples per property{'' if size == 'deep' else ', derandomized: as in CI'})",
+             "", f"Wall time {wall:.0f} s on this machine (`PPC_CAMPAIGN={size}`).", "",
+             "| property | verdict |", "|---|---|"]
+    lines += [f"| {text} | {verdicts.get(name, 'not run').lower()} |"
+              for name, text in PROPERTIES.items()]
+    ok = proc.returncode == 0
+    print(f"generated campaign ({size}): {'held' if ok else 'FAILED'} in {wall:.0f} s")
+    return "\n".join(lines) + "\n", ok
 
 
 if __name__ == "__main__":

@@ -37,13 +37,18 @@ def uninterrupted(tmp_path_factory):
 def test_sigkill_at_a_random_moment_then_resume(seed, uninterrupted, tmp_path):
     target = random.Random(seed).randint(20, 380)  # kill after this many samples (of 401)
     path = tmp_path / "killed.h5"
-    proc = subprocess.Popen([sys.executable, "-m", "engine", "run", *RUN, "--out", str(path)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.monotonic() + 300
-    while _samples(path) < target and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.002)  # a live reader follows the growing file
-    os.kill(proc.pid, signal.SIGKILL)
-    proc.wait()
+    for _attempt in range(4):  # a busy machine can let the run outrun its reader: again,
+        proc = subprocess.Popen([sys.executable, "-m", "engine", "run", *RUN, "--out",
+                                 str(path), "--overwrite"],
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        deadline = time.monotonic() + 300
+        while _samples(path) < target and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.002)  # a live reader follows the growing file
+        os.kill(proc.pid, signal.SIGKILL)
+        proc.wait()
+        if proc.returncode == -signal.SIGKILL:
+            break
+        target //= 2  # with an earlier kill (the outcome, not the timing, is tested)
     # the killed file opens, says it was running, and holds every frame flushed so far
     with open_run(path) as run:
         k = len(run.times)

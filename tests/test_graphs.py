@@ -177,8 +177,16 @@ def test_graph_show_draws_a_small_instance_and_refuses_a_huge_one(tmp_path, caps
     out = tmp_path / "sheet.png"
     assert main(["graph", "show", "sheet", "--set", "graph.n=60", "--out", str(out)]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and out.stat().st_size > 10_000
-    assert main(["graph", "show", "strip", "--set", "graph.n=20000", "--out", str(out)]) == 2
+    capsys.readouterr()
+    assert main(["graph", "show", "strip", "--set", "graph.n=20000", "--out",
+                 str(tmp_path / "huge.png")]) == 2
     assert "too large to draw" in capsys.readouterr().err
+    before = out.read_bytes()  # an existing image: replaced only when asked
+    assert main(["graph", "show", "sheet", "--set", "graph.n=30", "--out", str(out)]) == 2
+    assert "give --overwrite" in capsys.readouterr().err and out.read_bytes() == before
+    assert main(["graph", "show", "sheet", "--set", "graph.n=30", "--out", str(out),
+                 "--overwrite"]) == 0
+    assert out.read_bytes() != before
 
 
 def test_graph_check_reports_every_test(capsys):
