@@ -62,13 +62,16 @@ class DiskFullError(PPCSwarmError, OSError):
 
     exit_code = 4
 
-    def __init__(self, path, size: int, free: int, time: float, kept: float | None) -> None:
+    def __init__(self, path, size: int, free: int, time: float, kept: float | None,
+                 checkpointed: bool = True) -> None:
         self.path, self.size, self.free, self.time = path, size, free, time
         held = "no samples" if kept is None else f"samples up to t = {kept:.6g} s"
+        then = "continues from the last checkpoint" if checkpointed else \
+            "reruns it from t = 0 (no checkpoints: record.checkpoint_every = 0)"
         super().__init__(
             f"{path}: no space left on device at t = {time:.6g} s ({size} bytes written, "
             f"{held}; {free} bytes free on {_mount(path)}); free space, then `ppc-swarm "
-            f"resume {path}` continues from the last checkpoint")
+            f"resume {path}` {then}")
 
     @property
     def status(self) -> str:

@@ -260,7 +260,8 @@ class H5MDWriter:
         t = self._frames[-1][0].time
         kept = float(self._time[self.written - 1]) if self.written else None
         self._frames = []
-        self.full = DiskFullError(self.path, self.path.stat().st_size, free, t, kept)
+        self.full = DiskFullError(self.path, self.path.stat().st_size, free, t, kept,
+                                  self.prob.record.checkpoint_every > 0)
         raise self.full
 
     def flush(self) -> None:
@@ -333,7 +334,8 @@ class H5MDWriter:
                     if not no_space(exc):
                         raise
                     self.full = DiskFullError(self.path, self.path.stat().st_size, 0,
-                                              kept or 0.0, kept)
+                                              kept or 0.0, kept,
+                                              self.prob.record.checkpoint_every > 0)
                     _mark(self.path, self.full.status)
         finally:
             self.lock.release()
