@@ -1,0 +1,230 @@
+"""Rigid graphs in space (d = 3): Henneberg type-I constructions and their certificate,
+and the peel that certifies an explicit graph (docs/model.md §8, [D11]).
+
+In R³ there is no Laman theorem: a graph with l = 3n − 6 edges in which every k ≥ 3
+vertices span at most 3k − 6 is not necessarily rigid, so the count is a necessary
+condition only. What certifies a framework here is one of:
+
+- a **construction**: start from a triangle (three vertices not on a line) and add each
+  vertex joined to three earlier vertices that span a triangle, the new vertex off that
+  triangle's plane (Henneberg type-I in 3-D). Each such step keeps the framework
+  infinitesimally rigid, so the construction's smallest `volume_aspect` > the tolerance is
+  an O(n) certificate;
+- a **peel** of an explicit graph: remove, one at a time, a vertex of degree 3 whose three
+  neighbours span a triangle it is off of, down to a triangle; read backwards it is a
+  construction, so it certifies the same way (O(n) with a queue of degree-3 vertices);
+- the numerical rank 3n − 6 of R(φ) (`engine.graph.rigidity.rigidity_rank`) where neither
+  applies.
+
+Families (unit spacing; every new vertex is joined to three earlier ones):
+
+- ``tetrahelix``: the Boerdijk–Coxeter helix, vertex k joined to k − 1, k − 2, k − 3: every
+  four consecutive vertices form a regular tetrahedron (unit edges). Max degree 6.
+- ``random``: points of a jittered cubic lattice of side ⌈n^(1/3)⌉, inserted in a sweep along
+  x + y + z from a corner; each joined to three of its nearest earlier points, chosen at
+  random (seeded) among the triples whose tetrahedron is fat enough.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass
+from itertools import combinations
+
+import numpy as np
+
+#: The dimension of these graphs.
+SPACE = 3
+#: A new vertex and its three anchors must form a tetrahedron with |det| / L³ ≥ this, L its
+#: longest edge (the regular tetrahedron has 1/√2 ≈ 0.707; a flat or degenerate one 0).
+MIN_VOLUME_ASPECT = 0.05
+#: Nearest earlier points a random vertex may be joined to.
+CANDIDATES = 6
+
+
+@dataclass(frozen=True)
+class SpatialConstruction:
+    """A Henneberg type-I construction in R³: vertex k ≥ 3 is added with anchors[k]."""
+
+    target: np.ndarray  #: [n, 3] target positions φ* (m)
+    edges: np.ndarray  #: [3n − 6, 2] int64, i < j, in insertion order
+    anchors: np.ndarray  #: [n, 3] int64 anchors of each vertex (−1 for vertices 0, 1, 2)
+
+    @property
+    def min_aspect(self) -> float:
+        """The certificate: the smallest `volume_aspect` of the added vertices, and the
+        base triangle's area aspect (> 0: infinitesimally rigid)."""
+        base = triangle_aspect3(self.target[0], self.target[1], self.target[2])
+        if self.target.shape[0] < 4:
+            return base
+        return float(min(base, volume_aspect(self.target, self.anchors)[3:].min()))
+
+
+def triangle_aspect3(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
+    """Area / (longest side)² of the triangle (a, b, c) in R³ (0 on a line; 0.433 at best)."""
+    area = 0.5 * float(np.linalg.norm(np.cross(b - a, c - a)))
+    longest = max(float(((b - a) ** 2).sum()), float(((c - a) ** 2).sum()),
+                  float(((c - b) ** 2).sum()))
+    return area / longest if longest > 0 else 0.0
+
+
+def volume_aspect(pos: np.ndarray, anchors: np.ndarray) -> np.ndarray:
+    """[n] |det(a − p, b − p, c − p)| / L³ of each vertex p and its anchors (a, b, c), L the
+    tetrahedron's longest edge: 0 when p lies in the anchors' plane or the anchors on a
+    line, at most 1/√2; 1 for rows whose anchors are −1 (the base)."""
+    out = np.ones(pos.shape[0])
+    k = np.nonzero(anchors[:, 0] >= 0)[0]
+    if k.size:
+        out[k] = _aspect(pos[k], pos[anchors[k, 0]], pos[anchors[k, 1]], pos[anchors[k, 2]])
+    return out
+
+
+def _aspect(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """`volume_aspect` of tetrahedra given by their corners, each [m, 3]."""
+    u, v, w = a - p, b - p, c - p
+    det = np.abs(np.einsum("ij,ij->i", u, np.cross(v, w)))
+    longest = np.max(np.stack([(x**2).sum(1) for x in (u, v, w, b - a, c - a, c - b)]), axis=0)
+    return np.where(longest > 0, det / np.where(longest > 0, longest, 1.0) ** 1.5, 0.0)
+
+
+def _assemble(target: np.ndarray, anchors: np.ndarray) -> SpatialConstruction:
+    n = target.shape[0]
+    k = np.arange(3, n)
+    added = np.stack([np.stack([anchors[k, j], k], axis=1) for j in range(SPACE)], axis=1)
+    edges = np.concatenate([[[0, 1], [0, 2], [1, 2]], added.reshape(-1, 2)])[: max(3, 3 * n - 6)]
+    return SpatialConstruction(target, np.sort(edges, axis=1).astype(np.int64), anchors)
+
+
+def tetrahelix(n: int) -> SpatialConstruction:
+    """The Boerdijk–Coxeter helix of ``n`` ≥ 3 unit-edged vertices: vertex k joined to the
+    three before it (every four consecutive ones a regular tetrahedron)."""
+    k = np.arange(n)
+    theta = math.acos(-2.0 / 3.0)  # the turn per vertex
+    radius, rise = 3.0 * math.sqrt(3.0) / 10.0, 1.0 / math.sqrt(10.0)
+    target = np.stack([radius * np.cos(k * theta), radius * np.sin(k * theta), rise * k], 1)
+    anchors = np.stack([k - 3, k - 2, k - 1], axis=1)
+    anchors[:3] = -1
+    return _assemble(target, anchors)
+
+
+#: The sweep of the random family: by x + y + z from a corner (so every point has earlier
+#: neighbours on several sides), ties broken along a generic direction.
+_SWEEP = np.array([1.0, 1.0, 1.0]) + 1e-3 * np.array([1.0, 0.6180339887, 0.3819660113])
+
+
+def random_space(n: int, seed: int, jitter: float = 0.15) -> SpatialConstruction:
+    """Random geometric Henneberg construction on a jittered cubic lattice (seeded): each
+    vertex joined to three of its `CANDIDATES` nearest earlier points, a seeded choice
+    among the triples of `volume_aspect` ≥ `MIN_VOLUME_ASPECT` (fatter ones first)."""
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(seed)
+    side = max(2, math.ceil(n ** (1.0 / 3.0)))
+    grid = np.stack(np.unravel_index(np.arange(side**3), (side, side, side)), axis=1)
+    grid = grid[np.argsort(grid @ _SWEEP, kind="stable")][:n].astype(float)
+    pos = grid + rng.uniform(-jitter, jitter, size=grid.shape)
+    if n >= 3 and triangle_aspect3(pos[0], pos[1], pos[2]) < MIN_VOLUME_ASPECT:
+        raise ValueError("the random family's base triangle is too thin")  # pragma: no cover
+    # the nearest earlier points: query more neighbours than needed, keep the earlier ones
+    tree = cKDTree(pos)
+    dist, near = tree.query(pos, k=min(n, 4 * CANDIDATES + 1))
+    later = near >= np.arange(n)[:, None]  # later points (and the point itself) are out
+    dist, near = np.where(later, np.inf, dist), np.where(later, n, near)
+    first = np.argsort(dist, axis=1, kind="stable")[:, :CANDIDATES]
+    near = np.take_along_axis(near, first, axis=1)  # nearest earlier first; n: none
+    if near.shape[1] < CANDIDATES:  # fewer points than candidates
+        near = np.pad(near, ((0, 0), (0, CANDIDATES - near.shape[1])), constant_values=n)
+    anchors = np.full((n, SPACE), -1, dtype=np.int64)
+    triples = np.array(list(combinations(range(CANDIDATES), SPACE)))
+    best = np.full(n, -np.inf)
+    for t in triples:
+        ids = near[:, t]  # [n, 3]
+        ok = (ids < n).all(axis=1)
+        safe = np.where(ok[:, None], ids, 0)
+        aspect = np.where(ok, _aspect(pos, pos[safe[:, 0]], pos[safe[:, 1]], pos[safe[:, 2]]),
+                          0.0)
+        score = np.where(aspect >= MIN_VOLUME_ASPECT,
+                         rng.random(n) + 2.0 * (aspect >= 3 * MIN_VOLUME_ASPECT), -np.inf)
+        take = score > best
+        best[take] = score[take]
+        anchors[take] = ids[take]
+    anchors[:3] = -1
+    for k in 3 + np.nonzero(np.isneginf(best[3:]))[0]:
+        # near the corner the query's neighbours are mostly later points: search the
+        # earlier ones directly (a few vertices only)
+        earlier = np.argsort(((pos[:k] - pos[k]) ** 2).sum(1), kind="stable")[: 2 * CANDIDATES]
+        found = [(rng.random(), trio) for trio in combinations(earlier.tolist(), SPACE)
+                 if _aspect(pos[[k]], *(pos[[i]] for i in trio))[0] >= MIN_VOLUME_ASPECT]
+        if not found:
+            raise ValueError(f"vertex {k} has no three earlier neighbours spanning a fat "
+                             "tetrahedron with it")  # pragma: no cover
+        anchors[k] = max(found)[1]
+    return _assemble(pos, anchors)
+
+
+@dataclass(frozen=True)
+class SpatialPeel:
+    """The result of peeling degree-3 vertices off an explicit graph in R³."""
+
+    certified: bool  #: peeled down to a triangle, every step off its anchors' plane
+    order: np.ndarray  #: vertices in the order peeled
+    min_aspect: float  #: smallest `volume_aspect` met (the base triangle's aspect included)
+    reason: str  #: why it did not certify ("" when it did)
+
+
+def peel_space(pos: np.ndarray, edges: np.ndarray, tol: float = MIN_VOLUME_ASPECT) -> SpatialPeel:
+    """Remove degree-3 vertices whose neighbours span a triangle they are off (aspect >
+    ``tol``) until three vertices remain, and check those form a triangle: a reverse
+    Henneberg type-I construction, so it certifies rigidity in R³ in O(n + l). ``pos`` is
+    [n, 3] (m), ``edges`` [l, 2]; the count l = 3n − 6 is checked first."""
+    n = pos.shape[0]
+    edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    none = SpatialPeel(False, np.zeros(0, np.int64), 0.0, "")
+    if n < 3 or edges.shape[0] != SPACE * n - 6:
+        return SpatialPeel(False, none.order, 0.0, f"l = {edges.shape[0]}, not 3n - 6 = "
+                           f"{SPACE * n - 6}")
+    neighbours: list[set[int]] = [set() for _ in range(n)]
+    for i, j in edges.tolist():
+        neighbours[i].add(j)
+        neighbours[j].add(i)
+    alive = np.ones(n, dtype=bool)
+    queue = deque(v for v in range(n) if len(neighbours[v]) == SPACE)
+    order: list[int] = []
+    worst = 1.0
+    while queue and len(order) < n - SPACE:
+        v = queue.popleft()
+        if not alive[v] or len(neighbours[v]) != SPACE:
+            continue
+        a, b, c = sorted(neighbours[v])
+        aspect = float(_aspect(pos[[v]], pos[[a]], pos[[b]], pos[[c]])[0])
+        if aspect <= tol:
+            continue  # it may still be peelable with another order: left for the rank
+        worst = min(worst, aspect)
+        alive[v] = False
+        order.append(v)
+        for u in (a, b, c):
+            neighbours[u].discard(v)
+            if len(neighbours[u]) == SPACE:
+                queue.append(u)
+        neighbours[v].clear()
+    rest = np.nonzero(alive)[0]
+    if rest.size != SPACE:
+        return SpatialPeel(False, np.array(order, np.int64), worst,
+                           f"stuck with {rest.size} vertices left (no degree-3 vertex off "
+                           "its neighbours' plane)")
+    base = triangle_aspect3(*pos[rest])
+    worst = min(worst, base)
+    ok = base > tol and all(len(neighbours[v]) == 2 for v in rest)
+    return SpatialPeel(ok, np.array(order, np.int64), worst,
+                       "" if ok else "the last three vertices do not form a triangle")
+
+
+def build_space_family(family: str, n: int, seed: int = 0,
+                       jitter: float = 0.15) -> SpatialConstruction:
+    """The construction of a named 3-D family (``tetrahelix`` or ``random``)."""
+    if family == "tetrahelix":
+        return tetrahelix(n)
+    if family == "random":
+        return random_space(n, seed, jitter)
+    raise ValueError(f"unknown 3-D family {family!r}")

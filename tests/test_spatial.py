@@ -1,0 +1,84 @@
+"""Rigid graphs in space: the 3-D Henneberg families, their construction certificate and
+the degree-3 peel, each against the rank of R(φ), exact over the rationals where small."""
+
+from __future__ import annotations
+
+from fractions import Fraction as F
+
+import numpy as np
+import pytest
+
+from engine.graph.rigidity import rigid_rank, rigidity_rank
+from engine.graph.spatial import (
+    MIN_VOLUME_ASPECT,
+    build_space_family,
+    peel_space,
+    tetrahelix,
+)
+
+from .test_rigidity import SPATIAL, exact_rank
+
+
+def _exact(pos: np.ndarray, edges: np.ndarray) -> int:
+    """The exact rank of R at the float positions (each float is a rational)."""
+    return exact_rank([tuple(F(float(c)) for c in p) for p in pos], edges.tolist())
+
+
+@pytest.mark.parametrize("family", ["tetrahelix", "random"])
+@pytest.mark.parametrize("n", [3, 4, 5, 9, 16])
+def test_small_constructions_are_rigid_by_the_exact_rank(family, n):
+    c = build_space_family(family, n, seed=n)
+    assert c.edges.shape == (3 * n - 6, 2) and np.all(c.edges[:, 0] < c.edges[:, 1])
+    assert len({tuple(e) for e in c.edges.tolist()}) == 3 * n - 6  # no edge twice
+    assert c.min_aspect > MIN_VOLUME_ASPECT
+    assert _exact(c.target, c.edges) == rigid_rank(n, 3) == 3 * n - 6
+
+
+def test_the_tetrahelix_has_unit_edges_and_regular_tetrahedra():
+    c = tetrahelix(40)
+    lengths = np.linalg.norm(c.target[c.edges[:, 0]] - c.target[c.edges[:, 1]], axis=1)
+    np.testing.assert_allclose(lengths, 1.0, atol=1e-12)
+    assert np.bincount(c.edges.ravel()).max() == 6
+    res = rigidity_rank(c.target, c.edges, 1e-12)
+    assert res.rank == 3 * 40 - 6 and res.infinitesimally_rigid
+
+
+@pytest.mark.parametrize("family", ["tetrahelix", "random"])
+def test_the_peel_certifies_the_families_under_any_labelling(family):
+    """An explicit graph that is a construction in disguise (labels shuffled) is peeled
+    back to a triangle; the numerical rank agrees."""
+    c = build_space_family(family, 400, seed=7)
+    perm = np.random.default_rng(1).permutation(400)
+    pos = np.empty_like(c.target)
+    pos[perm] = c.target
+    edges = perm[c.edges]
+    peeled = peel_space(pos, edges)
+    assert peeled.certified and peeled.order.size == 400 - 3, peeled.reason
+    assert rigidity_rank(pos, edges, 1e-12).infinitesimally_rigid
+
+
+#: Frameworks the count alone would pass (l = 3n − 6) but that are flexible: the double
+#: banana (two bipyramids hinged on their apexes, no edge between them) and a bipyramid
+#: with an apex in its base's plane.
+def _double_banana() -> tuple[np.ndarray, np.ndarray]:
+    pos = np.array([[0, 0, 3], [0, 0, -3], [2, 0, 0], [-1, 2, 0], [-1, -2, 1],
+                    [5, 1, 0], [7, 3, 1], [6, -2, 0]], float)
+    edges = []
+    for tri in ((2, 3, 4), (5, 6, 7)):
+        edges += [(tri[0], tri[1]), (tri[0], tri[2]), (tri[1], tri[2])]
+        edges += [(apex, v) for apex in (0, 1) for v in tri]
+    return pos, np.array(edges)
+
+
+def test_the_peel_never_certifies_a_flexible_framework():
+    pos, edges = _double_banana()
+    assert edges.shape[0] == 3 * 8 - 6
+    assert _exact(pos, edges) < 3 * 8 - 6  # flexible: the count is not enough
+    assert not peel_space(pos, edges).certified
+    flat, flat_edges, rigid = SPATIAL["bipyramid, apex in the base plane"]
+    assert not rigid and not peel_space(np.array(flat, float), np.array(flat_edges)).certified
+    hinge, hinge_edges, _ = SPATIAL["hinge"]  # one edge short: refused on the count
+    res = peel_space(np.array(hinge, float), np.array(hinge_edges))
+    assert not res.certified and "3n - 6" in res.reason
+    good, good_edges, _ = SPATIAL["bipyramid"]
+    assert peel_space(np.array(good, float), np.array(good_edges)).certified
