@@ -82,3 +82,60 @@ def test_the_peel_never_certifies_a_flexible_framework():
     assert not res.certified and "3n - 6" in res.reason
     good, good_edges, _ = SPATIAL["bipyramid"]
     assert peel_space(np.array(good, float), np.array(good_edges)).certified
+
+
+#: A swarm in space: eight point masses on a tetrahelix (m = d = 3, [D11]).
+SPACE_SWARM = {"graph.family": "tetrahelix", "graph.n": 8, "arms.model": "point_mass",
+               "arms.theta": [[1.0]], "run.t_end": 2.0, "run.sample_dt": 0.05}
+
+
+def test_a_swarm_in_space_runs_on_both_executors_and_they_agree():
+    """Module I in R³ and Module II with three joints per agent: the engine against the
+    reference over 2 s (φ, q, x̂ to 1e-6), the certificate by construction in 3-D."""
+    from engine import build_problem, load_scenario, simulate
+
+    prob = build_problem(load_scenario("strip", SPACE_SWARM))
+    assert prob.dims.d == prob.dims.m == 3 and prob.l == 3 * 8 - 6
+    cert = prob.certificate
+    assert cert.d == 3 and cert.decided_by == "construction" and cert.edge_count_ok
+    assert "3n-6 = 18" in cert.summary() and "Laman" not in cert.summary()
+    eng = simulate(prob, "taichi", keep_frames=True)
+    ref = simulate(prob, "reference", keep_frames=True)
+    assert eng.failure is None and ref.failure is None
+    for name in ("phi", "q", "xhat"):
+        a = np.stack([getattr(f, name) for f in eng.frames])
+        b = np.stack([getattr(f, name) for f in ref.frames])
+        assert a.shape[-1] == 3 and np.abs(a - b).max() < 1e-6, name
+
+
+def test_a_planar_arm_in_space_is_refused_by_name():
+    from engine import ScenarioError, build_problem, load_scenario
+
+    with pytest.raises(ScenarioError, match=r"needs m = d = 3"):
+        build_problem(load_scenario("strip", {"graph.family": "tetrahelix", "graph.n": 8}))
+
+
+def test_a_run_in_space_is_written_drawn_animated_and_exported(tmp_path):
+    """The file's boxes have dimension 3; the figures draw one axis per joint and the
+    formation seen from above; the animation and the 3-D export read it."""
+    pytest.importorskip("matplotlib")
+    import h5py
+
+    from engine.cli import main
+
+    run = tmp_path / "space.h5"
+    argv = ["run", "strip", "--t-end", "0.3", "--out", str(run), "--quiet"]
+    for key, value in SPACE_SWARM.items():
+        if key != "run.t_end":
+            argv += ["--set", f"{key}={value!r}".replace("'", '"')]
+    assert main(argv) == 0
+    with h5py.File(run, "r") as f:
+        assert f["particles/virtual/box"].attrs["dimension"] == 3
+        assert f["particles/virtual/position/value"].shape[-1] == 3
+    assert main(["plot", str(run), "--out", str(tmp_path / "figs"), "--only",
+                 "fig2_trajectories", "fig8_observer_errors"]) == 0
+    assert main(["animate", str(run), "--out", str(tmp_path / "a.gif"), "--quiet"]) == 0
+    assert main(["export", str(run), str(tmp_path / "e.h5")]) == 0
+    with h5py.File(tmp_path / "e.h5", "r") as f, h5py.File(run, "r") as g:
+        np.testing.assert_allclose(f["particles/agents/position/value"][-1] / 1e9,
+                                   g["particles/virtual/position/value"][-1])

@@ -54,6 +54,19 @@ def frame_indices(samples: int, max_frames: int) -> np.ndarray:
     return np.unique(np.round(np.linspace(0, samples - 1, max_frames)).astype(np.int64))
 
 
+class _InPlane:
+    """The x–y projection of a lazy [T, a, d] position series, read sample by sample."""
+
+    def __init__(self, ds) -> None:
+        self.ds, self.projected = ds, ds.shape[-1] > 2
+
+    def __len__(self) -> int:
+        return self.ds.shape[0]
+
+    def __getitem__(self, k) -> np.ndarray:
+        return self.ds[k][..., :2]
+
+
 def _extent(positions, indices: np.ndarray) -> tuple[float, float, float, float]:
     """(x0, x1, y0, y1) covering the agents at a few samples, padded by 5 %."""
     picks = indices[np.unique(np.round(np.linspace(0, len(indices) - 1, EXTENT_SAMPLES))
@@ -128,7 +141,7 @@ def _draw(run: RunFile, out: Path, overwrite: bool, fps: int, max_frames: int,
     from matplotlib.collections import LineCollection
     from matplotlib.colors import LogNorm, Normalize
 
-    positions = run.position("virtual")
+    positions = _InPlane(run.position("virtual"))  # a formation in space: seen from above
     times = run.times
     indices = frame_indices(len(times), max_frames)
     m = run.agent_ids.size
@@ -159,7 +172,8 @@ def _draw(run: RunFile, out: Path, overwrite: bool, fps: int, max_frames: int,
     label = ax.text(0.02, 0.98, "", transform=ax.transAxes, va="top", fontsize=9,
                     bbox={"facecolor": "white", "alpha": 0.8, "lw": 0})
     fig.suptitle(f"{run.scenario.name}: {m} recorded agents" + (
-        "" if mode == "agents" else " (density)"), fontsize=10)
+        "" if mode == "agents" else " (density)") + (
+        ", x-y projection" if positions.projected else ""), fontsize=10)
     writer = _writer(out, fps)
     try:
         with staged(out, overwrite) as partial, writer.saving(fig, str(partial), dpi):

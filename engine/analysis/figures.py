@@ -222,8 +222,10 @@ def fig2_trajectories(s: Series):
     fig, ax = plt.subplots(figsize=(7, 6.5))
     ds = s.run.position("virtual")
     T = s.t.size
+    if ds.shape[-1] > 2:  # a formation in space, seen from above
+        ax.set_title("x-y projection", fontsize=8)
     if s.lines and T:
-        phi = ds[()]
+        phi = ds[()][..., :2]
         first, last = phi[0], phi[-1]
         rec = set(s.ids.tolist())
         cols = {aid: np.searchsorted(s.ids, aid) for aid in rec}
@@ -253,7 +255,7 @@ def fig2_trajectories(s: Series):
                 fontsize=7, ha="right", va="bottom", color="0.3")
     elif T:
         for m, idx in enumerate(sorted({0, T - 1})):
-            p = ds[idx]
+            p = ds[idx][:, :2]
             ax.scatter(p[:, 0], p[:, 1], s=2, color=f"C{m}", label=f"t = {s.t[idx]:.3g} s")
     ax.set_aspect("equal", adjustable="datalim")
     ax.autoscale_view()

@@ -31,8 +31,10 @@ def _c(**limits: float) -> dict[str, Any]:
 class GraphConfig:
     """The desired formation F* = (G*, φ*) and the virtual agents' start (docs/model.md §1, §4)."""
 
-    family: Literal["explicit", "strip", "sheet", "random"] = field(
-        default="explicit", metadata={"doc": "explicit edges, or a Henneberg family"}
+    family: Literal["explicit", "strip", "sheet", "random", "tetrahelix", "random3d"] = field(
+        default="explicit", metadata={"doc": "explicit edges, or a Henneberg family (strip, "
+                                      "sheet, random in the plane; tetrahelix, random3d in "
+                                      "space)"}
     )
     n: int = field(default=4, metadata=_c(ge=2, doc="number of agents"))
     edges: tuple[tuple[int, int], ...] = field(

@@ -53,12 +53,13 @@ class Certificate:
     rank_s: float
     decided_by: str  #: what decided infinitesimal rigidity: construction, peel, rank or none
     independent_rows: bool | None  #: rank R = l
-    infinitesimally_rigid: bool | None  #: rank R = 2n − 3
+    infinitesimally_rigid: bool | None  #: rank R = dn − d(d+1)/2
+    d: int = PLANE  #: the framework's dimension
 
     @property
     def edge_count_ok(self) -> bool:
-        """l = 2n − 3."""
-        return self.l == rigid_rank(self.n, PLANE)
+        """l = dn − d(d+1)/2 (2n − 3 in the plane)."""
+        return self.l == rigid_rank(self.n, self.d)
 
     @property
     def minimally_infinitesimally_rigid(self) -> bool | None:
@@ -76,14 +77,18 @@ class Certificate:
         """One line for the CLI."""
         laman = ("not run" if self.laman is None
                  else ("holds" if self.laman.minimally_rigid else "FAILS"))
-        parts = [f"n = {self.n}, l = {self.l} (2n-3 = {rigid_rank(self.n, PLANE)})",
-                 f"max degree {self.max_degree}", f"Laman (pebble game) {laman}"]
+        count = "2n-3" if self.d == PLANE else f"{self.d}n-{self.d * (self.d + 1) // 2}"
+        parts = [f"n = {self.n}, l = {self.l} ({count} = {rigid_rank(self.n, self.d)})",
+                 f"max degree {self.max_degree}"]
+        if self.d == PLANE:  # Laman's count certifies in the plane only
+            parts.append(f"Laman (pebble game) {laman}")
         if self.construction_aspect is not None:
-            parts.append(f"Henneberg min aspect {self.construction_aspect:.3g}")
+            parts.append(f"Henneberg min {'aspect' if self.d == PLANE else 'volume aspect'} "
+                         f"{self.construction_aspect:.3g}")
         if self.peel is not None:
             parts.append(f"peel: {self.peel.describe()}")
         if self.conditioning is not None:
-            parts.append(f"conditioning sigma_2n-3/sigma_max = {self.conditioning:.3g}")
+            parts.append(f"conditioning sigma_{count}/sigma_max = {self.conditioning:.3g}")
         parts.append(f"minimally infinitesimally rigid = {self.minimally_infinitesimally_rigid}"
                      f" (by {self.decided_by})")
         return ", ".join(parts)
@@ -144,3 +149,22 @@ def certify(pos: np.ndarray | None, edges: np.ndarray, n: int, full: bool = True
         independent = rank.independent_rows
     return Certificate(n, l, degree, tol, laman, laman_s, construction_aspect, peeled, peel_s,
                        rank, rank_s, by, independent, rigid)
+
+
+def certify_construction_in_space(pos: np.ndarray, edges: np.ndarray, aspect: float,
+                                  tol: float = RIGIDITY_TOL, rank_limit: int = 20000
+                                  ) -> Certificate:
+    """The certificate of a 3-D Henneberg construction (`engine.graph.spatial`): its
+    smallest volume aspect decides ([D11]: never the count); the numerical rank is added up
+    to ``rank_limit`` agents where it is a dense SVD."""
+    n, l = pos.shape[0], edges.shape[0]
+    degree = int(np.bincount(edges.ravel(), minlength=n).max()) if l else 0
+    rank, rank_s = None, 0.0
+    if n <= rank_limit and 3 * n <= DENSE_COLUMNS:
+        t0 = time.perf_counter()
+        rank = rigidity_rank(np.asarray(pos, dtype=float), edges, tol)
+        rank_s = time.perf_counter() - t0
+    rigid = aspect > tol
+    return Certificate(n, l, degree, tol, None, 0.0, aspect, None, 0.0, rank, rank_s,
+                       "construction" if rigid else "none", l == rigid_rank(n, 3) and rigid,
+                       True if rigid else None, 3)

@@ -14,10 +14,14 @@ import numpy as np
 from ..config.arrays import shaped
 from ..config.schema import Scenario
 from ..errors import ScenarioError
-from .certificate import Certificate, certify
+from .certificate import Certificate, certify, certify_construction_in_space
 from .families import build_family
 from .realise import realise
 from .rigidity import PLANE, rigid_rank
+from .spatial import build_space_family
+
+#: The scenario's 3-D family names and their `engine.graph.spatial` constructions.
+SPACE_FAMILIES = {"tetrahelix": "tetrahelix", "random3d": "random"}
 
 
 @dataclass(frozen=True)
@@ -25,9 +29,9 @@ class ResolvedGraph:
     """The resolved formation graph of a scenario."""
 
     edges: np.ndarray  #: [l, 2] i < j
-    target: np.ndarray | None  #: [n, 2] φ* (m)
+    target: np.ndarray | None  #: [n, d] φ* (m)
     delta: np.ndarray  #: [l] Δ_ij (m)
-    phi0: np.ndarray  #: [n, 2] φ(0) (m)
+    phi0: np.ndarray  #: [n, d] φ(0) (m)
     certificate: Certificate
 
 
@@ -127,15 +131,33 @@ def _family_graph(sc: Scenario) -> ResolvedGraph:
         if getattr(g, key):
             raise ScenarioError(f"graph.{key}", "<given>",
                                 f"must be empty for family {g.family!r} (it builds its own)")
-    cons = build_family(g.family, n, seed=sc.run.seed, jitter=g.jitter)
+    space = g.family in SPACE_FAMILIES
+    if space:
+        if n < 3:
+            raise ScenarioError("graph.n", n, f"family {g.family!r} needs n >= 3")
+        cons = build_space_family(SPACE_FAMILIES[g.family], n, seed=sc.run.seed,
+                                  jitter=g.jitter)
+    else:
+        cons = build_family(g.family, n, seed=sc.run.seed, jitter=g.jitter)
     target = cons.target
+    d = target.shape[1]
     delta = np.linalg.norm(target[cons.edges[:, 0]] - target[cons.edges[:, 1]], axis=1)
     rng = np.random.default_rng([sc.run.seed, 1])
     centre = target.mean(axis=0)
     c, s = np.cos(g.rotation), np.sin(g.rotation)
-    rot = np.array([[c, -s], [s, c]])
-    phi0 = (target - centre) @ rot.T + centre + np.asarray(g.translation)
+    rot = np.eye(d)  # about the z axis in space
+    rot[:2, :2] = [[c, -s], [s, c]]
+    shift = np.zeros(d)
+    shift[:2] = g.translation
+    phi0 = (target - centre) @ rot.T + centre + shift
     phi0 = phi0 + rng.uniform(-g.perturbation, g.perturbation, size=phi0.shape)
+    if space:
+        cert = certify_construction_in_space(target, cons.edges, cons.min_aspect,
+                                             g.rigidity_tol, g.certify_limit)
+        if not cert.infinitesimally_rigid:
+            raise ScenarioError("graph.family", g.family, "construction has a flat vertex "
+                                f"addition (volume aspect {cons.min_aspect:.3g})")
+        return ResolvedGraph(cons.edges, target, delta, phi0, cert)
     cert = certify(target, cons.edges, n, full=n <= g.certify_limit,
                    construction_aspect=cons.min_aspect, tol=g.rigidity_tol,
                    rank_limit=g.certify_limit, runtime=(sc.run.precision, sc.run.threads))

@@ -41,12 +41,14 @@ def edge_signals(phi: np.ndarray, t: float, e: EdgeArrays, gen: GeneratorParams)
     return EdgeSignals(diff, np.sqrt(dist2), varpi, rho, Lam, xi, p)
 
 
-def reference_velocity(t: float, g: GeneratorParams) -> np.ndarray:
-    """v_i(t) = w_i v0(t), v0 = A_v [sin ω_v t, cos ω_v t]; w from the velocity mode [D2].
+def reference_velocity(t: float, g: GeneratorParams, d: int) -> np.ndarray:
+    """v_i(t) = w_i v0(t), v0 = A_v [sin ω_v t, cos ω_v t, 0, …] in R^d; w from the velocity
+    mode [D2].
 
     Returns [n, d] (m/s).
     """
-    v0 = g.v_amplitude * np.array([np.sin(g.v_frequency * t), np.cos(g.v_frequency * t)])
+    v0 = np.zeros(d)  # [sin, cos, 0, …] in R^d (docs/model.md §8.1)
+    v0[:2] = g.v_amplitude * np.array([np.sin(g.v_frequency * t), np.cos(g.v_frequency * t)])
     return g.v_weight[:, None] * v0[None, :]
 
 
@@ -59,9 +61,9 @@ def generator_velocity(phi: np.ndarray, t: float, e: EdgeArrays,
     """
     sig_e = edge_signals(phi, t, e, gen)
     weight = gen.law.edge_weight(sig_e.varpi, sig_e.xi, sig_e.p, e)
-    force = weight[:, None] * sig_e.diff  # [l, 2]
+    force = weight[:, None] * sig_e.diff  # [l, d]
     # Σ_{j∈N_i} over the signed incidence matrix B [n, l]: ς = v − B (k p ξ (φ_i − φ_j)).
-    sigma = reference_velocity(t, gen) - e.incidence @ force
+    sigma = reference_velocity(t, gen, phi.shape[1]) - e.incidence @ force
     return sigma, sig_e
 
 
