@@ -139,3 +139,36 @@ def test_a_run_in_space_is_written_drawn_animated_and_exported(tmp_path):
     with h5py.File(tmp_path / "e.h5", "r") as f, h5py.File(run, "r") as g:
         np.testing.assert_allclose(f["particles/agents/position/value"][-1] / 1e9,
                                    g["particles/virtual/position/value"][-1])
+
+
+def test_the_paper_case_in_space_engine_against_reference():
+    """`paper3d`: five three-joint spatial arms (`serial`) on a triangular bipyramid,
+    certified by the peel; engine and reference agree to 1e-6 in φ, q and x̂ over its first
+    second (the 20 s comparison is `ppc-swarm validate paper3d`, results/paper3d/)."""
+    from engine import build_problem, load_scenario, simulate
+
+    prob = build_problem(load_scenario("paper3d", {"run.t_end": 1.0, "run.sample_dt": 0.05}))
+    assert (prob.dims.n, prob.dims.d, prob.dims.m) == (5, 3, 3) and prob.l == 9
+    assert prob.certificate.decided_by == "peel" and prob.certificate.d == 3
+    eng = simulate(prob, "taichi", keep_frames=True)
+    ref = simulate(prob, "reference", keep_frames=True)
+    assert eng.failure is None and ref.failure is None
+    for name in ("phi", "q", "xhat"):
+        a = np.stack([getattr(f, name) for f in eng.frames])
+        b = np.stack([getattr(f, name) for f in ref.frames])
+        assert np.abs(a - b).max() < 1e-6, name
+
+
+def test_explicit_graphs_in_space_are_certified_or_refused_by_name():
+    from engine import ScenarioError, build_problem, load_scenario
+
+    base = {"graph.n": 8, "arms.model": "point_mass", "arms.theta": [[1.0]]}
+    pos, edges = _double_banana()
+    banana = {**base, "graph.family": "explicit", "graph.edges": edges.tolist(),
+              "graph.target": pos.tolist(), "graph.initial": (pos + 0.05).tolist()}
+    with pytest.raises(ScenarioError, match=r"graph\.target.*not infinitesimally rigid"):
+        build_problem(load_scenario("strip", banana))
+    with pytest.raises(ScenarioError, match=r"3n-6 = 18"):
+        build_problem(load_scenario("strip", {**banana, "graph.edges": edges[:-1].tolist()}))
+    with pytest.raises(ScenarioError, match=r"2 \(the plane\) or 3"):
+        build_problem(load_scenario("strip", {**banana, "graph.target": [[0, 0, 0, 0]] * 8}))

@@ -43,11 +43,12 @@ class GraphConfig:
     distances: tuple[float, ...] = field(
         default=(), metadata=_c(gt=0, doc="[l] desired distances Δ_ij (m); empty: from target")
     )
-    target: tuple[Vec2, ...] = field(
-        default=(), metadata={"doc": "[n, 2] desired positions φ* (m), used for certification"}
+    target: Rows = field(
+        default=(), metadata={"doc": "[n, d] desired positions φ* (m), used for certification; "
+                              "d = 2 (the plane) or 3 (space)"}
     )
-    initial: tuple[Vec2, ...] = field(
-        default=(), metadata={"doc": "[n, 2] initial virtual positions φ(0) (m)"}
+    initial: Rows = field(
+        default=(), metadata={"doc": "[n, d] initial virtual positions φ(0) (m)"}
     )
     perturbation: float = field(
         default=0.1, metadata=_c(ge=0, doc="families: φ(0) = φ* + U(−p, p) per coordinate (m)")

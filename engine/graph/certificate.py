@@ -168,3 +168,30 @@ def certify_construction_in_space(pos: np.ndarray, edges: np.ndarray, aspect: fl
     return Certificate(n, l, degree, tol, None, 0.0, aspect, None, 0.0, rank, rank_s,
                        "construction" if rigid else "none", l == rigid_rank(n, 3) and rigid,
                        True if rigid else None, 3)
+
+
+def certify_in_space(pos: np.ndarray, edges: np.ndarray, tol: float = RIGIDITY_TOL,
+                     rank_limit: int = 20000) -> Certificate:
+    """The certificate of an explicit framework in R³: the degree-3 peel
+    (`engine.graph.spatial.peel_space`, O(n)), else the numerical rank 3n − 6 of R up to
+    ``rank_limit`` agents. The count 3n − 6 alone never certifies ([D11])."""
+    from .spatial import MIN_VOLUME_ASPECT, peel_space
+
+    n, l = pos.shape[0], edges.shape[0]
+    degree = int(np.bincount(edges.ravel(), minlength=n).max()) if l else 0
+    t0 = time.perf_counter()
+    peeled = peel_space(pos, edges, max(tol, MIN_VOLUME_ASPECT))
+    peel_s = time.perf_counter() - t0
+    rank, rank_s = None, 0.0
+    if n <= rank_limit and (not peeled.certified or 3 * n <= DENSE_COLUMNS):
+        t0 = time.perf_counter()
+        rank = rigidity_rank(np.asarray(pos, dtype=float), edges, tol)
+        rank_s = time.perf_counter() - t0
+    if peeled.certified:
+        by, rigid, independent = "peel", True, True
+    elif rank is not None and rank.infinitesimally_rigid is not None:
+        by, rigid, independent = "rank", rank.infinitesimally_rigid, rank.independent_rows
+    else:
+        by, rigid, independent = "none", None, None
+    return Certificate(n, l, degree, tol, None, 0.0, None, peeled, peel_s, rank, rank_s, by,
+                       independent, rigid, 3)

@@ -14,7 +14,7 @@ import numpy as np
 from ..config.arrays import shaped
 from ..config.schema import Scenario
 from ..errors import ScenarioError
-from .certificate import Certificate, certify, certify_construction_in_space
+from .certificate import Certificate, certify, certify_construction_in_space, certify_in_space
 from .families import build_family
 from .realise import realise
 from .rigidity import PLANE, rigid_rank
@@ -59,14 +59,28 @@ def _check_edges(edges: np.ndarray, n: int) -> np.ndarray:
     return ordered
 
 
+def _dimension(g) -> int:
+    """d of an explicit graph: the width of its target (or initial) rows, 2 or 3 ([D11])."""
+    rows = g.target or g.initial
+    d = len(rows[0]) if rows else PLANE
+    if d not in (PLANE, 3):
+        raise ScenarioError("graph.target" if g.target else "graph.initial", list(rows[0]),
+                            "expected positions of 2 (the plane) or 3 (space) coordinates")
+    return d
+
+
 def _explicit_graph(sc: Scenario) -> ResolvedGraph:
     g, n = sc.graph, sc.graph.n
     edges = _check_edges(shaped(g.edges, (len(g.edges), 2), "graph.edges", int)
                          if g.edges else np.zeros((0, 2), int), n)
     l = edges.shape[0]
-    target = shaped(g.target, (n, 2), "graph.target") if g.target else None
+    d = _dimension(g)
+    target = shaped(g.target, (n, d), "graph.target") if g.target else None
     if g.distances:
         delta = shaped(g.distances, (l,), "graph.distances")
+        if target is None and d != PLANE:
+            raise ScenarioError("graph.target", [], "a framework in space needs its target "
+                                "positions (distances alone are realised in the plane only)")
         if target is None and l == rigid_rank(n, PLANE):
             target = realise(n, edges, delta, runtime=(sc.run.precision, sc.run.threads))
     elif target is not None:
@@ -77,14 +91,20 @@ def _explicit_graph(sc: Scenario) -> ResolvedGraph:
     else:
         raise ScenarioError("graph.distances", [], "expected [l] distances or graph.target")
     if not g.initial:
-        raise ScenarioError("graph.initial", [], f"expected [n, 2] = [{n}, 2] initial positions")
-    phi0 = shaped(g.initial, (n, 2), "graph.initial")
-    cert = certify(target, edges, n, full=True, tol=g.rigidity_tol, rank_limit=g.certify_limit,
-                   runtime=(sc.run.precision, sc.run.threads))
+        raise ScenarioError("graph.initial", [], f"expected [n, d] = [{n}, {d}] initial "
+                            "positions")
+    phi0 = shaped(g.initial, (n, d), "graph.initial")
+    if d == PLANE:
+        cert = certify(target, edges, n, full=True, tol=g.rigidity_tol,
+                       rank_limit=g.certify_limit, runtime=(sc.run.precision, sc.run.threads))
+    else:
+        cert = certify_in_space(target, edges, g.rigidity_tol, g.certify_limit)
     if not cert.edge_count_ok:
+        count = "2n-3" if d == PLANE else "3n-6"
         raise ScenarioError(
             "graph.edges", f"<{l} edges>",
-            f"a minimally rigid graph on n = {n} agents has 2n-3 = {rigid_rank(n, PLANE)} edges")
+            f"a minimally rigid graph on n = {n} agents in R^{d} has {count} = "
+            f"{rigid_rank(n, d)} edges")
     if cert.laman is not None and not cert.laman.independent:
         raise ScenarioError(
             "graph.edges", f"<{l} edges>",

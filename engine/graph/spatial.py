@@ -172,6 +172,13 @@ class SpatialPeel:
     min_aspect: float  #: smallest `volume_aspect` met (the base triangle's aspect included)
     reason: str  #: why it did not certify ("" when it did)
 
+    def describe(self) -> str:
+        """One line: what the peel proved, or where it stopped."""
+        if self.certified:
+            return (f"a 3-D Henneberg type-I construction, min volume aspect "
+                    f"{self.min_aspect:.3g}")
+        return f"not a construction ({self.reason})"
+
 
 def peel_space(pos: np.ndarray, edges: np.ndarray, tol: float = MIN_VOLUME_ASPECT) -> SpatialPeel:
     """Remove degree-3 vertices whose neighbours span a triangle they are off (aspect >
