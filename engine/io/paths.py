@@ -59,7 +59,7 @@ def new_output_file(path: str | Path, overwrite: bool = False,
     ``ours``, even then unless ``ours(path)`` says it is a file of our ``kind``."""
     path = output_file(path)
     if is_live(path):
-        raise busy(path, "a live run's file is never replaced; choose another --out")
+        raise busy(path, "a live run's file is never replaced; choose another output path")
     if path.exists():
         if not overwrite:
             raise RunFileError(f"{path}: exists; give --overwrite to replace it")
