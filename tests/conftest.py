@@ -53,3 +53,12 @@ def run_cli(*args: str, check: bool = False,
     if check and proc.returncode != 0:
         raise AssertionError(f"exit {proc.returncode}\n{proc.stdout}\n{proc.stderr}")
     return proc
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    """Tests that draw figures without saving them leave them to pyplot: close them after
+    each test (the engine closes its own; `figures.save` and `figures.draw` on failure)."""
+    yield
+    if "matplotlib.pyplot" in sys.modules:
+        sys.modules["matplotlib.pyplot"].close("all")

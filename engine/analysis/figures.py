@@ -491,7 +491,16 @@ def draw(run: RunFile, max_lines: int = MAX_LINES, only: list[str] | None = None
     if missing:
         raise RunFileError(f"{run.path}: {missing[0]} needs {NEEDS[missing[0]]}, which this "
                            "run did not record (record.agents / record.edges)")
-    return {name: DRAW[name](s) for name in names}
+    figs: dict = {}
+    try:
+        for name in names:
+            figs[name] = DRAW[name](s)
+    except BaseException:  # none left open in pyplot by a figure that failed
+        plt = pyplot()
+        for fig in figs.values():
+            plt.close(fig)
+        raise
+    return figs
 
 
 def save(figs: dict, out: str | Path | OwnedFolder, formats: tuple[str, ...] = ("png",),
@@ -500,22 +509,25 @@ def save(figs: dict, out: str | Path | OwnedFolder, formats: tuple[str, ...] = (
     ``under``), each through the folder's guard (`OwnedFolder`: never over a file it did
     not write, never a partial file under the final name); closes them; returns the paths."""
     plt = pyplot()
-    folder = out if isinstance(out, OwnedFolder) else OwnedFolder(out, "plot")
-    names = [f"{under}/{name}.{fmt}" if under else f"{name}.{fmt}"
-             for name in figs for fmt in formats]
-    for name in names:  # every refusal before the first figure is written
-        folder.claim(name)
     paths = []
-    for name, fig in figs.items():
-        for fmt in formats:
-            rel = f"{under}/{name}.{fmt}" if under else f"{name}.{fmt}"
-            # fixed metadata: the same run gives the same bytes
-            meta = {"Software": None} if fmt == "png" else {"Creator": None, "Producer": None,
-                                                             "CreationDate": None}
-            with folder.write(rel) as tmp:
-                fig.savefig(tmp, dpi=dpi, metadata=meta, format=fmt)
-            paths.append(folder.path / rel)
-        plt.close(fig)
+    try:
+        folder = out if isinstance(out, OwnedFolder) else OwnedFolder(out, "plot")
+        names = [f"{under}/{name}.{fmt}" if under else f"{name}.{fmt}"
+                 for name in figs for fmt in formats]
+        for name in names:  # every refusal before the first figure is written
+            folder.claim(name)
+        for name, fig in figs.items():
+            for fmt in formats:
+                rel = f"{under}/{name}.{fmt}" if under else f"{name}.{fmt}"
+                # fixed metadata: the same run gives the same bytes
+                meta = {"Software": None} if fmt == "png" else {
+                    "Creator": None, "Producer": None, "CreationDate": None}
+                with folder.write(rel) as tmp:
+                    fig.savefig(tmp, dpi=dpi, metadata=meta, format=fmt)
+                paths.append(folder.path / rel)
+    finally:  # written or refused, the figures are closed (pyplot keeps them otherwise)
+        for fig in figs.values():
+            plt.close(fig)
     return paths
 
 
