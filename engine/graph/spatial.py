@@ -89,10 +89,13 @@ def _aspect(p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.nd
 
 
 def _assemble(target: np.ndarray, anchors: np.ndarray) -> SpatialConstruction:
+    """The construction's edges: the base triangle, then each vertex's three anchors."""
     n = target.shape[0]
+    if n < SPACE:
+        raise ValueError(f"a construction in space needs n >= 3 vertices, got {n}")
     k = np.arange(3, n)
     added = np.stack([np.stack([anchors[k, j], k], axis=1) for j in range(SPACE)], axis=1)
-    edges = np.concatenate([[[0, 1], [0, 2], [1, 2]], added.reshape(-1, 2)])[: max(3, 3 * n - 6)]
+    edges = np.concatenate([[[0, 1], [0, 2], [1, 2]], added.reshape(-1, 2)])
     return SpatialConstruction(target, np.sort(edges, axis=1).astype(np.int64), anchors)
 
 
