@@ -89,23 +89,31 @@ SPACE_SWARM = {"graph.family": "tetrahelix", "graph.n": 8, "arms.model": "point_
                "arms.theta": [[1.0]], "run.t_end": 2.0, "run.sample_dt": 0.05}
 
 
-def test_a_swarm_in_space_runs_on_both_executors_and_they_agree():
-    """Module I in R³ and Module II with three joints per agent: the engine against the
-    reference over 2 s (φ, q, x̂ to 1e-6), the certificate by construction in 3-D."""
-    from engine import build_problem, load_scenario, simulate
+def _executors_agree(prob, tol: float = 1e-6) -> None:
+    """Run ``prob`` on both executors: neither fails, and φ, q, x̂ (three coordinates or
+    joints each) agree to ``tol`` at every sample."""
+    from engine import simulate
 
-    prob = build_problem(load_scenario("strip", SPACE_SWARM))
-    assert prob.dims.d == prob.dims.m == 3 and prob.l == 3 * 8 - 6
-    cert = prob.certificate
-    assert cert.d == 3 and cert.decided_by == "construction" and cert.edge_count_ok
-    assert "3n-6 = 18" in cert.summary() and "Laman" not in cert.summary()
     eng = simulate(prob, "taichi", keep_frames=True)
     ref = simulate(prob, "reference", keep_frames=True)
     assert eng.failure is None and ref.failure is None
     for name in ("phi", "q", "xhat"):
         a = np.stack([getattr(f, name) for f in eng.frames])
         b = np.stack([getattr(f, name) for f in ref.frames])
-        assert a.shape[-1] == 3 and np.abs(a - b).max() < 1e-6, name
+        assert a.shape[-1] == 3 and np.abs(a - b).max() < tol, name
+
+
+def test_a_swarm_in_space_runs_on_both_executors_and_they_agree():
+    """Module I in R³ and Module II with three joints per agent: the engine against the
+    reference over 2 s (φ, q, x̂ to 1e-6), the certificate by construction in 3-D."""
+    from engine import build_problem, load_scenario
+
+    prob = build_problem(load_scenario("strip", SPACE_SWARM))
+    assert prob.dims.d == prob.dims.m == 3 and prob.l == 3 * 8 - 6
+    cert = prob.certificate
+    assert cert.d == 3 and cert.decided_by == "construction" and cert.edge_count_ok
+    assert "3n-6 = 18" in cert.summary() and "Laman" not in cert.summary()
+    _executors_agree(prob)
 
 
 def test_a_planar_arm_in_space_is_refused_by_name():
@@ -144,19 +152,14 @@ def test_a_run_in_space_is_written_drawn_animated_and_exported(tmp_path):
 def test_the_paper_case_in_space_engine_against_reference():
     """`paper3d`: five three-joint spatial arms (`serial`) on a triangular bipyramid,
     certified by the peel; engine and reference agree to 1e-6 in φ, q and x̂ over its first
-    second (the 20 s comparison is `ppc-swarm validate paper3d`, results/paper3d/)."""
-    from engine import build_problem, load_scenario, simulate
+    second (`ppc-swarm validate paper3d` compares the 20 s; its reference takes over an
+    hour on the 2-core development machine)."""
+    from engine import build_problem, load_scenario
 
     prob = build_problem(load_scenario("paper3d", {"run.t_end": 1.0, "run.sample_dt": 0.05}))
     assert (prob.dims.n, prob.dims.d, prob.dims.m) == (5, 3, 3) and prob.l == 9
     assert prob.certificate.decided_by == "peel" and prob.certificate.d == 3
-    eng = simulate(prob, "taichi", keep_frames=True)
-    ref = simulate(prob, "reference", keep_frames=True)
-    assert eng.failure is None and ref.failure is None
-    for name in ("phi", "q", "xhat"):
-        a = np.stack([getattr(f, name) for f in eng.frames])
-        b = np.stack([getattr(f, name) for f in ref.frames])
-        assert np.abs(a - b).max() < 1e-6, name
+    _executors_agree(prob)
 
 
 def test_explicit_graphs_in_space_are_certified_or_refused_by_name():

@@ -510,21 +510,23 @@ def save(figs: dict, out: str | Path | OwnedFolder, formats: tuple[str, ...] = (
     not write, never a partial file under the final name); closes them; returns the paths."""
     plt = pyplot()
     paths = []
+
+    def rel(name: str, fmt: str) -> str:
+        return f"{under}/{name}.{fmt}" if under else f"{name}.{fmt}"
+
     try:
         folder = out if isinstance(out, OwnedFolder) else OwnedFolder(out, "plot")
-        names = [f"{under}/{name}.{fmt}" if under else f"{name}.{fmt}"
-                 for name in figs for fmt in formats]
-        for name in names:  # every refusal before the first figure is written
-            folder.claim(name)
+        for name in figs:  # every refusal before the first figure is written
+            for fmt in formats:
+                folder.claim(rel(name, fmt))
         for name, fig in figs.items():
             for fmt in formats:
-                rel = f"{under}/{name}.{fmt}" if under else f"{name}.{fmt}"
                 # fixed metadata: the same run gives the same bytes
                 meta = {"Software": None} if fmt == "png" else {
                     "Creator": None, "Producer": None, "CreationDate": None}
-                with folder.write(rel) as tmp:
+                with folder.write(rel(name, fmt)) as tmp:
                     fig.savefig(tmp, dpi=dpi, metadata=meta, format=fmt)
-                paths.append(folder.path / rel)
+                paths.append(folder.path / rel(name, fmt))
     finally:  # written or refused, the figures are closed (pyplot keeps them otherwise)
         for fig in figs.values():
             plt.close(fig)

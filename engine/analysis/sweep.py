@@ -48,6 +48,7 @@ import numpy as np
 from ..config.toml import toml_value
 from ..errors import CommandInterrupted, ScenarioError, require
 from ..io.paths import OwnedFolder
+from ..runner import StopRequest
 
 #: Summary columns read from each run file's metrics (see `engine.metrics.Metrics`).
 METRIC_COLUMNS = (
@@ -153,26 +154,16 @@ def _label(overrides: dict[str, Any], spec: SweepSpec) -> str:
 # ---------------------------------------------------------------------- one variant
 
 
-class _Stop:
-    """SIGINT and SIGTERM caught while a local sweep runs (main thread only): the first
-    passes the signal to every running variant (each stops at its next sample, checkpointed
-    if its scenario has checkpoints, and says so in its file) and starts no more."""
+class _Stop(StopRequest):
+    """SIGINT and SIGTERM caught while a local sweep runs (main thread only, as a run's
+    `StopRequest`): the first passes the signal to every running variant (each stops at its
+    next sample, checkpointed if its scenario has checkpoints, and says so in its file) and
+    starts no more."""
 
     def __init__(self) -> None:
-        self.signum: int | None = None
+        super().__init__()
         self.children: set[subprocess.Popen] = set()
         self.lock = threading.Lock()
-        self._old: dict[int, object] = {}
-
-    def __enter__(self) -> _Stop:
-        if threading.current_thread() is threading.main_thread():
-            for sig in (signal.SIGINT, signal.SIGTERM):
-                self._old[sig] = signal.signal(sig, self._handle)
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
 
     def _handle(self, signum: int, _frame: object) -> None:
         with self.lock:

@@ -151,47 +151,37 @@ def certify(pos: np.ndarray | None, edges: np.ndarray, n: int, full: bool = True
                        rank, rank_s, by, independent, rigid)
 
 
-def certify_construction_in_space(pos: np.ndarray, edges: np.ndarray, aspect: float,
-                                  tol: float = RIGIDITY_TOL, rank_limit: int = 20000
-                                  ) -> Certificate:
-    """The certificate of a 3-D Henneberg construction (`engine.graph.spatial`): its
-    smallest volume aspect decides ([D11]: never the count); the numerical rank is added up
-    to ``rank_limit`` agents where it is a dense SVD."""
-    n, l = pos.shape[0], edges.shape[0]
-    degree = int(np.bincount(edges.ravel(), minlength=n).max()) if l else 0
-    rank, rank_s = None, 0.0
-    if n <= rank_limit and 3 * n <= DENSE_COLUMNS:
-        t0 = time.perf_counter()
-        rank = rigidity_rank(np.asarray(pos, dtype=float), edges, tol)
-        rank_s = time.perf_counter() - t0
-    rigid = aspect > tol
-    return Certificate(n, l, degree, tol, None, 0.0, aspect, None, 0.0, rank, rank_s,
-                       "construction" if rigid else "none", l == rigid_rank(n, 3) and rigid,
-                       True if rigid else None, 3)
-
-
 def certify_in_space(pos: np.ndarray, edges: np.ndarray, tol: float = RIGIDITY_TOL,
-                     rank_limit: int = 20000) -> Certificate:
-    """The certificate of an explicit framework in R³: the degree-3 peel
-    (`engine.graph.spatial.peel_space`, O(n)), else the numerical rank 3n − 6 of R up to
-    ``rank_limit`` agents. The count 3n − 6 alone never certifies ([D11])."""
+                     rank_limit: int = 20000, construction_aspect: float | None = None
+                     ) -> Certificate:
+    """The certificate of a framework in R³ ([D11]: the count 3n − 6 alone never
+    certifies). A 3-D Henneberg construction (`engine.graph.spatial`) gives its smallest
+    volume aspect, ``construction_aspect``, which decides; an explicit graph is peeled of
+    degree-3 vertices (`engine.graph.spatial.peel_space`, O(n)). The numerical rank 3n − 6
+    of R is added up to ``rank_limit`` agents where neither certifies or where it is a
+    dense SVD."""
     from .spatial import MIN_VOLUME_ASPECT, peel_space
 
     n, l = pos.shape[0], edges.shape[0]
     degree = int(np.bincount(edges.ravel(), minlength=n).max()) if l else 0
-    t0 = time.perf_counter()
-    peeled = peel_space(pos, edges, max(tol, MIN_VOLUME_ASPECT))
-    peel_s = time.perf_counter() - t0
+    peeled, peel_s = None, 0.0
+    if construction_aspect is None:
+        t0 = time.perf_counter()
+        peeled = peel_space(pos, edges, max(tol, MIN_VOLUME_ASPECT))
+        peel_s = time.perf_counter() - t0
+    exact = (construction_aspect is not None and construction_aspect > tol) or (
+        peeled is not None and peeled.certified)
     rank, rank_s = None, 0.0
-    if n <= rank_limit and (not peeled.certified or 3 * n <= DENSE_COLUMNS):
+    if n <= rank_limit and (not exact or 3 * n <= DENSE_COLUMNS):
         t0 = time.perf_counter()
         rank = rigidity_rank(np.asarray(pos, dtype=float), edges, tol)
         rank_s = time.perf_counter() - t0
-    if peeled.certified:
-        by, rigid, independent = "peel", True, True
+    if exact:
+        by, rigid = ("peel" if peeled is not None else "construction"), True
+        independent: bool | None = l == rigid_rank(n, 3)
     elif rank is not None and rank.infinitesimally_rigid is not None:
         by, rigid, independent = "rank", rank.infinitesimally_rigid, rank.independent_rows
     else:
         by, rigid, independent = "none", None, None
-    return Certificate(n, l, degree, tol, None, 0.0, None, peeled, peel_s, rank, rank_s, by,
-                       independent, rigid, 3)
+    return Certificate(n, l, degree, tol, None, 0.0, construction_aspect, peeled, peel_s, rank,
+                       rank_s, by, independent, rigid, 3)

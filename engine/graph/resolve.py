@@ -14,7 +14,7 @@ import numpy as np
 from ..config.arrays import shaped
 from ..config.schema import Scenario
 from ..errors import ScenarioError
-from .certificate import Certificate, certify, certify_construction_in_space, certify_in_space
+from .certificate import Certificate, certify, certify_in_space
 from .families import build_family
 from .realise import realise
 from .rigidity import PLANE, rigid_rank
@@ -172,8 +172,8 @@ def _family_graph(sc: Scenario) -> ResolvedGraph:
     phi0 = (target - centre) @ rot.T + centre + shift
     phi0 = phi0 + rng.uniform(-g.perturbation, g.perturbation, size=phi0.shape)
     if space:
-        cert = certify_construction_in_space(target, cons.edges, cons.min_aspect,
-                                             g.rigidity_tol, g.certify_limit)
+        cert = certify_in_space(target, cons.edges, g.rigidity_tol, g.certify_limit,
+                                construction_aspect=cons.min_aspect)
         if not cert.infinitesimally_rigid:
             raise ScenarioError("graph.family", g.family, "construction has a flat vertex "
                                 f"addition (volume aspect {cons.min_aspect:.3g})")

@@ -12,6 +12,7 @@ Every problem with a file is a `RunFileError` with a one-line reason.
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import h5py
@@ -130,14 +131,14 @@ class RunFile:
                        for name, shape in SUMMARY.items()]
         lengths = {CLOCK: h5[f"{CLOCK}/time"].shape[0]}
         for element, ranks in series:
-            name = f"{RENAMED.get(element, element) if self.format_version < 2 else element}/value"
+            name = f"{self._stored(element)}/value"
             ds = h5.get(name)
             if ds is None and element.startswith("observables/edges/"):
                 continue  # bounds of files before they were recorded
+            width = None if element.startswith("observables/summary") else (
+                agents if ranks[0] > 2 else edges)  # one column per recorded agent or edge
             if not isinstance(ds, h5py.Dataset) or ds.dtype.kind not in numeric \
-                    or ds.ndim not in ranks or (ds.ndim > 1 and not element.startswith(
-                        "observables/summary") and ds.shape[1] != (agents if ranks[0] > 2
-                                                                   else edges)):
+                    or ds.ndim not in ranks or (width is not None and ds.shape[1] != width):
                 raise bad(name, "a series of the recorded agents or edges")
             lengths[name] = ds.shape[0]
         attrs = h5["parameters"].attrs
@@ -176,9 +177,10 @@ class RunFile:
 
     # ------------------------------------------------------------------ what the run was
 
-    @property
+    @functools.cached_property
     def scenario(self) -> Scenario:
-        """The resolved scenario the run used."""
+        """The resolved scenario the run used (parsed once per open file, when it is opened; a
+        resume that rewrites it meanwhile is seen by the next `open_run`)."""
         import tomllib
 
         text = self.h5["parameters/scenario"][()]
@@ -278,13 +280,15 @@ class RunFile:
             out = [current.get(name, name) for name in out]
         return sorted(out)
 
+    def _stored(self, element: str) -> str:
+        """The path under which this file stores ``element`` (its name before format 2)."""
+        return RENAMED.get(element, element) if self.format_version < 2 else element
+
     def value(self, element: str) -> h5py.Dataset:
         """The lazy ``value`` dataset of a time series, e.g. 'particles/arms/joint_angle'
         (files before format version 2 answer to the same names)."""
-        if self.format_version < 2:
-            element = RENAMED.get(element, element)
         try:
-            return self.h5[f"{element}/value"]
+            return self.h5[f"{self._stored(element)}/value"]
         except KeyError:
             raise RunFileError(f"{self.path}: no time series {element!r} (recorded: "
                                f"{', '.join(self.elements())})") from None

@@ -129,10 +129,7 @@ class H5MDWriter:
         self.path = Path(path)
         self.prob = prob
         rec = prob.record
-        self.agent_ids = recorded_ids(rec.agents, prob.n, prob.run.seed, 11)
-        self.edge_ids = recorded_ids(rec.edges, prob.l, prob.run.seed, 12)
-        self._series = [s for s in AGENT_SERIES if self.agent_ids.size] + [
-            s for s in EDGE_SERIES if self.edge_ids.size]
+        self.agent_ids, self.edge_ids, self._series = recorded(prob)
         self.full: DiskFullError | None = None  #: set when the disk filled up: no more writes
         reopen = _lock is not None
         if not reopen:
@@ -408,6 +405,18 @@ class H5MDWriter:
         return point
 
 
+def recorded(prob: Problem) -> tuple[np.ndarray, np.ndarray, list[tuple[str, str, str, str]]]:
+    """The ids of the agents and edges ``prob`` records (``record.agents``/``edges``,
+    seeded) and the series written for them (`AGENT_SERIES` if any agent, `EDGE_SERIES` if
+    any edge)."""
+    rec = prob.record
+    agent_ids = recorded_ids(rec.agents, prob.n, prob.run.seed, 11)
+    edge_ids = recorded_ids(rec.edges, prob.l, prob.run.seed, 12)
+    series = [s for s in AGENT_SERIES if agent_ids.size] + [
+        s for s in EDGE_SERIES if edge_ids.size]
+    return agent_ids, edge_ids, series
+
+
 def item_shape(kind: str, agents: int, edges: int, dims) -> tuple[int, ...]:
     """One sample's shape of a series of item ``kind`` (`engine.io.layout.AGENT_SERIES`)
     for ``agents`` recorded agents and ``edges`` recorded edges of a problem of ``dims``."""
@@ -420,10 +429,8 @@ def preflight(path: str | Path, prob: Problem) -> None:
     checkpoint (its state shaped as ``prob``'s), the clock, every recorded series and
     summary with its sample shape, and the parameters it rewrites. A damaged file is
     refused (`RunFileError` naming the path inside it) and left as it was."""
-    rec = prob.record
-    agents = recorded_ids(rec.agents, prob.n, prob.run.seed, 11).size
-    edges = recorded_ids(rec.edges, prob.l, prob.run.seed, 12).size
-    series = [s for s in AGENT_SERIES if agents] + [s for s in EDGE_SERIES if edges]
+    agent_ids, edge_ids, series = recorded(prob)
+    agents, edges = agent_ids.size, edge_ids.size
     want: dict[str, tuple[int, ...]] = {f"{CLOCK}/{name}": () for name in ("step", "time",
                                                                           "value")}
     want.update({f"{p}/value": item_shape(kind, agents, edges, prob.dims)
