@@ -29,6 +29,7 @@ from .graph.resolve import ResolvedGraph, check_distances, resolve_graph
 from .model.generator import generator_velocity
 from .model.laws import law_of
 from .model.params import (
+    ActuationParams,
     ArmParams,
     ControllerParams,
     Disturbance,
@@ -36,8 +37,10 @@ from .model.params import (
     GeneratorParams,
     ObserverGains,
     Performance,
+    SensingParams,
 )
 from .model.plants import plant_class
+from .model.rng import seed_key
 from .model.stiffness import Stiffness, estimate_stiffness
 from .resources import check_memory
 from .state import Dims, State
@@ -58,14 +61,23 @@ class TimeGrid:
     #: ticks per control period of a digital controller (``controller.sample_period`` / dt);
     #: 0: continuous control
     control_every: int = 0
+    #: ticks per sensor period (``sensing.period`` / dt, [D13]); 0: the exact, continuous q.
+    #: With a digital controller it is its control period.
+    sense_every: int = 0
 
     @property
-    def control_ticks(self) -> np.ndarray:
-        """[K] ticks of the control instants 0, P, 2P, … ≤ n_steps (P = ``control_every``);
-        empty for continuous control."""
-        if self.control_every <= 0:
+    def instant_every(self) -> int:
+        """Ticks between the instants at which something is sampled and held (a digital
+        controller's output, the sensor's y; they share one period); 0: none."""
+        return self.control_every or self.sense_every
+
+    @property
+    def instant_ticks(self) -> np.ndarray:
+        """[K] ticks of the sampling instants 0, P, 2P, … ≤ n_steps (P = `instant_every`);
+        empty when nothing is sampled."""
+        if self.instant_every <= 0:
             return np.zeros(0, dtype=np.int64)
-        return np.arange(0, self.n_steps + 1, self.control_every, dtype=np.int64)
+        return np.arange(0, self.n_steps + 1, self.instant_every, dtype=np.int64)
 
     @property
     def t_end(self) -> float:
@@ -101,6 +113,8 @@ class Problem:
     arms: ArmParams
     observer: ObserverGains
     controller: ControllerParams
+    sensing: SensingParams  #: the observer's measured position [D13]
+    actuation: ActuationParams  #: the actuators' limit [D14]
     initial: State  #: the state at t = 0, x̂(0) = (q(0), 0, 0)
     time: TimeGrid
     target: np.ndarray | None  #: [n, d] φ* (m), if known
@@ -137,10 +151,11 @@ def build_problem(sc: Scenario) -> Problem:
     initial = State(graph.phi0, q0, dq0, xhat0)
     controller = _controller_params(sc, initial, edges, generator)
     stiffness = estimate_stiffness(n, edges, generator, observer, controller)
+    time = _time_grid(sc.run, stiffness, sc.controller.sample_period, _sense_period(sc))
     return Problem(
         name=sc.name, n=n, l=edges.count, edges=edges, generator=generator, arms=arms,
-        observer=observer, controller=controller, initial=initial,
-        time=_time_grid(sc.run, stiffness, sc.controller.sample_period), target=graph.target,
+        observer=observer, controller=controller, sensing=_sensing_params(sc, time),
+        actuation=_actuation_params(sc), initial=initial, time=time, target=graph.target,
         certificate=graph.certificate, stiffness=stiffness, run=sc.run, record=sc.record,
         metrics_config=sc.metrics, scenario=sc)
 
@@ -150,8 +165,10 @@ def with_run(prob: Problem, **changes) -> Problem:
     time grid rebuilt from them; the graph, parameters and initial state are kept (no
     rebuild of size n), e.g. to ask what another horizon or step policy would take."""
     run = replace(prob.run, **changes)
-    return replace(prob, run=run, scenario=replace(prob.scenario, run=run),
-                   time=_time_grid(run, prob.stiffness, prob.controller.sample_period))
+    time = _time_grid(run, prob.stiffness, prob.controller.sample_period,
+                      _sense_period(prob.scenario))
+    return replace(prob, run=run, scenario=replace(prob.scenario, run=run), time=time,
+                   sensing=_sensing_params(replace(prob.scenario, run=run), time))
 
 
 def _edge_arrays(sc: Scenario, graph: ResolvedGraph, gen: GeneratorParams) -> EdgeArrays:
@@ -270,9 +287,53 @@ def _observer_gains(sc: Scenario) -> ObserverGains:
     return ObserverGains(alpha, obs.beta, (obs.beta + 1.0) / 2.0)
 
 
-def _time_grid(run: RunConfig, stiff: Stiffness, sample_period: float = 0.0) -> TimeGrid:
-    """dt (given, or "auto": a quarter of RK4's bound dividing sample_dt), the samples and
-    the control instants of a digital controller (``controller.sample_period``, on ticks)."""
+#: The sensor period (s) of a sensor with noise or rounding but no period of its own and no
+#: digital controller to share one with [D13].
+DEFAULT_SENSE_PERIOD = 1e-3
+
+
+def _sense_period(sc: Scenario) -> float:
+    """The sensor period (s) [D13]: ``sensing.period``; unset, the control period of a
+    digital controller or `DEFAULT_SENSE_PERIOD`, when noise or rounding is on; 0: exact q.
+    A sensor and a digital controller share their instants: another period is refused."""
+    sen, ctl = sc.sensing, sc.controller.sample_period
+    if sen.period > 0 and ctl > 0 and abs(sen.period - ctl) > 1e-12 * ctl:
+        raise ScenarioError("sensing.period", sen.period,
+                            f"must equal controller.sample_period = {ctl:g} (a digital "
+                            "controller samples its sensor at its control instants), or be 0")
+    if sen.period > 0:
+        return sen.period
+    if sen.noise > 0 or sen.quantum > 0:
+        return ctl if ctl > 0 else DEFAULT_SENSE_PERIOD
+    return 0.0
+
+
+def _sensing_params(sc: Scenario, time: TimeGrid) -> SensingParams:
+    """[D13] from ``[sensing]`` and the grid's sensor period."""
+    sen = sc.sensing
+    period = time.sense_every * time.dt
+    return SensingParams(sen.noise, sen.quantum, period, seed_key(sc.run.seed))
+
+
+def _actuation_params(sc: Scenario) -> ActuationParams:
+    """[D14] from ``actuation.tau_max`` and ``observer.input``."""
+    return ActuationParams(sc.actuation.tau_max, sc.observer.input)
+
+
+def _on_ticks(key: str, period: float, dt: float) -> int:
+    """``period`` (s) in ticks of dt; `ScenarioError` unless a whole multiple."""
+    per = period / dt
+    if abs(per - round(per)) > 1e-9 * per or round(per) < 1:
+        raise ScenarioError(key, period, f"must be 0 or a whole multiple of run.dt = {dt:g} "
+                            "(its instants lie on the time grid)")
+    return round(per)
+
+
+def _time_grid(run: RunConfig, stiff: Stiffness, sample_period: float = 0.0,
+               sense_period: float = 0.0) -> TimeGrid:
+    """dt (given, or "auto": a quarter of RK4's bound dividing sample_dt), the samples, the
+    control instants of a digital controller (``controller.sample_period``, on ticks) and
+    the sensor's (`_sense_period`)."""
     if run.sample_dt > run.t_end:
         raise ScenarioError("run.sample_dt", run.sample_dt, f"must be <= run.t_end = {run.t_end}")
     if run.dt == "auto":
@@ -295,15 +356,11 @@ def _time_grid(run: RunConfig, stiff: Stiffness, sample_period: float = 0.0) -> 
     samples = np.arange(0, n_steps + 1, every, dtype=np.int64)
     if samples[-1] != n_steps:
         samples = np.append(samples, n_steps)
-    control = 0
-    if sample_period > 0:
-        per = sample_period / dt
-        if abs(per - round(per)) > 1e-9 * per or round(per) < 1:
-            raise ScenarioError("controller.sample_period", sample_period,
-                                f"must be 0 (continuous) or a whole multiple of run.dt = {dt:g} "
-                                "(control instants lie on the time grid)")
-        control = round(per)
-    return TimeGrid(dt, n_steps, samples, control)
+    control = _on_ticks("controller.sample_period", sample_period, dt) if sample_period else 0
+    sense = 0
+    if sense_period > 0:
+        sense = control or _on_ticks("sensing.period", sense_period, dt)
+    return TimeGrid(dt, n_steps, samples, control, sense)
 
 
 def _controller_params(sc: Scenario, x0: State, edges: EdgeArrays,

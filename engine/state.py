@@ -22,6 +22,10 @@ STATE_NAMES = ("phi", "q", "dq", "xh1", "xh2", "xh3")
 #: A digital controller's zero-order hold, [n, m] each: the u (rad/s²) and τ (N·m) latched
 #: at its last control instant (docs/model.md §3.4). Part of the state of such a run.
 HELD_NAMES = ("u_held", "tau_held")
+#: A sampled sensor's held reading y [n, m] (rad), latched at its last sensor instant [D13].
+SENSED_NAMES = ("y_held",)
+#: Everything latched at a sampling instant, as checkpoints store it.
+LATCHED_NAMES = HELD_NAMES + SENSED_NAMES
 
 
 @dataclass(frozen=True)
@@ -46,7 +50,8 @@ class State:
     q: np.ndarray  #: [n, m] joint angles (rad)
     dq: np.ndarray  #: [n, m] joint rates (rad/s)
     xhat: np.ndarray  #: [n, 3, m] observer estimates x̂_1, x̂_2, x̂_3
-    #: a digital controller's hold (`HELD_NAMES`), empty for continuous control
+    #: what is latched at sampling instants (`LATCHED_NAMES`: a digital controller's hold,
+    #: a sampled sensor's reading), empty when nothing is sampled
     held: dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
@@ -78,5 +83,5 @@ class State:
     def from_named(cls, arrays: dict[str, np.ndarray]) -> State:
         """Inverse of `named` (held arrays where present)."""
         xhat = np.stack([arrays[name] for name in STATE_NAMES[3:]], axis=1)
-        held = {name: arrays[name] for name in HELD_NAMES if name in arrays}
+        held = {name: arrays[name] for name in LATCHED_NAMES if name in arrays}
         return cls(arrays["phi"], arrays["q"], arrays["dq"], xhat, held)

@@ -1,11 +1,11 @@
 """The scenario schema: frozen dataclasses, one per section, with defaults and ranges.
 
 A scenario has the sections ``[graph]``, ``[generator]``, ``[observer]``, ``[controller]``,
-``[arms]``, ``[disturbance]``, ``[run]``, ``[metrics]`` and ``[record]`` (plus top-level
-``name`` and ``description``). Every key has a type, a default (the numbers of
-docs/model.md) and numeric limits in its field metadata; `engine.config.validation` checks
-plain data against them. Agent and edge indices are 0-based (the paper's agent 1 is
-agent 0).
+``[arms]``, ``[disturbance]``, ``[sensing]``, ``[actuation]``, ``[run]``, ``[metrics]`` and
+``[record]`` (plus top-level ``name`` and ``description``). Every key has a type, a default
+(the numbers of docs/model.md) and numeric limits in its field metadata;
+`engine.config.validation` checks plain data against them. Agent and edge indices are
+0-based (the paper's agent 1 is agent 0).
 """
 
 from __future__ import annotations
@@ -117,6 +117,9 @@ class ObserverConfig:
         default=1.0, metadata=_c(gt=0, doc="c: the gains become (α1 c, α2 c², α3 c³), the "
                                  "observer's time scale divided by c")
     )
+    #: what drives the observer's x̂_2 [D14]: the input the actuators applied,
+    #: M̂⁻¹(τ − feedforward) (the usual ADRC practice), or the commanded u (the paper's form)
+    input: Literal["applied", "commanded"] = "applied"
 
 
 @dataclass(frozen=True)
@@ -142,6 +145,35 @@ class ControllerConfig:
         default=0.0,
         metadata=_c(ge=0, doc="digital controller: u and τ computed at every multiple of this "
                     "period (s) and held between (zero-order hold); 0: continuous"),
+    )
+
+
+@dataclass(frozen=True)
+class SensingConfig:
+    """The observer's measured position y_i = Q(q_i + n_i), sampled and held [D13]; off
+    (the paper's exact q) unless a key is set."""
+
+    noise: float = field(
+        default=0.0, metadata=_c(ge=0, doc="standard deviation of the Gaussian n_i per joint "
+                                 "(rad), drawn at every sensor instant")
+    )
+    period: float = field(
+        default=0.0, metadata=_c(ge=0, doc="sensor period (s), a whole multiple of run.dt; "
+                                 "0: the control period of a digital controller, else 1 ms "
+                                 "(when noise or quantum is set)")
+    )
+    quantum: float = field(
+        default=0.0, metadata=_c(ge=0, doc="Q rounds to this step (rad); 0: no rounding")
+    )
+
+
+@dataclass(frozen=True)
+class ActuationConfig:
+    """The actuators' limits [D14]."""
+
+    tau_max: float | None = field(
+        default=None, metadata=_c(gt=0, doc="τ clipped to ±tau_max per joint (N·m); unset: "
+                                  "no saturation")
     )
 
 
@@ -300,6 +332,8 @@ class Scenario:
     controller: ControllerConfig = ControllerConfig()
     arms: ArmsConfig = ArmsConfig()
     disturbance: DisturbanceConfig = DisturbanceConfig()
+    sensing: SensingConfig = SensingConfig()
+    actuation: ActuationConfig = ActuationConfig()
     run: RunConfig = RunConfig()
     metrics: MetricsConfig = MetricsConfig()
     record: RecordConfig = RecordConfig()
@@ -318,6 +352,7 @@ SECTIONS: dict[str, type] = {
 
 __all__ = [
     "SECTIONS",
+    "ActuationConfig",
     "ArmsConfig",
     "ControllerConfig",
     "DisturbanceConfig",
@@ -328,4 +363,5 @@ __all__ = [
     "RecordConfig",
     "RunConfig",
     "Scenario",
+    "SensingConfig",
 ]

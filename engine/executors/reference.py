@@ -22,6 +22,7 @@ from .. import model
 from ..errors import Failure, ScenarioError, SimulationError
 from ..frames import Frame
 from ..model.generator import generator_margin, generator_velocity
+from ..model.sensing import measure
 from ..problem import Problem
 from ..state import State
 from .base import RunStats, held_hint
@@ -79,11 +80,12 @@ class ReferenceExecutor:
 
 
 def frame_at(prob: Problem, step: int, t: float, y: np.ndarray,
-             held: model.Held | None = None) -> Frame:
+             held: model.Held | None = None, sensed: np.ndarray | None = None) -> Frame:
     """Build a `Frame` from the packed state y (`State.flat`) at time t (``held``: the
-    digital controller's output in force at t, as `model.closed_loop`)."""
+    digital controller's output in force at t; ``sensed``: the sensor's held y; as
+    `model.closed_loop`)."""
     phi, q, dq, xhat = _unpack(y, prob)
-    cl = model.closed_loop(t, phi, q, dq, xhat, prob, held)
+    cl = model.closed_loop(t, phi, q, dq, xhat, prob, held, sensed)
     e = cl.edges
     return Frame(
         step=step, time=t, phi=phi.copy(), sigma=cl.sigma, q=q.copy(), dq=dq.copy(),
@@ -151,10 +153,12 @@ def _unpack(y: np.ndarray, prob: Problem) -> tuple[np.ndarray, ...]:
 def simulate_reference(prob: Problem, stats: SolverStats | None = None) -> Iterator[Frame]:
     """Yield the frames of ``prob`` on its sample grid, integrated by the reference solver.
 
-    Continuous control integrates [0, T] with one solver. A digital controller
-    (``controller.sample_period`` > 0) restarts the solver at every control instant t_k with
-    the output (u, τ) computed there (`model.control`) held until t_{k+1}; a sample at t_k
-    shows the new output (the hold is right-continuous).
+    Continuous control and exact sensing integrate [0, T] with one solver. Otherwise the
+    solver restarts at every sampling instant t_k (`TimeGrid.instant_ticks`): a digital
+    controller (``controller.sample_period`` > 0) computes its output (u, τ) there
+    (`model.control`) and holds it until t_{k+1}, and a sampled sensor [D13] reads its y
+    there (`sensing.measure`, instant k); a sample at t_k shows the new values (the holds
+    are right-continuous).
 
     Raises `SimulationError` after the last good frame when a funnel is crossed, a state
     goes non-finite or the solver fails.
@@ -165,42 +169,57 @@ def simulate_reference(prob: Problem, stats: SolverStats | None = None) -> Itera
     times, steps = grid.sample_times, grid.sample_steps
     x0 = prob.initial
     y = x0.flat()
-    digital = grid.control_every > 0
-    # segment ends: the control instants (digital) or just the horizon
-    ends = grid.control_ticks[1:] * grid.dt if digital else np.zeros(0)
+    digital, sampled = grid.control_every > 0, prob.sensing.sampled
+    # segment ends: the sampling instants, or just the horizon
+    ends = grid.instant_ticks[1:] * grid.dt
     ends = np.append(ends[ends < grid.t_end - 1e-12 * grid.t_end], float(times[-1]))
+
+    def latched(k_instant: int, t: float, y: np.ndarray):
+        held = model.control(t, y, prob) if digital else None
+        sensed = None
+        if sampled:
+            sensed = measure(State.from_flat(y, prob.dims).q, k_instant, prob.sensing)
+        return held, sensed
+
     start = _time.perf_counter()
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         if not _min_margin(prob, 0.0, y) > 0:
             raise SimulationError(locate_failure(prob, 0.0, y))
-        t_a, k, held = 0.0, 0, None
-        for t_b in ends.tolist():
-            held = model.control(t_a, y, prob) if digital else None
-            segment = _segment(prob, stats, t_a, float(t_b), y, held, times, steps, k, start)
+        t_a, k = 0.0, 0
+        held, sensed = None, None
+        for instant, t_b in enumerate(ends.tolist()):
+            held, sensed = latched(instant, t_a, y)
+            segment = _segment(prob, stats, t_a, float(t_b), y, held, sensed, times, steps, k,
+                               start)
             y = yield from segment
             k = int(np.searchsorted(times, t_b - 1e-12 * max(1.0, t_b)))
             t_a = float(t_b)
-        if digital and grid.n_steps % grid.control_every == 0:
-            held = model.control(t_a, y, prob)  # the last sample is a control instant
-        yield frame_at(prob, int(steps[-1]), float(times[-1]), y, held)
+        if grid.instant_every > 0 and grid.n_steps % grid.instant_every == 0:
+            # the last sample is a sampling instant
+            held, sensed = latched(grid.n_steps // grid.instant_every, t_a, y)
+        yield frame_at(prob, int(steps[-1]), float(times[-1]), y, held, sensed)
     stats.wall_s = _time.perf_counter() - start
 
 
 def _segment(prob: Problem, stats: SolverStats, t_a: float, t_b: float, y_a: np.ndarray,
-             held: model.Held | None, times: np.ndarray, steps: np.ndarray, k: int,
-             start: float):
-    """Integrate [t_a, t_b] from y_a with ``held`` fixed; yield the frames of the samples
-    times[k:] in [t_a, t_b) and return the state at t_b (a generator's return value)."""
+             held: model.Held | None, sensed: np.ndarray | None, times: np.ndarray,
+             steps: np.ndarray, k: int, start: float):
+    """Integrate [t_a, t_b] from y_a with ``held`` and ``sensed`` fixed; yield the frames of
+    the samples times[k:] in [t_a, t_b) and return the state at t_b (a generator's return
+    value)."""
     run = prob.run
 
     def fun(t: float, y: np.ndarray) -> np.ndarray:
-        return model.rhs(t, y, prob, held)
+        return model.rhs(t, y, prob, held, sensed)
 
     def before_end(tk: float) -> bool:
         return tk < t_b - 1e-12 * max(1.0, t_b)
 
+    def frame(k: int, y: np.ndarray) -> Frame:
+        return frame_at(prob, int(steps[k]), float(times[k]), y, held, sensed)
+
     if k < len(times) and abs(times[k] - t_a) <= 1e-12 * max(1.0, t_a):
-        yield frame_at(prob, int(steps[k]), float(times[k]), y_a, held)
+        yield frame(k, y_a)
         k += 1
     solver = SOLVERS[run.method](fun, t_a, y_a, t_b, rtol=run.rtol, atol=run.atol)
     nfev0 = stats.nfev
@@ -216,13 +235,13 @@ def _segment(prob: Problem, stats: SolverStats, t_a: float, t_b: float, y_a: np.
         if not _min_margin(prob, t_new, solver.y) > 0:
             t_fail = _crossing_time(prob, dense, solver.t_old, t_new)
             while k < len(times) and times[k] < t_fail and before_end(times[k]):
-                yield frame_at(prob, int(steps[k]), float(times[k]), dense(times[k]), held)
+                yield frame(k, dense(times[k]))
                 k += 1
             stats.wall_s = _time.perf_counter() - start
             raise SimulationError(_at(locate_failure(prob, t_new, solver.y), t_fail))
         while (k < len(times) and times[k] <= t_new + 1e-12 * max(1.0, t_new)
                and before_end(times[k])):
-            yield frame_at(prob, int(steps[k]), float(times[k]), dense(float(times[k])), held)
+            yield frame(k, dense(float(times[k])))
             k += 1
         if solver.status == "finished":
             return solver.y

@@ -78,7 +78,7 @@ def scheme(prob: Problem) -> Scheme:
     """The integration scheme of ``prob``'s run settings (`schemes.scheme_of`)."""
     run = prob.run
     return scheme_of(run.integrator, run.arm_scheme, run.generator_step,
-                     prob.time.control_every > 0)
+                     prob.time.instant_every > 0)
 
 
 def generator_bound(prob: Problem, t: float | np.ndarray) -> float | np.ndarray:
@@ -119,12 +119,14 @@ class StepSchedule:
     ticks: np.ndarray
     counts: np.ndarray
     h: np.ndarray
-    #: a digital controller (`TimeGrid.control_every` > 0) latches its output after step
-    #: ``latch_first[j] + m · latch_every[j]`` (m = 0, 1, …) of interval j, whose ends are its
-    #: control instants; −1: no control instant in the interval. [S] int64 each
+    #: at sampling instants (`TimeGrid.instant_every` > 0: a digital controller's, a sampled
+    #: sensor's) the run latches after step ``latch_first[j] + m · latch_every[j]``
+    #: (m = 0, 1, …) of interval j, whose ends are those instants, instant number
+    #: ``latch_index[j] + m``; −1: no instant in the interval. [S] int64 each
     latch_first: np.ndarray
     latch_every: np.ndarray
     sub: np.ndarray
+    latch_index: np.ndarray
 
     def arm_steps_before(self, step: int) -> int:
         """Module II's steps before global step ``step`` of Module I (at the total: the run's)."""
@@ -134,7 +136,8 @@ class StepSchedule:
         return done + (int(step) - int(first[j])) * int(self.sub[j])
 
     def latches_after(self, j: int) -> np.ndarray:
-        """The steps of interval j (0-based within it) after which the controller latches."""
+        """The steps of interval j (0-based within it) after which the run latches (the
+        instant after the m-th of them is number ``latch_index[j] + m``)."""
         first, every = int(self.latch_first[j]), int(self.latch_every[j])
         if first < 0:
             return np.zeros(0, dtype=np.int64)
@@ -259,7 +262,10 @@ def build_schedule(prob: Problem) -> StepSchedule:
         counts = np.diff(ticks).astype(np.int64)
     else:
         counts = stiffness_counts(prob, times)
-    counts, first, every = control_latches(ticks, counts, prob.time.control_every)
+    period = prob.time.instant_every
+    counts, first, every = control_latches(ticks, counts, period)
+    index = np.where(first >= 0, (ticks[:-1] + period - ticks[:-1] % period) // max(period, 1),
+                     -1) if period > 0 else np.full_like(first, -1)
     sub = np.ones_like(counts)
     s = scheme(prob)
     if s.substeps:
@@ -269,14 +275,14 @@ def build_schedule(prob: Problem) -> StepSchedule:
                             f"gives {counts.sum():.3g} steps; at most {MAX_STEPS - 1} "
                             "(32-bit step indices)")
     return StepSchedule(s.loop_fractions, s.arm_fractions, times, ticks, counts, span / counts,
-                        first, every, sub)
+                        first, every, sub, index.astype(np.int64))
 
 
 def control_latches(ticks: np.ndarray, counts: np.ndarray, period: int
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Step counts [S] raised so that every control instant (each multiple of ``period``
+    """Step counts [S] raised so that every sampling instant (each multiple of ``period``
     ticks) inside or at the end of an interval ends a step, with the latching steps
-    (`StepSchedule.latch_first`, `latch_every`). ``period`` 0: continuous control, the counts
+    (`StepSchedule.latch_first`, `latch_every`). ``period`` 0: nothing sampled, the counts
     unchanged and no latches."""
     s = len(counts)
     first = np.full(s, -1, dtype=np.int64)

@@ -116,14 +116,14 @@ SCHEMES: dict[str, Scheme] = {s.name: s for s in (
 )}
 
 
-def scheme_of(integrator: str, arm_scheme: str, generator_step: str, digital: bool) -> Scheme:
+def scheme_of(integrator: str, arm_scheme: str, generator_step: str, sampled: bool) -> Scheme:
     """The scheme of these run settings: the whole-loop RK4 (``run.integrator = "rk4"``),
     or the cascade with Module II by ``run.arm_scheme``; by RK4 on substeps of Module I's own
-    step when ``run.generator_step = "own"`` and control is continuous (a digital controller
-    latches at step ends, so it keeps one step; the IMEX pairs' step is not the tracking
-    funnel's, so they gain nothing from substeps)."""
+    step when ``run.generator_step = "own"`` and nothing is ``sampled`` (a digital controller
+    or a sampled sensor latches at step ends, so it keeps one step; the IMEX pairs' step is
+    not the tracking funnel's, so they gain nothing from substeps)."""
     if integrator == "rk4":
         return SCHEMES["rk4"]
-    if arm_scheme == "rk4" and generator_step == "own" and not digital:
+    if arm_scheme == "rk4" and generator_step == "own" and not sampled:
         return SCHEMES["cascade:rk4-substeps"]
     return SCHEMES[f"cascade:{arm_scheme}"]

@@ -4,8 +4,9 @@ A checkpoint is written into the inactive slot, flushed, and only then made acti
 kill at any moment leaves one consistent checkpoint (docs/output.md). The slots are
 created with the file, because nothing can be created once the writer is in SWMR mode.
 
-Each slot holds the per-agent state ([n, d] or [n, m]) for every name of `engine.state.STATE_NAMES`
-and `HELD_NAMES` (a digital controller's hold),
+Each slot holds the per-agent state ([n, d] or [n, m]) for every name of
+`engine.state.STATE_NAMES` and `LATCHED_NAMES` (a digital controller's hold, a sampled
+sensor's reading),
 the step, the number of samples written, the time, and the metrics accumulator's state by
 name in the slot's group ``metrics`` (`engine.metrics.state_shapes`). Files of format 2
 hold the accumulator's state in a fixed layout instead (``metrics_scalars``,
@@ -17,7 +18,7 @@ from __future__ import annotations
 import h5py
 import numpy as np
 
-from ..state import HELD_NAMES, STATE_NAMES
+from ..state import LATCHED_NAMES, STATE_NAMES
 
 GROUP = "checkpoint"
 #: Each slot's group of the metrics accumulator's named state.
@@ -36,7 +37,7 @@ def create_slots(f: h5py.File, shapes: dict[str, tuple[int, ...]],
         for name in ("step", "samples"):
             g.create_dataset(name, data=np.int64(-1))
         g.create_dataset("time", data=np.float64(np.nan))
-        for name in STATE_NAMES + HELD_NAMES:
+        for name in STATE_NAMES + LATCHED_NAMES:
             g.create_dataset(name, shapes.get(name, shapes["q"]), np.float64)
         metrics = g.create_group(METRICS)
         for name, shape in metrics_shapes.items():
@@ -51,7 +52,7 @@ def write(f: h5py.File, step: int, samples: int, time: float, state: dict[str, n
     slot = ck["1" if active == 0 else "0"]
     for name in STATE_NAMES:
         slot[name][...] = state[name]
-    for name in HELD_NAMES:  # a digital controller's hold (files before it have no slot)
+    for name in LATCHED_NAMES:  # what is latched (files before a name have no slot for it)
         if name in state and name in slot:
             slot[name][...] = state[name]
     for name, value in metrics_state.items():
@@ -75,7 +76,7 @@ def read(f: h5py.File, state: bool = True) -> dict | None:
     point: dict = {"step": int(slot["step"][()]), "samples": int(slot["samples"][()]),
                    "time": float(slot["time"][()])}
     if state:
-        point["state"] = {name: slot[name][()] for name in STATE_NAMES + HELD_NAMES
+        point["state"] = {name: slot[name][()] for name in STATE_NAMES + LATCHED_NAMES
                           if name in slot}
         if METRICS in slot:
             point["metrics"] = {name: ds[()] for name, ds in slot[METRICS].items()}

@@ -8,21 +8,45 @@ from __future__ import annotations
 
 import numpy as np
 
-from .params import ArmParams, Disturbance
+from .params import ActuationParams, ArmParams, Disturbance
 from .plants import disturbance_phases
+
+
+def feedforward_torque(q: np.ndarray, dq: np.ndarray, arms: ArmParams,
+                       feedforward: str) -> np.ndarray:
+    """What τ adds to M̂ u [n, m] (N·m): 0 ("none"), Ĝ(q) ("gravity") or Ĉ(q, q̇) q̇ + Ĝ(q)
+    ("model"), with the controller's nominal θ̂ (``controller.feedforward``)."""
+    plant, nominal = arms.plant, arms.theta_hat
+    ff = np.zeros_like(q)
+    if feedforward in ("gravity", "model"):
+        ff = ff + plant.gravity(q, nominal, arms.g)
+    if feedforward == "model":
+        ff = ff + plant.coriolis(q, dq, nominal)
+    return ff
 
 
 def applied_torque(q: np.ndarray, dq: np.ndarray, u: np.ndarray, arms: ArmParams,
                    feedforward: str) -> np.ndarray:
-    """τ [n, m] (N·m): M̂(q) u [D4], plus Ĝ(q) ("gravity") or Ĉ(q, q̇) q̇ + Ĝ(q) ("model"),
-    all with the controller's nominal θ̂ (``controller.feedforward``)."""
-    plant, nominal = arms.plant, arms.theta_hat
-    tau = plant.inertia_times(q, nominal, u)
-    if feedforward in ("gravity", "model"):
-        tau = tau + plant.gravity(q, nominal, arms.g)
-    if feedforward == "model":
-        tau = tau + plant.coriolis(q, dq, nominal)
-    return tau
+    """τ [n, m] (N·m) commanded: M̂(q) u [D4] plus `feedforward_torque`."""
+    tau = arms.plant.inertia_times(q, arms.theta_hat, u)
+    if feedforward == "none":
+        return tau
+    return tau + feedforward_torque(q, dq, arms, feedforward)
+
+
+def actuate(q: np.ndarray, dq: np.ndarray, u: np.ndarray, arms: ArmParams, feedforward: str,
+            act: ActuationParams) -> tuple[np.ndarray, np.ndarray]:
+    """(the input the observer is told [n, m] (rad/s²), the applied τ [n, m] (N·m)) [D14]:
+    without saturation (u, `applied_torque`); with it τ clipped to ±tau_max per joint and,
+    under ``observer.input = "applied"``, M̂⁻¹(τ − feedforward) in place of u."""
+    tau = applied_torque(q, dq, u, arms, feedforward)
+    if not act.saturated:
+        return u, tau
+    tau = np.clip(tau, -act.tau_max, act.tau_max)
+    if act.observer_input == "commanded":
+        return u, tau
+    ff = feedforward_torque(q, dq, arms, feedforward)
+    return arms.plant.solve(q, arms.theta_hat, tau - ff), tau
 
 
 def disturbance(t: float, d: Disturbance, n: int, m: int) -> np.ndarray:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..state import State
-from .arm import acceleration, applied_torque
+from .arm import acceleration, actuate
 from .controller import tracking_law
 from .generator import EdgeSignals, generator_velocity
 from .observer import observer_derivative
@@ -44,36 +44,41 @@ Held = tuple[np.ndarray, np.ndarray]
 
 
 def closed_loop(t: float, phi: np.ndarray, q: np.ndarray, dq: np.ndarray, xhat: np.ndarray,
-                prm: Parameters, held: Held | None = None) -> ClosedLoop:
+                prm: Parameters, held: Held | None = None,
+                sensed: np.ndarray | None = None) -> ClosedLoop:
     """Evaluate generator, controller, plant and observer at time t (s).
 
     ``held`` = (u, τ) of the last control instant (a digital controller, docs/model.md §3.4):
     the plant and the observer then take those instead of the tracking law's u(t) and its
-    torque; s and ϱ are still those of the instant (the funnel holds at every t)."""
+    torque; s and ϱ are still those of the instant (the funnel holds at every t). ``sensed``
+    = y [n, m] read at the last sensor instant [D13]: the observer's innovation uses it in
+    place of q. Actuation is `actuate` [D14]: ``u`` of the result is the input the observer
+    is told, ``tau`` the applied torque."""
     sigma, sig_e = generator_velocity(phi, t, prm.edges, prm.generator)
     trk = tracking_law(t, phi, sigma, xhat, prm.controller)
-    arms = prm.arms
     if held is None:
-        u = trk.u
-        tau = applied_torque(q, dq, u, arms, prm.controller.feedforward)  # [D4]
+        u, tau = actuate(q, dq, trk.u, prm.arms, prm.controller.feedforward, prm.actuation)
     else:
         u, tau = held
-    ddq = acceleration(t, q, dq, tau, arms)
-    dxhat = observer_derivative(q, xhat, u, prm.observer)
+    ddq = acceleration(t, q, dq, tau, prm.arms)
+    dxhat = observer_derivative(q if sensed is None else sensed, xhat, u, prm.observer)
     return ClosedLoop(sigma, sig_e, trk.rho, trk.s, u, tau, ddq, ddq - u, dxhat)
 
 
 def control(t: float, y: np.ndarray, prm: Parameters) -> Held:
     """The controller's output (u, τ) at the control instant t (s) from the packed state y:
-    what a digital controller computes there and holds until its next instant."""
+    what a digital controller computes there and holds until its next instant (u: the input
+    the observer is told, `actuate`)."""
     x = State.from_flat(y, prm.dims)
     sigma, _ = generator_velocity(x.phi, t, prm.edges, prm.generator)
     u = tracking_law(t, x.phi, sigma, x.xhat, prm.controller).u
-    return u, applied_torque(x.q, x.dq, u, prm.arms, prm.controller.feedforward)
+    return actuate(x.q, x.dq, u, prm.arms, prm.controller.feedforward, prm.actuation)
 
 
-def rhs(t: float, y: np.ndarray, prm: Parameters, held: Held | None = None) -> np.ndarray:
-    """dy/dt of the whole closed loop, y = `State.flat` (``held``: as `closed_loop`)."""
+def rhs(t: float, y: np.ndarray, prm: Parameters, held: Held | None = None,
+        sensed: np.ndarray | None = None) -> np.ndarray:
+    """dy/dt of the whole closed loop, y = `State.flat` (``held``, ``sensed``: as
+    `closed_loop`)."""
     x = State.from_flat(y, prm.dims)
-    cl = closed_loop(t, x.phi, x.q, x.dq, x.xhat, prm, held)
+    cl = closed_loop(t, x.phi, x.q, x.dq, x.xhat, prm, held, sensed)
     return State(cl.sigma, x.dq, cl.ddq, cl.dxhat).flat()

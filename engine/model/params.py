@@ -134,8 +134,51 @@ class ControllerParams:
     sample_period: float = 0.0  #: zero-order hold period of u and τ (s); 0: continuous
 
 
+@dataclass(frozen=True)
+class SensingParams:
+    """The observer's measured position y = Q(q + n), sampled and held [D13]."""
+
+    noise: float = 0.0  #: standard deviation of n per joint (rad)
+    quantum: float = 0.0  #: Q's step (rad); 0: no rounding
+    period: float = 0.0  #: sensor period (s); 0: exact, continuous q (the paper's)
+    key: int = 0  #: the run's generator key (`rng.seed_key` of ``run.seed``)
+
+    @property
+    def sampled(self) -> bool:
+        """Whether the observer sees a sampled, held y instead of q itself."""
+        return self.period > 0
+
+    @property
+    def taichi_form(self) -> str:
+        """The engine's form of this sensor (`sensing_ti`)."""
+        name = "SampledSensorForm" if self.sampled else "ExactSensorForm"
+        return f"engine.model.sensing_ti:{name}"
+
+
+@dataclass(frozen=True)
+class ActuationParams:
+    """The actuators' limit and what the observer is told of the input [D14]."""
+
+    tau_max: float | None = None  #: |τ| per joint at most (N·m); None: no saturation
+    observer_input: str = "applied"  #: "applied": M̂⁻¹(τ − feedforward); "commanded": u
+
+    @property
+    def saturated(self) -> bool:
+        """Whether τ is clipped."""
+        return self.tau_max is not None
+
+    @property
+    def taichi_form(self) -> str:
+        """The engine's form of these actuators (`actuation_ti`)."""
+        name = "IdealActuatorForm"
+        if self.saturated:
+            name = ("SaturatedCommandedActuatorForm" if self.observer_input == "commanded"
+                    else "SaturatedActuatorForm")
+        return f"engine.model.actuation_ti:{name}"
+
+
 class Parameters(Protocol):
-    """What the equations read: n and the five parts above (a `Problem` is one)."""
+    """What the equations read: n and the parts above (a `Problem` is one)."""
 
     @property
     def n(self) -> int: ...
@@ -151,3 +194,7 @@ class Parameters(Protocol):
     def observer(self) -> ObserverGains: ...
     @property
     def controller(self) -> ControllerParams: ...
+    @property
+    def sensing(self) -> SensingParams: ...
+    @property
+    def actuation(self) -> ActuationParams: ...

@@ -210,18 +210,26 @@ def feedforward_torque(i, A: ti.template(), V: ti.template(), kin, w):
 
 
 @ti.func
-def commanded_torque(i, A: ti.template(), V: ti.template(), kin, w, u):
-    """§3.3: τ = M̂(q) u [D4] plus the feedforward (``kin``: the plant's kinematics of q)."""
+def actuation(i, A: ti.template(), V: ti.template(), kin, w, u):
+    """§3.3, [D14]: (the input the observer is told, the applied τ): τ = M̂(q) u [D4] plus
+    the feedforward, through the actuators ``V.actuator`` (a clip, or none), and the
+    observer told M̂⁻¹(τ − feedforward) where the actuator ``corrects_input`` (``kin``: the
+    plant's kinematics of q)."""
     nominal = V.plant.inertia(param_row(A.theta_hat, i, V), kin)
-    return V.plant.times(nominal, u) + feedforward_torque(i, A, V, kin, w)
+    ff = feedforward_torque(i, A, V, kin, w)
+    tau = V.actuator.apply(V.plant.times(nominal, u) + ff, A.reals[REAL.tau_max])
+    told = u
+    if ti.static(V.actuator.corrects_input):
+        told = V.plant.solve(nominal, tau - ff)
+    return told, tau
 
 
 @ti.func
 def arm_dynamics(i, A: ti.template(), V: ti.template(), ts, kin, w, u):
     """§3.1: the applied (u, τ) and q̈ = M⁻¹(τ + d − C q̇ − G) (``kin``: the plant's
-    kinematics of q).
+    kinematics of q; u as told to the observer, `actuation`).
 
-    Continuous control applies the tracking law's u with τ = `commanded_torque`; a digital
+    Continuous control applies the tracking law's u through `actuation`; a digital
     controller (``V.digital``, compile-time) the (u, τ) held since its last control instant
     (§3.4)."""
     u_applied = u
@@ -230,7 +238,7 @@ def arm_dynamics(i, A: ti.template(), V: ti.template(), ts, kin, w, u):
         u_applied = A.held[0, i]
         tau = A.held[1, i]
     else:
-        tau = commanded_torque(i, A, V, kin, w, u)
+        u_applied, tau = actuation(i, A, V, kin, w, u)
     mass, load = V.plant.dynamics(param_row(A.theta, i, V), kin, w, disturbance(i, A, V, ts),
                                   A.reals[REAL.grav], gravity_direction(A))
     ddq = V.plant.solve(mass, tau + load)
@@ -238,16 +246,32 @@ def arm_dynamics(i, A: ti.template(), V: ti.template(), ts, kin, w, u):
 
 
 @ti.func
-def latch_agent(i, A: ti.template(), V: ti.template(), ts):
-    """§3.4: a digital controller's output at a control instant, from the state in buffer 0
-    (the forces of buffer 0 at this instant must be computed): u of the tracking law and
-    τ = `commanded_torque`, into ``held``."""
-    sigma = gather_sigma(i, A, V, ts)
+def latch_agent(i, A: ti.template(), V: ti.template(), ts, index):
+    """A sampling instant, from the state in buffer 0: the sampled sensor's reading
+    (``V.sensor``, [D13], instant ``index``) into ``sensed``; a digital controller's output
+    (§3.4: u of the tracking law through `actuation`; the forces of buffer 0 at this instant
+    must be computed) into ``held``."""
     qq = A.q[0, i]
-    _, _, _, u = tracking_law(i, A, ts, A.phi[0, i], sigma, A.xh1[0, i], A.xh2[0, i],
-                              A.xh3[0, i])
-    A.held[0, i] = u
-    A.held[1, i] = commanded_torque(i, A, V, V.plant.kinematics(qq), A.dq[0, i], u)
+    if ti.static(V.sensor.sampled):
+        A.sensed[i] = V.sensor.sample(A.rng_key[0], i, index, qq, A.reals[REAL.noise],
+                                      A.reals[REAL.quantum])
+    if ti.static(V.digital):
+        sigma = gather_sigma(i, A, V, ts)
+        _, _, _, u = tracking_law(i, A, ts, A.phi[0, i], sigma, A.xh1[0, i], A.xh2[0, i],
+                                  A.xh3[0, i])
+        told, tau = actuation(i, A, V, V.plant.kinematics(qq), A.dq[0, i], u)
+        A.held[0, i] = told
+        A.held[1, i] = tau
+
+
+@ti.func
+def measured(i, A: ti.template(), V: ti.template(), qq):
+    """[D13]: what the observer's innovation reads for agent i: the sampled sensor's held y,
+    or (the paper's exact sensor) q itself."""
+    y = qq
+    if ti.static(V.sensor.sampled):
+        y = A.sensed[i]
+    return y
 
 
 @ti.func
@@ -359,7 +383,7 @@ def agent_stage(i, stage: ti.template(), ts, A: ti.template(), dt, slot, V: ti.t
     xh3 = A.xh3[b, i]
     s, rho, Lam, u_law = tracking_law(i, A, ts, ph, sigma, xh1, xh2, xh3)
     u, tau, ddq = arm_dynamics(i, A, V, ts, V.plant.kinematics(qq), w, u_law)
-    se = sig_pow(qq - xh1, A, V)
+    se = sig_pow(measured(i, A, V, qq) - xh1, A, V)
     state_sum = ph.sum() + qq.sum() + w.sum() + xh1.sum() + xh2.sum() + xh3.sum()
     ok = agent_guards(i, A, V, stage, state_sum, Lam)
     if ti.static(stage == RECORD):

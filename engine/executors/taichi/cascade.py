@@ -31,6 +31,7 @@ from .blocks import (
     arm_dynamics,
     bias_torque,
     feedforward_torque,
+    measured,
     observer_rates,
     param_row,
     sig_pow,
@@ -125,7 +126,7 @@ def explicit_rates(i, A: ti.template(), V: ti.template(), ts, mt, mn, kin, qq, w
     """
     ddq = V.plant.solve(mt, bias_torque(i, A, V, ts, kin, w) + feedforward_torque(i, A, V, kin, w)
                         - V.plant.times(mn, xh3))
-    se = sig_pow(qq - xh1, A, V)
+    se = sig_pow(measured(i, A, V, qq) - xh1, A, V)
     p = ti.static(A.reals)
     return w, ddq, xh2 + p[REAL.alpha1] * se, p[REAL.alpha2] * se, p[REAL.alpha3] * se
 
@@ -168,7 +169,7 @@ def arm_rates(i, A: ti.template(), V: ti.template(), ts, ph, sg, kin, z):
     the finiteness guard)."""
     _, _, lam, u_law = tracking_law(i, A, ts, ph, sg, z[2], z[3], z[4])
     u, _, ddq = arm_dynamics(i, A, V, ts, kin, z[1], u_law)
-    d1, d2, d3 = observer_rates(A, z[3], z[4], sig_pow(z[0] - z[2], A, V), u)
+    d1, d2, d3 = observer_rates(A, z[3], z[4], sig_pow(measured(i, A, V, z[0]) - z[2], A, V), u)
     total = z[0].sum() + z[1].sum() + z[2].sum() + z[3].sum() + z[4].sum()
     return ddq, d1, d2, d3, lam, total
 

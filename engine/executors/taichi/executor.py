@@ -22,7 +22,7 @@ from ...errors import Failure, ScenarioError, SimulationError
 from ...frames import Frame
 from ...model.performance import performance  # ϱ_ij(t): a scalar of time, not engine state
 from ...problem import Problem
-from ...state import HELD_NAMES, STATE_NAMES
+from ...state import HELD_NAMES, SENSED_NAMES, STATE_NAMES
 from ...taichi_runtime import ensure_runtime
 from ..base import RunStats, held_hint
 from ..schedule import build_schedule, scheme, stability_bound
@@ -132,6 +132,12 @@ class TaichiExecutor:
                 f"a digital controller holds u and τ between its instants; run.arm_scheme = "
                 f"\"{run.arm_scheme}\" treats the funnel term implicitly, as a function of the "
                 "state: use run.arm_scheme = \"rk4\" (or run.integrator = \"rk4\")")
+        if prob.actuation.saturated and scheme(prob).implicit:
+            raise ScenarioError(
+                "actuation.tau_max", prob.actuation.tau_max,
+                f"a clipped torque is not the linear funnel term run.arm_scheme = "
+                f"\"{run.arm_scheme}\" solves implicitly: use run.arm_scheme = \"rk4\" "
+                "(or run.integrator = \"rk4\")")
         build_schedule(prob)
 
     def __init__(self, prob: Problem, start: tuple[int, dict[str, np.ndarray]] | None = None,
@@ -150,7 +156,8 @@ class TaichiExecutor:
         self.digital = prob.time.control_every > 0
         dims = prob.dims
         self.variant = variant(dims.d, dims.m, prob.generator.law.name, prob.arms.plant.name,
-                               self.digital)
+                               self.digital, prob.sensing.taichi_form,
+                               prob.actuation.taichi_form)
         self.schedule = build_schedule(prob)
         self.stats = stats if stats is not None else EngineStats()
         self.stats.mode = choose_mode(prob)
@@ -178,6 +185,9 @@ class TaichiExecutor:
             if self.digital:
                 held = np.stack([start[1][name] for name in HELD_NAMES]).astype(npreal)
                 self.arrays.held.from_numpy(np.ascontiguousarray(held))
+            if self.variant.sensor.sampled:
+                sensed = np.asarray(start[1][SENSED_NAMES[0]], dtype=npreal)
+                self.arrays.sensed.from_numpy(np.ascontiguousarray(sensed))
         self.args = self.arrays.pack()
         #: the sample step (``Frame.step``) of the state `state` returns
         self.state_step = int(prob.time.sample_steps[self.start_sample])
@@ -206,8 +216,8 @@ class TaichiExecutor:
             self.k.record(self.variant, 0, 0.0, 0, self.args)
             if not self.scheme.whole_loop:
                 self.k.prime(self.variant, 0.0, 0, self.args)
-            if self.digital:
-                self.k.latch(self.variant, 0.0, self.args)
+            if self.variant.latches:
+                self.k.latch(self.variant, 0.0, 0, self.args)
             self.sync()
             return time.perf_counter() - t0
 
@@ -227,23 +237,24 @@ class TaichiExecutor:
         for j in range(j0, j0 + count):
             t_a, h, m = float(sch.times[j]), float(sch.h[j]), int(sch.counts[j])
             sub = int(sch.sub[j])
-            latches = set(sch.latches_after(j).tolist())
+            latches = {int(s): int(sch.latch_index[j]) + c
+                       for c, s in enumerate(sch.latches_after(j))}
             for s in range(m):
                 t1 = float(sch.times[j + 1]) if s == m - 1 else t_a + (s + 1) * h
                 step(self.scheme, self.variant, t_a + s * h, h, t1, int(first[j] + s), sub,
                      self.args)
                 if s in latches:
-                    self.k.latch(self.variant, t1, self.args)
+                    self.k.latch(self.variant, t1, latches[s], self.args)
 
     def prime(self) -> None:
-        """The cascade's first slope at the start sample (nothing for RK4), and a digital
-        controller's first output at t = 0 (a resumed run restores the held one)."""
+        """The cascade's first slope at the start sample (nothing for RK4), and the first
+        sampling instant's latch at t = 0 (a resumed run restores what was latched)."""
         j = self.start_sample
         if not self.scheme.whole_loop:
             self.k.prime(self.variant, float(self.schedule.times[j]),
                          int(self.schedule.first_step[j]), self.args)
-        if self.digital and j == 0:
-            self.k.latch(self.variant, 0.0, self.args)
+        if self.variant.latches and j == 0:
+            self.k.latch(self.variant, 0.0, 0, self.args)
 
     @staticmethod
     def sync() -> None:
@@ -379,13 +390,15 @@ class TaichiExecutor:
     def state(self) -> dict[str, np.ndarray]:
         """The current state (buffer 0) as float64 arrays by name (`State.named`):
         everything a step reads that changes (the rest is the `Problem`; the disturbance
-        is a function of time and no random numbers are drawn during a run). It is the
-        state of the last frame yielded (batches end where a run may checkpoint). A digital
-        controller adds its held output (`HELD_NAMES`)."""
+        is a function of time, and a random draw a function of the seed and its instant). It
+        is the state of the last frame yielded (batches end where a run may checkpoint). A
+        digital controller adds its held output (`HELD_NAMES`), a sampled sensor its held
+        reading (`SENSED_NAMES`)."""
         out = {name: getattr(self.arrays, name).to_numpy()[0].astype(np.float64)
                for name in STATE_NAMES}
-        held = {}
         if self.digital:  # the zero-order hold's output, latched at the last control instant
-            held = dict(zip(HELD_NAMES, self.arrays.held.to_numpy().astype(np.float64),
-                            strict=True))
-        return {**out, **held}
+            out.update(zip(HELD_NAMES, self.arrays.held.to_numpy().astype(np.float64),
+                           strict=True))
+        if self.variant.sensor.sampled:  # the sensor's reading, latched at its last instant
+            out[SENSED_NAMES[0]] = self.arrays.sensed.to_numpy().astype(np.float64)
+        return out

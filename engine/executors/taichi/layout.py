@@ -15,7 +15,9 @@ split:
 - state, each ``[3, n]`` of d-vectors (φ) or m-vectors (the rest): buffer 0 is the state
   y at the current step, buffer 1 the RK4 stage input, buffer 2 the RK4 accumulator
   k1 + 2k2 + 2k3;
-- a digital controller's held output (u, τ), the state of its zero-order hold;
+- what is latched at sampling instants: a digital controller's held output (u, τ), the
+  state of its zero-order hold, and a sampled sensor's held reading y, with the key of the
+  counter-based generator its noise is drawn from;
 - scratch and outputs: the per-edge force of the current stage, the cascade's generator
   outputs of the current step (φ(t0), ς(t0) and the slopes Module II reads: k2, k3, or
   RK4's mean slope for the interpolant), the record columns of the last ``B`` samples
@@ -73,6 +75,8 @@ class EngineArrays:
     #: (its end is a control instant), −1 for none
     sched_le: object  #: [S] i32, steps between latching steps after the first
     sched_sub: object  #: [S] i32, Module II's steps per step of Module I in each interval
+    sched_li: object  #: [S] i32, the index of the sampling instant at the first latching step
+    #: of each interval (instant k lies at k · `TimeGrid.instant_every` ticks)
     # state [3, n] of d-vectors (φ) and m-vectors
     phi: object  #: φ (m)
     q: object  #: q (rad)
@@ -82,6 +86,8 @@ class EngineArrays:
     xh3: object  #: x̂_3 (rad/s²)
     # scratch / outputs
     held: object  #: [2, n] m-vectors: a digital controller's held u (rad/s²) and τ (N·m)
+    sensed: object  #: [n] m-vectors: a sampled sensor's held reading y (rad) [D13]
+    rng_key: object  #: [1] u64: the run's key of the counter-based generator (`model.rng`)
     force: object  #: [l] d-vector k p ξ (φ_i − φ_j) of the current stage
     gen: object  #: [4, n] d-vectors: φ(t0), ς(t0) = k1, then k2, k3 (Module II by RK4 on
     #: Module I's stages) or the mean slope (φ(t1) − φ(t0))/h (Module II from the interpolant)
@@ -119,7 +125,7 @@ GENERATOR_ROWS = 4
 
 def _shapes(dims: Dims, l: int, params: int, s: int = 1, b: int = 1
             ) -> dict[str, tuple[str, tuple[int, ...], int]]:
-    """Per array: (element kind "real" or "i32", shape, components per element), for
+    """Per array: (element kind "real", "i32" or "u64", shape, components per element), for
     ``dims`` (n agents, dimension d, m joints), l edges, ``params`` plant parameters per
     agent, s sample intervals and a record batch of b samples."""
     n, d, m = dims.n, dims.d, dims.m
@@ -134,8 +140,9 @@ def _shapes(dims: Dims, l: int, params: int, s: int = 1, b: int = 1
         "sched_t": ("real", (s + 1,), 1), "sched_h": ("real", (s,), 1),
         "sched_m": ("i32", (s,), 1), "sched_k": ("i32", (s + 1,), 1),
         "sched_lf": ("i32", (s,), 1), "sched_le": ("i32", (s,), 1),
-        "sched_sub": ("i32", (s,), 1), "tsub": ("real", (2 * MAX_SUBSTEPS + 1,), TIME.size),
-        "held": ("real", (2, n), m),
+        "sched_sub": ("i32", (s,), 1), "sched_li": ("i32", (s,), 1),
+        "tsub": ("real", (2 * MAX_SUBSTEPS + 1,), TIME.size),
+        "held": ("real", (2, n), m), "sensed": ("real", (n,), m), "rng_key": ("u64", (1,), 1),
         **state,
         "force": ("real", (l,), d), "gen": ("real", (GENERATOR_ROWS, n), d),
         "edge_rec": ("real", (b, l, EDGE_RECORD.size), 1),
@@ -147,8 +154,8 @@ def _shapes(dims: Dims, l: int, params: int, s: int = 1, b: int = 1
 def nbytes(dims: Dims, l: int, params: int, precision: str = "f64", s: int = 1, b: int = 1
            ) -> int:
     """Bytes of every ndarray `allocate` creates (arguments as `_shapes`)."""
-    r = 8 if precision == "f64" else 4
-    return sum(int(np.prod(shape)) * comp * (r if kind == "real" else 4)
+    size = {"real": 8 if precision == "f64" else 4, "i32": 4, "u64": 8}
+    return sum(int(np.prod(shape)) * comp * size[kind]
                for kind, shape, comp in _shapes(dims, l, params, s, b).values())
 
 
@@ -183,6 +190,8 @@ def scalar_params(prob: Problem) -> tuple[np.ndarray, np.ndarray]:
         "gdir_z": prob.arms.plant.gravity_direction[2],
         "v_amp": prob.generator.v_amplitude, "v_freq": prob.generator.v_frequency,
         "d_amp": d.amplitude, "d_omega": d.omega, "d_step_time": d.step_time,
+        "tau_max": prob.actuation.tau_max or 0.0,
+        "noise": prob.sensing.noise, "quantum": prob.sensing.quantum,
     })
     ints = INT.pack({
         "g_form": FORM.of(g.form), "t_form": FORM.of(t.form),
@@ -214,15 +223,16 @@ def allocate(prob: Problem, precision: str, schedule: StepSchedule, batch: int) 
         "sched_t": schedule.times, "sched_h": schedule.h, "sched_m": schedule.counts,
         "sched_k": schedule.first_step, "sched_lf": schedule.latch_first,
         "sched_le": schedule.latch_every, "sched_sub": schedule.sub,
+        "sched_li": schedule.latch_index, "rng_key": np.array([prob.sensing.key], np.uint64),
     }
     state0 = x0.named()
     arrays = {}
     shapes = _shapes(dims, l, prob.arms.plant.params, len(schedule.counts), batch)
+    kinds = {"real": (real_t, npreal), "i32": (ti.i32, np.int32), "u64": (ti.u64, np.uint64)}
     for name, (kind, shape, comp) in shapes.items():
-        dtype = ti.i32 if kind == "i32" else real_t
+        dtype, npdtype = kinds[kind]
         elem = dtype if comp == 1 else ti.types.vector(comp, dtype)
         a = ti.ndarray(elem, shape=shape)
-        npdtype = np.int32 if kind == "i32" else npreal
         if name in state0:
             data = np.broadcast_to(state0[name], (3, *state0[name].shape))
         else:

@@ -57,7 +57,8 @@ def codes(*names: str) -> SimpleNamespace:
     return ns
 
 
-#: Real scalars of a run (`par`): solver tolerance, both funnels, gains, gravity, v0, disturbance.
+#: Real scalars of a run (`par`): solver tolerance, both funnels, gains, gravity, v0,
+#: disturbance, actuator and sensor.
 REAL = Table(
     "newton_tol",  # relative tolerance of the cascade's per-joint funnel solve
     "g_rho_inf", "g_decay", "g_t_f", "g_kappa",  # generator funnel ϱ_ij
@@ -67,6 +68,8 @@ REAL = Table(
     "grav", "gdir_x", "gdir_y", "gdir_z",  # |g| and its direction (serial chains)
     "v_amp", "v_freq",  # v0 = A_v [sin ω_v t, cos ω_v t]
     "d_amp", "d_omega", "d_step_time",  # disturbance [D5]
+    "tau_max",  # the actuators' limit [D14] (read by a saturating actuator only)
+    "noise", "quantum",  # the sensor's noise and rounding step [D13] (a sampled sensor only)
 )
 #: Integer scalars of a run (`ipar`): which form or model each part uses (codes below).
 INT = Table("g_form", "t_form", "d_model", "sig_kind", "feedforward")

@@ -188,15 +188,17 @@ def _step(S: ti.template(), V: ti.template(), t0, h, t1, k, sub, A: ti.template(
 
 
 @ti.func
-def _latch(t, A: ti.template(), V: ti.template()):
-    """A digital controller's control instant t: its output from the current state into
-    ``held`` (an edge loop for ς(t), then an agent loop), unless a guard has failed."""
+def _latch(t, index, A: ti.template(), V: ti.template()):
+    """Sampling instant number ``index`` at t: the sensor's reading and a digital
+    controller's output from the current state (`latch_agent`; for the controller, an edge
+    loop for ς(t) first), unless a guard has failed."""
     ts = time_scalars(t, A)
-    _edges(0, ts, A, V, A.status[STATUS.flags] == 0, False, 0)
+    if ti.static(V.digital):
+        _edges(0, ts, A, V, A.status[STATUS.flags] == 0, False, 0)
     go = A.status[STATUS.flags] == 0
     for i in range(A.vw.shape[0]):
         if go:
-            latch_agent(i, A, V, ts)
+            latch_agent(i, A, V, ts, index)
 
 
 @ti.func
@@ -219,8 +221,8 @@ def step_parallel(S: ti.template(), V: ti.template(), t0: float, h: float, t1: f
 def advance_serial(S: ti.template(), V: ti.template(), j0: ti.i32, count: ti.i32,
                    A: Arrays):
     """Sample intervals j0 .. j0 + count − 1 of the schedule in one launch on one thread,
-    each followed by its record into slot j − j0; a digital controller latches after the
-    steps that end on its control instants; stops at a guard. ``status.samples``
+    each followed by its record into slot j − j0; the sensor and a digital controller latch
+    after the steps that end on their sampling instants; stops at a guard. ``status.samples``
     counts the records written."""
     A.status[STATUS.samples] = 0
     ti.loop_config(serialize=True)
@@ -241,9 +243,9 @@ def advance_serial(S: ti.template(), V: ti.template(), j0: ti.i32, count: ti.i32
                     if s == m - 1:
                         t1 = t_b
                     _step(S, V, t_a + s * h, h, t1, k0 + s, sub, A)
-                    if ti.static(V.digital):
+                    if ti.static(V.latches):
                         if lf >= 0 and s >= lf and (s - lf) % le == 0:
-                            _latch(t1, A, V)
+                            _latch(t1, A.sched_li[j] + (s - lf) // le, A, V)
             if A.status[STATUS.flags] == 0:
                 _record(jj, t_b, A.sched_k[j + 1], A, V)
                 if A.status[STATUS.flags] == 0:
@@ -251,9 +253,10 @@ def advance_serial(S: ti.template(), V: ti.template(), j0: ti.i32, count: ti.i32
 
 
 @ti.kernel
-def latch(V: ti.template(), t: float, A: Arrays):
-    """A digital controller's control instant t (parallel loops): its output into ``held``."""
-    _latch(t, A, V)
+def latch(V: ti.template(), t: float, index: ti.i32, A: Arrays):
+    """Sampling instant number ``index`` at t (parallel loops): the sensor's reading into
+    ``sensed``, a digital controller's output into ``held``."""
+    _latch(t, index, A, V)
 
 
 @ti.kernel

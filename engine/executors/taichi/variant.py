@@ -1,8 +1,9 @@
 """What the engine's kernels specialise on at compile time: one `Variant` per run shape.
 
-The formation's dimension d, the joint count m, the Module I law's and the plant's
-Taichi forms and whether a digital controller holds u and τ are fixed for a run and known
-before its first launch, so the kernels take them as one template argument: ``ti.static``
+The formation's dimension d, the joint count m, the Module I law's, the plant's, the
+sensor's and the actuators' Taichi forms and whether a digital controller holds u and τ
+are fixed for a run and known before its first launch, so the kernels take them as one
+template argument: ``ti.static``
 loops over d and m, the law's and the plant's ``@ti.func`` methods called directly (no
 branch on a law or plant name inside a kernel), and the record columns of these sizes.
 `variant` returns one object per combination, so Taichi compiles each kernel once per
@@ -31,6 +32,13 @@ class Variant:
     params: int  #: P, the width of the plant's parameter row θ_i
     digital: bool  #: a digital controller's held (u, τ) drives plant and observer
     record: Table  #: the per-agent record columns (`params.agent_record` of d, m)
+    sensor: object  #: the sensor's Taichi form (`SensingParams.taichi_form`) [D13]
+    actuator: object  #: the actuators' Taichi form (`ActuationParams.taichi_form`) [D14]
+
+    @property
+    def latches(self) -> bool:
+        """Whether anything is latched at sampling instants (controller or sensor)."""
+        return self.digital or self.sensor.sampled
 
 
 def _load(path: str) -> type:
@@ -39,8 +47,12 @@ def _load(path: str) -> type:
 
 
 @cache
-def variant(d: int, m: int, law: str, plant: str, digital: bool) -> Variant:
-    """The one `Variant` of these choices (Taichi must be initialised)."""
+def variant(d: int, m: int, law: str, plant: str, digital: bool,
+            sensor: str = "engine.model.sensing_ti:ExactSensorForm",
+            actuator: str = "engine.model.actuation_ti:IdealActuatorForm") -> Variant:
+    """The one `Variant` of these choices (Taichi must be initialised; ``sensor`` and
+    ``actuator`` the forms' ``module:name``)."""
     cls = plant_class(plant)
     return Variant(d, m, _load(law_of(law).taichi_form)(), _load(cls.taichi_form)(m),
-                   cls(m).params, digital, agent_record(d, m))
+                   cls(m).params, digital, agent_record(d, m), _load(sensor)(),
+                   _load(actuator)())
