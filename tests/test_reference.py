@@ -75,8 +75,8 @@ def test_solver_failure_raises_with_the_solver_message(monkeypatch):
     # until the step size underflows: the solver's own failure, reported with its message.
     real = model.rhs
 
-    def broken(t, y, prob, held=None):
-        out = real(t, y, prob, held)
+    def broken(t, y, prob, *latched):
+        out = real(t, y, prob, *latched)
         return out * np.nan if t > 0.01 else out
 
     monkeypatch.setattr(model, "rhs", broken)
