@@ -162,7 +162,8 @@ class Failure:
     """What stopped a run: time [s], kind and location."""
 
     time: float
-    kind: str  # "generator funnel" | "tracking funnel" | "non-finite state" | "solver"
+    #: "generator funnel" | "own view funnel" | "tracking funnel" | "non-finite state" | "solver"
+    kind: str
     edge: int | None = None
     agent: int | None = None
     joint: int | None = None

@@ -36,6 +36,9 @@ class Frame:
     edge_dist: np.ndarray  #: [l] ‖φ_i − φ_j‖ (m)
     edge_varpi: np.ndarray  #: [l] squared distance error ϖ_ij (m²)
     rho_gen: float  #: generator funnel ϱ_ij(t) (all edges)
+    #: [l, 2] ϖ of each edge's two own views (its first endpoint's, its second's) under
+    #: sampled links [D12] (m²); None for exact links (both are ``edge_varpi``)
+    edge_views: np.ndarray | None = None
 
     def edge_bounds(self, prob: Problem) -> tuple[np.ndarray, np.ndarray]:
         """Funnel bounds of ϖ at this instant: (−h̲ ϱ_ij, h̄ ϱ_ij), each [l] (m²)."""

@@ -26,8 +26,10 @@ from .errors import ScenarioError
 from .graph.certificate import Certificate
 from .graph.incidence import incidence_csr
 from .graph.resolve import ResolvedGraph, check_distances, resolve_graph
+from .model import rng
 from .model.generator import generator_velocity
 from .model.laws import law_of
+from .model.links import initial_views
 from .model.params import (
     ActuationParams,
     ArmParams,
@@ -35,6 +37,7 @@ from .model.params import (
     Disturbance,
     EdgeArrays,
     GeneratorParams,
+    LinkParams,
     ObserverGains,
     Performance,
     SensingParams,
@@ -61,15 +64,13 @@ class TimeGrid:
     #: ticks per control period of a digital controller (``controller.sample_period`` / dt);
     #: 0: continuous control
     control_every: int = 0
-    #: ticks per sensor period (``sensing.period`` / dt, [D13]); 0: the exact, continuous q.
-    #: With a digital controller it is its control period.
+    #: ticks per sensor period (``sensing.period`` / dt, [D13]); 0: the exact, continuous q
     sense_every: int = 0
-
-    @property
-    def instant_every(self) -> int:
-        """Ticks between the instants at which something is sampled and held (a digital
-        controller's output, the sensor's y; they share one period); 0: none."""
-        return self.control_every or self.sense_every
+    #: ticks between the sends of sampled links (``comms.period`` / dt, [D12]); 0: exact links
+    link_every: int = 0
+    #: every sampling instant (control, sensor, send, arrival) lies on a multiple of this
+    #: many ticks: the gcd of the periods and the links' delays; 0: nothing is sampled
+    instant_every: int = 0
 
     @property
     def instant_ticks(self) -> np.ndarray:
@@ -113,6 +114,7 @@ class Problem:
     arms: ArmParams
     observer: ObserverGains
     controller: ControllerParams
+    links: LinkParams  #: what each agent holds of its neighbours' φ_j [D12]
     sensing: SensingParams  #: the observer's measured position [D13]
     actuation: ActuationParams  #: the actuators' limit [D14]
     initial: State  #: the state at t = 0, x̂(0) = (q(0), 0, 0)
@@ -151,10 +153,13 @@ def build_problem(sc: Scenario) -> Problem:
     initial = State(graph.phi0, q0, dq0, xhat0)
     controller = _controller_params(sc, initial, edges, generator)
     stiffness = estimate_stiffness(n, edges, generator, observer, controller)
-    time = _time_grid(sc.run, stiffness, sc.controller.sample_period, _sense_period(sc))
+    time, sensing, links = _sampling(
+        sc, _time_grid(sc.run, stiffness, sc.controller.sample_period, _sense_period(sc)), edges)
+    if links.sampled:
+        initial = replace(initial, held=initial_views(initial.phi, edges.ends, links.ring))
     return Problem(
         name=sc.name, n=n, l=edges.count, edges=edges, generator=generator, arms=arms,
-        observer=observer, controller=controller, sensing=_sensing_params(sc, time),
+        observer=observer, controller=controller, sensing=sensing, links=links,
         actuation=_actuation_params(sc), initial=initial, time=time, target=graph.target,
         certificate=graph.certificate, stiffness=stiffness, run=sc.run, record=sc.record,
         metrics_config=sc.metrics, scenario=sc)
@@ -165,10 +170,11 @@ def with_run(prob: Problem, **changes) -> Problem:
     time grid rebuilt from them; the graph, parameters and initial state are kept (no
     rebuild of size n), e.g. to ask what another horizon or step policy would take."""
     run = replace(prob.run, **changes)
-    time = _time_grid(run, prob.stiffness, prob.controller.sample_period,
-                      _sense_period(prob.scenario))
-    return replace(prob, run=run, scenario=replace(prob.scenario, run=run), time=time,
-                   sensing=_sensing_params(replace(prob.scenario, run=run), time))
+    sc = replace(prob.scenario, run=run)
+    time, sensing, links = _sampling(
+        sc, _time_grid(run, prob.stiffness, prob.controller.sample_period, _sense_period(sc)),
+        prob.edges)
+    return replace(prob, run=run, scenario=sc, time=time, sensing=sensing, links=links)
 
 
 def _edge_arrays(sc: Scenario, graph: ResolvedGraph, gen: GeneratorParams) -> EdgeArrays:
@@ -294,13 +300,8 @@ DEFAULT_SENSE_PERIOD = 1e-3
 
 def _sense_period(sc: Scenario) -> float:
     """The sensor period (s) [D13]: ``sensing.period``; unset, the control period of a
-    digital controller or `DEFAULT_SENSE_PERIOD`, when noise or rounding is on; 0: exact q.
-    A sensor and a digital controller share their instants: another period is refused."""
+    digital controller or `DEFAULT_SENSE_PERIOD`, when noise or rounding is on; 0: exact q."""
     sen, ctl = sc.sensing, sc.controller.sample_period
-    if sen.period > 0 and ctl > 0 and abs(sen.period - ctl) > 1e-12 * ctl:
-        raise ScenarioError("sensing.period", sen.period,
-                            f"must equal controller.sample_period = {ctl:g} (a digital "
-                            "controller samples its sensor at its control instants), or be 0")
     if sen.period > 0:
         return sen.period
     if sen.noise > 0 or sen.quantum > 0:
@@ -357,10 +358,67 @@ def _time_grid(run: RunConfig, stiff: Stiffness, sample_period: float = 0.0,
     if samples[-1] != n_steps:
         samples = np.append(samples, n_steps)
     control = _on_ticks("controller.sample_period", sample_period, dt) if sample_period else 0
-    sense = 0
-    if sense_period > 0:
-        sense = control or _on_ticks("sensing.period", sense_period, dt)
-    return TimeGrid(dt, n_steps, samples, control, sense)
+    sense = _on_ticks("sensing.period", sense_period, dt) if sense_period else 0
+    return TimeGrid(dt, n_steps, samples, control, sense,
+                    instant_every=math.gcd(control, sense))
+
+
+def _link_params(sc: Scenario, edges: EdgeArrays, time: TimeGrid) -> LinkParams:
+    """[D12] from ``[comms]``: the send period and each directed edge's delay on ticks."""
+    com, dt = sc.comms, time.dt
+    if com.period <= 0:
+        keys = {"comms.delay": com.delay != 0.0, "comms.delay_max": com.delay_max > 0,
+                "comms.loss": com.loss > 0, "comms.burst": com.burst > 0,
+                "comms.range_cut": com.range_cut, "comms.hold": com.hold != "zero"}
+        for key, on in keys.items():
+            if on:
+                raise ScenarioError(key, getattr(com, key.split(".")[1]),
+                                    "needs sampled links, comms.period > 0 (continuous "
+                                    "delayed links are not implemented yet)")
+        return LinkParams(key=seed_key(sc.run.seed))
+    every = _on_ticks("comms.period", com.period, dt)
+    l = edges.count
+    per_edge = np.asarray(com.delay if isinstance(com.delay, tuple) else [com.delay] * l,
+                          dtype=float)
+    if per_edge.shape != (l,):
+        raise ScenarioError("comms.delay", list(com.delay),
+                            f"expected one number or {l} (one per edge)")
+    delay = np.repeat(per_edge, 2)
+    if com.delay_max > 0:
+        lo = float(np.min(per_edge))
+        if com.delay_max < lo or isinstance(com.delay, tuple):
+            raise ScenarioError("comms.delay_max", com.delay_max,
+                                "must be >= comms.delay, a single number")
+        u = rng.uniform(seed_key(sc.run.seed), rng.STREAMS["delay"], np.arange(2 * l), 0, 0)
+        delay = np.round((lo + u * (com.delay_max - lo)) / dt) * dt
+    ticks = np.round(delay / dt)
+    off = np.abs(ticks * dt - delay) > 1e-9 * np.maximum(delay, dt)
+    if np.any(off):
+        raise ScenarioError("comms.delay", float(delay[np.argmax(off)]),
+                            f"must be a whole multiple of run.dt = {dt:g} (arrivals lie on "
+                            "the time grid)")
+    if com.burst > 0:
+        if com.burst < 1:
+            raise ScenarioError("comms.burst", com.burst, "must be 0 or a mean burst length "
+                                ">= 1 message")
+        if com.loss * (1.0 / com.burst) / (1.0 - com.loss) > 1:
+            raise ScenarioError("comms.burst", com.burst,
+                                f"bursts this short cannot lose comms.loss = {com.loss:g} of "
+                                f"the messages; at least {com.loss / (1 - com.loss):.3g}")
+    return LinkParams(every, ticks.astype(np.int64), com.hold, com.loss, com.burst,
+                      com.range_cut, seed_key(sc.run.seed))
+
+
+def _sampling(sc: Scenario, time: TimeGrid, edges: EdgeArrays
+              ) -> tuple[TimeGrid, SensingParams, LinkParams]:
+    """The grid with the links' sends and arrivals among its instants, the sensor and the
+    links."""
+    links = _link_params(sc, edges, time)
+    every = time.instant_every
+    if links.sampled:
+        every = math.gcd(every, links.every, *(int(d) for d in np.unique(links.delay)))
+    time = replace(time, link_every=links.every, instant_every=every)
+    return time, _sensing_params(sc, time), links
 
 
 def _controller_params(sc: Scenario, x0: State, edges: EdgeArrays,

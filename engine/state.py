@@ -24,8 +24,13 @@ STATE_NAMES = ("phi", "q", "dq", "xh1", "xh2", "xh3")
 HELD_NAMES = ("u_held", "tau_held")
 #: A sampled sensor's held reading y [n, m] (rad), latched at its last sensor instant [D13].
 SENSED_NAMES = ("y_held",)
+#: Sampled links' state [D12] (`engine.model.links`): the newest message held on each
+#: directed edge, [2l, d] φ and ς, [2l] its send time and Gilbert–Elliott state; each agent's
+#: last K sends, [K, n, d] φ and ς; [n] the messages to each agent lost and cut so far.
+LINK_NAMES = ("view_phi", "view_sigma", "view_time", "view_bad", "ring_phi", "ring_sigma",
+              "msg_lost", "msg_cut")
 #: Everything latched at a sampling instant, as checkpoints store it.
-LATCHED_NAMES = HELD_NAMES + SENSED_NAMES
+LATCHED_NAMES = HELD_NAMES + SENSED_NAMES + LINK_NAMES
 
 
 @dataclass(frozen=True)

@@ -1,9 +1,9 @@
 """The scenario schema: frozen dataclasses, one per section, with defaults and ranges.
 
 A scenario has the sections ``[graph]``, ``[generator]``, ``[observer]``, ``[controller]``,
-``[arms]``, ``[disturbance]``, ``[sensing]``, ``[actuation]``, ``[run]``, ``[metrics]`` and
-``[record]`` (plus top-level ``name`` and ``description``). Every key has a type, a default
-(the numbers of docs/model.md) and numeric limits in its field metadata;
+``[arms]``, ``[disturbance]``, ``[comms]``, ``[sensing]``, ``[actuation]``, ``[run]``,
+``[metrics]`` and ``[record]`` (plus top-level ``name`` and ``description``). Every key has
+a type, a default (the numbers of docs/model.md) and numeric limits in its field metadata;
 `engine.config.validation` checks plain data against them. Agent and edge indices are
 0-based (the paper's agent 1 is agent 0).
 """
@@ -178,6 +178,41 @@ class ActuationConfig:
 
 
 @dataclass(frozen=True)
+class CommsConfig:
+    """What an agent has received of its neighbours' φ_j [D12]; off (the paper's exact,
+    instant, continuous exchange) unless ``period`` is set."""
+
+    period: float = field(
+        default=0.0, metadata=_c(ge=0, doc="sampled links: every agent sends φ_j and ς_j at "
+                                 "each multiple of this period (s), a whole multiple of "
+                                 "run.dt; 0: continuous, exact links")
+    )
+    delay: float | tuple[float, ...] = field(
+        default=0.0, metadata=_c(ge=0, doc="τ (s) from send to arrival, whole multiples of "
+                                 "run.dt: one number, or [l] one per edge")
+    )
+    delay_max: float = field(
+        default=0.0, metadata=_c(ge=0, doc="when above delay: τ of each directed edge seeded "
+                                 "uniform in [delay, delay_max], rounded to run.dt")
+    )
+    #: what agent i uses between messages: the newest φ_j it holds ("zero"), or that φ_j
+    #: extrapolated with the ς_j sent beside it ("first")
+    hold: Literal["zero", "first"] = "zero"
+    loss: float = field(
+        default=0.0, metadata=_c(ge=0, lt=1, doc="probability that a message is lost (the "
+                                 "mean over bursts)")
+    )
+    burst: float = field(
+        default=0.0, metadata=_c(ge=0, doc="Gilbert–Elliott bursts: mean burst length in "
+                                 "messages (>= 1); 0: independent losses")
+    )
+    range_cut: bool = field(
+        default=False, metadata={"doc": "a message is not delivered while the true distance "
+                                 "is at least R_ij"}
+    )
+
+
+@dataclass(frozen=True)
 class ArmsConfig:
     """Module II plants (docs/model.md §3.1, §8): the model, its parameters and start."""
 
@@ -332,6 +367,7 @@ class Scenario:
     controller: ControllerConfig = ControllerConfig()
     arms: ArmsConfig = ArmsConfig()
     disturbance: DisturbanceConfig = DisturbanceConfig()
+    comms: CommsConfig = CommsConfig()
     sensing: SensingConfig = SensingConfig()
     actuation: ActuationConfig = ActuationConfig()
     run: RunConfig = RunConfig()
@@ -354,6 +390,7 @@ __all__ = [
     "SECTIONS",
     "ActuationConfig",
     "ArmsConfig",
+    "CommsConfig",
     "ControllerConfig",
     "DisturbanceConfig",
     "GeneratorConfig",

@@ -14,6 +14,7 @@ from typing import ClassVar, Protocol
 
 import numpy as np
 
+from ..errors import Failure
 from ..frames import Frame
 from ..problem import Problem
 
@@ -66,3 +67,15 @@ def held_hint(prob: Problem) -> str:
     """What a tracking-funnel failure under a digital controller says about its period."""
     return (f"u and τ held for controller.sample_period = {prob.controller.sample_period:g} s "
             "between control instants; a shorter period keeps the funnel longer")
+
+
+def view_failure(prob: Problem, t: float, c: int, varpi: float) -> Failure:
+    """An agent's own view [D12] left its funnel: directed edge c = 2e + end (end 0: edge e's
+    first endpoint's view of its second), at time t (s), with the view's ϖ (m²)."""
+    e, end = divmod(int(c), 2)
+    i, j = (int(a) for a in prob.edges.ends[e])
+    holder, other = (i, j) if end == 0 else (j, i)
+    lo, hi = -prob.edges.h_lo[e], prob.edges.h_hi[e]
+    return Failure(t, "own view funnel", edge=e, agent=holder,
+                   detail=f"agent {holder}'s view of agent {other}: ϖ = {varpi:.6g} m², "
+                          f"outside ({lo:.4g} ϱ, {hi:.4g} ϱ)")

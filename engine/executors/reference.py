@@ -21,11 +21,14 @@ from scipy.optimize import brentq
 from .. import model
 from ..errors import Failure, ScenarioError, SimulationError
 from ..frames import Frame
-from ..model.generator import generator_margin, generator_velocity
+from ..model.closed_loop import views_at
+from ..model.generator import generator_margin, generator_velocity, own_views
+from ..model.links import LINK_NAMES, view_positions
+from ..model.links import at_instant as links_at_instant
 from ..model.sensing import measure
 from ..problem import Problem
 from ..state import State
-from .base import RunStats, held_hint
+from .base import RunStats, held_hint, view_failure
 
 #: ``run.method`` → the public scipy solver class (what ``solve_ivp(method=...)`` uses).
 SOLVERS: dict[str, type[si.OdeSolver]] = {
@@ -80,51 +83,63 @@ class ReferenceExecutor:
 
 
 def frame_at(prob: Problem, step: int, t: float, y: np.ndarray,
-             held: model.Held | None = None, sensed: np.ndarray | None = None) -> Frame:
-    """Build a `Frame` from the packed state y (`State.flat`) at time t (``held``: the
-    digital controller's output in force at t; ``sensed``: the sensor's held y; as
-    `model.closed_loop`)."""
+             latched: model.Latched | None = None) -> Frame:
+    """Build a `Frame` from the packed state y (`State.flat`) at time t (``latched``: what
+    is held at t, as `model.closed_loop`)."""
     phi, q, dq, xhat = _unpack(y, prob)
-    cl = model.closed_loop(t, phi, q, dq, xhat, prob, held, sensed)
+    cl = model.closed_loop(t, phi, q, dq, xhat, prob, latched)
     e = cl.edges
+    views = None if cl.views is None else np.stack([v.varpi for v in cl.views], axis=1)
     return Frame(
         step=step, time=t, phi=phi.copy(), sigma=cl.sigma, q=q.copy(), dq=dq.copy(),
         xhat=xhat.copy(), x3=cl.x3, s=cl.s, rho=cl.rho, u=cl.u, tau=cl.tau,
-        edge_dist=e.dist, edge_varpi=e.varpi, rho_gen=e.rho,
+        edge_dist=e.dist, edge_varpi=e.varpi, rho_gen=e.rho, edge_views=views,
     )
 
 
-def margins(prob: Problem, t: float, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Funnel margins at (t, y): generator [l] = `generator_margin` and
-    tracking [n, m] = 1 − |s|/ϱ. Both are > 0 inside the funnels; NaN for a non-finite state.
-    A law without a generator funnel (the gradient law) has margins +inf (NaN if
-    non-finite)."""
+def margins(prob: Problem, t: float, y: np.ndarray, latched: model.Latched | None = None
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """Funnel margins at (t, y): generator = `generator_margin` per edge [l], or under
+    sampled links per own view [2l] (directed edge 2e + end, [D12]), and tracking [n, m] =
+    1 − |s|/ϱ. Both are > 0 inside the funnels; NaN for a non-finite state. A law without a
+    generator funnel (the gradient law) has margins +inf (NaN if non-finite)."""
     phi, _q, _dq, xhat = _unpack(y, prob)
-    sigma, e = generator_velocity(phi, t, prob.edges, prob.generator)
-    gen = generator_margin(e.Lam, prob.edges)
+    views = views_at(t, prob, latched)
+    sigma, e = generator_velocity(phi, t, prob.edges, prob.generator, views)
+    lam = e.Lam
+    if views is not None:
+        own = own_views(phi, t, prob.edges, prob.generator, views)
+        gen = np.stack([generator_margin(v.Lam, prob.edges) for v in own], axis=1).ravel()
+        lam = np.stack([v.Lam for v in own], axis=1).ravel()
+    else:
+        gen = generator_margin(lam, prob.edges)
     if not prob.generator.law.funnel:  # no generator funnel to guard
-        gen = np.where(np.isfinite(e.varpi), np.inf, np.nan)
+        gen = np.where(np.isfinite(lam), np.inf, np.nan)
     ctl = prob.controller
     s = (xhat[:, 1] - sigma) + ctl.lam * (xhat[:, 0] - phi)
     rho = model.performance(t, ctl.performance, ctl.rho0)
     return gen, 1.0 - np.abs(s) / rho
 
 
-def _min_margin(prob: Problem, t: float, y: np.ndarray) -> float:
-    gen, trk = margins(prob, t, y)
+def _min_margin(prob: Problem, t: float, y: np.ndarray,
+                latched: model.Latched | None = None) -> float:
+    gen, trk = margins(prob, t, y, latched)
     return float(min(gen.min(), trk.min()))
 
 
-def locate_failure(prob: Problem, t: float, y: np.ndarray) -> Failure:
-    """Which constraint fails at (t, y): non-finite state, generator edge or tracking joint.
+def locate_failure(prob: Problem, t: float, y: np.ndarray,
+                   latched: model.Latched | None = None) -> Failure:
+    """Which constraint fails at (t, y): non-finite state, generator edge (under sampled
+    links: an agent's own view of it) or tracking joint.
 
-    Like the engine, it names the smallest failing id (edge e, or joint m i + j).
+    Like the engine, it names the smallest failing id (edge e, directed edge 2e + end, or
+    joint m i + j).
     """
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        return _locate(prob, t, y)
+        return _locate(prob, t, y, latched)
 
 
-def _locate(prob: Problem, t: float, y: np.ndarray) -> Failure:
+def _locate(prob: Problem, t: float, y: np.ndarray, latched: model.Latched | None) -> Failure:
     phi, q, dq, xhat = _unpack(y, prob)
     bad = ~np.isfinite(y.reshape(-1))
     if bad.any():
@@ -132,16 +147,27 @@ def _locate(prob: Problem, t: float, y: np.ndarray) -> Failure:
             (~np.isfinite(phi)).any(1)[:, None], (~np.isfinite(q)).any(1)[:, None],
             (~np.isfinite(dq)).any(1)[:, None], (~np.isfinite(xhat)).any((1, 2))[:, None]], 1)
         return Failure(t, "non-finite state", agent=int(np.argmax(per_agent.any(1))))
-    gen, trk = margins(prob, t, y)
+    gen, trk = margins(prob, t, y, latched)
     bad_edges = ~(gen > 0)
     if bad_edges.any():
-        e = int(np.argmax(bad_edges))
-        i, j = prob.edges.ends[e]
-        return Failure(t, "generator funnel", edge=e, detail=f"agents {i}-{j}")
+        c = int(np.argmax(bad_edges))
+        if prob.links.sampled:
+            return view_failure(prob, t, c, _view_value(prob, t, y, latched, c))
+        i, j = prob.edges.ends[c]
+        return Failure(t, "generator funnel", edge=c, detail=f"agents {i}-{j}")
     k = int(np.argmax(~(trk > 0).ravel()))
     hint = held_hint(prob) if prob.time.control_every > 0 else ""
     m = prob.dims.m
     return Failure(t, "tracking funnel", agent=k // m, joint=k % m, detail=hint)
+
+
+def _view_value(prob: Problem, t: float, y: np.ndarray, latched: model.Latched | None,
+                c: int) -> float:
+    """ϖ of own view c (directed edge 2e + end) at (t, y) (m²)."""
+    phi = _unpack(y, prob)[0]
+    views = views_at(t, prob, latched)
+    own = own_views(phi, t, prob.edges, prob.generator, views)
+    return float(own[c % 2].varpi[c // 2])
 
 
 def _unpack(y: np.ndarray, prob: Problem) -> tuple[np.ndarray, ...]:
@@ -150,15 +176,55 @@ def _unpack(y: np.ndarray, prob: Problem) -> tuple[np.ndarray, ...]:
     return x.phi, x.q, x.dq, x.xhat
 
 
+def event_ticks(prob: Problem) -> np.ndarray:
+    """[K] sorted ticks of every sampling instant in [0, n_steps]: control, sensor, the
+    links' sends and their arrivals on every directed edge (the reference restarts its
+    solver at each; the engine ends a step on every multiple of `TimeGrid.instant_every`,
+    which they all are)."""
+    grid, links = prob.time, prob.links
+    end = grid.n_steps
+    ticks = [np.zeros(0, np.int64)]
+    for every in (grid.control_every, grid.sense_every, links.every):
+        if every > 0:
+            ticks.append(np.arange(0, end + 1, every, dtype=np.int64))
+    if links.sampled:
+        for delay in np.unique(links.delay):
+            ticks.append(np.arange(int(delay), end + 1, links.every, dtype=np.int64))
+    return np.unique(np.concatenate(ticks))
+
+
+def latch(prob: Problem, tick: int, y: np.ndarray,
+          latched: model.Latched | None) -> model.Latched:
+    """What is held after sampling instant ``tick`` from the state y there: the sensor's
+    reading, then the links' sends and arrivals, then a digital controller's output (the
+    engine's order); what is not due at this tick is kept."""
+    grid, t = prob.time, tick * prob.time.dt
+    prev = latched or model.Latched()
+    x = State.from_flat(y, prob.dims)
+    sensed = prev.sensed
+    if grid.sense_every > 0 and tick % grid.sense_every == 0:
+        sensed = measure(x.q, tick // grid.sense_every, prob.sensing)
+    links = prev.links
+    if prob.links.sampled:
+        if links is None:
+            links = {k: v for k, v in prob.initial.held.items() if k in LINK_NAMES}
+        views = view_positions(t, links, prob.links)
+        sigma, _ = generator_velocity(x.phi, t, prob.edges, prob.generator, views)
+        links = links_at_instant(tick, grid.dt, x.phi, sigma, links, prob.links, prob.edges)
+    out = model.Latched(prev.control, sensed, links)
+    if grid.control_every > 0 and tick % grid.control_every == 0:
+        out = model.Latched(model.control(t, y, prob, out), sensed, links)
+    return out
+
+
 def simulate_reference(prob: Problem, stats: SolverStats | None = None) -> Iterator[Frame]:
     """Yield the frames of ``prob`` on its sample grid, integrated by the reference solver.
 
-    Continuous control and exact sensing integrate [0, T] with one solver. Otherwise the
-    solver restarts at every sampling instant t_k (`TimeGrid.instant_ticks`): a digital
-    controller (``controller.sample_period`` > 0) computes its output (u, τ) there
-    (`model.control`) and holds it until t_{k+1}, and a sampled sensor [D13] reads its y
-    there (`sensing.measure`, instant k); a sample at t_k shows the new values (the holds
-    are right-continuous).
+    Continuous control, exact sensing and exact links integrate [0, T] with one solver.
+    Otherwise the solver restarts at every sampling instant t_k (`event_ticks`), where
+    `latch` updates what is held: a digital controller's output (u, τ) (`model.control`),
+    held until its next instant; a sampled sensor's reading [D13]; the links' sends and
+    arrivals [D12]. A sample at t_k shows the new values (the holds are right-continuous).
 
     Raises `SimulationError` after the last good frame when a funnel is crossed, a state
     goes non-finite or the solver fails.
@@ -167,56 +233,49 @@ def simulate_reference(prob: Problem, stats: SolverStats | None = None) -> Itera
     stats = stats if stats is not None else SolverStats()
     stats.method = run.method
     times, steps = grid.sample_times, grid.sample_steps
-    x0 = prob.initial
-    y = x0.flat()
-    digital, sampled = grid.control_every > 0, prob.sensing.sampled
-    # segment ends: the sampling instants, or just the horizon
-    ends = grid.instant_ticks[1:] * grid.dt
-    ends = np.append(ends[ends < grid.t_end - 1e-12 * grid.t_end], float(times[-1]))
-
-    def latched(k_instant: int, t: float, y: np.ndarray):
-        held = model.control(t, y, prob) if digital else None
-        sensed = None
-        if sampled:
-            sensed = measure(State.from_flat(y, prob.dims).q, k_instant, prob.sensing)
-        return held, sensed
-
+    y = prob.initial.flat()
+    instants = event_ticks(prob)
+    ends = [int(t) for t in instants[1:] if t < grid.n_steps] + [grid.n_steps]
     start = _time.perf_counter()
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        if not _min_margin(prob, 0.0, y) > 0:
-            raise SimulationError(locate_failure(prob, 0.0, y))
-        t_a, k = 0.0, 0
-        held, sensed = None, None
-        for instant, t_b in enumerate(ends.tolist()):
-            held, sensed = latched(instant, t_a, y)
-            segment = _segment(prob, stats, t_a, float(t_b), y, held, sensed, times, steps, k,
-                               start)
-            y = yield from segment
+        latched = latch(prob, 0, y, None) if len(instants) else None
+        if not _min_margin(prob, 0.0, y, latched) > 0:
+            raise SimulationError(locate_failure(prob, 0.0, y, latched))
+        tick_a, k = 0, 0
+        for tick_b in ends:
+            if tick_a > 0:  # what is latched may jump (ς with new views): check at once
+                latched = latch(prob, tick_a, y, latched)
+                if not _min_margin(prob, tick_a * grid.dt, y, latched) > 0:
+                    raise SimulationError(locate_failure(prob, tick_a * grid.dt, y, latched))
+            t_a, t_b = tick_a * grid.dt, float(times[-1]) if tick_b == grid.n_steps \
+                else tick_b * grid.dt
+            y = yield from _segment(prob, stats, t_a, t_b, y, latched, times, steps, k, start)
             k = int(np.searchsorted(times, t_b - 1e-12 * max(1.0, t_b)))
-            t_a = float(t_b)
-        if grid.instant_every > 0 and grid.n_steps % grid.instant_every == 0:
-            # the last sample is a sampling instant
-            held, sensed = latched(grid.n_steps // grid.instant_every, t_a, y)
-        yield frame_at(prob, int(steps[-1]), float(times[-1]), y, held, sensed)
+            tick_a = tick_b
+        if len(instants) and instants[-1] == grid.n_steps:
+            latched = latch(prob, grid.n_steps, y, latched)  # the last sample is an instant
+        yield frame_at(prob, int(steps[-1]), float(times[-1]), y, latched)
     stats.wall_s = _time.perf_counter() - start
 
 
 def _segment(prob: Problem, stats: SolverStats, t_a: float, t_b: float, y_a: np.ndarray,
-             held: model.Held | None, sensed: np.ndarray | None, times: np.ndarray,
-             steps: np.ndarray, k: int, start: float):
-    """Integrate [t_a, t_b] from y_a with ``held`` and ``sensed`` fixed; yield the frames of
-    the samples times[k:] in [t_a, t_b) and return the state at t_b (a generator's return
-    value)."""
+             latched: model.Latched | None, times: np.ndarray, steps: np.ndarray, k: int,
+             start: float):
+    """Integrate [t_a, t_b] from y_a with ``latched`` fixed; yield the frames of the samples
+    times[k:] in [t_a, t_b) and return the state at t_b (a generator's return value)."""
     run = prob.run
 
     def fun(t: float, y: np.ndarray) -> np.ndarray:
-        return model.rhs(t, y, prob, held, sensed)
+        return model.rhs(t, y, prob, latched)
 
     def before_end(tk: float) -> bool:
         return tk < t_b - 1e-12 * max(1.0, t_b)
 
     def frame(k: int, y: np.ndarray) -> Frame:
-        return frame_at(prob, int(steps[k]), float(times[k]), y, held, sensed)
+        return frame_at(prob, int(steps[k]), float(times[k]), y, latched)
+
+    def least(t: float, y: np.ndarray) -> float:
+        return _min_margin(prob, t, y, latched)
 
     if k < len(times) and abs(times[k] - t_a) <= 1e-12 * max(1.0, t_a):
         yield frame(k, y_a)
@@ -232,13 +291,13 @@ def _segment(prob: Problem, stats: SolverStats, t_a: float, t_b: float, y_a: np.
         stats.nfev = nfev0 + solver.nfev
         t_new = solver.t
         dense = solver.dense_output()
-        if not _min_margin(prob, t_new, solver.y) > 0:
-            t_fail = _crossing_time(prob, dense, solver.t_old, t_new)
+        if not least(t_new, solver.y) > 0:
+            t_fail = _crossing_time(least, dense, solver.t_old, t_new)
             while k < len(times) and times[k] < t_fail and before_end(times[k]):
                 yield frame(k, dense(times[k]))
                 k += 1
             stats.wall_s = _time.perf_counter() - start
-            raise SimulationError(_at(locate_failure(prob, t_new, solver.y), t_fail))
+            raise SimulationError(_at(locate_failure(prob, t_new, solver.y, latched), t_fail))
         while (k < len(times) and times[k] <= t_new + 1e-12 * max(1.0, t_new)
                and before_end(times[k])):
             yield frame(k, dense(float(times[k])))
@@ -252,10 +311,11 @@ def _at(failure: Failure, t: float) -> Failure:
     return failure
 
 
-def _crossing_time(prob: Problem, dense, t0: float, t1: float) -> float:
-    """First time in [t0, t1] where the smallest funnel margin reaches 0 (bisection)."""
+def _crossing_time(least, dense, t0: float, t1: float) -> float:
+    """First time in [t0, t1] where the smallest funnel margin ``least(t, y)`` reaches 0
+    (bisection on the dense output)."""
     def f(t: float) -> float:
-        m = _min_margin(prob, t, dense(t))
+        m = least(t, dense(t))
         return m if np.isfinite(m) else -1.0
 
     if f(t0) <= 0:

@@ -121,12 +121,12 @@ class StepSchedule:
     h: np.ndarray
     #: at sampling instants (`TimeGrid.instant_every` > 0: a digital controller's, a sampled
     #: sensor's) the run latches after step ``latch_first[j] + m · latch_every[j]``
-    #: (m = 0, 1, …) of interval j, whose ends are those instants, instant number
-    #: ``latch_index[j] + m``; −1: no instant in the interval. [S] int64 each
+    #: (m = 0, 1, …) of interval j, whose ends are those instants, the instant at tick
+    #: ``latch_tick[j] + m · instant_every``; −1: no instant in the interval. [S] int64 each
     latch_first: np.ndarray
     latch_every: np.ndarray
     sub: np.ndarray
-    latch_index: np.ndarray
+    latch_tick: np.ndarray
 
     def arm_steps_before(self, step: int) -> int:
         """Module II's steps before global step ``step`` of Module I (at the total: the run's)."""
@@ -137,7 +137,7 @@ class StepSchedule:
 
     def latches_after(self, j: int) -> np.ndarray:
         """The steps of interval j (0-based within it) after which the run latches (the
-        instant after the m-th of them is number ``latch_index[j] + m``)."""
+        m-th of them ends on tick ``latch_tick[j] + m · TimeGrid.instant_every``)."""
         first, every = int(self.latch_first[j]), int(self.latch_every[j])
         if first < 0:
             return np.zeros(0, dtype=np.int64)
@@ -264,8 +264,8 @@ def build_schedule(prob: Problem) -> StepSchedule:
         counts = stiffness_counts(prob, times)
     period = prob.time.instant_every
     counts, first, every = control_latches(ticks, counts, period)
-    index = np.where(first >= 0, (ticks[:-1] + period - ticks[:-1] % period) // max(period, 1),
-                     -1) if period > 0 else np.full_like(first, -1)
+    tick = np.where(first >= 0, ticks[:-1] + period - ticks[:-1] % period, -1) if period > 0 \
+        else np.full_like(first, -1)
     sub = np.ones_like(counts)
     s = scheme(prob)
     if s.substeps:
@@ -275,7 +275,7 @@ def build_schedule(prob: Problem) -> StepSchedule:
                             f"gives {counts.sum():.3g} steps; at most {MAX_STEPS - 1} "
                             "(32-bit step indices)")
     return StepSchedule(s.loop_fractions, s.arm_fractions, times, ticks, counts, span / counts,
-                        first, every, sub, index.astype(np.int64))
+                        first, every, sub, tick.astype(np.int64))
 
 
 def control_latches(ticks: np.ndarray, counts: np.ndarray, period: int

@@ -18,7 +18,7 @@ from __future__ import annotations
 import h5py
 import numpy as np
 
-from ..state import LATCHED_NAMES, STATE_NAMES
+from ..state import LATCHED_NAMES, LINK_NAMES, STATE_NAMES
 
 GROUP = "checkpoint"
 #: Each slot's group of the metrics accumulator's named state.
@@ -38,7 +38,8 @@ def create_slots(f: h5py.File, shapes: dict[str, tuple[int, ...]],
             g.create_dataset(name, data=np.int64(-1))
         g.create_dataset("time", data=np.float64(np.nan))
         for name in STATE_NAMES + LATCHED_NAMES:
-            g.create_dataset(name, shapes.get(name, shapes["q"]), np.float64)
+            if name in shapes or name not in LINK_NAMES:  # links' slots only where sampled
+                g.create_dataset(name, shapes.get(name, shapes["q"]), np.float64)
         metrics = g.create_group(METRICS)
         for name, shape in metrics_shapes.items():
             metrics.create_dataset(name, shape, np.float64)

@@ -5,7 +5,7 @@ holds the funnels; `closed_loop` puts them together (the reference's right-hand 
 `stiffness` gives the rates that bound an explicit step; `params` the parts they read.
 """
 
-from .closed_loop import ClosedLoop, Held, closed_loop, control, rhs
+from .closed_loop import ClosedLoop, Held, Latched, closed_loop, control, rhs
 from .generator import EdgeSignals, edge_signals, generator_velocity, reference_velocity
 from .performance import performance, sig_pow
 
@@ -13,6 +13,7 @@ __all__ = [
     "ClosedLoop",
     "EdgeSignals",
     "Held",
+    "Latched",
     "closed_loop",
     "control",
     "edge_signals",

@@ -30,7 +30,12 @@ class EdgeSignals:
 
 def edge_signals(phi: np.ndarray, t: float, e: EdgeArrays, gen: GeneratorParams) -> EdgeSignals:
     """ϖ, Λ, ξ and p of every edge at positions ``phi`` [n, d] (m) and time t (s)."""
-    diff = phi[e.ends[:, 0]] - phi[e.ends[:, 1]]
+    return signals_of(phi[e.ends[:, 0]] - phi[e.ends[:, 1]], t, e, gen)
+
+
+def signals_of(diff: np.ndarray, t: float, e: EdgeArrays, gen: GeneratorParams) -> EdgeSignals:
+    """ϖ, Λ, ξ and p of every edge from its difference vector ``diff`` [l, d] (m): the true
+    φ_i − φ_j, or an agent's own view φ_i − φ̃_ij [D12]."""
     dist2 = (diff * diff).sum(axis=1)
     varpi = dist2 - e.delta**2
     rho = float(performance(t, gen.performance, 1.0))
@@ -52,19 +57,36 @@ def reference_velocity(t: float, g: GeneratorParams, d: int) -> np.ndarray:
     return g.v_weight[:, None] * v0[None, :]
 
 
-def generator_velocity(phi: np.ndarray, t: float, e: EdgeArrays,
-                       gen: GeneratorParams) -> tuple[np.ndarray, EdgeSignals]:
-    """ς = −R(φ)ᵀ P K ξ + v [n, d] (m/s), and the edge signals it was computed from.
+def generator_velocity(phi: np.ndarray, t: float, e: EdgeArrays, gen: GeneratorParams,
+                       views: np.ndarray | None = None) -> tuple[np.ndarray, EdgeSignals]:
+    """ς = −R(φ)ᵀ P K ξ + v [n, d] (m/s), and the (true) edge signals.
 
     The weight is the law's (``generator.law``, `engine.model.laws`): k p ξ for the
-    paper's; k ϖ for the comparison law, ς = v − Rᵀ K ϖ.
+    paper's; k ϖ for the comparison law, ς = v − Rᵀ K ϖ. With ``views`` = φ̃ [2l, d], what
+    each agent holds of its neighbours [D12], agent i's edge term uses its own view
+    φ_i − φ̃_ij instead (`own_views`).
     """
     sig_e = edge_signals(phi, t, e, gen)
-    weight = gen.law.edge_weight(sig_e.varpi, sig_e.xi, sig_e.p, e)
-    force = weight[:, None] * sig_e.diff  # [l, d]
-    # Σ_{j∈N_i} over the signed incidence matrix B [n, l]: ς = v − B (k p ξ (φ_i − φ_j)).
-    sigma = reference_velocity(t, gen, phi.shape[1]) - e.incidence @ force
+    v = reference_velocity(t, gen, phi.shape[1])
+    if views is None:
+        weight = gen.law.edge_weight(sig_e.varpi, sig_e.xi, sig_e.p, e)
+        force = weight[:, None] * sig_e.diff  # [l, d]
+        # Σ_{j∈N_i} over the signed incidence matrix B [n, l]: ς = v − B (k p ξ (φ_i − φ_j)).
+        return v - e.incidence @ force, sig_e
+    sigma = v.copy()
+    for end, view in enumerate(own_views(phi, t, e, gen, views)):
+        force = gen.law.edge_weight(view.varpi, view.xi, view.p, e)[:, None] * view.diff
+        np.subtract.at(sigma, e.ends[:, end], force)
     return sigma, sig_e
+
+
+def own_views(phi: np.ndarray, t: float, e: EdgeArrays, gen: GeneratorParams,
+              views: np.ndarray) -> tuple[EdgeSignals, EdgeSignals]:
+    """Each edge's two own views [D12]: (its first endpoint i's, from φ_i − φ̃_ij; its
+    second j's, from φ_j − φ̃_ji), with φ̃ = ``views`` [2l, d] (directed edge 2e: i's view of
+    j, 2e + 1: j's of i)."""
+    return (signals_of(phi[e.ends[:, 0]] - views[0::2], t, e, gen),
+            signals_of(phi[e.ends[:, 1]] - views[1::2], t, e, gen))
 
 
 def generator_margin(Lam: np.ndarray, e: EdgeArrays) -> np.ndarray:

@@ -9,7 +9,7 @@ Shapes: n agents, l edges; 0-based ids; SI units (m, rad, s, N·m).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 from typing import TYPE_CHECKING, Protocol
 
@@ -177,6 +177,55 @@ class ActuationParams:
         return f"engine.model.actuation_ti:{name}"
 
 
+@dataclass(frozen=True)
+class LinkParams:
+    """Sampled links [D12]: what each agent holds of its neighbours' φ_j.
+
+    Directed edge ``2e`` is the view of edge e's first endpoint i of its second j (messages
+    from j to i), ``2e + 1`` the view of j of i. Every agent sends (φ, ς) at each multiple of
+    ``every`` ticks (message k at tick k · every); on directed edge c it arrives
+    ``delay[c]`` ticks later, unless lost or cut.
+    """
+
+    every: int = 0  #: ticks between sends; 0: the paper's exact, continuous links
+    delay: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  #: [2l] ticks
+    hold: str = "zero"  #: "zero": the newest φ_j; "first": extrapolated with its ς_j
+    loss: float = 0.0  #: probability that a message is lost
+    burst: float = 0.0  #: mean burst length (messages) of Gilbert–Elliott losses; 0: none
+    range_cut: bool = False  #: no delivery while the true distance is ≥ R_ij
+    key: int = 0  #: the run's generator key (`rng.seed_key` of ``run.seed``)
+
+    @property
+    def sampled(self) -> bool:
+        """Whether agents act on held messages instead of their neighbours' φ_j itself."""
+        return self.every > 0
+
+    @property
+    def taichi_form(self) -> str:
+        """The engine's form of these links (`links_ti`)."""
+        name = "ExactLinksForm"
+        if self.sampled:
+            name = "FirstHoldLinksForm" if self.hold == "first" else "ZeroHoldLinksForm"
+        return f"engine.model.links_ti:{name}"
+
+    @property
+    def ring(self) -> int:
+        """K, the sends each agent keeps: message k is read at its arrival, at most
+        ⌊max delay / every⌋ sends later."""
+        return int(self.delay.max(initial=0)) // max(self.every, 1) + 1
+
+    @property
+    def bad_to_good(self) -> float:
+        """Gilbert–Elliott: P(bad → good) per message, 1 / burst."""
+        return 1.0 / self.burst if self.burst > 0 else 1.0
+
+    @property
+    def good_to_bad(self) -> float:
+        """Gilbert–Elliott: P(good → bad) per message, so that the stationary loss is
+        ``loss``: loss · P(b→g) / (1 − loss)."""
+        return self.loss * self.bad_to_good / (1.0 - self.loss)
+
+
 class Parameters(Protocol):
     """What the equations read: n and the parts above (a `Problem` is one)."""
 
@@ -196,5 +245,7 @@ class Parameters(Protocol):
     def controller(self) -> ControllerParams: ...
     @property
     def sensing(self) -> SensingParams: ...
+    @property
+    def links(self) -> LinkParams: ...
     @property
     def actuation(self) -> ActuationParams: ...

@@ -13,6 +13,7 @@ code is a name from `engine.executors.taichi.params`.
 
 import taichi as ti
 
+from ...model.links_ti import message_lost
 from .params import (
     DISTURBANCE,
     EDGE_RECORD,
@@ -85,6 +86,7 @@ def time_scalars(t, A: ti.template()):
     out[TIME.d_sin] = ds
     out[TIME.d_cos] = dc
     out[TIME.d_step] = st
+    out[TIME.t] = t
     return out
 
 
@@ -102,42 +104,83 @@ def stage_position(i, b, A: ti.template(), hp, predict: ti.template()):
 
 
 @ti.func
-def edge_stage(e, b, A: ti.template(), V: ti.template(), inv_rho_g, record: ti.template(),
-               slot, hp, predict: ti.template()):
-    """Generator edge e at buffer b (or at the predicted stage input, `stage_position`):
-    ϖ, Λ and the law's force (``V.law``: k p ξ (φ_i − φ_j) for the paper's).
+def view_position(c, A: ti.template(), V: ti.template(), ts):
+    """φ̃ of directed edge c at the stage's time (``V.links.view``, [D12])."""
+    return V.links.view(A.view_phi[c], A.view_sigma[c], A.view_time[c], ts[TIME.t])
 
-    An edge outside the funnel the law keeps (a non-finite Λ included) sets the generator
-    flag and the smallest such edge id in ``status``. ``record`` stores the edge's record
-    columns in record slot ``slot``.
-    """
-    i = A.ends[e][0]
-    j = A.ends[e][1]
-    d = stage_position(i, b, A, hp, predict) - stage_position(j, b, A, hp, predict)
+
+@ti.func
+def edge_term(d, par, A: ti.template(), V: ti.template(), inv_rho_g):
+    """An edge's term from its difference vector d (the true φ_i − φ_j, or an agent's own
+    view): ϖ, and the law's force (``V.law``: k p ξ d for the paper's) with 1 where ϖ is
+    inside the funnel the law keeps (0 outside, or for a non-finite Λ); and ‖d‖²."""
     dist2 = d.dot(d)
-    par = A.epar[e]  # (Δ², h̲, h̄, k, h̄/h̲)
     varpi = dist2 - par[0]
     Lam = varpi * inv_rho_g
     # two divisions: ξ = ½ ln[(h̄/h̲)(Λ + h̲) / (h̄ − Λ)], p = (1/(Λ + h̲) + 1/(h̄ − Λ)) / ϱ
     a_lo = 1.0 / (Lam + par[1])
     b_hi = 1.0 / (par[2] - Lam)
     force, inside = V.law.edge_force(d, varpi, Lam, a_lo, b_hi, inv_rho_g, par)
-    A.force[e] = force
-    if inside == 0:
-        ti.atomic_or(A.status[STATUS.flags], FLAG.generator)
-        ti.atomic_min(A.status[STATUS.edge], e)
-    if ti.static(record):
-        A.edge_rec[slot, e, EDGE_RECORD.edge_dist] = ti.sqrt(dist2)
-        A.edge_rec[slot, e, EDGE_RECORD.edge_varpi] = varpi
+    return varpi, force, inside, dist2
+
+
+@ti.func
+def edge_stage(e, b, A: ti.template(), V: ti.template(), ts, inv_rho_g, record: ti.template(),
+               slot, hp, predict: ti.template()):
+    """Generator edge e at buffer b (or at the predicted stage input, `stage_position`): ϖ,
+    Λ and the law's force (`edge_term`).
+
+    Exact links: one term, from φ_i − φ_j; an edge outside the funnel the law keeps sets the
+    generator flag and the smallest such edge id in ``status``. Sampled links (``V.links``,
+    [D12]): each endpoint's own view, φ_i − φ̃_ij into ``force`` and φ_j − φ̃_ji into
+    ``force_b``; a view outside its funnel sets the view flag and the smallest directed edge
+    2e + end. ``record`` stores the edge's record columns (true distance and ϖ, and the
+    views' ϖ) in record slot ``slot``.
+    """
+    i = A.ends[e][0]
+    j = A.ends[e][1]
+    pi = stage_position(i, b, A, hp, predict)
+    pj = stage_position(j, b, A, hp, predict)
+    par = A.epar[e]  # (Δ², h̲, h̄, k, h̄/h̲)
+    if ti.static(not V.links.sampled):
+        varpi, force, inside, dist2 = edge_term(pi - pj, par, A, V, inv_rho_g)
+        A.force[e] = force
+        if inside == 0:
+            ti.atomic_or(A.status[STATUS.flags], FLAG.generator)
+            ti.atomic_min(A.status[STATUS.edge], e)
+        if ti.static(record):
+            A.edge_rec[slot, e, EDGE_RECORD.edge_dist] = ti.sqrt(dist2)
+            A.edge_rec[slot, e, EDGE_RECORD.edge_varpi] = varpi
+    else:
+        va, fa, ina, _ = edge_term(pi - view_position(2 * e, A, V, ts), par, A, V, inv_rho_g)
+        vb, fb, inb, _ = edge_term(pj - view_position(2 * e + 1, A, V, ts), par, A, V, inv_rho_g)
+        A.force[e] = fa
+        A.force_b[e] = fb
+        if ina == 0 or inb == 0:
+            ti.atomic_or(A.status[STATUS.flags], FLAG.view)
+            ti.atomic_min(A.status[STATUS.view], 2 * e + (0 if ina == 0 else 1))
+        if ti.static(record):
+            d = pi - pj
+            A.edge_rec[slot, e, EDGE_RECORD.edge_dist] = ti.sqrt(d.dot(d))
+            A.edge_rec[slot, e, EDGE_RECORD.edge_varpi] = d.dot(d) - par[0]
+            A.edge_rec[slot, e, EDGE_RECORD.edge_views] = va
+            A.edge_rec[slot, e, EDGE_RECORD.edge_views + 1] = vb
 
 
 @ti.func
 def gather_sigma(i, A: ti.template(), V: ti.template(), ts):
     """ς_i = v_i − Σ_c sign_c · force[e_c] over agent i's edges, in the fixed CSR order
-    (no atomics: the same bits for any thread count); v0 = A_v [sin, cos, 0, …] in R^d."""
+    (no atomics: the same bits for any thread count); v0 = A_v [sin, cos, 0, …] in R^d.
+    Under sampled links each end takes its own view's force (``force`` or ``force_b``)."""
     sigma = A.vw[i] * ti.Vector([ts[TIME.v0], ts[TIME.v0 + 1]] + [0.0] * (V.d - 2))
     for c in range(A.offs[i], A.offs[i + 1]):
-        sigma -= A.inc_s[c] * A.force[A.inc_e[c]]
+        if ti.static(V.links.sampled):
+            if A.inc_s[c] > 0:
+                sigma -= A.force[A.inc_e[c]]
+            else:
+                sigma -= A.force_b[A.inc_e[c]]
+        else:
+            sigma -= A.inc_s[c] * A.force[A.inc_e[c]]
     return sigma
 
 
@@ -246,22 +289,69 @@ def arm_dynamics(i, A: ti.template(), V: ti.template(), ts, kin, w, u):
 
 
 @ti.func
-def latch_agent(i, A: ti.template(), V: ti.template(), ts, index):
-    """A sampling instant, from the state in buffer 0: the sampled sensor's reading
-    (``V.sensor``, [D13], instant ``index``) into ``sensed``; a digital controller's output
-    (§3.4: u of the tracking law through `actuation`; the forces of buffer 0 at this instant
-    must be computed) into ``held``."""
+def sample_sensor(i, A: ti.template(), V: ti.template(), index):
+    """[D13]: the sampled sensor's reading at its instant ``index`` from buffer 0's q, into
+    ``sensed``."""
+    A.sensed[i] = V.sensor.sample(A.rng_key[0], i, index, A.q[0, i], A.reals[REAL.noise],
+                                  A.reals[REAL.quantum])
+
+
+@ti.func
+def send_message(i, A: ti.template(), V: ti.template(), ts, k):
+    """[D12]: agent i's message k, its φ (buffer 0) and ς (the forces of buffer 0 at this
+    instant must be computed), into ring slot k mod K."""
+    slot = k % A.ints[INT.ring]
+    A.ring_phi[slot, i] = A.phi[0, i]
+    A.ring_sigma[slot, i] = gather_sigma(i, A, V, ts)
+
+
+@ti.func
+def receive_messages(i, A: ti.template(), tick):
+    """[D12]: every message due at ``tick`` on agent i's incoming directed edges, each lost
+    (`links_ti.message_lost`), cut (range: the true distance at least R_ij), or delivered
+    (the sender's ring slot becomes the view). Agent i's own edges only: no atomics."""
+    every = A.ints[INT.link_every]
+    for c in range(A.offs[i], A.offs[i + 1]):
+        e = A.inc_e[c]
+        end = 0 if A.inc_s[c] > 0 else 1
+        dv = 2 * e + end
+        delay = A.link_delay[dv]
+        if tick >= delay and (tick - delay) % every == 0:
+            k = (tick - delay) // every
+            sender = A.ends[e][1 - end]
+            lost, bad = message_lost(A.rng_key[0], i, sender, k, A.view_bad[dv],
+                                     A.reals[REAL.loss], A.ints[INT.burst],
+                                     A.reals[REAL.good_to_bad], A.reals[REAL.bad_to_good])
+            A.view_bad[dv] = bad
+            cut = 0
+            if lost == 0 and A.ints[INT.range_cut] != 0:
+                d = A.phi[0, i] - A.phi[0, sender]
+                par = A.epar[e]
+                if d.dot(d) >= par[0] + par[2]:  # ‖φ_i − φ_j‖² ≥ Δ² + h̄ = R²
+                    cut = 1
+            if lost != 0:
+                A.msg_lost[i] += 1.0
+            elif cut != 0:
+                A.msg_cut[i] += 1.0
+            else:
+                slot = k % A.ints[INT.ring]
+                A.view_phi[dv] = A.ring_phi[slot, sender]
+                A.view_sigma[dv] = A.ring_sigma[slot, sender]
+                A.view_time[dv] = (k * every) * A.reals[REAL.dt]
+
+
+@ti.func
+def latch_control(i, A: ti.template(), V: ti.template(), ts):
+    """§3.4: a digital controller's output at a control instant from buffer 0 (the forces
+    of buffer 0 at this instant must be computed): u of the tracking law through
+    `actuation`, into ``held``."""
     qq = A.q[0, i]
-    if ti.static(V.sensor.sampled):
-        A.sensed[i] = V.sensor.sample(A.rng_key[0], i, index, qq, A.reals[REAL.noise],
-                                      A.reals[REAL.quantum])
-    if ti.static(V.digital):
-        sigma = gather_sigma(i, A, V, ts)
-        _, _, _, u = tracking_law(i, A, ts, A.phi[0, i], sigma, A.xh1[0, i], A.xh2[0, i],
-                                  A.xh3[0, i])
-        told, tau = actuation(i, A, V, V.plant.kinematics(qq), A.dq[0, i], u)
-        A.held[0, i] = told
-        A.held[1, i] = tau
+    sigma = gather_sigma(i, A, V, ts)
+    _, _, _, u = tracking_law(i, A, ts, A.phi[0, i], sigma, A.xh1[0, i], A.xh2[0, i],
+                              A.xh3[0, i])
+    told, tau = actuation(i, A, V, V.plant.kinematics(qq), A.dq[0, i], u)
+    A.held[0, i] = told
+    A.held[1, i] = tau
 
 
 @ti.func

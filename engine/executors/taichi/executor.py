@@ -20,11 +20,12 @@ import numpy as np
 
 from ...errors import Failure, ScenarioError, SimulationError
 from ...frames import Frame
+from ...model.links import view_positions
 from ...model.performance import performance  # ϱ_ij(t): a scalar of time, not engine state
 from ...problem import Problem
-from ...state import HELD_NAMES, SENSED_NAMES, STATE_NAMES
+from ...state import HELD_NAMES, LINK_NAMES, SENSED_NAMES, STATE_NAMES
 from ...taichi_runtime import ensure_runtime
-from ..base import RunStats, held_hint
+from ..base import RunStats, held_hint, view_failure
 from ..schedule import build_schedule, scheme, stability_bound
 from . import layout as L
 from .params import EDGE_RECORD, FLAG, NO_CULPRIT, STATUS, agent_record
@@ -157,7 +158,7 @@ class TaichiExecutor:
         dims = prob.dims
         self.variant = variant(dims.d, dims.m, prob.generator.law.name, prob.arms.plant.name,
                                self.digital, prob.sensing.taichi_form,
-                               prob.actuation.taichi_form)
+                               prob.actuation.taichi_form, prob.links.taichi_form)
         self.schedule = build_schedule(prob)
         self.stats = stats if stats is not None else EngineStats()
         self.stats.mode = choose_mode(prob)
@@ -188,6 +189,10 @@ class TaichiExecutor:
             if self.variant.sensor.sampled:
                 sensed = np.asarray(start[1][SENSED_NAMES[0]], dtype=npreal)
                 self.arrays.sensed.from_numpy(np.ascontiguousarray(sensed))
+            if self.variant.links.sampled:
+                for name in LINK_NAMES:
+                    getattr(self.arrays, name).from_numpy(
+                        np.ascontiguousarray(start[1][name], dtype=npreal))
         self.args = self.arrays.pack()
         #: the sample step (``Frame.step``) of the state `state` returns
         self.state_step = int(prob.time.sample_steps[self.start_sample])
@@ -217,7 +222,7 @@ class TaichiExecutor:
             if not self.scheme.whole_loop:
                 self.k.prime(self.variant, 0.0, 0, self.args)
             if self.variant.latches:
-                self.k.latch(self.variant, 0.0, 0, self.args)
+                self.k.latch(self.scheme, self.variant, 0.0, 0, self.args)
             self.sync()
             return time.perf_counter() - t0
 
@@ -237,14 +242,15 @@ class TaichiExecutor:
         for j in range(j0, j0 + count):
             t_a, h, m = float(sch.times[j]), float(sch.h[j]), int(sch.counts[j])
             sub = int(sch.sub[j])
-            latches = {int(s): int(sch.latch_index[j]) + c
+            every = self.prob.time.instant_every
+            latches = {int(s): int(sch.latch_tick[j]) + c * every
                        for c, s in enumerate(sch.latches_after(j))}
             for s in range(m):
                 t1 = float(sch.times[j + 1]) if s == m - 1 else t_a + (s + 1) * h
                 step(self.scheme, self.variant, t_a + s * h, h, t1, int(first[j] + s), sub,
                      self.args)
                 if s in latches:
-                    self.k.latch(self.variant, t1, latches[s], self.args)
+                    self.k.latch(self.scheme, self.variant, t1, latches[s], self.args)
 
     def prime(self) -> None:
         """The cascade's first slope at the start sample (nothing for RK4), and the first
@@ -254,7 +260,7 @@ class TaichiExecutor:
             self.k.prime(self.variant, float(self.schedule.times[j]),
                          int(self.schedule.first_step[j]), self.args)
         if self.variant.latches and j == 0:
-            self.k.latch(self.variant, 0.0, 0, self.args)
+            self.k.latch(self.scheme, self.variant, 0.0, 0, self.args)
 
     @staticmethod
     def sync() -> None:
@@ -288,6 +294,9 @@ class TaichiExecutor:
             e = int(status[STATUS.edge])
             i, j = self.prob.edges.ends[e]
             return Failure(t, "generator funnel", edge=e, detail=f"agents {i}-{j}")
+        if flags & FLAG.view:
+            c = int(status[STATUS.view])
+            return view_failure(self.prob, t, c, self._view_value(c, t))
         jnt, m = int(status[STATUS.joint]), self.variant.m
         hint = "" if self.scheme.implicit else (
             "explicit step; run.arm_scheme = \"ars443\" keeps the funnel for any step")
@@ -312,8 +321,20 @@ class TaichiExecutor:
                 xhat=rec["xhat"][slot].reshape(n, 3, self.variant.m),
                 edge_dist=erec["edge_dist"][slot, :, 0], edge_varpi=erec["edge_varpi"][slot, :, 0],
                 rho_gen=float(rho_gen[slot]),
+                edge_views=erec["edge_views"][slot] if self.variant.links.sampled else None,
             ))
         return out
+
+    def _view_value(self, c: int, t: float) -> float:
+        """ϖ (m²) of own view c (directed edge 2e + end) from the state in buffer 0 and the
+        view held, at t (s): where the guard found it outside its funnel."""
+        e, end = divmod(c, 2)
+        phi = self.arrays.phi.to_numpy()[0].astype(np.float64)
+        links = {name: getattr(self.arrays, name).to_numpy().astype(np.float64)
+                 for name in LINK_NAMES}
+        view = view_positions(t, links, self.prob.links)[c]
+        d = phi[self.prob.edges.ends[e, end]] - view
+        return float(d @ d - self.prob.edges.delta[e] ** 2)
 
     def _record(self, j: int) -> list[Frame]:
         """Record sample j (the current state) into slot 0 and decode it."""
@@ -393,7 +414,7 @@ class TaichiExecutor:
         is a function of time, and a random draw a function of the seed and its instant). It
         is the state of the last frame yielded (batches end where a run may checkpoint). A
         digital controller adds its held output (`HELD_NAMES`), a sampled sensor its held
-        reading (`SENSED_NAMES`)."""
+        reading (`SENSED_NAMES`), sampled links their state (`LINK_NAMES`)."""
         out = {name: getattr(self.arrays, name).to_numpy()[0].astype(np.float64)
                for name in STATE_NAMES}
         if self.digital:  # the zero-order hold's output, latched at the last control instant
@@ -401,4 +422,7 @@ class TaichiExecutor:
                            strict=True))
         if self.variant.sensor.sampled:  # the sensor's reading, latched at its last instant
             out[SENSED_NAMES[0]] = self.arrays.sensed.to_numpy().astype(np.float64)
+        if self.variant.links.sampled:  # the messages held, in flight and counted
+            out.update({name: getattr(self.arrays, name).to_numpy().astype(np.float64)
+                        for name in LINK_NAMES})
         return out

@@ -75,8 +75,9 @@ class EngineArrays:
     #: (its end is a control instant), −1 for none
     sched_le: object  #: [S] i32, steps between latching steps after the first
     sched_sub: object  #: [S] i32, Module II's steps per step of Module I in each interval
-    sched_li: object  #: [S] i32, the index of the sampling instant at the first latching step
-    #: of each interval (instant k lies at k · `TimeGrid.instant_every` ticks)
+    sched_li: object  #: [S] i32, the tick of the sampling instant at the first latching step
+    #: of each interval (the next ones follow every `TimeGrid.instant_every` ticks)
+    link_delay: object  #: [2l] i32, each directed edge's delay in ticks [D12]
     # state [3, n] of d-vectors (φ) and m-vectors
     phi: object  #: φ (m)
     q: object  #: q (rad)
@@ -88,7 +89,18 @@ class EngineArrays:
     held: object  #: [2, n] m-vectors: a digital controller's held u (rad/s²) and τ (N·m)
     sensed: object  #: [n] m-vectors: a sampled sensor's held reading y (rad) [D13]
     rng_key: object  #: [1] u64: the run's key of the counter-based generator (`model.rng`)
-    force: object  #: [l] d-vector k p ξ (φ_i − φ_j) of the current stage
+    # sampled links' state [D12] (`engine.state.LINK_NAMES`; one row when links are exact)
+    view_phi: object  #: [2l] d-vectors: the φ_j of the newest message on each directed edge
+    view_sigma: object  #: [2l] d-vectors: the ς_j sent beside it
+    view_time: object  #: [2l] real: its send time (s)
+    view_bad: object  #: [2l] real: the Gilbert–Elliott state after the last message (1: bad)
+    ring_phi: object  #: [K, n] d-vectors: each agent's last K sends, φ
+    ring_sigma: object  #: [K, n] d-vectors: … and ς
+    msg_lost: object  #: [n] real: messages to each agent lost so far
+    msg_cut: object  #: [n] real: … and cut by range
+    force: object  #: [l] d-vector k p ξ (φ_i − φ_j) of the current stage (sampled links:
+    #: the first endpoint's own view's)
+    force_b: object  #: [l] d-vector: the second endpoint's own view's k p ξ (φ_j − φ̃_ji)
     gen: object  #: [4, n] d-vectors: φ(t0), ς(t0) = k1, then k2, k3 (Module II by RK4 on
     #: Module I's stages) or the mean slope (φ(t1) − φ(t0))/h (Module II from the interpolant)
     tsub: object  #: [2 · MAX_SUBSTEPS + 1] `TIME` vectors: the time scalars at Module II's
@@ -123,12 +135,14 @@ EDGE_PARAMS = 5
 GENERATOR_ROWS = 4
 
 
-def _shapes(dims: Dims, l: int, params: int, s: int = 1, b: int = 1
+def _shapes(dims: Dims, l: int, params: int, s: int = 1, b: int = 1, ring: int = 0
             ) -> dict[str, tuple[str, tuple[int, ...], int]]:
     """Per array: (element kind "real", "i32" or "u64", shape, components per element), for
     ``dims`` (n agents, dimension d, m joints), l edges, ``params`` plant parameters per
-    agent, s sample intervals and a record batch of b samples."""
+    agent, s sample intervals, a record batch of b samples and sampled links keeping
+    ``ring`` sends per agent (0: exact links, whose arrays are a single row)."""
     n, d, m = dims.n, dims.d, dims.m
+    nl, nv, nr = (n, 2 * l, ring) if ring else (1, 1, 1)
     state = {name: ("real", (3, n), d if name == "phi" else m) for name in STATE_NAMES}
     return {
         "ends": ("i32", (l,), ENDS), "epar": ("real", (l,), EDGE_PARAMS),
@@ -143,6 +157,11 @@ def _shapes(dims: Dims, l: int, params: int, s: int = 1, b: int = 1
         "sched_sub": ("i32", (s,), 1), "sched_li": ("i32", (s,), 1),
         "tsub": ("real", (2 * MAX_SUBSTEPS + 1,), TIME.size),
         "held": ("real", (2, n), m), "sensed": ("real", (n,), m), "rng_key": ("u64", (1,), 1),
+        "link_delay": ("i32", (nv,), 1), "view_phi": ("real", (nv,), d),
+        "view_sigma": ("real", (nv,), d), "view_time": ("real", (nv,), 1),
+        "view_bad": ("real", (nv,), 1), "ring_phi": ("real", (nr, nl), d),
+        "ring_sigma": ("real", (nr, nl), d), "msg_lost": ("real", (nl,), 1),
+        "msg_cut": ("real", (nl,), 1), "force_b": ("real", (l if ring else 1,), d),
         **state,
         "force": ("real", (l,), d), "gen": ("real", (GENERATOR_ROWS, n), d),
         "edge_rec": ("real", (b, l, EDGE_RECORD.size), 1),
@@ -151,12 +170,12 @@ def _shapes(dims: Dims, l: int, params: int, s: int = 1, b: int = 1
     }
 
 
-def nbytes(dims: Dims, l: int, params: int, precision: str = "f64", s: int = 1, b: int = 1
-           ) -> int:
+def nbytes(dims: Dims, l: int, params: int, precision: str = "f64", s: int = 1, b: int = 1,
+           ring: int = 0) -> int:
     """Bytes of every ndarray `allocate` creates (arguments as `_shapes`)."""
     size = {"real": 8 if precision == "f64" else 4, "i32": 4, "u64": 8}
     return sum(int(np.prod(shape)) * comp * size[kind]
-               for kind, shape, comp in _shapes(dims, l, params, s, b).values())
+               for kind, shape, comp in _shapes(dims, l, params, s, b, ring).values())
 
 
 def traffic_per_step(n: int, l: int, precision: str = "f64") -> int:
@@ -191,12 +210,18 @@ def scalar_params(prob: Problem) -> tuple[np.ndarray, np.ndarray]:
         "v_amp": prob.generator.v_amplitude, "v_freq": prob.generator.v_frequency,
         "d_amp": d.amplitude, "d_omega": d.omega, "d_step_time": d.step_time,
         "tau_max": prob.actuation.tau_max or 0.0,
-        "noise": prob.sensing.noise, "quantum": prob.sensing.quantum,
+        "noise": prob.sensing.noise, "quantum": prob.sensing.quantum, "dt": prob.time.dt,
+        "loss": prob.links.loss, "good_to_bad": prob.links.good_to_bad,
+        "bad_to_good": prob.links.bad_to_good,
     })
     ints = INT.pack({
         "g_form": FORM.of(g.form), "t_form": FORM.of(t.form),
         "d_model": DISTURBANCE.of(d.model), "sig_kind": sig_kind(obs.a),
         "feedforward": FEEDFORWARD.of(prob.controller.feedforward),
+        "instant_every": prob.time.instant_every, "sense_every": prob.time.sense_every,
+        "control_every": prob.time.control_every, "link_every": prob.links.every,
+        "ring": prob.links.ring, "burst": int(prob.links.burst > 0),
+        "range_cut": int(prob.links.range_cut),
     }, dtype=np.int32)
     return real, ints
 
@@ -223,18 +248,23 @@ def allocate(prob: Problem, precision: str, schedule: StepSchedule, batch: int) 
         "sched_t": schedule.times, "sched_h": schedule.h, "sched_m": schedule.counts,
         "sched_k": schedule.first_step, "sched_lf": schedule.latch_first,
         "sched_le": schedule.latch_every, "sched_sub": schedule.sub,
-        "sched_li": schedule.latch_index, "rng_key": np.array([prob.sensing.key], np.uint64),
+        "sched_li": schedule.latch_tick, "rng_key": np.array([prob.sensing.key], np.uint64),
     }
+    if prob.links.sampled:
+        values["link_delay"] = prob.links.delay.astype(np.int32)
     state0 = x0.named()
     arrays = {}
-    shapes = _shapes(dims, l, prob.arms.plant.params, len(schedule.counts), batch)
+    ring = prob.links.ring if prob.links.sampled else 0
+    shapes = _shapes(dims, l, prob.arms.plant.params, len(schedule.counts), batch, ring)
     kinds = {"real": (real_t, npreal), "i32": (ti.i32, np.int32), "u64": (ti.u64, np.uint64)}
     for name, (kind, shape, comp) in shapes.items():
         dtype, npdtype = kinds[kind]
         elem = dtype if comp == 1 else ti.types.vector(comp, dtype)
         a = ti.ndarray(elem, shape=shape)
-        if name in state0:
+        if name in STATE_NAMES:  # three buffers of the integration state
             data = np.broadcast_to(state0[name], (3, *state0[name].shape))
+        elif name in x0.held:  # what is latched: the links' state at t = 0
+            data = x0.held[name]
         else:
             data = values.get(name, np.zeros((*shape, comp) if comp > 1 else shape))
         a.from_numpy(np.ascontiguousarray(data, dtype=npdtype))

@@ -70,9 +70,16 @@ REAL = Table(
     "d_amp", "d_omega", "d_step_time",  # disturbance [D5]
     "tau_max",  # the actuators' limit [D14] (read by a saturating actuator only)
     "noise", "quantum",  # the sensor's noise and rounding step [D13] (a sampled sensor only)
+    "dt",  # the grid's tick (s): a sampling instant's time is its tick · dt
+    "loss", "good_to_bad", "bad_to_good",  # sampled links' losses [D12]
 )
 #: Integer scalars of a run (`ipar`): which form or model each part uses (codes below).
-INT = Table("g_form", "t_form", "d_model", "sig_kind", "feedforward")
+INT = Table("g_form", "t_form", "d_model", "sig_kind", "feedforward",
+            # the sampling instants: every instant_every ticks; the sensor's, the controller's
+            # and the links' sends every so many ticks (0: none); the sends each agent keeps;
+            # whether losses come in bursts and whether range cuts delivery [D12, D13]
+            "instant_every", "sense_every", "control_every", "link_every", "ring", "burst",
+            "range_cut")
 
 #: Performance forms, disturbance models, and how sig^a(ε) is evaluated: any a by
 #: exp(a ln|ε|), a = 1, and the exponents of β = 0.5 (a = 3/4: √|ε| · √√|ε|) and β = 0
@@ -90,8 +97,8 @@ def sig_kind(a: float) -> int:
 
 #: Entries of the time-scalar vector every stage computes once (`blocks.time_scalars`):
 #: ϱ_ij(t), E_track(t), v0 (two entries: A_v sin ω_v t, A_v cos ω_v t), A sin ωt, A cos ωt of
-#: the disturbance and its step term.
-TIME = Table("rho_g", "e_track", ("v0", 2), "d_sin", "d_cos", "d_step")
+#: the disturbance, its step term, and t itself (sampled links' first-order hold).
+TIME = Table("rho_g", "e_track", ("v0", 2), "d_sin", "d_cos", "d_step", "t")
 
 
 def agent_record(d: int, m: int) -> Table:
@@ -102,13 +109,15 @@ def agent_record(d: int, m: int) -> Table:
 
 
 #: Columns of `edge_rec` per edge.
-EDGE_RECORD = Table("edge_dist", "edge_varpi")
+EDGE_RECORD = Table("edge_dist", "edge_varpi", ("edge_views", 2))
 
 #: Slots of the in-kernel guard `status` (int32), its flags, and "no culprit yet". Besides the
 #: failing step and loop (``stage``), ``arm_stage`` is the earliest stage of the cascade's
-#: Module II step (in registers, inside one loop) that failed.
-STATUS = Table("flags", "step", "edge", "joint", "agent", "stage", "samples", "arm_stage")
-FLAG = SimpleNamespace(generator=1, tracking=2, nonfinite=4)
+#: Module II step (in registers, inside one loop) that failed, and ``view`` the smallest
+#: directed edge 2e + end whose own view left its funnel (sampled links, [D12]).
+STATUS = Table("flags", "step", "edge", "joint", "agent", "stage", "samples", "arm_stage",
+               "view")
+FLAG = SimpleNamespace(generator=1, tracking=2, nonfinite=4, view=8)
 NO_CULPRIT = 2**31 - 1
 
 

@@ -36,13 +36,16 @@ from .blocks import (
     agent_stage,
     edge_stage,
     gather_sigma,
-    latch_agent,
+    latch_control,
+    receive_messages,
     rk_update,
+    sample_sensor,
+    send_message,
     time_scalars,
 )
 from .cascade import module2_imex, module2_rk4, module2_rk4_substeps
 from .layout import argpack_type
-from .params import STATUS, TIME
+from .params import INT, STATUS, TIME
 
 Arrays = argpack_type()
 
@@ -63,7 +66,7 @@ def _edges(b, ts, A: ti.template(), V: ti.template(), go, record: ti.template(),
     inv_rho_g = 1.0 / ts[TIME.rho_g]
     for e in range(A.ends.shape[0]):
         if go:
-            edge_stage(e, b, A, V, inv_rho_g, record, slot, hp, predict)
+            edge_stage(e, b, A, V, ts, inv_rho_g, record, slot, hp, predict)
 
 
 @ti.func
@@ -188,17 +191,44 @@ def _step(S: ti.template(), V: ti.template(), t0, h, t1, k, sub, A: ti.template(
 
 
 @ti.func
-def _latch(t, index, A: ti.template(), V: ti.template()):
-    """Sampling instant number ``index`` at t: the sensor's reading and a digital
-    controller's output from the current state (`latch_agent`; for the controller, an edge
-    loop for ς(t) first), unless a guard has failed."""
+def _latch(S: ti.template(), t, tick, A: ti.template(), V: ti.template()):
+    """The sampling instant at ``tick`` (time t), unless a guard has failed: what is due
+    there, in the reference's order (`engine.executors.reference.latch`): the sensor's
+    reading [D13]; the links' sends (ς with the views held before the instant) and
+    arrivals [D12], after which the cascade's kept first slope is ς with the new views; a
+    digital controller's output (§3.4). Every loop is at the top level (parallel when
+    launched alone); what is not due at this tick skips inside it."""
     ts = time_scalars(t, A)
+    if ti.static(V.sensor.sampled):
+        every = A.ints[INT.sense_every]
+        go = A.status[STATUS.flags] == 0 and tick % every == 0
+        for i in range(A.vw.shape[0]):
+            if go:
+                sample_sensor(i, A, V, tick // every)
+    if ti.static(V.links.sampled):
+        every = A.ints[INT.link_every]
+        send = tick % every == 0
+        _edges(0, ts, A, V, A.status[STATUS.flags] == 0 and send, False, 0)
+        go = A.status[STATUS.flags] == 0
+        for i in range(A.vw.shape[0]):
+            if go and send:
+                send_message(i, A, V, ts, tick // every)
+        for i in range(A.vw.shape[0]):
+            if go:
+                receive_messages(i, A, tick)
+        if ti.static(not S.whole_loop):  # ς(t) with the new views: the next first slope
+            _edges(0, ts, A, V, A.status[STATUS.flags] == 0, False, 0)
+            go = A.status[STATUS.flags] == 0
+            for i in range(A.vw.shape[0]):
+                if go:
+                    A.gen[1, i] = gather_sigma(i, A, V, ts)
     if ti.static(V.digital):
-        _edges(0, ts, A, V, A.status[STATUS.flags] == 0, False, 0)
-    go = A.status[STATUS.flags] == 0
-    for i in range(A.vw.shape[0]):
-        if go:
-            latch_agent(i, A, V, ts, index)
+        control = tick % A.ints[INT.control_every] == 0
+        _edges(0, ts, A, V, A.status[STATUS.flags] == 0 and control, False, 0)
+        go = A.status[STATUS.flags] == 0 and control
+        for i in range(A.vw.shape[0]):
+            if go:
+                latch_control(i, A, V, ts)
 
 
 @ti.func
@@ -245,7 +275,8 @@ def advance_serial(S: ti.template(), V: ti.template(), j0: ti.i32, count: ti.i32
                     _step(S, V, t_a + s * h, h, t1, k0 + s, sub, A)
                     if ti.static(V.latches):
                         if lf >= 0 and s >= lf and (s - lf) % le == 0:
-                            _latch(t1, A.sched_li[j] + (s - lf) // le, A, V)
+                            tick = A.sched_li[j] + ((s - lf) // le) * A.ints[INT.instant_every]
+                            _latch(S, t1, tick, A, V)
             if A.status[STATUS.flags] == 0:
                 _record(jj, t_b, A.sched_k[j + 1], A, V)
                 if A.status[STATUS.flags] == 0:
@@ -253,10 +284,9 @@ def advance_serial(S: ti.template(), V: ti.template(), j0: ti.i32, count: ti.i32
 
 
 @ti.kernel
-def latch(V: ti.template(), t: float, index: ti.i32, A: Arrays):
-    """Sampling instant number ``index`` at t (parallel loops): the sensor's reading into
-    ``sensed``, a digital controller's output into ``held``."""
-    _latch(t, index, A, V)
+def latch(S: ti.template(), V: ti.template(), t: float, tick: ti.i32, A: Arrays):
+    """The sampling instant at ``tick`` (time t), its loops parallel (`_latch`)."""
+    _latch(S, t, tick, A, V)
 
 
 @ti.kernel

@@ -1,7 +1,7 @@
 """What the engine's kernels specialise on at compile time: one `Variant` per run shape.
 
 The formation's dimension d, the joint count m, the Module I law's, the plant's, the
-sensor's and the actuators' Taichi forms and whether a digital controller holds u and τ
+sensor's, the actuators' and the links' Taichi forms and whether a digital controller holds u and τ
 are fixed for a run and known before its first launch, so the kernels take them as one
 template argument: ``ti.static``
 loops over d and m, the law's and the plant's ``@ti.func`` methods called directly (no
@@ -34,11 +34,12 @@ class Variant:
     record: Table  #: the per-agent record columns (`params.agent_record` of d, m)
     sensor: object  #: the sensor's Taichi form (`SensingParams.taichi_form`) [D13]
     actuator: object  #: the actuators' Taichi form (`ActuationParams.taichi_form`) [D14]
+    links: object  #: the links' Taichi form (`LinkParams.taichi_form`) [D12]
 
     @property
     def latches(self) -> bool:
-        """Whether anything is latched at sampling instants (controller or sensor)."""
-        return self.digital or self.sensor.sampled
+        """Whether anything is latched at sampling instants (controller, sensor, links)."""
+        return self.digital or self.sensor.sampled or self.links.sampled
 
 
 def _load(path: str) -> type:
@@ -49,10 +50,11 @@ def _load(path: str) -> type:
 @cache
 def variant(d: int, m: int, law: str, plant: str, digital: bool,
             sensor: str = "engine.model.sensing_ti:ExactSensorForm",
-            actuator: str = "engine.model.actuation_ti:IdealActuatorForm") -> Variant:
-    """The one `Variant` of these choices (Taichi must be initialised; ``sensor`` and
-    ``actuator`` the forms' ``module:name``)."""
+            actuator: str = "engine.model.actuation_ti:IdealActuatorForm",
+            links: str = "engine.model.links_ti:ExactLinksForm") -> Variant:
+    """The one `Variant` of these choices (Taichi must be initialised; ``sensor``,
+    ``actuator`` and ``links`` the forms' ``module:name``)."""
     cls = plant_class(plant)
     return Variant(d, m, _load(law_of(law).taichi_form)(), _load(cls.taichi_form)(m),
                    cls(m).params, digital, agent_record(d, m), _load(sensor)(),
-                   _load(actuator)())
+                   _load(actuator)(), _load(links)())
