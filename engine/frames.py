@@ -39,6 +39,9 @@ class Frame:
     #: [l, 2] ϖ of each edge's two own views (its first endpoint's, its second's) under
     #: sampled links [D12] (m²); None for exact links (both are ``edge_varpi``)
     edge_views: np.ndarray | None = None
+    #: [n, 2] the messages to each agent lost and cut by range so far [D12]; None for exact
+    #: links
+    messages: np.ndarray | None = None
 
     def edge_bounds(self, prob: Problem) -> tuple[np.ndarray, np.ndarray]:
         """Funnel bounds of ϖ at this instant: (−h̲ ϱ_ij, h̄ ϱ_ij), each [l] (m²)."""

@@ -22,6 +22,14 @@ Definitions (every minimum / maximum is over all recorded samples):
   tolerance (claim 6); ``estimate_error_final`` / ``estimate_settle`` the same for the
   paper's own tracking error e_1 = x̂_1 − φ (§3.2.2 of the paper, [D7]), with the tracking
   tolerance.
+- ``generator_fails_at``, ``collision_at``, ``disconnection_at``, ``tracking_fails_at``: the
+  first sample (s) at which claims 5.1, 5.2 and 5.3 fail on the true quantities (NaN:
+  never). Exact links stop a run where 5.1 or 5.3 fails; sampled links guard each agent's
+  own view instead, so the true funnel can be left and the run go on [D12].
+- Sampled links [D12]: ``view_margin`` the smallest own-view margin (as
+  ``generator_margin``, on each agent's view φ_i − φ̃_ij) with (time, directed edge),
+  ``view_disagreement`` the largest |ϖ^(i) − ϖ^(j)| between an edge's two views (m²),
+  ``messages_lost`` / ``messages_cut`` the totals so far.
 """
 
 from __future__ import annotations
@@ -87,6 +95,21 @@ class Metrics:
     true_tracking_margin_at: tuple[float, int, int] = (np.nan, -1, -1)  #: (time, agent, joint)
     estimate_error_final: float = np.nan
     estimate_settle: float = np.nan
+    #: sampled links [D12]: the smallest own-view margin (the generator's, on each agent's
+    #: view of each edge) with (time, directed edge 2e + end), the largest disagreement
+    #: |ϖ^(i) − ϖ^(j)| between an edge's two views (m²), and the messages lost and cut
+    view_margin: float = np.inf
+    view_margin_at: tuple[float, int] = (np.nan, -1)
+    view_disagreement: float = 0.0
+    messages_lost: float = 0.0
+    messages_cut: float = 0.0
+    #: the first sample (s) at which each claim fails on the true quantities (NaN: never):
+    #: 5.1 the generator funnel, 5.2 collision (d ≤ r_ij) and disconnection (d ≥ R_ij),
+    #: 5.3 the tracking funnel
+    generator_fails_at: float = np.nan
+    collision_at: float = np.nan
+    disconnection_at: float = np.nan
+    tracking_fails_at: float = np.nan
 
     def as_dict(self) -> dict[str, float | list]:
         """Plain dict (lists for arrays), for HDF5 attributes and JSON."""
@@ -129,6 +152,23 @@ class Metrics:
              f"{self.formation_error_final:.3e} m / {_t(self.formation_settle)}"),
             ("5.6 tracking", "final max |q-phi| / settles at",
              f"{self.tracking_error_final:.3e} rad / {_t(self.tracking_settle)}"),
+            ("first failure", "5.1 / 5.2 collision / 5.2 connectivity / 5.3",
+             " / ".join(_t(v) for v in (self.generator_fails_at, self.collision_at,
+                                         self.disconnection_at, self.tracking_fails_at))),
+            *self._link_rows(),
+        ]
+
+    def _link_rows(self) -> list[tuple[str, str, str]]:
+        """The sampled links' rows [D12], none for exact links."""
+        if not np.isfinite(self.view_margin):
+            return []
+        t_v, c_v = self.view_margin_at
+        return [
+            ("links: own views", "min relative margin",
+             f"{self.view_margin:.4g} (directed edge {c_v}, t={t_v:.3g})"),
+            ("links: disagreement", "max |varpi_i - varpi_j|", f"{self.view_disagreement:.4g} m^2"),
+            ("links: messages", "lost / cut by range",
+             f"{self.messages_lost:.0f} / {self.messages_cut:.0f}"),
         ]
 
 
@@ -155,7 +195,10 @@ _STATE_FIELDS = (
 )
 #: Fields added after the first checkpoints were written: a checkpoint of the fixed
 #: layout (format 2) holds them after the last-bad times, NaN where it predates them.
-_LATER_FIELDS = ("true_tracking_margin", "true_tracking_margin_at", "estimate_error_final")
+_LATER_FIELDS = ("true_tracking_margin", "true_tracking_margin_at", "estimate_error_final",
+                 "view_margin", "view_margin_at", "view_disagreement", "messages_lost",
+                 "messages_cut", "generator_fails_at", "collision_at", "disconnection_at",
+                 "tracking_fails_at")
 #: The accumulator's own "last sample above tolerance" times (s), beside the fields.
 _LAST_BAD = ("last_bad_form", "last_bad_track", "last_bad_est")
 
@@ -280,10 +323,35 @@ class MetricsAccumulator:
             "observer_error_max": obs_max[b],
             "observer_within_tol": within[b],
         } for b in range(len(frames))]
+        self._first_failures(t, rel_min, coll, conn, trk_min)
+        if frames[0].edge_views is not None:
+            self._links(frames, t, rho_gen)
         m.observer_error_final = err[-1].max(axis=1)
         m.formation_error_final, m.tracking_error_final = float(form[-1]), float(track[-1])
         m.estimate_error_final = float(est[-1])
         return out
+
+    def _first_failures(self, t: np.ndarray, *margins: np.ndarray) -> None:
+        """The first time each claim's margin [B] (generator, collision, connectivity,
+        tracking) is not positive, where not yet found."""
+        names = ("generator_fails_at", "collision_at", "disconnection_at", "tracking_fails_at")
+        for name, margin in zip(names, margins, strict=True):
+            bad = np.flatnonzero(~(margin > 0))
+            if bad.size and np.isnan(getattr(self.m, name)):
+                setattr(self.m, name, float(t[bad[0]]))
+
+    def _links(self, frames: list[Frame], t: np.ndarray, rho_gen: np.ndarray) -> None:
+        """Sampled links' metrics [D12] of a batch: own-view margins, disagreement, counts."""
+        views = np.stack([f.edge_views for f in frames])  # [B, l, 2]
+        rel = np.stack([generator_margin(views[..., k] / rho_gen[:, None], self.prob.edges)
+                        for k in range(2)], axis=2).reshape(len(frames), -1)  # [B, 2l]
+        c_min = np.argmin(rel, axis=1)
+        self._improve("view_margin", rel[np.arange(len(frames)), c_min],
+                      lambda b: (t[b], int(c_min[b])))
+        gap = np.abs(views[..., 0] - views[..., 1]).max()
+        self.m.view_disagreement = max(self.m.view_disagreement, float(gap))
+        lost, cut = frames[-1].messages.sum(axis=0)
+        self.m.messages_lost, self.m.messages_cut = float(lost), float(cut)
 
     def _improve(self, name: str, values: np.ndarray, where) -> None:
         """Lower metric ``name`` to the batch's smallest of ``values`` [B] if strictly

@@ -28,6 +28,8 @@ ITEMS = {
     "quantum": {"sensing.quantum": 1e-3, **FINE},
     "sampled": {"sensing.period": 2e-3, **FINE},
     "saturation": {"actuation.tau_max": 2.0, "observer.input": "commanded", **KINKED},
+    "mixed periods": {"controller.sample_period": 3e-3, "sensing.period": 2e-3,
+                      "sensing.noise": 1e-3, **FINE},
     "all": {"controller.sample_period": 1e-3, "sensing.noise": 1e-3,
             "sensing.quantum": 5e-4, "actuation.tau_max": 20.0,
             "observer.input": "commanded", **FINE},
@@ -117,12 +119,15 @@ def test_off_the_kernels_and_the_schedule_are_todays():
     assert not v.latches
     sensed = paper_problem({"sensing.noise": 1e-3}, t_end=0.1)
     assert sensed.time.instant_every == 10 and not scheme(sensed).substeps  # 1 ms of 0.1 ms
+    both = paper_problem({"sensing.noise": 1e-3, "sensing.period": 2e-3,
+                          "controller.sample_period": 3e-3}, t_end=0.1)
+    assert (both.time.sense_every, both.time.control_every, both.time.instant_every) == (
+        20, 30, 10)
 
 
 @pytest.mark.parametrize(("overrides", "key"), [
     ({"sensing.noise": -1e-3}, "sensing.noise"),
     ({"sensing.period": 1.5e-4}, "sensing.period"),
-    ({"sensing.period": 2e-3, "controller.sample_period": 1e-3}, "sensing.period"),
     ({"actuation.tau_max": 0.0}, "actuation.tau_max"),
     ({"observer.input": "measured"}, "observer.input"),
 ])

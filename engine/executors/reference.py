@@ -89,11 +89,15 @@ def frame_at(prob: Problem, step: int, t: float, y: np.ndarray,
     phi, q, dq, xhat = _unpack(y, prob)
     cl = model.closed_loop(t, phi, q, dq, xhat, prob, latched)
     e = cl.edges
-    views = None if cl.views is None else np.stack([v.varpi for v in cl.views], axis=1)
+    views = messages = None
+    if cl.views is not None:
+        views = np.stack([v.varpi for v in cl.views], axis=1)
+        messages = np.stack([latched.links["msg_lost"], latched.links["msg_cut"]], axis=1)
     return Frame(
         step=step, time=t, phi=phi.copy(), sigma=cl.sigma, q=q.copy(), dq=dq.copy(),
         xhat=xhat.copy(), x3=cl.x3, s=cl.s, rho=cl.rho, u=cl.u, tau=cl.tau,
         edge_dist=e.dist, edge_varpi=e.varpi, rho_gen=e.rho, edge_views=views,
+        messages=messages,
     )
 
 

@@ -433,6 +433,9 @@ def record_agent(i, A: ti.template(), V: ti.template(), slot, ph, sigma, qq, w, 
         A.agent_rec[slot, i, V.record.rho + k] = rho[k]
         A.agent_rec[slot, i, V.record.u + k] = u[k]
         A.agent_rec[slot, i, V.record.tau + k] = tau[k]
+    if ti.static(V.links.sampled):
+        A.agent_rec[slot, i, V.record.messages] = A.msg_lost[i]
+        A.agent_rec[slot, i, V.record.messages + 1] = A.msg_cut[i]
 
 
 @ti.func

@@ -165,7 +165,7 @@ def _shapes(dims: Dims, l: int, params: int, s: int = 1, b: int = 1, ring: int =
         **state,
         "force": ("real", (l,), d), "gen": ("real", (GENERATOR_ROWS, n), d),
         "edge_rec": ("real", (b, l, EDGE_RECORD.size), 1),
-        "agent_rec": ("real", (b, n, agent_record(d, m).size), 1),
+        "agent_rec": ("real", (b, n, agent_record(d, m, ring > 0).size), 1),
         "status": ("i32", (STATUS.size,), 1),
     }
 

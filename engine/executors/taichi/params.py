@@ -101,11 +101,13 @@ def sig_kind(a: float) -> int:
 TIME = Table("rho_g", "e_track", ("v0", 2), "d_sin", "d_cos", "d_step", "t")
 
 
-def agent_record(d: int, m: int) -> Table:
+def agent_record(d: int, m: int, links: bool = False) -> Table:
     """Columns of `agent_rec` per agent (a sample's outputs) for dimension d and m joints:
-    φ, ς [d]; q, q̇ [m]; x̂ [3 m] (x̂_1, x̂_2, x̂_3 by joint); x_3, s, ϱ, u, τ [m]."""
-    return Table(("phi", d), ("sigma", d), ("q", m), ("dq", m), ("xhat", 3 * m), ("x3", m),
-                 ("s", m), ("rho", m), ("u", m), ("tau", m))
+    φ, ς [d]; q, q̇ [m]; x̂ [3 m] (x̂_1, x̂_2, x̂_3 by joint); x_3, s, ϱ, u, τ [m]; under
+    sampled ``links`` the messages to the agent lost and cut so far [2]."""
+    cols = [("phi", d), ("sigma", d), ("q", m), ("dq", m), ("xhat", 3 * m), ("x3", m),
+            ("s", m), ("rho", m), ("u", m), ("tau", m)]
+    return Table(*cols, *([("messages", 2)] if links else []))
 
 
 #: Columns of `edge_rec` per edge.

@@ -31,7 +31,7 @@ class Variant:
     plant: object  #: the plant's Taichi form (``Plant.taichi_form``)
     params: int  #: P, the width of the plant's parameter row θ_i
     digital: bool  #: a digital controller's held (u, τ) drives plant and observer
-    record: Table  #: the per-agent record columns (`params.agent_record` of d, m)
+    record: Table  #: the per-agent record columns (`params.agent_record` of d, m, links)
     sensor: object  #: the sensor's Taichi form (`SensingParams.taichi_form`) [D13]
     actuator: object  #: the actuators' Taichi form (`ActuationParams.taichi_form`) [D14]
     links: object  #: the links' Taichi form (`LinkParams.taichi_form`) [D12]
@@ -55,6 +55,7 @@ def variant(d: int, m: int, law: str, plant: str, digital: bool,
     """The one `Variant` of these choices (Taichi must be initialised; ``sensor``,
     ``actuator`` and ``links`` the forms' ``module:name``)."""
     cls = plant_class(plant)
+    link_form = _load(links)()
     return Variant(d, m, _load(law_of(law).taichi_form)(), _load(cls.taichi_form)(m),
-                   cls(m).params, digital, agent_record(d, m), _load(sensor)(),
-                   _load(actuator)(), _load(links)())
+                   cls(m).params, digital, agent_record(d, m, link_form.sampled),
+                   _load(sensor)(), _load(actuator)(), link_form)

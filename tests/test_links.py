@@ -1,0 +1,146 @@
+"""Sampled links [D12] (docs/model.md §9.4): each agent's own views of its edges, on both
+executors; the losses drawn alike; the link state resumed bit for bit; off, today's
+kernels; bad keys refused by name."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from engine.errors import ScenarioError
+from engine.executors.schedule import scheme
+from engine.runner import simulate
+from scaling.crash import series
+
+from .conftest import paper_problem, run_cli
+
+FINE = {"run.dt_max": 1e-4}
+#: Each item alone (with a send period), over 2 s. Zero-order holds leave the tracking
+#: funnel after about 3 s at these periods (docs/model.md §9.4): inside the horizon the
+#: bursts do (t ≈ 0.9 s), so that case compares two runs that stop.
+ITEMS = {
+    "period": {"comms.period": 0.005},
+    "delay": {"comms.period": 0.005, "comms.delay": 0.005},
+    "first-order hold": {"comms.period": 0.001, "comms.hold": "first"},
+    "loss": {"comms.period": 0.005, "comms.loss": 0.2},
+    "bursts": {"comms.period": 0.005, "comms.loss": 0.2, "comms.burst": 3.0},
+    "range and random delays": {"comms.period": 0.005, "comms.delay_max": 0.01,
+                                "comms.range_cut": True},
+}
+
+
+def _agree(overrides: dict, t_end: float = 2.0) -> dict:
+    """Both executors' runs of the paper's case with ``overrides``: φ, q, x̂, the own views
+    and the message counts agree sample by sample (φ, q, x̂ within 1e-6); a run that stops
+    stops on both, at the same place and time (to one engine step)."""
+    prob = paper_problem({**overrides, **FINE}, t_end=t_end, sample_dt=0.01)
+    runs = {b: simulate(prob, b, keep_frames=True) for b in ("reference", "taichi")}
+    ref, eng = runs["reference"], runs["taichi"]
+    assert (ref.failure is None) == (eng.failure is None), (ref.failure, eng.failure)
+    if eng.failure is not None:
+        assert (ref.failure.kind, ref.failure.agent, ref.failure.joint, ref.failure.edge) == (
+            eng.failure.kind, eng.failure.agent, eng.failure.joint, eng.failure.edge)
+        assert abs(ref.failure.time - eng.failure.time) <= 1e-4 + 1e-9
+    by_time = {round(f.time * 1e6): f for f in eng.frames}
+    pairs = [(a, by_time[round(a.time * 1e6)]) for a in ref.frames if round(a.time * 1e6)
+             in by_time]
+    assert len(pairs) >= min(len(ref.frames), len(eng.frames)) - 1 > 0
+    for a, b in pairs:
+        for name in ("phi", "q", "xhat"):
+            np.testing.assert_allclose(getattr(b, name), getattr(a, name), rtol=0, atol=1e-6,
+                                       err_msg=f"{name} at t = {a.time}")
+        np.testing.assert_allclose(b.edge_views, a.edge_views, rtol=0, atol=1e-6)
+        np.testing.assert_array_equal(b.messages, a.messages)  # the same losses, bit for bit
+    return runs
+
+
+@pytest.mark.parametrize("item", list(ITEMS))
+def test_engine_matches_the_reference_with_each_link_item(item):
+    runs = _agree(ITEMS[item])
+    last = runs["taichi"].frames[-1]
+    views = last.edge_views
+    assert views is not None and not np.allclose(views[:, 0], views[:, 1])  # they disagree
+    plain = simulate(paper_problem(FINE, t_end=0.5, sample_dt=0.01), "taichi", keep_frames=True)
+    assert not np.allclose(plain.frames[-1].phi, runs["taichi"].frames[50].phi, atol=1e-9)
+    lost = last.messages[:, 0].sum()
+    if ITEMS[item].get("comms.loss"):
+        assert lost > 0
+    else:
+        assert lost == 0
+
+
+def test_zero_order_holds_leave_the_tracking_funnel_at_an_arrival():
+    """ς jumps when a view does (docs/model.md §9.4): both executors stop at the same
+    arrival instant."""
+    runs = _agree({"comms.period": 0.01, "comms.loss": 0.3}, t_end=1.2)
+    f = runs["taichi"].failure
+    assert f is not None and f.kind == "tracking funnel"
+    assert abs(f.time / 0.01 - round(f.time / 0.01)) < 1e-6  # on a send instant
+
+
+def test_losses_are_counted_in_the_metrics_and_the_claims_table():
+    res = simulate(paper_problem({"comms.period": 0.005, "comms.loss": 0.2, **FINE},
+                                 t_end=0.5, sample_dt=0.01), "taichi")
+    m = res.metrics
+    expected = 0.2 * 2 * 5 * (0.5 / 0.005 + 1)  # p × directed edges × messages
+    assert 0.6 * expected < m.messages_lost < 1.4 * expected
+    assert m.messages_cut == 0 and m.view_disagreement > 0 and 0 < m.view_margin < 1
+    rows = {r[0]: r for r in m.table()}
+    assert "links: messages" in rows and f"{m.messages_lost:.0f}" in rows["links: messages"][2]
+    plain = simulate(paper_problem(FINE, t_end=0.5, sample_dt=0.01), "taichi").metrics
+    assert not np.isfinite(plain.view_margin) and np.isnan(plain.tracking_fails_at)
+    assert "links: messages" not in {r[0] for r in plain.table()}
+
+
+def test_a_checkpoint_between_sends_resumes_bit_for_bit(tmp_path):
+    run = ["paper", "--sample-dt", "0.001", "--checkpoint-every", "0.25",
+           "--set", "comms.period=0.003", "--set", "comms.delay=0.004",
+           "--set", "comms.loss=0.2", "--set", "comms.burst=2", "--set", "run.dt_max=1e-4"]
+    full, part = tmp_path / "full.h5", tmp_path / "part.h5"
+    run_cli("run", *run, "--t-end", "0.8", "--out", str(full), check=True)
+    run_cli("run", *run, "--t-end", "0.5", "--out", str(part), check=True)  # mid-period
+    run_cli("resume", str(part), "--t-end", "0.8", check=True)
+    assert series(part) == series(full)
+
+
+def test_one_and_two_threads_and_both_modes_lose_the_same_messages(tmp_path):
+    files = []
+    for threads, mode in ((1, "parallel"), (2, "parallel"), (2, "serial")):
+        out = tmp_path / f"t{threads}{mode}.h5"
+        run_cli("run", "paper", "--threads", str(threads), "--engine-mode", mode,
+                "--t-end", "0.05", "--sample-dt", "0.005", "--out", str(out),
+                "--set", "comms.period=0.001", "--set", "comms.loss=0.3",
+                "--set", "comms.burst=2", check=True)
+        files.append(series(out))
+    assert files[0] == files[1] == files[2]
+
+
+def test_off_the_links_are_exact_and_one_send_period_shares_the_step():
+    from engine.executors.taichi.executor import TaichiExecutor
+
+    prob = paper_problem(t_end=0.1)
+    assert not prob.links.sampled and "view_phi" not in prob.initial.held
+    assert type(TaichiExecutor(prob).variant.links).__name__ == "ExactLinksForm"
+    linked = paper_problem({"comms.period": 0.002, "comms.delay": 0.0005}, t_end=0.1)
+    assert linked.time.instant_every == 5 and not scheme(linked).substeps  # gcd 0.5 ms
+    assert linked.links.ring == 1 and linked.initial.held["ring_phi"].shape == (1, 4, 2)
+    three = paper_problem({"comms.period": 0.002, "comms.delay": 0.0045}, t_end=0.1)
+    assert three.links.ring == 3  # message k read at its arrival, two sends later
+
+
+@pytest.mark.parametrize(("overrides", "key"), [
+    ({"comms.delay": 0.01}, "comms.delay"),
+    ({"comms.loss": 0.1}, "comms.loss"),
+    ({"comms.hold": "first"}, "comms.hold"),
+    ({"comms.range_cut": True}, "comms.range_cut"),
+    ({"comms.period": 1.5e-4}, "comms.period"),
+    ({"comms.period": 0.01, "comms.delay": 2.5e-4}, "comms.delay"),
+    ({"comms.period": 0.01, "comms.delay": [0.01, 0.02]}, "comms.delay"),
+    ({"comms.period": 0.01, "comms.loss": 1.0}, "comms.loss"),
+    ({"comms.period": 0.01, "comms.loss": 0.5, "comms.burst": 0.5}, "comms.burst"),
+    ({"comms.period": 0.01, "comms.loss": 0.8, "comms.burst": 1.0}, "comms.burst"),
+    ({"comms.period": 0.01, "comms.delay": 0.02, "comms.delay_max": 0.01}, "comms.delay_max"),
+])
+def test_bad_links_are_refused_by_name(overrides, key):
+    with pytest.raises(ScenarioError, match=key.replace(".", r"\.")):
+        paper_problem(overrides, t_end=0.1)
