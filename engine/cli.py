@@ -92,6 +92,9 @@ def _number(kind: type, low: float, strict: bool):
 
 
 POSITIVE_INT = _number(int, 0, strict=True)
+#: The items `ppc-swarm robustness` studies (`engine.analysis.robustness.items`).
+ROBUSTNESS_ITEMS = ("noise", "quantum", "saturation", "period (zero hold)",
+                    "period (first-order hold)", "delay", "loss")
 POSITIVE = _number(float, 0.0, strict=True)
 NON_NEGATIVE = _number(float, 0.0, strict=False)
 
@@ -481,6 +484,33 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     return 1 if bad else 0
 
 
+def cmd_robustness(args: argparse.Namespace) -> int:
+    """The margins each claim keeps against each imperfection (docs/model.md §9)."""
+    import time
+
+    from .analysis.robustness import study, write
+    from .io.paths import OwnedFolder
+    from .io.provenance import machine
+    from .progress import TaskProgress
+
+    overrides, _origin = _overrides(args)
+    _load(args)  # every scenario check before any compute
+    OwnedFolder(args.out, "robustness")  # and the folder's
+    bar = TaskProgress(f"robustness {args.scenario}", enabled=progress_enabled(args.quiet),
+                       unit="level")
+    t0 = time.perf_counter()
+    try:
+        results = study(args.scenario, overrides, args.items or None, args.seeds,
+                        reference=not args.no_reference,
+                        progress=lambda note: bar.update(1, note))
+    finally:
+        bar.close()
+    path = write(results, args.out, args.scenario, overrides, args.seeds, machine(),
+                 time.perf_counter() - t0)
+    print(f"{sum(len(r.evaluations) for r in results)} levels -> {path / 'README.md'}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``ppc-swarm``."""
     from ._version import __version__
@@ -607,6 +637,20 @@ def build_parser() -> argparse.ArgumentParser:
                     help="seconds per variant (default: none)")
     _add_quiet(sw)
     sw.set_defaults(fn=cmd_sweep)
+    rb = sub.add_parser("robustness", help="the margins each claim keeps against delays, "
+                        "sampling, loss, noise, rounding and saturation")
+    _add_scenario_args(rb)
+    rb.add_argument("--out", required=True, help="folder for README.md, robustness.json and "
+                    "the plots")
+    rb.add_argument("--items", nargs="+", default=[], choices=ROBUSTNESS_ITEMS,
+                    metavar="ITEM", help="the items to study (default all: "
+                    f"{', '.join(repr(i) for i in ROBUSTNESS_ITEMS)})")
+    rb.add_argument("--seeds", type=POSITIVE_INT, default=3,
+                    help="seeds of the items that draw random numbers (default 3)")
+    rb.add_argument("--no-reference", action="store_true",
+                    help="skip the reference's confirmation of each binding bracket")
+    _add_quiet(rb)
+    rb.set_defaults(fn=cmd_robustness)
     return p
 
 

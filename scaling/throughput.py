@@ -95,9 +95,10 @@ def schedule_20s(prob) -> dict:
 
 
 def engine_one(family: str, n: int, precision: str, threads: int, repeats: int,
-               sub: int = 1) -> dict:
+               sub: int = 1, extra: dict | None = None) -> dict:
     """Time the engine in this process (Taichi initialised with precision and threads), with
-    Module II on ``sub`` substeps per step of Module I (``run.generator_substeps``)."""
+    Module II on ``sub`` substeps per step of Module I (``run.generator_substeps``) and the
+    scenario keys ``extra``."""
 
     from engine.executors.taichi.executor import TaichiExecutor
     from engine.executors.taichi.layout import nbytes, traffic_per_step
@@ -109,7 +110,8 @@ def engine_one(family: str, n: int, precision: str, threads: int, repeats: int,
     prob = family_problem(family, n, {"run.precision": precision, "run.threads": threads,
                                 "run.step_policy": "fixed", "run.dt": 1e-4,
                                 "run.generator_substeps": sub,
-                                "run.sample_dt": per * 1e-4, "run.t_end": 1000 * per * 1e-4})
+                                "run.sample_dt": per * 1e-4, "run.t_end": 1000 * per * 1e-4,
+                                **(extra or {})})
     build_s = time.perf_counter() - t0
     run = TaichiExecutor(prob)
     run.warm_up()

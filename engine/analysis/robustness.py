@@ -1,0 +1,324 @@
+"""The margins each claim keeps in an imperfect world (docs/model.md §9, §5).
+
+For each item alone (`ITEMS`: a sensor's noise and rounding, saturated torques, sampled
+links' period, delay and loss), `study` finds on a stated grid of levels, by bisection on
+the engine, the most severe level under which each claim of §5 still holds over the
+scenario's horizon, for every seed of the items that draw random numbers, and (``confirm``)
+runs the reference at the bracket of the first claim to fail, where the verdict is closest.
+
+A claim holds at a level when the run reaches the horizon and the claim never fails on the
+true quantities (`engine.metrics`: ``generator_fails_at`` … ``tracking_fails_at`` are NaN).
+Bisection assumes that a claim which fails at one level fails at every more severe one; the
+runs it made are all kept, and a claim that holds above a level where it failed is reported
+as not monotone. Claims 5.4 and 5.6 (observer settling, convergence) do not hold in the
+paper's own case under the default tolerances (results/paper), so they are shown as curves
+of their final errors, not as margins.
+
+`write` puts ``robustness.json`` (every run), ``README.md`` (the table) and one plot per
+item (every claim's margin against the level) into a folder it owns (`OwnedFolder`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..config.loading import load_scenario
+from ..io.paths import OwnedFolder
+from ..problem import build_problem
+from ..runner import RunResult, simulate
+
+#: The claims whose margins the study finds, each a verdict on a run's result.
+CLAIMS: dict[str, Callable[[RunResult], bool]] = {
+    "5.1 generator funnel": lambda r: r.ok and math.isnan(r.metrics.generator_fails_at),
+    "5.2 no collision": lambda r: r.ok and math.isnan(r.metrics.collision_at),
+    "5.2 connectivity": lambda r: r.ok and math.isnan(r.metrics.disconnection_at),
+    "5.3 tracking funnel": lambda r: r.ok and math.isnan(r.metrics.tracking_fails_at),
+}
+#: Each run's margins (the curves): name → (what it is, the value from a result).
+MARGINS: dict[str, tuple[str, Callable[[RunResult], float]]] = {
+    "generator": ("5.1 min relative generator margin", lambda r: r.metrics.generator_margin),
+    "collision": ("5.2 min edge clearance d − r (m)", lambda r: r.metrics.collision_clearance),
+    "connectivity": ("5.2 min R − d (m)", lambda r: r.metrics.connectivity_clearance),
+    "tracking": ("5.3 min 1 − |s|/ϱ", lambda r: r.metrics.tracking_margin),
+    "observer": ("5.4 final max |x̂_1 − x_1| (rad)",
+                 lambda r: float(r.metrics.observer_error_final[0])),
+    "formation": ("5.6 final max |d − Δ| (m)", lambda r: r.metrics.formation_error_final),
+}
+
+
+@dataclass(frozen=True)
+class Item:
+    """One imperfection: the key its level sets, its grid (ascending severity) and the
+    keys it needs beside it."""
+
+    name: str
+    key: str
+    unit: str
+    levels: tuple[float, ...]  #: the grid, mildest first
+    base: dict = field(default_factory=dict)  #: other keys the item sets
+    seeded: bool = False  #: its draws depend on run.seed
+
+    def overrides(self, level: float) -> dict:
+        """The scenario keys of this item at ``level``."""
+        return {**self.base, self.key: level}
+
+
+def _ticks(dt: float, most: float) -> tuple[float, ...]:
+    """Periods or delays on the tick grid: k · dt for k = 1, 2, 3, 4, 5, 6, 8, 10, … (about
+    8 per decade) up to ``most`` (s)."""
+    ks = sorted({round(10 ** (e / 8)) for e in range(0, 64)})
+    return tuple(k * dt for k in ks if k * dt <= most * (1 + 1e-9))
+
+
+def items(dt: float) -> dict[str, Item]:
+    """The study's items for a grid tick ``dt`` (s). Links' delay and loss ride on sampled
+    links of a 1 ms period with the first-order hold, the period the paper's case keeps with
+    that hold; the zero-order hold has no such period (docs/model.md §9.4)."""
+    geo = tuple(float(v) for v in np.geomspace(1e-5, 1.0, 31))
+    carrier = {"comms.period": max(dt, round(1e-3 / dt) * dt), "comms.hold": "first"}
+    return {
+        "noise": Item("noise", "sensing.noise", "rad", geo, seeded=True),
+        "quantum": Item("quantum", "sensing.quantum", "rad", geo),
+        "saturation": Item("saturation", "actuation.tau_max", "N·m",
+                           tuple(float(v) for v in np.geomspace(1e3, 1e-1, 25))),
+        "period (zero hold)": Item("period (zero hold)", "comms.period", "s",
+                                   _ticks(dt, 0.1)),
+        "period (first-order hold)": Item("period (first-order hold)", "comms.period", "s",
+                                          _ticks(dt, 0.1), {"comms.hold": "first"}),
+        "delay": Item("delay", "comms.delay", "s", _ticks(dt, 0.1), carrier),
+        "loss": Item("loss", "comms.loss", "", (0.01, 0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4,
+                                                0.5, 0.6, 0.7, 0.8, 0.9), carrier, True),
+    }
+
+
+@dataclass
+class Evaluation:
+    """One item's level over every seed: the claims' verdicts and the worst margins."""
+
+    level: float
+    holds: dict[str, bool]
+    margins: dict[str, float]
+    failure: str  #: how the first stopped run stopped ("" when every run completed)
+    wall_s: float
+
+
+@dataclass
+class ItemResult:
+    """An item's study: every evaluation, and per claim its bracket."""
+
+    item: str
+    key: str
+    unit: str
+    evaluations: list[Evaluation]
+    #: claim → (most severe level found holding or None, mildest level found failing or
+    #: None, monotone on the evaluated levels)
+    brackets: dict[str, tuple[float | None, float | None, bool]]
+    #: the reference at the binding bracket (`confirm`); None: not run
+    confirmed: dict | None = None
+
+
+def evaluate(scenario: str, base: dict, item: Item, level: float, seeds: int,
+             backend: str = "taichi") -> Evaluation:
+    """Run ``item`` at ``level`` (every seed if seeded) on ``backend``."""
+    t0 = time.perf_counter()
+    holds = dict.fromkeys(CLAIMS, True)
+    margins = {name: math.inf for name in MARGINS}
+    failure = ""
+    for seed in range(seeds if item.seeded else 1):
+        prob = build_problem(load_scenario(scenario, {**base, **item.overrides(level),
+                                                      "run.seed": seed}))
+        res = simulate(prob, backend)
+        for name, verdict in CLAIMS.items():
+            holds[name] = holds[name] and bool(verdict(res))
+        for name, (_what, value) in MARGINS.items():
+            v = float(value(res))
+            worse = max if name in ("observer", "formation") else min
+            margins[name] = v if math.isinf(margins[name]) else worse(margins[name], v)
+        if res.failure is not None and not failure:
+            failure = res.failure.describe()
+    return Evaluation(level, holds, margins, failure, time.perf_counter() - t0)
+
+
+def bracket(holds: Callable[[int], bool], n: int) -> tuple[int, int]:
+    """(the last index that holds or −1, the first that fails or n) on a grid of n levels of
+    ascending severity, by bisection (assuming a claim fails at every level past its first
+    failure)."""
+    lo, hi = -1, n
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if holds(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo, hi
+
+
+def study_item(scenario: str, base: dict, item: Item, seeds: int,
+               progress: Callable[[str], None] | None = None) -> ItemResult:
+    """Bracket every claim of ``item`` on its grid, sharing the runs between claims."""
+    cache: dict[int, Evaluation] = {}
+
+    def at(k: int) -> Evaluation:
+        if k not in cache:
+            cache[k] = evaluate(scenario, base, item, item.levels[k], seeds)
+            if progress is not None:
+                ev = cache[k]
+                progress(f"{item.name} = {ev.level:.4g} {item.unit}: "
+                         f"{sum(ev.holds.values())}/{len(CLAIMS)} claims hold")
+        return cache[k]
+
+    n = len(item.levels)
+    brackets = {}
+    for claim in CLAIMS:
+        lo, hi = bracket(lambda k, c=claim: at(k).holds[c], n)
+        seen = sorted(cache)
+        monotone = not any(cache[a].holds[claim] is False and cache[b].holds[claim]
+                           for a in seen for b in seen if a < b)
+        brackets[claim] = (item.levels[lo] if lo >= 0 else None,
+                           item.levels[hi] if hi < n else None, monotone)
+    evals = [cache[k] for k in sorted(cache)]
+    return ItemResult(item.name, item.key, item.unit, evals, brackets)
+
+
+def confirm(scenario: str, base: dict, item: Item, result: ItemResult) -> dict:
+    """The reference at the bracket of the claim that fails first (its two ends, seed 0):
+    whether it gives the engine's verdict on that claim at both."""
+    failing = [(c, b) for c, b in result.brackets.items() if b[1] is not None]
+    if not failing:
+        return {}
+    index = {lv: k for k, lv in enumerate(item.levels)}
+    claim, (held, failed, _) = min(failing, key=lambda cb: index[cb[1][1]])
+    out: dict = {"claim": claim}
+    for end, level in (("holds", held), ("fails", failed)):
+        if level is None:
+            continue
+        ev = evaluate(scenario, base, item, level, 1, backend="reference")
+        out[end] = {"level": level, "reference_holds": ev.holds[claim],
+                    "agrees": ev.holds[claim] == (end == "holds"), "failure": ev.failure,
+                    "wall_s": ev.wall_s}
+    return out
+
+
+def study(scenario: str, base: dict | None = None, names: list[str] | None = None,
+          seeds: int = 3, reference: bool = True,
+          progress: Callable[[str], None] | None = None) -> list[ItemResult]:
+    """The study of ``scenario`` (with the keys ``base``) for the items ``names`` (default:
+    all of `items`); ``reference``: confirm each item's binding bracket on the reference."""
+    base = dict(base or {})
+    dt = build_problem(load_scenario(scenario, {**base, "run.t_end": 1e-3,
+                                                "run.sample_dt": 1e-3})).time.dt
+    table = items(dt)
+    out = []
+    for name in names or list(table):
+        item = table[name]
+        res = study_item(scenario, base, item, seeds, progress)
+        if reference:
+            res.confirmed = confirm(scenario, base, item, res)
+        out.append(res)
+    return out
+
+
+def _level(v: float | None, unit: str) -> str:
+    return "none on the grid" if v is None else f"{v:.4g} {unit}".strip()
+
+
+def table(results: list[ItemResult]) -> list[str]:
+    """Markdown lines: per item and claim, the most severe level that keeps it."""
+    claims = list(CLAIMS)
+    lines = ["| item | " + " | ".join(claims) + " | how the first failing run stops | "
+             "reference at the binding bracket |", "|---" * (len(claims) + 3) + "|"]
+    for r in results:
+        cells = []
+        for c in claims:
+            held, failed, monotone = r.brackets[c]
+            text = (f"all on the grid (to {_level(r.evaluations[-1].level, r.unit)})"
+                    if failed is None else f"{_level(held, r.unit)} (fails at "
+                    f"{_level(failed, r.unit)})")
+            cells.append(text + ("" if monotone else ", not monotone"))
+        conf = r.confirmed
+        if conf is None:
+            ref = "not run"
+        elif not conf:
+            ref = "no claim fails on the grid"
+        else:
+            ends = [f"{e}: {'agrees' if conf[e]['agrees'] else 'DISAGREES'}"
+                    for e in ("holds", "fails") if e in conf]
+            ref = f"{conf['claim']}: " + ", ".join(ends)
+        stops = next((f"at {_level(e.level, r.unit)}: {e.failure}" for e in r.evaluations
+                      if e.failure), "no run stopped")
+        lines.append(f"| {r.item} (`{r.key}`) | " + " | ".join(cells)
+                     + f" | {stops.replace('|', '/')} | {ref} |")
+    return lines
+
+
+def plot(result: ItemResult):
+    """One figure: every margin of `MARGINS` against the item's level."""
+    from .mpl import pyplot
+
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 3, figsize=(12, 6.5), sharex=True)
+    levels = np.array([e.level for e in result.evaluations])
+    for ax, (name, (what, _)) in zip(axes.ravel(), MARGINS.items(), strict=True):
+        values = np.array([e.margins[name] for e in result.evaluations])
+        stopped = np.array([bool(e.failure) for e in result.evaluations])
+        ax.plot(levels[~stopped], values[~stopped], "o-", ms=3, label="to the horizon")
+        ax.plot(levels[stopped], values[stopped], "x", color="C3",
+                label="run stopped (its margin to the stop)")
+        if name not in ("observer", "formation"):
+            ax.axhline(0.0, color="k", lw=0.6)
+        ax.set_title(what, fontsize=9)
+        if np.all(levels > 0):
+            ax.set_xscale("log")
+        if len(levels) > 1 and levels[0] > levels[-1]:  # severity grows to the right
+            ax.invert_xaxis()
+        if stopped.any():
+            ax.legend(fontsize=7)
+    for ax in axes[-1]:
+        ax.set_xlabel(f"{result.key} ({result.unit})" if result.unit else result.key)
+    fig.suptitle(f"Margins against {result.item}", fontsize=11)
+    fig.tight_layout()
+    return fig
+
+
+def write(results: list[ItemResult], out: str | Path, scenario: str, base: dict,
+          seeds: int, machine: str, wall_s: float) -> Path:
+    """``robustness.json``, ``README.md`` and one plot per item into the folder ``out``."""
+    from .figures import save
+
+    folder = OwnedFolder(out, "robustness")
+    names = {r.item: r.item.replace(" ", "_").replace("(", "").replace(")", "")
+             for r in results}
+    for r in results:  # every refusal before the first file
+        folder.claim(f"{names[r.item]}.png")
+    for name in ("robustness.json", "README.md"):
+        folder.claim(name)
+    data = {"scenario": scenario, "base": base, "seeds": seeds, "machine": machine,
+            "wall_s": wall_s, "items": [asdict(r) for r in results]}
+    folder.write_text("robustness.json", json.dumps(data, indent=1, default=str) + "\n")
+    save({names[r.item]: plot(r) for r in results}, folder)
+    runs = sum(len(r.evaluations) for r in results)
+    text = "\n".join([
+        f"# The margins each claim keeps: `{scenario}`", "",
+        f"Made by `ppc-swarm robustness {scenario} --out {Path(out).name}` in "
+        f"{wall_s / 60:.1f} min on {machine} ({runs} engine evaluations, seeds 0–{seeds - 1} "
+        "for the items that draw random numbers)."
+        + (f" Scenario keys set: {', '.join(f'`{k} = {v}`' for k, v in base.items())}."
+           if base else ""), "",
+        "Each item alone, on its grid (`engine/analysis/robustness.py`, `items`): the most "
+        "severe level found under which the claim holds over the whole horizon (bisection on "
+        "the engine), and the mildest found where it fails. A claim holds when the run "
+        "reaches the horizon and the claim never fails on the true quantities. The last "
+        "column runs the reference at both ends of the bracket of the first claim to fail.",
+        "", *table(results), "",
+        "Claims 5.4 and 5.6 (observer settling, convergence) do not hold in the paper's own "
+        "case under the default tolerances; the plots show their final errors instead.", "",
+        *[f"![{r.item}]({names[r.item]}.png)" for r in results], ""])
+    folder.write_text("README.md", text)
+    return folder.path

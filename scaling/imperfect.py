@@ -1,0 +1,161 @@
+"""What each imperfection of docs/model.md §9 costs, and how well the executors agree on it.
+
+    python -m scaling.imperfect [--n 100000] [--repeats 5] [--agreement-t-end 20]
+                                [--skip-cost] [--skip-agreement]
+
+Cost: the engine's ns per agent-step on the sheet at n agents (broadcast velocity mode),
+one process, the same fixed step of 1e-4 s (`scaling.throughput.engine_one`), with every
+item of `ITEMS` on alone, side by side with the run with it off, alternating the rows
+(``--repeats`` blocks of at least 0.2 s each, median). Sampling anything (a sensor, links)
+makes Module I share Module II's step: "off, shared step" is the like-for-like baseline of
+those rows, "off" the default. Compile times are reported apart.
+
+Agreement: the paper's case with each item on alone and with all on together, engine
+against reference over ``--agreement-t-end`` s (Module II's step capped at 1e-4 s, as in
+tests/test_imperfect.py and tests/test_links.py): the largest difference in φ, q and x̂ over
+the samples both have, and how each run ended.
+
+Writes ``results/imperfect/{cost,agreement}.{json,md}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .common import ROOT, machine
+
+OUT = ROOT / "results" / "imperfect"
+#: The items, each a set of scenario keys (cost rows and agreement rows).
+ITEMS: dict[str, dict] = {
+    "off": {},
+    "off, shared step": {"run.generator_step": "shared"},
+    "sensor noise (1 ms)": {"sensing.noise": 1e-3},
+    "sensor rounding (1 ms)": {"sensing.quantum": 1e-3},
+    "saturation": {"actuation.tau_max": 2.0, "observer.input": "commanded"},
+    "links 1 ms, zero hold": {"comms.period": 1e-3},
+    "links 1 ms, first-order hold": {"comms.period": 1e-3, "comms.hold": "first"},
+    "links 1 ms + 5 ms delay": {"comms.period": 1e-3, "comms.delay": 5e-3},
+    "links 1 ms + 20 % loss": {"comms.period": 1e-3, "comms.loss": 0.2},
+    "links 1 ms + bursts": {"comms.period": 1e-3, "comms.loss": 0.2, "comms.burst": 3.0},
+    "links 1 ms + range cut": {"comms.period": 1e-3, "comms.range_cut": True},
+}
+#: The agreement rows: each item alone on the paper's case, then all together.
+AGREEMENT: dict[str, dict] = {
+    **{k: v for k, v in ITEMS.items() if k not in ("off", "off, shared step")},
+    "all together": {"controller.sample_period": 1e-3, "sensing.noise": 1e-3,
+                     "sensing.quantum": 5e-4, "actuation.tau_max": 20.0,
+                     "observer.input": "commanded", "comms.period": 1e-3,
+                     "comms.hold": "first", "comms.delay": 2e-3, "comms.loss": 0.1},
+}
+
+
+def cost(n: int, repeats: int) -> list[dict]:
+    """ns per agent-step of every item, alternating with 'off' (one process, 2 threads)."""
+    from engine.taichi_runtime import ensure_runtime
+
+    from .throughput import engine_one
+
+    ensure_runtime("f64", 0)
+    broadcast = {"generator.velocity_mode": "broadcast"}
+    rows = []
+    for name, keys in ITEMS.items():
+        for order, (label, extra) in enumerate((("off", {}), (name, keys))):
+            if order == 0 and name == "off":
+                continue
+            row = engine_one("sheet", n, "f64", 0, repeats, extra={**broadcast, **extra})
+            rows.append({"item": label, "pair": name, **row})
+            print(f"{label:32s} {row['median_ns']:8.1f} ns/agent-step "
+                  f"(compile {row['compile_s']:.1f} s)", flush=True)
+    return rows
+
+
+def agreement(t_end: float) -> list[dict]:
+    """Engine against reference on the paper's case for every row of `AGREEMENT`."""
+    from engine import build_problem, load_scenario
+    from engine.runner import simulate
+
+    rows = []
+    for name, keys in AGREEMENT.items():
+        prob = build_problem(load_scenario("paper", {**keys, "run.dt_max": 1e-4,
+                                                     "run.t_end": t_end,
+                                                     "run.sample_dt": 0.01}))
+        runs = {}
+        for backend in ("taichi", "reference"):
+            t0 = time.perf_counter()
+            runs[backend] = (simulate(prob, backend, keep_frames=True), time.perf_counter() - t0)
+        eng, ref = runs["taichi"][0], runs["reference"][0]
+        by_time = {round(f.time * 1e6): f for f in eng.frames}
+        pairs = [(a, by_time[round(a.time * 1e6)]) for a in ref.frames
+                 if round(a.time * 1e6) in by_time]
+        diff = {q: max(float(np.abs(getattr(a, q) - getattr(b, q)).max()) for a, b in pairs)
+                for q in ("phi", "q", "xhat")}
+        row = {"item": name, "keys": keys, "t_end": t_end, "samples": len(pairs), **diff,
+               "engine_end": eng.failure.describe() if eng.failure else "reached t_end",
+               "reference_end": ref.failure.describe() if ref.failure else "reached t_end",
+               "engine_s": runs["taichi"][1], "reference_s": runs["reference"][1]}
+        rows.append(row)
+        print(f"{name:32s} φ {diff['phi']:.1e} q {diff['q']:.1e} x̂ {diff['xhat']:.1e}; "
+              f"{row['engine_end']} / {row['reference_end']}", flush=True)
+    return rows
+
+
+def cost_table(rows: list[dict], n: int, desc: str) -> str:
+    """The cost rows as Markdown."""
+    by = {(r["pair"], r["item"]): r for r in rows}
+    lines = [f"# What each imperfection costs: the sheet at n = {n}", "", desc, "",
+             "| item | ns per agent-step, on | off (same pass) | ratio | on: compile (s) |",
+             "|---|---|---|---|---|"]
+    for name in ITEMS:
+        if name == "off":
+            continue
+        on, off = by[(name, name)], by[(name, "off")]
+        lines.append(f"| {name} | {on['median_ns']:.1f} | {off['median_ns']:.1f} | "
+                     f"{on['median_ns'] / off['median_ns']:.2f} | {on['compile_s']:.1f} |")
+    return "\n".join(lines) + "\n"
+
+
+def agreement_table(rows: list[dict], desc: str) -> str:
+    """The agreement rows as Markdown."""
+    lines = ["# Engine against reference with each imperfection", "", desc, "",
+             "| item | max abs Δφ | Δq | Δx̂ | samples | engine | reference | engine s | "
+             "reference s |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['item']} | {r['phi']:.1e} | {r['q']:.1e} | {r['xhat']:.1e} | "
+                     f"{r['samples']} | {r['engine_end']} | {r['reference_end']} | "
+                     f"{r['engine_s']:.1f} | {r['reference_s']:.1f} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=100_000)
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--agreement-t-end", type=float, default=20.0)
+    ap.add_argument("--skip-cost", action="store_true")
+    ap.add_argument("--skip-agreement", action="store_true")
+    ap.add_argument("--out", type=Path, default=OUT)
+    args = ap.parse_args(argv)
+    args.out.mkdir(parents=True, exist_ok=True)
+    desc = (f"Machine: {machine()}. Made by `python -m scaling.imperfect` "
+            f"({time.strftime('%Y-%m-%d')}).")
+    if not args.skip_cost:
+        rows = cost(args.n, args.repeats)
+        (args.out / "cost.json").write_text(json.dumps(rows, indent=1) + "\n")
+        (args.out / "cost.md").write_text(cost_table(rows, args.n, desc
+                                                     + " Fixed step 1e-4 s, 2 threads, f64, "
+                                                     "broadcast velocity mode."))
+    if not args.skip_agreement:
+        rows = agreement(args.agreement_t_end)
+        (args.out / "agreement.json").write_text(json.dumps(rows, indent=1, default=str)
+                                                 + "\n")
+        (args.out / "agreement.md").write_text(agreement_table(rows, desc))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
