@@ -107,15 +107,21 @@ def agreement(t_end: float) -> list[dict]:
 def cost_table(rows: list[dict], n: int, desc: str) -> str:
     """The cost rows as Markdown."""
     by = {(r["pair"], r["item"]): r for r in rows}
+    offs = [r["median_ns"] for r in rows if r["item"] == "off"]
+    off_median = float(np.median(offs))
     lines = [f"# What each imperfection costs: the sheet at n = {n}", "", desc, "",
-             "| item | ns per agent-step, on | off (same pass) | ratio | on: compile (s) |",
-             "|---|---|---|---|---|"]
+             f"The {len(offs)} 'off' rows of this pass ranged {min(offs):.0f}–{max(offs):.0f} "
+             f"ns per agent-step (median {off_median:.0f}): the machine's own spread, which "
+             "the last column averages out.", "",
+             "| item | ns per agent-step, on | off (the row before) | ratio | ratio to the "
+             "median off | on: compile (s) |", "|---|---|---|---|---|---|"]
     for name in ITEMS:
         if name == "off":
             continue
         on, off = by[(name, name)], by[(name, "off")]
         lines.append(f"| {name} | {on['median_ns']:.1f} | {off['median_ns']:.1f} | "
-                     f"{on['median_ns'] / off['median_ns']:.2f} | {on['compile_s']:.1f} |")
+                     f"{on['median_ns'] / off['median_ns']:.2f} | "
+                     f"{on['median_ns'] / off_median:.2f} | {on['compile_s']:.1f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -139,10 +145,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--skip-cost", action="store_true")
     ap.add_argument("--skip-agreement", action="store_true")
     ap.add_argument("--out", type=Path, default=OUT)
+    ap.add_argument("--table-only", action="store_true",
+                    help="rewrite cost.md from the last pass's cost.json")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     desc = (f"Machine: {machine()}. Made by `python -m scaling.imperfect` "
             f"({time.strftime('%Y-%m-%d')}).")
+    if args.table_only:
+        rows = json.loads((args.out / "cost.json").read_text())
+        head = (args.out / "cost.md").read_text().splitlines()[2]  # the pass's machine line
+        (args.out / "cost.md").write_text(cost_table(rows, rows[0]["n"], head))
+        return 0
     if not args.skip_cost:
         rows = cost(args.n, args.repeats)
         (args.out / "cost.json").write_text(json.dumps(rows, indent=1) + "\n")

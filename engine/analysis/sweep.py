@@ -54,7 +54,8 @@ from ..runner import StopRequest
 METRIC_COLUMNS = (
     "generator_margin", "tracking_margin", "collision_clearance", "connectivity_clearance",
     "formation_error_final", "formation_settle", "tracking_error_final", "tracking_settle",
-    "sigma_peak", "tau_peak",
+    "sigma_peak", "tau_peak", "generator_fails_at", "collision_at", "disconnection_at",
+    "tracking_fails_at", "view_margin", "view_disagreement", "messages_lost", "messages_cut",
 )
 TOP_KEYS = {"name", "scenario", "grid", "set"}
 

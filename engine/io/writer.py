@@ -47,7 +47,7 @@ from ..frames import Frame
 from ..metrics import SUMMARY, Metrics, state_shapes
 from ..problem import Problem
 from ..resources import frame_bytes
-from ..state import OBSERVER_ORDER
+from ..state import HELD_NAMES, OBSERVER_ORDER, SENSED_NAMES
 from . import checkpoint
 from .layout import (
     AGENT_SERIES,
@@ -457,11 +457,17 @@ def preflight(path: str | Path, prob: Problem) -> None:
     if not 0 <= point["samples"] <= clock or point["step"] < 0:
         raise RunFileError(f"{path}: its checkpoint names {point['samples']} samples at step "
                            f"{point['step']}, not a point of the file; cannot resume it")
-    for name, initial in prob.initial.named().items():
+    expected = {name: a.shape for name, a in prob.initial.named().items()}
+    q_shape = prob.initial.q.shape  # what is latched at sampling instants, [n, m] each
+    if prob.time.control_every > 0:
+        expected.update(dict.fromkeys(HELD_NAMES, q_shape))
+    if prob.sensing.sampled:
+        expected.update(dict.fromkeys(SENSED_NAMES, q_shape))
+    for name, shape in expected.items():
         got = point["state"].get(name)
-        if got is None or got.shape != initial.shape or not np.isfinite(got).all():
+        if got is None or got.shape != shape or not np.isfinite(got).all():
             raise RunFileError(f"{path}: checkpoint/{name} is missing, not shaped "
-                               f"{list(initial.shape)} or not finite; cannot resume it")
+                               f"{list(shape)} or not finite; cannot resume it")
     shapes = state_shapes(prob.n)
     metrics = point["metrics"]
     expected = {"scalars": None, "last_bad_obs": (3, prob.n)} if "scalars" in metrics \
