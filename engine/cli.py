@@ -92,7 +92,8 @@ def _number(kind: type, low: float, strict: bool):
 
 
 POSITIVE_INT = _number(int, 0, strict=True)
-#: The items `ppc-swarm robustness` studies (`engine.analysis.robustness.items`).
+#: The items `ppc-swarm robustness` studies (`engine.analysis.robustness.ITEM_NAMES`, kept
+#: here so that the parser imports nothing heavy).
 ROBUSTNESS_ITEMS = ("noise", "quantum", "saturation", "period (zero hold)",
                     "period (first-order hold)", "delay", "loss")
 POSITIVE = _number(float, 0.0, strict=True)
@@ -488,14 +489,13 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     """The margins each claim keeps against each imperfection (docs/model.md §9)."""
     import time
 
-    from .analysis.robustness import study, write
-    from .io.paths import OwnedFolder
+    from .analysis.robustness import ITEM_NAMES, claim_outputs, study, write
     from .io.provenance import machine
     from .progress import TaskProgress
 
     overrides, _origin = _overrides(args)
     _load(args)  # every scenario check before any compute
-    OwnedFolder(args.out, "robustness")  # and the folder's
+    claim_outputs(args.out, args.items or list(ITEM_NAMES))  # and the folder's
     bar = TaskProgress(f"robustness {args.scenario}", enabled=progress_enabled(args.quiet),
                        unit="level")
     t0 = time.perf_counter()

@@ -98,6 +98,10 @@ def items(dt: float) -> dict[str, Item]:
     }
 
 
+#: The items of `items`, in the order the study runs them.
+ITEM_NAMES = tuple(items(1e-4))
+
+
 @dataclass
 class Evaluation:
     """One item's level over every seed: the claims' verdicts and the worst margins."""
@@ -287,18 +291,27 @@ def plot(result: ItemResult):
     return fig
 
 
+def plot_name(item: str) -> str:
+    """The file name of an item's plot: 'period (zero hold)' → 'period_zero_hold.png'."""
+    return item.replace(" ", "_").replace("(", "").replace(")", "") + ".png"
+
+
+def claim_outputs(out: str | Path, item_names: list[str]) -> OwnedFolder:
+    """The output folder, with every file `write` will write claimed (`OwnedFolder.claim`
+    refuses a file the command did not write): call it before any compute."""
+    folder = OwnedFolder(out, "robustness")
+    for name in ("robustness.json", "README.md", *map(plot_name, item_names)):
+        folder.claim(name)
+    return folder
+
+
 def write(results: list[ItemResult], out: str | Path, scenario: str, base: dict,
           seeds: int, machine: str, wall_s: float) -> Path:
     """``robustness.json``, ``README.md`` and one plot per item into the folder ``out``."""
     from .figures import save
 
-    folder = OwnedFolder(out, "robustness")
-    names = {r.item: r.item.replace(" ", "_").replace("(", "").replace(")", "")
-             for r in results}
-    for r in results:  # every refusal before the first file
-        folder.claim(f"{names[r.item]}.png")
-    for name in ("robustness.json", "README.md"):
-        folder.claim(name)
+    folder = claim_outputs(out, [r.item for r in results])
+    names = {r.item: plot_name(r.item)[:-4] for r in results}
     data = {"scenario": scenario, "base": base, "seeds": seeds, "machine": machine,
             "wall_s": wall_s, "items": [asdict(r) for r in results]}
     folder.write_text("robustness.json", json.dumps(data, indent=1, default=str) + "\n")
