@@ -22,7 +22,7 @@ from .. import model
 from ..errors import Failure, ScenarioError, SimulationError
 from ..frames import Frame
 from ..model.closed_loop import views_at
-from ..model.generator import generator_margin, generator_velocity, own_views
+from ..model.generator import generator_margin, generator_terms, generator_velocity, own_views
 from ..model.links import LINK_NAMES, view_positions
 from ..model.links import at_instant as links_at_instant
 from ..model.sensing import measure
@@ -109,10 +109,9 @@ def margins(prob: Problem, t: float, y: np.ndarray, latched: model.Latched | Non
     generator funnel (the gradient law) has margins +inf (NaN if non-finite)."""
     phi, _q, _dq, xhat = _unpack(y, prob)
     views = views_at(t, prob, latched)
-    sigma, e = generator_velocity(phi, t, prob.edges, prob.generator, views)
+    sigma, e, own = generator_terms(phi, t, prob.edges, prob.generator, views)
     lam = e.Lam
-    if views is not None:
-        own = own_views(phi, t, prob.edges, prob.generator, views)
+    if own is not None:
         gen = np.stack([generator_margin(v.Lam, prob.edges) for v in own], axis=1).ravel()
         lam = np.stack([v.Lam for v in own], axis=1).ravel()
     else:
@@ -212,8 +211,10 @@ def latch(prob: Problem, tick: int, y: np.ndarray,
     if prob.links.sampled:
         if links is None:
             links = {k: v for k, v in prob.initial.held.items() if k in LINK_NAMES}
-        views = view_positions(t, links, prob.links)
-        sigma, _ = generator_velocity(x.phi, t, prob.edges, prob.generator, views)
+        sigma = None  # what a send carries: ς with the views held before the instant
+        if tick % prob.links.every == 0:
+            views = view_positions(t, links, prob.links)
+            sigma, _ = generator_velocity(x.phi, t, prob.edges, prob.generator, views)
         links = links_at_instant(tick, grid.dt, x.phi, sigma, links, prob.links, prob.edges)
     out = model.Latched(prev.control, sensed, links)
     if grid.control_every > 0 and tick % grid.control_every == 0:

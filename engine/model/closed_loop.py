@@ -19,7 +19,7 @@ import numpy as np
 from ..state import State
 from .arm import acceleration, actuate
 from .controller import tracking_law
-from .generator import EdgeSignals, generator_velocity, own_views
+from .generator import EdgeSignals, generator_terms, generator_velocity
 from .links import view_positions
 from .observer import observer_derivative
 from .params import Parameters
@@ -75,7 +75,7 @@ def closed_loop(t: float, phi: np.ndarray, q: np.ndarray, dq: np.ndarray, xhat: 
     torque."""
     latched = latched or Latched()
     views = views_at(t, prm, latched)
-    sigma, sig_e = generator_velocity(phi, t, prm.edges, prm.generator, views)
+    sigma, sig_e, own = generator_terms(phi, t, prm.edges, prm.generator, views)
     trk = tracking_law(t, phi, sigma, xhat, prm.controller)
     if latched.control is None:
         u, tau = actuate(q, dq, trk.u, prm.arms, prm.controller.feedforward, prm.actuation)
@@ -84,7 +84,6 @@ def closed_loop(t: float, phi: np.ndarray, q: np.ndarray, dq: np.ndarray, xhat: 
     ddq = acceleration(t, q, dq, tau, prm.arms)
     y = q if latched.sensed is None else latched.sensed
     dxhat = observer_derivative(y, xhat, u, prm.observer)
-    own = None if views is None else own_views(phi, t, prm.edges, prm.generator, views)
     return ClosedLoop(sigma, sig_e, trk.rho, trk.s, u, tau, ddq, ddq - u, dxhat, own)
 
 

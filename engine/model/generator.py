@@ -59,12 +59,21 @@ def reference_velocity(t: float, g: GeneratorParams, d: int) -> np.ndarray:
 
 def generator_velocity(phi: np.ndarray, t: float, e: EdgeArrays, gen: GeneratorParams,
                        views: np.ndarray | None = None) -> tuple[np.ndarray, EdgeSignals]:
-    """ς = −R(φ)ᵀ P K ξ + v [n, d] (m/s), and the (true) edge signals.
+    """ς = −R(φ)ᵀ P K ξ + v [n, d] (m/s), and the (true) edge signals (`generator_terms`
+    without the own views)."""
+    sigma, sig_e, _own = generator_terms(phi, t, e, gen, views)
+    return sigma, sig_e
+
+
+def generator_terms(phi: np.ndarray, t: float, e: EdgeArrays, gen: GeneratorParams,
+                    views: np.ndarray | None = None
+                    ) -> tuple[np.ndarray, EdgeSignals, tuple[EdgeSignals, EdgeSignals] | None]:
+    """ς [n, d] (m/s), the true edge signals, and the own views they were computed from.
 
     The weight is the law's (``generator.law``, `engine.model.laws`): k p ξ for the
     paper's; k ϖ for the comparison law, ς = v − Rᵀ K ϖ. With ``views`` = φ̃ [2l, d], what
     each agent holds of its neighbours [D12], agent i's edge term uses its own view
-    φ_i − φ̃_ij instead (`own_views`).
+    φ_i − φ̃_ij instead (`own_views`, returned; None without ``views``).
     """
     sig_e = edge_signals(phi, t, e, gen)
     v = reference_velocity(t, gen, phi.shape[1])
@@ -72,12 +81,13 @@ def generator_velocity(phi: np.ndarray, t: float, e: EdgeArrays, gen: GeneratorP
         weight = gen.law.edge_weight(sig_e.varpi, sig_e.xi, sig_e.p, e)
         force = weight[:, None] * sig_e.diff  # [l, d]
         # Σ_{j∈N_i} over the signed incidence matrix B [n, l]: ς = v − B (k p ξ (φ_i − φ_j)).
-        return v - e.incidence @ force, sig_e
+        return v - e.incidence @ force, sig_e, None
     sigma = v.copy()
-    for end, view in enumerate(own_views(phi, t, e, gen, views)):
+    own = own_views(phi, t, e, gen, views)
+    for end, view in enumerate(own):
         force = gen.law.edge_weight(view.varpi, view.xi, view.p, e)[:, None] * view.diff
         np.subtract.at(sigma, e.ends[:, end], force)
-    return sigma, sig_e
+    return sigma, sig_e, own
 
 
 def own_views(phi: np.ndarray, t: float, e: EdgeArrays, gen: GeneratorParams,

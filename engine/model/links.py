@@ -29,8 +29,8 @@ def initial_views(phi0: np.ndarray, ends: np.ndarray, ring: int) -> dict[str, np
     for s < 0); the rings hold φ(0)."""
     n, d = phi0.shape
     l = len(ends)
-    others = np.stack([ends[:, 1], ends[:, 0]], axis=1).ravel()  # the sender of each view
-    return {"view_phi": phi0[others].copy(), "view_sigma": np.zeros((2 * l, d)),
+    _, senders = receivers_senders(ends)
+    return {"view_phi": phi0[senders], "view_sigma": np.zeros((2 * l, d)),
             "view_time": np.zeros(2 * l), "view_bad": np.zeros(2 * l),
             "ring_phi": np.broadcast_to(phi0, (ring, n, d)).copy(),
             "ring_sigma": np.zeros((ring, n, d)), "msg_lost": np.zeros(n),
@@ -50,12 +50,13 @@ def view_positions(t: float, state: dict[str, np.ndarray], links: LinkParams) ->
     return state["view_phi"]
 
 
-def at_instant(tick: int, dt: float, phi: np.ndarray, sigma: np.ndarray,
+def at_instant(tick: int, dt: float, phi: np.ndarray, sigma: np.ndarray | None,
                state: dict[str, np.ndarray], links: LinkParams, e: EdgeArrays
                ) -> dict[str, np.ndarray]:
     """The link state after sampling instant ``tick`` (time tick · dt): first every agent's
     send, if the tick is a send tick (φ, ς [n, d] of this instant, ς computed with the views
-    held before it), then every arrival due at the tick, each lost, cut or delivered."""
+    held before it; ``sigma`` is read on send ticks only), then every arrival due at the
+    tick, each lost, cut or delivered."""
     out = {name: value.copy() for name, value in state.items()}
     every, ring = links.every, links.ring
     if tick % every == 0:
