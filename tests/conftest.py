@@ -55,6 +55,35 @@ def run_cli(*args: str, check: bool = False,
     return proc
 
 
+def assert_resumes_bit_for_bit(tmp_path: Path, run: list[str], t_cut: float,
+                               t_end: float) -> None:
+    """A run cut at ``t_cut`` (between sampling instants) and resumed to ``t_end`` holds the
+    uninterrupted run's series, byte for byte (``run``: the command's arguments after
+    ``run``, with checkpoints)."""
+    from scaling.crash import series
+
+    full, part = tmp_path / "full.h5", tmp_path / "part.h5"
+    run_cli("run", *run, "--t-end", str(t_end), "--out", str(full), check=True)
+    run_cli("run", *run, "--t-end", str(t_cut), "--out", str(part), check=True)
+    run_cli("resume", str(part), "--t-end", str(t_end), check=True)
+    assert series(part) == series(full)
+
+
+def assert_same_bits_for_threads_and_modes(tmp_path: Path, *sets: str) -> None:
+    """The paper's case with the scenario keys ``sets`` (``key=value``) gives the same
+    series on 1 and 2 threads in parallel mode and in serial mode."""
+    from scaling.crash import series
+
+    files = []
+    for threads, mode in ((1, "parallel"), (2, "parallel"), (2, "serial")):
+        out = tmp_path / f"t{threads}{mode}.h5"
+        run_cli("run", "paper", "--threads", str(threads), "--engine-mode", mode,
+                "--t-end", "0.05", "--sample-dt", "0.005", "--out", str(out),
+                *[a for kv in sets for a in ("--set", kv)], check=True)
+        files.append(series(out))
+    assert files[0] == files[1] == files[2]
+
+
 @pytest.fixture(autouse=True)
 def _close_figures():
     """Tests that draw figures without saving them leave them to pyplot: close them after

@@ -13,9 +13,8 @@ from engine.cli import main
 from engine.errors import ScenarioError
 from engine.executors.schedule import build_schedule, control_latches
 from engine.runner import simulate
-from scaling.crash import series
 
-from .conftest import paper_problem, run_cli
+from .conftest import assert_resumes_bit_for_bit, paper_problem
 
 
 @pytest.mark.parametrize(("period", "sample_dt"), [(1e-3, 0.01), (3e-3, 1e-3)])
@@ -54,13 +53,9 @@ def test_control_instants_end_steps_in_every_interval():
 
 
 def test_a_checkpoint_between_instants_resumes_bit_for_bit(tmp_path):
-    run = ["paper", "--sample-dt", "0.001", "--checkpoint-every", "0.25",
-           "--set", "controller.sample_period=0.003"]
-    full, part = tmp_path / "full.h5", tmp_path / "part.h5"
-    run_cli("run", *run, "--t-end", "1", "--out", str(full), check=True)
-    run_cli("run", *run, "--t-end", "0.5", "--out", str(part), check=True)  # 0.5: mid-period
-    run_cli("resume", str(part), "--t-end", "1", check=True)
-    assert series(part) == series(full)
+    assert_resumes_bit_for_bit(tmp_path, [
+        "paper", "--sample-dt", "0.001", "--checkpoint-every", "0.25",
+        "--set", "controller.sample_period=0.003"], t_cut=0.5, t_end=1.0)  # 0.5: mid-period
 
 
 def test_bad_periods_are_refused_before_any_compute(capsys):

@@ -12,9 +12,12 @@ from engine.errors import ScenarioError
 from engine.executors.schedule import scheme
 from engine.model.sensing import measure
 from engine.runner import simulate
-from scaling.crash import series
 
-from .conftest import paper_problem, run_cli
+from .conftest import (
+    assert_resumes_bit_for_bit,
+    assert_same_bits_for_threads_and_modes,
+    paper_problem,
+)
 
 #: Each item alone, then all together (a digital controller shares its instants with the
 #: sensor). Module II's step at most 1e-4 s: at the default 3.5e-4 s the engine's x̂ is
@@ -84,25 +87,15 @@ def test_the_engine_draws_the_references_noise_bit_for_bit():
 
 
 def test_a_checkpoint_between_sensor_instants_resumes_bit_for_bit(tmp_path):
-    run = ["paper", "--sample-dt", "0.001", "--checkpoint-every", "0.25",
-           "--set", "sensing.noise=0.001", "--set", "sensing.period=0.003",
-           "--set", "actuation.tau_max=30", "--set", "observer.input='commanded'"]
-    full, part = tmp_path / "full.h5", tmp_path / "part.h5"
-    run_cli("run", *run, "--t-end", "1", "--out", str(full), check=True)
-    run_cli("run", *run, "--t-end", "0.5", "--out", str(part), check=True)  # mid-period
-    run_cli("resume", str(part), "--t-end", "1", check=True)
-    assert series(part) == series(full)
+    assert_resumes_bit_for_bit(tmp_path, [
+        "paper", "--sample-dt", "0.001", "--checkpoint-every", "0.25",
+        "--set", "sensing.noise=0.001", "--set", "sensing.period=0.003",
+        "--set", "actuation.tau_max=30", "--set", "observer.input='commanded'"],
+        t_cut=0.5, t_end=1.0)  # 0.5: mid-period
 
 
 def test_one_and_two_threads_and_both_modes_draw_the_same_noise(tmp_path):
-    files = []
-    for threads, mode in ((1, "parallel"), (2, "parallel"), (2, "serial")):
-        out = tmp_path / f"t{threads}{mode}.h5"
-        run_cli("run", "paper", "--threads", str(threads), "--engine-mode", mode,
-                "--t-end", "0.05", "--sample-dt", "0.005", "--out", str(out),
-                "--set", "sensing.noise=0.01", check=True)
-        files.append(series(out))
-    assert files[0] == files[1] == files[2]
+    assert_same_bits_for_threads_and_modes(tmp_path, "sensing.noise=0.01")
 
 
 def test_off_the_kernels_and_the_schedule_are_todays():

@@ -10,9 +10,12 @@ import pytest
 from engine.errors import ScenarioError
 from engine.executors.schedule import scheme
 from engine.runner import simulate
-from scaling.crash import series
 
-from .conftest import paper_problem, run_cli
+from .conftest import (
+    assert_resumes_bit_for_bit,
+    assert_same_bits_for_threads_and_modes,
+    paper_problem,
+)
 
 FINE = {"run.dt_max": 1e-4}
 #: Each item alone (with a send period), over 2 s. Zero-order holds leave the tracking
@@ -95,26 +98,16 @@ def test_losses_are_counted_in_the_metrics_and_the_claims_table():
 
 
 def test_a_checkpoint_between_sends_resumes_bit_for_bit(tmp_path):
-    run = ["paper", "--sample-dt", "0.001", "--checkpoint-every", "0.25",
-           "--set", "comms.period=0.003", "--set", "comms.delay=0.004",
-           "--set", "comms.loss=0.2", "--set", "comms.burst=2", "--set", "run.dt_max=1e-4"]
-    full, part = tmp_path / "full.h5", tmp_path / "part.h5"
-    run_cli("run", *run, "--t-end", "0.8", "--out", str(full), check=True)
-    run_cli("run", *run, "--t-end", "0.5", "--out", str(part), check=True)  # mid-period
-    run_cli("resume", str(part), "--t-end", "0.8", check=True)
-    assert series(part) == series(full)
+    assert_resumes_bit_for_bit(tmp_path, [
+        "paper", "--sample-dt", "0.001", "--checkpoint-every", "0.25",
+        "--set", "comms.period=0.003", "--set", "comms.delay=0.004",
+        "--set", "comms.loss=0.2", "--set", "comms.burst=2", "--set", "run.dt_max=1e-4"],
+        t_cut=0.5, t_end=0.8)  # 0.5: mid-period
 
 
 def test_one_and_two_threads_and_both_modes_lose_the_same_messages(tmp_path):
-    files = []
-    for threads, mode in ((1, "parallel"), (2, "parallel"), (2, "serial")):
-        out = tmp_path / f"t{threads}{mode}.h5"
-        run_cli("run", "paper", "--threads", str(threads), "--engine-mode", mode,
-                "--t-end", "0.05", "--sample-dt", "0.005", "--out", str(out),
-                "--set", "comms.period=0.001", "--set", "comms.loss=0.3",
-                "--set", "comms.burst=2", check=True)
-        files.append(series(out))
-    assert files[0] == files[1] == files[2]
+    assert_same_bits_for_threads_and_modes(tmp_path, "comms.period=0.001", "comms.loss=0.3",
+                                           "comms.burst=2")
 
 
 def test_off_the_links_are_exact_and_one_send_period_shares_the_step():
