@@ -58,6 +58,10 @@ class GraphCheck:
         if cert.rank is not None:
             rows.append(("rank of R at target", f"{cert.rank.describe()}, {cert.rank_s:.3f} s",
                          {True: "ok", False: "FAIL", None: "-"}[cert.rank.infinitesimally_rigid]))
+        elif cert.n > (limit := self.scenario.graph.certify_limit):
+            rows.append(("rank of R at target (and conditioning)",
+                         f"not run: n = {cert.n} > graph.certify_limit = {limit} (set "
+                         f"graph.certify_limit >= {cert.n} to run it)", "-"))
         mir = cert.minimally_infinitesimally_rigid
         rows.append(("minimally infinitesimally rigid", f"decided by {cert.decided_by}",
                      {True: "ok", False: "FAIL", None: "not decided"}[mir]))

@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import sys
 import textwrap
+import unicodedata
 import warnings
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -32,8 +33,9 @@ from .progress import enabled as progress_enabled
 #: the scenario's, shown with each option).
 RUN_OPTIONS: tuple[tuple[str, str, type, str], ...] = (
     ("--t-end", "run.t_end", float, "horizon (s)"),
-    ("--dt", "run.dt", str, "tick of the sample grid and fixed engine step (s), or 'auto' "
-     "(a quarter of RK4's bound); also sets run.step_policy = fixed"),
+    ("--dt", "run.dt", str, "tick of the time grid on which samples and control, sensor "
+     "and link instants lie (s), or 'auto' (a quarter of RK4's bound); giving it also makes "
+     "the engine take fixed steps of this tick (run.step_policy = fixed)"),
     ("--sample-dt", "run.sample_dt", float, "recording interval (s)"),
     ("--backend", "run.backend", str, "executor: taichi (the engine) | reference (numpy/scipy)"),
     ("--precision", "run.precision", str, "engine float: f64 | f32"),
@@ -204,16 +206,51 @@ def _load(args: argparse.Namespace, backends: tuple[str, ...] | None = None):
         return prob
 
 
+def _width(text: str) -> int:
+    """Columns a string takes on a terminal (a combining accent, as in x̂, takes none)."""
+    return sum(not unicodedata.combining(ch) for ch in text)
+
+
 def _print_table(rows: list[tuple[str, ...]], header: tuple[str, ...]) -> None:
-    widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header))]
-    line = "  ".join(h.ljust(w) for h, w in zip(header, widths, strict=True))
-    print(line)
+    widths = [max(_width(str(r[i])) for r in [header, *rows]) for i in range(len(header))]
+
+    def line(cells) -> str:
+        return "  ".join(str(c) + " " * (w - _width(str(c)))
+                         for c, w in zip(cells, widths, strict=True)).rstrip()
+
+    print(line(header))
     print("  ".join("-" * w for w in widths))
     for r in rows:
-        print("  ".join(str(c).ljust(w) for c, w in zip(r, widths, strict=True)))
+        print(line(r))
 
 
 CLAIM_HEADER = "claim (docs/model.md §5)"
+
+
+def _print_claims(prob, results: dict) -> None:
+    """The claims table of one run or of several (backend → result, the same problem): the
+    measured value per run and the verdict (one word where all runs agree), then when each
+    guarantee first failed and the links' rows, then one line naming what does not hold."""
+    from .analysis import claims
+
+    tables = {name: claims.evaluate(prob, r.metrics, r.failure) for name, r in results.items()}
+    names = list(tables)
+    rows = []
+    for k, c in enumerate(tables[names[0]]):
+        verdicts = [tables[name][k].verdict for name in names]
+        rows.append((c.section, c.label, *(tables[name][k].measured for name in names),
+                     verdicts[0] if len(set(verdicts)) == 1 else " / ".join(verdicts)))
+    measured = ("measured",) if len(names) == 1 else tuple(names)
+    _print_table(rows, ("§", CLAIM_HEADER, *measured, "verdict"))
+    extra = [(a, b, *(dict((r[0], r[2]) for r in results[n].metrics.timeline_rows())[a]
+                      for n in names))
+             for a, b, _ in results[names[0]].metrics.timeline_rows()]
+    print()
+    _print_table(extra, ("when / links", "metric", *measured))
+    failing = [f"{r[0]} {r[1]}" for r in rows if r[-1] != claims.HOLDS]
+    print(f"\nclaims: {len(rows) - len(failing)} of {len(rows)} hold"
+          + (f"; not holding (or not reached) in {' / '.join(names)}: " + ", ".join(failing)
+             if failing else ""))
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -247,7 +284,7 @@ def cmd_resume(args: argparse.Namespace) -> int:
 
 def _report(prob, result, out) -> int:
     print(f"scenario {prob.name}: n = {prob.n}, l = {prob.l}, t_end = {prob.time.t_end:g} s, "
-          f"dt = {prob.time.dt:g} s, {len(prob.time.sample_steps)} samples, "
+          f"time-grid tick (run.dt) {prob.time.dt:g} s, {len(prob.time.sample_steps)} samples, "
           f"backend {result.backend}")
     print(f"graph: {prob.certificate.summary()}")
     raised = [(int(a), int(j)) for a, j in zip(*prob.controller.rho0_raised.nonzero(),
@@ -256,7 +293,7 @@ def _report(prob, result, out) -> int:
         print(f"[D9] tracking funnel rho_i0 raised for (agent, joint) {raised}")
     print(result.stats.describe() + f"; run wall time {result.wall_s:.3f} s")
     print()
-    _print_table(result.metrics.table(), (CLAIM_HEADER, "metric", "value"))
+    _print_claims(prob, {result.backend: result})
     if out:
         print(f"\nwrote {out}")
     if result.failure is not None:
@@ -282,11 +319,14 @@ def cmd_validate(args: argparse.Namespace) -> int:
              "reported" if d.name in REPORTED else "ok" if d.passes(args.abs_tol) else "FAIL")
             for d in val.differences]
     _print_table(rows, ("quantity", "max |diff|", "scaled err", "abs tol", "verdict"))
+    print(f"  max |diff|: the largest |taichi - reference| over samples, agents, components\n"
+          f"  scaled err: RMS of |diff| / (atol + rtol |reference|); ok when <= 1\n"
+          f"  abs tol: also held to max |diff| <= {args.abs_tol:g} (phi, q, xhat, edge "
+          f"lengths)\n"
+          f"  reported: shown, not judged: u and tau amplify the error of s by du/ds ~ k/rho^2 "
+          f"(s itself is judged)")
     print()
-    ref, ti = val.results["reference"], val.results["taichi"]
-    mrows = [(a[0], a[1], a[2], b[2]) for a, b in zip(ref.metrics.table(), ti.metrics.table(),
-                                                         strict=True)]
-    _print_table(mrows, (CLAIM_HEADER, "metric", "reference", "taichi"))
+    _print_claims(prob, val.results)
     for name, r in val.results.items():
         if r.failure is not None:
             print(f"{name} stopped: {r.failure.describe()}", file=sys.stderr)
@@ -303,7 +343,11 @@ def cmd_scenario(args: argparse.Namespace) -> int:
             print(name)
         return 0
     if not args.scenario:
-        raise ScenarioError("scenario show", None, "expected a scenario name or path")
+        raise ScenarioError(f"scenario {args.action}", None,
+                            "expected a scenario name or path" if args.action == "show"
+                            else "expected the path of the TOML file to write")
+    if args.action == "new":
+        return _new_scenario(args)
     sc = _scenario(args)
     if args.check:
         from .executors.schedule import build_schedule
@@ -316,6 +360,30 @@ def cmd_scenario(args: argparse.Namespace) -> int:
               + (f"; {free / 2**30:.3g} GiB available" if free is not None else ""))
         print(f"# {_plan(prob, build_schedule(prob))}")
     print(sc.to_toml(), end="")
+    return 0
+
+
+def _new_scenario(args: argparse.Namespace) -> int:
+    """Write a scenario of one's own: ``--from``'s resolved keys, each with its meaning."""
+    from dataclasses import replace
+
+    from .config.loading import load_scenario
+    from .io.paths import new_output_file, staged
+
+    out = new_output_file(Path(args.scenario), args.overwrite)
+    if out.suffix != ".toml":
+        raise ScenarioError("scenario new", str(out), "expected a path ending in .toml")
+    overrides, origin = _overrides(args)
+    with _named_options(origin):
+        base = load_scenario(args.source, overrides)
+    sc = replace(base, name=out.stem, description="")
+    head = (f"# A ppc-swarm scenario, started from the built-in '{args.source}' by `ppc-swarm "
+            f"scenario new`.\n# Every key is below with its meaning; edit any, then "
+            f"`ppc-swarm run {out}`.\n# The equations each key enters are in docs/model.md.\n")
+    with staged(out, args.overwrite) as tmp:
+        tmp.write_text(head + sc.to_toml(documented=True), encoding="utf-8")
+    load_scenario(str(out))  # what we wrote loads back
+    print(f"wrote {out} (from '{args.source}'); edit it, then: ppc-swarm run {out}")
     return 0
 
 
@@ -541,9 +609,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="atol of the scaled error (default 1e-6)")
     _add_quiet(v)
     v.set_defaults(fn=cmd_validate)
-    s = sub.add_parser("scenario", help="show a resolved scenario or list built-ins")
-    s.add_argument("action", choices=["show", "list"], help="show one, or list the built-ins")
-    s.add_argument("scenario", nargs="?", help="built-in name or TOML path (show)")
+    s = sub.add_parser("scenario", help="show a resolved scenario, list the built-ins, or "
+                       "start a scenario file of your own")
+    s.add_argument("action", choices=["show", "list", "new"],
+                   help="show one, list the built-ins, or write a new TOML file (new FILE "
+                        "[--from NAME]) with every key and its meaning")
+    s.add_argument("scenario", nargs="?",
+                   help="show: built-in name or TOML path; new: the TOML file to write")
+    s.add_argument("--from", dest="source", default="paper", metavar="NAME",
+                   help="new: the built-in (or TOML path) it starts from (default paper)")
+    s.add_argument("--overwrite", action="store_true", help="new: replace an existing file")
     _add_set(s)
     s.add_argument("--check", action="store_true",
                    help="also build the problem (every check) and print its memory estimate "

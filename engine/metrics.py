@@ -123,35 +123,10 @@ class Metrics:
                 out[key] = float(value) if not isinstance(value, int) else value
         return out
 
-    def table(self) -> list[tuple[str, str, str]]:
-        """Rows (claim, metric, value) for printing."""
-        settle = self.observer_settle
-
-        t_gm, e_gm = self.generator_margin_at
-        t_tm, a_tm, j_tm = self.tracking_margin_at
-        t_pc, pi, pj = self.pair_clearance_at
+    def timeline_rows(self) -> list[tuple[str, str, str]]:
+        """Rows (what, metric, value) the claims table does not hold: when each guarantee
+        first failed, and the sampled links' rows [D12] (none for exact links)."""
         return [
-            ("5.1 generator funnel", "min relative margin", f"{self.generator_margin:.4g} "
-             f"(edge {e_gm}, t={t_gm:.3g})"),
-            ("5.2 no collision", "min edge clearance d-r_ij", f"{self.collision_clearance:.4g} m"),
-            ("5.2 connectivity", "min R_ij-d", f"{self.connectivity_clearance:.4g} m"),
-            ("5.2 edge lengths", "min / max d",
-             f"{self.distance_min:.4g} / {self.distance_max:.4g} m"),
-            ("   all pairs", "min pair clearance d-(r_i+r_j)",
-             f"{self.pair_clearance:.4g} m (agents {pi}-{pj}, t={t_pc:.3g})"),
-            ("5.3 tracking funnel", "min 1-|s|/rho", f"{self.tracking_margin:.4g} "
-             f"(agent {a_tm} joint {j_tm}, t={t_tm:.3g})"),
-            ("5.4 observer x1", "settling time (worst agent)", describe_settle(settle[0])),
-            ("5.4 observer x2", "settling time (worst agent)", describe_settle(settle[1])),
-            ("5.4 observer x3", "settling time (worst agent)", describe_settle(settle[2])),
-            ("5.4 observer", "final |xhat-x| (k=1,2,3)",
-             " ".join(f"{v:.2e}" for v in self.observer_error_final)),
-            ("5.5 control", "peak |sigma| / peak |tau|",
-             f"{self.sigma_peak:.4g} m/s / {self.tau_peak:.4g} N m"),
-            ("5.6 formation", "final max |d-Delta| / settles at",
-             f"{self.formation_error_final:.3e} m / {_t(self.formation_settle)}"),
-            ("5.6 tracking", "final max |q-phi| / settles at",
-             f"{self.tracking_error_final:.3e} rad / {_t(self.tracking_settle)}"),
             ("first failure", "5.1 / 5.2 collision / 5.2 connectivity / 5.3",
              " / ".join(_t(v) for v in (self.generator_fails_at, self.collision_at,
                                          self.disconnection_at, self.tracking_fails_at))),

@@ -264,8 +264,6 @@ def _arm_params(sc: Scenario, phi0: np.ndarray) -> tuple[ArmParams, np.ndarray, 
         theta = np.where(plant.banded(), theta * spread, theta)
     if arms.q0:
         q0 = shaped(arms.q0, (n, m), "arms.q0")
-    elif sc.graph.family == "explicit":
-        raise ScenarioError("arms.q0", [], f"expected [n, m] = [{n}, {m}] initial joint angles")
     else:
         q0 = phi0 + rng.uniform(-arms.q0_offset, arms.q0_offset, size=phi0.shape)
     dq0 = shaped(arms.dq0, (n, m), "arms.dq0") if arms.dq0 else np.zeros((n, m))

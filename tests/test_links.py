@@ -90,11 +90,11 @@ def test_losses_are_counted_in_the_metrics_and_the_claims_table():
     expected = 0.2 * 2 * 5 * (0.5 // 0.003 + 1)  # p × directed edges × messages
     assert 0.6 * expected < m.messages_lost < 1.4 * expected
     assert m.messages_cut == 0 and m.view_disagreement > 0 and 0 < m.view_margin < 1
-    rows = {r[0]: r for r in m.table()}
+    rows = {r[0]: r for r in m.timeline_rows()}
     assert "links: messages" in rows and f"{m.messages_lost:.0f}" in rows["links: messages"][2]
     plain = simulate(paper_problem(FINE, t_end=0.5, sample_dt=0.01), "taichi").metrics
     assert not np.isfinite(plain.view_margin) and np.isnan(plain.tracking_fails_at)
-    assert "links: messages" not in {r[0] for r in plain.table()}
+    assert "links: messages" not in {r[0] for r in plain.timeline_rows()}
 
 
 def test_a_checkpoint_between_sends_resumes_bit_for_bit(tmp_path):

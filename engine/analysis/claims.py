@@ -32,6 +32,8 @@ class Claim:
     #: for a claim on the tracking errors: PAPER (the paper's e_1 = x̂_1 − φ, built on the
     #: observer's estimate [D7]) or TRUE (the arm's own q − φ); "" for the other claims
     definition: str = ""
+    #: a short name for a terminal table ("generator funnel", "tracking funnel, true (q)" …)
+    label: str = ""
 
 
 PAPER, TRUE = "paper's (x̂)", "true (q)"
@@ -59,38 +61,42 @@ def evaluate(prob: Problem, m: Metrics, failure: Failure | None = None) -> list[
         "min over samples and edges of min((Λ+h̲)/h̲, (h̄−Λ)/h̄), Λ = ϖ/ϱ_ij (1 = centre, "
         "0 = boundary)" + prob.generator.law.claim_note,
         f"{m.generator_margin:.4g} (edge {int(e_g)}, t = {t_g:.4g} s)",
-        verdict(m.generator_margin > 0, "generator funnel"), m.generator_margin))
+        verdict(m.generator_margin > 0, "generator funnel"), m.generator_margin,
+        label="generator funnel"))
     out.append(Claim(
         "5.2", "no collision on an edge: ‖φ_i − φ_j‖ > r_ij for all t (Fig. 2)",
         "min over samples and edges of ‖φ_i − φ_j‖ − r_ij (m)",
         f"{m.collision_clearance:.4g} m (edge lengths {m.distance_min:.4g} … "
-        f"{m.distance_max:.4g} m)", verdict(m.collision_clearance > 0), m.collision_clearance))
+        f"{m.distance_max:.4g} m)", verdict(m.collision_clearance > 0), m.collision_clearance,
+        label="no collision on edges"))
     out.append(Claim(
         "5.2", "no disconnection: ‖φ_i − φ_j‖ < R_ij for all t (Fig. 2)",
         "min over samples and edges of R_ij − ‖φ_i − φ_j‖ (m)",
         f"{m.connectivity_clearance:.4g} m", verdict(m.connectivity_clearance > 0),
-        m.connectivity_clearance))
+        m.connectivity_clearance, label="no disconnection"))
     if np.isfinite(m.pair_clearance):
         t_p, pi, pj = m.pair_clearance_at
         out.append(Claim(
             "5.2*", "collision avoidance between every pair (the paper's wording; its proof "
             "covers edges only)", "min over samples and all pairs of ‖φ_i − φ_j‖ − (r_i + r_j) (m)",
             f"{m.pair_clearance:.4g} m (agents {int(pi)}-{int(pj)}, t = {t_p:.4g} s)",
-            verdict(m.pair_clearance > 0), m.pair_clearance))
+            verdict(m.pair_clearance > 0), m.pair_clearance, label="no collision, all pairs"))
     t_t, a_t, j_t = m.tracking_margin_at
     out.append(Claim(
         "5.3", "tracking surfaces stay inside |s_i| < ϱ_i for all t (Fig. 6): s of the paper's "
         "errors, s = (x̂_2 − ς) + λ (x̂_1 − φ), what the controller sees",
         "min over samples, agents and joints of 1 − |s|/ϱ",
         f"{m.tracking_margin:.4g} (agent {int(a_t)} joint {int(j_t)}, t = {t_t:.4g} s)",
-        verdict(m.tracking_margin > 0, "tracking funnel"), m.tracking_margin, PAPER))
+        verdict(m.tracking_margin > 0, "tracking funnel"), m.tracking_margin, PAPER,
+        label=f"tracking funnel, {PAPER}"))
     t_t, a_t, j_t = m.true_tracking_margin_at
     out.append(Claim(
         "5.3", "tracking surfaces stay inside |s_i| < ϱ_i for all t: s of the true errors, "
         "(q̇ − ς) + λ (q − φ)", "min over samples, agents and joints of 1 − |s_true|/ϱ",
         f"{m.true_tracking_margin:.4g} (agent {int(a_t)} joint {int(j_t)}, t = {t_t:.4g} s)",
         NOT_REACHED if stopped and m.true_tracking_margin > 0 else
-        verdict(m.true_tracking_margin > 0), m.true_tracking_margin, TRUE))
+        verdict(m.true_tracking_margin > 0), m.true_tracking_margin, TRUE,
+        label=f"tracking funnel, {TRUE}"))
     settle = m.observer_settle
     for k in range(3):
         row = settle[k] if settle.size else np.zeros(0)
@@ -104,31 +110,32 @@ def evaluate(prob: Problem, m: Metrics, failure: Failure | None = None) -> list[
             f"time after which max over joints |x̂_{k + 1} − x_{k + 1}| stays below "
             f"{mc.observer_tol[k]:g} to {end}", measured,
             NOT_REACHED if stopped and never else (HOLDS if never == 0 else FAILS),
-            -float(never) if never else m.t_last - worst))
+            -float(never) if never else m.t_last - worst, label=f"observer x̂_{k + 1} settles"))
     bounded = bool(np.isfinite(m.sigma_peak) and np.isfinite(m.tau_peak))
     out.append(Claim(
         "5.5", "bounded control signals ς_i, τ_i (Fig. 4, 9)",
         "max ‖ς_i‖ (m/s) and max |τ_i| (N·m) over samples",
-        f"{m.sigma_peak:.4g} m/s, {m.tau_peak:.4g} N·m", HOLDS if bounded else FAILS))
+        f"{m.sigma_peak:.4g} m/s, {m.tau_peak:.4g} N·m", HOLDS if bounded else FAILS,
+        label="bounded controls"))
     def converges(statement: str, metric: str, unit: str, final: float, settle: float,
-                  tol: float, definition: str = "") -> Claim:
+                  tol: float, label: str, definition: str = "") -> Claim:
         settled = bool(np.isfinite(settle))
         return Claim(
             "5.6", statement, f"{metric} at {end}; time it stays below {tol:g} {unit}",
             f"{final:.4g} {unit}" + (f", settled at {settle:.4g} s" if settled
                                      else ", never settles"),
             NOT_REACHED if stopped and not settled else (HOLDS if settled else FAILS),
-            tol - final, definition)
+            tol - final, definition, label)
 
     out.append(converges("formation distance errors converge (Fig. 2–3)",
                          "max_e |‖φ_i − φ_j‖ − Δ_ij|", "m", m.formation_error_final,
-                         m.formation_settle, mc.formation_tol))
+                         m.formation_settle, mc.formation_tol, "formation converges"))
     out.append(converges("tracking errors converge (Fig. 6): the paper's e_1 = x̂_1 − φ_i",
                          "max |x̂_1 − φ_i|", "rad", m.estimate_error_final, m.estimate_settle,
-                         mc.tracking_tol, PAPER))
+                         mc.tracking_tol, f"tracking converges, {PAPER}", PAPER))
     out.append(converges("tracking errors converge (Fig. 5, joints against references): the "
                          "true q_i − φ_i", "max |q_i − φ_i|", "rad", m.tracking_error_final,
-                         m.tracking_settle, mc.tracking_tol, TRUE))
+                         m.tracking_settle, mc.tracking_tol, f"tracking converges, {TRUE}", TRUE))
     return out
 
 

@@ -254,11 +254,46 @@ def fig2_trajectories(s: Series):
         ax.text(0.99, 0.01, f"communication radius R_i ≥ {R:g} m", transform=ax.transAxes,
                 fontsize=7, ha="right", va="bottom", color="0.3")
     elif T:
-        for m, idx in enumerate(sorted({0, T - 1})):
-            p = ds[idx][:, :2]
-            ax.scatter(p[:, 0], p[:, 1], s=2, color=f"C{m}", label=f"t = {s.t[idx]:.3g} s")
+        snapshots = [(s.t[idx], ds[idx][:, :2]) for idx in sorted({0, T - 1})]
+        window = _long_window(snapshots[-1][1])
+        if window is not None:  # a strip: the whole not to scale, and a window to scale
+            fig.clear()
+            ax, zoom = fig.subplots(2, 1)
+            zoom.set_title(f"a window of the formation at equal scale ({window[1]:.3g} m of "
+                           f"its {window[2]:.3g} m)", fontsize=8)
+        for m, (t, p) in enumerate(snapshots):
+            ax.scatter(p[:, 0], p[:, 1], s=2, color=f"C{m}", label=f"t = {t:.3g} s")
+            if window is not None:
+                inside = p[:, window[0]] <= p[:, window[0]].min() + window[1]
+                zoom.scatter(p[inside, 0], p[inside, 1], s=6, color=f"C{m}")
+        if window is not None:
+            ax.set_title("not to scale", fontsize=8)
+            zoom.set_aspect("equal", adjustable="datalim")
+            zoom.set_xlabel("x (m)")
+            zoom.set_ylabel("y (m)")
+            zoom.grid(alpha=0.3)
+            return _finish_fig2(fig, ax, s)
     ax.set_aspect("equal", adjustable="datalim")
     ax.autoscale_view()
+    return _finish_fig2(fig, ax, s)
+
+
+#: Above this ratio of the longer to the shorter side, Fig. 2 at equal aspect is a line.
+ELONGATED = 6.0
+
+
+def _long_window(p: np.ndarray) -> tuple[int, float, float] | None:
+    """For positions ``p`` [n, 2] (m) of a long formation (a strip): the long axis, the
+    length of a window ELONGATED times the short side, and the whole length; else None."""
+    extent = np.maximum(p.max(axis=0) - p.min(axis=0), 1e-12)
+    long_axis = int(np.argmax(extent))
+    if extent[long_axis] < ELONGATED * extent[1 - long_axis]:
+        return None
+    return long_axis, ELONGATED * float(extent[1 - long_axis]), float(extent[long_axis])
+
+
+def _finish_fig2(fig, ax, s: Series):
+    """Fig. 2's labels, grid, stop mark, legend and title."""
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.grid(alpha=0.3)
@@ -365,10 +400,14 @@ def fig6_surfaces(s: Series):
         fig = _agent_axes("fig6_surfaces", s, "particles/arms/surface",
                           "s_{k} (rad/s), ±ϱ dashed",
                           lambda a, k: a[:, :, k], overlay=overlay)
-        for ax in fig.axes:  # ϱ starts at ϱ_0 ≥ 6: zoom on the surfaces
+        floor = float(np.nanmin(rho)) if rho.size else 1.0
+        for ax in fig.axes:  # ϱ falls from ϱ_0 ≥ 6 to ϱ_∞: a linear axis hides the late s
             lim = max(float(np.nanmax(np.abs(line.get_ydata()))) for line in ax.get_lines()
                       if line.get_linestyle() == "-")
+            ax.set_yscale("symlog", linthresh=0.1 * floor)
             ax.set_ylim(-1.3 * lim, 1.3 * lim)
+        fig.axes[0].set_title(f"symmetric log axis, linear within ±{0.1 * floor:.2g}",
+                              fontsize=7, loc="right")
         return fig
     fig = _agent_axes("fig6_surfaces", s, ("particles/arms/surface", "particles/arms/funnel"),
                       "s_{k} / ϱ_{k}", lambda a, r, k: a[:, :, k] / r[:, :, k],

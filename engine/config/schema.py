@@ -90,13 +90,18 @@ class GeneratorConfig:
     )
     rho_inf: float = field(default=0.03, metadata=_c(gt=0, lt=1, doc="ϱ_∞ of ϱ_ij (ϱ_ij(0) = 1)"))
     decay: float = field(default=1.0, metadata=_c(gt=0, doc="l_g (1/s) [D1]"))
-    form: Literal["exponential", "finite_time"] = "exponential"
+    form: Literal["exponential", "finite_time"] = field(
+        default="exponential", metadata={"doc": "the funnel ϱ_ij(t): exponential decay [D1] or "
+                                         "the finite-time form reaching ϱ_∞ at T_f"})
     t_f: float = field(default=5.0, metadata=_c(gt=0, doc="T_f (s) of the finite-time form"))
-    #: "ppc": ς = v − Σ k p ξ (φ_i − φ_j) (docs/model.md §2); "gradient": the same gains without the
-    #: log transform, ς = v − Σ k ϖ_ij (φ_i − φ_j), for comparison (no funnel guard then).
-    law: Literal["ppc", "gradient"] = "ppc"
+    law: Literal["ppc", "gradient"] = field(
+        default="ppc", metadata={"doc": "ppc: ς = v − Σ k p ξ (φ_i − φ_j) (docs/model.md §2); "
+                                 "gradient: the same gains without the log transform, ς = v − "
+                                 "Σ k ϖ_ij (φ_i − φ_j), for comparison (no funnel guard then)"})
     kappa: float = field(default=2.0, metadata=_c(gt=1, doc="κ of the finite-time form"))
-    velocity_mode: Literal["leader", "broadcast"] = "leader"
+    velocity_mode: Literal["leader", "broadcast"] = field(
+        default="leader", metadata={"doc": "the reference velocity v_i(t): the leader's alone, "
+                                    "n·v0 [D2], or v0 to every agent"})
     leader: int = field(default=0, metadata=_c(ge=0, doc="0-based leader id [D2]"))
     velocity_amplitude: float = field(default=1.0, metadata=_c(ge=0, doc="|v0| (m/s)"))
     velocity_frequency: float = field(default=0.5, metadata=_c(ge=0, doc="v0 = A[sin ωt, cos ωt]"))
@@ -117,9 +122,10 @@ class ObserverConfig:
         default=1.0, metadata=_c(gt=0, doc="c: the gains become (α1 c, α2 c², α3 c³), the "
                                  "observer's time scale divided by c")
     )
-    #: what drives the observer's x̂_2 [D14]: the input the actuators applied,
-    #: M̂⁻¹(τ − feedforward) (the usual ADRC practice), or the commanded u (the paper's form)
-    input: Literal["applied", "commanded"] = "applied"
+    input: Literal["applied", "commanded"] = field(
+        default="applied", metadata={"doc": "what drives the observer's x̂_2 [D14]: the input "
+                                     "the actuators applied, M̂⁻¹(τ − feedforward) (the usual "
+                                     "ADRC practice), or the commanded u (the paper's form)"})
 
 
 @dataclass(frozen=True)
@@ -131,16 +137,21 @@ class ControllerConfig:
     rho0: float = field(default=6.0, metadata=_c(gt=0, doc="ϱ_0 of the tracking funnel"))
     rho_inf: float = field(default=0.03, metadata=_c(gt=0, doc="ϱ_∞ of the tracking funnel"))
     decay: float = field(default=1.0, metadata=_c(gt=0, doc="l_t (1/s) [D8]"))
-    form: Literal["exponential", "finite_time"] = "exponential"
+    form: Literal["exponential", "finite_time"] = field(
+        default="exponential", metadata={"doc": "the funnel ϱ_i(t): exponential decay [D8] or "
+                                         "the finite-time form reaching ϱ_∞ at T_f"})
     t_f: float = field(default=5.0, metadata=_c(gt=0, doc="T_f (s) of the finite-time form"))
     kappa: float = field(default=2.0, metadata=_c(gt=1, doc="κ of the finite-time form"))
-    rho0_rule: Literal["auto", "fixed"] = "auto"
+    rho0_rule: Literal["auto", "fixed"] = field(
+        default="auto", metadata={"doc": "ϱ_i0: raised where |s_i(0)| would start outside the "
+                                  "funnel (auto) [D9], or rho0 as given (fixed)"})
     rho0_margin: float = field(
         default=1.25, metadata=_c(gt=1, doc="auto rule: ϱ_i0 = max(ϱ_0, margin·|s_i(0)|) [D9]")
     )
-    #: τ = M̂ u (none, the paper's eq.), τ = M̂ u + Ĝ(q) (gravity), or τ = M̂ u + Ĉ(q, q̇) q̇ +
-    #: Ĝ(q) (model), with the nominal θ̂ (docs/model.md §3.3)
-    feedforward: Literal["none", "gravity", "model"] = "none"
+    feedforward: Literal["none", "gravity", "model"] = field(
+        default="none", metadata={"doc": "τ = M̂ u (none, the paper's eq.), τ = M̂ u + Ĝ(q) "
+                                  "(gravity), or τ = M̂ u + Ĉ(q, q̇) q̇ + Ĝ(q) (model), with the "
+                                  "nominal θ̂ (docs/model.md §3.3)"})
     sample_period: float = field(
         default=0.0,
         metadata=_c(ge=0, doc="digital controller: u and τ computed at every multiple of this "
@@ -195,9 +206,10 @@ class CommsConfig:
         default=0.0, metadata=_c(ge=0, doc="when above delay: τ of each directed edge seeded "
                                  "uniform in [delay, delay_max], rounded to run.dt")
     )
-    #: what agent i uses between messages: the newest φ_j it holds ("zero"), or that φ_j
-    #: extrapolated with the ς_j sent beside it ("first")
-    hold: Literal["zero", "first"] = "zero"
+    hold: Literal["zero", "first"] = field(
+        default="zero", metadata={"doc": "what agent i uses between messages: the newest φ_j "
+                                  "it holds (zero), or that φ_j extrapolated with the ς_j sent "
+                                  "beside it (first)"})
     loss: float = field(
         default=0.0, metadata=_c(ge=0, lt=1, doc="probability that a message is lost (the "
                                  "mean over bursts)")
@@ -216,9 +228,10 @@ class CommsConfig:
 class ArmsConfig:
     """Module II plants (docs/model.md §3.1, §8): the model, its parameters and start."""
 
-    #: the plant of every agent: the paper's two-link arm, a revolute chain from a link table,
-    #: or a point mass (a double integrator per coordinate)
-    model: Literal["two_link", "serial", "point_mass"] = "two_link"
+    model: Literal["two_link", "serial", "point_mass"] = field(
+        default="two_link", metadata={"doc": "the plant of every agent: the paper's two-link "
+                                      "arm, a revolute chain from a link table, or a point mass "
+                                      "(a double integrator per coordinate) (docs/model.md §8)"})
     theta: Rows = field(
         default=(), metadata={"doc": "parameter sets, cycled over agents: two_link a1..a5, "
                               "point_mass (mass,), serial 16 numbers per link (docs/model.md "
@@ -228,7 +241,8 @@ class ArmsConfig:
         default=(), metadata={"doc": "controller's θ̂ sets (layout of theta), cycled; empty: "
                               "θ̂ = θ [D4]"}
     )
-    q0: Rows = field(default=(), metadata={"doc": "[n, m] initial joint angles (rad)"})
+    q0: Rows = field(default=(), metadata={"doc": "[n, m] initial joint angles (rad); empty: "
+                                               "φ(0) + U(−q0_offset, q0_offset)"})
     dq0: Rows = field(
         default=(), metadata={"doc": "[n, m] initial joint rates (rad/s); empty: zero"}
     )
@@ -249,7 +263,9 @@ class ArmsConfig:
 class DisturbanceConfig:
     """External torque disturbance d_i(t) [D5]."""
 
-    model: Literal["sine", "step", "none"] = "sine"
+    model: Literal["sine", "step", "none"] = field(
+        default="sine", metadata={"doc": "d_i(t): A sin(ωt + ψ_i), a step of A at step_time, "
+                                  "or none [D5]"})
     amplitude: float = field(default=0.5, metadata=_c(ge=0, doc="A (N·m)"))
     omega: float = field(default=1.0, metadata=_c(ge=0, doc="ω (rad/s) of the sine model"))
     phase_step: float = field(
@@ -265,18 +281,25 @@ class RunConfig:
     t_end: float = field(default=20.0, metadata=_c(gt=0, doc="horizon (s)"))
     dt: float | Literal["auto"] = field(
         default=1e-4,
-        metadata=_c(gt=0, doc="tick of the sample grid and the engine's fixed step (s), or "
+        metadata=_c(gt=0, doc="tick of the time grid (samples, control, sensor and link instants "
+                    "lie on it; the engine's step under step_policy = fixed) (s), or "
                     "'auto' (a quarter of RK4's stability bound)"),
     )
     sample_dt: float = field(default=0.01, metadata=_c(gt=0, doc="recording interval (s)"))
-    backend: Literal["taichi", "reference"] = "taichi"
-    precision: Literal["f64", "f32"] = "f64"
+    backend: Literal["taichi", "reference"] = field(
+        default="taichi", metadata={"doc": "executor: the Taichi engine, or the numpy/scipy "
+                                    "reference"})
+    precision: Literal["f64", "f32"] = field(
+        default="f64", metadata={"doc": "the engine's float (the reference is always f64)"})
     threads: int = field(default=0, metadata=_c(ge=0, doc="CPU threads of the engine; 0: all"))
     seed: int = field(default=0, metadata=_c(ge=0, doc="seed of every random choice"))
-    method: Literal["DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA"] = "DOP853"
+    method: Literal["DOP853", "RK45", "RK23", "Radau", "BDF", "LSODA"] = field(
+        default="DOP853", metadata={"doc": "the reference's scipy solve_ivp method"})
     rtol: float = field(default=1e-10, metadata=_c(gt=0, lt=1, doc="reference solver rtol"))
     atol: float = field(default=1e-12, metadata=_c(gt=0, doc="reference solver atol"))
-    engine_mode: Literal["auto", "serial", "parallel"] = "auto"
+    engine_mode: Literal["auto", "serial", "parallel"] = field(
+        default="auto", metadata={"doc": "the engine's loops: serial (one launch per batch of "
+                                  "samples, for small n), parallel, or chosen by n (auto)"})
     integrator: Literal["cascade", "rk4"] = field(
         default="cascade",
         metadata={"doc": "engine: 'cascade' (Module I by RK4, Module II per agent in registers "
@@ -346,8 +369,9 @@ class RecordConfig:
     edges: Literal["all", "none"] | int = field(
         default="all", metadata=_c(ge=1, doc="per-edge series: all, none, or N seeded ids")
     )
-    #: gzip (deflate) is decoded by every HDF5 tool; LZF only by h5py (or a loaded plugin)
-    compression: Literal["gzip", "lzf", "none"] = "gzip"
+    compression: Literal["gzip", "lzf", "none"] = field(
+        default="gzip", metadata={"doc": "gzip (deflate) is decoded by every HDF5 tool; LZF only "
+                                  "by h5py (or a loaded plugin)"})
     gzip_level: int = field(default=1, metadata=_c(ge=1, le=9, doc="gzip level"))
     buffer_mb: float = field(default=16.0, metadata=_c(gt=0, doc="frames buffered before a write"))
     checkpoint_every: float = field(
@@ -374,9 +398,10 @@ class Scenario:
     metrics: MetricsConfig = MetricsConfig()
     record: RecordConfig = RecordConfig()
 
-    def to_toml(self) -> str:
-        """The fully resolved scenario as TOML text (every key, defaults included)."""
-        return dump_toml(self)
+    def to_toml(self, documented: bool = False) -> str:
+        """The fully resolved scenario as TOML text (every key, defaults included);
+        ``documented``: with every section's and key's meaning as comments."""
+        return dump_toml(self, documented)
 
 
 SECTIONS: dict[str, type] = {

@@ -73,9 +73,13 @@ class EngineStats(RunStats):
 
     def describe(self) -> str:
         """One line: integrator, mode, precision, threads, steps and where the time went."""
-        arm = f" (Module II: {self.arm_steps} steps)" if self.arm_steps != self.steps else ""
+        h = (f"{self.h_min:.3g} s" if self.h_min == self.h_max
+             else f"{self.h_min:.3g}..{self.h_max:.3g} s")
+        steps = (f"{self.steps} steps of h = {h}" if self.arm_steps == self.steps else
+                 f"{self.steps} Module I steps of h = {h}, {self.arm_steps} Module II steps "
+                 f"({self.arm_steps / max(1, self.steps):.3g} per Module I step)")
         return (f"taichi ({self.integrator}, {self.mode}, {self.precision}, {self.threads} "
-                f"threads): {self.steps} steps of {self.h_min:.3g}..{self.h_max:.3g} s{arm}, "
+                f"threads): {steps}, "
                 f"stepping {self.step_s:.3f} s ({self.ns_per_agent_step:.0f} ns/agent-step), "
                 f"recording {self.record_s:.3f} s, compile {self.compile_s:.2f} s, "
                 f"Taichi init {self.init_s:.2f} s")
