@@ -440,6 +440,20 @@ def cmd_watch(args: argparse.Namespace) -> int:
     return 0 if status == "complete" else 3 if status.startswith("failed") else 1
 
 
+def cmd_view(args: argparse.Namespace) -> int:
+    """Serve a browser viewer of a run file on this machine until Ctrl-C."""
+    from .analysis.view.serve import serve
+
+    def ready(url: str) -> None:
+        print(f"viewing {args.file} at {url} (Ctrl-C to stop)", flush=True)
+
+    try:
+        serve(args.file, port=args.port, show=args.open, ready=ready)
+    except KeyboardInterrupt:
+        print("ppc-swarm: view stopped", file=sys.stderr)
+    return 0
+
+
 def cmd_export(args: argparse.Namespace) -> int:
     """Write a run file in a form another tool reads."""
     from .io.export import export_h5md3d, export_rechunked
@@ -647,6 +661,13 @@ def build_parser() -> argparse.ArgumentParser:
                     help="seconds to wait for a run that has not created its file yet "
                     "(default 120; 0: refuse a missing file at once)")
     wa.set_defaults(fn=cmd_watch)
+    vw = sub.add_parser("view", help="look at a run file, live or finished, in a browser "
+                        "(the 'view' extra)")
+    vw.add_argument("file", help="run file (HDF5) written by ppc-swarm; never written to")
+    vw.add_argument("--port", type=_number(int, 0, strict=False), default=0,
+                    help="TCP port on 127.0.0.1 (default 0: a free one)")
+    vw.add_argument("--open", action="store_true", help="open the system's browser on it")
+    vw.set_defaults(fn=cmd_view)
     ex = sub.add_parser("export", help="write a run file for another tool (MDAnalysis)")
     ex.add_argument("file", help="run file (HDF5) written by ppc-swarm")
     ex.add_argument("--to", choices=["h5md3d", "h5md"], default="h5md3d",

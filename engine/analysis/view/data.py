@@ -1,0 +1,223 @@
+"""What the viewer shows, read from a run file chunk by chunk (`ppc-swarm view`).
+
+`RunView` answers the viewer's questions — the formation at one sample, one agent's or one
+edge's series, the summaries over time, the edge closest to its funnel — each from the
+datasets it needs and, for one sample, from the chunks holding that sample only. It opens
+the file read-only (h5py mode ``"r"``; a live writer's file in SWMR mode), never writes,
+and `refresh` sees the samples a live writer has appended since.
+
+Nothing here imports a plotting library: the data layer is tested on its own.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ...errors import RunFileError
+from ...io.layout import CLOCK
+from ...io.reader import RunFile, open_run
+
+#: The edge series a funnel margin is computed from (docs/output.md).
+EDGE_FUNNEL = ("observables/edges/squared_error", "observables/edges/lower_bound",
+               "observables/edges/upper_bound")
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """The formation at one sample."""
+
+    k: int  #: sample index
+    t: float  #: time (s)
+    ids: np.ndarray  #: [m] recorded agent ids
+    xy: np.ndarray  #: [m, 2] x and y of φ (m); a formation in space is seen from above
+    edge_ids: np.ndarray  #: [e] ids of the drawn edges (both ends recorded)
+    segments: np.ndarray  #: [e, 4] x0, y0, x1, y1 of each drawn edge (m)
+    margin: np.ndarray  #: [e] generator-funnel margin (1 centre, 0 boundary; NaN unknown)
+
+
+@dataclass(frozen=True)
+class AgentSeries:
+    """One agent's recorded series over every sample."""
+
+    agent: int
+    t: np.ndarray  #: [T] (s)
+    phi: np.ndarray  #: [T, d] virtual position φ (m)
+    q: np.ndarray  #: [T, m] joint angles (rad)
+    s: np.ndarray  #: [T, m] tracking surface (rad/s); empty [T, 0] when not recorded
+    rho: np.ndarray  #: [T, m] tracking funnel ϱ (rad/s); empty [T, 0] when not recorded
+
+
+@dataclass(frozen=True)
+class EdgeSeries:
+    """One edge's recorded funnel series over every sample."""
+
+    edge: int
+    ends: tuple[int, int]  #: agent ids
+    t: np.ndarray  #: [T] (s)
+    error: np.ndarray  #: [T] ϖ = ‖φ_i − φ_j‖² − Δ² (m²)
+    lower: np.ndarray  #: [T] −h̲ ϱ_ij (m²)
+    upper: np.ndarray  #: [T] h̄ ϱ_ij (m²)
+
+
+class RunView:
+    """A run file opened for viewing; close it, or use it as a context manager."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.run: RunFile = open_run(path)
+        try:
+            self.run.require_agents("view")
+            self.ids = self.run.agent_ids
+            self.edge_ids = self.run.edge_ids
+            elements = set(self.run.elements())
+            self.has_funnel = set(EDGE_FUNNEL) <= elements
+            self.has_surface = {"particles/arms/surface", "particles/arms/funnel"} <= elements
+            ends = (self.run.edges[self.edge_ids] if self.edge_ids.size
+                    else np.zeros((0, 2), np.int64))
+            cols = np.searchsorted(self.ids, ends)  # agent ids are sorted
+            keep = np.all(self.ids[np.minimum(cols, self.ids.size - 1)] == ends, axis=1)
+            self._edge_rows = np.nonzero(keep)[0]  #: columns of the edge series drawn
+            self._edge_cols = cols[keep].reshape(-1, 2)  #: agent columns of their ends
+        except BaseException:
+            self.run.close()
+            raise
+
+    def __enter__(self) -> RunView:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Close the file."""
+        self.run.close()
+
+    # ------------------------------------------------------------------ the whole run
+
+    @property
+    def path(self) -> Path:
+        return self.run.path
+
+    @property
+    def samples(self) -> int:
+        """Samples written so far."""
+        return int(self.run.times.size)
+
+    @property
+    def times(self) -> np.ndarray:
+        """[T] sample times (s)."""
+        return self.run.times
+
+    @property
+    def dimension(self) -> int:
+        """d of φ (2 in the plane, 3 in space)."""
+        return int(self.run.position("virtual").shape[-1])
+
+    def refresh(self) -> int:
+        """See what a live writer appended (SWMR); returns the sample count."""
+        self.run.refresh()
+        return self.samples
+
+    def describe(self) -> str:
+        """One line: file, scenario, sizes, status."""
+        a = self.run.attrs
+        return (f"{self.path.name}: scenario {self.run.scenario.name}, n = {int(a['n'])}, "
+                f"l = {int(a['l'])}, {self.ids.size} agents and {self.edge_ids.size} edges "
+                f"recorded, {self.samples} samples, status {self.run.status}")
+
+    def summaries(self) -> dict[str, np.ndarray]:
+        """name → [T] per-sample summary (the worst margins, errors) over every sample."""
+        out = {}
+        for name in ("generator_margin_min", "tracking_margin_min", "formation_error_max",
+                     "tracking_error_max"):
+            element = f"observables/summary/{name}"
+            if element in self.run.elements():
+                out[name] = self.run.value(element)[()]
+        return out
+
+    # ------------------------------------------------------------------ one sample
+
+    def _sample(self, k: int) -> int:
+        if not 0 <= k < self.samples:
+            raise RunFileError(f"{self.path}: sample {k} is not in 0..{self.samples - 1}")
+        return int(k)
+
+    def snapshot(self, k: int) -> Snapshot:
+        """The formation at sample ``k``: reads sample ``k`` of φ and of the edge series."""
+        k = self._sample(k)
+        xy = np.asarray(self.run.position("virtual")[k][:, :2], dtype=float)
+        a, b = xy[self._edge_cols[:, 0]], xy[self._edge_cols[:, 1]]
+        return Snapshot(k, float(self.run.h5[f"{CLOCK}/time"][k]), self.ids, xy,
+                        self.edge_ids[self._edge_rows], np.hstack([a, b]), self.margins(k))
+
+    def margins(self, k: int) -> np.ndarray:
+        """[e] the drawn edges' funnel margins at sample ``k`` (NaN without edge series)."""
+        k = self._sample(k)
+        if not self.has_funnel or not self._edge_rows.size:
+            return np.full(self._edge_rows.size, np.nan)
+        v, lo, hi = (self.run.value(name)[k][self._edge_rows] for name in EDGE_FUNNEL)
+        return np.minimum((v - lo) / -lo, (hi - v) / hi)
+
+    def worst_edge(self, k: int) -> tuple[int, float] | None:
+        """(edge id, margin) of the drawn edge closest to its funnel at sample ``k``."""
+        m = self.margins(k)
+        if not m.size or not np.isfinite(m).any():
+            return None
+        c = int(np.nanargmin(m))
+        return int(self.edge_ids[self._edge_rows[c]]), float(m[c])
+
+    def worst_sample(self) -> int:
+        """The sample at which the generator margin over all edges is smallest."""
+        s = self.summaries().get("generator_margin_min")
+        return int(np.nanargmin(s)) if s is not None and np.isfinite(s).any() else 0
+
+    def nearest_agent(self, k: int, x: float, y: float) -> int:
+        """The recorded agent nearest to (x, y) at sample ``k`` (a click on the picture)."""
+        from scipy.spatial import cKDTree
+
+        xy = self.snapshot(k).xy
+        return int(self.ids[int(cKDTree(xy).query([x, y])[1])])
+
+    # ------------------------------------------------------------------ one agent or edge
+
+    def agent(self, agent: int) -> AgentSeries:
+        """Agent ``agent``'s φ, q, s and ϱ over every sample (reads its columns only)."""
+        if agent not in set(self.ids.tolist()):
+            raise RunFileError(f"agent {agent} was not recorded (recorded: {self.ids.size} "
+                               f"agents, ids {int(self.ids.min())}..{int(self.ids.max())})")
+        sel = [agent]
+        t = self.times
+        phi = self.run.select("particles/virtual/position", agents=sel)[:, 0]
+        q = self.run.select("particles/arms/joint_angle", agents=sel)[:, 0]
+        if self.has_surface:
+            s = self.run.select("particles/arms/surface", agents=sel)[:, 0]
+            rho = self.run.select("particles/arms/funnel", agents=sel)[:, 0]
+        else:
+            s = rho = np.zeros((t.size, 0))
+        return AgentSeries(agent, t, phi, q, s, rho)
+
+    def edge(self, edge: int) -> EdgeSeries:
+        """Edge ``edge``'s ϖ and funnel bounds over every sample."""
+        if not self.has_funnel:
+            raise RunFileError(f"{self.path}: records no edge funnel series")
+        if edge not in set(self.edge_ids.tolist()):
+            raise RunFileError(f"edge {edge} was not recorded (recorded: {self.edge_ids.size} "
+                               "edges)")
+        i, j = (int(v) for v in self.run.edges[edge])
+        err, lo, hi = (self.run.select(name, agents=[edge])[:, 0] for name in EDGE_FUNNEL)
+        return EdgeSeries(edge, (i, j), self.times, err, lo, hi)
+
+
+def parse_pick(text: str) -> tuple[str, int] | None:
+    """A search box's text as ("agent" | "edge", id): "12" or "agent 12" picks an agent,
+    "edge 5" or "e5" an edge; None for anything else."""
+    words = text.strip().lower().replace("#", " ").split()
+    if len(words) == 1 and words[0][:1] in "ae" and words[0][1:].isdigit():
+        words = ["agent" if words[0][0] == "a" else "edge", words[0][1:]]
+    if len(words) == 1 and words[0].isdigit():
+        return "agent", int(words[0])
+    if len(words) == 2 and words[1].isdigit() and words[0] in ("agent", "edge"):
+        return words[0], int(words[1])
+    return None

@@ -1,0 +1,61 @@
+"""Serve the viewer on this machine (`ppc-swarm view RUN.h5`).
+
+The file is opened once before the server starts, so a missing, foreign or damaged file is
+refused with one line before anything listens; then each browser session opens it again,
+read-only. The server listens on 127.0.0.1 only.
+"""
+
+from __future__ import annotations
+
+import socket
+from collections.abc import Callable
+from pathlib import Path
+
+from ...errors import require
+from .data import RunView
+
+#: The extra that brings the viewer's libraries.
+EXTRA = "view"
+
+
+def require_libraries() -> None:
+    """`MissingExtraError` naming the extra when a library of the page is missing."""
+    for module in ("panel", "holoviews", "datashader", "bokeh"):
+        require(module, EXTRA, "ppc-swarm view")
+
+
+def free_port(address: str = "127.0.0.1") -> int:
+    """A TCP port nobody listens on now."""
+    with socket.socket() as sock:
+        sock.bind((address, 0))
+        return int(sock.getsockname()[1])
+
+
+def serve(path: str | Path, port: int = 0, address: str = "127.0.0.1", show: bool = False,
+          ready: Callable[[str], None] | None = None) -> None:
+    """Serve the viewer of ``path`` at http://``address``:``port``/ until interrupted.
+
+    ``port`` 0 takes a free port; ``ready(url)`` is called once the server listens; ``show``
+    opens the system's browser on it.
+    """
+    require_libraries()
+    with RunView(path):  # refuse a bad file before anything listens
+        pass
+    import panel as pn
+
+    from .app import build_page
+
+    port = port or free_port(address)
+    url = f"http://{address}:{port}/"
+    server = pn.serve({"/": lambda: build_page(path)}, port=port, address=address,
+                      show=False, start=False, verbose=False,
+                      title=f"ppc-swarm view {Path(path).name}",
+                      websocket_origin=[f"{address}:{port}", f"localhost:{port}"])
+    server.start()
+    if ready is not None:
+        ready(url)
+    if show:
+        import webbrowser
+
+        webbrowser.open(url)
+    server.io_loop.start()
