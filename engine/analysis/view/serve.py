@@ -7,6 +7,7 @@ read-only. The server listens on 127.0.0.1 only.
 
 from __future__ import annotations
 
+import logging
 import socket
 from collections.abc import Callable
 from pathlib import Path
@@ -22,6 +23,21 @@ def require_libraries() -> None:
     """`MissingExtraError` naming the extra when a library of the page is missing."""
     for module in ("panel", "holoviews", "datashader", "bokeh"):
         require(module, EXTRA, "ppc-swarm view")
+
+
+class _ClosedTabs(logging.Filter):
+    """Drops asyncio's report of a message to a browser tab that was closed meanwhile
+    (tornado's WebSocketClosedError): a closed tab is not an error of the viewer's."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        from tornado.iostream import StreamClosedError
+        from tornado.websocket import WebSocketClosedError
+
+        exc = record.exc_info[1] if record.exc_info else None
+        text = record.getMessage()
+        closed = (WebSocketClosedError.__name__ in text or StreamClosedError.__name__ in text
+                  or isinstance(exc, WebSocketClosedError | StreamClosedError))
+        return not closed
 
 
 def free_port(address: str = "127.0.0.1") -> int:
@@ -45,6 +61,7 @@ def serve(path: str | Path, port: int = 0, address: str = "127.0.0.1", show: boo
 
     from .app import build_page
 
+    logging.getLogger("asyncio").addFilter(_ClosedTabs())
     port = port or free_port(address)
     url = f"http://{address}:{port}/"
     server = pn.serve({"/": lambda: build_page(path)}, port=port, address=address,
