@@ -20,7 +20,19 @@ from .problem import Problem, build_problem
 
 @dataclass(frozen=True)
 class GraphCheck:
-    """Every rigidity test of one scenario's graph, with timings (s)."""
+    """Every rigidity test of one scenario's graph, with timings (`check_graph`).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The scenario checked.
+    problem : Problem
+        Its problem, built without the full tests.
+    certificate : Certificate
+        The full certificate: pebble game, construction or peel, rank, conditioning.
+    build_s : float
+        The problem's build time (s).
+    """
 
     scenario: Scenario
     problem: Problem
@@ -73,8 +85,28 @@ class GraphCheck:
 
 
 def check_graph(sc: Scenario, stage: Callable[[str], None] | None = None) -> GraphCheck:
-    """Build ``sc`` (every scenario check) and certify its graph with every test;
-    ``stage(name)`` is called as each step starts (for a progress display)."""
+    """Certify a scenario's graph with every rigidity test, whatever its size, timed.
+
+    Parameters
+    ----------
+    sc : Scenario
+        The scenario whose graph is built (every scenario check) and certified.
+    stage : callable, optional
+        ``stage(name)`` is called as each test starts (for a progress display).
+
+    Returns
+    -------
+    GraphCheck
+        The certificate (edge count, Laman count by the pebble game, the construction or
+        peel, the rank of R up to ``graph.certify_limit``), its rows and ``ok``.
+
+    Examples
+    --------
+    >>> from engine import check_graph, load_scenario
+    >>> check = check_graph(load_scenario("random", {"graph.n": 2000}))
+    >>> check.ok
+    True
+    """
     if stage is not None:
         stage("build")
     t0 = time.perf_counter()

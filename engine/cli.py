@@ -245,6 +245,10 @@ def _print_claims(prob, results: dict) -> None:
     extra = [(a, b, *(dict((r[0], r[2]) for r in results[n].metrics.timeline_rows())[a]
                       for n in names))
              for a, b, _ in results[names[0]].metrics.timeline_rows()]
+    if any(r.failure is not None for r in results.values()):  # between samples, maybe
+        extra.append(("run stopped", "by a guard", *(
+            "no" if results[n].failure is None else results[n].failure.describe()
+            for n in names)))
     print()
     _print_table(extra, ("when / links", "metric", *measured))
     failing = [f"{r[0]} {r[1]}" for r in rows if r[-1] != claims.HOLDS]

@@ -31,7 +31,17 @@ class PPCSwarmError(Exception):
 
 
 class ScenarioError(PPCSwarmError, ValueError):
-    """Invalid input: names the key (or option), the value and what is allowed."""
+    """Invalid input: names the key (or option), the value and what is allowed (exit 2).
+
+    Parameters
+    ----------
+    key : str
+        The scenario key (``"generator.gain"``), option or file it concerns.
+    value : object
+        The value given.
+    expected : str
+        What is allowed.
+    """
 
     def __init__(self, key: str, value: object, expected: str) -> None:
         self.key = key
@@ -49,7 +59,17 @@ class RunFileError(PPCSwarmError, ValueError):
 
 
 class MissingExtraError(PPCSwarmError, ImportError):
-    """An optional dependency is missing; names it and the extra that installs it."""
+    """An optional dependency is missing; names it and the extra that installs it.
+
+    Parameters
+    ----------
+    module : str
+        The module that could not be imported.
+    extra : str
+        The ``pip install 'ppc-swarm[extra]'`` that brings it.
+    purpose : str
+        What needed it.
+    """
 
     def __init__(self, module: str, extra: str, purpose: str) -> None:
         self.module, self.extra = module, extra
@@ -183,7 +203,13 @@ class Failure:
 
 
 class SimulationError(PPCSwarmError, RuntimeError):
-    """A run stopped on a numerical failure; ``failure`` says when and where."""
+    """A run stopped on a numerical failure (exit 3).
+
+    Parameters
+    ----------
+    failure : Failure
+        When and where: time, kind (funnel crossed, non-finite state), agent or edge.
+    """
 
     exit_code = 3
 

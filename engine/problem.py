@@ -104,7 +104,41 @@ def checkpoint_mark(t: float, every: float) -> int:
 
 @dataclass(frozen=True)
 class Problem:
-    """Resolved arrays of one run. n agents, l edges; 0-based ids; SI units."""
+    """The resolved arrays of one run, checked: what both executors run.
+
+    n agents, l edges, 0-based ids, SI units. Made by `build_problem`.
+
+    Parameters
+    ----------
+    name : str
+        The scenario's name.
+    n, l : int
+        Agents and edges.
+    edges : EdgeArrays
+        Per edge: ends [l, 2], Δ, r, R, the funnels' bounds and gains.
+    generator : GeneratorParams
+        Module I's law, funnel and reference velocity.
+    arms : ArmParams
+        The plants and their parameters θ, θ̂ [n, ...].
+    observer, controller : ObserverGains, ControllerParams
+        Module II's gains and funnels.
+    links, sensing, actuation : LinkParams, SensingParams, ActuationParams
+        What each agent holds of its neighbours [D12], its sensor [D13], its limit [D14].
+    initial : State
+        The state at t = 0: φ [n, d], q and q̇ [n, m], x̂ [n, 3, m] = (q(0), 0, 0).
+    time : TimeGrid
+        The tick, the samples and the control, sensor and link instants.
+    target : numpy.ndarray or None
+        [n, d] φ* (m), where known.
+    certificate : Certificate
+        The graph's rigidity certificate.
+    stiffness : Stiffness
+        The stiffest rates (1/s), from which the engine's steps are planned.
+    run, record, metrics_config : RunConfig, RecordConfig, MetricsConfig
+        The scenario's sections of the same names.
+    scenario : Scenario
+        The source, for provenance.
+    """
 
     name: str  #: the scenario's name
     n: int
@@ -139,7 +173,35 @@ class Problem:
 
 
 def build_problem(sc: Scenario) -> Problem:
-    """Resolve and check ``sc``; raises `ScenarioError` naming the first bad key."""
+    """Resolve a scenario into the arrays both executors run, after every check.
+
+    The graph is built and certified, the edges' funnels and the arms' parameters resolved,
+    the initial state set, the time grid and the stiffness bounds computed; the memory it
+    needs is estimated first, before anything of size n is built.
+
+    Parameters
+    ----------
+    sc : Scenario
+        A validated scenario (`load_scenario`).
+
+    Returns
+    -------
+    Problem
+        Edge arrays, generator, plants, observer and controller parameters, the state at
+        t = 0, the time grid, the graph's certificate and the stiffness bounds.
+
+    Raises
+    ------
+    ScenarioError
+        Names the first bad key, its value and what was expected.
+
+    Examples
+    --------
+    >>> from engine import build_problem, load_scenario
+    >>> prob = build_problem(load_scenario("paper"))
+    >>> prob.n, prob.l, prob.certificate.minimally_infinitesimally_rigid
+    (4, 5, True)
+    """
     n = sc.graph.n
     check_memory(sc)  # before anything of size n is built
     graph = resolve_graph(sc)

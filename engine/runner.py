@@ -78,7 +78,27 @@ class StopRequest:
 
 @dataclass
 class RunResult:
-    """What a run produced. ``failure`` is None for a run that reached t_end."""
+    """What a run produced.
+
+    Parameters
+    ----------
+    problem : Problem
+        The problem that ran.
+    backend : str
+        ``"taichi"`` or ``"reference"``.
+    metrics : Metrics
+        The claims' metrics over every sample (docs/model.md §5).
+    stats : RunStats
+        The executor's work and timings (``stats.describe()`` is one line).
+    wall_s : float
+        The whole run, set-up and writing included (s).
+    failure : Failure or None
+        What stopped the run (time, kind, agent or edge), None when it reached t_end.
+    frames : list of Frame or None
+        Every recorded sample, when asked for (``keep_frames``).
+    out : Path or None
+        The run file written.
+    """
 
     problem: Problem
     backend: str
@@ -98,22 +118,57 @@ class RunResult:
 def simulate(prob: Problem, backend: str | None = None, out: str | Path | None = None,
              keep_frames: bool = False, resume: tuple | None = None,
              overwrite: bool = False, progress: bool = False) -> RunResult:
-    """Run ``prob`` on ``backend`` (default: the scenario's ``run.backend``).
+    """Run a problem on one executor, optionally into a run file.
 
-    ``out`` must not exist unless ``overwrite``, and is refused (`RunFileError`, before any
-    compute) by `engine.io.writer.check_target`'s rules; the file is created only after
-    the executor is built, so a failing engine leaves no file behind.
-
-    The executor checks the problem first (`Executor.check`), before any file is touched.
-    ``resume`` is ``H5MDWriter.reopen(...)``'s (writer, checkpoint): the run continues
-    from the checkpoint into that file (use `resume` for a file). A numerical failure does
-    not raise: it ends the run, is written to the file's ``status`` and is returned in
+    The executor checks the problem first (`Executor.check`), before any file is touched;
+    ``out`` is refused (`RunFileError`, before any compute) when it exists without
+    ``overwrite`` or is not a run file of ours, and is created only after the executor is
+    built, so a failing engine leaves no file behind. A numerical failure does not raise: it
+    ends the run, is written to the file's ``status`` and is returned in
     ``RunResult.failure`` with the frames so far. SIGINT or SIGTERM stops the run at the
-    next sample whose state can be stored, checkpoints it (when checkpoints are on),
-    writes the status ``interrupted by SIG… at t = …`` and raises `Interrupted`; a full
-    disk raises `DiskFullError` with the status ``error: no space left on device at t =
-    …``. Either file is resumable. ``progress`` draws a bar on stderr
-    (`engine.progress.RunProgress`).
+    next sample whose state can be stored, checkpoints it (when checkpoints are on), writes
+    the status ``interrupted by SIG… at t = …`` and raises `Interrupted`; a full disk raises
+    `DiskFullError`. Either file is resumable.
+
+    Parameters
+    ----------
+    prob : Problem
+        The checked problem (`build_problem`).
+    backend : str, optional
+        ``"taichi"`` (the engine) or ``"reference"`` (numpy/scipy); default the scenario's
+        ``run.backend``.
+    out : str or Path, optional
+        The run file to write (HDF5, H5MD layout); none: nothing is written.
+    keep_frames : bool
+        Keep every recorded `Frame` in memory (``RunResult.frames``), for comparisons.
+    resume : tuple, optional
+        ``H5MDWriter.reopen(...)``'s (writer, checkpoint): continue into that file (use
+        `resume` for a file by path).
+    overwrite : bool
+        Replace an existing run file of ours at ``out``.
+    progress : bool
+        Draw a progress bar on stderr.
+
+    Returns
+    -------
+    RunResult
+        The metrics (docs/model.md §5), the failure if the run stopped, timings
+        (``stats``), wall time and, with ``keep_frames``, the frames.
+
+    Raises
+    ------
+    ScenarioError
+        The executor refuses the problem (a step past its bound, say), before any compute.
+    RunFileError
+        ``out`` exists, or is not a run file of ours.
+
+    Examples
+    --------
+    >>> from engine import build_problem, load_scenario, simulate
+    >>> prob = build_problem(load_scenario("paper", {"run.t_end": 0.1}))
+    >>> result = simulate(prob, backend="taichi")
+    >>> result.failure is None, result.metrics.generator_margin > 0
+    (True, True)
     """
     backend = backend or prob.run.backend
     cls = executor_class(backend)
@@ -240,13 +295,40 @@ class ResumePlan:
 
 def resume(path: str | Path, t_end: float | None = None, announce=None,
            progress: bool = False) -> tuple[ResumePlan, RunResult | None]:
-    """Continue the run file ``path`` from its last checkpoint, into the same file.
+    """Continue a run file from its last checkpoint, into the same file, bit for bit.
 
-    ``t_end`` extends the horizon (default: the file's own). Refuses, with `RunFileError`,
-    a file whose executor cannot resume, a failed run, a file written before format
-    version 1, and a checkpoint off the new sample grid. ``announce(plan, point)`` is
-    called just before the run continues. Returns the plan and the run's result (None when
-    the file was already complete).
+    Parameters
+    ----------
+    path : str or Path
+        The run file (written with ``record.checkpoint_every``, or rerun from t = 0 without).
+    t_end : float, optional
+        A new horizon (s) to extend the run to; default the file's own.
+    announce : callable, optional
+        ``announce(plan, point)`` is called just before the run continues (the CLI prints it).
+    progress : bool
+        Draw a progress bar on stderr.
+
+    Returns
+    -------
+    plan : ResumePlan
+        The file, its samples and horizon.
+    result : RunResult or None
+        The continued run's result; None when the file was already complete.
+
+    Raises
+    ------
+    RunFileError
+        A file whose executor cannot resume, a failed run, a file written before format
+        version 1, a checkpoint off the new sample grid, or a live run's file.
+
+    Examples
+    --------
+    >>> from engine import build_problem, load_scenario, resume, simulate
+    >>> sc = load_scenario("paper", {"run.t_end": 0.2, "record.checkpoint_every": 0.1})
+    >>> _ = simulate(build_problem(sc), out="resumed.h5", overwrite=True)
+    >>> plan, result = resume("resumed.h5", t_end=0.3)
+    >>> float(plan.t_end), result.failure is None
+    (0.3, True)
     """
     from .io.layout import FORMAT_VERSION
     from .io.lock import busy, is_live

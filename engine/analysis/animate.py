@@ -123,8 +123,44 @@ class _EdgeColours:
 def animate(path: str | Path, out: str | Path, fps: int = 20, max_frames: int = 400,
             max_agents: int = 5000, dpi: int = 100, overwrite: bool = False,
             progress: Callable[[int, int], None] | None = None) -> Animation:
-    """Write the animation of run file ``path`` to ``out`` (.mp4 or .gif); see the module
-    docstring. ``progress(done, total)`` is called after each frame."""
+    """Write a run's formation over time as MP4 or GIF, edges coloured by funnel margin.
+
+    Above ``max_agents`` recorded agents each frame is a density image. The file is read one
+    sample at a time and the frames are streamed to the encoder, so memory stays bounded.
+
+    Parameters
+    ----------
+    path : str or Path
+        The run file.
+    out : str or Path
+        ``.mp4`` (ffmpeg) or ``.gif`` (Pillow).
+    fps : int
+        Frames per second.
+    max_frames : int
+        Most frames, evenly spaced over the samples.
+    max_agents : int
+        Above this many recorded agents, a density image per frame.
+    dpi : int
+        Resolution of each frame.
+    overwrite : bool
+        Replace an existing animation of ours at ``out``.
+    progress : callable, optional
+        ``progress(done, total)`` after each frame.
+
+    Returns
+    -------
+    Animation
+        The frames written and the path.
+
+    Examples
+    --------
+    >>> from engine import build_problem, load_scenario, simulate
+    >>> _ = simulate(build_problem(load_scenario("paper", {"run.t_end": 0.2})),
+    ...              out="example.h5", overwrite=True)
+    >>> from engine.analysis.animate import animate
+    >>> animate("example.h5", "example.gif", max_frames=5, overwrite=True).frames
+    5
+    """
     out = Path(out)
     if out.suffix not in FORMATS:
         raise RunFileError(f"{out}: unknown animation format {out.suffix!r}; expected one of "

@@ -74,7 +74,17 @@ def _time_key(f: Frame) -> int:
 
 @dataclass(frozen=True)
 class Validation:
-    """Both executors' runs of one problem and their differences."""
+    """Both executors' runs of one problem and their differences (`validate`).
+
+    Parameters
+    ----------
+    results : dict
+        Backend name → its `RunResult` (frames kept).
+    differences : list of Difference
+        Per recorded quantity: the largest absolute difference and the scaled error.
+    abs_tol : float
+        The absolute tolerance φ, q, x̂ and edge lengths were held to.
+    """
 
     results: dict[str, RunResult]  #: backend name → its run (frames kept)
     differences: list[Difference]
@@ -89,10 +99,34 @@ class Validation:
 
 def validate(prob: Problem, rtol: float = 1e-6, atol: float = 1e-6,
              abs_tol: float = 1e-6, progress: bool = False) -> Validation:
-    """Run ``prob`` on the reference and on the engine, and compare them sample by sample.
+    """Run a problem on the reference and on the engine, and compare them sample by sample.
 
-    Each executor checks the problem for itself (the engine's step bound included).
-    ``progress`` draws a bar per run on stderr.
+    Each executor checks the problem for itself (the engine's step bound included) before
+    either runs.
+
+    Parameters
+    ----------
+    prob : Problem
+        The checked problem.
+    rtol, atol : float
+        The scaled error's tolerances: the RMS over every sample, agent and component of
+        abs(taichi − reference) / (atol + rtol · abs(reference)); ≤ 1 passes.
+    abs_tol : float
+        The largest absolute difference allowed in φ (m), q (rad), x̂ and edge lengths (m).
+    progress : bool
+        Draw a progress bar per run on stderr.
+
+    Returns
+    -------
+    Validation
+        ``ok``, the per-quantity ``differences`` and both ``results``.
+
+    Examples
+    --------
+    >>> from engine import build_problem, load_scenario, validate
+    >>> val = validate(build_problem(load_scenario("paper", {"run.t_end": 0.2})))
+    >>> val.ok
+    True
     """
     for name in COMPARED:  # every check first, before any compute
         executor_class(name).check(prob)

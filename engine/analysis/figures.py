@@ -574,8 +574,41 @@ def save(figs: dict, out: str | Path | OwnedFolder, formats: tuple[str, ...] = (
 
 def plot_run(path: str | Path, out: str | Path, pdf: bool = False, max_lines: int = MAX_LINES,
              only: list[str] | None = None) -> tuple[list[Path], str]:
-    """Draw the figures of the run file ``path`` into the folder ``out`` (PNG, and PDF with
-    ``pdf``); returns the paths written and the run's status (`ppc-swarm plot`)."""
+    """Draw the counterparts of the paper's Figures 2–9 and the summaries of a run file.
+
+    Up to ``max_lines`` recorded agents or edges each gets a line; above, min–max and 5–95 %
+    bands with the median. The file is read in time blocks.
+
+    Parameters
+    ----------
+    path : str or Path
+        The run file.
+    out : str or Path
+        The folder to write into (created).
+    pdf : bool
+        Write each figure as PDF too.
+    max_lines : int
+        Most agents or edges drawn one line each.
+    only : list of str, optional
+        Names of the figures to draw (``fig2_trajectories`` …, ``summary``); default all.
+
+    Returns
+    -------
+    paths : list of Path
+        The images written.
+    status : str
+        The run's status (a stopped run is drawn to its last sample and marked).
+
+    Examples
+    --------
+    >>> from engine import build_problem, load_scenario, simulate
+    >>> _ = simulate(build_problem(load_scenario("paper", {"run.t_end": 0.2})),
+    ...              out="example.h5", overwrite=True)
+    >>> from engine.analysis.figures import plot_run
+    >>> paths, status = plot_run("example.h5", "example_figures", only=["fig2_trajectories"])
+    >>> [p.name for p in paths], status
+    (['fig2_trajectories.png'], 'complete')
+    """
     from ..io.reader import open_run
 
     folder = OwnedFolder(out, "plot")

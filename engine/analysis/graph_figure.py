@@ -15,8 +15,29 @@ MAX_DRAWN_EDGES = 20000
 
 
 def draw_graph(prob: Problem, out: str | Path, overwrite: bool = False) -> None:
-    """Draw the target formation φ*, edges coloured by desired length Δ_ij (m), into the
-    image ``out`` (its suffix names the format); an existing ``out`` needs ``overwrite``."""
+    """Draw a problem's target formation, edges coloured by their desired length.
+
+    Parameters
+    ----------
+    prob : Problem
+        The problem whose φ* [n, 2] (m) and edges are drawn.
+    out : str or Path
+        The image to write; its suffix names the format (``.png``, ``.pdf``, ``.svg``).
+    overwrite : bool
+        Replace an existing image of ours at ``out``.
+
+    Raises
+    ------
+    ScenarioError
+        A graph with too many edges to draw.
+
+    Examples
+    --------
+    >>> from engine import build_problem, load_scenario
+    >>> from engine.analysis.graph_figure import draw_graph
+    >>> draw_graph(build_problem(load_scenario("sheet", {"graph.n": 200})), "sheet.png",
+    ...            overwrite=True)
+    """
     if prob.l > MAX_DRAWN_EDGES:
         raise ScenarioError("graph.n", prob.n,
                             f"too large to draw ({prob.l} edges > {MAX_DRAWN_EDGES}); "

@@ -205,8 +205,32 @@ def digital_finding(case: Case, overrides: dict[str, Any], tick: Tick = quiet
 def write_report(scenario: str, out: Path, overrides: dict[str, Any] | None = None,
                  pdf: bool = False, studies: bool = True, progress: Tick | None = None
                  ) -> dict[str, Any]:
-    """Run everything and write ``out`` (see the module docstring); returns the numbers.
-    ``progress(note)`` is called as each run starts or ends (for a progress bar)."""
+    """Run the whole reproduction of a scenario and write it into a folder.
+
+    Both executors on the scenario (and, for ``paper``, on ``paper_folded``), the figures, the
+    claims table for both, and (with ``studies``) what each failing claim needs, the longest
+    digital control period, FTESO against LESO and PPC against the gradient law.
+
+    Parameters
+    ----------
+    scenario : str
+        A built-in name or a TOML path.
+    out : Path
+        The folder; only files its manifest says it wrote are ever replaced.
+    overrides : dict, optional
+        ``"section.key"`` → value for every run.
+    pdf : bool
+        Figures as PDF too.
+    studies : bool
+        Run the studies after the claims.
+    progress : callable, optional
+        ``progress(note)`` as each run starts or ends.
+
+    Returns
+    -------
+    dict
+        The numbers the report states (also in its ``report.json``).
+    """
     tick = progress or quiet
     overrides = dict(overrides or {})
     folder = OwnedFolder(out, "report")

@@ -213,8 +213,32 @@ def confirm(scenario: str, base: dict, item: Item, result: ItemResult) -> dict:
 def study(scenario: str, base: dict | None = None, names: list[str] | None = None,
           seeds: int = 3, reference: bool = True,
           progress: Callable[[str], None] | None = None) -> list[ItemResult]:
-    """The study of ``scenario`` (with the keys ``base``) for the items ``names`` (default:
-    all of `items`); ``reference``: confirm each item's binding bracket on the reference."""
+    """The margins each claim keeps under each imperfection alone (docs/model.md §9).
+
+    For each item (noise, quantum, saturation, link periods, delay, loss) the most severe
+    level on the item's stated grid under which each claim of docs/model.md §5 holds, found
+    by bisection on the engine over ``seeds`` seeds.
+
+    Parameters
+    ----------
+    scenario : str
+        A built-in name or a TOML path.
+    base : dict, optional
+        ``"section.key"`` → value for every run.
+    names : list of str, optional
+        The items to study; default all.
+    seeds : int
+        Seeds each level runs on; a level holds when it holds on all.
+    reference : bool
+        Confirm each item's binding bracket on the reference.
+    progress : callable, optional
+        ``progress(note)`` as each run starts.
+
+    Returns
+    -------
+    list of ItemResult
+        Per item, the brackets of each claim and the runs that decided them.
+    """
     base = dict(base or {})
     dt = build_problem(load_scenario(scenario, {**base, "run.t_end": 1e-3,
                                                 "run.sample_dt": 1e-3})).time.dt

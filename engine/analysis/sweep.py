@@ -77,7 +77,23 @@ class SweepSpec:
 
 
 def load_sweep(path: str | Path) -> SweepSpec:
-    """Read a sweep TOML file; errors name the key and what was expected."""
+    """Read a sweep file: the scenario, the grid of keys and the keys set for every variant.
+
+    Parameters
+    ----------
+    path : str or Path
+        The sweep's TOML file.
+
+    Returns
+    -------
+    SweepSpec
+        The validated sweep.
+
+    Raises
+    ------
+    ScenarioError
+        Names the key and what was expected.
+    """
     path = Path(path)
     try:
         data = tomllib.loads(path.read_text())
@@ -263,7 +279,31 @@ def read_row(path: str | Path) -> dict[str, Any]:
 def run_sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None,
               workers: int = 1, timeout: float | None = None,
               progress: Callable[[int, int, dict], None] | None = None) -> list[dict[str, Any]]:
-    """Run every variant of ``spec`` into ``out``; returns the rows in variant order."""
+    """Run every variant of a sweep, each in its own process and run file.
+
+    Every variant is validated before anything runs; a rerun skips finished variants.
+
+    Parameters
+    ----------
+    spec : SweepSpec
+        The sweep (`load_sweep`).
+    out : str or Path
+        The folder: one run file per variant and ``summary.{csv,md,jsonl}``.
+    scheduler : str, optional
+        A Dask scheduler's address (``tcp://host:8786``): submit the variants there (the
+        folder must be shared); default local processes.
+    workers : int
+        Local variants run at once.
+    timeout : float, optional
+        Wall seconds a variant may take.
+    progress : callable, optional
+        ``progress(done, total, row)`` after each variant.
+
+    Returns
+    -------
+    list of dict
+        One row per variant, in variant order: status, timings, metrics.
+    """
     variants = validate(spec)
     folder = OwnedFolder(Path(out).resolve(), "sweep")
     out = folder.path

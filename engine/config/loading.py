@@ -23,10 +23,34 @@ def builtin_names() -> list[str]:
 
 
 def load_scenario(name_or_path: str | Path, overrides: dict[str, Any] | None = None) -> Scenario:
-    """Load a built-in scenario by name, or a user's TOML file by path.
+    """Load a built-in scenario by name, or a TOML file by path, with overrides.
 
-    ``overrides`` maps ``"section.key"`` to a value (already parsed) and is applied before
-    validation, so an override is checked like a key in the file.
+    Parameters
+    ----------
+    name_or_path : str or Path
+        A built-in name (``ppc-swarm scenario list``) or the path of a TOML file
+        (``ppc-swarm scenario new`` writes one with every key documented).
+    overrides : dict, optional
+        ``"section.key"`` → value (already parsed), applied before validation, so an
+        override is checked like a key in the file.
+
+    Returns
+    -------
+    Scenario
+        The frozen, validated scenario.
+
+    Raises
+    ------
+    ScenarioError
+        Names the key, its value and what was expected (an unknown key, a value out of
+        range, a file that is not TOML).
+
+    Examples
+    --------
+    >>> from engine import load_scenario
+    >>> sc = load_scenario("sheet", {"graph.n": 10000, "run.t_end": 1.0})
+    >>> sc.graph.n, sc.run.t_end
+    (10000, 1.0)
     """
     text, source = _read_source(name_or_path)
     try:

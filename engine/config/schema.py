@@ -381,7 +381,36 @@ class RecordConfig:
 
 @dataclass(frozen=True)
 class Scenario:
-    """A complete, validated scenario."""
+    """A complete, validated scenario: one frozen dataclass per TOML section.
+
+    Made by `load_scenario` (which validates every key and names a bad one);
+    ``ppc-swarm scenario new`` writes one as a TOML file with every key documented.
+
+    Parameters
+    ----------
+    name, description : str
+        The scenario's name (a file's default is its stem) and a line about it.
+    graph : GraphConfig
+        The desired formation: a family or explicit edges, n, the target and start (§1, §4).
+    generator : GeneratorConfig
+        Module I: gains, radii, the edge funnels, the reference velocity (§2).
+    observer : ObserverConfig
+        The finite-time extended state observer (§3.2).
+    controller : ControllerConfig
+        The tracking controller and its funnel (§3.3–3.4).
+    arms : ArmsConfig
+        The plants: model, parameters, initial joint angles (§3.1, §8).
+    disturbance : DisturbanceConfig
+        The external torque d_i(t) [D5].
+    comms, sensing, actuation : CommsConfig, SensingConfig, ActuationConfig
+        An imperfect world: sampled, delayed, lossy links; the sensor; the torque limit (§9).
+    run : RunConfig
+        Horizon, time grid, executor, precision, threads, seed, solver and step policy.
+    metrics : MetricsConfig
+        The tolerances of the metrics (§5).
+    record : RecordConfig
+        What the run file stores, compression, checkpoints.
+    """
 
     name: str = "custom"
     description: str = ""

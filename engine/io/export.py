@@ -51,8 +51,34 @@ def _target(src: str | Path, dst: str | Path, overwrite: bool) -> Path:
 
 
 def export_h5md3d(src: str | Path, dst: str | Path, overwrite: bool = False) -> Path:
-    """Write the virtual agents of run file ``src`` to ``dst`` for MDAnalysis (see the
-    module docstring); returns ``dst``. An existing ``dst`` needs ``overwrite``."""
+    """Write a run's virtual agents as 3-D H5MD positions for MDAnalysis.
+
+    MDAnalysis needs 3-D positions, the first particles group and a length unit it knows:
+    the agents' φ go to ``/particles/agents`` with z = 0 in the plane, in nm.
+
+    Parameters
+    ----------
+    src : str or Path
+        The run file.
+    dst : str or Path
+        The file to write (under a temporary name, moved into place when complete).
+    overwrite : bool
+        Replace an existing export of ours at ``dst``.
+
+    Returns
+    -------
+    Path
+        ``dst``.
+
+    Examples
+    --------
+    >>> from engine import build_problem, load_scenario, simulate
+    >>> _ = simulate(build_problem(load_scenario("paper", {"run.t_end": 0.2})),
+    ...              out="example.h5", overwrite=True)
+    >>> from engine.io.export import export_h5md3d
+    >>> export_h5md3d("example.h5", "example_md.h5", overwrite=True).name
+    'example_md.h5'
+    """
     dst = _target(src, dst, overwrite)
     with open_run(src) as run, staged(dst, overwrite) as tmp:
         run.require_agents("export")
@@ -117,8 +143,35 @@ def _copy_rechunked(ds: h5py.Dataset, parent: h5py.Group, key: str) -> None:
 
 
 def export_rechunked(src: str | Path, dst: str | Path, overwrite: bool = False) -> Path:
-    """Copy run file ``src`` to ``dst`` with its per-agent and per-edge series chunked for
-    per-agent reads (see the module docstring); returns ``dst``."""
+    """Copy a run file whole, its per-agent and per-edge series chunked for per-agent reads.
+
+    Each chunk then holds all samples of a block of agents (about 1 MiB), so one agent's
+    series is one chunk read; values, attributes, links and references are copied as they
+    are, in blocks of at most 256 MiB.
+
+    Parameters
+    ----------
+    src : str or Path
+        The run file.
+    dst : str or Path
+        The copy to write.
+    overwrite : bool
+        Replace an existing file of ours at ``dst``.
+
+    Returns
+    -------
+    Path
+        ``dst``.
+
+    Examples
+    --------
+    >>> from engine import build_problem, load_scenario, simulate
+    >>> _ = simulate(build_problem(load_scenario("paper", {"run.t_end": 0.2})),
+    ...              out="example.h5", overwrite=True)
+    >>> from engine.io.export import export_rechunked
+    >>> export_rechunked("example.h5", "example_by_agent.h5", overwrite=True).name
+    'example_by_agent.h5'
+    """
     dst = _target(src, dst, overwrite)
     with open_run(src):  # a readable run file, or one line saying why not
         pass

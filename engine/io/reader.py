@@ -60,7 +60,22 @@ def _open(path: Path) -> h5py.File:
 
 
 class RunFile:
-    """An open run file; close it, or use it as a context manager."""
+    """An open run file (`open_run`); close it, or use it as a context manager.
+
+    Parameters
+    ----------
+    path : str or Path
+        A run file written by ppc-swarm.
+
+    Examples
+    --------
+    >>> from engine import build_problem, load_scenario, open_run, simulate
+    >>> _ = simulate(build_problem(load_scenario("paper", {"run.t_end": 0.2})),
+    ...              out="example.h5", overwrite=True)
+    >>> with open_run("example.h5") as run:
+    ...     run.status, float(run.times[-1]), run.agent_ids.tolist()
+    ('complete', 0.2, [0, 1, 2, 3])
+    """
 
     def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
@@ -285,8 +300,25 @@ class RunFile:
         return RENAMED.get(element, element) if self.format_version < 2 else element
 
     def value(self, element: str) -> h5py.Dataset:
-        """The lazy ``value`` dataset of a time series, e.g. 'particles/arms/joint_angle'
-        (files before format version 2 answer to the same names)."""
+        """The lazy ``value`` dataset of one time series.
+
+        Parameters
+        ----------
+        element : str
+            The series' path, e.g. ``"particles/arms/joint_angle"`` or
+            ``"observables/summary/generator_margin_min"`` (`elements` lists them; files before
+            format version 2 answer to the same names).
+
+        Returns
+        -------
+        h5py.Dataset
+            [T, ...] values; slicing it reads only the chunks the slice touches.
+
+        Raises
+        ------
+        RunFileError
+            No such series, with the names recorded.
+        """
         try:
             return self.h5[f"{self._stored(element)}/value"]
         except KeyError:
@@ -294,14 +326,55 @@ class RunFile:
                                f"{', '.join(self.elements())})") from None
 
     def position(self, group: str = "virtual") -> h5py.Dataset:
-        """[T, m, 2] φ of the 'virtual' agents (m) or q of the 'arms' (rad), lazily."""
+        """The positions of the virtual agents or the arms, lazily.
+
+        Parameters
+        ----------
+        group : {"virtual", "arms"}
+            ``"virtual"``: φ [T, m, d] (m); ``"arms"``: q [T, m, joints] (rad); m is the number
+            of recorded agents.
+
+        Returns
+        -------
+        h5py.Dataset
+            The positions, read by slicing.
+        """
         if group == "arms":
             return self.value("particles/arms/joint_angle")
         return self.value(f"particles/{group}/position")
 
     def select(self, element: str, times: slice = slice(None),
                agents: list[int] | np.ndarray | None = None) -> np.ndarray:
-        """Read ``element`` for a time slice and agent (or edge) ids, not column numbers."""
+        """Read one series for a time slice and a list of agent (or edge) ids.
+
+        Parameters
+        ----------
+        element : str
+            The series' path (`value`).
+        times : slice
+            Sample indices.
+        agents : sequence of int, optional
+            0-based agent ids (edge ids for ``observables/edges/...``), not column numbers;
+            default all recorded.
+
+        Returns
+        -------
+        numpy.ndarray
+            [T', len(agents), ...] values, in the order asked for; only the chunks holding them
+            are read.
+
+        Raises
+        ------
+        RunFileError
+            An id that was not recorded.
+
+        Examples
+        --------
+        >>> from engine import open_run
+        >>> with open_run("example.h5") as run:  # written by RunFile's example
+        ...     run.select("particles/arms/joint_angle", slice(0, 3), agents=[3, 1]).shape
+        (3, 2, 2)
+        """
         ds = self.value(element)
         if agents is None:
             return self._read(ds, (times,))
@@ -326,11 +399,23 @@ class RunFile:
             raise RunFileError(f"{self.path}: corrupt data in {ds.name} ({exc})") from None
 
     def verify(self, samples: int | None = None) -> int:
-        """Read every chunk of every dataset (Fletcher-32 checks them); returns the count.
+        """Read every chunk of every dataset, so that HDF5's Fletcher-32 checks them.
 
-        With ``samples``, the time series are checked only over their first ``samples``
-        samples (what `resume` keeps). Raises `RunFileError` naming the first dataset whose
-        data does not read back.
+        Parameters
+        ----------
+        samples : int, optional
+            Check the time series over their first ``samples`` samples only (what `resume`
+            keeps); default all.
+
+        Returns
+        -------
+        int
+            The number of datasets read.
+
+        Raises
+        ------
+        RunFileError
+            Names the first dataset whose data does not read back.
         """
         count = 0
         datasets: list[h5py.Dataset] = []
@@ -359,12 +444,28 @@ class RunFile:
         return count
 
     def to_xarray(self, lazy: bool = True):
-        """The per-agent and per-edge series as an ``xarray.Dataset`` (extra ``xarray``).
+        """The per-agent and per-edge series as an ``xarray.Dataset`` (the ``xarray`` extra).
 
-        ``lazy`` (the default): every variable is a dask array over the file's own HDF5
-        chunks, so a selection reads only the chunks it touches and memory stays bounded
-        on files larger than RAM; keep this `RunFile` open while computing. ``lazy=False``
-        reads everything into memory.
+        Parameters
+        ----------
+        lazy : bool
+            True: each variable is a dask array over the file's own HDF5 chunks, so a selection
+            reads only the chunks it touches and memory stays bounded on files larger than RAM
+            (keep this file open while computing); False: read everything into memory.
+
+        Returns
+        -------
+        xarray.Dataset
+            Variables named ``group_element`` (``arms_joint_angle`` …) over the dimensions
+            ``time``, ``agent`` (or ``edge``) and ``axis`` (the components).
+
+        Examples
+        --------
+        >>> from engine import open_run
+        >>> with open_run("example.h5") as run:  # written by RunFile's example
+        ...     ds = run.to_xarray()
+        ...     float(ds["arms_joint_angle"].isel(agent=0, axis=0).mean("time").compute()) != 0
+        True
         """
         xr = require("xarray", "xarray", "RunFile.to_xarray")
         da = require("dask.array", "xarray", "RunFile.to_xarray(lazy=True)") if lazy else None
@@ -390,5 +491,30 @@ class RunFile:
 
 
 def open_run(path: str | Path) -> RunFile:
-    """Open a run file; raises `RunFileError` with a one-line reason."""
+    """Open a run file for reading (read-only; a live writer's file in SWMR mode).
+
+    Parameters
+    ----------
+    path : str or Path
+        A run file written by ppc-swarm (``run``, ``resume``, ``report``, ``sweep``).
+
+    Returns
+    -------
+    RunFile
+        The open file: use it as a context manager, or close it.
+
+    Raises
+    ------
+    RunFileError
+        A missing, foreign, truncated or damaged file, with a one-line reason.
+
+    Examples
+    --------
+    >>> from engine import build_problem, load_scenario, open_run, simulate
+    >>> _ = simulate(build_problem(load_scenario("paper", {"run.t_end": 0.1})),
+    ...              out="opened.h5", overwrite=True)
+    >>> with open_run("opened.h5") as run:
+    ...     run.status, run.position("virtual").shape
+    ('complete', (11, 4, 2))
+    """
     return RunFile(path)

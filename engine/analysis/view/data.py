@@ -63,7 +63,29 @@ class EdgeSeries:
 
 
 class RunView:
-    """A run file opened for viewing; close it, or use it as a context manager."""
+    """A run file opened for the viewer (read-only); close it, or use it as a context manager.
+
+    Parameters
+    ----------
+    path : str or Path
+        A run file that records agents.
+
+    Raises
+    ------
+    RunFileError
+        A missing, foreign or damaged file, or one that records no agents.
+
+    Examples
+    --------
+    >>> from engine import build_problem, load_scenario, open_run, simulate
+    >>> _ = simulate(build_problem(load_scenario("paper", {"run.t_end": 0.2})),
+    ...              out="example.h5", overwrite=True)
+    >>> from engine.analysis.view.data import RunView
+    >>> with RunView("example.h5") as view:
+    ...     edge, margin = view.worst_edge(view.worst_sample())
+    ...     view.snapshot(0).xy.shape, view.agent(2).q.shape, 0 < margin < 1
+    ((4, 2), (21, 2), True)
+    """
 
     def __init__(self, path: str | Path) -> None:
         self.run: RunFile = open_run(path)
@@ -145,7 +167,18 @@ class RunView:
         return int(k)
 
     def snapshot(self, k: int) -> Snapshot:
-        """The formation at sample ``k``: reads sample ``k`` of φ and of the edge series."""
+        """The formation at one sample: reads that sample of φ and of the edge series only.
+
+        Parameters
+        ----------
+        k : int
+            The sample index.
+
+        Returns
+        -------
+        Snapshot
+            Agent ids, x-y positions [m, 2] (m), the drawn edges' ends [e, 4] and margins [e].
+        """
         k = self._sample(k)
         xy = np.asarray(self.run.position("virtual")[k][:, :2], dtype=float)
         a, b = xy[self._edge_cols[:, 0]], xy[self._edge_cols[:, 1]]
@@ -161,7 +194,18 @@ class RunView:
         return np.minimum((v - lo) / -lo, (hi - v) / hi)
 
     def worst_edge(self, k: int) -> tuple[int, float] | None:
-        """(edge id, margin) of the drawn edge closest to its funnel at sample ``k``."""
+        """The drawn edge closest to its funnel at one sample.
+
+        Parameters
+        ----------
+        k : int
+            The sample index.
+
+        Returns
+        -------
+        tuple of (int, float) or None
+            The edge id and its margin (1 centre, 0 boundary); None without edge series.
+        """
         m = self.margins(k)
         if not m.size or not np.isfinite(m).any():
             return None
@@ -169,7 +213,13 @@ class RunView:
         return int(self.edge_ids[self._edge_rows[c]]), float(m[c])
 
     def worst_sample(self) -> int:
-        """The sample at which the generator margin over all edges is smallest."""
+        """The sample at which the smallest generator margin over all edges is smallest.
+
+        Returns
+        -------
+        int
+            The sample index (0 without summaries).
+        """
         s = self.summaries().get("generator_margin_min")
         return int(np.nanargmin(s)) if s is not None and np.isfinite(s).any() else 0
 
@@ -183,7 +233,23 @@ class RunView:
     # ------------------------------------------------------------------ one agent or edge
 
     def agent(self, agent: int) -> AgentSeries:
-        """Agent ``agent``'s φ, q, s and ϱ over every sample (reads its columns only)."""
+        """One agent's φ, q, s and ϱ over every sample (its columns only).
+
+        Parameters
+        ----------
+        agent : int
+            The 0-based agent id.
+
+        Returns
+        -------
+        AgentSeries
+            t [T] (s), φ [T, d] (m), q [T, m] (rad), s and ϱ [T, m] (rad/s).
+
+        Raises
+        ------
+        RunFileError
+            An agent that was not recorded.
+        """
         if agent not in set(self.ids.tolist()):
             raise RunFileError(f"agent {agent} was not recorded (recorded: {self.ids.size} "
                                f"agents, ids {int(self.ids.min())}..{int(self.ids.max())})")
@@ -199,7 +265,23 @@ class RunView:
         return AgentSeries(agent, t, phi, q, s, rho)
 
     def edge(self, edge: int) -> EdgeSeries:
-        """Edge ``edge``'s ϖ and funnel bounds over every sample."""
+        """One edge's error ϖ and its funnel bounds over every sample.
+
+        Parameters
+        ----------
+        edge : int
+            The 0-based edge id.
+
+        Returns
+        -------
+        EdgeSeries
+            t [T] (s), ϖ, −h̲ϱ and h̄ϱ [T] (m²), and its two agents.
+
+        Raises
+        ------
+        RunFileError
+            An edge that was not recorded, or a file without edge funnel series.
+        """
         if not self.has_funnel:
             raise RunFileError(f"{self.path}: records no edge funnel series")
         if edge not in set(self.edge_ids.tolist()):

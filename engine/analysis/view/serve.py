@@ -49,10 +49,30 @@ def free_port(address: str = "127.0.0.1") -> int:
 
 def serve(path: str | Path, port: int = 0, address: str = "127.0.0.1", show: bool = False,
           ready: Callable[[str], None] | None = None) -> None:
-    """Serve the viewer of ``path`` at http://``address``:``port``/ until interrupted.
+    """Serve the viewer of a run file on this machine until interrupted.
 
-    ``port`` 0 takes a free port; ``ready(url)`` is called once the server listens; ``show``
-    opens the system's browser on it.
+    The file is opened once first, so a missing, foreign or damaged file is refused with one
+    line before anything listens; each browser session then opens it again, read-only.
+
+    Parameters
+    ----------
+    path : str or Path
+        The run file, live or finished.
+    port : int
+        The TCP port; 0 takes a free one.
+    address : str
+        The address to listen on (this machine only, by default).
+    show : bool
+        Open the system's browser on the page.
+    ready : callable, optional
+        ``ready(url)`` once the server listens.
+
+    Raises
+    ------
+    MissingExtraError
+        panel, holoviews, datashader or bokeh is not installed (the ``view`` extra).
+    RunFileError
+        The file cannot be viewed.
     """
     require_libraries()
     with RunView(path):  # refuse a bad file before anything listens
