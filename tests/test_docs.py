@@ -206,7 +206,8 @@ def test_the_site_builds(tmp_path):
     assert len(gallery) >= 8
     images = {p.name.split("_")[3] for p in (src / "auto_examples/images").glob("sphx_glr_*.png")}
     assert len(images) >= 8, images  # every example embeds a figure
-    pages = {p.relative_to(out).as_posix(): p for p in out.rglob("*.html")}
+    pages = {p.relative_to(out).as_posix(): p for p in out.rglob("*.html")
+             if not p.relative_to(out).as_posix().startswith("_static/")}  # the theme's own
     parsed = {}
     for rel, p in pages.items():
         parser = _Links()
@@ -218,6 +219,7 @@ def test_the_site_builds(tmp_path):
             if re.match(r"^[a-z]+:", link) or link.startswith("//"):
                 continue  # outside the site
             target, _, anchor = link.partition("#")
+            target = target.partition("?")[0]  # a stylesheet's cache-busting query
             where = (pages[rel].parent / target).resolve() if target else pages[rel]
             if not where.exists():
                 broken.append(f"{rel}: {link}")
@@ -226,3 +228,11 @@ def test_the_site_builds(tmp_path):
                 if anchor not in ids:
                     broken.append(f"{rel}: {link} (no such anchor)")
     assert not broken, broken[:20]
+
+
+def test_the_commands_page_names_every_built_in_scenario():
+    from engine.config.loading import builtin_names
+
+    row = next(line for line in (DOCS / "guide/commands.md").read_text().splitlines()
+               if line.startswith("| `scenario list` |"))
+    assert all(name in row for name in builtin_names()), row
