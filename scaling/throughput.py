@@ -6,7 +6,8 @@
 
 One step of the engine's default integrator (the cascade, docs/model.md §7.2) at a fixed
 dt is the unit; the time-to-solution table multiplies it by the step count of the default
-schedule (§7.3). The numba and JAX peers (`scaling.peers`) run in their own process, each
+schedule (§7.3). The numba, JAX and C peers (`scaling.peers`; C with the system's compiler,
+a row saying why where there is none) run in their own process, each
 checked against the reference's right-hand side first. Each (precision, threads) pair runs in a
 fresh process (both are fixed per process by `ti.init`) with an empty Taichi offline cache
 (so the compile times are cold), which first reports its import and
@@ -168,17 +169,23 @@ def span(backend: str, t_span: float) -> dict:
 
 
 def peers_one(family: str, n: int, repeats: int, budget_s: float) -> list[dict]:
-    """The numba and JAX peers (`scaling.peers`), each checked against the reference's
+    """The numba, JAX and C peers (`scaling.peers`), each checked against the reference's
     right-hand side first, timed by blocks of RK4 steps of the same fixed dt."""
+    from .peers.c_loop import CPeer, Unavailable
     from .peers.flat import check_peer, flatten, initial_state
     from .peers.jax_loop import JaxPeer
     from .peers.numba_loop import NumbaPeer
 
     prob = family_problem(family, n)
     flat, rows = flatten(prob), []
-    for cls in (NumbaPeer, JaxPeer):
+    for cls in (NumbaPeer, JaxPeer, CPeer):
         t0 = time.perf_counter()
-        peer = cls(flat)
+        try:
+            peer = cls(flat)
+        except Unavailable as exc:  # no C compiler here: the row says so
+            rows.append({"kind": "peer", "peer": cls.name, "family": family, "n": prob.n,
+                         "skipped": str(exc)})
+            continue
         err = check_peer(peer.rhs, prob)
         y = peer.advance(initial_state(prob), 0.0, 1e-4, 1)  # compile (count is static in JAX)
         t1 = time.perf_counter()
@@ -271,7 +278,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--engine", nargs=3, metavar=("PRECISION", "THREADS", "REPEATS"))
     p.add_argument("--baseline", nargs=2, metavar=("REPEATS", "BUDGET_S"))
     p.add_argument("--peers", nargs=2, metavar=("REPEATS", "BUDGET_S"))
-    p.add_argument("--no-peers", action="store_true", help="skip the numba and JAX peers")
+    p.add_argument("--no-peers", action="store_true",
+                   help="skip the numba, JAX and C peers")
     p.add_argument("--span", nargs=2, metavar=("BACKEND", "SECONDS"))
     p.add_argument("--sizes", nargs="+", type=int,
                    default=[4, 100, 1000, 10_000, 100_000, 1_000_000])
@@ -436,9 +444,10 @@ def table(rows: list[dict], configs: list[tuple[str, int]], args, desc: str) -> 
           "second table has them against a fine RK4. Compile time apart "
           "(engine: see above; peers: the column).", "",
           "| family | n | engine steps (Module I / II) | engine ns/agent-step by substeps | "
-          "engine (s) | peer step (s) | numba (s) | JAX (s) | "
-          "numpy (s) | numba / engine | JAX / engine | peers' compile (s, numba / JAX) |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "engine (s) | peer step (s) | numba (s) | JAX (s) | C (s) | "
+          "numpy (s) | numba / engine | JAX / engine | C / engine | "
+          "peers' compile (s, numba / JAX / C) |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for fam, n in configs:
         e = _get(rows, kind="engine", family=fam, n=n, precision="f64", threads=2, sub=1)
         if not e:
@@ -459,11 +468,13 @@ def table(rows: list[dict], configs: list[tuple[str, int]], args, desc: str) -> 
 
         nb = _get(rows, kind="peer", peer="numba", family=fam, n=n)
         jx = _get(rows, kind="peer", peer="jax", family=fam, n=n)
+        cl = _get(rows, kind="peer", peer="c", family=fam, n=n)
+        cl = cl if cl and "skipped" not in cl else None  # no C compiler: "–"
         b = _get(rows, kind="baseline", family=fam, n=n)
-        comp = " / ".join(f"{r['compile_s']:.1f}" if r else "–" for r in (nb, jx))
+        comp = " / ".join(f"{r['compile_s']:.1f}" if r else "–" for r in (nb, jx, cl))
         L.append(f"| {fam} | {n_} | {e['steps_20s']} / {arm_total} | {by_sub} | {t_e:.3g} | "
-                 f"{h:.3g} | {tts(nb):.3g} | "
-                 f"{tts(jx):.3g} | {tts(b):.3g} | {tts(nb) / t_e:.2f}× | {tts(jx) / t_e:.2f}× "
+                 f"{h:.3g} | {tts(nb):.3g} | {tts(jx):.3g} | {tts(cl):.3g} | {tts(b):.3g} | "
+                 f"{tts(nb) / t_e:.2f}× | {tts(jx) / t_e:.2f}× | {tts(cl) / t_e:.2f}× "
                  f"| {comp} |")
     se = _get(rows, kind="span_engine")
     sr = _get(rows, kind="span_reference")

@@ -8,14 +8,18 @@ import pytest
 
 from engine import build_problem, load_scenario
 from engine.runner import simulate
+from scaling.peers.c_loop import CPeer, compiler
 from scaling.peers.flat import check_peer, flatten, initial_state
 from scaling.peers.jax_loop import JaxPeer
 from scaling.peers.numba_loop import NumbaPeer
 
-PEERS = [NumbaPeer, JaxPeer]
+#: the C peer needs the system's C compiler (the benchmark skips it with a note without one)
+PEERS = [NumbaPeer, JaxPeer,
+         pytest.param(CPeer, marks=pytest.mark.skipif(compiler() is None,
+                                                      reason="no C compiler here"))]
 
 
-@pytest.mark.parametrize("peer", PEERS, ids=lambda c: c.name)
+@pytest.mark.parametrize("peer", PEERS, ids=["numba", "JAX", "C"])
 @pytest.mark.parametrize("scenario", ["paper", "strip"])
 def test_peer_rhs_is_the_reference_rhs(peer, scenario):
     ov = {"graph.n": 60} if scenario == "strip" else {}
@@ -36,7 +40,7 @@ def test_check_peer_rejects_a_wrong_rhs():
         check_peer(wrong, prob)
 
 
-@pytest.mark.parametrize("peer", PEERS, ids=lambda c: c.name)
+@pytest.mark.parametrize("peer", PEERS, ids=["numba", "JAX", "C"])
 def test_peer_trajectory_is_the_engines_rk4(peer):
     """0.2 s of the paper's case at dt = 1e-4: the peer's RK4 lands where the engine's
     whole-loop RK4 does (the same scheme; only the order of floating-point sums differs)."""
