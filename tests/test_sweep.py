@@ -58,6 +58,13 @@ def test_bad_variants_are_refused_before_compute(tmp_path):
         validate(SweepSpec("paper", grid={"generator.gain": (0.2, -1)}))
     with pytest.raises(ScenarioError, match=r"generator\.gian"):
         validate(SweepSpec("paper", grid={"generator.gian": (0.2,)}))
+    # a cross-field check of the problem (not of the scenario alone), in every variant
+    with pytest.raises(ScenarioError, match=r"variant 0 \(run.t_end=0.005\): run.sample_dt"):
+        validate(SweepSpec("paper", grid={"run.t_end": (0.005, 1.0)}))
+    # an executor's own check (a fixed step past the engine's stability bound)
+    with pytest.raises(ScenarioError, match=r"variant 1 .*run.dt"):
+        validate(SweepSpec("paper", grid={"run.dt": (1e-4, 0.01)},
+                           fixed={"run.step_policy": "fixed"}))
     bad = tmp_path / "s.toml"
     bad.write_text('scenario = "paper"\ngird = {}\n')
     with pytest.raises(ScenarioError, match=r"sweep\.gird"):

@@ -93,6 +93,23 @@ def load_sweep(path: str | Path) -> SweepSpec:
     ------
     ScenarioError
         Names the key and what was expected.
+
+    Examples
+    --------
+    >>> from pathlib import Path
+    >>> from engine.analysis.sweep import load_sweep
+    >>> _ = Path("gains.toml").write_text('''
+    ... scenario = "strip"
+    ... [grid]
+    ... "generator.gain" = [0.1, 0.2]
+    ... [set]
+    ... "graph.n" = 50
+    ... "run.t_end" = 0.05
+    ... "run.sample_dt" = 0.05
+    ... ''')
+    >>> spec = load_sweep("gains.toml")
+    >>> [v["generator.gain"] for v in spec.variants()], spec.fixed["graph.n"]
+    ([0.1, 0.2], 50)
     """
     path = Path(path)
     try:
@@ -151,13 +168,17 @@ def sweep_from_args(file: str | None, scenario: str | None, name: str, grid: lis
 
 
 def validate(spec: SweepSpec) -> list[dict[str, Any]]:
-    """Check every variant's scenario before any compute; returns the variants."""
+    """Check every variant before any compute, as its run would (the scenario, the problem's
+    cross-field checks, its executor's); returns the variants."""
     from ..config.loading import load_scenario
+    from ..executors import executor_class
+    from ..problem import build_problem
 
     out = spec.variants()
     for index, overrides in enumerate(out):
         try:
-            load_scenario(spec.scenario, overrides)
+            prob = build_problem(load_scenario(spec.scenario, overrides))
+            executor_class(prob.run.backend).check(prob)
         except ScenarioError as exc:
             raise ScenarioError(f"variant {index} ({_label(overrides, spec)}): {exc.key}",
                                 exc.value, exc.expected) from None
@@ -303,6 +324,13 @@ def run_sweep(spec: SweepSpec, out: str | Path, scheduler: str | None = None,
     -------
     list of dict
         One row per variant, in variant order: status, timings, metrics.
+
+    Examples
+    --------
+    >>> from engine.analysis.sweep import load_sweep, run_sweep
+    >>> rows = run_sweep(load_sweep("gains.toml"), "gains")  # load_sweep's file
+    >>> [r["status"] for r in rows]
+    ['complete', 'complete']
     """
     variants = validate(spec)
     folder = OwnedFolder(Path(out).resolve(), "sweep")
