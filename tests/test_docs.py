@@ -180,18 +180,23 @@ class _Links(html.parser.HTMLParser):
                 self.links.append(a[key])
 
 
-@pytest.mark.skipif(shutil.which("git") is None, reason="needs git to list the docs' files")
+def _sources(folder: str, names: list[str]) -> set[str]:
+    """What `shutil.copytree` leaves out of docs/: the build's outputs, and what the
+    gallery's scripts wrote beside themselves."""
+    here = Path(folder)
+    if here == DOCS:
+        return {x for x in names if x in ("_build", "auto_examples", "sg_execution_times.rst")}
+    if here == DOCS / "examples":
+        return {x for x in names if not (x.endswith(".py") or x == "GALLERY_HEADER.rst")}
+    return set()
+
+
 def test_the_site_builds(tmp_path):
     """``sphinx -W`` on a copy of docs/ (the gallery runs; nothing is written into the
     checkout), then every link inside the site resolves, anchors included."""
     pytest.importorskip("sphinx_gallery")
     src = tmp_path / "docs"
-    tracked = subprocess.run(["git", "ls-files", "-co", "--exclude-standard", "docs"],
-                             cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
-    for rel in tracked:
-        dst = tmp_path / rel
-        dst.parent.mkdir(parents=True, exist_ok=True)
-        shutil.copy2(ROOT / rel, dst)
+    shutil.copytree(DOCS, src, ignore=_sources)
     for extra in ("results",):  # the pages embed committed results (the paper's GIF)
         shutil.copytree(ROOT / extra, tmp_path / extra)
     out = tmp_path / "html"
