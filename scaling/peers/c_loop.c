@@ -9,6 +9,7 @@
  * scaling/peers/c_loop.py). Nothing of the engine runs here.
  */
 #include <math.h>
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -29,6 +30,13 @@ typedef struct {
     double *force;           /* [2, l] work */
     double *sig;             /* [2, n] work: ς */
 } Problem;
+
+static inline int finite_bits(double x) {
+    /* not NaN nor ±inf, from the exponent bits (isfinite is folded to 1 under fast-math) */
+    uint64_t u;
+    memcpy(&u, &x, sizeof u);
+    return ((u >> 52) & 0x7ff) != 0x7ff;
+}
 
 static inline double sig_mag(double x, double a) {
     /* |ε|^a by square roots for the paper's a = 3/4, as the engine and the other peers */
@@ -51,28 +59,34 @@ void rhs(const Problem *p, double t, const double *restrict y, double *restrict 
     const double ds = d_amp * sin(d_om * t), dc = d_amp * cos(d_om * t);
     double *restrict fx = p->force, *restrict fy = p->force + l;
     double *restrict sx = p->sig, *restrict sy = p->sig + n;
-    const double *px = y, *py = y + n;
+    const double *restrict px = y, *restrict py = y + n;
+    /* every array as a local restrict pointer, so the loops below vectorise */
+    const long *restrict ends = p->ends, *restrict offs = p->offs, *restrict inc_e = p->inc_e;
+    const double *restrict delta2 = p->delta2, *restrict h_lo = p->h_lo,
+                 *restrict h_hi = p->h_hi, *restrict k_e = p->k_e, *restrict inc_s = p->inc_s,
+                 *restrict theta = p->theta, *restrict theta_hat = p->theta_hat,
+                 *restrict rho0 = p->rho0, *restrict vw = p->vw, *restrict cpsi = p->cpsi;
 
 #pragma omp parallel
     {
 #pragma omp for simd schedule(static)
         for (long e = 0; e < l; e++) {
-            const long i = p->ends[2 * e], j = p->ends[2 * e + 1];
+            const long i = ends[2 * e], j = ends[2 * e + 1];
             const double dx = px[i] - px[j], dy = py[i] - py[j];
-            const double lam_e = (dx * dx + dy * dy - p->delta2[e]) / rho_g;
-            const double lo = p->h_lo[e], hi = p->h_hi[e];
+            const double lam_e = (dx * dx + dy * dy - delta2[e]) / rho_g;
+            const double lo = h_lo[e], hi = h_hi[e];
             const double xi = 0.5 * log(hi * (lam_e + lo) / (lo * (hi - lam_e)));
             const double pp = (1.0 / (lam_e + lo) + 1.0 / (hi - lam_e)) / rho_g;
-            const double w = p->k_e[e] * pp * xi;
+            const double w = k_e[e] * pp * xi;
             fx[e] = w * dx;
             fy[e] = w * dy;
         }
 #pragma omp for schedule(static)
         for (long i = 0; i < n; i++) {
-            double gx = p->vw[i] * vx, gy = p->vw[i] * vy;
-            for (long c = p->offs[i]; c < p->offs[i + 1]; c++) {
-                gx -= p->inc_s[c] * fx[p->inc_e[c]];
-                gy -= p->inc_s[c] * fy[p->inc_e[c]];
+            double gx = vw[i] * vx, gy = vw[i] * vy;
+            for (long c = offs[i]; c < offs[i + 1]; c++) {
+                gx -= inc_s[c] * fx[inc_e[c]];
+                gy -= inc_s[c] * fy[inc_e[c]];
             }
             sx[i] = gx;
             sy[i] = gy;
@@ -84,8 +98,8 @@ void rhs(const Problem *p, double t, const double *restrict y, double *restrict 
             const double x11 = y[6 * n + i], x12 = y[7 * n + i];
             const double x21 = y[8 * n + i], x22 = y[9 * n + i];
             const double x31 = y[10 * n + i], x32 = y[11 * n + i];
-            const double rho_1 = (p->rho0[i] - t_inf) * e_t + t_inf;
-            const double rho_2 = (p->rho0[n + i] - t_inf) * e_t + t_inf;
+            const double rho_1 = (rho0[i] - t_inf) * e_t + t_inf;
+            const double rho_2 = (rho0[n + i] - t_inf) * e_t + t_inf;
             const double l_1 = ((x21 - sx[i]) + lam * (x11 - px[i])) / rho_1;
             const double l_2 = ((x22 - sy[i]) + lam * (x12 - py[i])) / rho_2;
             const double u1 = -(k / rho_1) * 0.5 * log((1.0 + l_1) / (1.0 - l_1))
@@ -96,14 +110,14 @@ void rhs(const Problem *p, double t, const double *restrict y, double *restrict 
             const double se1 = copysign(sig_mag(fabs(eps1), a), eps1);
             const double se2 = copysign(sig_mag(fabs(eps2), a), eps2);
             const double c2 = cos(q2), s2 = sin(q2), c12 = cos(q1 + q2), c1 = cos(q1);
-            const double tn0 = p->theta_hat[i], tn1 = p->theta_hat[n + i],
-                         tn2 = p->theta_hat[2 * n + i];
-            const double th0 = p->theta[i], th1 = p->theta[n + i], th2 = p->theta[2 * n + i],
-                         th3 = p->theta[3 * n + i], th4 = p->theta[4 * n + i];
+            const double tn0 = theta_hat[i], tn1 = theta_hat[n + i],
+                         tn2 = theta_hat[2 * n + i];
+            const double th0 = theta[i], th1 = theta[n + i], th2 = theta[2 * n + i],
+                         th3 = theta[3 * n + i], th4 = theta[4 * n + i];
             const double n11 = tn0 + tn1 + 2.0 * tn2 * c2, n12 = tn1 + tn2 * c2;
             const double tau1 = n11 * u1 + n12 * u2, tau2 = n12 * u1 + tn1 * u2;
             const double h = th2 * s2;
-            const double cp = p->cpsi[i], sp = p->cpsi[n + i];
+            const double cp = cpsi[i], sp = cpsi[n + i];
             const double r1 = tau1 + (ds * cp + dc * sp) - (-h * w2 * w1 - h * (w1 + w2) * w2)
                               - (th3 * grav * c1 + th4 * grav * c12);
             const double r2 = tau2 + (dc * cp - ds * sp) - h * w1 * w1 - th4 * grav * c12;
@@ -151,7 +165,7 @@ long advance(const Problem *p, double *y, double t0, double dt, long count) {
 #pragma omp parallel for simd schedule(static) reduction(&& : finite)
         for (long j = 0; j < m; j++) {
             y[j] += (dt / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j]);
-            finite = finite && isfinite(y[j]);
+            finite = finite && finite_bits(y[j]);
         }
         if (!finite) break;
     }

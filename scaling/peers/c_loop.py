@@ -22,10 +22,13 @@ import numpy as np
 from .flat import Flat
 
 SOURCE = Path(__file__).with_name("c_loop.c")
-#: The flags of the build: vectorised, threaded, glibc's vector maths (which -ffast-math
-#: enables), NaN and infinity kept meaningful (the step's finiteness check needs them).
-CFLAGS = ["-O3", "-march=native", "-fopenmp", "-ffast-math", "-fno-finite-math-only",
-          "-fPIC", "-shared"]
+#: The flags of the build: vectorised, threaded, glibc's vector maths (which GCC calls only
+#: under -ffast-math's finite-math assumption; the C code checks finiteness by bits). Without
+#: -fno-builtin-sin/cos GCC fuses sin(q) and cos(q) into one sincos call, which it does not
+#: vectorise, and the agent loop stays scalar (measured: 667 ns against 1xx ns per
+#: agent-step at n = 10⁵).
+CFLAGS = ["-O3", "-march=native", "-fopenmp", "-ffast-math", "-fno-builtin-sin",
+          "-fno-builtin-cos", "-fPIC", "-shared"]
 NC = 12  #: state components per agent: φ, q, q̇, x̂_1, x̂_2, x̂_3 (two each)
 
 
