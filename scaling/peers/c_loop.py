@@ -25,8 +25,8 @@ SOURCE = Path(__file__).with_name("c_loop.c")
 #: The flags of the build: vectorised, threaded, glibc's vector maths (which GCC calls only
 #: under -ffast-math's finite-math assumption; the C code checks finiteness by bits). Without
 #: -fno-builtin-sin/cos GCC fuses sin(q) and cos(q) into one sincos call, which it does not
-#: vectorise, and the agent loop stays scalar (measured: 667 ns against 1xx ns per
-#: agent-step at n = 10⁵).
+#: vectorise, and the agent loop stays scalar (measured on the strip at n = 10⁵: 667 ns
+#: per whole-loop RK4 agent-step with it scalar, 470 ns vectorised).
 CFLAGS = ["-O3", "-march=native", "-fopenmp", "-ffast-math", "-fno-builtin-sin",
           "-fno-builtin-cos", "-fPIC", "-shared"]
 NC = 12  #: state components per agent: φ, q, q̇, x̂_1, x̂_2, x̂_3 (two each)
