@@ -57,6 +57,45 @@ def test_the_peel_certifies_the_families_under_any_labelling(family):
     assert rigidity_rank(pos, edges, 1e-12).infinitesimally_rigid
 
 
+@pytest.mark.parametrize("family", ["tetrahelix", "random"])
+def test_the_compiled_peel_is_the_python_peel(family):
+    """From `COMPILED_FROM` vertices on the degree-3 peel runs in the plane's Taichi kernel
+    at degree 3: the same removals and anchors as the Python oracle, the same certificate
+    as the Python peel that checks each step as it goes."""
+    from engine.graph.compiled import COMPILED_FROM
+    from engine.graph.peel import peel_sequence
+    from engine.graph.spatial import _peel_geometric
+
+    n = COMPILED_FROM + 500
+    c = build_space_family(family, n, seed=3)
+    rng = np.random.default_rng(5)
+    perm = rng.permutation(n)
+    pos = np.empty_like(c.target)
+    pos[perm] = c.target
+    edges = perm[c.edges][rng.permutation(len(c.edges))]
+    kernel = peel_sequence(n, edges, compiled=True, degree=3)
+    python = peel_sequence(n, edges, compiled=False, degree=3)
+    np.testing.assert_array_equal(kernel[0], python[0])
+    np.testing.assert_array_equal(kernel[1], python[1])
+    fast, slow = peel_space(pos, edges), _peel_geometric(pos, edges, MIN_VOLUME_ASPECT)
+    assert fast.certified and slow.certified
+    assert fast.min_aspect == pytest.approx(slow.min_aspect)
+
+
+def test_a_thin_step_in_the_peels_order_falls_back_to_the_checking_peel():
+    """A vertex on its neighbours' plane: the combinatorial order peels it (a thin step),
+    the checking peel then tries the others and refuses; the exact rank agrees."""
+    good, good_edges, _ = SPATIAL["bipyramid"]
+    pos, edges = np.array(good, float), np.array(good_edges)
+    res = peel_space(pos, edges)
+    assert res.certified
+    # a sixth vertex on the plane of three of the bipyramid's: thin in any order, refused
+    flat = np.vstack([pos, pos[:3].mean(axis=0)])
+    flat_edges = np.vstack([edges, [[5, 0], [5, 1], [5, 2]]])
+    thin = peel_space(flat, flat_edges)
+    assert not thin.certified and _exact(flat, flat_edges) < 3 * 6 - 6
+
+
 #: Frameworks the count alone would pass (l = 3n − 6) but that are flexible: the double
 #: banana (two bipyramids hinged on their apexes, no edge between them) and a bipyramid
 #: with an apex in its base's plane.

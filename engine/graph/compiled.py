@@ -1,4 +1,4 @@
-"""Compiled graph algorithms: the (2, 3) pebble game and the degree-2 peel, as serial
+"""Compiled graph algorithms: the (2, 3) pebble game and the degree-k peel, as serial
 Taichi kernels on integer ndarrays (so they run on the engine's runtime, any precision).
 
 Both are inherently sequential (each step depends on the last), so each kernel runs one
@@ -120,44 +120,38 @@ def _build():
 
     @ti.kernel
     def peel(offsets: nd, adj: nd, deg: nd, alive: nd, queue: nd, order: nd, anchors: nd,
-             state: nd):
-        """Remove vertices of degree 2 while more than two remain; ``order`` gets them in
-        removal order with their two neighbours in ``anchors``; state[0] = removals."""
+             state: nd, k: ti.i32):
+        """Remove vertices of degree ``k`` while more than ``k`` remain; ``order`` gets them
+        in removal order with their ``k`` neighbours in ``anchors`` [n, k]; state[0] =
+        removals. k = 2: the plane's degree-2 peel; k = 3: space's degree-3 peel."""
         for _ in range(1):
             n = deg.shape[0]
             head = 0
             tail = 0
             for v in range(n):
-                if deg[v] == 2:
+                if deg[v] == k:
                     queue[tail] = v
                     tail += 1
             count = 0
-            while head < tail and n - count > 2:
+            while head < tail and n - count > k:
                 v = queue[head]
                 head += 1
-                if alive[v] == 1 and deg[v] == 2:
-                    a = -1
-                    b = -1
+                if alive[v] == 1 and deg[v] == k:
+                    slot = 0
                     for c in range(offsets[v], offsets[v + 1]):
                         w = adj[c]
                         if alive[w] == 1:
-                            if a < 0:
-                                a = w
-                            else:
-                                b = w
+                            anchors[v, slot] = w
+                            slot += 1
                     alive[v] = 0
                     order[count] = v
-                    anchors[v, 0] = a
-                    anchors[v, 1] = b
                     count += 1
-                    deg[a] -= 1
-                    deg[b] -= 1
-                    if deg[a] == 2:
-                        queue[tail] = a
-                        tail += 1
-                    if deg[b] == 2:
-                        queue[tail] = b
-                        tail += 1
+                    for m in range(k):
+                        w = anchors[v, m]
+                        deg[w] -= 1
+                        if deg[w] == k:
+                            queue[tail] = w
+                            tail += 1
             state[0] = count
 
     return {"pebble": pebble, "peel": peel}
@@ -187,13 +181,18 @@ def pebble_game_compiled(n: int, edges: np.ndarray, runtime: tuple[str, int] = (
 
 
 def peel_compiled(n: int, offsets: np.ndarray, adj: np.ndarray, deg: np.ndarray,
-                  runtime: tuple[str, int] = ("f64", 0)) -> tuple[np.ndarray, np.ndarray]:
-    """(removal order [count], anchors [n, 2]) of the degree-2 peel."""
-    if adj.size == 0:  # no edges: no vertex of degree 2
-        return np.zeros(0, dtype=np.int64), np.full((n, 2), -1, dtype=np.int64)
+                  runtime: tuple[str, int] = ("f64", 0), degree: int = 2
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """(removal order [count], anchors [n, degree]) of the peel of vertices of ``degree``
+    (2 in the plane, 3 in space)."""
+    if adj.size == 0:  # no edges: no vertex to peel
+        return np.zeros(0, dtype=np.int64), np.full((n, degree), -1, dtype=np.int64)
     k = _kernels(runtime)
-    order, anchors, state = _nd(np.full(n, -1)), _nd(np.full((n, 2), -1)), _nd(np.zeros(1))
-    k["peel"](_nd(offsets), _nd(adj), _nd(deg), _nd(np.ones(n)), _nd(np.zeros(3 * n + 2)),
-              order, anchors, state)
+    order, anchors = _nd(np.full(n, -1)), _nd(np.full((n, degree), -1))
+    state = _nd(np.zeros(1))
+    # a vertex enters the queue at the start and once per decrement of its degree
+    queue = _nd(np.zeros((degree + 1) * n + 2))
+    k["peel"](_nd(offsets), _nd(adj), _nd(deg), _nd(np.ones(n)), queue, order, anchors,
+              state, degree)
     count = int(state.to_numpy()[0])
     return order.to_numpy()[:count].astype(np.int64), anchors.to_numpy().astype(np.int64)

@@ -60,38 +60,41 @@ def _csr(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
     return offsets, dst[order], deg
 
 
-def _peel_python(n: int, offsets: np.ndarray, adj: np.ndarray,
-                 deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The peel in plain Python (the oracle of the compiled kernel, and small graphs)."""
+def _peel_python(n: int, offsets: np.ndarray, adj: np.ndarray, deg: np.ndarray,
+                 degree: int = PLANE) -> tuple[np.ndarray, np.ndarray]:
+    """The peel of vertices of ``degree`` in plain Python (the oracle of the compiled
+    kernel, and small graphs): removal order, and each one's neighbours [n, degree]."""
     deg = deg.astype(np.int64).tolist()
     alive = [True] * n
-    anchors = np.full((n, 2), -1, dtype=np.int64)
-    queue = deque(v for v in range(n) if deg[v] == 2)
+    anchors = np.full((n, degree), -1, dtype=np.int64)
+    queue = deque(v for v in range(n) if deg[v] == degree)
     order: list[int] = []
-    while queue and n - len(order) > 2:
+    while queue and n - len(order) > degree:
         v = queue.popleft()
-        if not alive[v] or deg[v] != 2:
+        if not alive[v] or deg[v] != degree:
             continue
-        a, b = (int(w) for w in adj[offsets[v] : offsets[v + 1]] if alive[w])
+        near = [int(w) for w in adj[offsets[v] : offsets[v + 1]] if alive[w]]
         alive[v] = False
         order.append(v)
-        anchors[v] = a, b
-        for w in (a, b):
+        anchors[v] = near
+        for w in near:
             deg[w] -= 1
-            if deg[w] == 2:
+            if deg[w] == degree:
                 queue.append(w)
     return np.asarray(order, dtype=np.int64), anchors
 
 
 def peel_sequence(n: int, edges: np.ndarray, compiled: bool | None = None,
-                  runtime: tuple[str, int] = ("f64", 0)) -> tuple[np.ndarray, np.ndarray]:
-    """The vertices the degree-2 peel removes, in removal order, and each one's two
-    neighbours at its removal [n, 2] (combinatorial only). ``compiled`` None picks the
-    Taichi kernel from `COMPILED_FROM` vertices on."""
+                  runtime: tuple[str, int] = ("f64", 0), degree: int = PLANE
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """The vertices the peel of vertices of ``degree`` removes (2 in the plane, 3 in
+    space), in removal order, and each one's neighbours at its removal [n, degree]
+    (combinatorial only). ``compiled`` None picks the Taichi kernel from `COMPILED_FROM`
+    vertices on."""
     offsets, adj, deg = _csr(n, np.asarray(edges, dtype=np.int64).reshape(-1, 2))
     use_kernel = n >= COMPILED_FROM if compiled is None else compiled
-    return (peel_compiled(n, offsets, adj, deg, runtime) if use_kernel
-            else _peel_python(n, offsets, adj, deg))
+    return (peel_compiled(n, offsets, adj, deg, runtime, degree) if use_kernel
+            else _peel_python(n, offsets, adj, deg, degree))
 
 
 def peel(pos: np.ndarray | None, edges: np.ndarray, n: int, tol: float,

@@ -34,6 +34,8 @@ from itertools import combinations
 
 import numpy as np
 
+from .peel import peel_sequence
+
 #: The dimension of these graphs.
 SPACE = 3
 #: A new vertex and its three anchors must form a tetrahedron with |det| / L³ ≥ this, L its
@@ -183,17 +185,45 @@ class SpatialPeel:
         return f"not a construction ({self.reason})"
 
 
-def peel_space(pos: np.ndarray, edges: np.ndarray, tol: float = MIN_VOLUME_ASPECT) -> SpatialPeel:
-    """Remove degree-3 vertices whose neighbours span a triangle they are off (aspect >
-    ``tol``) until three vertices remain, and check those form a triangle: a reverse
-    Henneberg type-I construction, so it certifies rigidity in R³ in O(n + l). ``pos`` is
-    [n, 3] (m), ``edges`` [l, 2]; the count l = 3n − 6 is checked first."""
+def peel_space(pos: np.ndarray, edges: np.ndarray, tol: float = MIN_VOLUME_ASPECT,
+               compiled: bool | None = None, runtime: tuple[str, int] = ("f64", 0)
+               ) -> SpatialPeel:
+    """Remove degree-3 vertices whose neighbours span a triangle they are off (volume
+    aspect > ``tol``) until three vertices remain, and check those form a triangle: a
+    reverse Henneberg type-I construction, so it certifies rigidity in R³ in O(n + l).
+
+    ``pos`` is [n, 3] (m), ``edges`` [l, 2]; the count l = 3n − 6 is checked first. The
+    combinatorial peel runs compiled from `COMPILED_FROM` vertices on (``compiled`` None;
+    the kernel of the plane's peel, at degree 3) and its steps are checked at ``pos`` in
+    one vectorised pass; only where that order meets a thin step does the Python peel,
+    which skips such a vertex for later, try another order.
+    """
     n = pos.shape[0]
     edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
-    none = SpatialPeel(False, np.zeros(0, np.int64), 0.0, "")
     if n < 3 or edges.shape[0] != SPACE * n - 6:
-        return SpatialPeel(False, none.order, 0.0, f"l = {edges.shape[0]}, not 3n - 6 = "
-                           f"{SPACE * n - 6}")
+        return SpatialPeel(False, np.zeros(0, np.int64), 0.0,
+                           f"l = {edges.shape[0]}, not 3n - 6 = {SPACE * n - 6}")
+    order, anchors = peel_sequence(n, edges, compiled, runtime, degree=SPACE)
+    if order.size != n - SPACE:
+        return SpatialPeel(False, order, float("nan"), f"stuck with {n - order.size} "
+                           "vertices left (no degree-3 vertex left)")
+    rest = np.setdiff1d(np.arange(n), order, assume_unique=True)
+    inside = edges[np.isin(edges[:, 0], rest) & np.isin(edges[:, 1], rest)]
+    if np.unique(np.sort(inside, axis=1), axis=0).shape[0] != SPACE:
+        return SpatialPeel(False, order, float("nan"),
+                           "the last three vertices do not form a triangle")
+    steps = volume_aspect(pos, anchors)[order]
+    worst = min(float(steps.min()) if steps.size else 1.0, triangle_aspect3(*pos[rest]))
+    if worst > tol:
+        return SpatialPeel(True, order, worst, "")
+    return _peel_geometric(pos, edges, tol)
+
+
+def _peel_geometric(pos: np.ndarray, edges: np.ndarray, tol: float) -> SpatialPeel:
+    """The peel in plain Python that skips a degree-3 vertex on its neighbours' plane (it
+    may be peelable later, in another order): where the combinatorial order met a thin
+    step. ``pos`` [n, 3] (m), ``edges`` [l, 2] with l = 3n − 6."""
+    n = pos.shape[0]
     neighbours: list[set[int]] = [set() for _ in range(n)]
     for i, j in edges.tolist():
         neighbours[i].add(j)
