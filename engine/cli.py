@@ -242,9 +242,10 @@ def _print_claims(prob, results: dict) -> None:
                      verdicts[0] if len(set(verdicts)) == 1 else " / ".join(verdicts)))
     measured = ("measured",) if len(names) == 1 else tuple(names)
     _print_table(rows, ("§", CLAIM_HEADER, *measured, "verdict"))
-    extra = [(a, b, *(dict((r[0], r[2]) for r in results[n].metrics.timeline_rows())[a]
-                      for n in names))
-             for a, b, _ in results[names[0]].metrics.timeline_rows()]
+    timeline = {n: {what: value for what, _, value in results[n].metrics.timeline_rows()}
+                for n in names}
+    extra = [(what, metric, *(timeline[n].get(what, "-") for n in names))
+             for what, metric, _ in results[names[0]].metrics.timeline_rows()]
     if any(r.failure is not None for r in results.values()):  # between samples, maybe
         extra.append(("run stopped", "by a guard", *(
             "no" if results[n].failure is None else results[n].failure.describe()
