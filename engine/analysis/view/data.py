@@ -11,6 +11,7 @@ Nothing here imports a plotting library: the data layer is tested on its own.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -294,12 +295,9 @@ class RunView:
 
 def parse_pick(text: str) -> tuple[str, int] | None:
     """A search box's text as ("agent" | "edge", id): "12" or "agent 12" picks an agent,
-    "edge 5" or "e5" an edge; None for anything else."""
-    words = text.strip().lower().replace("#", " ").split()
-    if len(words) == 1 and words[0][:1] in "ae" and words[0][1:].isdigit():
-        words = ["agent" if words[0][0] == "a" else "edge", words[0][1:]]
-    if len(words) == 1 and words[0].isdigit():
-        return "agent", int(words[0])
-    if len(words) == 2 and words[1].isdigit() and words[0] in ("agent", "edge"):
-        return words[0], int(words[1])
-    return None
+    "edge 5" or "e5" an edge; None for anything else (ids in ASCII digits only)."""
+    m = re.fullmatch(r"\s*(?:(agent|edge|a|e)\s*)?#?\s*([0-9]+)\s*", text.lower())
+    if m is None:
+        return None
+    kind = {"a": "agent", "e": "edge", None: "agent"}.get(m.group(1), m.group(1))
+    return kind, int(m.group(2))
