@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from engine.analysis import animate as anim
+from engine.analysis.drawn_edges import DrawnEdges
 from engine.io.reader import RunFile
 from engine.runner import simulate
 
@@ -50,7 +51,7 @@ def test_mp4_decimates_to_max_frames(paper_file, tmp_path):
 
 def test_edges_are_coloured_by_their_funnel_margin(paper_file):
     with RunFile(paper_file) as run:
-        colours = anim._EdgeColours(run)
+        colours = DrawnEdges(run)
         margin = colours.margin(10)
     assert colours.cols.shape == (5, 2)
     assert np.all((margin > 0) & (margin <= 1))

@@ -26,6 +26,7 @@ import numpy as np
 from ..errors import RunFileError, require
 from ..io.paths import new_output_file, staged
 from ..io.reader import RunFile, open_run
+from .drawn_edges import DrawnEdges
 from .mpl import pyplot
 
 #: Output formats by suffix.
@@ -93,31 +94,6 @@ def _writer(path: Path, fps: int):
     matplotlib.rcParams["animation.ffmpeg_path"] = ffmpeg.get_ffmpeg_exe()
     return animation.FFMpegWriter(fps=fps, codec="libx264",
                                   extra_args=["-pix_fmt", "yuv420p"])
-
-
-class _EdgeColours:
-    """Per-frame funnel margins of the recorded edges whose ends are both recorded."""
-
-    def __init__(self, run: RunFile) -> None:
-        self.ok = {"observables/edges/squared_error", "observables/edges/lower_bound",
-                   "observables/edges/upper_bound"} <= set(run.elements())
-        ids = run.agent_ids
-        col = {int(a): c for c, a in enumerate(ids)}
-        ends = run.edges[run.edge_ids] if run.edge_ids.size else np.zeros((0, 2), int)
-        keep = np.array([int(i) in col and int(j) in col for i, j in ends], dtype=bool)
-        self.rows = np.nonzero(keep)[0]  #: columns of the edge series drawn
-        self.cols = np.array([[col[int(i)], col[int(j)]] for i, j in ends[keep]],
-                             dtype=np.int64).reshape(-1, 2)  #: agent columns of their ends
-        self.run = run
-
-    def margin(self, k: int) -> np.ndarray:
-        """[e] the drawn edges' funnel margins at sample k (NaN without edge series)."""
-        if not self.ok or not self.rows.size:
-            return np.full(self.rows.size, np.nan)
-        v = self.run.value("observables/edges/squared_error")[k][self.rows]
-        lo = self.run.value("observables/edges/lower_bound")[k][self.rows]
-        hi = self.run.value("observables/edges/upper_bound")[k][self.rows]
-        return np.minimum((v - lo) / -lo, (hi - v) / hi)
 
 
 def animate(path: str | Path, out: str | Path, fps: int = 20, max_frames: int = 400,
@@ -193,7 +169,7 @@ def _draw(run: RunFile, out: Path, overwrite: bool, fps: int, max_frames: int,
     ax.set_ylabel("y (m)")
     ax.grid(alpha=0.3)
     norm = Normalize(0.0, 1.0)
-    edges = _EdgeColours(run) if mode == "agents" else None
+    edges = DrawnEdges(run) if mode == "agents" else None
     if mode == "agents":
         segments = LineCollection([], cmap="RdYlGn", norm=norm, lw=1.0, zorder=1)
         ax.add_collection(segments)

@@ -15,6 +15,7 @@ One page per browser session, each with its own read-only `RunView`:
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -70,16 +71,21 @@ def build_page(path: str | Path):
 
     tap = hv.streams.Tap(x=np.nan, y=np.nan)
 
+    @functools.lru_cache(maxsize=2)
+    def snapshot(k: int):
+        """The formation at sample ``k`` (its edges, agents and highlight share one read)."""
+        return view.snapshot(k)
+
     def sample(k) -> int:
         return min(int(k), view.samples - 1)
 
     def edges_at(k: int):
-        snap = view.snapshot(sample(k))
+        snap = snapshot(sample(k))
         return hv.Segments((*snap.segments.T, np.nan_to_num(snap.margin, nan=1.0)),
                            kdims=["x0", "y0", "x1", "y1"], vdims=["margin"])
 
     def agents_at(k: int):
-        snap = view.snapshot(sample(k))
+        snap = snapshot(sample(k))
         limits = equal_scale(snap.xy, FRAME / FRAME_HEIGHT)
         title = f"t = {snap.t:.4g} s" + (" (x-y of a formation in space)"
                                           if view.dimension == 3 else "")
@@ -88,7 +94,7 @@ def build_page(path: str | Path):
 
     def highlight(k: int, _tick: int):
         """The picked agent ringed, or the picked edge drawn thick, at sample ``k``."""
-        snap, pick = view.snapshot(sample(k)), state["pick"]
+        snap, pick = snapshot(sample(k)), state["pick"]
         ring = hv.Points([], kdims=["x", "y"]).opts(size=16, fill_alpha=0, line_color="black",
                                                     line_width=2)
         thick = hv.Segments([], kdims=["x0", "y0", "x1", "y1"]).opts(color="black",

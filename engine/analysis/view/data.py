@@ -20,10 +20,7 @@ import numpy as np
 from ...errors import RunFileError
 from ...io.layout import CLOCK
 from ...io.reader import RunFile, open_run
-
-#: The edge series a funnel margin is computed from (docs/output.md).
-EDGE_FUNNEL = ("observables/edges/squared_error", "observables/edges/lower_bound",
-               "observables/edges/upper_bound")
+from ..drawn_edges import EDGE_FUNNEL, DrawnEdges
 
 
 @dataclass(frozen=True)
@@ -94,15 +91,11 @@ class RunView:
             self.run.require_agents("view")
             self.ids = self.run.agent_ids
             self.edge_ids = self.run.edge_ids
-            elements = set(self.run.elements())
-            self.has_funnel = set(EDGE_FUNNEL) <= elements
-            self.has_surface = {"particles/arms/surface", "particles/arms/funnel"} <= elements
-            ends = (self.run.edges[self.edge_ids] if self.edge_ids.size
-                    else np.zeros((0, 2), np.int64))
-            cols = np.searchsorted(self.ids, ends)  # agent ids are sorted
-            keep = np.all(self.ids[np.minimum(cols, self.ids.size - 1)] == ends, axis=1)
-            self._edge_rows = np.nonzero(keep)[0]  #: columns of the edge series drawn
-            self._edge_cols = cols[keep].reshape(-1, 2)  #: agent columns of their ends
+            self._elements = set(self.run.elements())
+            self.has_surface = {"particles/arms/surface",
+                                "particles/arms/funnel"} <= self._elements
+            self._drawn = DrawnEdges(self.run)
+            self.has_funnel = self._drawn.ok
         except BaseException:
             self.run.close()
             raise
@@ -156,7 +149,7 @@ class RunView:
         for name in ("generator_margin_min", "tracking_margin_min", "formation_error_max",
                      "tracking_error_max"):
             element = f"observables/summary/{name}"
-            if element in self.run.elements():
+            if element in self._elements:
                 out[name] = self.run.value(element)[()]
         return out
 
@@ -182,17 +175,13 @@ class RunView:
         """
         k = self._sample(k)
         xy = np.asarray(self.run.position("virtual")[k][:, :2], dtype=float)
-        a, b = xy[self._edge_cols[:, 0]], xy[self._edge_cols[:, 1]]
-        return Snapshot(k, float(self.run.h5[f"{CLOCK}/time"][k]), self.ids, xy,
-                        self.edge_ids[self._edge_rows], np.hstack([a, b]), self.margins(k))
+        d = self._drawn
+        return Snapshot(k, float(self.run.h5[f"{CLOCK}/time"][k]), self.ids, xy, d.ids,
+                        np.hstack([xy[d.cols[:, 0]], xy[d.cols[:, 1]]]), d.margin(k))
 
     def margins(self, k: int) -> np.ndarray:
         """[e] the drawn edges' funnel margins at sample ``k`` (NaN without edge series)."""
-        k = self._sample(k)
-        if not self.has_funnel or not self._edge_rows.size:
-            return np.full(self._edge_rows.size, np.nan)
-        v, lo, hi = (self.run.value(name)[k][self._edge_rows] for name in EDGE_FUNNEL)
-        return np.minimum((v - lo) / -lo, (hi - v) / hi)
+        return self._drawn.margin(self._sample(k))
 
     def worst_edge(self, k: int) -> tuple[int, float] | None:
         """The drawn edge closest to its funnel at one sample.
@@ -211,7 +200,7 @@ class RunView:
         if not m.size or not np.isfinite(m).any():
             return None
         c = int(np.nanargmin(m))
-        return int(self.edge_ids[self._edge_rows[c]]), float(m[c])
+        return int(self._drawn.ids[c]), float(m[c])
 
     def worst_sample(self) -> int:
         """The sample at which the smallest generator margin over all edges is smallest.
@@ -221,14 +210,17 @@ class RunView:
         int
             The sample index (0 without summaries).
         """
-        s = self.summaries().get("generator_margin_min")
-        return int(np.nanargmin(s)) if s is not None and np.isfinite(s).any() else 0
+        element = "observables/summary/generator_margin_min"
+        if element not in self._elements:
+            return 0
+        s = self.run.value(element)[()]
+        return int(np.nanargmin(s)) if np.isfinite(s).any() else 0
 
     def nearest_agent(self, k: int, x: float, y: float) -> int:
         """The recorded agent nearest to (x, y) at sample ``k`` (a click on the picture)."""
         from scipy.spatial import cKDTree
 
-        xy = self.snapshot(k).xy
+        xy = self.run.position("virtual")[self._sample(k)][:, :2]
         return int(self.ids[int(cKDTree(xy).query([x, y])[1])])
 
     # ------------------------------------------------------------------ one agent or edge
