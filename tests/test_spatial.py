@@ -64,7 +64,7 @@ def test_the_compiled_peel_is_the_python_peel(family):
     as the Python peel that checks each step as it goes."""
     from engine.graph.compiled import COMPILED_FROM
     from engine.graph.peel import peel_sequence
-    from engine.graph.spatial import _peel_geometric
+    from engine.graph.spatial import _aspect, _judge
 
     n = COMPILED_FROM + 500
     c = build_space_family(family, n, seed=3)
@@ -77,7 +77,11 @@ def test_the_compiled_peel_is_the_python_peel(family):
     python = peel_sequence(n, edges, compiled=False, degree=3)
     np.testing.assert_array_equal(kernel[0], python[0])
     np.testing.assert_array_equal(kernel[1], python[1])
-    fast, slow = peel_space(pos, edges), _peel_geometric(pos, edges, MIN_VOLUME_ASPECT)
+    def off_plane(v, near):
+        return float(_aspect(pos[[v]], *(pos[[w]] for w in near))[0]) > MIN_VOLUME_ASPECT
+
+    checking = peel_sequence(n, edges, degree=3, admit=off_plane)
+    fast, slow = peel_space(pos, edges), _judge(pos, edges, *checking, MIN_VOLUME_ASPECT)
     assert fast.certified and slow.certified
     assert fast.min_aspect == pytest.approx(slow.min_aspect)
 

@@ -17,6 +17,7 @@ certificate falls back to the numerical rank of R (`engine.graph.certificate`).
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,9 +62,12 @@ def _csr(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 def _peel_python(n: int, offsets: np.ndarray, adj: np.ndarray, deg: np.ndarray,
-                 degree: int = PLANE) -> tuple[np.ndarray, np.ndarray]:
+                 degree: int = PLANE, admit: Callable[[int, list[int]], bool] | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
     """The peel of vertices of ``degree`` in plain Python (the oracle of the compiled
-    kernel, and small graphs): removal order, and each one's neighbours [n, degree]."""
+    kernel, and small graphs): removal order, and each one's neighbours [n, degree].
+    ``admit(v, neighbours)`` False leaves a vertex in place (space's peel skips a vertex on
+    its neighbours' plane; it may come back only when its degree does)."""
     deg = deg.astype(np.int64).tolist()
     alive = [True] * n
     anchors = np.full((n, degree), -1, dtype=np.int64)
@@ -74,6 +78,8 @@ def _peel_python(n: int, offsets: np.ndarray, adj: np.ndarray, deg: np.ndarray,
         if not alive[v] or deg[v] != degree:
             continue
         near = [int(w) for w in adj[offsets[v] : offsets[v + 1]] if alive[w]]
+        if admit is not None and not admit(v, near):
+            continue
         alive[v] = False
         order.append(v)
         anchors[v] = near
@@ -85,16 +91,17 @@ def _peel_python(n: int, offsets: np.ndarray, adj: np.ndarray, deg: np.ndarray,
 
 
 def peel_sequence(n: int, edges: np.ndarray, compiled: bool | None = None,
-                  runtime: tuple[str, int] = ("f64", 0), degree: int = PLANE
+                  runtime: tuple[str, int] = ("f64", 0), degree: int = PLANE,
+                  admit: Callable[[int, list[int]], bool] | None = None
                   ) -> tuple[np.ndarray, np.ndarray]:
     """The vertices the peel of vertices of ``degree`` removes (2 in the plane, 3 in
     space), in removal order, and each one's neighbours at its removal [n, degree]
     (combinatorial only). ``compiled`` None picks the Taichi kernel from `COMPILED_FROM`
-    vertices on."""
+    vertices on; ``admit(v, neighbours)`` (Python only) leaves a vertex it refuses in place."""
     offsets, adj, deg = _csr(n, np.asarray(edges, dtype=np.int64).reshape(-1, 2))
-    use_kernel = n >= COMPILED_FROM if compiled is None else compiled
+    use_kernel = admit is None and (n >= COMPILED_FROM if compiled is None else compiled)
     return (peel_compiled(n, offsets, adj, deg, runtime, degree) if use_kernel
-            else _peel_python(n, offsets, adj, deg, degree))
+            else _peel_python(n, offsets, adj, deg, degree, admit))
 
 
 def peel(pos: np.ndarray | None, edges: np.ndarray, n: int, tol: float,

@@ -28,7 +28,6 @@ Families (unit spacing; every new vertex is joined to three earlier ones):
 from __future__ import annotations
 
 import math
-from collections import deque
 from dataclasses import dataclass
 from itertools import combinations
 
@@ -204,9 +203,27 @@ def peel_space(pos: np.ndarray, edges: np.ndarray, tol: float = MIN_VOLUME_ASPEC
         return SpatialPeel(False, np.zeros(0, np.int64), 0.0,
                            f"l = {edges.shape[0]}, not 3n - 6 = {SPACE * n - 6}")
     order, anchors = peel_sequence(n, edges, compiled, runtime, degree=SPACE)
+    result = _judge(pos, edges, order, anchors, tol)
+    if result.certified or order.size != n - SPACE or not result.min_aspect <= tol:
+        return result
+    # a thin step in this order: peel again, leaving each vertex on its neighbours' plane
+    # in place, in case another order goes round it
+
+    def off_plane(v: int, near: list[int]) -> bool:
+        return float(_aspect(pos[[v]], *(pos[[w]] for w in near))[0]) > tol
+
+    return _judge(pos, edges, *peel_sequence(n, edges, degree=SPACE, admit=off_plane), tol)
+
+
+def _judge(pos: np.ndarray, edges: np.ndarray, order: np.ndarray, anchors: np.ndarray,
+           tol: float) -> SpatialPeel:
+    """The verdict on a degree-3 peel (``order`` [k], ``anchors`` [n, 3]): complete, the
+    three left joined by the three edges left, and every step and the base triangle off
+    plane (volume and triangle aspects above ``tol``)."""
+    n = pos.shape[0]
     if order.size != n - SPACE:
         return SpatialPeel(False, order, float("nan"), f"stuck with {n - order.size} "
-                           "vertices left (no degree-3 vertex left)")
+                           "vertices left (no degree-3 vertex off its neighbours' plane)")
     rest = np.setdiff1d(np.arange(n), order, assume_unique=True)
     inside = edges[np.isin(edges[:, 0], rest) & np.isin(edges[:, 1], rest)]
     if np.unique(np.sort(inside, axis=1), axis=0).shape[0] != SPACE:
@@ -214,50 +231,9 @@ def peel_space(pos: np.ndarray, edges: np.ndarray, tol: float = MIN_VOLUME_ASPEC
                            "the last three vertices do not form a triangle")
     steps = volume_aspect(pos, anchors)[order]
     worst = min(float(steps.min()) if steps.size else 1.0, triangle_aspect3(*pos[rest]))
-    if worst > tol:
-        return SpatialPeel(True, order, worst, "")
-    return _peel_geometric(pos, edges, tol)
-
-
-def _peel_geometric(pos: np.ndarray, edges: np.ndarray, tol: float) -> SpatialPeel:
-    """The peel in plain Python that skips a degree-3 vertex on its neighbours' plane (it
-    may be peelable later, in another order): where the combinatorial order met a thin
-    step. ``pos`` [n, 3] (m), ``edges`` [l, 2] with l = 3n − 6."""
-    n = pos.shape[0]
-    neighbours: list[set[int]] = [set() for _ in range(n)]
-    for i, j in edges.tolist():
-        neighbours[i].add(j)
-        neighbours[j].add(i)
-    alive = np.ones(n, dtype=bool)
-    queue = deque(v for v in range(n) if len(neighbours[v]) == SPACE)
-    order: list[int] = []
-    worst = 1.0
-    while queue and len(order) < n - SPACE:
-        v = queue.popleft()
-        if not alive[v] or len(neighbours[v]) != SPACE:
-            continue
-        a, b, c = sorted(neighbours[v])
-        aspect = float(_aspect(pos[[v]], pos[[a]], pos[[b]], pos[[c]])[0])
-        if aspect <= tol:
-            continue  # it may still be peelable with another order: left for the rank
-        worst = min(worst, aspect)
-        alive[v] = False
-        order.append(v)
-        for u in (a, b, c):
-            neighbours[u].discard(v)
-            if len(neighbours[u]) == SPACE:
-                queue.append(u)
-        neighbours[v].clear()
-    rest = np.nonzero(alive)[0]
-    if rest.size != SPACE:
-        return SpatialPeel(False, np.array(order, np.int64), worst,
-                           f"stuck with {rest.size} vertices left (no degree-3 vertex off "
-                           "its neighbours' plane)")
-    base = triangle_aspect3(*pos[rest])
-    worst = min(worst, base)
-    ok = base > tol and all(len(neighbours[v]) == 2 for v in rest)
-    return SpatialPeel(ok, np.array(order, np.int64), worst,
-                       "" if ok else "the last three vertices do not form a triangle")
+    return SpatialPeel(worst > tol, order, worst,
+                       "" if worst > tol else f"a step (or the base) on its plane: aspect "
+                       f"{worst:.3g} <= {tol:g}")
 
 
 def build_space_family(family: str, n: int, seed: int = 0,
