@@ -68,6 +68,7 @@ def build_page(path: str | Path):
     picked = pn.pane.Markdown("click an agent, or type one in the search box", name="picked")
     state = {"pick": None}
     tick = pn.widgets.IntInput(value=0, visible=False)  # bumped when the pick changes
+    grown = pn.widgets.IntInput(value=0, visible=False)  # bumped when samples arrive
 
     tap = hv.streams.Tap(x=np.nan, y=np.nan)
 
@@ -126,14 +127,21 @@ def build_page(path: str | Path):
         hv.opts.Points(framewise=True), hv.opts.Segments(framewise=True),
         hv.opts.Image(framewise=True, xlabel="x (m)", ylabel="y (m)"))
 
-    def summaries(k: int):
+    def summaries(_grown: int):
+        """The worst margins over every sample so far (read again only as the file grows)."""
         t = view.times
-        curves = [hv.Curve((t, v), "time (s)", "value", label=name.replace("_", " "))
-                  for name, v in view.summaries().items() if name.endswith("margin_min")]
-        mark = hv.VLine(float(t[min(int(k), t.size - 1)])).opts(color="black", line_dash="dashed")
-        return hv.Overlay([*curves, mark]).opts(
-            title="worst margins over time (1 centre, 0 boundary)", responsive=True,
-            height=PLOT_HEIGHT, legend_position="bottom_right", ylim=(-0.05, 1.05))
+        return hv.Overlay([hv.Curve((t, v), "time (s)", "value", label=name.replace("_", " "))
+                           for name, v in view.summaries().items()
+                           if name.endswith("margin_min")])
+
+    def now(k: int):
+        """The slider's time on the summaries."""
+        return hv.VLine(float(view.times[sample(k)])).opts(color="black", line_dash="dashed")
+
+    margins_over_time = (hv.DynamicMap(pn.bind(summaries, grown))
+                         * hv.DynamicMap(pn.bind(now, slider))).opts(hv.opts.Overlay(
+        title="worst margins over time (1 centre, 0 boundary)", responsive=True,
+        height=PLOT_HEIGHT, legend_position="bottom_right", ylim=(-0.05, 1.05)))
 
     def series(_tick: int):
         pick = state["pick"]
@@ -218,6 +226,7 @@ def build_page(path: str | Path):
             n = view.refresh()
             if n - 1 > slider.end:
                 slider.end = n - 1
+                grown.value += 1
                 header.object = f"### ppc-swarm view\n{view.describe()}"
 
     pn.state.add_periodic_callback(follow, period=POLL_MS)
@@ -227,11 +236,12 @@ def build_page(path: str | Path):
         pn.Row(slider, clock, search, closest),
         picked,
         pn.Row(pn.pane.HoloViews(picture, name="formation"),
-               pn.pane.HoloViews(pn.bind(summaries, slider), sizing_mode="stretch_width",
+               pn.pane.HoloViews(margins_over_time, sizing_mode="stretch_width",
                                  height=PLOT_HEIGHT, name="summaries"),
                sizing_mode="stretch_width"),
         pn.pane.HoloViews(pn.bind(series, tick), sizing_mode="stretch_width",
                           height=SERIES_HEIGHT, name="series"),
         tick,
+        grown,
         sizing_mode="stretch_width",
     )
