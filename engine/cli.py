@@ -36,6 +36,8 @@ RUN_OPTIONS: tuple[tuple[str, str, type, str], ...] = (
     ("--dt", "run.dt", str, "tick of the time grid on which samples and control, sensor "
      "and link instants lie (s), or 'auto' (a quarter of RK4's bound); giving it also makes "
      "the engine take fixed steps of this tick (run.step_policy = fixed)"),
+    ("--engine-rtol", "run.engine_rtol", float, "the engine's stated accuracy: largest "
+     "error relative to each quantity's magnitude; its steps follow (0: run.dt_max's caps)"),
     ("--sample-dt", "run.sample_dt", float, "recording interval (s)"),
     ("--backend", "run.backend", str, "executor: taichi (the engine) | reference (numpy/scipy)"),
     ("--precision", "run.precision", str, "engine float: f64 | f32"),
@@ -297,6 +299,11 @@ def _report(prob, result, out) -> int:
     if raised:
         print(f"[D9] tracking funnel rho_i0 raised for (agent, joint) {raised}")
     print(result.stats.describe() + f"; run wall time {result.wall_s:.3f} s")
+    if result.backend == "taichi" and prob.run.engine_rtol > 0:
+        from .executors.accuracy import describe
+        from .executors.schedule import scheme
+
+        print(describe(scheme(prob), prob.run.engine_rtol))
     print()
     _print_claims(prob, {result.backend: result})
     if out:

@@ -397,6 +397,9 @@ def _time_grid(run: RunConfig, stiff: Stiffness, sample_period: float = 0.0,
     the sensor's (`_sense_period`)."""
     if run.sample_dt > run.t_end:
         raise ScenarioError("run.sample_dt", run.sample_dt, f"must be <= run.t_end = {run.t_end}")
+    if run.engine_rtol > 0 and run.step_policy == "fixed":
+        raise ScenarioError("run.engine_rtol", run.engine_rtol, "needs run.step_policy = "
+                            "'stiffness' (under 'fixed' every step is run.dt); or 0")
     if run.dt == "auto":
         per_sample = math.ceil(run.sample_dt / (AUTO_DT_FRACTION * stiff.rk4_dt_max))
         dt = run.sample_dt / per_sample

@@ -180,6 +180,12 @@ CASES: tuple[Case, ...] = (
          'run.generator_step="none"'),
     case("generator dt_max beyond 32 bits", 2, "run.generator_dt_max", "run", "paper",
          "--set", "run.generator_dt_max=1e-50"),
+    case("a tolerance with a fixed step", 2, "needs run.step_policy", "run", "paper", "--set",
+         'run.step_policy="fixed"', "--set", "run.engine_rtol=1e-6"),
+    case("a tolerance above its range", 2, "run.engine_rtol", "run", "paper", "--set",
+         "run.engine_rtol=0.5"),
+    case("a tolerance beyond 32 bits", 2, "run.engine_rtol", "run", "paper", "--t-end",
+         "200000", "--sample-dt", "1", "--set", "run.engine_rtol=1e-10"),
     # plants (arms.model, its parameter rows, docs/model.md §8)
     case("unknown plant", 2, "expected one of 'two_link'", "run", "paper",
          "--set", 'arms.model="scara"'),

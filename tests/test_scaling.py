@@ -95,6 +95,24 @@ def test_time_to_solution_benchmark_at_a_short_horizon(tmp_path):
     assert fam["engine_ok"] and fam["peer_ok"] and fam["engine_err_q"] < 1e-6
 
 
+def test_accuracy_benchmark_at_a_short_horizon(tmp_path):
+    import json
+
+    from scaling import accuracy
+
+    accuracy.main(["--t-end", "0.3", "--rtols", "1e-3", "1e-6", "--schemes", "rk4",
+                   "--families", "sheet", "--family-n", "30", "--tts-n", "40",
+                   "--tts-rtols", "1e-3", "--out", str(tmp_path)])
+    data = json.loads((tmp_path / "accuracy.json").read_text())
+    assert [r["engine_rtol"] for r in data["paper"]] == [0.0, 1e-3, 1e-6]
+    assert all(r["ok"] and r["meets"] and r["verdicts_unchanged"] for r in data["paper"])
+    assert all(r["ok"] and r["meets"] for r in data["families"])
+    assert [r["case"] for r in data["tts"]] == ["sheet", "sheet"] and data["tts"][0]["n"] == 40
+    md = (tmp_path / "accuracy.md").read_text()
+    assert "### Module II by rk4" in md and "### sheet, n = 30" in md
+    assert (tmp_path / "accuracy.png").stat().st_size > 0
+
+
 def test_control_period_and_rechunk_benchmarks_at_tiny_sizes(tmp_path):
     from scaling import digital, rechunk
 

@@ -321,7 +321,15 @@ class RunConfig:
                                  "parts' stability bound at t")
     )
     dt_max: float = field(
-        default=3.5e-4, metadata=_c(gt=0, doc="'stiffness' steps: largest step (s), for accuracy")
+        default=3.5e-4, metadata=_c(gt=0, doc="'stiffness' steps: largest step (s), for accuracy "
+                                    "(unused under engine_rtol)")
+    )
+    engine_rtol: float = field(
+        default=0.0, metadata=_c(ge=0, le=1e-2, doc="'stiffness' steps: the engine's stated "
+                                 "accuracy, the largest error over every sample relative to "
+                                 "each quantity's largest magnitude (φ, q, x̂); the step caps "
+                                 "come from measured error models (docs/model.md §7.4) instead "
+                                 "of dt_max and generator_dt_max; 0: those caps")
     )
     generator_step: Literal["own", "shared"] = field(
         default="own",
@@ -340,7 +348,8 @@ class RunConfig:
     )
     generator_dt_max: float = field(
         default=7e-4, metadata=_c(gt=0, doc="'own' generator steps: largest step (s), for the "
-                                  "accuracy of the φ and ς Module II reads")
+                                  "accuracy of the φ and ς Module II reads (unused under "
+                                  "engine_rtol)")
     )
 
 

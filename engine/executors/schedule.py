@@ -12,7 +12,8 @@ A step policy turns them into a step h_j per sample interval [t_j, t_{j+1}]: ``m
 steps, the smallest number whose step lies inside ``run.step_safety`` × the stability bound
 of the integrator's explicit parts at both ends of the interval (the rates grow
 monotonically as the funnels shrink, so the ends bound the interval), and within
-``run.dt_max``. The integrators' explicit parts are:
+the accuracy cap of `step_caps` (``run.dt_max``, or under ``run.engine_rtol`` the caps of
+`engine.executors.accuracy`). The integrators' explicit parts are:
 - ``rk4``, and the cascade with Module II by RK4: everything, RK4 (|λ h| ≤ 2.785 on the
   negative real axis);
 - the cascade with an IMEX Module II: Module I by RK4 (the generator's rate) and the
@@ -22,7 +23,7 @@ monotonically as the funnels shrink, so the ends bound the interval), and within
 With ``run.generator_step = "own"`` (the cascade with Module II by RK4, continuous control)
 Module I steps on its own bound instead: Module II's steps are grouped ``sub_j`` to one
 step of Module I, the most whose sum lies inside ``run.generator_safety`` × Module I's
-stability bound and ``run.generator_dt_max`` (at most `MAX_SUBSTEPS`); the stiffness policy
+stability bound and Module I's accuracy cap (at most `MAX_SUBSTEPS`); the stiffness policy
 rounds Module II's count up to a multiple of ``sub_j`` (where Module I is the stiffer, both
 take its steps, one substep each); the fixed policy takes the largest divisor of its count.
 
@@ -43,6 +44,7 @@ from ..errors import ScenarioError
 from ..model.performance import performance
 from ..model.stiffness import RK4_REAL_STABILITY
 from ..problem import Problem
+from .accuracy import accuracy_caps
 from .schemes import Scheme, scheme_of
 
 #: Global step indices are 32-bit in the kernels.
@@ -79,6 +81,34 @@ def scheme(prob: Problem) -> Scheme:
     run = prob.run
     return scheme_of(run.integrator, run.arm_scheme, run.generator_step,
                      prob.time.instant_every > 0)
+
+
+@dataclass(frozen=True)
+class StepCaps:
+    """The largest steps (s) the step policy takes for accuracy, below the stability bounds:
+    ``arm`` Module II's (``run.dt_max``), ``generator`` Module I's under an own generator
+    step (``run.generator_dt_max``), ``shared`` the step of a scheme with one step for both
+    (``run.dt_max``). Under ``run.engine_rtol`` > 0 all three come from the measured error
+    models of `engine.executors.accuracy`, the shared one the smaller of the two."""
+
+    arm: float
+    generator: float
+    shared: float
+    #: (key, value) a step-count refusal names for Module II's or the shared cap, and for
+    #: Module I's: the user's cap, or the tolerance that set it
+    source: tuple[str, float]
+    generator_source: tuple[str, float]
+
+
+def step_caps(prob: Problem) -> StepCaps:
+    """The accuracy caps of ``prob``'s run settings (`StepCaps`)."""
+    run = prob.run
+    if run.engine_rtol > 0:
+        arm, gen = accuracy_caps(scheme(prob), run.engine_rtol)
+        tol = ("run.engine_rtol", run.engine_rtol)
+        return StepCaps(arm, gen, min(arm, gen), tol, tol)
+    return StepCaps(run.dt_max, run.generator_dt_max, run.dt_max, ("run.dt_max", run.dt_max),
+                    ("run.generator_dt_max", run.generator_dt_max))
 
 
 def generator_bound(prob: Problem, t: float | np.ndarray) -> float | np.ndarray:
@@ -181,15 +211,17 @@ class StepSchedule:
 def stiffness_counts(prob: Problem, times: np.ndarray) -> np.ndarray:
     """[S] steps of the ``"stiffness"`` policy in each interval of the sample times [S + 1]
     (Module II's, before grouping under an own generator step)."""
-    run = prob.run
+    run, caps = prob.run, step_caps(prob)
     span = np.diff(times)
-    bound = arm_bound(prob, times) if scheme(prob).substeps else stability_bound(prob, times)
-    h_allowed = np.minimum(run.step_safety * np.minimum(bound[:-1], bound[1:]), run.dt_max)
+    substeps = scheme(prob).substeps
+    bound = arm_bound(prob, times) if substeps else stability_bound(prob, times)
+    cap = caps.arm if substeps else caps.shared
+    h_allowed = np.minimum(run.step_safety * np.minimum(bound[:-1], bound[1:]), cap)
     counts = np.maximum(1.0, np.ceil(span / h_allowed - 1e-9))
     if not counts.sum() < MAX_STEPS:
         worst = int(np.argmin(h_allowed))
-        if h_allowed[worst] >= run.dt_max:  # the user's own cap sets the step
-            raise ScenarioError("run.dt_max", run.dt_max,
+        if h_allowed[worst] >= cap:  # the user's own cap sets the step
+            raise ScenarioError(*caps.source,
                                 f"gives {counts.sum():.3g} steps; at most {MAX_STEPS - 1} "
                                 "(32-bit step indices)")
         # else the closed loop's stiffness sets it: name the bound, not a key left default
@@ -205,8 +237,8 @@ def group_substeps(prob: Problem, times: np.ndarray, arm_counts: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray]:
     """(Module I's steps [S], Module II's steps per Module I step [S]) for Module II's
     ``arm_counts`` [S] in the intervals of ``times`` [S + 1]: the most substeps whose sum
-    lies inside ``run.generator_safety`` × `generator_bound` at both ends and
-    ``run.generator_dt_max``, at most `MAX_SUBSTEPS` (``run.generator_substeps``, if set).
+    lies inside ``run.generator_safety`` × `generator_bound` at both ends and Module I's
+    accuracy cap (`step_caps`), at most `MAX_SUBSTEPS` (``run.generator_substeps``, if set).
     The stiffness policy rounds Module II's count up to a multiple, and where Module I is
     the stiffer raises both counts to its steps (one substep each); the fixed policy keeps
     its step, taking the largest divisor of its count (its step lies inside both bounds,
@@ -216,8 +248,8 @@ def group_substeps(prob: Problem, times: np.ndarray, arm_counts: np.ndarray
     bound = generator_bound(prob, times)
     if run.generator_substeps:
         return _forced_substeps(prob, span, bound, arm_counts, run.generator_substeps)
-    big = np.minimum(run.generator_safety * np.minimum(bound[:-1], bound[1:]),
-                     run.generator_dt_max)
+    caps = step_caps(prob)
+    big = np.minimum(run.generator_safety * np.minimum(bound[:-1], bound[1:]), caps.generator)
     most = np.clip(np.floor(big / (span / arm_counts) + 1e-9), 1, MAX_SUBSTEPS).astype(np.int64)
     if run.step_policy == "fixed":
         sub = np.array([max(d for d in range(1, int(s) + 1) if m % d == 0)
@@ -225,9 +257,8 @@ def group_substeps(prob: Problem, times: np.ndarray, arm_counts: np.ndarray
         return arm_counts // sub, sub
     own = np.maximum(1.0, np.ceil(span / big - 1e-9))
     if not own.sum() < MAX_STEPS:
-        raise ScenarioError("run.generator_dt_max", run.generator_dt_max,
-                            f"gives {own.sum():.3g} steps; at most {MAX_STEPS - 1} "
-                            "(32-bit step indices)")
+        raise ScenarioError(*caps.generator_source, f"gives {own.sum():.3g} steps; at most "
+                            f"{MAX_STEPS - 1} (32-bit step indices)")
     counts = np.maximum(-(-arm_counts // most), np.where(most == 1, own.astype(np.int64), 0))
     return counts, most
 

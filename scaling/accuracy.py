@@ -1,0 +1,292 @@
+"""Accuracy against cost: the engine at a stated tolerance ``run.engine_rtol``.
+
+    python -m scaling.accuracy [--rtols 1e-3 ... 1e-9] [--tts-n 10000] [--quick]
+    python -m scaling.accuracy --calibrate
+
+The error is the largest over every sample, relative to each quantity's largest magnitude
+over the run (φ, q, x̂; docs/model.md §7.4), the same measure the tolerance states. In one
+run, side by side:
+
+1. **The paper's case** over ``--t-end`` (20) s against the reference (scipy DOP853, rtol
+   1e-10, run once here, its time reported): for each tolerance and each Module II scheme
+   (RK4, the default; ARS(4,4,3)), the steps, the wall time after compile, the relative
+   error per quantity, whether it meets the tolerance, and whether every claim of
+   docs/model.md §5 has the verdict of the default run.
+2. **The three families at n = 300** (``--family-n``) over the same horizon against
+   whole-loop RK4 at `FINE_DT` (the reference is too slow there): the same columns, RK4.
+3. **Time to solution at n = ``--tts-n``** (strip, sheet, random; the same horizon;
+   recording every sample into memory, no file): wall time after compile and ns per
+   agent-step at the tolerances of ``--tts-rtols``, beside the default caps.
+
+``--calibrate`` instead runs the measurements the error models of
+`engine.executors.accuracy` were fitted to (each module's step swept with the other small)
+and prints them. Writes ``results/scaling/accuracy.{md,json,png}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .common import OUT, machine, pyplot
+
+#: The truth of the families' rows: whole-loop RK4 at this fixed step (s), as in
+#: scaling.timetosolution.
+FINE_DT = 5e-5
+RTOLS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9)
+TTS_RTOLS = (1e-3, 1e-6, 1e-8)
+QUANTITIES = ("phi", "q", "xhat")
+
+
+def relative_errors(frames, truth) -> dict[str, float]:
+    """Largest |y − y_truth| over the samples both share, over the largest |y_truth|, for
+    φ, q and x̂ (``err_<name>``) and their largest (``err``)."""
+    from engine.analysis.compare import compare
+
+    diffs = {d.name: d for d in compare(truth, frames)}
+    if diffs["phi"].samples != len(truth):
+        raise AssertionError(f"{len(truth) - diffs['phi'].samples} samples not shared")
+    out = {}
+    for name in QUANTITIES:
+        scale = max(float(np.max(np.abs(getattr(f, name)))) for f in truth)
+        out[f"err_{name}"] = diffs[name].max_abs / scale
+    out["err"] = max(out[f"err_{name}"] for name in QUANTITIES)
+    return out
+
+
+def _verdicts(res) -> list[str]:
+    from engine.analysis.claims import evaluate
+
+    return [c.verdict for c in evaluate(res.problem, res.metrics, res.failure)]
+
+
+def _run(prob, truth=None) -> tuple[dict, object]:
+    from engine.runner import simulate
+
+    res = simulate(prob, keep_frames=truth is not None)
+    st = res.stats
+    row = {"engine_rtol": prob.run.engine_rtol, "arm_scheme": prob.run.arm_scheme,
+           "steps": st.steps, "arm_steps": st.arm_steps, "h_min": st.h_min, "h_max": st.h_max,
+           "after_compile_s": res.wall_s - st.compile_s, "compile_s": st.compile_s,
+           "ns_per_agent_step": st.ns_per_agent_step, "ok": res.ok,
+           "failure": res.failure.describe() if res.failure else ""}
+    if truth is not None and res.ok:
+        row.update(relative_errors(res.frames, truth))
+        tol = prob.run.engine_rtol
+        row["meets"] = bool(tol == 0 or row["err"] <= tol)
+    return row, res
+
+
+def paper_rows(rtols, schemes, t_end: float) -> tuple[dict, list[dict]]:
+    """The reference's row and one row per (scheme, tolerance) on the paper's case."""
+    from engine import build_problem, load_scenario
+    from engine.runner import simulate
+
+    t0 = time.perf_counter()
+    ref = simulate(build_problem(load_scenario("paper", {"run.t_end": t_end})),
+                   backend="reference", keep_frames=True)
+    ref_row = {"steps": ref.stats.steps, "wall_s": time.perf_counter() - t0, "ok": ref.ok}
+    rows = []
+    default = None
+    for scheme in schemes:
+        for tol in (0.0, *rtols):
+            prob = build_problem(load_scenario("paper", {
+                "run.t_end": t_end, "run.engine_rtol": tol, "run.arm_scheme": scheme}))
+            row, res = _run(prob, ref.frames)
+            verdicts = _verdicts(res)
+            default = default or verdicts
+            row["verdicts_unchanged"] = verdicts == default
+            row["case"] = "paper"
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+    return ref_row, rows
+
+
+def family_rows(families, n: int, rtols, t_end: float) -> list[dict]:
+    """Per family at n agents: RK4 Module II at each tolerance against whole-loop RK4 at
+    `FINE_DT`."""
+    from engine.runner import simulate
+
+    from .throughput import family_problem
+
+    rows = []
+    for family in families:
+        fine = simulate(family_problem(family, n, {"run.t_end": t_end, "run.integrator": "rk4",
+                                                   "run.step_policy": "fixed",
+                                                   "run.dt": FINE_DT}), keep_frames=True)
+        if not fine.ok:
+            raise AssertionError(f"{family}: the truth run failed: {fine.failure.describe()}")
+        for tol in (0.0, *rtols):
+            row, _ = _run(family_problem(family, n, {"run.t_end": t_end,
+                                                     "run.engine_rtol": tol}), fine.frames)
+            row.update(case=family, n=n)
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+    return rows
+
+
+def tts_rows(families, n: int, rtols, t_end: float) -> list[dict]:
+    """Per family at n agents over t_end: wall time after compile at each tolerance (and the
+    default caps), no truth (the n = 300 rows give the error)."""
+    from .throughput import family_problem
+
+    rows = []
+    for family in families:
+        for tol in (0.0, *rtols):
+            row, _ = _run(family_problem(family, n, {"run.t_end": t_end,
+                                                     "run.engine_rtol": tol}))
+            row.update(case=family, n=n)
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+    return rows
+
+
+#: The calibration sweeps: (label, scenario keys) on the paper's case.
+CALIBRATION: list[tuple[str, dict]] = [
+    *[(f"Module II rk4 h = {h:g}", {"run.generator_step": "shared", "run.step_safety": 0.95,
+                                     "run.dt_max": h})
+      for h in (1e-4, 1.5e-4, 2e-4, 2.5e-4, 3e-4, 3.5e-4, 4.5e-4)],
+    *[(f"Module II {s} h = {h:g}", {"run.arm_scheme": s, "run.step_safety": 0.95,
+                                     "run.dt_max": h})
+      for s in ("ars443", "ars222") for h in (5e-4, 1e-3, 2e-3, 5e-3)],
+    *[(f"Module I h = {h:g}", {"run.dt_max": 1e-4, "run.generator_safety": 0.95,
+                                "run.generator_dt_max": h})
+      for h in (4e-4, 5e-4, 7e-4, 1e-3, 1.25e-3, 1.5e-3, 2e-3)],
+]
+
+
+def calibrate() -> list[dict]:
+    """The measurements behind `engine.executors.accuracy`'s constants (printed)."""
+    from engine import build_problem, load_scenario
+    from engine.runner import simulate
+
+    ref = simulate(build_problem(load_scenario("paper")), backend="reference",
+                   keep_frames=True).frames
+    rows = []
+    for label, ov in CALIBRATION:
+        row, _ = _run(build_problem(load_scenario("paper", ov)), ref)
+        row["config"] = label
+        rows.append(row)
+        print(f"{label}: h {row['h_min']:.3g}–{row['h_max']:.3g} s, relative error "
+              f"φ {row.get('err_phi', np.nan):.2e} q {row.get('err_q', np.nan):.2e} "
+              f"x̂ {row.get('err_xhat', np.nan):.2e}", flush=True)
+    return rows
+
+
+def _tol(t: float) -> str:
+    return "default caps" if t == 0 else f"{t:.0e}"
+
+
+def _err_row(r: dict) -> str:
+    if not r["ok"]:
+        return f"| {_tol(r['engine_rtol'])} | {r['steps']} / {r['arm_steps']} | | | | | no: " \
+               f"{r['failure']} |"
+    return (f"| {_tol(r['engine_rtol'])} | {r['steps']} / {r['arm_steps']} "
+            f"| {r['after_compile_s']:.3f} | {r['err_phi']:.1e} | {r['err_q']:.1e} "
+            f"| {r['err_xhat']:.1e} | {'yes' if r['meets'] else '**no**'}"
+            + (f" | {'yes' if r['verdicts_unchanged'] else '**no**'} |"
+               if "verdicts_unchanged" in r else " |"))
+
+
+def _table(ref_row: dict, paper: list[dict], families: list[dict], tts: list[dict],
+           t_end: float, out: Path) -> None:
+    head = ("| engine_rtol | steps (I / II) | after compile (s) | err φ | err q | err x̂ "
+            "| meets |")
+    lines = [
+        "# Accuracy against cost: `run.engine_rtol`", "",
+        f"Machine: {machine()}; f64, all threads, one process. Made by "
+        "`python -m scaling.accuracy`. Error: the largest |engine − truth| over every "
+        f"sample of {t_end:g} s, relative to the quantity's largest |truth| (docs/model.md "
+        "§7.4); *meets*: at most engine_rtol. *default caps*: engine_rtol = 0, run.dt_max and "
+        "run.generator_dt_max as they are. Compile time apart.", "",
+        "## The paper's case against the reference", "",
+        f"Reference: scipy DOP853, rtol 1e-10, atol 1e-12, {ref_row['steps']} steps, "
+        f"{ref_row['wall_s']:.1f} s. *claims*: every claim of docs/model.md §5 has the "
+        "default run's verdict.", "",
+    ]
+    for scheme in dict.fromkeys(r["arm_scheme"] for r in paper):
+        lines += [f"### Module II by {scheme}", "", head + " claims |",
+                  "|---|---|---|---|---|---|---|---|"]
+        lines += [_err_row(r) for r in paper if r["arm_scheme"] == scheme]
+        lines.append("")
+    if families:
+        lines += [f"## The families against whole-loop RK4 at {FINE_DT:g} s", ""]
+        for fam in dict.fromkeys(r["case"] for r in families):
+            rows = [r for r in families if r["case"] == fam]
+            lines += [f"### {fam}, n = {rows[0]['n']}", "", head, "|---|---|---|---|---|---|---|"]
+            lines += [_err_row(r) for r in rows]
+            lines.append("")
+    if tts:
+        lines += [f"## Time to solution at n = {tts[0]['n']}, {t_end:g} s", "",
+                  "Module II by RK4; the error at each tolerance is that of the "
+                  f"n = {families[0]['n'] if families else '—'} rows above (the truth is not "
+                  "affordable at this n).", "",
+                  "| family | engine_rtol | steps (I / II) | after compile (s) "
+                  "| ns per agent-step (Module II) | completed |", "|---|---|---|---|---|---|"]
+        for r in tts:
+            ok = "yes" if r["ok"] else f"no: {r['failure']}"
+            lines.append(f"| {r['case']} | {_tol(r['engine_rtol'])} | {r['steps']} / "
+                         f"{r['arm_steps']} | {r['after_compile_s']:.1f} "
+                         f"| {r['ns_per_agent_step']:.0f} | {ok} |")
+    (out / "accuracy.md").write_text("\n".join(lines) + "\n")
+
+
+def _plot(paper: list[dict], families: list[dict], t_end: float, out: Path) -> None:
+    plt = pyplot()
+    if plt is None:
+        return
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    groups: dict[str, list[dict]] = {}
+    for r in paper + families:
+        if r["ok"] and r["engine_rtol"] > 0:
+            label = f"paper, {r['arm_scheme']}" if r["case"] == "paper" else \
+                f"{r['case']} n = {r['n']}, rk4"
+            groups.setdefault(label, []).append(r)
+    for label, rows in groups.items():
+        x = [r["after_compile_s"] for r in rows]
+        y = [r["err"] for r in rows]
+        line, = ax.loglog(x, y, "o-", label=label)
+        for r, xi, yi in zip(rows, x, y, strict=True):
+            ax.annotate(f"{r['engine_rtol']:.0e}", (xi, yi), fontsize=6, color=line.get_color())
+    ax.set_xlabel(f"wall time after compile (s), {t_end:g} s simulated")
+    ax.set_ylabel("largest relative error (φ, q, x̂)")
+    ax.set_title("run.engine_rtol: error against cost (labels: the tolerance asked)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "accuracy.png", dpi=120)
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--t-end", type=float, default=20.0, help="horizon of every row (s)")
+    ap.add_argument("--rtols", type=float, nargs="*", default=list(RTOLS))
+    ap.add_argument("--schemes", nargs="*", default=["rk4", "ars443"])
+    ap.add_argument("--families", nargs="*", default=["strip", "sheet", "random"])
+    ap.add_argument("--family-n", type=int, default=300)
+    ap.add_argument("--tts-n", type=int, default=10_000, help="0: no time-to-solution rows")
+    ap.add_argument("--tts-rtols", type=float, nargs="*", default=list(TTS_RTOLS))
+    ap.add_argument("--calibrate", action="store_true",
+                    help="the error models' measurements instead (printed)")
+    ap.add_argument("--out", default=str(OUT))
+    args = ap.parse_args(argv)
+    if args.calibrate:
+        calibrate()
+        return
+    out = Path(args.out)
+    ref_row, paper = paper_rows(args.rtols, args.schemes, args.t_end)
+    families = family_rows(args.families, args.family_n, args.rtols, args.t_end)
+    tts = tts_rows(args.families, args.tts_n, args.tts_rtols, args.t_end) if args.tts_n else []
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "accuracy.json").write_text(json.dumps(
+        {"machine": machine(), "reference": ref_row, "paper": paper, "families": families,
+         "tts": tts}, indent=1))
+    _table(ref_row, paper, families, tts, args.t_end, out)
+    _plot(paper, families, args.t_end, out)
+
+
+if __name__ == "__main__":
+    main()

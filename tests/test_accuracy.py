@@ -1,0 +1,117 @@
+"""The engine's stated accuracy ``run.engine_rtol`` (docs/model.md §7.4)."""
+
+import numpy as np
+import pytest
+
+from engine import ScenarioError, build_problem, load_scenario
+from engine.analysis.claims import evaluate
+from engine.executors.accuracy import MODULE_I, MODULE_II, accuracy_caps
+from engine.executors.schedule import (
+    arm_bound,
+    build_schedule,
+    generator_bound,
+    scheme,
+    step_caps,
+)
+from engine.runner import simulate
+from scaling.accuracy import relative_errors
+
+from .conftest import (
+    assert_resumes_bit_for_bit,
+    assert_same_bits_for_threads_and_modes,
+    paper_problem,
+)
+
+SLACK = 1e-9
+
+
+def test_zero_keeps_the_user_caps_and_the_schedule_bit_for_bit():
+    """engine_rtol = 0 (the default): the caps are run.dt_max and run.generator_dt_max, and
+    the schedule is the one those keys give (the same arrays)."""
+    prob = paper_problem(t_end=20.0)
+    caps = step_caps(prob)
+    assert (caps.arm, caps.generator) == (prob.run.dt_max, prob.run.generator_dt_max)
+    a = build_schedule(prob)
+    b = build_schedule(paper_problem({"run.engine_rtol": 0.0}, t_end=20.0))
+    assert np.array_equal(a.counts, b.counts) and np.array_equal(a.sub, b.sub)
+    assert np.array_equal(a.h, b.h)
+
+
+@pytest.mark.parametrize("arm_scheme", ["rk4", "ars443", "ars222"])
+def test_each_modules_cap_is_its_model_at_half_the_tolerance(arm_scheme):
+    for tol in (1e-3, 1e-6, 1e-9):
+        prob = paper_problem({"run.engine_rtol": tol, "run.arm_scheme": arm_scheme})
+        arm, gen = accuracy_caps(scheme(prob), tol)
+        model = MODULE_II[arm_scheme]
+        assert model.constant * arm**model.order == pytest.approx(tol / 2)
+        assert MODULE_I.constant * gen**MODULE_I.order == pytest.approx(tol / 2)
+        caps = step_caps(prob)
+        assert (caps.arm, caps.generator) == (arm, gen)
+        assert caps.shared == min(arm, gen)
+
+
+@pytest.mark.parametrize("arm_scheme", ["rk4", "ars443"])
+def test_tighter_tolerances_take_more_steps_inside_the_stability_bounds(arm_scheme):
+    prev = None
+    for tol in (1e-3, 1e-5, 1e-7, 1e-9):
+        prob = paper_problem({"run.engine_rtol": tol, "run.arm_scheme": arm_scheme},
+                             t_end=20.0)
+        sch, caps, run = build_schedule(prob), step_caps(prob), prob.run
+        lower = np.minimum(arm_bound(prob, sch.times[:-1]), arm_bound(prob, sch.times[1:]))
+        assert np.all(sch.arm_h <= np.minimum(run.step_safety * lower, caps.arm)
+                      * (1 + SLACK))
+        gen = np.minimum(generator_bound(prob, sch.times[:-1]),
+                         generator_bound(prob, sch.times[1:]))
+        limit = run.generator_safety if sch.sub.max() > 1 else run.step_safety
+        assert np.all(sch.h <= np.minimum(limit * gen, caps.generator) * (1 + SLACK))
+        total = int(sch.arm_counts.sum())
+        if prev is not None:
+            assert total > prev
+        prev = total
+
+
+@pytest.mark.parametrize("arm_scheme", ["rk4", "ars443"])
+@pytest.mark.parametrize("tol", [1e-3, 1e-5, 1e-7])
+def test_the_engine_meets_its_tolerance_against_the_reference(run_cached, arm_scheme, tol):
+    """Over the 5 s of the cached reference: the largest error relative to each quantity's
+    largest magnitude, φ, q and x̂, is at most engine_rtol."""
+    ref = run_cached("leader-fteso", "reference")
+    res = simulate(paper_problem({"run.engine_rtol": tol, "run.arm_scheme": arm_scheme}),
+                   keep_frames=True)
+    assert res.ok
+    err = relative_errors(res.frames, ref.frames)
+    assert err["err"] <= tol, err
+
+
+def test_every_claims_verdict_is_unchanged_from_the_loosest_to_the_tightest():
+    """The paper's case over 20 s: the verdict of each claim of docs/model.md §5 at
+    engine_rtol 1e-3 and 1e-9 is the default run's."""
+    def verdicts(extra):
+        res = simulate(build_problem(load_scenario("paper", extra)))
+        return [(c.section, c.definition, c.verdict)
+                for c in evaluate(res.problem, res.metrics, res.failure)]
+
+    default = verdicts({})
+    assert verdicts({"run.engine_rtol": 1e-3}) == default
+    assert verdicts({"run.engine_rtol": 1e-9}) == default
+
+
+def test_a_fixed_step_and_a_tolerance_are_refused_in_one_line():
+    with pytest.raises(ScenarioError, match=r"run.engine_rtol.*step_policy = 'stiffness'"):
+        paper_problem({"run.engine_rtol": 1e-6, "run.step_policy": "fixed"})
+    with pytest.raises(ScenarioError, match=r"run.engine_rtol"):
+        paper_problem({"run.engine_rtol": 0.1})
+
+
+def test_a_tolerance_too_tight_for_32_bit_step_indices_names_the_tolerance():
+    prob = build_problem(load_scenario("paper", {"run.engine_rtol": 1e-10, "run.t_end": 2e5,
+                                                 "run.sample_dt": 1.0}))
+    with pytest.raises(ScenarioError, match=r"run.engine_rtol"):
+        build_schedule(prob)
+
+
+def test_same_bits_for_threads_and_modes_and_across_resume(tmp_path):
+    assert_same_bits_for_threads_and_modes(tmp_path, "run.engine_rtol=1e-4")
+    assert_resumes_bit_for_bit(tmp_path, [
+        "paper", "--sample-dt", "0.01", "--checkpoint-every", "0.25",
+        "--set", "run.engine_rtol=1e-4"], t_cut=0.5, t_end=1.0)
