@@ -24,7 +24,7 @@ def _exact(pos: np.ndarray, edges: np.ndarray) -> int:
     return exact_rank([tuple(F(float(c)) for c in p) for p in pos], edges.tolist())
 
 
-@pytest.mark.parametrize("family", ["tetrahelix", "random"])
+@pytest.mark.parametrize("family", ["tetrahelix", "lattice", "random"])
 @pytest.mark.parametrize("n", [3, 4, 5, 9, 16])
 def test_small_constructions_are_rigid_by_the_exact_rank(family, n):
     c = build_space_family(family, n, seed=n)
@@ -43,7 +43,24 @@ def test_the_tetrahelix_has_unit_edges_and_regular_tetrahedra():
     assert res.rank == 3 * 40 - 6 and res.infinitesimally_rigid
 
 
-@pytest.mark.parametrize("family", ["tetrahelix", "random"])
+def test_the_layered_lattice_is_mostly_unit_edges_with_bounded_degree():
+    """A, B, C layers of unit triangular lattices: unit nearest neighbours, so most edges
+    are unit and most tetrahedra regular; the degree stays bounded as n grows; no seed."""
+    from engine.graph.spatial import LAYER, layered_lattice
+
+    for n, unit in ((200, 0.8), (3000, 0.9)):  # measured 0.805, 0.918: the block's faces
+        c = layered_lattice(n)
+        lengths = np.linalg.norm(c.target[c.edges[:, 0]] - c.target[c.edges[:, 1]], axis=1)
+        assert np.mean(np.abs(lengths - 1.0) < 1e-12) > unit and lengths.min() > 1 - 1e-12
+        assert np.bincount(c.edges.ravel()).max() <= 12
+        assert c.min_aspect > MIN_VOLUME_ASPECT
+        assert len(np.unique(np.round(c.target[:, 2] / LAYER, 9))) >= 3  # layered
+    assert np.array_equal(layered_lattice(500).edges, layered_lattice(500).edges)
+    res = rigidity_rank(layered_lattice(200).target, layered_lattice(200).edges, 1e-12)
+    assert res.rank == 3 * 200 - 6 and res.infinitesimally_rigid
+
+
+@pytest.mark.parametrize("family", ["tetrahelix", "lattice", "random"])
 def test_the_peel_certifies_the_families_under_any_labelling(family):
     """An explicit graph that is a construction in disguise (labels shuffled) is peeled
     back to a triangle; the numerical rank agrees."""
@@ -57,7 +74,7 @@ def test_the_peel_certifies_the_families_under_any_labelling(family):
     assert rigidity_rank(pos, edges, 1e-12).infinitesimally_rigid
 
 
-@pytest.mark.parametrize("family", ["tetrahelix", "random"])
+@pytest.mark.parametrize("family", ["tetrahelix", "lattice", "random"])
 def test_the_compiled_peel_is_the_python_peel(family):
     """From `COMPILED_FROM` vertices on the degree-3 peel runs in the plane's Taichi kernel
     at degree 3: the same removals and anchors as the Python oracle, the same certificate
@@ -156,6 +173,15 @@ def test_a_swarm_in_space_runs_on_both_executors_and_they_agree():
     cert = prob.certificate
     assert cert.d == 3 and cert.decided_by == "construction" and cert.edge_count_ok
     assert "3n-6 = 18" in cert.summary() and "Laman" not in cert.summary()
+    _executors_agree(prob)
+
+
+def test_a_lattice_swarm_in_space_runs_on_both_executors_and_they_agree():
+    from engine import build_problem, load_scenario
+
+    prob = build_problem(load_scenario("strip", {**SPACE_SWARM, "graph.family": "lattice3d",
+                                                 "graph.n": 10}))
+    assert prob.l == 3 * 10 - 6 and prob.certificate.decided_by == "construction"
     _executors_agree(prob)
 
 

@@ -31,10 +31,11 @@ def _c(**limits: float) -> dict[str, Any]:
 class GraphConfig:
     """The desired formation F* = (G*, φ*) and the virtual agents' start (docs/model.md §1, §4)."""
 
-    family: Literal["explicit", "strip", "sheet", "random", "tetrahelix", "random3d"] = field(
+    family: Literal["explicit", "strip", "sheet", "random", "tetrahelix", "lattice3d",
+                    "random3d"] = field(
         default="explicit", metadata={"doc": "explicit edges, or a Henneberg family (strip, "
-                                      "sheet, random in the plane; tetrahelix, random3d in "
-                                      "space)"}
+                                      "sheet, random in the plane; tetrahelix, lattice3d, "
+                                      "random3d in space)"}
     )
     n: int = field(default=4, metadata=_c(ge=2, doc="number of agents"))
     edges: tuple[tuple[int, int], ...] = field(

@@ -21,7 +21,7 @@ from .rigidity import PLANE, rigid_rank
 from .spatial import build_space_family
 
 #: The scenario's 3-D family names and their `engine.graph.spatial` constructions.
-SPACE_FAMILIES = {"tetrahelix": "tetrahelix", "random3d": "random"}
+SPACE_FAMILIES = {"tetrahelix": "tetrahelix", "lattice3d": "lattice", "random3d": "random"}
 
 
 @dataclass(frozen=True)

@@ -20,6 +20,12 @@ Families (unit spacing; every new vertex is joined to three earlier ones):
 
 - ``tetrahelix``: the Boerdijk–Coxeter helix, vertex k joined to k − 1, k − 2, k − 3: every
   four consecutive vertices form a regular tetrahedron (unit edges). Max degree 6.
+- ``lattice``: a layered lattice, triangular-lattice layers stacked A, B, C (the
+  face-centred cubic packing: every point's twelve nearest neighbours at unit distance),
+  a block of side ⌈n^(1/3)⌉ filled in a sweep along x + y + z; each point joined to the
+  three earlier neighbours whose tetrahedron with it is the fattest (a regular one of unit
+  neighbours wherever the sweep has left one: 80 % of the edges are unit at n = 200, 96 %
+  at 3·10⁴, the rest on the block's faces). No randomness; max degree 12.
 - ``random``: points of a jittered cubic lattice of side ⌈n^(1/3)⌉, inserted in a sweep along
   x + y + z from a corner; each joined to three of its nearest earlier points, chosen at
   random (seeded) among the triples whose tetrahedron is fat enough.
@@ -117,19 +123,32 @@ def tetrahelix(n: int) -> SpatialConstruction:
 _SWEEP = np.array([1.0, 1.0, 1.0]) + 1e-3 * np.array([1.0, 0.6180339887, 0.3819660113])
 
 
-def random_space(n: int, seed: int, jitter: float = 0.15) -> SpatialConstruction:
-    """Random geometric Henneberg construction on a jittered cubic lattice (seeded): each
-    vertex joined to three of its `CANDIDATES` nearest earlier points, a seeded choice
-    among the triples of `volume_aspect` ≥ `MIN_VOLUME_ASPECT` (fatter ones first)."""
+#: Layer height of the A, B, C stacking of unit triangular lattices (regular tetrahedra).
+LAYER = math.sqrt(2.0 / 3.0)
+
+
+def layered_lattice(n: int) -> SpatialConstruction:
+    """The layered (face-centred cubic) lattice of ``n`` ≥ 3 unit-spaced points, each joined
+    to the three earlier unit neighbours spanning the fattest tetrahedron with it (ties: the
+    lowest indices)."""
+    side = max(2, math.ceil(n ** (1.0 / 3.0)))
+    i, j, k = (a.ravel() for a in np.meshgrid(*(np.arange(side),) * 3, indexing="ij"))
+    shift = k % 3  # layer A, B or C: offset by a third of the lattice's long diagonal
+    pos = np.stack([i + 0.5 * j + 0.5 * shift, (j + shift / 3.0) * math.sqrt(3.0) / 2.0,
+                    k * LAYER], axis=1)
+    pos = pos[np.argsort(pos @ _SWEEP, kind="stable")][:n]
+    pos -= pos.mean(axis=0)
+    return _assemble(pos, _fattest_earlier(pos, None))
+
+
+def _fattest_earlier(pos: np.ndarray, rng: np.random.Generator | None) -> np.ndarray:
+    """[n, 3] each vertex's anchors among its `CANDIDATES` nearest earlier points: a triple
+    of `volume_aspect` ≥ `MIN_VOLUME_ASPECT`, the fattest (``rng`` None; ties: the first
+    triple), or a pick by ``rng`` with the fat ones (≥ 3× the tolerance) first; the base's
+    rows −1."""
     from scipy.spatial import cKDTree
 
-    rng = np.random.default_rng(seed)
-    side = max(2, math.ceil(n ** (1.0 / 3.0)))
-    grid = np.stack(np.unravel_index(np.arange(side**3), (side, side, side)), axis=1)
-    grid = grid[np.argsort(grid @ _SWEEP, kind="stable")][:n].astype(float)
-    pos = grid + rng.uniform(-jitter, jitter, size=grid.shape)
-    if n >= 3 and triangle_aspect3(pos[0], pos[1], pos[2]) < MIN_VOLUME_ASPECT:
-        raise ValueError("the random family's base triangle is too thin")  # pragma: no cover
+    n = pos.shape[0]
     # the nearest earlier points: query more neighbours than needed, keep the earlier ones
     tree = cKDTree(pos)
     dist, near = tree.query(pos, k=min(n, 4 * CANDIDATES + 1))
@@ -148,8 +167,9 @@ def random_space(n: int, seed: int, jitter: float = 0.15) -> SpatialConstruction
         safe = np.where(ok[:, None], ids, 0)
         aspect = np.where(ok, _aspect(pos, pos[safe[:, 0]], pos[safe[:, 1]], pos[safe[:, 2]]),
                           0.0)
-        score = np.where(aspect >= MIN_VOLUME_ASPECT,
-                         rng.random(n) + 2.0 * (aspect >= 3 * MIN_VOLUME_ASPECT), -np.inf)
+        pick = (aspect if rng is None
+                else rng.random(n) + 2.0 * (aspect >= 3 * MIN_VOLUME_ASPECT))
+        score = np.where(aspect >= MIN_VOLUME_ASPECT, pick, -np.inf)
         take = score > best
         best[take] = score[take]
         anchors[take] = ids[take]
@@ -158,13 +178,30 @@ def random_space(n: int, seed: int, jitter: float = 0.15) -> SpatialConstruction
         # near the corner the query's neighbours are mostly later points: search the
         # earlier ones directly (a few vertices only)
         earlier = np.argsort(((pos[:k] - pos[k]) ** 2).sum(1), kind="stable")[: 2 * CANDIDATES]
-        found = [(rng.random(), trio) for trio in combinations(earlier.tolist(), SPACE)
-                 if _aspect(pos[[k]], *(pos[[i]] for i in trio))[0] >= MIN_VOLUME_ASPECT]
+        found = []
+        for trio in combinations(earlier.tolist(), SPACE):
+            aspect = _aspect(pos[[k]], *(pos[[i]] for i in trio))[0]
+            if aspect >= MIN_VOLUME_ASPECT:
+                found.append((rng.random() if rng is not None else aspect, trio))
         if not found:
             raise ValueError(f"vertex {k} has no three earlier neighbours spanning a fat "
                              "tetrahedron with it")  # pragma: no cover
-        anchors[k] = max(found)[1]
-    return _assemble(pos, anchors)
+        anchors[k] = max(found, key=lambda f: f[0])[1]
+    return anchors
+
+
+def random_space(n: int, seed: int, jitter: float = 0.15) -> SpatialConstruction:
+    """Random geometric Henneberg construction on a jittered cubic lattice (seeded): each
+    vertex joined to three of its `CANDIDATES` nearest earlier points, a seeded choice
+    among the triples of `volume_aspect` ≥ `MIN_VOLUME_ASPECT` (fatter ones first)."""
+    rng = np.random.default_rng(seed)
+    side = max(2, math.ceil(n ** (1.0 / 3.0)))
+    grid = np.stack(np.unravel_index(np.arange(side**3), (side, side, side)), axis=1)
+    grid = grid[np.argsort(grid @ _SWEEP, kind="stable")][:n].astype(float)
+    pos = grid + rng.uniform(-jitter, jitter, size=grid.shape)
+    if n >= 3 and triangle_aspect3(pos[0], pos[1], pos[2]) < MIN_VOLUME_ASPECT:
+        raise ValueError("the random family's base triangle is too thin")  # pragma: no cover
+    return _assemble(pos, _fattest_earlier(pos, rng))
 
 
 @dataclass(frozen=True)
@@ -238,9 +275,11 @@ def _judge(pos: np.ndarray, edges: np.ndarray, order: np.ndarray, anchors: np.nd
 
 def build_space_family(family: str, n: int, seed: int = 0,
                        jitter: float = 0.15) -> SpatialConstruction:
-    """The construction of a named 3-D family (``tetrahelix`` or ``random``)."""
+    """The construction of a named 3-D family (``tetrahelix``, ``lattice`` or ``random``)."""
     if family == "tetrahelix":
         return tetrahelix(n)
+    if family == "lattice":
+        return layered_lattice(n)
     if family == "random":
         return random_space(n, seed, jitter)
     raise ValueError(f"unknown 3-D family {family!r}")
