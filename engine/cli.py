@@ -486,10 +486,11 @@ def cmd_animate(args: argparse.Namespace) -> int:
     try:
         made = animate(args.file, args.out, fps=args.fps, max_frames=args.max_frames,
                        max_agents=args.max_agents, overwrite=args.overwrite,
-                       progress=lambda _done, _total: bar.update())
+                       progress=lambda _done, _total: bar.update(), turn=args.turn)
     finally:
         bar.close()
-    print(f"wrote {made.path} ({made.frames} frames, {made.mode}, {made.agents} agents)")
+    print(f"wrote {made.path} ({made.frames} frames, {made.mode}, {made.agents} agents, "
+          f"{made.view})")
     return 0
 
 
@@ -707,6 +708,9 @@ def build_parser() -> argparse.ArgumentParser:
     an.add_argument("--max-agents", type=POSITIVE_INT, default=5000,
                     help="above this many recorded agents, a density image per frame "
                     "(default 5000)")
+    an.add_argument("--turn", type=float, default=60.0,
+                    help="a formation in space: degrees the 3-D view's camera turns about the "
+                    "vertical over the animation, 0: fixed (default 60)")
     an.add_argument("--overwrite", action="store_true", help="replace an existing OUT")
     _add_quiet(an)
     an.set_defaults(fn=cmd_animate)

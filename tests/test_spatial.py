@@ -212,10 +212,32 @@ def test_a_run_in_space_is_written_drawn_animated_and_exported(tmp_path):
     assert main(["plot", str(run), "--out", str(tmp_path / "figs"), "--only",
                  "fig2_trajectories", "fig8_observer_errors"]) == 0
     assert main(["animate", str(run), "--out", str(tmp_path / "a.gif"), "--quiet"]) == 0
+    _turning_camera(run, tmp_path)
     assert main(["export", str(run), str(tmp_path / "e.h5")]) == 0
     with h5py.File(tmp_path / "e.h5", "r") as f, h5py.File(run, "r") as g:
         np.testing.assert_allclose(f["particles/agents/position/value"][-1] / 1e9,
                                    g["particles/virtual/position/value"][-1])
+
+
+def _turning_camera(run, tmp_path) -> None:
+    """A formation in space is animated in a 3-D view: with the camera fixed and turning
+    the first frames are the same picture and the last differ; its density image is the
+    x–y projection."""
+    from PIL import Image, ImageSequence
+
+    from engine.analysis.animate import animate
+
+    def frames(turn: float) -> list[np.ndarray]:
+        made = animate(run, tmp_path / f"turn{turn:g}.gif", max_frames=4, turn=turn)
+        assert made.view == "3-D view" and made.mode == "agents"
+        with Image.open(made.path) as im:
+            return [np.asarray(f.convert("RGB"), dtype=float) for f in ImageSequence.Iterator(im)]
+
+    fixed, turning = frames(0.0), frames(90.0)
+    assert np.array_equal(fixed[0], turning[0])
+    assert np.abs(fixed[-1] - turning[-1]).mean() > 1.0
+    dense = animate(run, tmp_path / "dense.gif", max_frames=2, max_agents=4)
+    assert dense.mode == "density" and dense.view == "x-y projection"
 
 
 def test_the_paper_case_in_space_engine_against_reference():

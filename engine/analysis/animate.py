@@ -6,7 +6,9 @@ recorded agents, coloured by its generator-funnel margin: min((ϖ − lo)/(−lo
 with lo = −h̲ϱ, hi = h̄ϱ, so 1 is the funnel's centre and 0 its boundary. Above that it
 draws a density image of the agents per frame (log counts on a fixed grid). A time label
 carries the run's worst generator margin at that sample, from the per-sample summaries,
-which cover every agent.
+which cover every agent. A formation in space (d = 3) is drawn in a 3-D view at equal
+scale whose camera turns by ``turn`` degrees about the vertical over the animation (0: a
+fixed camera); its density image is of the x–y projection, seen from above.
 
 Memory stays bounded whatever the file's size: the file is read one sample at a time
 (a few more for the extent), and frames are streamed to the encoder as they are drawn.
@@ -35,6 +37,8 @@ FORMATS = (".mp4", ".gif")
 EXTENT_SAMPLES = 16
 #: Density image resolution (cells per side).
 DENSITY_BINS = 200
+#: The 3-D view's camera: elevation and starting azimuth (degrees, matplotlib's).
+ELEVATION, AZIMUTH = 22.0, -60.0
 
 
 @dataclass(frozen=True)
@@ -45,6 +49,7 @@ class Animation:
     frames: int  #: frames written
     mode: str  #: "agents" (points and edges) or "density"
     agents: int  #: recorded agents drawn
+    view: str = "plane"  #: "plane", "3-D view" or "x-y projection" (a formation in space)
 
 
 def frame_indices(samples: int, max_frames: int) -> np.ndarray:
@@ -68,18 +73,19 @@ class _InPlane:
         return self.ds[k][..., :2]
 
 
-def _extent(positions, indices: np.ndarray) -> tuple[float, float, float, float]:
-    """(x0, x1, y0, y1) covering the agents at a few samples, padded by 5 %."""
+def _extent(positions, indices: np.ndarray) -> list[tuple[float, float]]:
+    """[(lo, hi)] per axis: one cube (square) covering the agents at a few samples, padded
+    by 5 %, so every axis has the same scale."""
     picks = indices[np.unique(np.round(np.linspace(0, len(indices) - 1, EXTENT_SAMPLES))
                               .astype(np.int64))]
-    lo, hi = np.full(2, np.inf), np.full(2, -np.inf)
+    d = positions[int(picks[0])].shape[-1]
+    lo, hi = np.full(d, np.inf), np.full(d, -np.inf)
     for k in picks:
         p = positions[int(k)]
         lo, hi = np.minimum(lo, np.nanmin(p, axis=0)), np.maximum(hi, np.nanmax(p, axis=0))
-    span = np.maximum(hi - lo, 1e-9)
-    side = 1.05 * float(span.max())
+    side = 1.05 * float(np.maximum(hi - lo, 1e-9).max())
     mid = (lo + hi) / 2
-    return mid[0] - side / 2, mid[0] + side / 2, mid[1] - side / 2, mid[1] + side / 2
+    return [(float(c - side / 2), float(c + side / 2)) for c in mid]
 
 
 def _writer(path: Path, fps: int):
@@ -98,7 +104,8 @@ def _writer(path: Path, fps: int):
 
 def animate(path: str | Path, out: str | Path, fps: int = 20, max_frames: int = 400,
             max_agents: int = 5000, dpi: int = 100, overwrite: bool = False,
-            progress: Callable[[int, int], None] | None = None) -> Animation:
+            progress: Callable[[int, int], None] | None = None,
+            turn: float = 60.0) -> Animation:
     """Write a run's formation over time as MP4 or GIF, edges coloured by funnel margin.
 
     Above ``max_agents`` recorded agents each frame is a density image. The file is read one
@@ -122,6 +129,9 @@ def animate(path: str | Path, out: str | Path, fps: int = 20, max_frames: int = 
         Replace an existing animation of ours at ``out``.
     progress : callable, optional
         ``progress(done, total)`` after each frame.
+    turn : float
+        A formation in space: degrees the 3-D view's camera turns about the vertical over
+        the animation (0: fixed).
 
     Returns
     -------
@@ -144,61 +154,72 @@ def animate(path: str | Path, out: str | Path, fps: int = 20, max_frames: int = 
     out = new_output_file(out, overwrite)
     with open_run(path) as run:
         run.require_agents("animate")
-        return _draw(run, out, overwrite, fps, max_frames, max_agents, dpi, progress)
+        return _draw(run, out, overwrite, fps, max_frames, max_agents, dpi, progress, turn)
 
 
 def _draw(run: RunFile, out: Path, overwrite: bool, fps: int, max_frames: int,
-          max_agents: int, dpi: int, progress) -> Animation:
+          max_agents: int, dpi: int, progress, turn: float) -> Animation:
     plt = pyplot()  # first: without the plot extra, the one line naming it
-    from matplotlib.collections import LineCollection
     from matplotlib.colors import LogNorm, Normalize
 
-    positions = _InPlane(run.position("virtual"))  # a formation in space: seen from above
+    series = run.position("virtual")
     times = run.times
     indices = frame_indices(len(times), max_frames)
     m = run.agent_ids.size
     mode = "agents" if m <= max_agents else "density"
-    x0, x1, y0, y1 = _extent(positions, indices)
+    spatial = mode == "agents" and series.shape[-1] == 3
+    positions = series if spatial else _InPlane(series)  # density in space: from above
+    extent = _extent(positions, indices)
     summary = run.value("observables/summary/generator_margin_min") if (
         "observables/summary/generator_margin_min" in run.elements()) else None
-    fig, ax = plt.subplots(figsize=(6.4, 6.0))
-    ax.set_xlim(x0, x1)
-    ax.set_ylim(y0, y1)
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.grid(alpha=0.3)
+    fig = plt.figure(figsize=(6.4, 6.0))
+    ax = fig.add_subplot(projection="3d" if spatial else None)
+    for axis, (lo, hi) in zip("xyz", extent, strict=False):  # two axes in the plane
+        getattr(ax, f"set_{axis}lim")(lo, hi)
+        getattr(ax, f"set_{axis}label")(f"{axis} (m)")
+    if spatial:
+        ax.set_box_aspect((1.0, 1.0, 1.0))
+        ax.view_init(ELEVATION, AZIMUTH)
+    else:
+        ax.set_aspect("equal")
+        ax.grid(alpha=0.3)
     norm = Normalize(0.0, 1.0)
-    edges = DrawnEdges(run) if mode == "agents" else None
     if mode == "agents":
-        segments = LineCollection([], cmap="RdYlGn", norm=norm, lw=1.0, zorder=1)
+        edges = DrawnEdges(run)
+        segments = _edge_collection(spatial, norm)
         ax.add_collection(segments)
-        fig.colorbar(segments, ax=ax, shrink=0.8, label="edge funnel margin (1 centre, 0 boundary)")
-        dots = ax.scatter(np.zeros(m), np.zeros(m), s=max(2.0, 30.0 / np.sqrt(m / 4.0)),
+        fig.colorbar(segments, ax=ax, shrink=0.7, label="edge funnel margin (1 centre, 0 boundary)")
+        size = max(2.0, 30.0 / np.sqrt(m / 4.0))
+        (dots,) = ax.plot(*([np.zeros(m)] * (3 if spatial else 2)), "o", ms=np.sqrt(size),
                           color="C0", zorder=2)
     else:
+        (x0, x1), (y0, y1) = extent[:2]
         image = ax.imshow(np.ones((DENSITY_BINS, DENSITY_BINS)), origin="lower",
                           extent=(x0, x1, y0, y1), cmap="magma", norm=LogNorm(1, max(2, m)),
                           interpolation="nearest", zorder=1)
         fig.colorbar(image, ax=ax, shrink=0.8, label="agents per cell")
-    label = ax.text(0.02, 0.98, "", transform=ax.transAxes, va="top", fontsize=9,
-                    bbox={"facecolor": "white", "alpha": 0.8, "lw": 0})
+    label = (ax.text2D if spatial else ax.text)(
+        0.02, 0.98, "", transform=ax.transAxes, va="top", fontsize=9,
+        bbox={"facecolor": "white", "alpha": 0.8, "lw": 0})
+    view = ("3-D view" if spatial else "x-y projection" if series.shape[-1] > 2 else "plane")
     fig.suptitle(f"{run.scenario.name}: {m} recorded agents" + (
-        "" if mode == "agents" else " (density)") + (
-        ", x-y projection" if positions.projected else ""), fontsize=10)
+        "" if mode == "agents" else " (density)") + ("" if view == "plane" else f", {view}"),
+        fontsize=10)
     writer = _writer(out, fps)
     try:
         with staged(out, overwrite) as partial, writer.saving(fig, str(partial), dpi):
             for done, k in enumerate(indices.tolist(), start=1):
                 p = positions[k]
                 if mode == "agents":
-                    dots.set_offsets(p)
+                    (dots.set_data_3d if spatial else dots.set_data)(*p.T)
                     segments.set_segments(p[edges.cols])
                     segments.set_array(edges.margin(k))
                 else:
                     counts, _, _ = np.histogram2d(p[:, 0], p[:, 1], bins=DENSITY_BINS,
                                                   range=((x0, x1), (y0, y1)))
                     image.set_data(np.where(counts.T > 0, counts.T, np.nan))
+                if spatial and turn:
+                    ax.view_init(ELEVATION, AZIMUTH + turn * (done - 1) / max(1, len(indices) - 1))
                 worst = f", min edge margin {float(summary[k]):.3f}" if summary is not None \
                     else ""
                 label.set_text(f"t = {times[k]:.3f} s{worst}")
@@ -207,4 +228,15 @@ def _draw(run: RunFile, out: Path, overwrite: bool, fps: int, max_frames: int,
                     progress(done, len(indices))
     finally:
         plt.close(fig)
-    return Animation(out, len(indices), mode, m)
+    return Animation(out, len(indices), mode, m, view)
+
+
+def _edge_collection(spatial: bool, norm):
+    """An empty line collection for the edges, coloured by margin: 3-D in a 3-D view."""
+    if spatial:
+        from mpl_toolkits.mplot3d.art3d import Line3DCollection
+
+        return Line3DCollection([], cmap="RdYlGn", norm=norm, lw=1.0)
+    from matplotlib.collections import LineCollection
+
+    return LineCollection([], cmap="RdYlGn", norm=norm, lw=1.0, zorder=1)
