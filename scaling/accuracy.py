@@ -39,6 +39,8 @@ from .common import OUT, machine, pyplot
 FINE_DT = 5e-5
 RTOLS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9)
 TTS_RTOLS = (1e-3, 1e-6, 1e-8)
+#: The parts of a run (``--parts``).
+PARTS = ("paper", "families", "tts")
 QUANTITIES = ("phi", "q", "xhat")
 
 
@@ -106,9 +108,14 @@ def paper_rows(rtols, schemes, t_end: float) -> tuple[dict, list[dict]]:
     return ref_row, rows
 
 
-def family_rows(families, n: int, rtols, t_end: float) -> list[dict]:
-    """Per family at n agents: RK4 Module II at each tolerance against whole-loop RK4 at
-    `FINE_DT`."""
+def _tolerances(scheme: str, rtols) -> tuple[float, ...]:
+    """The tolerances a family row runs: the default caps too for the default scheme."""
+    return (0.0, *rtols) if scheme == "rk4" else tuple(rtols)
+
+
+def family_rows(families, n: int, rtols, t_end: float, schemes=("rk4",)) -> list[dict]:
+    """Per family at n agents and Module II scheme: each tolerance against whole-loop RK4
+    at `FINE_DT`."""
     from engine.runner import simulate
 
     from .throughput import family_problem
@@ -120,29 +127,47 @@ def family_rows(families, n: int, rtols, t_end: float) -> list[dict]:
                                                    "run.dt": FINE_DT}), keep_frames=True)
         if not fine.ok:
             raise AssertionError(f"{family}: the truth run failed: {fine.failure.describe()}")
-        for tol in (0.0, *rtols):
-            row, _ = _run(family_problem(family, n, {"run.t_end": t_end,
-                                                     "run.engine_rtol": tol}), fine.frames)
-            row.update(case=family, n=n)
-            rows.append(row)
-            print(json.dumps(row), flush=True)
+        for scheme in schemes:
+            for tol in _tolerances(scheme, rtols):
+                row, _ = _run(family_problem(family, n, {
+                    "run.t_end": t_end, "run.engine_rtol": tol, "run.arm_scheme": scheme}),
+                    fine.frames)
+                row.update(case=family, n=n)
+                rows.append(row)
+                print(json.dumps(row), flush=True)
     return rows
 
 
-def tts_rows(families, n: int, rtols, t_end: float) -> list[dict]:
-    """Per family at n agents over t_end: wall time after compile at each tolerance (and the
-    default caps), no truth (the n = 300 rows give the error)."""
+def tts_rows(families, n: int, rtols, t_end: float, schemes=("rk4",)) -> list[dict]:
+    """Per family at n agents over t_end: wall time after compile at each tolerance (and,
+    for RK4, the default caps), no truth (the smaller families' rows give the error)."""
     from .throughput import family_problem
 
     rows = []
     for family in families:
-        for tol in (0.0, *rtols):
-            row, _ = _run(family_problem(family, n, {"run.t_end": t_end,
-                                                     "run.engine_rtol": tol}))
-            row.update(case=family, n=n)
-            rows.append(row)
-            print(json.dumps(row), flush=True)
+        for scheme in schemes:
+            for tol in _tolerances(scheme, rtols):
+                row, _ = _run(family_problem(family, n, {
+                    "run.t_end": t_end, "run.engine_rtol": tol, "run.arm_scheme": scheme}))
+                row.update(case=family, n=n)
+                rows.append(row)
+                print(json.dumps(row), flush=True)
     return rows
+
+
+def _key(row: dict) -> tuple:
+    return (row["case"], row.get("n"), row["arm_scheme"], row["engine_rtol"])
+
+
+def merged(old: list[dict], new: list[dict]) -> list[dict]:
+    """``old`` rows with those ``new`` has the same (case, n, scheme, tolerance) of
+    replaced, then the rest of ``new``; in (case, scheme, tolerance) order."""
+    rows = {_key(r): r for r in old}
+    rows.update({_key(r): r for r in new})
+    cases = list(dict.fromkeys(r["case"] for r in [*old, *new]))
+    return sorted(rows.values(), key=lambda r: (cases.index(r["case"]), r.get("n") or 0,
+                                                 r["arm_scheme"] != "rk4", r["arm_scheme"],
+                                                 -r["engine_rtol"] if r["engine_rtol"] else -1))
 
 
 #: The calibration sweeps: (label, scenario keys) on the paper's case.
@@ -215,21 +240,24 @@ def _table(ref_row: dict, paper: list[dict], families: list[dict], tts: list[dic
         lines.append("")
     if families:
         lines += [f"## The families against whole-loop RK4 at {FINE_DT:g} s", ""]
-        for fam in dict.fromkeys(r["case"] for r in families):
-            rows = [r for r in families if r["case"] == fam]
-            lines += [f"### {fam}, n = {rows[0]['n']}", "", head, "|---|---|---|---|---|---|---|"]
+        for fam, scheme in dict.fromkeys((r["case"], r["arm_scheme"]) for r in families):
+            rows = [r for r in families if (r["case"], r["arm_scheme"]) == (fam, scheme)]
+            lines += [f"### {fam}, n = {rows[0]['n']}, Module II by {scheme}", "", head,
+                      "|---|---|---|---|---|---|---|"]
             lines += [_err_row(r) for r in rows]
             lines.append("")
     if tts:
         lines += [f"## Time to solution at n = {tts[0]['n']}, {t_end:g} s", "",
-                  "Module II by RK4; the error at each tolerance is that of the "
+                  "The error at each tolerance is that of the "
                   f"n = {families[0]['n'] if families else '—'} rows above (the truth is not "
                   "affordable at this n).", "",
-                  "| family | engine_rtol | steps (I / II) | after compile (s) "
-                  "| ns per agent-step (Module II) | completed |", "|---|---|---|---|---|---|"]
+                  "| family | Module II | engine_rtol | steps (I / II) | after compile (s) "
+                  "| ns per agent-step (Module II) | completed |",
+                  "|---|---|---|---|---|---|---|"]
         for r in tts:
             ok = "yes" if r["ok"] else f"no: {r['failure']}"
-            lines.append(f"| {r['case']} | {_tol(r['engine_rtol'])} | {r['steps']} / "
+            lines.append(f"| {r['case']} | {r['arm_scheme']} | {_tol(r['engine_rtol'])} "
+                         f"| {r['steps']} / "
                          f"{r['arm_steps']} | {r['after_compile_s']:.1f} "
                          f"| {r['ns_per_agent_step']:.0f} | {ok} |")
     (out / "accuracy.md").write_text("\n".join(lines) + "\n")
@@ -244,7 +272,7 @@ def _plot(paper: list[dict], families: list[dict], t_end: float, out: Path) -> N
     for r in paper + families:
         if r["ok"] and r["engine_rtol"] > 0:
             label = f"paper, {r['arm_scheme']}" if r["case"] == "paper" else \
-                f"{r['case']} n = {r['n']}, rk4"
+                f"{r['case']} n = {r['n']}, {r['arm_scheme']}"
             groups.setdefault(label, []).append(r)
     for label, rows in groups.items():
         x = [r["after_compile_s"] for r in rows]
@@ -264,7 +292,14 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--t-end", type=float, default=20.0, help="horizon of every row (s)")
     ap.add_argument("--rtols", type=float, nargs="*", default=list(RTOLS))
-    ap.add_argument("--schemes", nargs="*", default=["rk4", "ars443"])
+    ap.add_argument("--schemes", nargs="*", default=["rk4", "ars443"],
+                    help="Module II's schemes on the paper's case")
+    ap.add_argument("--family-schemes", nargs="*", default=["rk4"],
+                    help="Module II's schemes on the families and at --tts-n")
+    ap.add_argument("--parts", nargs="*", choices=PARTS, default=list(PARTS))
+    ap.add_argument("--merge", action="store_true",
+                    help="keep the rows of the accuracy.json in --out that this run does not "
+                    "replace (same case, n, scheme, tolerance)")
     ap.add_argument("--families", nargs="*", default=["strip", "sheet", "random"])
     ap.add_argument("--family-n", type=int, default=300)
     ap.add_argument("--tts-n", type=int, default=10_000, help="0: no time-to-solution rows")
@@ -277,9 +312,20 @@ def main(argv: list[str] | None = None) -> None:
         calibrate()
         return
     out = Path(args.out)
-    ref_row, paper = paper_rows(args.rtols, args.schemes, args.t_end)
-    families = family_rows(args.families, args.family_n, args.rtols, args.t_end)
-    tts = tts_rows(args.families, args.tts_n, args.tts_rtols, args.t_end) if args.tts_n else []
+    old = json.loads((out / "accuracy.json").read_text()) if args.merge else {}
+    ref_row, paper = old.get("reference", {}), []
+    families, tts = [], []
+    if "paper" in args.parts:
+        ref_row, paper = paper_rows(args.rtols, args.schemes, args.t_end)
+    if "families" in args.parts:
+        families = family_rows(args.families, args.family_n, args.rtols, args.t_end,
+                               args.family_schemes)
+    if "tts" in args.parts and args.tts_n:
+        tts = tts_rows(args.families, args.tts_n, args.tts_rtols, args.t_end,
+                       args.family_schemes)
+    paper = merged(old.get("paper", []), paper)
+    families = merged(old.get("families", []), families)
+    tts = merged(old.get("tts", []), tts)
     out.mkdir(parents=True, exist_ok=True)
     (out / "accuracy.json").write_text(json.dumps(
         {"machine": machine(), "reference": ref_row, "paper": paper, "families": families,

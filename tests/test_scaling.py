@@ -109,8 +109,18 @@ def test_accuracy_benchmark_at_a_short_horizon(tmp_path):
     assert all(r["ok"] and r["meets"] for r in data["families"])
     assert [r["case"] for r in data["tts"]] == ["sheet", "sheet"] and data["tts"][0]["n"] == 40
     md = (tmp_path / "accuracy.md").read_text()
-    assert "### Module II by rk4" in md and "### sheet, n = 30" in md
+    assert "### Module II by rk4" in md and "### sheet, n = 30, Module II by rk4" in md
     assert (tmp_path / "accuracy.png").stat().st_size > 0
+    # a second run merged in: another scheme on the family only, the rest kept
+    accuracy.main(["--t-end", "0.3", "--rtols", "1e-3", "--parts", "families",
+                   "--family-schemes", "ars443", "--families", "sheet", "--family-n", "30",
+                   "--merge", "--out", str(tmp_path)])
+    again = json.loads((tmp_path / "accuracy.json").read_text())
+    assert again["paper"] == data["paper"] and again["tts"] == data["tts"]
+    assert again["reference"] == data["reference"]
+    assert [(r["arm_scheme"], r["engine_rtol"]) for r in again["families"]] == [
+        ("rk4", 0.0), ("rk4", 1e-3), ("rk4", 1e-6), ("ars443", 1e-3)]
+    assert "### sheet, n = 30, Module II by ars443" in (tmp_path / "accuracy.md").read_text()
 
 
 def test_control_period_and_rechunk_benchmarks_at_tiny_sizes(tmp_path):
