@@ -220,7 +220,7 @@ def stiffness_counts(prob: Problem, times: np.ndarray) -> np.ndarray:
     counts = np.maximum(1.0, np.ceil(span / h_allowed - 1e-9))
     if not counts.sum() < MAX_STEPS:
         worst = int(np.argmin(h_allowed))
-        if h_allowed[worst] >= cap:  # the user's own cap sets the step
+        if h_allowed[worst] >= cap:  # the accuracy cap sets the step (a key the user set)
             raise ScenarioError(*caps.source,
                                 f"gives {counts.sum():.3g} steps; at most {MAX_STEPS - 1} "
                                 "(32-bit step indices)")
