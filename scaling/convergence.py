@@ -124,7 +124,8 @@ def main(argv: list[str] | None = None) -> int:
              f"below the tolerance to the end (edge error {args.formation_tol:g} m, surface "
              f"|s| {args.surface_tol:g} rad/s, |q − φ| {args.tracking_tol:g} rad); "
              "'never': not settled by the end of the run.", "",
-             "| family | n | l | conditioning σ_2n−3/σ_max | formation settles | final max edge "
+             "| family | n | l | conditioning σ_rank/σ_max (rank 2n−3; in space 3n−6) "
+             "| formation settles | final max edge "
              "error (m) | surfaces settle | final max \\|s\\| | tracking settles | final max "
              "\\|q − φ\\| (rad) | min generator margin | min tracking margin | wall (s) | run |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
