@@ -50,6 +50,14 @@ def test_each_modules_cap_is_its_model_at_half_the_tolerance(arm_scheme):
         assert caps.shared == min(arm, gen)
 
 
+def test_every_scheme_of_the_registry_has_an_error_model():
+    from engine.executors.schemes import SCHEMES
+
+    for s in SCHEMES.values():
+        arm, gen = accuracy_caps(s, 1e-6)
+        assert 0 < arm < 1 and 0 < gen < 1, s.name
+
+
 @pytest.mark.parametrize("arm_scheme", ["rk4", "ars443"])
 def test_tighter_tolerances_take_more_steps_inside_the_stability_bounds(arm_scheme):
     prev = None

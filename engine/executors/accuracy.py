@@ -63,6 +63,9 @@ MODULE_II: dict[str, ErrorModel] = {
     "ars443": ErrorModel(3, 2.1e3),
     "ars222": ErrorModel(2, 4.5),
 }
+#: The error model of each Module II tableau (`schemes.Tableau.name`): RK4 on Module I's
+#: stages or on substeps of its step is RK4.
+ARM_MODEL = {"rk4": "rk4", "rk4-substeps": "rk4", "ars443": "ars443", "ars222": "ars222"}
 #: Module I's (RK4) error model, x̂'s error through ς with Module II at 1e-4 s: 1e-3 → 9.2e-8,
 #: 1.1e-3 → 1.7e-7, 1.4e-3 → 6.7e-7, 1.7e-3 … 2e-3 → 3.6e-6 (c = 9.2e7 … 1.25e8).
 MODULE_I = ErrorModel(5, 1.25e8)
@@ -82,5 +85,5 @@ def accuracy_caps(scheme: Scheme, rtol: float) -> tuple[float, float]:
     """(Module II's, Module I's) largest step (s) under ``run.engine_rtol = rtol``: each
     module's model at half the tolerance. A scheme with one step for both takes the
     smaller of the two as its step's cap (`schedule.stiffness_counts`)."""
-    arm = "rk4" if scheme.tableau is None else scheme.tableau.name.split("-")[0]
-    return MODULE_II[arm].step_for(rtol / 2), MODULE_I.step_for(rtol / 2)
+    arm = MODULE_II[ARM_MODEL[scheme.tableau.name if scheme.tableau else "rk4"]]
+    return arm.step_for(rtol / 2), MODULE_I.step_for(rtol / 2)
