@@ -186,7 +186,7 @@ def _draw(run: RunFile, out: Path, overwrite: bool, fps: int, max_frames: int,
     norm = Normalize(0.0, 1.0)
     if mode == "agents":
         edges = DrawnEdges(run)
-        segments = _edge_collection(spatial, norm)
+        segments = _edge_collection(spatial, norm, edges.cols.shape[0])
         ax.add_collection(segments)
         fig.colorbar(segments, ax=ax, shrink=0.7, label="edge funnel margin (1 centre, 0 boundary)")
         size = max(2.0, 30.0 / np.sqrt(m / 4.0))
@@ -231,12 +231,15 @@ def _draw(run: RunFile, out: Path, overwrite: bool, fps: int, max_frames: int,
     return Animation(out, len(indices), mode, m, view)
 
 
-def _edge_collection(spatial: bool, norm):
-    """An empty line collection for the edges, coloured by margin: 3-D in a 3-D view."""
+def _edge_collection(spatial: bool, norm, count: int):
+    """An empty line collection for ``count`` edges, coloured by margin: 3-D in a 3-D view,
+    thinner and translucent as the edges grow many (so a solid lattice keeps its depth)."""
     if spatial:
         from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
-        return Line3DCollection([], cmap="RdYlGn", norm=norm, lw=1.0)
+        lw = float(np.clip(20.0 / np.sqrt(max(count, 1)), 0.1, 1.0))
+        return Line3DCollection([], cmap="RdYlGn", norm=norm, lw=lw,
+                                alpha=1.0 if lw >= 1.0 else 0.5)
     from matplotlib.collections import LineCollection
 
     return LineCollection([], cmap="RdYlGn", norm=norm, lw=1.0, zorder=1)
