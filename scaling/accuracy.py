@@ -20,7 +20,8 @@ run, side by side:
 
 ``--calibrate`` instead runs the measurements the error models of
 `engine.executors.accuracy` were fitted to (each module's step swept with the other small)
-and prints them. Writes ``results/scaling/accuracy.{md,json,png}``.
+and writes them to ``accuracy_calibration.md``. Writes
+``results/scaling/accuracy.{md,json,png}``.
 """
 
 from __future__ import annotations
@@ -184,21 +185,39 @@ CALIBRATION: list[tuple[str, dict]] = [
 ]
 
 
-def calibrate() -> list[dict]:
-    """The measurements behind `engine.executors.accuracy`'s constants (printed)."""
+def calibrate(out: Path) -> list[dict]:
+    """The measurements behind `engine.executors.accuracy`'s constants: printed, and
+    written to ``out/accuracy_calibration.md`` with each point's e / h^p."""
     from engine import build_problem, load_scenario
+    from engine.executors.accuracy import MODULE_I, MODULE_II
     from engine.runner import simulate
 
     ref = simulate(build_problem(load_scenario("paper")), backend="reference",
                    keep_frames=True).frames
     rows = []
+    lines = ["# The error models' calibration (`python -m scaling.accuracy --calibrate`)", "",
+             f"Machine: {machine()}. The paper's case over 20 s against the reference (scipy "
+             "DOP853, rtol 1e-10); relative errors as in accuracy.md; each module's step swept "
+             "with the other small. c = e_x̂ / h^p with the model's p "
+             "(engine/executors/accuracy.py takes the largest c on each power law).", "",
+             "| sweep | h (s) | err φ | err q | err x̂ | p | c = e_x̂ / h^p | model's c |",
+             "|---|---|---|---|---|---|---|---|"]
     for label, ov in CALIBRATION:
         row, _ = _run(build_problem(load_scenario("paper", ov)), ref)
         row["config"] = label
         rows.append(row)
-        print(f"{label}: h {row['h_min']:.3g}–{row['h_max']:.3g} s, relative error "
-              f"φ {row.get('err_phi', np.nan):.2e} q {row.get('err_q', np.nan):.2e} "
-              f"x̂ {row.get('err_xhat', np.nan):.2e}", flush=True)
+        model = MODULE_I if label.startswith("Module I ") else \
+            MODULE_II[ov.get("run.arm_scheme", "rk4")]
+        h = row["h_max"] if label.startswith("Module I ") else row["h_max"] / (
+            row["arm_steps"] / row["steps"])
+        line = (f"| {label} | {h:.3g} | {row.get('err_phi', np.nan):.2e} "
+                f"| {row.get('err_q', np.nan):.2e} | {row.get('err_xhat', np.nan):.2e} "
+                f"| {model.order} | {row.get('err_xhat', np.nan) / h**model.order:.3g} "
+                f"| {model.constant:.3g} |")
+        lines.append(line)
+        print(line, flush=True)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "accuracy_calibration.md").write_text("\n".join(lines) + "\n")
     return rows
 
 
@@ -309,7 +328,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args(argv)
     if args.calibrate:
-        calibrate()
+        calibrate(Path(args.out))
         return
     out = Path(args.out)
     old = json.loads((out / "accuracy.json").read_text()) if args.merge else {}

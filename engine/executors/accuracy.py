@@ -15,7 +15,8 @@ is modelled as the sum of one term per module, each a power of its step,
 
 and each term is given half of r. The constants were measured on the paper's case over
 20 s against the reference (scipy DOP853, rtol 1e-10) with the other module's step small
-(results/scaling/accuracy.md, made by ``python -m scaling.accuracy --calibrate``), taking
+(results/scaling/accuracy_calibration.md, made by ``python -m scaling.accuracy
+--calibrate``; the outcome at each tolerance is results/scaling/accuracy.md), taking
 the largest c over the points on each power law, so the model errs on the side of smaller
 steps. Module I's term is x̂'s error through ς, which feeds the stiff tracking loop: it
 grows as h_I^5 there, not as RK4's h^4 (measured from 7e-4 to 2e-3 s).
