@@ -199,7 +199,9 @@ def calibrate(out: Path) -> list[dict]:
              f"Machine: {machine()}. The paper's case over 20 s against the reference (scipy "
              "DOP853, rtol 1e-10); relative errors as in accuracy.md; each module's step swept "
              "with the other small. c = e_x̂ / h^p with the model's p "
-             "(engine/executors/accuracy.py takes the largest c on each power law).", "",
+             "(engine/executors/accuracy.py takes the largest c on each power law; points at "
+             "the floor, e_x̂ ≈ 1.5e-8, and RK4 near its stability bound, λh ≈ 2.4 at "
+             "4.35e-4 s, which step_safety keeps it from, are off it).", "",
              "| sweep | h (s) | err φ | err q | err x̂ | p | c = e_x̂ / h^p | model's c |",
              "|---|---|---|---|---|---|---|---|"]
     for label, ov in CALIBRATION:
