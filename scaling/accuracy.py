@@ -34,10 +34,8 @@ from pathlib import Path
 import numpy as np
 
 from .common import OUT, machine, pyplot
+from .timetosolution import FINE_DT  # the families' truth: whole-loop RK4 at this step (s)
 
-#: The truth of the families' rows: whole-loop RK4 at this fixed step (s), as in
-#: scaling.timetosolution.
-FINE_DT = 5e-5
 RTOLS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9)
 TTS_RTOLS = (1e-3, 1e-6, 1e-8)
 #: The parts of a run (``--parts``).
@@ -114,42 +112,32 @@ def _tolerances(scheme: str, rtols) -> tuple[float, ...]:
     return (0.0, *rtols) if scheme == "rk4" else tuple(rtols)
 
 
-def family_rows(families, n: int, rtols, t_end: float, schemes=("rk4",)) -> list[dict]:
-    """Per family at n agents and Module II scheme: each tolerance against whole-loop RK4
-    at `FINE_DT`."""
+def family_rows(families, n: int, rtols, t_end: float, schemes=("rk4",),
+                truth: bool = True) -> list[dict]:
+    """Per family at n agents and Module II scheme, each tolerance (and, for RK4, the default
+    caps): against whole-loop RK4 at `FINE_DT` (``truth``), or timed only (the time to
+    solution at a size whose truth is not affordable; the smaller families' rows give its
+    error)."""
     from engine.runner import simulate
 
     from .throughput import family_problem
 
     rows = []
     for family in families:
-        fine = simulate(family_problem(family, n, {"run.t_end": t_end, "run.integrator": "rk4",
-                                                   "run.step_policy": "fixed",
-                                                   "run.dt": FINE_DT}), keep_frames=True)
-        if not fine.ok:
-            raise AssertionError(f"{family}: the truth run failed: {fine.failure.describe()}")
+        frames = None
+        if truth:
+            fine = simulate(family_problem(family, n, {
+                "run.t_end": t_end, "run.integrator": "rk4", "run.step_policy": "fixed",
+                "run.dt": FINE_DT}), keep_frames=True)
+            if not fine.ok:
+                raise AssertionError(f"{family}: the truth run failed: "
+                                     f"{fine.failure.describe()}")
+            frames = fine.frames
         for scheme in schemes:
             for tol in _tolerances(scheme, rtols):
                 row, _ = _run(family_problem(family, n, {
                     "run.t_end": t_end, "run.engine_rtol": tol, "run.arm_scheme": scheme}),
-                    fine.frames)
-                row.update(case=family, n=n)
-                rows.append(row)
-                print(json.dumps(row), flush=True)
-    return rows
-
-
-def tts_rows(families, n: int, rtols, t_end: float, schemes=("rk4",)) -> list[dict]:
-    """Per family at n agents over t_end: wall time after compile at each tolerance (and,
-    for RK4, the default caps), no truth (the smaller families' rows give the error)."""
-    from .throughput import family_problem
-
-    rows = []
-    for family in families:
-        for scheme in schemes:
-            for tol in _tolerances(scheme, rtols):
-                row, _ = _run(family_problem(family, n, {
-                    "run.t_end": t_end, "run.engine_rtol": tol, "run.arm_scheme": scheme}))
+                    frames)
                 row.update(case=family, n=n)
                 rows.append(row)
                 print(json.dumps(row), flush=True)
@@ -342,8 +330,8 @@ def main(argv: list[str] | None = None) -> None:
         families = family_rows(args.families, args.family_n, args.rtols, args.t_end,
                                args.family_schemes)
     if "tts" in args.parts and args.tts_n:
-        tts = tts_rows(args.families, args.tts_n, args.tts_rtols, args.t_end,
-                       args.family_schemes)
+        tts = family_rows(args.families, args.tts_n, args.tts_rtols, args.t_end,
+                          args.family_schemes, truth=False)
     paper = merged(old.get("paper", []), paper)
     families = merged(old.get("families", []), families)
     tts = merged(old.get("tts", []), tts)

@@ -64,7 +64,7 @@ class _InPlane:
     """The x–y projection of a lazy [T, a, d] position series, read sample by sample."""
 
     def __init__(self, ds) -> None:
-        self.ds, self.projected = ds, ds.shape[-1] > 2
+        self.ds = ds
 
     def __len__(self) -> int:
         return self.ds.shape[0]

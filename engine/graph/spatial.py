@@ -129,8 +129,8 @@ LAYER = math.sqrt(2.0 / 3.0)
 
 def layered_lattice(n: int) -> SpatialConstruction:
     """The layered (face-centred cubic) lattice of ``n`` ≥ 3 unit-spaced points, each joined
-    to the three earlier unit neighbours spanning the fattest tetrahedron with it (ties: the
-    lowest indices)."""
+    to the three earlier neighbours spanning the fattest tetrahedron with it (ties: the
+    first triple; unit neighbours wherever the sweep has left a regular one)."""
     side = max(2, math.ceil(n ** (1.0 / 3.0)))
     i, j, k = (a.ravel() for a in np.meshgrid(*(np.arange(side),) * 3, indexing="ij"))
     shift = k % 3  # layer A, B or C: offset by a third of the lattice's long diagonal
