@@ -82,6 +82,27 @@ def test_serial_chain_matches_pinocchio(m, planar):
             assert err < 1e-12, f"m = {m}, planar = {planar}, agent {a}: {name} off by {err:.3g}"
 
 
+def test_serial_memo_answers_as_a_fresh_plant_when_q_or_theta_change():
+    """The kept bodies (`Serial._bodies`) are given again only for the same q and θ: after
+    q moves, after θ changes in place, and for a second θ, every answer is a fresh plant's."""
+    rng = np.random.default_rng(7)
+    m, n = 3, 4
+    theta = np.stack([_random_chain(m, False, rng) for _ in range(n)])
+    other = np.stack([_random_chain(m, False, rng) for _ in range(n)])
+    q = rng.uniform(-np.pi, np.pi, (n, m))
+    kept = Serial(m)
+    for step in range(4):
+        if step == 1:
+            q = q + 0.1
+        if step == 2:
+            theta[:, 6] *= 1.5  # a mass, in place
+        th = other if step == 3 else theta
+        fresh = Serial(m)
+        np.testing.assert_array_equal(kept.inertia(q, th), fresh.inertia(q, th))
+        np.testing.assert_array_equal(kept.gravity(q, th, G), fresh.gravity(q, th, G))
+        np.testing.assert_array_equal(kept.inertia(q, theta), Serial(m).inertia(q, theta))
+
+
 def test_two_link_as_planar_serial_equals_the_closed_form():
     rng = np.random.default_rng(3)
     closed, chain = TwoLink(2), Serial(2)

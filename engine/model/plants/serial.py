@@ -71,6 +71,18 @@ def planar_two_link_row(theta: tuple[float, ...] | np.ndarray) -> tuple[float, .
             + link_row(z, (l1, 0, 0), m2, (lc2, 0, 0), (i2, i2, i2, 0, 0, 0)))
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b of [n, 3] vectors, componentwise (np.cross's arithmetic without its axis
+    bookkeeping, which cost the reference most of a serial plant's time at small n)."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    out = np.empty(a.shape)
+    out[:, 0] = a1 * b2 - a2 * b1
+    out[:, 1] = a2 * b0 - a0 * b2
+    out[:, 2] = a0 * b1 - a1 * b0
+    return out
+
+
 def skew(v: np.ndarray) -> np.ndarray:
     """[…, 3, 3] cross-product matrices [v]× of v [..., 3]."""
     out = np.zeros((*v.shape[:-1], 3, 3))
@@ -89,21 +101,26 @@ def rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
 
 def inertia_matrix(six: np.ndarray) -> np.ndarray:
     """[n, 3, 3] symmetric inertia from (Ixx, Iyy, Izz, Ixy, Ixz, Iyz) [n, 6]."""
-    xx, yy, zz, xy, xz, yz = (six[:, k] for k in range(6))
-    return np.stack([np.stack([xx, xy, xz], -1), np.stack([xy, yy, yz], -1),
-                     np.stack([xz, yz, zz], -1)], -2)
+    out = np.empty((six.shape[0], 3, 3))
+    for k, (r, c) in enumerate(((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2))):
+        out[:, r, c] = out[:, c, r] = six[:, k]
+    return out
 
 
 def motion_cross(v: np.ndarray, w: np.ndarray) -> np.ndarray:
     """v ×ₘ w of spatial motion vectors [n, 6] (angular first)."""
-    return np.concatenate([np.cross(v[:, :3], w[:, :3]),
-                           np.cross(v[:, :3], w[:, 3:]) + np.cross(v[:, 3:], w[:, :3])], 1)
+    out = np.empty(v.shape)
+    out[:, :3] = cross(v[:, :3], w[:, :3])
+    out[:, 3:] = cross(v[:, :3], w[:, 3:]) + cross(v[:, 3:], w[:, :3])
+    return out
 
 
 def force_cross(v: np.ndarray, f: np.ndarray) -> np.ndarray:
     """v ×* f of a spatial motion vector and a spatial force [n, 6] (moment first)."""
-    return np.concatenate([np.cross(v[:, :3], f[:, :3]) + np.cross(v[:, 3:], f[:, 3:]),
-                           np.cross(v[:, :3], f[:, 3:])], 1)
+    out = np.empty(v.shape)
+    out[:, :3] = cross(v[:, :3], f[:, :3]) + cross(v[:, 3:], f[:, 3:])
+    out[:, 3:] = cross(v[:, :3], f[:, 3:])
+    return out
 
 
 class Serial(Plant):
@@ -156,7 +173,20 @@ class Serial(Plant):
 
     def _bodies(self, q: np.ndarray, theta: np.ndarray):
         """Per link k: the motion subspace S_k [n, 6] and the spatial inertia I_k [n, 6, 6],
-        both at the base origin."""
+        both at the base origin.
+
+        One right-hand side asks for them up to four times at the same q (M, C q̇ and G of
+        the true θ, M̂ of the nominal θ̂): the last answer per parameter array is kept and
+        given again while q and θ hold the same values (compared, not trusted by identity)."""
+        memo = self.__dict__.setdefault("_memo", {})
+        kept = memo.get(id(theta))
+        if kept is not None and np.array_equal(kept[0], theta) and np.array_equal(kept[1], q):
+            return kept[2]
+        bodies = self._compute_bodies(q, theta)
+        memo[id(theta)] = (theta.copy(), q.copy(), bodies)
+        return bodies
+
+    def _compute_bodies(self, q: np.ndarray, theta: np.ndarray):
         n = q.shape[0]
         rot, pos = np.broadcast_to(np.eye(3), (n, 3, 3)), np.zeros((n, 3))
         subspace, inertia = [], []
@@ -173,7 +203,7 @@ class Serial(Plant):
             spatial[:, :3, 3:] = mass[:, None, None] * cx
             spatial[:, 3:, :3] = -mass[:, None, None] * cx
             spatial[:, 3:, 3:] = mass[:, None, None] * np.eye(3)
-            subspace.append(np.concatenate([z, np.cross(pos, z)], 1))
+            subspace.append(np.concatenate([z, cross(pos, z)], 1))
             inertia.append(spatial)
         return subspace, inertia
 
