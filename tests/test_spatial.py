@@ -211,12 +211,45 @@ def test_a_run_in_space_is_written_drawn_animated_and_exported(tmp_path):
         assert f["particles/virtual/position/value"].shape[-1] == 3
     assert main(["plot", str(run), "--out", str(tmp_path / "figs"), "--only",
                  "fig2_trajectories", "fig8_observer_errors"]) == 0
+    _fig2_in_space(run)
     assert main(["animate", str(run), "--out", str(tmp_path / "a.gif"), "--quiet"]) == 0
     _turning_camera(run, tmp_path)
     assert main(["export", str(run), str(tmp_path / "e.h5")]) == 0
     with h5py.File(tmp_path / "e.h5", "r") as f, h5py.File(run, "r") as g:
         np.testing.assert_allclose(f["particles/agents/position/value"][-1] / 1e9,
                                    g["particles/virtual/position/value"][-1])
+
+
+def _fig2_in_space(run) -> None:
+    """Fig. 2 of a formation in space: a 3-D view and the x–y, x–z, y–z projections, each
+    with every edge at the start (dashed) and the end (solid); the projections carry a
+    safety circle per agent, and their end edges join the file's final φ in their plane."""
+    import h5py
+
+    from engine.analysis import figures
+    from engine.io.reader import open_run
+
+    with open_run(run) as r:
+        fig = figures.draw(r, only=["fig2_trajectories"])["fig2_trajectories"]
+    with h5py.File(run, "r") as f:
+        last = f["particles/virtual/position/value"][-1]
+        n, l = last.shape[0], f["connectivity/edges"].shape[0]
+    view, *planes = fig.axes
+    assert view.name == "3d"
+    assert [ax.get_title() for ax in planes] == ["x-y projection", "x-z projection",
+                                                 "y-z projection"]
+    for ax in (view, *planes):
+        for style in ("--", "-"):
+            edges = [ln for ln in ax.get_lines()
+                     if ln.get_linestyle() == style and len(ln.get_xdata()) == 2]
+            assert len(edges) == l, (ax.get_title(), style)
+    for ax, plane in zip(planes, ((0, 1), (0, 2), (1, 2)), strict=True):
+        assert len(ax.patches) == n
+        solid = [ln for ln in ax.get_lines() if ln.get_linestyle() == "-"
+                 and len(ln.get_xdata()) == 2]
+        ends = np.concatenate([ln.get_xydata() for ln in solid])
+        gap = np.abs(ends[:, None, :] - last[None, :, list(plane)]).sum(-1).min(1)
+        assert gap.max() < 1e-12, ax.get_title()
 
 
 def _turning_camera(run, tmp_path) -> None:

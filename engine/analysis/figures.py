@@ -215,46 +215,18 @@ def _labels(ax, p: np.ndarray, ids: np.ndarray, color: str, r: float) -> None:
 def fig2_trajectories(s: Series):
     """The formation at t = 0 (open markers, dashed edges) and at t = T (filled markers,
     solid edges, safety circles r_i), with the paths between them; agents that end on
-    one point stay visible as concentric markers and share a label."""
+    one point stay visible as concentric markers and share a label. A formation in space
+    (d = 3) is drawn in a 3-D view beside its three projections (`_fig2_in_space`)."""
     plt = pyplot()
-    from matplotlib.patches import Circle
-
-    fig, ax = plt.subplots(figsize=(7, 6.5))
     ds = s.run.position("virtual")
+    if ds.shape[-1] > 2:
+        return _fig2_in_space(s, ds)
+    fig, ax = plt.subplots(figsize=(7, 6.5))
     T = s.t.size
-    if ds.shape[-1] > 2:  # a formation in space, seen from above
-        ax.set_title("x-y projection", fontsize=8)
     if s.lines and T:
-        phi = ds[()][..., :2]
-        first, last = phi[0], phi[-1]
-        rec = set(s.ids.tolist())
-        cols = {aid: np.searchsorted(s.ids, aid) for aid in rec}
-        for idx, style, width in ((0, "--", 0.8), (T - 1, "-", 1.3)):
-            for i, j in s.edges:
-                if i in rec and j in rec:
-                    a, b = cols[i], cols[j]
-                    ax.plot(phi[idx, [a, b], 0], phi[idx, [a, b], 1], color="0.35", lw=width,
-                            ls=style, zorder=1)
-        size = np.linspace(11, 5, max(2, s.ids.size))  # first agents largest: stacks show
-        for c, aid in enumerate(s.ids):
-            color = f"C{c % 10}"
-            ax.plot(phi[:, c, 0], phi[:, c, 1], color=color, lw=0.9, alpha=0.6, zorder=2,
-                    label=f"agent {aid}")
-            ax.plot(*first[c], "o", mfc="white", mec=color, mew=1.5, ms=size[c], zorder=3)
-            ax.plot(*last[c], "o", color=color, ms=size[c], zorder=4)
-            ax.add_patch(Circle(last[c], s.r[aid], fill=False, color=color, lw=0.8, zorder=2))
-        r_min = float(np.min(s.r[s.ids]))
-        _labels(ax, first, s.ids, "0.25", r_min / 2)
-        _labels(ax, last, s.ids, "k", r_min / 2)
-        ax.plot([], [], "o", mfc="white", mec="0.3", ls="--", color="0.35",
-                label="t = 0 (edges dashed)")
-        ax.plot([], [], "o", color="0.3", ls="-", label=f"t = {s.t[-1]:.3g} s (edges solid)")
-        ax.plot([], [], color="0.3", lw=0.8, label="safety circle r_i at the end")
-        R = float(np.min(s.R[s.ids]))
-        ax.text(0.99, 0.01, f"communication radius R_i ≥ {R:g} m", transform=ax.transAxes,
-                fontsize=7, ha="right", va="bottom", color="0.3")
+        _planar_paths(ax, ds[()], s, (0, 1), legend=True)
     elif T:
-        snapshots = [(s.t[idx], ds[idx][:, :2]) for idx in sorted({0, T - 1})]
+        snapshots = [(s.t[idx], ds[idx]) for idx in sorted({0, T - 1})]
         window = _long_window(snapshots[-1][1])
         if window is not None:  # a strip: the whole not to scale, and a window to scale
             fig.clear()
@@ -276,6 +248,112 @@ def fig2_trajectories(s: Series):
     ax.set_aspect("equal", adjustable="datalim")
     ax.autoscale_view()
     return _finish_fig2(fig, ax, s)
+
+
+#: The coordinates' names, by index.
+AXES = "xyz"
+
+
+def _planar_paths(ax, phi: np.ndarray, s: Series, plane: tuple[int, int],
+                  legend: bool) -> None:
+    """Fig. 2 of the recorded agents on the plane of coordinates ``plane`` of φ [T, k, d]
+    (m): edges at the start (dashed) and the end (solid), paths, markers, the safety
+    circles at the end (a sphere's outline in a projection is its circle), id labels; the
+    legend's entries on the panel that has ``legend``."""
+    from matplotlib.patches import Circle
+
+    phi = phi[..., list(plane)]
+    T = phi.shape[0]
+    first, last = phi[0], phi[-1]
+    rec = set(s.ids.tolist())
+    cols = {aid: np.searchsorted(s.ids, aid) for aid in rec}
+    for idx, style, width in ((0, "--", 0.8), (T - 1, "-", 1.3)):
+        for i, j in s.edges:
+            if i in rec and j in rec:
+                a, b = cols[i], cols[j]
+                ax.plot(phi[idx, [a, b], 0], phi[idx, [a, b], 1], color="0.35", lw=width,
+                        ls=style, zorder=1)
+    size = np.linspace(11, 5, max(2, s.ids.size))  # first agents largest: stacks show
+    for c, aid in enumerate(s.ids):
+        color = f"C{c % 10}"
+        ax.plot(phi[:, c, 0], phi[:, c, 1], color=color, lw=0.9, alpha=0.6, zorder=2,
+                label=f"agent {aid}" if legend else None)
+        ax.plot(*first[c], "o", mfc="white", mec=color, mew=1.5, ms=size[c], zorder=3)
+        ax.plot(*last[c], "o", color=color, ms=size[c], zorder=4)
+        ax.add_patch(Circle(last[c], s.r[aid], fill=False, color=color, lw=0.8, zorder=2))
+    r_min = float(np.min(s.r[s.ids]))
+    _labels(ax, first, s.ids, "0.25", r_min / 2)
+    _labels(ax, last, s.ids, "k", r_min / 2)
+    if legend:
+        ax.plot([], [], "o", mfc="white", mec="0.3", ls="--", color="0.35",
+                label="t = 0 (edges dashed)")
+        ax.plot([], [], "o", color="0.3", ls="-", label=f"t = {s.t[-1]:.3g} s (edges solid)")
+        ax.plot([], [], color="0.3", lw=0.8, label="safety circle r_i at the end")
+        R = float(np.min(s.R[s.ids]))
+        ax.text(0.99, 0.01, f"communication radius R_i ≥ {R:g} m", transform=ax.transAxes,
+                fontsize=7, ha="right", va="bottom", color="0.3")
+
+
+#: Fig. 2 in space: the panels' planes (coordinate pairs) after the 3-D view.
+PROJECTIONS = ((0, 1), (0, 2), (1, 2))
+
+
+def _fig2_in_space(s: Series, ds):
+    """Fig. 2 of a formation in space: a 3-D view (top left, equal scale on the three
+    axes) and the x–y, x–z and y–z projections, each with the start and end formations
+    and the paths of the recorded agents (with many agents: the start and end points)."""
+    plt = pyplot()
+    fig = plt.figure(figsize=(10, 9))
+    view = fig.add_subplot(2, 2, 1, projection="3d")
+    view.set_title("3-D view", fontsize=8)
+    planes = [fig.add_subplot(2, 2, k + 2) for k in range(len(PROJECTIONS))]
+    T = s.t.size
+    phi = ds[()] if (s.lines and T) else None
+    if phi is not None:
+        rec = set(s.ids.tolist())
+        cols = {aid: np.searchsorted(s.ids, aid) for aid in rec}
+        for idx, style, width in ((0, "--", 0.8), (T - 1, "-", 1.3)):
+            for i, j in s.edges:
+                if i in rec and j in rec:
+                    seg = phi[idx, [cols[i], cols[j]]]
+                    view.plot(*seg.T, color="0.35", lw=width, ls=style)
+        for c in range(s.ids.size):
+            color = f"C{c % 10}"
+            view.plot(*phi[:, c].T, color=color, lw=0.9, alpha=0.6)
+            view.scatter(*phi[0, c], facecolors="white", edgecolors=color, s=30)
+            view.scatter(*phi[-1, c], color=color, s=30)
+        for k, (ax, plane) in enumerate(zip(planes, PROJECTIONS, strict=True)):
+            _planar_paths(ax, phi, s, plane, legend=k == 0)
+        points = phi.reshape(-1, 3)
+    elif T:
+        points = np.concatenate([ds[0], ds[T - 1]])
+        for m, idx in enumerate(sorted({0, T - 1})):
+            p = ds[idx]
+            view.scatter(*p.T, s=1, color=f"C{m}")
+            for k, (ax, plane) in enumerate(zip(planes, PROJECTIONS, strict=True)):
+                ax.scatter(p[:, plane[0]], p[:, plane[1]], s=2, color=f"C{m}",
+                           label=f"t = {s.t[idx]:.3g} s" if k == 0 else None)
+    else:
+        points = np.zeros((1, 3))
+    low, high = points.min(axis=0), points.max(axis=0)
+    centre, half = (low + high) / 2, max(float((high - low).max()) / 2, 1e-9) * 1.05
+    for k, name in enumerate(AXES):
+        getattr(view, f"set_{name}lim")(centre[k] - half, centre[k] + half)
+        getattr(view, f"set_{name}label")(f"{name} (m)", fontsize=8)
+    view.set_box_aspect((1, 1, 1))
+    for ax, (a, b) in zip(planes, PROJECTIONS, strict=True):
+        ax.set_title(f"{AXES[a]}-{AXES[b]} projection", fontsize=8)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.autoscale_view()
+        ax.set_xlabel(f"{AXES[a]} (m)")
+        ax.set_ylabel(f"{AXES[b]} (m)")
+        ax.grid(alpha=0.3)
+    if s.stop:
+        planes[0].annotate(f"stopped at t = {s.t[-1]:.4g} s", (0.02, 0.02),
+                           xycoords="axes fraction", color="red", fontsize=8)
+    _legend(planes[0], many=s.lines and s.ids.size > 4)
+    _title(fig, "fig2_trajectories", s)
+    return fig
 
 
 #: Above this ratio of the longer to the shorter side, Fig. 2 at equal aspect is a line.
