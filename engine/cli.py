@@ -99,7 +99,7 @@ POSITIVE_INT = _number(int, 0, strict=True)
 #: The items `ppc-swarm robustness` studies (`engine.analysis.robustness.ITEM_NAMES`, kept
 #: here so that the parser imports nothing heavy).
 ROBUSTNESS_ITEMS = ("noise", "quantum", "saturation", "period (zero hold)",
-                    "period (first-order hold)", "delay", "loss")
+                    "period (first-order hold)", "delay", "delay (continuous)", "loss")
 POSITIVE = _number(float, 0.0, strict=True)
 NON_NEGATIVE = _number(float, 0.0, strict=False)
 

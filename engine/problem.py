@@ -45,7 +45,7 @@ from .model.params import (
 from .model.plants import plant_class
 from .model.rng import seed_key
 from .model.stiffness import Stiffness, estimate_stiffness
-from .resources import check_memory
+from .resources import check_link_state, check_memory
 from .state import Dims, State
 
 #: `run.dt = "auto"` takes this fraction of RK4's stability bound.
@@ -217,7 +217,9 @@ def build_problem(sc: Scenario) -> Problem:
     stiffness = estimate_stiffness(n, edges, generator, observer, controller)
     time, sensing, links = _sampling(
         sc, _time_grid(sc.run, stiffness, sc.controller.sample_period, _sense_period(sc)), edges)
-    if links.sampled:
+    if links.viewed:  # the messages or the history fit before they are built
+        check_link_state(sc, n, graph.phi0.shape[1], edges.count, links.ring,
+                         float(links.delay.max(initial=0)) * links.tick)
         initial = replace(initial, held=initial_views(initial.phi, edges.ends, links.ring))
     return Problem(
         name=sc.name, n=n, l=edges.count, edges=edges, generator=generator, arms=arms,
@@ -427,19 +429,48 @@ def _time_grid(run: RunConfig, stiff: Stiffness, sample_period: float = 0.0,
 
 
 def _link_params(sc: Scenario, edges: EdgeArrays, time: TimeGrid) -> LinkParams:
-    """[D12] from ``[comms]``: the send period and each directed edge's delay on ticks."""
+    """[D12] from ``[comms]``: the send period and each directed edge's delay on ticks; with
+    no period and a delay, continuous delayed links and the engine's history period."""
     com, dt = sc.comms, time.dt
+    key = seed_key(sc.run.seed)
+    delayed = com.delay != 0.0 or com.delay_max > 0
     if com.period <= 0:
-        keys = {"comms.delay": com.delay != 0.0, "comms.delay_max": com.delay_max > 0,
-                "comms.loss": com.loss > 0, "comms.burst": com.burst > 0,
+        keys = {"comms.loss": com.loss > 0, "comms.burst": com.burst > 0,
                 "comms.range_cut": com.range_cut, "comms.hold": com.hold != "zero"}
-        for key, on in keys.items():
+        for name, on in keys.items():
             if on:
-                raise ScenarioError(key, getattr(com, key.split(".")[1]),
-                                    "needs sampled links, comms.period > 0 (continuous "
-                                    "delayed links are not implemented yet)")
-        return LinkParams(key=seed_key(sc.run.seed))
+                raise ScenarioError(name, getattr(com, name.split(".")[1]),
+                                    "needs sampled links, comms.period > 0 (a continuous "
+                                    "link has no messages to hold or lose)")
+        if not delayed:
+            return LinkParams(key=key, tick=dt)
+        ticks = _delay_ticks(sc, edges, dt)
+        if ticks.min() < 2:
+            raise ScenarioError("comms.delay", float(ticks.min() * dt),
+                                f"continuous delayed links need every delay >= 2 run.dt = "
+                                f"{2 * dt:g} s (the engine's history keeps an entry at least "
+                                "every half of the shortest delay); or set comms.period")
+        return LinkParams(history_period(ticks, sc.run.generator_dt_max, dt), ticks, key=key,
+                          continuous=True, tick=dt)
     every = _on_ticks("comms.period", com.period, dt)
+    ticks = _delay_ticks(sc, edges, dt)
+    if com.burst > 0:
+        if com.burst < 1:
+            raise ScenarioError("comms.burst", com.burst, "must be 0 or a mean burst length "
+                                ">= 1 message")
+        if com.loss * (1.0 / com.burst) / (1.0 - com.loss) > 1:
+            raise ScenarioError("comms.burst", com.burst,
+                                f"bursts this short cannot lose comms.loss = {com.loss:g} of "
+                                f"the messages; at least {com.loss / (1 - com.loss):.3g}")
+    return LinkParams(every, ticks, com.hold, com.loss, com.burst, com.range_cut, key,
+                      tick=dt)
+
+
+def _delay_ticks(sc: Scenario, edges: EdgeArrays, dt: float) -> np.ndarray:
+    """τ [2l] (ticks, int64) of each directed edge from ``comms.delay`` (one number or one per
+    edge) and ``comms.delay_max`` (seeded uniform, rounded to ticks); `ScenarioError` for a
+    delay off the time grid."""
+    com = sc.comms
     l = edges.count
     per_edge = np.asarray(com.delay if isinstance(com.delay, tuple) else [com.delay] * l,
                           dtype=float)
@@ -460,16 +491,19 @@ def _link_params(sc: Scenario, edges: EdgeArrays, time: TimeGrid) -> LinkParams:
         raise ScenarioError("comms.delay", float(delay[np.argmax(off)]),
                             f"must be a whole multiple of run.dt = {dt:g} (arrivals lie on "
                             "the time grid)")
-    if com.burst > 0:
-        if com.burst < 1:
-            raise ScenarioError("comms.burst", com.burst, "must be 0 or a mean burst length "
-                                ">= 1 message")
-        if com.loss * (1.0 / com.burst) / (1.0 - com.loss) > 1:
-            raise ScenarioError("comms.burst", com.burst,
-                                f"bursts this short cannot lose comms.loss = {com.loss:g} of "
-                                f"the messages; at least {com.loss / (1 - com.loss):.3g}")
-    return LinkParams(every, ticks.astype(np.int64), com.hold, com.loss, com.burst,
-                      com.range_cut, seed_key(sc.run.seed))
+    return ticks.astype(np.int64)
+
+
+def history_period(delays: np.ndarray, most: float, dt: float) -> int:
+    """T (ticks) of the engine's history under continuous links (docs/model.md §9.5): at
+    most half the shortest delay (every view then reads entries already kept) and at most
+    ``most`` s (``run.generator_dt_max``: the Hermite interpolant is as fine as Module I's
+    step); the largest such T dividing every delay, so that each delay's first kink, at
+    t = τ, ends a step, unless that T is under half the bound."""
+    bound = max(1, min(int(delays.min()) // 2, math.floor(most / dt + 1e-9)))
+    g = math.gcd(*(int(v) for v in np.unique(delays)))
+    aligned = max(k for k in range(1, bound + 1) if g % k == 0)
+    return aligned if 2 * aligned >= bound else bound
 
 
 def _sampling(sc: Scenario, time: TimeGrid, edges: EdgeArrays
@@ -478,8 +512,9 @@ def _sampling(sc: Scenario, time: TimeGrid, edges: EdgeArrays
     links."""
     links = _link_params(sc, edges, time)
     every = time.instant_every
-    if links.sampled:
-        every = math.gcd(every, links.every, *(int(d) for d in np.unique(links.delay)))
+    if links.viewed:  # sends (or history entries) and, on sampled links, arrivals
+        arrivals = np.unique(links.delay) if links.sampled else ()
+        every = math.gcd(every, links.every, *(int(d) for d in arrivals))
     time = replace(time, link_every=links.every, instant_every=every)
     return time, _sensing_params(sc, time), links
 

@@ -63,6 +63,32 @@ def estimate(sc: Scenario, backend: str | None = None) -> MemoryEstimate:
     return MemoryEstimate(PROBLEM_BYTES * n, per_agent * n, FRAMES_IN_FLIGHT * frame + buffers)
 
 
+def link_state_bytes(n: int, d: int, l: int, ring: int) -> int:
+    """Bytes of one copy of the links' state (`engine.state.LINK_NAMES`): each agent's ring of
+    ``ring`` entries (φ and ς, d each), each directed edge's view (φ, ς, its time and burst
+    state) and each agent's two counters."""
+    return 8 * (2 * ring * n * d + 2 * l * (2 * d + 2) + 2 * n)
+
+
+#: Copies of the links' state alive at once: the problem's initial one, the engine's arrays,
+#: and the one read back at a checkpoint.
+LINK_STATE_COPIES = 3
+
+
+def check_link_state(sc: Scenario, n: int, d: int, l: int, ring: int, delay: float) -> None:
+    """Refuse (`ScenarioError` on ``comms.delay``, the longest ``delay`` (s)) links whose
+    state, a ring of ``ring`` entries per agent, does not fit beside the rest of the run."""
+    need = LINK_STATE_COPIES * link_state_bytes(n, d, l, ring)
+    free = available()
+    if free is not None and estimate(sc).total + need > free:
+        raise ScenarioError("comms.delay", delay,
+                            f"needs a history of {ring} entries per agent, "
+                            f"{need / 2**30:.3g} GiB beside the run's "
+                            f"{estimate(sc).total / 2**30:.3g} GiB, more than the "
+                            f"{free / 2**30:.3g} GiB available; use a shorter delay or fewer "
+                            "agents")
+
+
 def available() -> int | None:
     """Memory available to a new allocation (bytes): MemAvailable, else free pages."""
     try:

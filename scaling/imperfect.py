@@ -43,6 +43,7 @@ ITEMS: dict[str, dict] = {
     "links 1 ms + 20 % loss": {"comms.period": 1e-3, "comms.loss": 0.2},
     "links 1 ms + bursts": {"comms.period": 1e-3, "comms.loss": 0.2, "comms.burst": 3.0},
     "links 1 ms + range cut": {"comms.period": 1e-3, "comms.range_cut": True},
+    "continuous 5 ms delay": {"comms.delay": 5e-3},
 }
 #: The agreement rows: each item alone on the paper's case, then all together.
 AGREEMENT: dict[str, dict] = {
@@ -54,8 +55,9 @@ AGREEMENT: dict[str, dict] = {
 }
 
 
-def cost(n: int, repeats: int) -> list[dict]:
-    """ns per agent-step of every item, alternating with 'off' (one process, 2 threads)."""
+def cost(n: int, repeats: int, only: list[str] | None = None) -> list[dict]:
+    """ns per agent-step of every item (or of those in ``only``), alternating with 'off'
+    (one process, 2 threads)."""
     from engine.taichi_runtime import ensure_runtime
 
     from .throughput import engine_one
@@ -64,6 +66,8 @@ def cost(n: int, repeats: int) -> list[dict]:
     broadcast = {"generator.velocity_mode": "broadcast"}
     rows = []
     for name, keys in ITEMS.items():
+        if only and name not in only:
+            continue
         for order, (label, extra) in enumerate((("off", {}), (name, keys))):
             if order == 0 and name == "off":
                 continue
@@ -74,13 +78,16 @@ def cost(n: int, repeats: int) -> list[dict]:
     return rows
 
 
-def agreement(t_end: float) -> list[dict]:
-    """Engine against reference on the paper's case for every row of `AGREEMENT`."""
+def agreement(t_end: float, only: list[str] | None = None) -> list[dict]:
+    """Engine against reference on the paper's case for every row of `AGREEMENT` (or for
+    those in ``only``)."""
     from engine import build_problem, load_scenario
     from engine.runner import simulate
 
     rows = []
     for name, keys in AGREEMENT.items():
+        if only and name not in only:
+            continue
         prob = build_problem(load_scenario("paper", {**keys, "run.dt_max": 1e-4,
                                                      "run.t_end": t_end,
                                                      "run.sample_dt": 0.01}))
@@ -147,6 +154,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--table-only", action="store_true",
                     help="rewrite cost.md from the last pass's cost.json")
+    ap.add_argument("--only", nargs="+", choices=list(ITEMS), metavar="ITEM",
+                    help="measure these items' pairs only and replace their rows in cost.json "
+                         "(and these agreement rows in agreement.json)")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     desc = (f"Machine: {machine()}. Made by `python -m scaling.imperfect` "
@@ -157,17 +167,32 @@ def main(argv: list[str] | None = None) -> int:
         (args.out / "cost.md").write_text(cost_table(rows, rows[0]["n"], head))
         return 0
     if not args.skip_cost:
-        rows = cost(args.n, args.repeats)
+        rows = cost(args.n, args.repeats, args.only)
+        head = desc + " Fixed step 1e-4 s, 2 threads, f64, broadcast velocity mode."
+        if args.only:  # this pass's pairs replace theirs in the last pass's rows
+            rows = _merged(args.out / "cost.json", rows, "pair")
+            head = (args.out / "cost.md").read_text().splitlines()[2] + (
+                f" The rows of {', '.join(args.only)} from a later pass: {desc}")
         (args.out / "cost.json").write_text(json.dumps(rows, indent=1) + "\n")
-        (args.out / "cost.md").write_text(cost_table(rows, args.n, desc
-                                                     + " Fixed step 1e-4 s, 2 threads, f64, "
-                                                     "broadcast velocity mode."))
+        (args.out / "cost.md").write_text(cost_table(rows, rows[0]["n"], head))
     if not args.skip_agreement:
-        rows = agreement(args.agreement_t_end)
+        rows = agreement(args.agreement_t_end, args.only)
+        if args.only:
+            rows = _merged(args.out / "agreement.json", rows, "item")
         (args.out / "agreement.json").write_text(json.dumps(rows, indent=1, default=str)
                                                  + "\n")
         (args.out / "agreement.md").write_text(agreement_table(rows, desc))
     return 0
+
+
+def _merged(path: Path, rows: list[dict], key: str) -> list[dict]:
+    """The rows kept in ``path`` with those whose ``key`` this pass measured replaced by its
+    rows, in the order of `ITEMS` / `AGREEMENT`."""
+    new = {r[key] for r in rows}
+    old = json.loads(path.read_text()) if path.exists() else []
+    order = list(ITEMS if key == "pair" else AGREEMENT)
+    out = [r for r in old if r[key] not in new] + rows
+    return sorted(out, key=lambda r: order.index(r[key]) if r[key] in order else len(order))
 
 
 if __name__ == "__main__":

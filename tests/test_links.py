@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from engine import build_problem, load_scenario
 from engine.errors import ScenarioError
 from engine.executors.schedule import scheme
 from engine.runner import simulate
@@ -30,6 +31,9 @@ ITEMS = {
     "bursts": {"comms.period": 0.003, "comms.loss": 0.2, "comms.burst": 3.0},
     "range and random delays": {"comms.period": 0.003, "comms.delay_max": 0.01,
                                 "comms.range_cut": True},
+    # continuous links (no period): φ_j(t − τ) from the engine's history, the reference's past
+    "continuous delay": {"comms.delay": 0.005},
+    "continuous random delays": {"comms.delay": 0.002, "comms.delay_max": 0.012},
 }
 
 
@@ -124,7 +128,10 @@ def test_off_the_links_are_exact_and_one_send_period_shares_the_step():
 
 
 @pytest.mark.parametrize(("overrides", "key"), [
-    ({"comms.delay": 0.01}, "comms.delay"),
+    ({"comms.delay": 1e-4}, "comms.delay"),  # continuous: under two ticks
+    ({"comms.delay": [0.01, 0.0, 0.01, 0.01, 0.01]}, "comms.delay"),  # … one edge instant
+    ({"comms.delay": 0.01, "comms.delay_max": 0.005}, "comms.delay_max"),
+    ({"comms.delay": 0.01, "comms.loss": 0.1}, "comms.loss"),
     ({"comms.loss": 0.1}, "comms.loss"),
     ({"comms.hold": "first"}, "comms.hold"),
     ({"comms.range_cut": True}, "comms.range_cut"),
@@ -139,3 +146,52 @@ def test_off_the_links_are_exact_and_one_send_period_shares_the_step():
 def test_bad_links_are_refused_by_name(overrides, key):
     with pytest.raises(ScenarioError, match=key.replace(".", r"\.")):
         paper_problem(overrides, t_end=0.1)
+
+
+def test_continuous_links_read_the_history_the_numpy_form_reads():
+    """Under continuous delayed links the engine's view is the cubic Hermite interpolant of
+    the sender's history (`links.history_past`): at random histories and times, between
+    entries, on one and before t = τ, every derivative equals the numpy model's."""
+    from engine import model
+    from engine.executors.taichi.executor import TaichiExecutor
+    from engine.frames import STATE_NAMES
+    from engine.state import LINK_NAMES
+
+    prob = paper_problem({"comms.delay": [0.004, 0.006, 0.005, 0.0012, 0.009]}, t_end=0.1)
+    links = prob.links
+    assert links.continuous and links.every == 6 and links.ring == -(-90 // 6) + 3
+    rng = np.random.default_rng(5)
+    for t in (0.0011, 0.0475, 0.048, 0.09999):  # 0.048: the 1.2 ms edge's s on an entry
+        held = {k: v.copy() for k, v in prob.initial.held.items()}
+        held["ring_phi"] += rng.uniform(-0.05, 0.05, held["ring_phi"].shape)
+        held["ring_sigma"] = rng.uniform(-0.5, 0.5, held["ring_sigma"].shape)
+        x0 = prob.initial
+        state = {**dict(zip(STATE_NAMES, (x0.phi, x0.q, x0.dq, *x0.xhat.swapaxes(0, 1)),
+                            strict=True)), **{k: held[k] for k in LINK_NAMES}}
+        engine = TaichiExecutor(prob, start=(0, state)).derivative(t)
+        assert engine["status"][0] == 0, f"a guard fired at t = {t}"
+        cl = model.closed_loop(t, x0.phi, x0.q, x0.dq, x0.xhat, prob, model.Latched(links=held))
+        err = np.abs(engine["phi"] - cl.sigma).max()
+        assert err < 1e-12, f"ς differs by {err:.3g} at t = {t}"
+        assert np.abs(engine["xh2"] - cl.dxhat[:, 1]).max() < 1e-9
+
+
+def test_a_checkpoint_mid_history_resumes_bit_for_bit(tmp_path):
+    assert_resumes_bit_for_bit(tmp_path, [
+        "paper", "--sample-dt", "0.001", "--checkpoint-every", "0.25",
+        "--set", "comms.delay=0.0045", "--set", "comms.delay_max=0.011",
+        "--set", "run.dt_max=1e-4"], t_cut=0.5, t_end=0.8)
+
+
+def test_one_and_two_threads_and_both_modes_read_the_same_history(tmp_path):
+    assert_same_bits_for_threads_and_modes(tmp_path, "comms.delay=0.002",
+                                           "comms.delay_max=0.004")
+
+
+def test_a_history_too_large_for_memory_is_refused_with_its_size():
+    """The ring of a continuous link holds ⌈τ/T⌉ + 3 entries per agent: an hour's delay at
+    T = 0.7 ms does not fit, and the refusal names the key and the bytes."""
+    with pytest.raises(ScenarioError, match=r"comms\.delay = 3600.*GiB") as err:
+        build_problem(load_scenario("strip", {"comms.delay": 3600.0, "graph.n": 2000,
+                                              "run.t_end": 0.1}))
+    assert "entries per agent" in str(err.value)

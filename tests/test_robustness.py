@@ -34,12 +34,15 @@ def test_the_grids_are_stated_and_on_the_tick():
     grid = items(1e-4)
     for item in grid.values():
         assert len(item.levels) >= 10
-    for name in ("period (zero hold)", "period (first-order hold)", "delay"):
+    for name in ("period (zero hold)", "period (first-order hold)", "delay",
+                 "delay (continuous)"):
         ticks = [lv / 1e-4 for lv in grid[name].levels]
         assert all(abs(t - round(t)) < 1e-9 for t in ticks) and ticks == sorted(ticks)
     tau = grid["saturation"].levels
     assert list(tau) == sorted(tau, reverse=True)  # a smaller limit is more severe
     assert grid["delay"].base["comms.hold"] == "first" and grid["noise"].seeded
+    assert grid["delay (continuous)"].levels[0] == 2e-4  # the shortest continuous delay
+    assert "comms.period" not in grid["delay (continuous)"].base
 
 
 def test_the_command_writes_its_table_json_and_plots(tmp_path):

@@ -1,10 +1,11 @@
 """The margins each claim keeps in an imperfect world (docs/model.md §9, §5).
 
 For each item alone (`ITEMS`: a sensor's noise and rounding, saturated torques, sampled
-links' period, delay and loss), `study` finds on a stated grid of levels, by bisection on
-the engine, the most severe level under which each claim of §5 still holds over the
-scenario's horizon, for every seed of the items that draw random numbers, and (``confirm``)
-runs the reference at the bracket of the first claim to fail, where the verdict is closest.
+links' period, delay and loss, a continuous link's delay), `study` finds on a stated grid
+of levels, by bisection on the engine, the most severe level under which each claim of §5
+still holds over the scenario's horizon, for every seed of the items that draw random
+numbers, and (``confirm``) runs the reference at the bracket of the first claim to fail,
+where the verdict is closest.
 
 A claim holds at a level when the run reaches the horizon and the claim never fails on the
 true quantities (`engine.metrics`: ``generator_fails_at`` … ``tracking_fails_at`` are NaN).
@@ -80,7 +81,8 @@ def _ticks(dt: float, most: float) -> tuple[float, ...]:
 def items(dt: float) -> dict[str, Item]:
     """The study's items for a grid tick ``dt`` (s). Links' delay and loss ride on sampled
     links of a 1 ms period with the first-order hold, the period the paper's case keeps with
-    that hold; the zero-order hold has no such period (docs/model.md §9.4)."""
+    that hold; the zero-order hold has no such period (docs/model.md §9.4). The continuous
+    link's delay (no period, §9.5) runs from two ticks, its shortest, to 1 s."""
     geo = tuple(float(v) for v in np.geomspace(1e-5, 1.0, 31))
     carrier = {"comms.period": max(dt, round(1e-3 / dt) * dt), "comms.hold": "first"}
     return {
@@ -93,6 +95,8 @@ def items(dt: float) -> dict[str, Item]:
         "period (first-order hold)": Item("period (first-order hold)", "comms.period", "s",
                                           _ticks(dt, 0.1), {"comms.hold": "first"}),
         "delay": Item("delay", "comms.delay", "s", _ticks(dt, 0.1), carrier),
+        "delay (continuous)": Item("delay (continuous)", "comms.delay", "s",
+                                   tuple(v for v in _ticks(dt, 1.0) if v > 1.5 * dt)),
         "loss": Item("loss", "comms.loss", "", (0.01, 0.02, 0.05, 0.1, 0.15, 0.2, 0.3, 0.4,
                                                 0.5, 0.6, 0.7, 0.8, 0.9), carrier, True),
     }

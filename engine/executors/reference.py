@@ -5,11 +5,16 @@ It drives the public `scipy.integrate` solver class that ``solve_ivp(method=...)
 dense output, and every accepted step is checked against the funnels. A failed step raises
 `SimulationError` with the solver's message; a funnel crossed inside a step is located by
 root finding on the dense output and reported with time, edge or agent and joint.
+
+Continuous delayed links [D12] are integrated by the method of steps: every accepted
+step's dense output is kept (`SolverPast`) and the views read φ_j(t − τ) from it, the
+solver's steps no longer than the shortest delay, so a stage never reads the step it is in.
 """
 
 from __future__ import annotations
 
 import time as _time
+from bisect import bisect_left
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import ClassVar
@@ -92,7 +97,9 @@ def frame_at(prob: Problem, step: int, t: float, y: np.ndarray,
     views = messages = None
     if cl.views is not None:
         views = np.stack([v.varpi for v in cl.views], axis=1)
-        messages = np.stack([latched.links["msg_lost"], latched.links["msg_cut"]], axis=1)
+        messages = np.zeros((prob.n, 2))  # continuous links send no messages
+        if latched.links is not None:
+            messages = np.stack([latched.links["msg_lost"], latched.links["msg_cut"]], axis=1)
     return Frame(
         step=step, time=t, phi=phi.copy(), sigma=cl.sigma, q=q.copy(), dq=dq.copy(),
         xhat=xhat.copy(), x3=cl.x3, s=cl.s, rho=cl.rho, u=cl.u, tau=cl.tau,
@@ -154,7 +161,7 @@ def _locate(prob: Problem, t: float, y: np.ndarray, latched: model.Latched | Non
     bad_edges = ~(gen > 0)
     if bad_edges.any():
         c = int(np.argmax(bad_edges))
-        if prob.links.sampled:
+        if prob.links.viewed:
             return view_failure(prob, t, c, _view_value(prob, t, y, latched, c))
         i, j = prob.edges.ends[c]
         return Failure(t, "generator funnel", edge=c, detail=f"agents {i}-{j}")
@@ -179,21 +186,67 @@ def _unpack(y: np.ndarray, prob: Problem) -> tuple[np.ndarray, ...]:
     return x.phi, x.q, x.dq, x.xhat
 
 
+#: Continuous delayed links: the reference restarts at t = k τ for k up to this, for each
+#: distinct delay τ: where the past's first kinks (φ_j(s) constant before s = 0) reach the
+#: loop, each one derivative smoother than the last.
+KINKS = 3
+
+
 def event_ticks(prob: Problem) -> np.ndarray:
     """[K] sorted ticks of every sampling instant in [0, n_steps]: control, sensor, the
     links' sends and their arrivals on every directed edge (the reference restarts its
     solver at each; the engine ends a step on every multiple of `TimeGrid.instant_every`,
-    which they all are)."""
+    which they all are); under continuous links the first `KINKS` multiples of each delay
+    (the engine's history entries are its own, not instants of the model)."""
     grid, links = prob.time, prob.links
     end = grid.n_steps
     ticks = [np.zeros(0, np.int64)]
-    for every in (grid.control_every, grid.sense_every, links.every):
+    for every in (grid.control_every, grid.sense_every, links.every if links.sampled else 0):
         if every > 0:
             ticks.append(np.arange(0, end + 1, every, dtype=np.int64))
-    if links.sampled:
-        for delay in np.unique(links.delay):
+    for delay in np.unique(links.delay) if links.viewed else ():
+        if links.sampled:
             ticks.append(np.arange(int(delay), end + 1, links.every, dtype=np.int64))
+        else:
+            kinks = int(delay) * np.arange(1, KINKS + 1, dtype=np.int64)
+            ticks.append(kinks[kinks <= end])
     return np.unique(np.concatenate(ticks))
+
+
+class SolverPast:
+    """The past of φ under continuous delayed links (`links.Past`): φ(0) for s ≤ 0, then the
+    dense output of every accepted solver step, the steps older than ``keep`` s before the
+    newest dropped as they fall out of reach (the method of steps).
+
+    Parameters
+    ----------
+    phi0 : array of shape [n, d]
+        φ(0) (m).
+    keep : float
+        How far back a view may read (s): the longest delay, with room.
+    """
+
+    def __init__(self, phi0: np.ndarray, keep: float) -> None:
+        self.phi0 = phi0.copy()
+        self.keep = keep
+        self.ends: list[float] = []  # each step's end time, ascending
+        self.dense: list = []  # its dense output
+
+    def add(self, t_end: float, dense) -> None:
+        """Keep the dense output of the step that ended at ``t_end`` (s)."""
+        self.ends.append(t_end)
+        self.dense.append(dense)
+        if len(self.ends) > 64 and self.ends[len(self.ends) // 2] < t_end - self.keep:
+            cut = bisect_left(self.ends, t_end - self.keep)
+            del self.ends[:cut], self.dense[:cut]
+
+    def __call__(self, s: float) -> np.ndarray:
+        """φ [n, d] at s (s)."""
+        if not s > 0:
+            return self.phi0
+        k = min(bisect_left(self.ends, s), len(self.ends) - 1)
+        n, d = self.phi0.shape
+        return self.dense[k](s)[: n * d].reshape(n, d)
 
 
 def latch(prob: Problem, tick: int, y: np.ndarray,
@@ -213,12 +266,12 @@ def latch(prob: Problem, tick: int, y: np.ndarray,
             links = {k: v for k, v in prob.initial.held.items() if k in LINK_NAMES}
         sigma = None  # what a send carries: ς with the views held before the instant
         if tick % prob.links.every == 0:
-            views = view_positions(t, links, prob.links)
+            views = view_positions(t, links, prob.links, prob.edges.ends)
             sigma, _ = generator_velocity(x.phi, t, prob.edges, prob.generator, views)
         links = links_at_instant(tick, grid.dt, x.phi, sigma, links, prob.links, prob.edges)
-    out = model.Latched(prev.control, sensed, links)
+    out = model.Latched(prev.control, sensed, links, prev.past)
     if grid.control_every > 0 and tick % grid.control_every == 0:
-        out = model.Latched(model.control(t, y, prob, out), sensed, links)
+        out = model.Latched(model.control(t, y, prob, out), sensed, links, prev.past)
     return out
 
 
@@ -242,8 +295,13 @@ def simulate_reference(prob: Problem, stats: SolverStats | None = None) -> Itera
     instants = event_ticks(prob)
     ends = [int(t) for t in instants[1:] if t < grid.n_steps] + [grid.n_steps]
     start = _time.perf_counter()
+    past = None
+    if prob.links.continuous:  # the method of steps: views read the solver's own past
+        longest = float(prob.links.delay.max()) * prob.links.tick
+        past = SolverPast(prob.initial.phi, 2.0 * longest + 1e-3)
+    first = model.Latched(past=past) if past is not None else None
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
-        latched = latch(prob, 0, y, None) if len(instants) else None
+        latched = latch(prob, 0, y, first) if len(instants) else first
         if not _min_margin(prob, 0.0, y, latched) > 0:
             raise SimulationError(locate_failure(prob, 0.0, y, latched))
         tick_a, k = 0, 0
@@ -285,7 +343,11 @@ def _segment(prob: Problem, stats: SolverStats, t_a: float, t_b: float, y_a: np.
     if k < len(times) and abs(times[k] - t_a) <= 1e-12 * max(1.0, t_a):
         yield frame(k, y_a)
         k += 1
-    solver = SOLVERS[run.method](fun, t_a, y_a, t_b, rtol=run.rtol, atol=run.atol)
+    past = latched.past if latched is not None else None
+    options = {}
+    if past is not None:  # no step longer than the shortest delay: its stages read the past
+        options["max_step"] = float(prob.links.delay.min()) * prob.links.tick
+    solver = SOLVERS[run.method](fun, t_a, y_a, t_b, rtol=run.rtol, atol=run.atol, **options)
     nfev0 = stats.nfev
     while True:
         message = solver.step()
@@ -296,6 +358,8 @@ def _segment(prob: Problem, stats: SolverStats, t_a: float, t_b: float, y_a: np.
         stats.nfev = nfev0 + solver.nfev
         t_new = solver.t
         dense = solver.dense_output()
+        if past is not None:
+            past.add(t_new, dense)
         if not least(t_new, solver.y) > 0:
             t_fail = _crossing_time(least, dense, solver.t_old, t_new)
             while k < len(times) and times[k] < t_fail and before_end(times[k]):

@@ -20,7 +20,7 @@ from ..state import State
 from .arm import acceleration, actuate
 from .controller import tracking_law
 from .generator import EdgeSignals, generator_terms, generator_velocity
-from .links import view_positions
+from .links import Past, delayed_views, view_positions
 from .observer import observer_derivative
 from .params import Parameters
 
@@ -53,13 +53,19 @@ class Latched:
     control: Held | None = None  #: a digital controller's (u, τ)
     sensed: np.ndarray | None = None  #: [n, m] the sensor's reading y (rad) [D13]
     links: dict[str, np.ndarray] | None = None  #: the link state (`links.LINK_NAMES`) [D12]
+    #: continuous delayed links: the past of φ the views read (`links.Past`) [D12]
+    past: Past | None = None
 
 
 def views_at(t: float, prm: Parameters, latched: Latched | None) -> np.ndarray | None:
     """φ̃ [2l, d] every agent holds of its neighbours at t (s), or None for exact links."""
-    if latched is None or latched.links is None:
+    if latched is None:
         return None
-    return view_positions(t, latched.links, prm.links)
+    if latched.past is not None:
+        return delayed_views(t, latched.past, prm.links, prm.edges.ends)
+    if latched.links is None:
+        return None
+    return view_positions(t, latched.links, prm.links, prm.edges.ends)
 
 
 def closed_loop(t: float, phi: np.ndarray, q: np.ndarray, dq: np.ndarray, xhat: np.ndarray,

@@ -1,6 +1,10 @@
-"""Sampled links [D12] (docs/model.md §9.4): what each agent holds of its neighbours' φ_j,
-and how it changes at a sampling instant. Numpy form; the engine's is in its kernels
-(`engine.executors.taichi.blocks`), checked against this one.
+"""Imperfect links [D12] (docs/model.md §9.4, §9.5): what each agent holds of its
+neighbours' φ_j, and how it changes at a sampling instant. Numpy form; the engine's is in
+its kernels (`engine.executors.taichi.blocks`, `links_ti`), checked against this one.
+
+Continuous delayed links see φ_j(t − τ_c) (`delayed_views`) of a past: the reference's is
+its solver's dense output; the engine's is each agent's history, its (φ, ς) every T s in
+the rings below, read by cubic Hermite interpolation (`history_past`).
 
 The link state is a set of named arrays (`engine.state.LINK_NAMES`), part of `State.held`:
 ``view_phi``, ``view_sigma`` [2l, d] the newest message held on each directed edge (φ_j and
@@ -13,14 +17,19 @@ endpoint's view of its second, 2e + 1 the reverse.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from ..state import LINK_NAMES
 from . import rng
 from .params import EdgeArrays, LinkParams
 
-__all__ = ["LINK_NAMES", "at_instant", "initial_views", "message_lost", "receivers_senders",
-           "view_positions"]
+__all__ = ["LINK_NAMES", "at_instant", "delayed_views", "history_past", "initial_views",
+           "message_lost", "receivers_senders", "view_positions"]
+
+#: A past of φ: s (s) → φ [n, d] (m) at s, φ(0) for s ≤ 0.
+Past = Callable[[float], np.ndarray]
 
 
 def initial_views(phi0: np.ndarray, ends: np.ndarray, ring: int) -> dict[str, np.ndarray]:
@@ -42,12 +51,52 @@ def receivers_senders(ends: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return ends.ravel(), np.stack([ends[:, 1], ends[:, 0]], axis=1).ravel()
 
 
-def view_positions(t: float, state: dict[str, np.ndarray], links: LinkParams) -> np.ndarray:
-    """φ̃ [2l, d] (m) at time t: the held φ_j, or under ``comms.hold = "first"`` extrapolated
-    from its send time with the ς_j sent beside it."""
+def view_positions(t: float, state: dict[str, np.ndarray], links: LinkParams,
+                   ends: np.ndarray) -> np.ndarray:
+    """φ̃ [2l, d] (m) at time t from the link state: the held φ_j, or under
+    ``comms.hold = "first"`` extrapolated from its send time with the ς_j sent beside it;
+    under continuous links the senders' history at t − τ_c (``ends`` [l, 2]: the edges)."""
+    if links.continuous:
+        return delayed_views(t, history_past(state, links), links, ends)
     if links.hold == "first":
         return state["view_phi"] + (t - state["view_time"])[:, None] * state["view_sigma"]
     return state["view_phi"]
+
+
+def delayed_views(t: float, past: Past, links: LinkParams, ends: np.ndarray) -> np.ndarray:
+    """φ̃_c = φ_j(t − τ_c) [2l, d] (m) on every directed edge c (j its sender) from
+    ``past``, evaluated once per distinct delay."""
+    _, senders = receivers_senders(ends)
+    s = t - links.delay * links.tick
+    out = None
+    for value in np.unique(s):
+        rows = s == value
+        phi = past(float(value))
+        out = np.empty((len(senders), phi.shape[1])) if out is None else out
+        out[rows] = phi[senders[rows]]
+    return out
+
+
+def history_past(state: dict[str, np.ndarray], links: LinkParams) -> Past:
+    """The engine's past of φ under continuous links: entry k of each agent's history at
+    k T (ring slot k mod K) holds (φ, ς); between entries a = ⌊s/T⌋ and a + 1 the cubic
+    Hermite interpolant with ς as the slope, φ(0) for s ≤ 0 (as `links_ti`'s form)."""
+    period, ring = links.every * links.tick, links.ring
+    phis, sigmas = state["ring_phi"], state["ring_sigma"]
+
+    def past(s: float) -> np.ndarray:
+        if not s > 0:
+            return phis[0]
+        u = s / period
+        a = int(np.floor(u))
+        th = u - a
+        c = 1.0 - th
+        pa, pb = phis[a % ring], phis[(a + 1) % ring]
+        sa, sb = sigmas[a % ring], sigmas[(a + 1) % ring]
+        return (((1.0 + 2.0 * th) * c * c) * pa + (th * th * (3.0 - 2.0 * th)) * pb
+                + (period * th * c) * (c * sa - th * sb))
+
+    return past
 
 
 def at_instant(tick: int, dt: float, phi: np.ndarray, sigma: np.ndarray | None,

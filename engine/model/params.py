@@ -179,40 +179,59 @@ class ActuationParams:
 
 @dataclass(frozen=True)
 class LinkParams:
-    """Sampled links [D12]: what each agent holds of its neighbours' φ_j.
+    """Imperfect links [D12]: what each agent holds of its neighbours' φ_j.
 
     Directed edge ``2e`` is the view of edge e's first endpoint i of its second j (messages
-    from j to i), ``2e + 1`` the view of j of i. Every agent sends (φ, ς) at each multiple of
-    ``every`` ticks (message k at tick k · every); on directed edge c it arrives
-    ``delay[c]`` ticks later, unless lost or cut.
+    from j to i), ``2e + 1`` the view of j of i. Sampled links: every agent sends (φ, ς) at
+    each multiple of ``every`` ticks (message k at tick k · every); on directed edge c it
+    arrives ``delay[c]`` ticks later, unless lost or cut. Continuous delayed links
+    (``continuous``): agent i sees φ_j(t − τ_c), τ_c = ``delay[c]`` ticks; the engine keeps
+    each agent's (φ, ς) every ``every`` ticks (its history) and interpolates them
+    (docs/model.md §9.5); the reference reads its own solver's past.
     """
 
-    every: int = 0  #: ticks between sends; 0: the paper's exact, continuous links
+    #: ticks between sends (continuous: between the history's entries); 0: the paper's
+    #: exact, instant links
+    every: int = 0
     delay: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))  #: [2l] ticks
     hold: str = "zero"  #: "zero": the newest φ_j; "first": extrapolated with its ς_j
     loss: float = 0.0  #: probability that a message is lost
     burst: float = 0.0  #: mean burst length (messages) of Gilbert–Elliott losses; 0: none
     range_cut: bool = False  #: no delivery while the true distance is ≥ R_ij
     key: int = 0  #: the run's generator key (`rng.seed_key` of ``run.seed``)
+    continuous: bool = False  #: delayed continuous links (``comms.period = 0``), not sampled
+    tick: float = 0.0  #: the length of a tick, run.dt (s)
+
+    @property
+    def viewed(self) -> bool:
+        """Whether agents act on their own views φ̃_ij instead of their neighbours' φ_j."""
+        return self.every > 0
 
     @property
     def sampled(self) -> bool:
-        """Whether agents act on held messages instead of their neighbours' φ_j itself."""
-        return self.every > 0
+        """Whether the views are messages, sent and received at instants (held between)."""
+        return self.viewed and not self.continuous
 
     @property
     def taichi_form(self) -> str:
         """The engine's form of these links (`links_ti`)."""
         name = "ExactLinksForm"
-        if self.sampled:
+        if self.continuous:
+            name = "ContinuousLinksForm"
+        elif self.sampled:
             name = "FirstHoldLinksForm" if self.hold == "first" else "ZeroHoldLinksForm"
         return f"engine.model.links_ti:{name}"
 
     @property
     def ring(self) -> int:
-        """K, the sends each agent keeps: message k is read at its arrival, at most
-        ⌊max delay / every⌋ sends later."""
-        return int(self.delay.max(initial=0)) // max(self.every, 1) + 1
+        """K, the sends each agent keeps. Sampled: message k is read at its arrival, at most
+        ⌊max delay / every⌋ sends later. Continuous: the view at t interpolates the entries
+        ⌊(t − τ)/T⌋ and the next one while the newest is ⌊t/T⌋ at most, so ⌈max delay / T⌉
+        + 2 entries, and one more for a stage time on an entry's boundary."""
+        most = int(self.delay.max(initial=0))
+        if self.continuous:
+            return -(-most // self.every) + 3
+        return most // max(self.every, 1) + 1
 
     @property
     def bad_to_good(self) -> float:

@@ -105,8 +105,18 @@ def stage_position(i, b, A: ti.template(), hp, predict: ti.template()):
 
 @ti.func
 def view_position(c, A: ti.template(), V: ti.template(), ts):
-    """φ̃ of directed edge c at the stage's time (``V.links.view``, [D12])."""
-    return V.links.view(A.view_phi[c], A.view_sigma[c], A.view_time[c], ts[TIME.t])
+    """φ̃ of directed edge c = 2e + end at the stage's time [D12]: from the newest message
+    (``V.links.view``), or under continuous links the sender's past at t − τ_c
+    (``V.links.past``)."""
+    out = ti.Vector([0.0] * V.d)
+    if ti.static(V.links.continuous):
+        dt = A.reals[REAL.dt]
+        sender = A.ends[c // 2][1 - c % 2]
+        out = V.links.past(A.ring_phi, A.ring_sigma, sender, ts[TIME.t] - A.link_delay[c] * dt,
+                           A.ints[INT.link_every] * dt, A.ints[INT.ring])
+    else:
+        out = V.links.view(A.view_phi[c], A.view_sigma[c], A.view_time[c], ts[TIME.t])
+    return out
 
 
 @ti.func
@@ -142,7 +152,7 @@ def edge_stage(e, b, A: ti.template(), V: ti.template(), ts, inv_rho_g, record: 
     pi = stage_position(i, b, A, hp, predict)
     pj = stage_position(j, b, A, hp, predict)
     par = A.epar[e]  # (Δ², h̲, h̄, k, h̄/h̲)
-    if ti.static(not V.links.sampled):
+    if ti.static(not V.links.viewed):
         varpi, force, inside, dist2 = edge_term(pi - pj, par, A, V, inv_rho_g)
         A.force[e] = force
         if inside == 0:
@@ -174,7 +184,7 @@ def gather_sigma(i, A: ti.template(), V: ti.template(), ts):
     Under sampled links each end takes its own view's force (``force`` or ``force_b``)."""
     sigma = A.vw[i] * ti.Vector([ts[TIME.v0], ts[TIME.v0 + 1]] + [0.0] * (V.d - 2))
     for c in range(A.offs[i], A.offs[i + 1]):
-        if ti.static(V.links.sampled):
+        if ti.static(V.links.viewed):
             if A.inc_s[c] > 0:
                 sigma -= A.force[A.inc_e[c]]
             else:
@@ -433,7 +443,7 @@ def record_agent(i, A: ti.template(), V: ti.template(), slot, ph, sigma, qq, w, 
         A.agent_rec[slot, i, V.record.rho + k] = rho[k]
         A.agent_rec[slot, i, V.record.u + k] = u[k]
         A.agent_rec[slot, i, V.record.tau + k] = tau[k]
-    if ti.static(V.links.sampled):
+    if ti.static(V.links.viewed):
         A.agent_rec[slot, i, V.record.messages] = A.msg_lost[i]
         A.agent_rec[slot, i, V.record.messages + 1] = A.msg_cut[i]
 

@@ -193,7 +193,7 @@ class TaichiExecutor:
             if self.variant.sensor.sampled:
                 sensed = np.asarray(start[1][SENSED_NAMES[0]], dtype=npreal)
                 self.arrays.sensed.from_numpy(np.ascontiguousarray(sensed))
-            if self.variant.links.sampled:
+            if self.variant.links.viewed:
                 for name in LINK_NAMES:
                     getattr(self.arrays, name).from_numpy(
                         np.ascontiguousarray(start[1][name], dtype=npreal))
@@ -325,7 +325,7 @@ class TaichiExecutor:
                 xhat=rec["xhat"][slot].reshape(n, 3, self.variant.m),
                 edge_dist=erec["edge_dist"][slot, :, 0], edge_varpi=erec["edge_varpi"][slot, :, 0],
                 rho_gen=float(rho_gen[slot]),
-                edge_views=erec["edge_views"][slot] if self.variant.links.sampled else None,
+                edge_views=erec["edge_views"][slot] if self.variant.links.viewed else None,
             ))
         return out
 
@@ -336,7 +336,7 @@ class TaichiExecutor:
         phi = self.arrays.phi.to_numpy()[0].astype(np.float64)
         links = {name: getattr(self.arrays, name).to_numpy().astype(np.float64)
                  for name in LINK_NAMES}
-        view = view_positions(t, links, self.prob.links)[c]
+        view = view_positions(t, links, self.prob.links, self.prob.edges.ends)[c]
         d = phi[self.prob.edges.ends[e, end]] - view
         return float(d @ d - self.prob.edges.delta[e] ** 2)
 
@@ -426,7 +426,7 @@ class TaichiExecutor:
                            strict=True))
         if self.variant.sensor.sampled:  # the sensor's reading, latched at its last instant
             out[SENSED_NAMES[0]] = self.arrays.sensed.to_numpy().astype(np.float64)
-        if self.variant.links.sampled:  # the messages held, in flight and counted
+        if self.variant.links.viewed:  # the messages held, in flight and counted; the history
             out.update({name: getattr(self.arrays, name).to_numpy().astype(np.float64)
                         for name in LINK_NAMES})
         return out

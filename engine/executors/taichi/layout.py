@@ -250,11 +250,11 @@ def allocate(prob: Problem, precision: str, schedule: StepSchedule, batch: int) 
         "sched_le": schedule.latch_every, "sched_sub": schedule.sub,
         "sched_li": schedule.latch_tick, "rng_key": np.array([prob.sensing.key], np.uint64),
     }
-    if prob.links.sampled:
+    if prob.links.viewed:
         values["link_delay"] = prob.links.delay.astype(np.int32)
     state0 = x0.named()
     arrays = {}
-    ring = prob.links.ring if prob.links.sampled else 0
+    ring = prob.links.ring if prob.links.viewed else 0
     shapes = _shapes(dims, l, prob.arms.plant.params, len(schedule.counts), batch, ring)
     kinds = {"real": (real_t, npreal), "i32": (ti.i32, np.int32), "u64": (ti.u64, np.uint64)}
     for name, (kind, shape, comp) in shapes.items():

@@ -195,8 +195,9 @@ def _latch(S: ti.template(), t, tick, A: ti.template(), V: ti.template()):
     """The sampling instant at ``tick`` (time t), unless a guard has failed: what is due
     there, in the reference's order (`engine.executors.reference.latch`): the sensor's
     reading [D13]; the links' sends (ς with the views held before the instant) and
-    arrivals [D12], after which the cascade's kept first slope is ς with the new views; a
-    digital controller's output (§3.4). Every loop is at the top level (parallel when
+    arrivals [D12], after which the cascade's kept first slope is ς with the new views (a
+    continuous link's history entry changes no view: ς is kept); a digital controller's
+    output (§3.4). Every loop is at the top level (parallel when
     launched alone); what is not due at this tick skips inside it."""
     ts = time_scalars(t, A)
     if ti.static(V.sensor.sampled):
@@ -205,7 +206,7 @@ def _latch(S: ti.template(), t, tick, A: ti.template(), V: ti.template()):
         for i in range(A.vw.shape[0]):
             if go:
                 sample_sensor(i, A, V, tick // every)
-    if ti.static(V.links.sampled):
+    if ti.static(V.links.viewed):  # sends, or a continuous link's history entries
         every = A.ints[INT.link_every]
         send = tick % every == 0
         _edges(0, ts, A, V, A.status[STATUS.flags] == 0 and send, False, 0)
@@ -213,6 +214,8 @@ def _latch(S: ti.template(), t, tick, A: ti.template(), V: ti.template()):
         for i in range(A.vw.shape[0]):
             if go and send:
                 send_message(i, A, V, ts, tick // every)
+    if ti.static(V.links.sampled):  # arrivals change the views, and so ς
+        go = A.status[STATUS.flags] == 0
         for i in range(A.vw.shape[0]):
             if go:
                 receive_messages(i, A, tick)

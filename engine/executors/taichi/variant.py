@@ -39,7 +39,7 @@ class Variant:
     @property
     def latches(self) -> bool:
         """Whether anything is latched at sampling instants (controller, sensor, links)."""
-        return self.digital or self.sensor.sampled or self.links.sampled
+        return self.digital or self.sensor.sampled or self.links.viewed
 
 
 def _load(path: str) -> type:
@@ -57,5 +57,5 @@ def variant(d: int, m: int, law: str, plant: str, digital: bool,
     cls = plant_class(plant)
     link_form = _load(links)()
     return Variant(d, m, _load(law_of(law).taichi_form)(), _load(cls.taichi_form)(m),
-                   cls(m).params, digital, agent_record(d, m, link_form.sampled),
+                   cls(m).params, digital, agent_record(d, m, link_form.viewed),
                    _load(sensor)(), _load(actuator)(), link_form)
