@@ -436,7 +436,8 @@ def _link_params(sc: Scenario, edges: EdgeArrays, time: TimeGrid) -> LinkParams:
     delayed = com.delay != 0.0 or com.delay_max > 0
     if com.period <= 0:
         keys = {"comms.loss": com.loss > 0, "comms.burst": com.burst > 0,
-                "comms.range_cut": com.range_cut, "comms.hold": com.hold != "zero"}
+                "comms.range_cut": com.range_cut, "comms.hold": com.hold != "zero",
+                "comms.phase": com.phase}
         for name, on in keys.items():
             if on:
                 raise ScenarioError(name, getattr(com, name.split(".")[1]),
@@ -451,7 +452,7 @@ def _link_params(sc: Scenario, edges: EdgeArrays, time: TimeGrid) -> LinkParams:
                                 f"{2 * dt:g} s (the engine's history keeps an entry at least "
                                 "every half of the shortest delay); or set comms.period")
         return LinkParams(history_period(ticks, sc.run.generator_dt_max, dt), ticks, key=key,
-                          continuous=True, tick=dt)
+                          continuous=True, tick=dt, phase=np.zeros(sc.graph.n, np.int64))
     every = _on_ticks("comms.period", com.period, dt)
     ticks = _delay_ticks(sc, edges, dt)
     if com.burst > 0:
@@ -462,8 +463,12 @@ def _link_params(sc: Scenario, edges: EdgeArrays, time: TimeGrid) -> LinkParams:
             raise ScenarioError("comms.burst", com.burst,
                                 f"bursts this short cannot lose comms.loss = {com.loss:g} of "
                                 f"the messages; at least {com.loss / (1 - com.loss):.3g}")
+    phase = np.zeros(sc.graph.n, np.int64)
+    if com.phase:  # p_j uniform on the ticks of [0, period)
+        u = rng.uniform(key, rng.STREAMS["phase"], np.arange(sc.graph.n), 0, 0)
+        phase = np.minimum(np.floor(u * every), every - 1).astype(np.int64)
     return LinkParams(every, ticks, com.hold, com.loss, com.burst, com.range_cut, key,
-                      tick=dt)
+                      tick=dt, phase=phase)
 
 
 def _delay_ticks(sc: Scenario, edges: EdgeArrays, dt: float) -> np.ndarray:
@@ -513,8 +518,9 @@ def _sampling(sc: Scenario, time: TimeGrid, edges: EdgeArrays
     links = _link_params(sc, edges, time)
     every = time.instant_every
     if links.viewed:  # sends (or history entries) and, on sampled links, arrivals
-        arrivals = np.unique(links.delay) if links.sampled else ()
-        every = math.gcd(every, links.every, *(int(d) for d in arrivals))
+        offsets = np.unique(np.concatenate([links.delay, links.phase])) if links.sampled \
+            else ()
+        every = math.gcd(every, links.every, *(int(d) for d in offsets))
     time = replace(time, link_every=links.every, instant_every=every)
     return time, _sensing_params(sc, time), links
 

@@ -160,6 +160,8 @@ CASES: tuple[Case, ...] = (
          "actuation.tau_max=5", "--set", 'run.arm_scheme="ars443"'),
     case("a loss without sampled links", 2, "needs sampled links", "run", "paper", "--set",
          "comms.delay=0.01", "--set", "comms.loss=0.1"),
+    case("send phases without sampled links", 2, "needs sampled links", "run", "paper",
+         "--set", "comms.phase=true"),
     case("a continuous delay under two ticks", 2, "at least every half", "run", "paper",
          "--set", "comms.delay=0.0001"),
     case("a continuous history too large for memory", 2, "entries per agent", "run", "strip",

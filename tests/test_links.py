@@ -31,6 +31,9 @@ ITEMS = {
     "bursts": {"comms.period": 0.003, "comms.loss": 0.2, "comms.burst": 3.0},
     "range and random delays": {"comms.period": 0.003, "comms.delay_max": 0.01,
                                 "comms.range_cut": True},
+    "send phases": {"comms.period": 0.003, "comms.phase": True},
+    "phases, delay and loss": {"comms.period": 0.003, "comms.phase": True,
+                               "comms.delay": 0.0042, "comms.loss": 0.2},
     # continuous links (no period): φ_j(t − τ) from the engine's history, the reference's past
     "continuous delay": {"comms.delay": 0.005},
     "continuous random delays": {"comms.delay": 0.002, "comms.delay_max": 0.012},
@@ -133,6 +136,8 @@ def test_off_the_links_are_exact_and_one_send_period_shares_the_step():
     ({"comms.delay": 0.01, "comms.delay_max": 0.005}, "comms.delay_max"),
     ({"comms.delay": 0.01, "comms.loss": 0.1}, "comms.loss"),
     ({"comms.loss": 0.1}, "comms.loss"),
+    ({"comms.phase": True}, "comms.phase"),
+    ({"comms.delay": 0.01, "comms.phase": True}, "comms.phase"),
     ({"comms.hold": "first"}, "comms.hold"),
     ({"comms.range_cut": True}, "comms.range_cut"),
     ({"comms.period": 1.5e-4}, "comms.period"),
@@ -195,3 +200,32 @@ def test_a_history_too_large_for_memory_is_refused_with_its_size():
         build_problem(load_scenario("strip", {"comms.delay": 3600.0, "graph.n": 2000,
                                               "run.t_end": 0.1}))
     assert "entries per agent" in str(err.value)
+
+
+def test_send_phases_are_seeded_ticks_of_the_period_and_set_the_instants():
+    """[D12]'s optional phase: p_j uniform on the ticks of [0, T_c), a function of the seed
+    (stream "phase"), the same for both executors; agent j sends at k T_c + p_j, and the
+    engine's instants fall on every send and arrival."""
+    from engine.executors.reference import event_ticks
+
+    def phases(seed):
+        return paper_problem({"comms.period": 0.003, "comms.phase": True, "run.seed": seed},
+                             t_end=0.1).links.phase
+
+    p = phases(0)
+    assert p.shape == (4,) and p.min() >= 0 and p.max() < 30 and len(set(p.tolist())) > 1
+    assert np.array_equal(p, phases(0)) and not np.array_equal(p, phases(1))
+    prob = paper_problem({"comms.period": 0.003, "comms.phase": True, "comms.delay": 0.0042},
+                         t_end=0.1)
+    ticks = set(event_ticks(prob).tolist())
+    every = prob.time.instant_every
+    assert all(t % every == 0 for t in ticks) and 0 in ticks
+    for j in range(4):  # every send of agent j over the 1000 ticks is an instant
+        assert {int(prob.links.phase[j]) + 30 * k for k in range(33)} <= ticks
+    off = paper_problem({"comms.period": 0.003}, t_end=0.1)
+    assert not off.links.phase.any() and off.time.instant_every == 30
+
+
+def test_one_and_two_threads_and_both_modes_send_at_the_same_phases(tmp_path):
+    assert_same_bits_for_threads_and_modes(tmp_path, "comms.period=0.002", "comms.phase=true",
+                                           "comms.loss=0.2")

@@ -197,7 +197,7 @@ class CommsConfig:
     period: float = field(
         default=0.0, metadata=_c(ge=0, doc="sampled links: every agent sends φ_j and ς_j at "
                                  "each multiple of this period (s), a whole multiple of "
-                                 "run.dt; 0: continuous, exact links")
+                                 "run.dt; 0: continuous links, exact or delayed by delay")
     )
     delay: float | tuple[float, ...] = field(
         default=0.0, metadata=_c(ge=0, doc="τ (s) from send to arrival, whole multiples of "
@@ -222,6 +222,11 @@ class CommsConfig:
     range_cut: bool = field(
         default=False, metadata={"doc": "a message is not delivered while the true distance "
                                  "is at least R_ij"}
+    )
+    phase: bool = field(
+        default=False, metadata={"doc": "sampled links: agent j sends at k period + p_j, p_j "
+                                 "seeded uniform on the ticks of [0, period) (stream "
+                                 "'phase'); false: every agent at k period"}
     )
 
 

@@ -28,7 +28,7 @@ from ..errors import Failure, ScenarioError, SimulationError
 from ..frames import Frame
 from ..model.closed_loop import views_at
 from ..model.generator import generator_margin, generator_terms, generator_velocity, own_views
-from ..model.links import LINK_NAMES, view_positions
+from ..model.links import LINK_NAMES, receivers_senders, senders_at, view_positions
 from ..model.links import at_instant as links_at_instant
 from ..model.sensing import measure
 from ..problem import Problem
@@ -197,20 +197,25 @@ def event_ticks(prob: Problem) -> np.ndarray:
     links' sends and their arrivals on every directed edge (the reference restarts its
     solver at each; the engine ends a step on every multiple of `TimeGrid.instant_every`,
     which they all are); under continuous links the first `KINKS` multiples of each delay
-    (the engine's history entries are its own, not instants of the model)."""
+    (the engine's history entries are its own, not instants of the model). Tick 0 leads
+    whenever there is any: the solver's segments run between consecutive ticks."""
     grid, links = prob.time, prob.links
     end = grid.n_steps
     ticks = [np.zeros(0, np.int64)]
-    for every in (grid.control_every, grid.sense_every, links.every if links.sampled else 0):
+    for every in (grid.control_every, grid.sense_every):
         if every > 0:
             ticks.append(np.arange(0, end + 1, every, dtype=np.int64))
-    for delay in np.unique(links.delay) if links.viewed else ():
-        if links.sampled:
-            ticks.append(np.arange(int(delay), end + 1, links.every, dtype=np.int64))
-        else:
+    if links.sampled:  # each agent's sends, and their arrivals on each directed edge
+        senders = receivers_senders(prob.edges.ends)[1]
+        for offset in np.unique(np.concatenate([links.phase,
+                                                links.delay + links.phase[senders]])):
+            ticks.append(np.arange(int(offset), end + 1, links.every, dtype=np.int64))
+    elif links.viewed:
+        for delay in np.unique(links.delay):
             kinks = int(delay) * np.arange(1, KINKS + 1, dtype=np.int64)
             ticks.append(kinks[kinks <= end])
-    return np.unique(np.concatenate(ticks))
+    out = np.unique(np.concatenate(ticks))
+    return out if len(out) == 0 or out[0] == 0 else np.insert(out, 0, 0)  # segments from 0
 
 
 class SolverPast:
@@ -265,7 +270,7 @@ def latch(prob: Problem, tick: int, y: np.ndarray,
         if links is None:
             links = {k: v for k, v in prob.initial.held.items() if k in LINK_NAMES}
         sigma = None  # what a send carries: ς with the views held before the instant
-        if tick % prob.links.every == 0:
+        if senders_at(tick, prob.links).any():
             views = view_positions(t, links, prob.links, prob.edges.ends)
             sigma, _ = generator_velocity(x.phi, t, prob.edges, prob.generator, views)
         links = links_at_instant(tick, grid.dt, x.phi, sigma, links, prob.links, prob.edges)

@@ -26,7 +26,7 @@ from . import rng
 from .params import EdgeArrays, LinkParams
 
 __all__ = ["LINK_NAMES", "at_instant", "delayed_views", "history_past", "initial_views",
-           "message_lost", "receivers_senders", "view_positions"]
+           "message_lost", "receivers_senders", "senders_at", "view_positions"]
 
 #: A past of φ: s (s) → φ [n, d] (m) at s, φ(0) for s ≤ 0.
 Past = Callable[[float], np.ndarray]
@@ -102,22 +102,25 @@ def history_past(state: dict[str, np.ndarray], links: LinkParams) -> Past:
 def at_instant(tick: int, dt: float, phi: np.ndarray, sigma: np.ndarray | None,
                state: dict[str, np.ndarray], links: LinkParams, e: EdgeArrays
                ) -> dict[str, np.ndarray]:
-    """The link state after sampling instant ``tick`` (time tick · dt): first every agent's
-    send, if the tick is a send tick (φ, ς [n, d] of this instant, ς computed with the views
-    held before it; ``sigma`` is read on send ticks only), then every arrival due at the
-    tick, each lost, cut or delivered."""
+    """The link state after sampling instant ``tick`` (time tick · dt): first the sends of
+    every agent whose send tick it is (`senders_at`; φ, ς [n, d] of this instant, ς computed
+    with the views held before it; ``sigma`` is read only when someone sends), then every
+    arrival due at the tick, each lost, cut or delivered."""
     out = {name: value.copy() for name, value in state.items()}
     every, ring = links.every, links.ring
-    if tick % every == 0:
-        slot = (tick // every) % ring
-        out["ring_phi"][slot] = phi
-        out["ring_sigma"][slot] = sigma
-    due = (tick >= links.delay) & ((tick - links.delay) % every == 0)
+    sending = senders_at(tick, links)
+    if sending.any():
+        j = np.flatnonzero(sending)
+        slot = ((tick - links.phase[j]) // every) % ring
+        out["ring_phi"][slot, j] = phi[j]
+        out["ring_sigma"][slot, j] = sigma[j]
+    recv, send = receivers_senders(e.ends)
+    offset = links.delay + links.phase[send]  # message k arrives at tick k · every + offset
+    due = (tick >= offset) & ((tick - offset) % every == 0)
     if not due.any():
         return out
-    recv, send = receivers_senders(e.ends)
     c = np.flatnonzero(due)
-    k = (tick - links.delay[c]) // every
+    k = (tick - offset[c]) // every
     lost = message_lost(c, recv[c], send[c], k, out["view_bad"], links)
     cut = np.zeros(len(c), bool)
     if links.range_cut:
@@ -129,8 +132,13 @@ def at_instant(tick: int, dt: float, phi: np.ndarray, sigma: np.ndarray | None,
     slot = k[ok] % ring
     out["view_phi"][c[ok]] = out["ring_phi"][slot, send[c[ok]]]
     out["view_sigma"][c[ok]] = out["ring_sigma"][slot, send[c[ok]]]
-    out["view_time"][c[ok]] = (k[ok] * every) * dt
+    out["view_time"][c[ok]] = (k[ok] * every + links.phase[send[c[ok]]]) * dt
     return out
+
+
+def senders_at(tick: int, links: LinkParams) -> np.ndarray:
+    """[n] bool: the agents that send at ``tick`` (k · every + their phase, k ≥ 0)."""
+    return (tick >= links.phase) & ((tick - links.phase) % links.every == 0)
 
 
 def message_lost(c: np.ndarray, recv: np.ndarray, send: np.ndarray, k: np.ndarray,

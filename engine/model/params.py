@@ -182,9 +182,9 @@ class LinkParams:
     """Imperfect links [D12]: what each agent holds of its neighbours' φ_j.
 
     Directed edge ``2e`` is the view of edge e's first endpoint i of its second j (messages
-    from j to i), ``2e + 1`` the view of j of i. Sampled links: every agent sends (φ, ς) at
-    each multiple of ``every`` ticks (message k at tick k · every); on directed edge c it
-    arrives ``delay[c]`` ticks later, unless lost or cut. Continuous delayed links
+    from j to i), ``2e + 1`` the view of j of i. Sampled links: every agent j sends (φ, ς)
+    every ``every`` ticks (message k at tick k · every + its phase p_j); on directed edge c
+    it arrives ``delay[c]`` ticks later, unless lost or cut. Continuous delayed links
     (``continuous``): agent i sees φ_j(t − τ_c), τ_c = ``delay[c]`` ticks; the engine keeps
     each agent's (φ, ς) every ``every`` ticks (its history) and interpolates them
     (docs/model.md §9.5); the reference reads its own solver's past.
@@ -201,6 +201,9 @@ class LinkParams:
     key: int = 0  #: the run's generator key (`rng.seed_key` of ``run.seed``)
     continuous: bool = False  #: delayed continuous links (``comms.period = 0``), not sampled
     tick: float = 0.0  #: the length of a tick, run.dt (s)
+    #: [n] ticks (sampled links): agent j sends message k at tick k · every + phase[j]
+    #: (seeded under ``comms.phase``, else zeros)
+    phase: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
 
     @property
     def viewed(self) -> bool:

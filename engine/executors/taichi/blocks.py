@@ -307,12 +307,16 @@ def sample_sensor(i, A: ti.template(), V: ti.template(), index):
 
 
 @ti.func
-def send_message(i, A: ti.template(), V: ti.template(), ts, k):
-    """[D12]: agent i's message k, its φ (buffer 0) and ς (the forces of buffer 0 at this
-    instant must be computed), into ring slot k mod K."""
-    slot = k % A.ints[INT.ring]
-    A.ring_phi[slot, i] = A.phi[0, i]
-    A.ring_sigma[slot, i] = gather_sigma(i, A, V, ts)
+def send_message(i, A: ti.template(), V: ti.template(), ts, tick):
+    """[D12]: agent i's message at ``tick`` if it sends there (k · every + its phase): its
+    φ (buffer 0) and ς (the forces of buffer 0 at this instant must be computed), into ring
+    slot k mod K."""
+    late = tick - A.link_phase[i]
+    every = A.ints[INT.link_every]
+    if late >= 0 and late % every == 0:
+        slot = (late // every) % A.ints[INT.ring]
+        A.ring_phi[slot, i] = A.phi[0, i]
+        A.ring_sigma[slot, i] = gather_sigma(i, A, V, ts)
 
 
 @ti.func
@@ -325,10 +329,10 @@ def receive_messages(i, A: ti.template(), tick):
         e = A.inc_e[c]
         end = 0 if A.inc_s[c] > 0 else 1
         dv = 2 * e + end
-        delay = A.link_delay[dv]
-        if tick >= delay and (tick - delay) % every == 0:
-            k = (tick - delay) // every
-            sender = A.ends[e][1 - end]
+        sender = A.ends[e][1 - end]
+        offset = A.link_delay[dv] + A.link_phase[sender]  # message k arrives k every later
+        if tick >= offset and (tick - offset) % every == 0:
+            k = (tick - offset) // every
             lost, bad = message_lost(A.rng_key[0], i, sender, k, A.view_bad[dv],
                                      A.reals[REAL.loss], A.ints[INT.burst],
                                      A.reals[REAL.good_to_bad], A.reals[REAL.bad_to_good])
@@ -347,7 +351,7 @@ def receive_messages(i, A: ti.template(), tick):
                 slot = k % A.ints[INT.ring]
                 A.view_phi[dv] = A.ring_phi[slot, sender]
                 A.view_sigma[dv] = A.ring_sigma[slot, sender]
-                A.view_time[dv] = (k * every) * A.reals[REAL.dt]
+                A.view_time[dv] = (k * every + A.link_phase[sender]) * A.reals[REAL.dt]
 
 
 @ti.func

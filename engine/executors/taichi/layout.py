@@ -78,6 +78,7 @@ class EngineArrays:
     sched_li: object  #: [S] i32, the tick of the sampling instant at the first latching step
     #: of each interval (the next ones follow every `TimeGrid.instant_every` ticks)
     link_delay: object  #: [2l] i32, each directed edge's delay in ticks [D12]
+    link_phase: object  #: [n] i32, each agent's send phase in ticks [D12]
     # state [3, n] of d-vectors (φ) and m-vectors
     phi: object  #: φ (m)
     q: object  #: q (rad)
@@ -157,7 +158,8 @@ def _shapes(dims: Dims, l: int, params: int, s: int = 1, b: int = 1, ring: int =
         "sched_sub": ("i32", (s,), 1), "sched_li": ("i32", (s,), 1),
         "tsub": ("real", (2 * MAX_SUBSTEPS + 1,), TIME.size),
         "held": ("real", (2, n), m), "sensed": ("real", (n,), m), "rng_key": ("u64", (1,), 1),
-        "link_delay": ("i32", (nv,), 1), "view_phi": ("real", (nv,), d),
+        "link_delay": ("i32", (nv,), 1), "link_phase": ("i32", (nl,), 1),
+        "view_phi": ("real", (nv,), d),
         "view_sigma": ("real", (nv,), d), "view_time": ("real", (nv,), 1),
         "view_bad": ("real", (nv,), 1), "ring_phi": ("real", (nr, nl), d),
         "ring_sigma": ("real", (nr, nl), d), "msg_lost": ("real", (nl,), 1),
@@ -221,7 +223,7 @@ def scalar_params(prob: Problem) -> tuple[np.ndarray, np.ndarray]:
         "instant_every": prob.time.instant_every, "sense_every": prob.time.sense_every,
         "control_every": prob.time.control_every, "link_every": prob.links.every,
         "ring": prob.links.ring, "burst": int(prob.links.burst > 0),
-        "range_cut": int(prob.links.range_cut),
+        "range_cut": int(prob.links.range_cut), "phased": int(np.any(prob.links.phase)),
     }, dtype=np.int32)
     return real, ints
 
@@ -252,6 +254,7 @@ def allocate(prob: Problem, precision: str, schedule: StepSchedule, batch: int) 
     }
     if prob.links.viewed:
         values["link_delay"] = prob.links.delay.astype(np.int32)
+        values["link_phase"] = prob.links.phase.astype(np.int32)
     state0 = x0.named()
     arrays = {}
     ring = prob.links.ring if prob.links.viewed else 0

@@ -77,9 +77,10 @@ REAL = Table(
 INT = Table("g_form", "t_form", "d_model", "sig_kind", "feedforward",
             # the sampling instants: every instant_every ticks; the sensor's, the controller's
             # and the links' sends every so many ticks (0: none); the sends each agent keeps;
-            # whether losses come in bursts and whether range cuts delivery [D12, D13]
+            # whether losses come in bursts, whether range cuts delivery, whether agents
+            # send at phases of their own [D12, D13]
             "instant_every", "sense_every", "control_every", "link_every", "ring", "burst",
-            "range_cut")
+            "range_cut", "phased")
 
 #: Performance forms, disturbance models, and how sig^a(ε) is evaluated: any a by
 #: exp(a ln|ε|), a = 1, and the exponents of β = 0.5 (a = 3/4: √|ε| · √√|ε|) and β = 0

@@ -207,13 +207,12 @@ def _latch(S: ti.template(), t, tick, A: ti.template(), V: ti.template()):
             if go:
                 sample_sensor(i, A, V, tick // every)
     if ti.static(V.links.viewed):  # sends, or a continuous link's history entries
-        every = A.ints[INT.link_every]
-        send = tick % every == 0
+        send = tick % A.ints[INT.link_every] == 0 or A.ints[INT.phased] != 0
         _edges(0, ts, A, V, A.status[STATUS.flags] == 0 and send, False, 0)
         go = A.status[STATUS.flags] == 0
         for i in range(A.vw.shape[0]):
             if go and send:
-                send_message(i, A, V, ts, tick // every)
+                send_message(i, A, V, ts, tick)
     if ti.static(V.links.sampled):  # arrivals change the views, and so ς
         go = A.status[STATUS.flags] == 0
         for i in range(A.vw.shape[0]):
