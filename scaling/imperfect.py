@@ -43,6 +43,7 @@ ITEMS: dict[str, dict] = {
     "links 1 ms + 20 % loss": {"comms.period": 1e-3, "comms.loss": 0.2},
     "links 1 ms + bursts": {"comms.period": 1e-3, "comms.loss": 0.2, "comms.burst": 3.0},
     "links 1 ms + range cut": {"comms.period": 1e-3, "comms.range_cut": True},
+    "links 1 ms, send phases": {"comms.period": 1e-3, "comms.phase": True},
     "continuous 5 ms delay": {"comms.delay": 5e-3},
 }
 #: The agreement rows: each item alone on the paper's case, then all together.
