@@ -442,7 +442,7 @@ def _link_params(sc: Scenario, edges: EdgeArrays, time: TimeGrid) -> LinkParams:
             if on:
                 raise ScenarioError(name, getattr(com, name.split(".")[1]),
                                     "needs sampled links, comms.period > 0 (a continuous "
-                                    "link has no messages to hold or lose)")
+                                    "link sends no messages)")
         if not delayed:
             return LinkParams(key=key, tick=dt)
         ticks = _delay_ticks(sc, edges, dt)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import json
 import re
 
 import numpy as np
@@ -177,8 +178,17 @@ def test_report_writes_everything(tmp_path):
     assert len(rows) == 13  # with both definitions of the tracking claims
     assert "`paper_folded`: measured" in table and "paper's (x̂)" in text
     for part in ("## What each claim needs", "## A digital controller", "2ϱ_∞²/k",
-                 "runs/paper_folded-reference.h5"):
+                 "runs/paper_folded-reference.h5",
+                 "## The margins each claim keeps in an imperfect world"):
         assert part in text
+    # a robustness row per item, each with its brackets, as `ppc-swarm robustness` gives
+    margins = text.split("## The margins each claim keeps", 1)[1].split("\n## ", 1)[0]
+    from engine.analysis.robustness import ITEM_NAMES
+
+    for item in ITEM_NAMES:
+        assert re.search(rf"^\| {re.escape(item)} \(`", margins, flags=re.M), item
+    numbers = json.loads((out / "studies.json").read_text())
+    assert [r["item"] for r in numbers["robustness"]] == list(ITEM_NAMES)
     # 16 observer rows + 4 generator rows, each with a run status
     assert text.count("| complete |") >= 20
     assert sorted(p.name for p in (out / "figures").iterdir()) == sorted(

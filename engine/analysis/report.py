@@ -4,14 +4,16 @@
 only up to `REFERENCE_MAX_N` agents), compares them, draws Figures 2–9 from the reference
 run, and judges the claims of docs/model.md §5 from the metrics (`engine.analysis.claims`),
 in one table for all of them. On the engine it then finds what each failing claim needs
-(`engine.analysis.readings`), the longest control period (`engine.analysis.digital`), and
-runs the two studies of `engine.analysis.studies`. Everything in the folder is written by
-this module; nothing in the README is typed by hand except the prose around the numbers;
-the decisions are cited from docs/model.md with the values the run used.
+(`engine.analysis.readings`), the longest control period (`engine.analysis.digital`),
+runs the two studies of `engine.analysis.studies`, and the margins each claim keeps under
+each imperfection alone (`engine.analysis.robustness`, engine only). Everything in the
+folder is written by this module; nothing in the README is typed by hand except the prose
+around the numbers; the decisions are cited from docs/model.md with the values the run
+used.
 
 Layout of ``out``::
 
-    README.md        claims, validation, needs, control period, studies, decisions
+    README.md        claims, validation, needs, control period, studies, margins, decisions
     figures/         fig2 … fig9 (.png, and .pdf on request)
     runs/            reference.h5, taichi.h5, <companion>-reference.h5, … (H5MD;
                      `ppc-swarm inspect` / `plot` / `animate` read them)
@@ -22,7 +24,7 @@ from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +38,7 @@ from ..io.reader import open_run
 from ..model.performance import performance
 from ..problem import Problem, build_problem
 from ..runner import RunResult, simulate
-from . import claims, figures, readings
+from . import claims, figures, readings, robustness
 from .compare import compare
 from .digital import PeriodSearch, longest_period
 from .studies import (
@@ -55,6 +57,8 @@ REFERENCE_MAX_N = 64
 #: Scenarios a report runs beside its own, in the same claims table: the paper's case and
 #: its first reading of [D10], which folds the square (docs/model.md §4).
 COMPANIONS: dict[str, tuple[str, ...]] = {"paper": ("paper_folded",)}
+#: Seeds of the robustness study's items that draw random numbers (`robustness.study`).
+ROBUSTNESS_SEEDS = 2
 #: Grid (s) of the control-period search (docs/model.md §3.4), and its longest period.
 PERIOD_RESOLUTION = 1e-5
 PERIOD_MAX = 0.05
@@ -209,7 +213,8 @@ def write_report(scenario: str, out: Path, overrides: dict[str, Any] | None = No
 
     Both executors on the scenario (and, for ``paper``, on ``paper_folded``), the figures, the
     claims table for both, and (with ``studies``) what each failing claim needs, the longest
-    digital control period, FTESO against LESO and PPC against the gradient law.
+    digital control period, FTESO against LESO, PPC against the gradient law, and the margins
+    each claim keeps under each imperfection of docs/model.md §9 alone.
 
     Parameters
     ----------
@@ -249,6 +254,8 @@ def write_report(scenario: str, out: Path, overrides: dict[str, Any] | None = No
     digital = digital_finding(main, overrides, tick) if studies else None
     obs_rows = observer_study(scenario, overrides, tick) if studies else []
     gen_rows = generator_study(scenario, overrides, tick) if studies else []
+    margins = robustness.study(scenario, overrides, seeds=ROBUSTNESS_SEEDS, reference=False,
+                               progress=tick) if studies else []
     wall = time.perf_counter() - t0
     numbers = {
         "claims": [c.__dict__ for c in main.table],
@@ -276,10 +283,11 @@ def write_report(scenario: str, out: Path, overrides: dict[str, Any] | None = No
         "generator_study": [{"label": v.label, "overrides": v.overrides, "status":
                              status(v.result), "violations": v.violations,
                              "metrics": v.result.metrics.as_dict()} for v in gen_rows],
+        "robustness": [asdict(r) for r in margins],
     }
     folder.write_text("studies.json", json.dumps(numbers, indent=1, default=_jsonable) + "\n")
     text = _readme(scenario, overrides, main, others, needs, reading_runs, digital, obs_rows,
-                   gen_rows, fig_paths, out, wall)
+                   gen_rows, margins, fig_paths, out, wall)
     folder.write_text("README.md", text)
     return numbers
 
@@ -369,7 +377,8 @@ def _digital(d: DigitalFinding, prob: Problem) -> list[str]:
 
 def _readme(scenario: str, overrides: dict, main: Case, others: list[Case],
             needs: list[readings.Need], reading_runs: int, digital: DigitalFinding | None,
-            obs_rows: list[Variant], gen_rows: list[Variant], fig_paths: list[Path], out: Path,
+            obs_rows: list[Variant], gen_rows: list[Variant],
+            margins: list[robustness.ItemResult], fig_paths: list[Path], out: Path,
             wall: float) -> str:
     prob, ref = main.prob, main.ref
     sets = " ".join(f"--set {k}={json.dumps(v)}" for k, v in overrides.items())
@@ -453,6 +462,16 @@ def _readme(scenario: str, overrides: dict, main: Case, others: list[Case],
               "k. The funnel is then not enforced (no guard); its margin is still measured. "
               f"Formation tolerance {prob.metrics_config.formation_tol:g} m.", ""]
         L += generator_table(gen_rows)
+    if margins:
+        sets = "".join(f" --set {k}={json.dumps(v)}" for k, v in overrides.items())
+        L += ["", "## The margins each claim keeps in an imperfect world", "",
+              "Each imperfection of docs/model.md §9 alone, on its stated grid "
+              "(`engine/analysis/robustness.py`): the most severe level under which each "
+              "claim holds over the whole horizon, found by bisection on the engine over "
+              f"seeds 0–{ROBUSTNESS_SEEDS - 1} for the items that draw random numbers. "
+              f"`ppc-swarm robustness {scenario} --out DIR{sets}` adds a plot per item and "
+              "confirms each binding bracket on the reference.", ""]
+        L += robustness.table(margins)
     L += ["", "## Decisions these results depend on", "",
           "Each [D#] is stated with its reason in docs/model.md (section in brackets); here "
           "with the values this run used.", ""]

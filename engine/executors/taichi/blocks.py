@@ -141,7 +141,7 @@ def edge_stage(e, b, A: ti.template(), V: ti.template(), ts, inv_rho_g, record: 
     Λ and the law's force (`edge_term`).
 
     Exact links: one term, from φ_i − φ_j; an edge outside the funnel the law keeps sets the
-    generator flag and the smallest such edge id in ``status``. Sampled links (``V.links``,
+    generator flag and the smallest such edge id in ``status``. Own views (``V.links.viewed``,
     [D12]): each endpoint's own view, φ_i − φ̃_ij into ``force`` and φ_j − φ̃_ji into
     ``force_b``; a view outside its funnel sets the view flag and the smallest directed edge
     2e + end. ``record`` stores the edge's record columns (true distance and ϖ, and the
@@ -181,7 +181,8 @@ def edge_stage(e, b, A: ti.template(), V: ti.template(), ts, inv_rho_g, record: 
 def gather_sigma(i, A: ti.template(), V: ti.template(), ts):
     """ς_i = v_i − Σ_c sign_c · force[e_c] over agent i's edges, in the fixed CSR order
     (no atomics: the same bits for any thread count); v0 = A_v [sin, cos, 0, …] in R^d.
-    Under sampled links each end takes its own view's force (``force`` or ``force_b``)."""
+    Where agents act on own views (sampled or continuous delayed links) each end takes its
+    own view's force (``force`` or ``force_b``)."""
     sigma = A.vw[i] * ti.Vector([ts[TIME.v0], ts[TIME.v0 + 1]] + [0.0] * (V.d - 2))
     for c in range(A.offs[i], A.offs[i + 1]):
         if ti.static(V.links.viewed):
