@@ -229,3 +229,23 @@ def test_send_phases_are_seeded_ticks_of_the_period_and_set_the_instants():
 def test_one_and_two_threads_and_both_modes_send_at_the_same_phases(tmp_path):
     assert_same_bits_for_threads_and_modes(tmp_path, "comms.period=0.002", "comms.phase=true",
                                            "comms.loss=0.2")
+
+
+def test_the_run_file_keeps_the_own_views_and_the_message_counts(tmp_path):
+    """What the guard and the metrics read under imperfect links is in the file: each
+    recorded edge's two own views and each recorded agent's lost and cut counts, as the
+    frames had them; exact links write neither."""
+    import h5py
+
+    prob = paper_problem({"comms.period": 0.003, "comms.loss": 0.3}, t_end=0.3)
+    res = simulate(prob, "taichi", keep_frames=True, out=tmp_path / "links.h5")
+    with h5py.File(tmp_path / "links.h5", "r") as f:
+        views = f["observables/edges/own_view_squared_error/value"][()]
+        counts = f["particles/virtual/messages_lost_cut/value"][()]
+    np.testing.assert_array_equal(views, np.stack([fr.edge_views for fr in res.frames]))
+    np.testing.assert_array_equal(counts, np.stack([fr.messages for fr in res.frames]))
+    assert counts[-1, :, 0].sum() > 0 and views.shape == (31, 5, 2)
+    simulate(paper_problem(t_end=0.1), "taichi", out=tmp_path / "exact.h5")
+    with h5py.File(tmp_path / "exact.h5", "r") as f:
+        assert "observables/edges/own_view_squared_error" not in f
+        assert "particles/virtual/messages_lost_cut" not in f

@@ -18,7 +18,8 @@ FORMAT_VERSION = 2
 
 #: (HDF5 path, Frame attribute, item kind, unit) of every per-agent and per-edge series.
 #: Item kinds: "nd" a d-vector per agent (Module I, R^d), "nm" one value per joint,
-#: "n3m" the observer's three states per joint, "l" one value per edge.
+#: "n3m" the observer's three states per joint, "l" one value per edge; "n2", "l2" (in
+#: `LINK_SERIES`) two per agent or edge.
 AGENT_SERIES: tuple[tuple[str, str, str, str], ...] = (
     ("particles/virtual/position", "phi", "nd", "m"),
     ("particles/virtual/velocity", "sigma", "nd", "m s-1"),
@@ -38,6 +39,14 @@ EDGE_SERIES: tuple[tuple[str, str, str, str], ...] = (
     ("observables/edges/squared_error", "edge_varpi", "l", "m+2"),
     ("observables/edges/lower_bound", "_lower", "l", "m+2"),
     ("observables/edges/upper_bound", "_upper", "l", "m+2"),
+)
+
+#: What agents act on under imperfect links [D12] (`LinkParams.viewed`), recorded beside the
+#: series above: each recorded edge's two own views' ϖ (item "l2": its first endpoint's,
+#: then its second's) and the messages to each recorded agent lost and cut so far ("n2").
+LINK_SERIES: tuple[tuple[str, str, str, str], ...] = (
+    ("observables/edges/own_view_squared_error", "edge_views", "l2", "m+2"),
+    ("particles/virtual/messages_lost_cut", "messages", "n2", ""),
 )
 
 #: Names of format version < 2 (read by `engine.io.reader` for older files).

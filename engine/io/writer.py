@@ -55,6 +55,7 @@ from .layout import (
     CLOCK,
     EDGE_SERIES,
     FORMAT_VERSION,
+    LINK_SERIES,
     NOT_RECORDED,
     STATUS_LEN,
     SUMMARY_UNITS,
@@ -72,8 +73,6 @@ from .provenance import versions
 LIBVER = ("v110", "v110")
 
 #: The `Frame` attributes indexed by agent, and by edge.
-AGENT_ATTRS = tuple(attr for _, attr, *_ in AGENT_SERIES)
-EDGE_ATTRS = ("edge_dist", "edge_varpi")
 
 #: Free space kept on the run file's disk beyond each batch (bytes): enough to write the
 #: final status and close the file cleanly when the disk fills up.
@@ -130,6 +129,9 @@ class H5MDWriter:
         self.prob = prob
         rec = prob.record
         self.agent_ids, self.edge_ids, self._series = recorded(prob)
+        #: the Frame attributes with a column per agent ("n") and per edge ("l") it records
+        self._columns = {w: [a for _, a, kind, _ in self._series
+                             if kind.startswith(w) and not a.startswith("_")] for w in "nl"}
         self.full: DiskFullError | None = None  #: set when the disk filled up: no more writes
         reopen = _lock is not None
         if not reopen:
@@ -154,8 +156,9 @@ class H5MDWriter:
             self.lock.release()
             raise
         self._frames: list[tuple[Frame, dict[str, np.ndarray]]] = []
-        m, k = self.agent_ids.size, self.edge_ids.size
-        self._recorded_bytes = 8 * (m * 24 + k * 4 + 16)  # one buffered frame's columns
+        # one buffered frame's columns: the series' items, and the clock's three values
+        self._recorded_bytes = 8 * (sum(int(np.prod(self._item(kind)))
+                                        for _, _, kind, _ in self._series) + 16)
         self.batch = max(1, min(4096, int(rec.buffer_mb * 2**20) // self._recorded_bytes))
         self.written = self._time.shape[0]
 
@@ -237,9 +240,11 @@ class H5MDWriter:
         buffer is written and flushed."""
         ids, eids = self.agent_ids, self.edge_ids
         if ids.size < self.prob.n:
-            frame = replace(frame, **{a: np.asarray(getattr(frame, a))[ids] for a in AGENT_ATTRS})
+            frame = replace(frame, **{a: np.asarray(getattr(frame, a))[ids]
+                                      for a in self._columns["n"]})
         if eids.size < self.prob.l:
-            frame = replace(frame, **{a: np.asarray(getattr(frame, a))[eids] for a in EDGE_ATTRS})
+            frame = replace(frame, **{a: np.asarray(getattr(frame, a))[eids]
+                                      for a in self._columns["l"]})
         self._frames.append((frame, summary))
         if len(self._frames) >= self.batch:
             self.flush()
@@ -408,12 +413,13 @@ class H5MDWriter:
 def recorded(prob: Problem) -> tuple[np.ndarray, np.ndarray, list[tuple[str, str, str, str]]]:
     """The ids of the agents and edges ``prob`` records (``record.agents``/``edges``,
     seeded) and the series written for them (`AGENT_SERIES` if any agent, `EDGE_SERIES` if
-    any edge)."""
+    any edge, and under imperfect links their part of `LINK_SERIES`)."""
     rec = prob.record
     agent_ids = recorded_ids(rec.agents, prob.n, prob.run.seed, 11)
     edge_ids = recorded_ids(rec.edges, prob.l, prob.run.seed, 12)
-    series = [s for s in AGENT_SERIES if agent_ids.size] + [
-        s for s in EDGE_SERIES if edge_ids.size]
+    links = LINK_SERIES if prob.links.viewed else ()
+    series = [s for s in (*AGENT_SERIES, *EDGE_SERIES, *links)
+              if (agent_ids if s[2].startswith("n") else edge_ids).size]
     return agent_ids, edge_ids, series
 
 
@@ -421,7 +427,8 @@ def item_shape(kind: str, agents: int, edges: int, dims) -> tuple[int, ...]:
     """One sample's shape of a series of item ``kind`` (`engine.io.layout.AGENT_SERIES`)
     for ``agents`` recorded agents and ``edges`` recorded edges of a problem of ``dims``."""
     return {"nd": (agents, dims.d), "nm": (agents, dims.m),
-            "n3m": (agents, OBSERVER_ORDER, dims.m), "l": (edges,), "": ()}[kind]
+            "n3m": (agents, OBSERVER_ORDER, dims.m), "n2": (agents, 2), "l": (edges,),
+            "l2": (edges, 2), "": ()}[kind]
 
 
 def preflight(path: str | Path, prob: Problem) -> None:
