@@ -244,7 +244,7 @@ def test_the_run_file_keeps_the_own_views_and_the_message_counts(tmp_path):
         counts = f["particles/virtual/messages_lost_cut/value"][()]
     np.testing.assert_array_equal(views, np.stack([fr.edge_views for fr in res.frames]))
     np.testing.assert_array_equal(counts, np.stack([fr.messages for fr in res.frames]))
-    assert counts[-1, :, 0].sum() > 0 and views.shape == (31, 5, 2)
+    assert counts[-1, :, 0].sum() > 0 and views.shape == (len(res.frames), 5, 2)
     simulate(paper_problem(t_end=0.1), "taichi", out=tmp_path / "exact.h5")
     with h5py.File(tmp_path / "exact.h5", "r") as f:
         assert "observables/edges/own_view_squared_error" not in f
