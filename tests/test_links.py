@@ -249,3 +249,17 @@ def test_the_run_file_keeps_the_own_views_and_the_message_counts(tmp_path):
     with h5py.File(tmp_path / "exact.h5", "r") as f:
         assert "observables/edges/own_view_squared_error" not in f
         assert "particles/virtual/messages_lost_cut" not in f
+
+
+@pytest.mark.parametrize(("delays", "period"), [
+    ([10], 5),  # half the delay and under the 7-tick cap, dividing it: t = τ ends a step
+    ([40, 60], 5),  # the cap is 7: the largest divisor of gcd 20 under it
+    ([13], 6),  # prime: no divisor near the bound, so the bound itself
+    ([2], 1), ([3], 1),  # the shortest continuous delays
+    ([1000], 5),  # long delays: 5 divides 1000 and is at least half the cap
+])
+def test_the_history_period_is_half_the_shortest_delay_at_most(delays, period):
+    from engine.problem import history_period
+
+    got = history_period(np.array(delays), 7e-4, 1e-4)
+    assert got == period and 2 * got <= min(delays)
