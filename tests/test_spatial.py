@@ -276,8 +276,8 @@ def _turning_camera(run, tmp_path) -> None:
 def test_the_paper_case_in_space_engine_against_reference():
     """`paper3d`: five three-joint spatial arms (`serial`) on a triangular bipyramid,
     certified by the peel; engine and reference agree to 1e-6 in φ, q and x̂ over its first
-    second (`ppc-swarm validate paper3d` compares the 20 s; its reference takes over an
-    hour on the 2-core development machine)."""
+    second (`ppc-swarm validate paper3d` compares the 20 s, results/paper3d; its reference
+    takes 33 min on the 2-core development machine)."""
     from engine import build_problem, load_scenario
 
     prob = build_problem(load_scenario("paper3d", {"run.t_end": 1.0, "run.sample_dt": 0.05}))
