@@ -80,13 +80,13 @@ def check_link_state(sc: Scenario, n: int, d: int, l: int, ring: int, delay: flo
     state, a ring of ``ring`` entries per agent, does not fit beside the rest of the run."""
     need = LINK_STATE_COPIES * link_state_bytes(n, d, l, ring)
     free = available()
-    if free is not None and estimate(sc).total + need > free:
+    rest = estimate(sc).total
+    if free is not None and rest + need > free:
         raise ScenarioError("comms.delay", delay,
                             f"needs a history of {ring} entries per agent, "
-                            f"{need / 2**30:.3g} GiB beside the run's "
-                            f"{estimate(sc).total / 2**30:.3g} GiB, more than the "
-                            f"{free / 2**30:.3g} GiB available; use a shorter delay or fewer "
-                            "agents")
+                            f"{need / 2**30:.3g} GiB beside the run's {rest / 2**30:.3g} GiB, "
+                            f"more than the {free / 2**30:.3g} GiB available; use a shorter "
+                            "delay or fewer agents")
 
 
 def available() -> int | None:
