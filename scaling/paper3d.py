@@ -22,12 +22,15 @@ from pathlib import Path
 
 import numpy as np
 
+from engine.io.layout import AGENT_SERIES
+
 from .common import ROOT, machine
 
 OUT = ROOT / "results" / "paper3d"
-#: The series compared, by their run-file paths.
-SERIES = {"phi": "particles/virtual/position/value", "q": "particles/arms/joint_angle/value",
-          "xhat": "particles/arms/observer/value"}
+#: The series compared (the Frame attributes `ppc-swarm validate` holds to 1e-6), by their
+#: run-file paths from the layout's table.
+SERIES = {attr: f"{path}/value" for path, attr, _, _ in AGENT_SERIES
+          if attr in ("phi", "q", "xhat")}
 TOLERANCE = 1e-6
 
 

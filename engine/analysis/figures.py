@@ -254,6 +254,18 @@ def fig2_trajectories(s: Series):
 AXES = "xyz"
 
 
+def _edge_styles(samples: int) -> tuple[tuple[int, str, float], ...]:
+    """Fig. 2's two formations: (sample index, line style, width) at the start and end."""
+    return ((0, "--", 0.8), (samples - 1, "-", 1.3))
+
+
+def _recorded_edges(s: Series) -> list[tuple[int, int]]:
+    """The edges whose two ends are recorded, as column pairs of the recorded agents."""
+    rec = set(s.ids.tolist())
+    return [(int(np.searchsorted(s.ids, i)), int(np.searchsorted(s.ids, j)))
+            for i, j in s.edges if i in rec and j in rec]
+
+
 def _planar_paths(ax, phi: np.ndarray, s: Series, plane: tuple[int, int],
                   legend: bool) -> None:
     """Fig. 2 of the recorded agents on the plane of coordinates ``plane`` of φ [T, k, d]
@@ -263,16 +275,11 @@ def _planar_paths(ax, phi: np.ndarray, s: Series, plane: tuple[int, int],
     from matplotlib.patches import Circle
 
     phi = phi[..., list(plane)]
-    T = phi.shape[0]
     first, last = phi[0], phi[-1]
-    rec = set(s.ids.tolist())
-    cols = {aid: np.searchsorted(s.ids, aid) for aid in rec}
-    for idx, style, width in ((0, "--", 0.8), (T - 1, "-", 1.3)):
-        for i, j in s.edges:
-            if i in rec and j in rec:
-                a, b = cols[i], cols[j]
-                ax.plot(phi[idx, [a, b], 0], phi[idx, [a, b], 1], color="0.35", lw=width,
-                        ls=style, zorder=1)
+    for idx, style, width in _edge_styles(phi.shape[0]):
+        for a, b in _recorded_edges(s):
+            ax.plot(phi[idx, [a, b], 0], phi[idx, [a, b], 1], color="0.35", lw=width,
+                    ls=style, zorder=1)
     size = np.linspace(11, 5, max(2, s.ids.size))  # first agents largest: stacks show
     for c, aid in enumerate(s.ids):
         color = f"C{c % 10}"
@@ -310,13 +317,9 @@ def _fig2_in_space(s: Series, ds):
     T = s.t.size
     phi = ds[()] if (s.lines and T) else None
     if phi is not None:
-        rec = set(s.ids.tolist())
-        cols = {aid: np.searchsorted(s.ids, aid) for aid in rec}
-        for idx, style, width in ((0, "--", 0.8), (T - 1, "-", 1.3)):
-            for i, j in s.edges:
-                if i in rec and j in rec:
-                    seg = phi[idx, [cols[i], cols[j]]]
-                    view.plot(*seg.T, color="0.35", lw=width, ls=style)
+        for idx, style, width in _edge_styles(T):
+            for a, b in _recorded_edges(s):
+                view.plot(*phi[idx, [a, b]].T, color="0.35", lw=width, ls=style)
         for c in range(s.ids.size):
             color = f"C{c % 10}"
             view.plot(*phi[:, c].T, color=color, lw=0.9, alpha=0.6)

@@ -463,13 +463,13 @@ def _readme(scenario: str, overrides: dict, main: Case, others: list[Case],
               f"Formation tolerance {prob.metrics_config.formation_tol:g} m.", ""]
         L += generator_table(gen_rows)
     if margins:
-        sets = "".join(f" --set {k}={json.dumps(v)}" for k, v in overrides.items())
         L += ["", "## The margins each claim keeps in an imperfect world", "",
               "Each imperfection of docs/model.md §9 alone, on its stated grid "
               "(`engine/analysis/robustness.py`): the most severe level under which each "
               "claim holds over the whole horizon, found by bisection on the engine over "
               f"seeds 0–{ROBUSTNESS_SEEDS - 1} for the items that draw random numbers. "
-              f"`ppc-swarm robustness {scenario} --out DIR{sets}` adds a plot per item and "
+              f"`ppc-swarm robustness {scenario} --out DIR{f' {sets}' if sets else ''}` adds "
+              "a plot per item and "
               "confirms each binding bracket on the reference.", ""]
         L += robustness.table(margins)
     L += ["", "## Decisions these results depend on", "",
