@@ -20,8 +20,9 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from .config.arrays import cycled, per_agent, shaped
-from .config.schema import ArmsConfig, MetricsConfig, RecordConfig, RunConfig, Scenario
+from .arms import plant_rows
+from .config.arrays import per_agent, shaped
+from .config.schema import MetricsConfig, RecordConfig, RunConfig, Scenario
 from .errors import ScenarioError
 from .graph.certificate import Certificate
 from .graph.incidence import incidence_csr
@@ -42,7 +43,6 @@ from .model.params import (
     Performance,
     SensingParams,
 )
-from .model.plants import plant_class
 from .model.rng import seed_key
 from .model.stiffness import Stiffness, estimate_stiffness
 from .resources import check_link_state, check_memory
@@ -297,44 +297,17 @@ def _generator_params(sc: Scenario) -> GeneratorParams:
 
 
 def _arm_params(sc: Scenario, phi0: np.ndarray) -> tuple[ArmParams, np.ndarray, np.ndarray]:
-    """The plant (``arms.model``), θ [n, P] (cycled, optionally banded), θ̂, the disturbance,
-    q(0) and q̇(0) [n, m]. Under the output map z = q the plant's m must equal the
-    formation's dimension d [D11]."""
+    """The plant (``arms.model``, or one per agent group: `engine.arms`), θ and θ̂ [n, P],
+    the disturbance, q(0) and q̇(0) [n, m]."""
     arms, n = sc.arms, sc.graph.n
-    d = phi0.shape[1]
-    cls = plant_class(arms.model)
-    sets = arms.theta or cls.default_theta
-    if not sets:
-        raise ScenarioError("arms.theta", [], f"arms.model = {arms.model!r} has no default "
-                            "parameters: give its parameter sets (docs/model.md §3.1)")
-    widths = {len(row) for row in sets} | {len(row) for row in arms.nominal}
-    if len(widths) != 1:
-        raise ScenarioError("arms.nominal" if arms.nominal else "arms.theta",
-                            f"<rows of {sorted(widths)} values>",
-                            "every parameter set (theta and nominal) needs the same width")
-    m = cls.joints_of(widths.pop(), "arms.theta") or d  # 0: the plant takes m from d
-    if m != d:
-        raise ScenarioError("arms.theta", f"<{arms.model}, m = {m} joints>",
-                            f"the output map z = q [D11] needs m = d = {d} joints (one per "
-                            "coordinate of the formation)")
-    if arms.model != "serial" and arms.gravity_direction != ArmsConfig().gravity_direction:
-        raise ScenarioError("arms.gravity_direction", list(arms.gravity_direction),
-                            "applies to arms.model = 'serial' only")
-    plant = cls(m, np.array(arms.gravity_direction))
+    m = phi0.shape[1]  # = d: the output map z = q [D11], checked by plant_rows
     rng = np.random.default_rng([sc.run.seed, 2])
-    theta = cycled(sets, n, "arms.theta")
-    if arms.theta_band > 0:
-        spread = 1.0 + rng.uniform(-arms.theta_band, arms.theta_band, theta.shape)
-        theta = np.where(plant.banded(), theta * spread, theta)
+    plant, theta, theta_hat = plant_rows(arms, n, m, rng)
     if arms.q0:
         q0 = shaped(arms.q0, (n, m), "arms.q0")
     else:
         q0 = phi0 + rng.uniform(-arms.q0_offset, arms.q0_offset, size=phi0.shape)
     dq0 = shaped(arms.dq0, (n, m), "arms.dq0") if arms.dq0 else np.zeros((n, m))
-    theta_hat = cycled(arms.nominal, n, "arms.nominal") if arms.nominal else theta.copy()
-    plant.check_params(theta, "arms.theta", len(sets))
-    if arms.nominal:
-        plant.check_params(theta_hat, "arms.nominal", len(arms.nominal))
     dist = sc.disturbance
     disturbance = Disturbance(dist.model, dist.amplitude, dist.omega, dist.step_time,
                               psi=np.arange(n) * dist.phase_step)

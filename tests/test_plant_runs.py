@@ -3,6 +3,8 @@
 - The paper's case with its arms written as planar `serial` chains equals the `two_link`
   runs on each executor (the two forms are different arithmetic: equal to rounding).
 - A four-agent case of `point_mass` agents: engine against reference over 20 s.
+- Agent groups of different plants in one swarm (``arms.model`` a list, docs/model.md §8.3):
+  engine against reference, and groups of one model equal to that model's run.
 """
 
 from __future__ import annotations
@@ -55,6 +57,50 @@ def test_point_mass_agents_engine_matches_reference_over_20_s():
         assert worst[name] <= 1e-6, f"{name}: {worst[name]:.3g}"
 
 
+#: The paper's case with its four agents in three groups of three plants (m = 2 each).
+MIXED = {"arms.model": ["point_mass", "serial", "two_link"], "arms.group": [2, 0, 1, 2],
+         "arms.theta": [[1.5], SERIAL_ROWS[1], list(PAPER_THETA[2])]}
+
+
+def test_mixed_plants_engine_matches_reference():
+    """Three plants in one swarm: both executors, 2 s (20 s: results/imperfect/agreement.md)."""
+    prob = build_problem(load_scenario("paper", {**MIXED, "run.t_end": 2.0,
+                                                 "run.sample_dt": 0.05}))
+    assert prob.arms.plant.models == ("point_mass", "serial", "two_link")
+    assert prob.arms.theta[:, 0].tolist() == [2.0, 0.0, 1.0, 2.0]  # each agent's plant
+    val = validate(prob)
+    assert val.ok, [(d.name, d.max_abs) for d in val.differences]
+    worst = {d.name: d.max_abs for d in val.differences}
+    for name in ("phi", "q", "xhat"):
+        assert worst[name] <= 1e-6, f"{name}: {worst[name]:.3g}"
+
+
+def test_groups_of_one_model_are_that_models_run_bit_for_bit():
+    """Two groups of two-link arms with their own sets are the one-model run whose sets cycle
+    the same way: the same plant, the same rows, the same bits (engine)."""
+    ov = {"run.t_end": 0.5, "run.sample_dt": 0.05}
+    sets = [list(PAPER_THETA[3]), list(PAPER_THETA[0])]
+    one = simulate(build_problem(load_scenario("paper", {**ov, "arms.theta": sets})),
+                   keep_frames=True)
+    groups = build_problem(load_scenario("paper", {
+        **ov, "arms.model": ["two_link", "two_link"], "arms.theta": sets,
+        "arms.group": [0, 1]}))
+    assert groups.arms.plant.models == ("two_link",)
+    two = simulate(groups, keep_frames=True)
+    for name in FIELDS:
+        assert np.array_equal(_series(one, name), _series(two, name)), name
+
+
+def test_a_groups_default_sets_cycle_over_its_own_agents():
+    prob = build_problem(load_scenario("paper", {"arms.model": ["two_link", "point_mass"],
+                                                 "arms.theta": [], "arms.group": [1, 0]}))
+    theta = prob.arms.theta
+    assert theta[:, 0].tolist() == [1.0, 0.0, 1.0, 0.0]
+    assert theta[1, 1:].tolist() == list(PAPER_THETA[0])  # the group's first agent: set 0
+    assert theta[3, 1:].tolist() == list(PAPER_THETA[1])
+    assert theta[0, 1:].tolist() == [1.0, 0.0, 0.0, 0.0, 0.0]  # unit mass, padded
+
+
 @pytest.mark.parametrize(("overrides", "match"), [
     ({"arms.model": "serial", "arms.theta": []}, "has no default parameters"),
     ({"arms.model": "serial"}, "serial takes 16 numbers per link"),
@@ -65,6 +111,22 @@ def test_point_mass_agents_engine_matches_reference_over_20_s():
     ({"arms.theta": [[1.0, -1.0, 0.1, 1.0, 1.0]]}, "a1..a5 > 0"),
     ({"arms.gravity_direction": [0.0, 0.0, -1.0]}, "applies to arms.model = 'serial' only"),
     ({"arms.nominal": [[1.0]]}, "needs the same width"),
+    # agent groups (docs/model.md §8.3)
+    ({"arms.group": [0, 1]}, "arms.group = \\[0, 1\\]: needs a list of models"),
+    ({"arms.model": ["two_link", "point_mass"]}, "arms.theta = '<4 sets>': with 2 models"),
+    ({**MIXED, "arms.group": [0, 3]}, "expected group indices in 0..2"),
+    ({**MIXED, "arms.group": [0, 2]}, "group 1 \\(arms.model\\[1\\] = 'serial'\\) has "
+     "no agent"),
+    ({**MIXED, "arms.theta": [[1.5], SERIAL_ROWS[1] + SERIAL_ROWS[1][:16], [1.0] * 5]},
+     "arms.theta\\[1\\] = '<serial, m = 3 joints>': the output map"),
+    ({**MIXED, "arms.theta": [[1.5], SERIAL_ROWS[1], [1.0, -1.0, 0.1, 1.0, 1.0]]},
+     "arms.theta\\[2\\] = .*a1..a5 > 0"),
+    ({**MIXED, "arms.theta": [[1.5], [1.0] * 5, [1.0] * 5]}, "serial takes 16 numbers"),
+    ({**MIXED, "arms.nominal": [[1.5], [1.0], [1.0] * 5]}, "arms.nominal\\[1\\] = "),
+    ({"arms.model": ["two_link", "serial"], "arms.theta": []},
+     "arms.model\\[1\\] = 'serial' has no default"),
+    ({"arms.model": ["two_link", "point_mass"], "arms.theta": [],
+      "arms.gravity_direction": [0.0, 0.0, -1.0]}, "applies to arms.model = 'serial' only"),
 ])
 def test_plant_keys_are_refused_by_name_before_any_compute(overrides, match):
     from engine.errors import ScenarioError

@@ -15,6 +15,8 @@ from engine.executors.taichi.executor import TaichiExecutor
 from engine.frames import STATE_NAMES
 from engine.model.generator import generator_velocity
 from engine.model.performance import performance
+from engine.model.plants import PAPER_THETA
+from engine.model.plants.serial import planar_two_link_row
 
 CASES = {
     "paper ppc FTESO": ("paper", {}),
@@ -30,6 +32,10 @@ CASES = {
                                                   "disturbance.model": "none"}),
     "random family": ("random", {"graph.n": 60}),
     "point masses": ("paper_point_mass", {"arms.theta": [[1.0], [2.5]]}),
+    "three plants in one swarm": ("paper", {
+        "arms.model": ["point_mass", "serial", "two_link"], "arms.group": [2, 0, 1, 2],
+        "arms.theta": [[1.5], list(planar_two_link_row(PAPER_THETA[1])), list(PAPER_THETA[2])],
+        "arms.theta_band": 0.1}),
 }
 
 

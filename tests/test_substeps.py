@@ -82,10 +82,11 @@ def test_a_crossing_inside_the_substeps_is_timed_at_its_stage(mode):
     assert 0.16 < f.time < 0.17
 
 
-@pytest.mark.parametrize("plant", ["two_link", "serial"])
-def test_kinematics_near_matches_the_library(plant):
+@pytest.mark.parametrize("plants", [("two_link",), ("serial",), ("two_link", "serial")])
+def test_kinematics_near_matches_the_library(plants):
     """The stages' sin and cos by the addition formulas and Taylor series agree with the
-    library's to 2 ulp for |δ| ≤ 1/8, and are the library's beyond (each plant's form)."""
+    library's to 2 ulp for |δ| ≤ 1/8, and are the library's beyond (each plant's form, and
+    a mixed swarm's side-by-side kinematics)."""
     import taichi as ti
 
     from engine.model.plants.trig_ti import NEAR_ANGLE
@@ -94,8 +95,8 @@ def test_kinematics_near_matches_the_library(plant):
     ensure_runtime("f64")
     from engine.executors.taichi.variant import variant
 
-    form = variant(2, 2, "ppc", plant, False).plant
-    width = 5 if plant == "two_link" else 4
+    form = variant(2, 2, "ppc", plants, False).plant
+    width = form.kin_width
 
     @ti.kernel
     def differences(form: ti.template(), q0: ti.types.ndarray(), q: ti.types.ndarray(),

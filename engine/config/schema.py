@@ -20,6 +20,8 @@ from .toml import dump_toml
 Vec2 = tuple[float, float]
 #: Rows of numbers whose width a later stage checks (a plant's parameters, [n, m] angles).
 Rows = tuple[tuple[float, ...], ...]
+#: The plants ``arms.model`` names (`engine.model.plants.PLANTS`).
+PlantName = Literal["two_link", "serial", "point_mass"]
 
 
 def _c(**limits: float) -> dict[str, Any]:
@@ -234,18 +236,24 @@ class CommsConfig:
 class ArmsConfig:
     """Module II plants (docs/model.md §3.1, §8): the model, its parameters and start."""
 
-    model: Literal["two_link", "serial", "point_mass"] = field(
+    model: PlantName | tuple[PlantName, ...] = field(
         default="two_link", metadata={"doc": "the plant of every agent: the paper's two-link "
                                       "arm, a revolute chain from a link table, or a point mass "
-                                      "(a double integrator per coordinate) (docs/model.md §8)"})
+                                      "(a double integrator per coordinate); a list: one plant "
+                                      "per agent group, all with the same m (docs/model.md §8.3)"})
+    group: tuple[int, ...] = field(
+        default=(), metadata=_c(ge=0, doc="with a list of models: agent i is in group "
+                                "group[i mod len] (a 0-based index into arms.model); empty: "
+                                "group i mod len(arms.model)"))
     theta: Rows = field(
         default=(), metadata={"doc": "parameter sets, cycled over agents: two_link a1..a5, "
                               "point_mass (mass,), serial 16 numbers per link (docs/model.md "
-                              "§3.1); empty: the model's defaults (two_link: the paper's four)"}
+                              "§3.1); empty: the model's defaults (two_link: the paper's four); "
+                              "with a list of models: one set per group, in its model's layout"}
     )
     nominal: Rows = field(
-        default=(), metadata={"doc": "controller's θ̂ sets (layout of theta), cycled; empty: "
-                              "θ̂ = θ [D4]"}
+        default=(), metadata={"doc": "controller's θ̂ sets (layout of theta), cycled (with a "
+                              "list of models: one per group); empty: θ̂ = θ [D4]"}
     )
     q0: Rows = field(default=(), metadata={"doc": "[n, m] initial joint angles (rad); empty: "
                                                "φ(0) + U(−q0_offset, q0_offset)"})

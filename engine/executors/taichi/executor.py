@@ -160,7 +160,7 @@ class TaichiExecutor:
         self.scheme = scheme(prob)  #: the `Scheme`, the kernels' compile-time ``S``
         self.digital = prob.time.control_every > 0
         dims = prob.dims
-        self.variant = variant(dims.d, dims.m, prob.generator.law.name, prob.arms.plant.name,
+        self.variant = variant(dims.d, dims.m, prob.generator.law.name, prob.arms.plant.models,
                                self.digital, prob.sensing.taichi_form,
                                prob.actuation.taichi_form, prob.links.taichi_form)
         self.schedule = build_schedule(prob)

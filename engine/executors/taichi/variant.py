@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from functools import cache
 
 from ...model.laws import law_of
-from ...model.plants import plant_class
+from ...model.plants import Mixed, plant_class
 from .params import Table, agent_record
 
 
@@ -48,14 +48,21 @@ def _load(path: str) -> type:
 
 
 @cache
-def variant(d: int, m: int, law: str, plant: str, digital: bool,
+def variant(d: int, m: int, law: str, plants: tuple[str, ...], digital: bool,
             sensor: str = "engine.model.sensing_ti:ExactSensorForm",
             actuator: str = "engine.model.actuation_ti:IdealActuatorForm",
             links: str = "engine.model.links_ti:ExactLinksForm") -> Variant:
-    """The one `Variant` of these choices (Taichi must be initialised; ``sensor``,
-    ``actuator`` and ``links`` the forms' ``module:name``)."""
-    cls = plant_class(plant)
+    """The one `Variant` of these choices (Taichi must be initialised; ``plants`` the
+    ``Plant.models`` of the run, several for a mixed swarm; ``sensor``, ``actuator`` and
+    ``links`` the forms' ``module:name``)."""
+    classes = [plant_class(name) for name in plants]
+    forms = tuple(_load(cls.taichi_form)(m) for cls in classes)
+    widths = tuple(cls(m).params for cls in classes)
+    if len(forms) == 1:
+        plant, params = forms[0], widths[0]
+    else:
+        plant, params = _load(Mixed.taichi_form)(m, forms, widths), Mixed.width_of(widths)
     link_form = _load(links)()
-    return Variant(d, m, _load(law_of(law).taichi_form)(), _load(cls.taichi_form)(m),
-                   cls(m).params, digital, agent_record(d, m, link_form.viewed),
-                   _load(sensor)(), _load(actuator)(), link_form)
+    return Variant(d, m, _load(law_of(law).taichi_form)(), plant, params, digital,
+                   agent_record(d, m, link_form.viewed), _load(sensor)(), _load(actuator)(),
+                   link_form)

@@ -1,13 +1,15 @@
 """Module II plants as objects, registered by name (``arms.model``, docs/model.md §3.1, §8).
 
 A new plant is one module with a `Plant` subclass (numpy form), one with its Taichi form,
-and one line in `PLANTS`.
+and one line in `PLANTS`. A swarm of several plants (``arms.model`` a list) is one
+`Mixed` plant made of them.
 """
 
 from __future__ import annotations
 
 from ...errors import ScenarioError
 from .base import Plant, disturbance_phases
+from .mixed import Mixed
 from .point_mass import PointMass
 from .serial import Serial
 from .two_link import PAPER_THETA, TwoLink
@@ -23,5 +25,5 @@ def plant_class(name: str) -> type[Plant]:
     return PLANTS[name]
 
 
-__all__ = ["PAPER_THETA", "PLANTS", "Plant", "PointMass", "Serial", "TwoLink",
+__all__ = ["PAPER_THETA", "PLANTS", "Mixed", "Plant", "PointMass", "Serial", "TwoLink",
            "disturbance_phases", "plant_class"]

@@ -46,6 +46,12 @@ class Plant:
                              else gravity_direction, dtype=float)
         self.gravity_direction = direction / np.linalg.norm(direction)
 
+    @property
+    def models(self) -> tuple[str, ...]:
+        """The names of the plants this object stands for, in order (one; several for a
+        mixed swarm, `mixed.Mixed`)."""
+        return (self.name,)
+
     # -------------------------------------------------------------- parameter rows
 
     @classmethod

@@ -10,6 +10,7 @@ class PointMassForm:
 
     def __init__(self, joints: int) -> None:
         self.joints = joints
+        self.kin_width = joints
 
     @ti.func
     def kinematics(self, qq):
@@ -31,6 +32,11 @@ class PointMassForm:
     @ti.func
     def solve(self, mm, v):
         return v / mm
+
+    @ti.func
+    def dense(self, mm):
+        """μ I as an m × m matrix."""
+        return mm * ti.Matrix.identity(float, self.joints)
 
     @ti.func
     def coriolis(self, th, kin, w):

@@ -20,6 +20,7 @@ import warnings
 import taichi as ti
 from taichi.lang.impl import expr_init
 
+from .dense_ti import DenseForm
 from .serial import AXIS, COM, INERTIA, LINK, MASS, OFFSET
 from .trig_ti import NEAR_ANGLE, sin_cos_small
 
@@ -170,6 +171,8 @@ class SerialForm:
     def __init__(self, joints: int) -> None:
         self.joints = joints
         self.width = LINK * joints
+        self.kin_width = 2 * joints
+        self.linear = DenseForm(joints)
 
     @ti.func
     def kinematics(self, qq):
@@ -235,33 +238,13 @@ class SerialForm:
 
     @ti.func
     def times(self, mm, u):
-        return mm @ u
+        return self.linear.times(mm, u)
+
     @ti.func
     def solve(self, mm, v):
-        """M⁻¹ v by Cholesky, M = L Lᵀ."""
-        m = ti.static(self.joints)
-        low = ti.Matrix.zero(float, m, m)
-        for j in ti.static(range(m)):
-            diag = mm[j, j]
-            for k in ti.static(range(j)):
-                diag = diag - low[j, k] * low[j, k]
-            low[j, j] = ti.sqrt(diag)
-            for i in ti.static(range(j + 1, m)):
-                v_ij = mm[i, j]
-                for k in ti.static(range(j)):
-                    v_ij = v_ij - low[i, k] * low[j, k]
-                low[i, j] = v_ij / low[j, j]
-        y = ti.Vector([0.0] * m)
-        for i in ti.static(range(m)):
-            acc = v[i]
-            for k in ti.static(range(i)):
-                acc = acc - low[i, k] * y[k]
-            y[i] = acc / low[i, i]
-        x = ti.Vector([0.0] * m)
-        for ii in ti.static(range(m)):
-            i = ti.static(m - 1 - ii)
-            acc = y[i]
-            for k in ti.static(range(i + 1, m)):
-                acc = acc - low[k, i] * x[k]
-            x[i] = acc / low[i, i]
-        return x
+        """M⁻¹ v by Cholesky (`dense_ti.DenseForm`)."""
+        return self.linear.solve(mm, v)
+
+    @ti.func
+    def dense(self, mm):
+        return mm

@@ -20,6 +20,7 @@ class TwoLinkForm:
 
     def __init__(self, joints: int) -> None:
         self.joints = joints
+        self.kin_width = 5  # C1 … C12
 
     @ti.func
     def kinematics(self, qq):
@@ -65,6 +66,11 @@ class TwoLinkForm:
         """M⁻¹ v in closed form."""
         inv_det = 1.0 / (mm[0] * mm[2] - mm[1] * mm[1])
         return ti.Vector([mm[2] * v[0] - mm[1] * v[1], mm[0] * v[1] - mm[1] * v[0]]) * inv_det
+
+    @ti.func
+    def dense(self, mm):
+        """M as a 2 × 2 matrix."""
+        return ti.Matrix([[mm[0], mm[1]], [mm[1], mm[2]]])
 
     @ti.func
     def coriolis(self, th, kin, w):
