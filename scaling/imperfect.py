@@ -27,6 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
+from engine.model.plants import PAPER_THETA
+from engine.model.plants.serial import planar_two_link_row
+
 from .common import ROOT, machine
 
 OUT = ROOT / "results" / "imperfect"
@@ -45,6 +48,10 @@ ITEMS: dict[str, dict] = {
     "links 1 ms + range cut": {"comms.period": 1e-3, "comms.range_cut": True},
     "links 1 ms, send phases": {"comms.period": 1e-3, "comms.phase": True},
     "continuous 5 ms delay": {"comms.delay": 5e-3},
+    "three plants in groups": {"arms.model": ["point_mass", "serial", "two_link"],
+                               "arms.group": [2, 0, 1, 2],
+                               "arms.theta": [[1.5], list(planar_two_link_row(PAPER_THETA[1])),
+                                              list(PAPER_THETA[2])]},
 }
 #: The agreement rows: each item alone on the paper's case, then all together.
 AGREEMENT: dict[str, dict] = {
@@ -155,7 +162,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--table-only", action="store_true",
                     help="rewrite cost.md from the last pass's cost.json")
-    ap.add_argument("--only", nargs="+", choices=list(ITEMS), metavar="ITEM",
+    ap.add_argument("--only", nargs="+", choices=list({**ITEMS, **AGREEMENT}), metavar="ITEM",
                     help="measure these items' pairs only and replace their rows in cost.json "
                          "(and these agreement rows in agreement.json)")
     args = ap.parse_args(argv)
