@@ -207,6 +207,20 @@ CASES: tuple[Case, ...] = (
          "run", "paper", "--set", "arms.gravity_direction=[0, 0, -1]"),
     case("point mass of zero mass", 2, "arms.theta", "run", "paper_point_mass", "--set",
          "arms.theta=[[0.0]]"),
+    # agent groups of different plants (a list in arms.model, docs/model.md §8.3)
+    case("plant groups with another number of sets", 2, "one parameter set per group", "run",
+         "paper", "--set", 'arms.model=["two_link", "point_mass"]'),
+    case("a plant group out of range", 2, "expected group indices in 0..1", "run", "paper",
+         "--set", 'arms.model=["two_link", "point_mass"]', "--set", "arms.theta=[]",
+         "--set", "arms.group=[0, 2]"),
+    case("a plant group without agents", 2, "has no agent", "run", "paper", "--set",
+         'arms.model=["two_link", "point_mass"]', "--set", "arms.theta=[]", "--set",
+         "arms.group=[0]"),
+    case("a plant group whose m differs", 2, "needs m = d = 2", "run", "paper", "--set",
+         'arms.model=["point_mass", "serial"]', "--set", "arms.theta=[[1.0], [" + ", ".join(
+             ["0, 0, 1, 0, 0, 0, 1, 0.5, 0, 0, 0.01, 0.01, 0.01, 0, 0, 0"] * 3) + "]]"),
+    case("plant groups with one model", 2, "needs a list of models", "run", "paper", "--set",
+         "arms.group=[0, 1]"),
     # numbers at the edge of float64 and of 64-bit storage, control characters
     case("funnel floor of 1e-300", 2, "magnitude in", "run", "paper", "--set",
          "controller.rho_inf=1e-300"),
