@@ -24,6 +24,9 @@ def plant_rows(arms: ArmsConfig, n: int, d: int,
     """(the plant, θ [n, P], θ̂ [n, P]) of n agents in a formation of dimension d; draws
     ``arms.theta_band``'s spread from ``rng`` (first, before anything else)."""
     models = (arms.model,) if isinstance(arms.model, str) else arms.model
+    if not models:
+        raise ScenarioError("arms.model", [], "expected a plant's name or a list of one per "
+                            "agent group")
     if "serial" not in models and arms.gravity_direction != ArmsConfig().gravity_direction:
         raise ScenarioError("arms.gravity_direction", list(arms.gravity_direction),
                             "applies to arms.model = 'serial' only")

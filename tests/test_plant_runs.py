@@ -112,6 +112,7 @@ def test_a_groups_default_sets_cycle_over_its_own_agents():
     ({"arms.gravity_direction": [0.0, 0.0, -1.0]}, "applies to arms.model = 'serial' only"),
     ({"arms.nominal": [[1.0]]}, "needs the same width"),
     # agent groups (docs/model.md §8.3)
+    ({"arms.model": []}, "arms.model = \\[\\]: expected a plant's name or a list"),
     ({"arms.group": [0, 1]}, "arms.group = \\[0, 1\\]: needs a list of models"),
     ({"arms.model": ["two_link", "point_mass"]}, "arms.theta = '<4 sets>': with 2 models"),
     ({**MIXED, "arms.group": [0, 3]}, "expected group indices in 0..2"),
