@@ -219,5 +219,14 @@ class SimulationError(PPCSwarmError, RuntimeError):
 
 
 def _show(value: object) -> str:
-    text = repr(value)
+    text = _spelled(value)
     return text if len(text) <= 80 else text[:77] + "..."
+
+
+def _spelled(value: object) -> str:
+    """``repr``, but a boolean as the scenario spells it (``true``, ``false``)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, list):
+        return "[" + ", ".join(_spelled(v) for v in value) + "]"
+    return repr(value)
