@@ -2,8 +2,8 @@
 
     python -m scaling.graphs [--sizes 1000 10000 100000 1000000] [--rank-limit 100000]
                              [--rank-limit-space 10000] [--families ...]
-                             [--pyrigi-sizes 100 1000] [--pyrigi-space-sizes 20 40 100 300]
-                             [--pyrigi-inf-max 300] [--pyrigi-min3-max 40]
+                             [--pyrigi-sizes 100 1000] [--pyrigi-space-sizes 12 100 300]
+                             [--pyrigi-inf-max 300] [--pyrigi-min3-max 12]
 
 Each (family, order, n) runs in a fresh process, so peak memory and compile time are its
 own. Order ``construction`` is the family's own vertex and edge order. Order
@@ -24,7 +24,8 @@ its verdict, and the rank 3n − 6 of R up to ``--rank-limit-space``.
 PyRigi side by side (benchmark extra ``graphs``: ``pip install 'ppc-swarm[graphs]'``), on
 the very same graphs at ``--pyrigi-sizes``: ``Graph.is_min_rigid`` (its pebble game in the
 plane; in space its randomized check, an exact rank at a random integer framework, up to
-``--pyrigi-min3-max`` agents) and, up to ``--pyrigi-inf-max`` agents,
+``--pyrigi-min3-max`` agents: on a shuffled tetrahelix it took 12 s at n = 12 against
+1.7 s in construction order, and over 7 min at n = 20) and, up to ``--pyrigi-inf-max`` agents,
 ``Framework.is_inf_rigid(numerical=True)``. Each is timed against ours, and the verdicts
 are compared.
 
@@ -204,9 +205,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="the 3-D families' rank up to this n (at 10⁴ float64 no longer "
                    "resolves it, and the sparse eigenvalues take minutes at 10⁵)")
     p.add_argument("--pyrigi-sizes", nargs="*", type=int, default=[100, 1000])
-    p.add_argument("--pyrigi-space-sizes", nargs="*", type=int, default=[20, 40, 100, 300])
+    p.add_argument("--pyrigi-space-sizes", nargs="*", type=int, default=[12, 100, 300])
     p.add_argument("--pyrigi-inf-max", type=int, default=300)
-    p.add_argument("--pyrigi-min3-max", type=int, default=40)
+    p.add_argument("--pyrigi-min3-max", type=int, default=12)
     p.add_argument("--timeout", type=float, default=1200.0)
     p.add_argument("--out", type=Path, default=OUT)
     args = p.parse_args(argv)

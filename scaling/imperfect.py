@@ -56,6 +56,9 @@ ITEMS: dict[str, dict] = {
 #: The agreement rows: each item alone on the paper's case, then all together.
 AGREEMENT: dict[str, dict] = {
     **{k: v for k, v in ITEMS.items() if k not in ("off", "off, shared step")},
+    # the cost row's 2 N·m cannot hold the arms against gravity (a4 g is 6–16 N·m): they
+    # swing as saturated double pendulums, where any two integrators part; 20 N·m holds
+    "saturation 20 N·m, applied input": {"actuation.tau_max": 20.0},
     "all together": {"controller.sample_period": 1e-3, "sensing.noise": 1e-3,
                      "sensing.quantum": 5e-4, "actuation.tau_max": 20.0,
                      "observer.input": "commanded", "comms.period": 1e-3,
