@@ -228,6 +228,7 @@ def main(argv: list[str] | None = None) -> int:
     if last.exists():  # the last pass's rows of the families this pass did not measure
         kept = json.loads(last.read_text())
         head = (args.out / "graphs.md").read_text().splitlines()[0]
+        # rows of a pass before rows named their machine: the machine in its title
         before = head.removeprefix("# Graph certification (").removesuffix(")")
         rows = [{"machine": before, **r} for r in kept["rows"]
                 if r["family"] not in args.families] + rows
@@ -247,7 +248,7 @@ def _machines(rows: list[dict]) -> str:
     """The machine(s) the rows were measured on, in order of first appearance."""
     from .common import machine
 
-    return "; ".join(dict.fromkeys(r.get("machine", machine()) for r in rows)) or machine()
+    return " + ".join(dict.fromkeys(r.get("machine", machine()) for r in rows)) or machine()
 
 
 def _cond(row: dict) -> str:
@@ -263,7 +264,10 @@ def _write(rows: list[dict], py_rows: list[dict], out: Path) -> int:
     from .common import write_rows_h5
 
     out.mkdir(parents=True, exist_ok=True)
-    lines = [f"# Graph certification ({_machines(rows + py_rows)})", "",
+    plane = [r for r in rows if r["family"] not in SPACE_FAMILIES]
+    space = [r for r in rows if r["family"] in SPACE_FAMILIES]
+    lines = ["# Graph certification", "",
+             f"Measured on {_machines(plane)} (the plane) and {_machines(space)} (space). "
              "Made by `python -m scaling.graphs`; one process per row, so peak RSS and the "
              "kernels' compile time are its own. `shuffled`: the same framework with vertex "
              "ids and edge order randomly permuted, as an explicit graph a user brings. The "
@@ -273,8 +277,6 @@ def _write(rows: list[dict], py_rows: list[dict], out: Path) -> int:
              "| family | order | n | construct (s) | compile (s) | pebble game (s) | Laman | "
              "peel (s) | peel certifies | rank (s) | conditioning | max degree | min aspect "
              "| peak RSS (GB) |", "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    plane = [r for r in rows if r["family"] not in SPACE_FAMILIES]
-    space = [r for r in rows if r["family"] in SPACE_FAMILIES]
     for r in plane:
         lines.append(
             f"| {r['family']} | {r['order']} | {r['n']} | {_fmt(r, 'construct_s', '.3f')} "
@@ -284,7 +286,7 @@ def _write(rows: list[dict], py_rows: list[dict], out: Path) -> int:
             f"| {r.get('max_degree', '-')} | {_fmt(r, 'min_aspect', '.3f')} "
             f"| {_fmt(r, 'peak_rss_gb', '.2f')} |")
     if space:
-        lines += ["", "## In space (3-D families)", "", f"Measured on {_machines(space)}. "
+        lines += ["", "## In space (3-D families)", "",
                   "No pebble game in 3-D (no Laman theorem): the construction certifies by its "
                   "smallest volume aspect; an explicit graph (the `shuffled` rows) by the "
                   "compiled degree-3 peel, each step checked off its anchors' plane "

@@ -17,6 +17,23 @@ def test_graph_benchmark_rows_and_tables(tmp_path):
     assert "| sheet | shuffled | 60 |" in (tmp_path / "graphs.md").read_text()
 
 
+def test_graph_benchmark_in_space_beside_pyrigi(tmp_path):
+    """A 3-D family's row: the construction's and the peel's verdicts, the rank, and PyRigi's
+    two checks in dimension 3 on the same shuffled framework, all agreeing."""
+    import pytest
+
+    pytest.importorskip("pyrigi")
+    row = graphs.measure("random3d", 8, "shuffled", rank_limit=1000, pyrigi=True,
+                         pyrigi_inf_max=8, pyrigi_min3_max=8)
+    assert row["l"] == 3 * 8 - 6 and "laman" not in row  # no pebble game in space
+    assert row["construction_certifies"] and row["peel_certified"] and row["rank_rigid"]
+    assert row["pyrigi_min_rigid"] is True and row["pyrigi_inf_rigid"] is True
+    assert graphs._write([row], [row], tmp_path) == 0
+    md = (tmp_path / "graphs.md").read_text()
+    assert "| random3d | shuffled | 8 |" in md and "| random3d | 8 |" in md
+    assert md.rstrip().endswith("| True |")  # the PyRigi table's last column: they agree
+
+
 def test_io_benchmark_writes_its_tables(tmp_path):
     assert io.main(["--sizes", "300", "--frames", "2", "--out", str(tmp_path)]) == 0
     rows = json.loads((tmp_path / "io.json").read_text())
