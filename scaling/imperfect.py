@@ -52,10 +52,18 @@ ITEMS: dict[str, dict] = {
                                "arms.group": [2, 0, 1, 2],
                                "arms.theta": [[1.5], list(planar_two_link_row(PAPER_THETA[1])),
                                               list(PAPER_THETA[2])]},
+    # what the groups' own plants cost, apart from mixing them: every agent a planar serial
+    # chain; half the agents point masses (the cheapest plant) beside two-link arms
+    "serial chains, every agent": {"arms.model": "serial",
+                                   "arms.theta": [list(planar_two_link_row(PAPER_THETA[1]))]},
+    "two plants in groups": {"arms.model": ["two_link", "point_mass"],
+                             "arms.theta": [list(PAPER_THETA[2]), [1.5]]},
 }
 #: The agreement rows: each item alone on the paper's case, then all together.
 AGREEMENT: dict[str, dict] = {
-    **{k: v for k, v in ITEMS.items() if k not in ("off", "off, shared step")},
+    **{k: v for k, v in ITEMS.items()
+       if k not in ("off", "off, shared step", "serial chains, every agent",
+                    "two plants in groups")},
     # the cost row's 2 N·m cannot hold the arms against gravity (a4 g is 6–16 N·m): they
     # swing as saturated double pendulums, where any two integrators part; 20 N·m holds
     "saturation 20 N·m, applied input": {"actuation.tau_max": 20.0},
