@@ -467,7 +467,10 @@ def _readme(scenario: str, overrides: dict, main: Case, others: list[Case],
               "Each imperfection of docs/model.md §9 alone, on its stated grid "
               "(`engine/analysis/robustness.py`): the most severe level under which each "
               "claim holds over the whole horizon, found by bisection on the engine over "
-              f"seeds 0–{ROBUSTNESS_SEEDS - 1} for the items that draw random numbers. "
+              f"seeds 0–{ROBUSTNESS_SEEDS - 1} for the items that draw random numbers, at "
+              f"the run's own steps (run.dt_max = {prob.run.dt_max:g} s). Where a run stops "
+              "in an explicit step, the margin is partly that step's: a smaller "
+              "run.dt_max (or run.arm_scheme = \"ars443\") can move it. "
               f"`ppc-swarm robustness {scenario} --out DIR{f' {sets}' if sets else ''}` adds "
               "a plot per item and "
               "confirms each binding bracket on the reference.", ""]
