@@ -55,13 +55,14 @@ def variant(d: int, m: int, law: str, plants: tuple[str, ...], digital: bool,
     """The one `Variant` of these choices (Taichi must be initialised; ``plants`` the
     ``Plant.models`` of the run, several for a mixed swarm; ``sensor``, ``actuator`` and
     ``links`` the forms' ``module:name``)."""
-    classes = [plant_class(name) for name in plants]
-    forms = tuple(_load(cls.taichi_form)(m) for cls in classes)
-    widths = tuple(cls(m).params for cls in classes)
-    if len(forms) == 1:
-        plant, params = forms[0], widths[0]
+    each = [plant_class(name)(m) for name in plants]
+    forms = tuple(_load(p.taichi_form)(m) for p in each)
+    if len(each) == 1:
+        plant, params = forms[0], each[0].params
     else:
-        plant, params = _load(Mixed.taichi_form)(m, forms, widths), Mixed.width_of(widths)
+        mixed = Mixed(tuple(each))
+        plant = _load(mixed.taichi_form)(m, forms, tuple(p.params for p in each))
+        params = mixed.params
     link_form = _load(links)()
     return Variant(d, m, _load(law_of(law).taichi_form)(), plant, params, digital,
                    agent_record(d, m, link_form.viewed), _load(sensor)(), _load(actuator)(),

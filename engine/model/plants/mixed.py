@@ -42,12 +42,8 @@ class Mixed(Plant):
 
     @property
     def params(self) -> int:
-        return self.width_of([p.params for p in self.plants])
-
-    @staticmethod
-    def width_of(widths) -> int:
-        """P of a mixed row from its plants' own widths: the plant's index, then the widest."""
-        return 1 + max(widths)
+        """P: the plant's index, then the widest plant's row."""
+        return 1 + max(p.params for p in self.plants)
 
     def pack(self, kind: np.ndarray, rows: list[np.ndarray]) -> np.ndarray:
         """θ [n, P] from each agent's plant index ``kind`` [n] and its own row ``rows[i]``."""
