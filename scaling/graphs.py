@@ -78,7 +78,6 @@ def measure(family: str, n: int, order: str, rank_limit: int, pyrigi: bool,
     from engine.graph.certificate import RIGIDITY_TOL
     from engine.graph.pebble import pebble_game
     from engine.graph.peel import peel
-    from engine.graph.rigidity import rigidity_rank
 
     row: dict = {"family": family, "n": n, "order": order}
     t0 = time.perf_counter()
@@ -103,28 +102,15 @@ def measure(family: str, n: int, order: str, rank_limit: int, pyrigi: bool,
     peeled = peel(pos, edges, n, RIGIDITY_TOL, compiled=True)
     row["peel_s"] = time.perf_counter() - t0
     row["peel_certified"] = peeled.certified
-    if n <= rank_limit:
-        t0 = time.perf_counter()
-        rank = rigidity_rank(pos, edges, RIGIDITY_TOL)
-        row["rank_s"] = time.perf_counter() - t0
-        row["conditioning"] = rank.conditioning
-        row["rank_rigid"] = rank.infinitesimally_rigid
-        row["rank_method"] = rank.method
-    if pyrigi:
-        row.update(_pyrigi(pos, edges, n, pyrigi_inf_max))
-    row["peak_rss_gb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6
-    return row
+    return _rank_and_pyrigi(row, pos, edges, rank_limit, pyrigi, pyrigi_inf_max, 0)
 
 
 def _measure_space(row: dict, pos: np.ndarray, edges: np.ndarray, rank_limit: int,
                    pyrigi: bool, pyrigi_inf_max: int, pyrigi_min3_max: int) -> dict:
     """The 3-D rows: the construction's aspect (in ``row``), the compiled degree-3 peel,
     the rank 3n − 6 of R (docs/model.md §8.1)."""
-    from engine.graph.certificate import RIGIDITY_TOL
-    from engine.graph.rigidity import rigidity_rank
     from engine.graph.spatial import MIN_VOLUME_ASPECT, peel_space
 
-    n = pos.shape[0]
     row["construction_certifies"] = bool(row["min_aspect"] > MIN_VOLUME_ASPECT)
     bipyramid = np.array([[0, 0, 0], [1, 0, 0], [0.5, 0.8, 0], [0.5, 0.3, 0.8],
                           [0.5, 0.3, -0.8]])
@@ -136,6 +122,18 @@ def _measure_space(row: dict, pos: np.ndarray, edges: np.ndarray, rank_limit: in
     peeled = peel_space(pos, edges, compiled=True)
     row["peel_s"] = time.perf_counter() - t0
     row["peel_certified"] = peeled.certified
+    return _rank_and_pyrigi(row, pos, edges, rank_limit, pyrigi, pyrigi_inf_max,
+                            pyrigi_min3_max)
+
+
+def _rank_and_pyrigi(row: dict, pos: np.ndarray, edges: np.ndarray, rank_limit: int,
+                     pyrigi: bool, pyrigi_inf_max: int, pyrigi_min3_max: int) -> dict:
+    """``row`` completed with the rank of R (up to ``rank_limit`` agents), PyRigi's verdicts
+    when asked, and the process's peak RSS."""
+    from engine.graph.certificate import RIGIDITY_TOL
+    from engine.graph.rigidity import rigidity_rank
+
+    n = pos.shape[0]
     if n <= rank_limit:
         t0 = time.perf_counter()
         rank = rigidity_rank(pos, edges, RIGIDITY_TOL)

@@ -1,7 +1,8 @@
 """Dense m × m mass matrices in Taichi form: M u and M⁻¹ v by Cholesky (M = L Lᵀ).
 
-For plants whose M has no closed form (the serial chain) and for a mixed swarm, whose
-agents' M are carried densely (`mixed_ti`). Unrolled at compile time over m.
+The base of the plant forms that carry M as a dense matrix: the serial chain (no closed
+form) and a mixed swarm (`mixed_ti`, each plant's M made dense). Unrolled at compile time
+over m.
 """
 
 import taichi as ti
@@ -13,6 +14,11 @@ class DenseForm:
 
     def __init__(self, joints: int) -> None:
         self.joints = joints
+
+    @ti.func
+    def dense(self, mm):
+        """M as an m × m matrix: already one."""
+        return mm
 
     @ti.func
     def times(self, mm, u):

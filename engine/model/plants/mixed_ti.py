@@ -14,16 +14,16 @@ from .mixed import PLANT_COLUMN
 
 
 @ti.data_oriented
-class MixedForm:
-    """``forms[k]`` the Taichi form of plant k, ``widths[k]`` its parameter row's width."""
+class MixedForm(DenseForm):
+    """``forms[k]`` the Taichi form of plant k, ``widths[k]`` its parameter row's width; M
+    dense, M u and M⁻¹ v those of `DenseForm`."""
 
     def __init__(self, joints: int, forms: tuple, widths: tuple[int, ...]) -> None:
-        self.joints = joints
+        super().__init__(joints)
         self.forms = forms
         self.widths = widths
         self.kin_at = [sum(f.kin_width for f in forms[:k]) for k in range(len(forms))]
         self.kin_width = sum(f.kin_width for f in forms)
-        self.linear = DenseForm(joints)
 
     @ti.func
     def _row(self, th, k: ti.template()):
@@ -99,15 +99,3 @@ class MixedForm:
             if th[PLANT_COLUMN] == k:
                 out = self.forms[k].gravity(self._row(th, k), self._kin(kin, k), grav, gdir)
         return out
-
-    @ti.func
-    def times(self, mm, u):
-        return self.linear.times(mm, u)
-
-    @ti.func
-    def solve(self, mm, v):
-        return self.linear.solve(mm, v)
-
-    @ti.func
-    def dense(self, mm):
-        return mm

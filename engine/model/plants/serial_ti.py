@@ -164,15 +164,14 @@ warnings.filterwarnings("ignore", message=r'.*Calling non-taichi function "_dyna
 
 
 @ti.data_oriented
-class SerialForm:
+class SerialForm(DenseForm):
     """A revolute chain of ``joints`` links from a link table row; ``kin`` of q is
-    (cos q_1..q_m, sin q_1..q_m) and M an m × m matrix, solved by Cholesky."""
+    (cos q_1..q_m, sin q_1..q_m) and M an m × m matrix, solved by Cholesky (`DenseForm`)."""
 
     def __init__(self, joints: int) -> None:
-        self.joints = joints
+        super().__init__(joints)
         self.width = LINK * joints
         self.kin_width = 2 * joints
-        self.linear = DenseForm(joints)
 
     @ti.func
     def kinematics(self, qq):
@@ -235,16 +234,3 @@ class SerialForm:
         """G: `net_load` at rest without disturbance, negated (exactly)."""
         rest = ti.Vector([0.0] * self.joints)
         return -self.net_load(th, kin, rest, rest, grav, gdir)
-
-    @ti.func
-    def times(self, mm, u):
-        return self.linear.times(mm, u)
-
-    @ti.func
-    def solve(self, mm, v):
-        """M⁻¹ v by Cholesky (`dense_ti.DenseForm`)."""
-        return self.linear.solve(mm, v)
-
-    @ti.func
-    def dense(self, mm):
-        return mm
