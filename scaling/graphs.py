@@ -249,6 +249,17 @@ def _machines(rows: list[dict]) -> str:
     return " + ".join(dict.fromkeys(r.get("machine", machine()) for r in rows)) or machine()
 
 
+def _agree(row: dict, ours: str) -> str:
+    """Whether PyRigi's verdicts equal ours: its generic check against ``ours`` (the pebble
+    game's ``laman`` in the plane, the peel's ``peel_certified`` in space), its numerical
+    check against our rank; the row's error, or '-' where neither ran."""
+    if "error" in row:
+        return row["error"]
+    pairs = [(p, o) for p, o in (("pyrigi_min_rigid", ours), ("pyrigi_inf_rigid", "rank_rigid"))
+             if p in row]
+    return str(all(row[p] == row.get(o) for p, o in pairs)) if pairs else "-"
+
+
 def _cond(row: dict) -> str:
     """The rank's conditioning, *unresolved* where float64 cannot decide the rank."""
     if "conditioning" not in row:
@@ -309,14 +320,11 @@ def _write(rows: list[dict], py_rows: list[dict], out: Path) -> int:
                   "(s) | PyRigi is_inf_rigid numerical (s) | ours: rank (s) | verdicts agree |",
                   "|---|---|---|---|---|---|---|---|"]
         for r in py_plane:
-            agree = [r.get("pyrigi_min_rigid") == r.get("laman")]
-            if "pyrigi_inf_rigid" in r:
-                agree.append(r["pyrigi_inf_rigid"] == r.get("rank_rigid"))
             lines.append(
                 f"| {r['family']} | {r['n']} | {_fmt(r, 'pyrigi_min_rigid_s', '.3f')} "
                 f"| {_fmt(r, 'pebble_s', '.4f')} | {_fmt(r, 'peel_s', '.4f')} "
                 f"| {_fmt(r, 'pyrigi_inf_rigid_s', '.2f')} | {_fmt(r, 'rank_s', '.4f')} "
-                f"| {all(agree) if 'error' not in r else r['error']} |")
+                f"| {_agree(r, 'laman')} |")
     if py_space:
         lines += ["", "## Against PyRigi in space (dimension 3), on the same (shuffled) graphs",
                   "", "PyRigi's generic check in 3-D (`Graph.is_min_rigid(dim=3)`) is "
@@ -327,15 +335,10 @@ def _write(rows: list[dict], py_rows: list[dict], out: Path) -> int:
                   "is_inf_rigid numerical (s) | ours: rank (s) | verdicts agree |",
                   "|---|---|---|---|---|---|---|"]
         for r in py_space:
-            agree = [r["pyrigi_min_rigid"] == r.get("peel_certified")] if (
-                "pyrigi_min_rigid" in r) else []
-            if "pyrigi_inf_rigid" in r:
-                agree.append(r["pyrigi_inf_rigid"] == r.get("rank_rigid"))
             lines.append(
                 f"| {r['family']} | {r['n']} | {_fmt(r, 'pyrigi_min_rigid_s', '.3f')} "
                 f"| {_fmt(r, 'peel_s', '.4f')} | {_fmt(r, 'pyrigi_inf_rigid_s', '.2f')} "
-                f"| {_fmt(r, 'rank_s', '.4f')} "
-                f"| {all(agree) if 'error' not in r else r['error']} |")
+                f"| {_fmt(r, 'rank_s', '.4f')} | {_agree(r, 'peel_certified')} |")
     (out / "graphs.md").write_text("\n".join(lines) + "\n")
     (out / "graphs.json").write_text(json.dumps({"rows": rows, "pyrigi": py_rows}, indent=1))
     write_rows_h5(out / "graphs.h5", rows, {"machine": _machines(rows + py_rows)})
