@@ -209,6 +209,20 @@ def test_report_of_a_scenario_file_without_studies(tmp_path):
     assert "FTESO against LESO" not in text and "velocity mode `broadcast`" in text
 
 
+def test_report_in_space(tmp_path):
+    # paper3d: five agents in R^3 on serial arms; the claims table for both executors, the
+    # initial positions in three coordinates, [D3] stated as not used (no two-link arm)
+    out = tmp_path / "rep3d"
+    run_cli("report", "paper3d", "--out", str(out), "--t-end", "0.1", "--no-studies",
+            check=True)
+    text = (out / "README.md").read_text()
+    table = text.split("## Claims", 1)[1].split("\n\n| § |", 1)[1].split("\n\n", 1)[0]
+    assert len(re.findall(r"^\| 5\.\d\*? \|", table, flags=re.M)) == 13
+    assert "φ_0(0) = (0.3, 0.55, 0.1)" in text
+    assert "[D3]** (§3.1) not used: no two-link arm (plants: serial" in text
+    assert "the engine's run gives the same verdict on every row" in text
+
+
 def test_unrecorded_series_leave_their_figures_out(tmp_path):
     path = tmp_path / "none.h5"
     simulate(paper_problem({"record.agents": "none"}, t_end=0.2, sample_dt=0.05), "taichi",

@@ -76,13 +76,15 @@ def decisions(prob: Problem) -> list[str]:
     raised_txt = ", ".join(f"agent {i} joint {j}: ϱ_0 = {c.rho0[i, j]:.4g}"
                            for i, j in raised) or "none raised"
     same_inertia = bool(np.array_equal(a.theta, a.theta_hat))
-    phi0 = ("; ".join(f"φ_{i}(0) = ({x:.4g}, {y:.4g})" for i, (x, y) in
+    phi0 = ("; ".join(f"φ_{i}(0) = ({', '.join(f'{x:.4g}' for x in p)})" for i, p in
                       enumerate(prob.initial.phi)) if prob.n <= 8 else f"{prob.n} agents")
     return [
         f"**[D1]** (§2) generator funnel: {gp.form}, ϱ_∞ = {gp.rho_inf:g}, l_g = {gp.decay:g}",
         f"**[D2]** (§2) velocity mode `{g.velocity_mode}`"
         + (f", leader agent {g.leader}" if g.velocity_mode == "leader" else ""),
-        f"**[D3]** (§3.1) G1 with a4, g = {a.g:g}",
+        f"**[D3]** (§3.1) G1 with a4, g = {a.g:g}" if "two_link" in a.plant.models else
+        f"**[D3]** (§3.1) not used: no two-link arm (plants: {', '.join(a.plant.models)}; "
+        f"g = {a.g:g})",
         "**[D4]** (§3.1) τ = M̂ u with " + ("θ̂ = θ" if same_inertia else "a nominal θ̂ ≠ θ"),
         f"**[D5]** (§3.1) disturbance `{d.model}`, A = {d.amplitude:g} N·m, ω = {d.omega:g} "
         "rad/s" + (f", step at {d.step_time:g} s" if d.model == "step" else ""),
