@@ -134,3 +134,21 @@ def test_plant_keys_are_refused_by_name_before_any_compute(overrides, match):
 
     with pytest.raises(ScenarioError, match=match):
         build_problem(load_scenario("paper", overrides))
+
+
+def test_claims_print_each_plants_units():
+    """A point mass's coordinate is in m and its input in N; a mixed swarm names both."""
+    from engine.analysis import claims
+    from engine.metrics import MetricsAccumulator
+
+    def units(overrides: dict) -> tuple[str, str]:
+        prob = build_problem(load_scenario("paper", overrides))
+        table = claims.evaluate(prob, MetricsAccumulator(prob).result())
+        bounded = next(c for c in table if c.section == "5.5")
+        tracking = [c for c in table if c.section == "5.6"][-1]
+        q_unit = tracking.metric.split("stays below ")[1].split(" ", 1)[1]
+        return q_unit, bounded.metric.split("|τ_i| (")[1].split(")")[0]
+
+    assert units({}) == ("rad", "N·m")
+    assert units({"arms.model": "point_mass", "arms.theta": [[1.0]]}) == ("m", "N")
+    assert units(MIXED) == ("m or rad", "N or N·m")

@@ -46,6 +46,7 @@ def _never(row: np.ndarray) -> int:
 def evaluate(prob: Problem, m: Metrics, failure: Failure | None = None) -> list[Claim]:
     """Every claim of docs/model.md §5 for one run (``failure``: how it stopped, if it did)."""
     mc = prob.metrics_config
+    q_unit, tau_unit = prob.arms.plant.units
     stopped = failure is not None
     end = f"t = {m.t_last:.4g} s" + (f", stopped: {failure.describe()}" if stopped else "")
     out: list[Claim] = []
@@ -114,8 +115,8 @@ def evaluate(prob: Problem, m: Metrics, failure: Failure | None = None) -> list[
     bounded = bool(np.isfinite(m.sigma_peak) and np.isfinite(m.tau_peak))
     out.append(Claim(
         "5.5", "bounded control signals ς_i, τ_i (Fig. 4, 9)",
-        "max ‖ς_i‖ (m/s) and max |τ_i| (N·m) over samples",
-        f"{m.sigma_peak:.4g} m/s, {m.tau_peak:.4g} N·m", HOLDS if bounded else FAILS,
+        f"max ‖ς_i‖ (m/s) and max |τ_i| ({tau_unit}) over samples",
+        f"{m.sigma_peak:.4g} m/s, {m.tau_peak:.4g} {tau_unit}", HOLDS if bounded else FAILS,
         label="bounded controls"))
     def converges(statement: str, metric: str, unit: str, final: float, settle: float,
                   tol: float, label: str, definition: str = "") -> Claim:
@@ -131,10 +132,10 @@ def evaluate(prob: Problem, m: Metrics, failure: Failure | None = None) -> list[
                          "max_e |‖φ_i − φ_j‖ − Δ_ij|", "m", m.formation_error_final,
                          m.formation_settle, mc.formation_tol, "formation converges"))
     out.append(converges("tracking errors converge (Fig. 6): the paper's e_1 = x̂_1 − φ_i",
-                         "max |x̂_1 − φ_i|", "rad", m.estimate_error_final, m.estimate_settle,
+                         "max |x̂_1 − φ_i|", q_unit, m.estimate_error_final, m.estimate_settle,
                          mc.tracking_tol, f"tracking converges, {PAPER}", PAPER))
     out.append(converges("tracking errors converge (Fig. 5, joints against references): the "
-                         "true q_i − φ_i", "max |q_i − φ_i|", "rad", m.tracking_error_final,
+                         "true q_i − φ_i", "max |q_i − φ_i|", q_unit, m.tracking_error_final,
                          m.tracking_settle, mc.tracking_tol, f"tracking converges, {TRUE}", TRUE))
     return out
 

@@ -6,7 +6,7 @@ over agents (the reference executor's). Its Taichi form (the engine's) is named 
 ``taichi_form`` and loaded only by the engine, so a reference run never imports Taichi.
 
 Shapes: n agents, m joints, P parameters per agent; q, q̇, u, τ [n, m]; θ [n, P].
-Units: rad, rad/s, rad/s², N·m.
+Units: revolute joints in rad, rad/s, rad/s², N·m (a plant's `joint_unit`, `effort_unit`).
 """
 
 from __future__ import annotations
@@ -39,6 +39,9 @@ class Plant:
     taichi_form: ClassVar[str]
     #: the parameter sets a scenario gets when ``arms.theta`` is empty (none: it must give them)
     default_theta: ClassVar[tuple[tuple[float, ...], ...]] = ()
+    #: the unit of a joint coordinate q and of its input τ (revolute joints: rad, N·m)
+    joint_unit: ClassVar[str] = "rad"
+    effort_unit: ClassVar[str] = "N·m"
 
     def __init__(self, joints: int, gravity_direction: np.ndarray | None = None) -> None:
         self.joints = joints
@@ -51,6 +54,12 @@ class Plant:
         """The names of the plants this object stands for, in order (one; several for a
         mixed swarm, `mixed.Mixed`)."""
         return (self.name,)
+
+    @property
+    def units(self) -> tuple[str, str]:
+        """The units of q and of τ as a table prints them ("rad or m" for a swarm of
+        revolute arms and point masses)."""
+        return self.joint_unit, self.effort_unit
 
     # -------------------------------------------------------------- parameter rows
 

@@ -41,6 +41,13 @@ class Mixed(Plant):
         return tuple(p.name for p in self.plants)
 
     @property
+    def units(self) -> tuple[str, str]:
+        def either(units: list[str]) -> str:
+            return " or ".join(dict.fromkeys(units))
+        return (either([p.joint_unit for p in self.plants]),
+                either([p.effort_unit for p in self.plants]))
+
+    @property
     def params(self) -> int:
         """P: the plant's index, then the widest plant's row."""
         return 1 + max(p.params for p in self.plants)

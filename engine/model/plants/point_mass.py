@@ -19,6 +19,8 @@ class PointMass(Plant):
 
     name: ClassVar[str] = "point_mass"
     taichi_form: ClassVar[str] = "engine.model.plants.point_mass_ti:PointMassForm"
+    joint_unit: ClassVar[str] = "m"
+    effort_unit: ClassVar[str] = "N"
     default_theta = ((1.0,),)
 
     @classmethod
