@@ -33,6 +33,23 @@ def paper_file(tmp_path_factory):
     return path, prob, result
 
 
+@pytest.mark.parametrize("plant, units", [
+    ({"arms.model": "point_mass", "arms.theta": [[1.0]]},
+     {"joint_angle": b"m", "joint_rate": b"m s-1", "torque": b"N", "control": b"m s-2",
+      "observer": b"m, m s-1, m s-2"}),
+    ({"arms.model": ["point_mass", "two_link"], "arms.theta": []}, {}),  # none is true of all
+])
+def test_arm_series_carry_the_plants_units(tmp_path, plant, units):
+    path = tmp_path / "plant.h5"
+    simulate(paper_problem(plant, t_end=0.02, sample_dt=0.01), backend="reference", out=path)
+    with h5py.File(path, "r") as f:
+        for name in ("joint_angle", "joint_rate", "torque", "control", "observer"):
+            assert f[f"particles/arms/{name}/value"].attrs.get("unit") == units.get(name), name
+        assert f["particles/virtual/position/value"].attrs["unit"] == b"m"
+        tracking = f["observables/summary/tracking_error_max/value"].attrs.get("unit")
+        assert tracking == units.get("joint_angle")
+
+
 def test_h5md_layout(paper_file):
     path, prob, _ = paper_file
     with h5py.File(path, "r") as f:

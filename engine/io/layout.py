@@ -56,6 +56,16 @@ RENAMED = {"particles/arms/joint_angle": "particles/arms/position",
 #: Units of the summaries that have one (the rest are dimensionless margins and counts).
 SUMMARY_UNITS = {"formation_error_max": "m", "tracking_error_max": "rad"}
 
+
+def plant_unit(unit: str, joint: str, effort: str) -> str:
+    """A unit of the tables above, which are a revolute arm's (rad, N m), for a plant whose
+    joint coordinate is in ``joint`` and input in ``effort`` (`Plant.units`; a point mass:
+    m and N). "" where the swarm mixes units ("m or rad"): no one unit is true of the
+    series, so none is written (each agent's plant is in its θ row's first entry)."""
+    if " or " in joint or " or " in effort:
+        return "" if "rad" in unit or "N m" in unit else unit
+    return unit.replace("N m", effort.replace("·", " ")).replace("rad", joint)
+
 #: Fill value of `/connectivity/edges` for an end whose agent was not recorded.
 NOT_RECORDED = -1
 
