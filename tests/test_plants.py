@@ -101,6 +101,13 @@ def test_serial_memo_answers_as_a_fresh_plant_when_q_or_theta_change():
         np.testing.assert_array_equal(kept.inertia(q, th), fresh.inertia(q, th))
         np.testing.assert_array_equal(kept.gravity(q, th, G), fresh.gravity(q, th, G))
         np.testing.assert_array_equal(kept.inertia(q, theta), Serial(m).inertia(q, theta))
+        # C q̇ keeps the G of its sweep for the gravity call after it, at any g; a copy of
+        # θ (θ̂ = θ, another array) is answered from what θ left
+        dq = rng.normal(size=q.shape)
+        np.testing.assert_array_equal(kept.coriolis(q, dq, th), Serial(m).coriolis(q, dq, th))
+        for g in (G, 2.5):
+            np.testing.assert_array_equal(kept.gravity(q, th, g), Serial(m).gravity(q, th, g))
+        np.testing.assert_array_equal(kept.inertia(q, th.copy()), Serial(m).inertia(q, th))
 
 
 def test_two_link_as_planar_serial_equals_the_closed_form():

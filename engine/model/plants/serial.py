@@ -92,11 +92,11 @@ def skew(v: np.ndarray) -> np.ndarray:
     return out
 
 
-def rotation(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    """Rodrigues: [n, 3, 3] rotations by ``angle`` [n] about unit ``axis`` [n, 3]."""
-    k = skew(axis)
+def rotation(kx: np.ndarray, kx2: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    """Rodrigues: [n, 3, 3] rotations by ``angle`` [n] about a unit axis, given its [axis]×
+    ``kx`` and ``kx2`` = [axis]×² [n, 3, 3] (they do not change with the angle)."""
     s, c = np.sin(angle)[:, None, None], np.cos(angle)[:, None, None]
-    return np.eye(3)[None] + s * k + (1.0 - c) * (k @ k)
+    return np.eye(3)[None] + s * kx + (1.0 - c) * kx2
 
 
 def inertia_matrix(six: np.ndarray) -> np.ndarray:
@@ -164,39 +164,57 @@ class Serial(Plant):
                                     "inertia (positive semidefinite, principal moments obeying "
                                     "the triangle inequality)")
 
+    # -------------------------------------------------------------- kept answers
+
+    #: Answers kept per plant object: one right-hand side asks for the bodies, M, C q̇ and G
+    #: of the true θ and M̂ of the nominal θ̂ (the same values when θ̂ = θ), all at one q.
+    KEPT = 8
+
+    def _kept(self, kind: tuple, theta: np.ndarray, q: np.ndarray, make):
+        """``make()``, or the answer kept for ``kind`` at the same θ and q values (compared,
+        not trusted by identity: θ and θ̂ are two arrays, and either may change in place)."""
+        memo = self.__dict__.setdefault("_memo", [])
+        for key, th, qq, value in memo:
+            if (key == kind and th.shape == theta.shape and qq.shape == q.shape
+                    and np.array_equal(qq, q) and np.array_equal(th, theta)):
+                return value
+        value = make()
+        memo.insert(0, (kind, theta.copy(), q.copy(), value))
+        del memo[self.KEPT:]
+        return value
+
     # -------------------------------------------------------------- kinematics
 
-    def _links(self, theta: np.ndarray, k: int):
-        c = theta[:, k * LINK : (k + 1) * LINK]
-        axis = c[:, AXIS : AXIS + 3] / np.linalg.norm(c[:, AXIS : AXIS + 3], axis=1)[:, None]
-        return axis, c[:, OFFSET : OFFSET + 3], c[:, MASS], c[:, COM : COM + 3], c[:, INERTIA:]
+    def _links(self, theta: np.ndarray) -> list[tuple[np.ndarray, ...]]:
+        """Per link the parts of θ that do not depend on q: the unit axis, [axis]× and its
+        square (Rodrigues' terms), the offset, mass, centre of mass and the inertia matrix."""
+        def make():
+            out = []
+            for k in range(self.joints):
+                c = theta[:, k * LINK : (k + 1) * LINK]
+                axis = c[:, AXIS : AXIS + 3] / np.linalg.norm(c[:, AXIS : AXIS + 3],
+                                                              axis=1)[:, None]
+                kx = skew(axis)
+                out.append((axis, kx, kx @ kx, c[:, OFFSET : OFFSET + 3], c[:, MASS],
+                            c[:, COM : COM + 3], inertia_matrix(c[:, INERTIA:])))
+            return out
+        return self._kept(("links",), theta, _NO_Q, make)
 
     def _bodies(self, q: np.ndarray, theta: np.ndarray):
         """Per link k: the motion subspace S_k [n, 6] and the spatial inertia I_k [n, 6, 6],
-        both at the base origin.
-
-        One right-hand side asks for them up to four times at the same q (M, C q̇ and G of
-        the true θ, M̂ of the nominal θ̂): the last answer per parameter array is kept and
-        given again while q and θ hold the same values (compared, not trusted by identity)."""
-        memo = self.__dict__.setdefault("_memo", {})
-        kept = memo.get(id(theta))
-        if kept is not None and np.array_equal(kept[0], theta) and np.array_equal(kept[1], q):
-            return kept[2]
-        bodies = self._compute_bodies(q, theta)
-        memo[id(theta)] = (theta.copy(), q.copy(), bodies)
-        return bodies
+        both at the base origin."""
+        return self._kept(("bodies",), theta, q, lambda: self._compute_bodies(q, theta))
 
     def _compute_bodies(self, q: np.ndarray, theta: np.ndarray):
         n = q.shape[0]
         rot, pos = np.broadcast_to(np.eye(3), (n, 3, 3)), np.zeros((n, 3))
         subspace, inertia = [], []
-        for k in range(self.joints):
-            axis, offset, mass, com, six = self._links(theta, k)
+        for k, (axis, kx, kx2, offset, mass, com, i_com) in enumerate(self._links(theta)):
             pos = pos + np.einsum("nij,nj->ni", rot, offset)
             z = np.einsum("nij,nj->ni", rot, axis)  # the axis in the base frame
-            rot = rot @ rotation(axis, q[:, k])
+            rot = rot @ rotation(kx, kx2, q[:, k])
             c = pos + np.einsum("nij,nj->ni", rot, com)
-            ic = rot @ inertia_matrix(six) @ np.swapaxes(rot, 1, 2)
+            ic = rot @ i_com @ np.swapaxes(rot, 1, 2)
             cx = skew(c)
             spatial = np.zeros((n, 6, 6))
             spatial[:, :3, :3] = ic - mass[:, None, None] * (cx @ cx)
@@ -211,6 +229,9 @@ class Serial(Plant):
 
     def inertia(self, q: np.ndarray, theta: np.ndarray) -> np.ndarray:
         """CRBA: M_ij = S_iᵀ I^c_max(i,j) S_j with the composite inertias I^c_k = Σ_{j≥k} I_j."""
+        return self._kept(("inertia",), theta, q, lambda: self._crba(q, theta))
+
+    def _crba(self, q: np.ndarray, theta: np.ndarray) -> np.ndarray:
         subspace, inertia = self._bodies(q, theta)
         m = self.joints
         out = np.zeros((q.shape[0], m, m))
@@ -222,29 +243,51 @@ class Serial(Plant):
                 out[:, j, k] = out[:, k, j] = np.einsum("ni,ni->n", subspace[j], force)
         return out
 
-    def _rnea(self, q: np.ndarray, dq: np.ndarray, theta: np.ndarray, g: float) -> np.ndarray:
-        """RNEA at q̈ = 0: C q̇ + G, the base accelerating at −g⃗ (gravity as a fiction)."""
+    def _rnea(self, q: np.ndarray, dq: np.ndarray | None, theta: np.ndarray, g: float
+              ) -> tuple[np.ndarray | None, np.ndarray]:
+        """RNEA at q̈ = 0, the base accelerating at −g⃗ (gravity as a fiction), with the
+        velocity terms and the gravity terms summed apart: (C q̇, G), C q̇ None without
+        ``dq``. Each is bit for bit what a pass with the other term zero gives."""
         subspace, inertia = self._bodies(q, theta)
         n = q.shape[0]
+        fall = np.zeros((n, 6))
+        fall[:, 3:] = -g * self.gravity_direction
         vel = np.zeros((n, 6))
         acc = np.zeros((n, 6))
-        acc[:, 3:] = -g * self.gravity_direction
-        forces = []
+        moving, weight = [], []
         for k in range(self.joints):
+            weight.append(np.einsum("nij,nj->ni", inertia[k], fall))
+            if dq is None:
+                continue
             vj = subspace[k] * dq[:, k, None]
             vel = vel + vj
             acc = acc + motion_cross(vel, vj)
             iv = np.einsum("nij,nj->ni", inertia[k], vel)
-            forces.append(np.einsum("nij,nj->ni", inertia[k], acc) + force_cross(vel, iv))
-        out = np.zeros((n, self.joints))
-        total = np.zeros((n, 6))
+            moving.append(np.einsum("nij,nj->ni", inertia[k], acc) + force_cross(vel, iv))
+        return (None if dq is None else self._project(subspace, moving),
+                self._project(subspace, weight))
+
+    def _project(self, subspace: list[np.ndarray], forces: list[np.ndarray]) -> np.ndarray:
+        """τ_k = S_kᵀ Σ_{j≥k} f_j [n, m]: the joint torques of the link forces f_j [n, 6]."""
+        out = np.zeros((forces[0].shape[0], self.joints))
+        total = np.zeros_like(forces[0])
         for k in reversed(range(self.joints)):
             total = total + forces[k]
             out[:, k] = np.einsum("ni,ni->n", subspace[k], total)
         return out
 
     def coriolis(self, q: np.ndarray, dq: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        return self._rnea(q, dq, theta, 0.0)
+        # one sweep gives G too: kept for the gravity call that follows at this q (and g)
+        cdq, weight = self._rnea(q, dq, theta, 1.0)
+        self._kept(("gravity per g",), theta, q, lambda: weight)
+        return cdq
 
     def gravity(self, q: np.ndarray, theta: np.ndarray, g: float) -> np.ndarray:
-        return self._rnea(q, np.zeros_like(q), theta, g)
+        """G(q) = g · G₁(q), G₁ the gravity terms of a unit g (kept per θ and q)."""
+        per_g = self._kept(("gravity per g",), theta, q, lambda: self._rnea(q, None, theta,
+                                                                          1.0)[1])
+        return g * per_g
+
+
+#: The q of a kept answer that does not depend on q (`Serial._links`).
+_NO_Q = np.zeros(0)
