@@ -177,11 +177,13 @@ def test_a_swarm_in_space_runs_on_both_executors_and_they_agree():
 
 
 def test_a_lattice_swarm_in_space_runs_on_both_executors_and_they_agree():
+    """The built-in `lattice3d_point_mass` (the scenario of the 10⁵-agent runs)."""
     from engine import build_problem, load_scenario
 
-    prob = build_problem(load_scenario("strip", {**SPACE_SWARM, "graph.family": "lattice3d",
-                                                 "graph.n": 10}))
+    prob = build_problem(load_scenario("lattice3d_point_mass", {
+        "graph.n": 10, "run.t_end": 2.0, "run.sample_dt": 0.05}))
     assert prob.l == 3 * 10 - 6 and prob.certificate.decided_by == "construction"
+    assert prob.arms.plant.models == ("point_mass",) and prob.dims.m == 3
     _executors_agree(prob)
 
 
