@@ -385,12 +385,24 @@ class MetricsAccumulator:
             gap[np.arange(n), np.arange(n)] = np.inf
             k = int(np.argmin(gap))
             return float(gap.flat[k]), k // n, k % n
-        # Large n: nearest neighbour of each agent (exact when radii are equal).
-        dist, idx = cKDTree(phi).query(phi, k=2)
-        gap = dist[:, 1] - (self._r_i + self._r_i[idx[:, 1]])
+        # Large n: the nearest neighbour of each agent, by a k-d tree (exact for equal radii)
+        r = self._r_i
+        tree = cKDTree(phi)
+        dist, idx = tree.query(phi, k=2)
+        gap = dist[:, 1] - (r + r[idx[:, 1]])
         k = int(np.argmin(gap))
-        i, j = sorted((k, int(idx[k, 1])))
-        return float(gap[k]), i, j
+        best, (i, j) = float(gap[k]), sorted((k, int(idx[k, 1])))
+        if r.min() == r.max():
+            return best, i, j
+        # unequal radii: a pair with less clearance than ``best`` is closer than best + 2 r_max
+        pairs = tree.query_pairs(best + 2.0 * float(r.max()), output_type="ndarray")
+        if pairs.size:
+            a, b = pairs[:, 0], pairs[:, 1]
+            gaps = np.linalg.norm(phi[a] - phi[b], axis=1) - (r[a] + r[b])
+            k = int(np.argmin(gaps))
+            if gaps[k] < best:
+                best, (i, j) = float(gaps[k]), sorted((int(a[k]), int(b[k])))
+        return best, i, j
 
     def result(self) -> Metrics:
         """The metrics of the frames added so far."""

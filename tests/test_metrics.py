@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from engine.metrics import (
     MetricsAccumulator,
@@ -120,6 +121,35 @@ def test_pair_clearance_of_a_batch_is_each_frames():
             c, ii, jj = acc._pair_clearance(phi[b])
             assert (clear[b], i[b], j[b]) == (c, ii, jj)
             assert ii < jj
+
+
+@pytest.mark.parametrize("d", [2, 3])
+@pytest.mark.parametrize("equal", [True, False])
+def test_pair_clearance_by_the_tree_is_the_all_pairs_minimum(d, equal):
+    """Above 512 agents the clearance comes from a k-d tree: the all-pairs minimum of
+    ‖φ_i − φ_j‖ − (r_i + r_j), value and pair, also where the radii differ. There the nearest
+    neighbour need not be the pair with the least clearance: A and C (r = 1, 1 m apart)
+    each have a small agent nearer (B, D: r = 0, 0.4 m away)."""
+    acc = MetricsAccumulator(paper_problem())
+    rng = np.random.default_rng(11 + d)
+    n = 900
+    for trial in range(3):
+        phi = rng.uniform(0.0, 10.0, size=(n, d))
+        r = np.full(n, 0.05)
+        if not equal:
+            r[:4] = (1.0, 0.0, 1.0, 0.0)  # A, B, C, D on a line far from the others
+            phi[:4] = 0.0
+            phi[:4, 0] = 20.0 + np.array([0.0, 0.4, 1.0, 1.4])
+        acc._r_i = r
+        diff = phi[:, None, :] - phi[None, :, :]
+        gap = np.sqrt((diff**2).sum(-1)) - (r[:, None] + r[None, :])
+        gap[np.arange(n), np.arange(n)] = np.inf
+        k = int(np.argmin(gap))
+        c, i, j = acc._pair_clearance(phi)
+        assert c == pytest.approx(gap.flat[k], abs=1e-12), trial
+        assert (i, j) == tuple(sorted((k // n, k % n))), trial
+        if not equal:
+            assert (i, j) == (0, 2) and c == pytest.approx(-1.0)
 
 
 def test_batches_account_like_single_frames():
