@@ -4,9 +4,10 @@
                                 [--skip-cost] [--skip-agreement]
 
 Cost: the engine's ns per agent-step on the sheet at n agents (broadcast velocity mode),
-one process, the same fixed step of 1e-4 s (`scaling.throughput.engine_one`), with every
-item of `ITEMS` on alone, side by side with the run with it off, alternating the rows
-(``--repeats`` blocks of at least 0.2 s each, median). Sampling anything (a sensor, links)
+one process, the same fixed step of 1e-4 s, with every item of `ITEMS` on alone beside the
+run with it off, both alive at once and their ``--repeats`` blocks of at least 0.2 s
+interleaved (`scaling.throughput.engine_pair`): the ratio is the median of on / off over
+neighbouring blocks. Sampling anything (a sensor, links)
 makes Module I share Module II's step: "off, shared step" is the like-for-like baseline of
 those rows, "off" the default. Compile times are reported apart.
 
@@ -75,25 +76,23 @@ AGREEMENT: dict[str, dict] = {
 
 
 def cost(n: int, repeats: int, only: list[str] | None = None) -> list[dict]:
-    """ns per agent-step of every item (or of those in ``only``), alternating with 'off'
-    (one process, 2 threads)."""
+    """ns per agent-step of every item (or of those in ``only``) beside 'off', the two runs
+    alive at once and their blocks interleaved (`engine_pair`; one process, 2 threads)."""
     from engine.taichi_runtime import ensure_runtime
 
-    from .throughput import engine_one
+    from .throughput import engine_pair
 
     ensure_runtime("f64", 0)
     broadcast = {"generator.velocity_mode": "broadcast"}
     rows = []
     for name, keys in ITEMS.items():
-        if only and name not in only:
+        if name == "off" or (only and name not in only):
             continue
-        for order, (label, extra) in enumerate((("off", {}), (name, keys))):
-            if order == 0 and name == "off":
-                continue
-            row = engine_one("sheet", n, "f64", 0, repeats, extra={**broadcast, **extra})
-            rows.append({"item": label, "pair": name, **row})
-            print(f"{label:32s} {row['median_ns']:8.1f} ns/agent-step "
-                  f"(compile {row['compile_s']:.1f} s)", flush=True)
+        off, on = engine_pair("sheet", n, "f64", 0, repeats, broadcast, {**broadcast, **keys})
+        rows += [{"item": "off", "pair": name, **off}, {"item": name, "pair": name, **on}]
+        print(f"{name:32s} {on['median_ns']:8.1f} against {off['median_ns']:8.1f} ns/agent-step"
+              f", paired ratio {on['paired_ratio']:.2f} (compile {on['compile_s']:.1f} s)",
+              flush=True)
     return rows
 
 
@@ -136,18 +135,21 @@ def cost_table(rows: list[dict], n: int, desc: str) -> str:
     offs = [r["median_ns"] for r in rows if r["item"] == "off"]
     off_median = float(np.median(offs))
     lines = [f"# What each imperfection costs: the sheet at n = {n}", "", desc, "",
-             f"The {len(offs)} 'off' rows of this pass ranged {min(offs):.0f}–{max(offs):.0f} "
-             f"ns per agent-step (median {off_median:.0f}): the machine's own spread, which "
-             "the last column averages out.", "",
-             "| item | ns per agent-step, on | off (the row before) | ratio | ratio to the "
-             "median off | on: compile (s) |", "|---|---|---|---|---|---|"]
+             "Each item beside its own 'off' run, both alive in one process and their timed "
+             "blocks interleaved (`scaling.throughput.engine_pair`): the ratio is the median "
+             "over the blocks of on / off next to each other, so the machine's drift over "
+             f"the pass falls on both alike. The {len(offs)} 'off' runs ranged "
+             f"{min(offs):.0f}–{max(offs):.0f} ns per agent-step (median {off_median:.0f}).", "",
+             "| item | ns per agent-step, on | off (beside it) | ratio (interleaved) | ratio "
+             "to the median off | on: compile (s) |", "|---|---|---|---|---|---|"]
     for name in ITEMS:
-        if name == "off":
+        if name == "off" or (name, name) not in by:
             continue
         on, off = by[(name, name)], by[(name, "off")]
+        ratio = on.get("paired_ratio", on["median_ns"] / off["median_ns"])
         lines.append(f"| {name} | {on['median_ns']:.1f} | {off['median_ns']:.1f} | "
-                     f"{on['median_ns'] / off['median_ns']:.2f} | "
-                     f"{on['median_ns'] / off_median:.2f} | {on['compile_s']:.1f} |")
+                     f"{ratio:.2f} | {on['median_ns'] / off_median:.2f} | "
+                     f"{on['compile_s']:.1f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -188,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.skip_cost:
         rows = cost(args.n, args.repeats, args.only)
         head = desc + " Fixed step 1e-4 s, 2 threads, f64, broadcast velocity mode."
-        if args.only:  # this pass's pairs replace theirs in the last pass's rows
+        if args.only and (args.out / "cost.md").exists():  # replace theirs in the last pass
             rows = _merged(args.out / "cost.json", rows, "pair")
             head = (args.out / "cost.md").read_text().splitlines()[2] + (
                 f" The rows of {', '.join(args.only)} from a later pass: {desc}")

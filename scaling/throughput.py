@@ -95,58 +95,89 @@ def schedule_20s(prob) -> dict:
             "h_min_20s": float(np.min(sch.arm_h))}
 
 
+class TimedRun:
+    """The engine in this process (Taichi initialised with precision and threads) on the
+    built-in ``family`` at a fixed step of 1e-4 s, Module II on ``sub`` substeps per step of
+    Module I (``run.generator_substeps``), with the scenario keys ``extra``: built, compiled
+    and warmed up, ready to time blocks of its intervals (many steps per launch)."""
+
+    def __init__(self, family: str, n: int, precision: str, threads: int, sub: int = 1,
+                 extra: dict | None = None) -> None:
+        from engine.executors.taichi.executor import TaichiExecutor
+
+        t0 = time.perf_counter()
+        self.per = int(max(6, min(2000, 5_000_000 // n)))
+        self.per -= self.per % 6  # a multiple of every substep count a schedule uses (1, 2, 3)
+        self.family, self.sub, self.precision, self.threads = family, sub, precision, threads
+        self.prob = family_problem(family, n, {
+            "run.precision": precision, "run.threads": threads, "run.step_policy": "fixed",
+            "run.dt": 1e-4, "run.generator_substeps": sub, "run.sample_dt": self.per * 1e-4,
+            "run.t_end": 1000 * self.per * 1e-4, **(extra or {})})
+        self.build_s = time.perf_counter() - t0
+        self.run = TaichiExecutor(self.prob)
+        self.run.warm_up()
+        self.run.prime()
+        self.compile_s = self.run.stats.compile_s
+        self.run.advance(0, 1)  # warm-up interval; the state keeps advancing (t stays small)
+        self.run.sync()
+        self.j = 1
+
+    def block(self) -> float:
+        """ns per agent-step over intervals of at least 0.2 s, ending in ``ti.sync()``."""
+        t0 = time.perf_counter()
+        count, last = 0, len(self.run.schedule.counts)
+        while (time.perf_counter() - t0 < 0.2 or count == 0) and self.j < last:
+            self.run.advance(self.j, 1)
+            self.run.sync()
+            self.j, count = self.j + 1, count + 1
+        return (time.perf_counter() - t0) / (count * self.per * self.prob.n) * 1e9
+
+    def row(self, samples: list[float]) -> dict:
+        """The benchmark row of the timed ``samples`` (ns per agent-step)."""
+        from engine.executors.taichi.layout import nbytes, traffic_per_step
+
+        prob, run = self.prob, self.run
+        status = run.arrays.status.to_numpy()
+        return {"kind": "engine", "family": self.family, "n": prob.n, "l": prob.l,
+                "sub": self.sub, **schedule_20s(prob), "precision": self.precision,
+                "threads": self.threads, "mode": run.stats.mode,
+                "integrator": f"{prob.run.integrator}:{prob.run.arm_scheme}",
+                "median_ns": float(np.median(samples)), "min_ns": float(np.min(samples)),
+                "repeats": len(samples), "block_steps": self.per, "compile_s": self.compile_s,
+                "alloc_s": run.stats.alloc_s, "build_s": self.build_s,
+                "ok": bool(status[0] == 0),
+                "engine_bytes": nbytes(prob.dims, prob.l, prob.arms.plant.params,
+                                       self.precision),
+                "traffic_bytes": traffic_per_step(prob.n, prob.l, self.precision),
+                "rss_gb": _rss_gb()}
+
+
 def engine_one(family: str, n: int, precision: str, threads: int, repeats: int,
                sub: int = 1, extra: dict | None = None) -> dict:
-    """Time the engine in this process (Taichi initialised with precision and threads), with
-    Module II on ``sub`` substeps per step of Module I (``run.generator_substeps``) and the
-    scenario keys ``extra``."""
-
-    from engine.executors.taichi.executor import TaichiExecutor
-    from engine.executors.taichi.layout import nbytes, traffic_per_step
-
-    t0 = time.perf_counter()
-    # a fixed step, one interval of many steps per launch: the per-step cost, timed by interval
-    per = int(max(6, min(2000, 5_000_000 // n)))
-    per -= per % 6  # a multiple of every substep count a default schedule uses (1, 2, 3)
-    prob = family_problem(family, n, {"run.precision": precision, "run.threads": threads,
-                                "run.step_policy": "fixed", "run.dt": 1e-4,
-                                "run.generator_substeps": sub,
-                                "run.sample_dt": per * 1e-4, "run.t_end": 1000 * per * 1e-4,
-                                **(extra or {})})
-    build_s = time.perf_counter() - t0
-    run = TaichiExecutor(prob)
-    run.warm_up()
-    run.prime()
-    compile_s = run.stats.compile_s
-    j = 0
-    run.advance(j, 1)  # warm-up interval; the state keeps advancing (t stays small)
-    run.sync()
-    j += 1
-    samples = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        count = 0
-        last = len(run.schedule.counts)
-        while (time.perf_counter() - t0 < 0.2 or count == 0) and j < last:
-            run.advance(j, 1)
-            run.sync()
-            j, count = j + 1, count + 1
-        samples.append((time.perf_counter() - t0) / (count * per * prob.n) * 1e9)
-    block = per
-    status = run.arrays.status.to_numpy()
-    row = {"kind": "engine", "family": family, "n": prob.n, "l": prob.l, "sub": sub,
-           **schedule_20s(prob), "precision": precision, "threads": threads,
-           "mode": run.stats.mode,
-           "integrator": f"{prob.run.integrator}:{prob.run.arm_scheme}",
-           "median_ns": float(np.median(samples)), "min_ns": float(np.min(samples)),
-           "repeats": repeats, "block_steps": block, "compile_s": compile_s,
-           "alloc_s": run.stats.alloc_s, "build_s": build_s, "ok": bool(status[0] == 0),
-           "engine_bytes": nbytes(prob.dims, prob.l, prob.arms.plant.params, precision),
-           "traffic_bytes": traffic_per_step(prob.n, prob.l, precision),
-           "rss_gb": _rss_gb()}
-    del run, prob
+    """`TimedRun` timed over ``repeats`` blocks: its row (median and min ns per agent-step)."""
+    timed = TimedRun(family, n, precision, threads, sub, extra)
+    row = timed.row([timed.block() for _ in range(repeats)])
+    del timed
     gc.collect()
     return row
+
+
+def engine_pair(family: str, n: int, precision: str, threads: int, repeats: int,
+                base: dict, other: dict) -> tuple[dict, dict]:
+    """Two timed runs (`TimedRun`) alive at once, ``base`` and ``other`` keys, their blocks
+    interleaved (base first on even repeats, other first on odd ones), so that the machine's
+    drift over a pass falls on both alike: their rows, ``other``'s with ``paired_ratio``,
+    the median over repeats of its block's time over base's block beside it."""
+    runs = [TimedRun(family, n, precision, threads, 1, keys) for keys in (base, other)]
+    samples: list[list[float]] = [[], []]
+    for r in range(repeats):
+        for k in ((0, 1) if r % 2 == 0 else (1, 0)):
+            samples[k].append(runs[k].block())
+    rows = [t.row(s) for t, s in zip(runs, samples, strict=True)]
+    rows[1]["paired_ratio"] = float(np.median(np.array(samples[1]) / np.array(samples[0])))
+    del runs
+    gc.collect()
+    return rows[0], rows[1]
 
 
 def span(backend: str, t_span: float) -> dict:

@@ -64,6 +64,25 @@ def test_throughput_benchmark_at_tiny_sizes(tmp_path):
     assert (tmp_path / "throughput.png").stat().st_size > 10_000
 
 
+def test_imperfection_cost_pairs_interleave_their_blocks(tmp_path):
+    """scaling.imperfect's cost rows: each item beside its own 'off' run, the ratio the
+    median over interleaved blocks (not two runs timed one after the other)."""
+    import json
+
+    from scaling import imperfect
+
+    args = ["--n", "40", "--repeats", "3", "--skip-agreement", "--only", "saturation",
+            "--out", str(tmp_path)]
+    assert imperfect.main(args) == 0
+    rows = json.loads((tmp_path / "cost.json").read_text())
+    assert [(r["item"], r["pair"]) for r in rows] == [("off", "saturation"),
+                                                      ("saturation", "saturation")]
+    assert all(r["ok"] and r["repeats"] == 3 for r in rows)
+    assert 0.2 < rows[1]["paired_ratio"] < 5.0
+    md = (tmp_path / "cost.md").read_text()
+    assert "ratio (interleaved)" in md and f"| saturation | {rows[1]['median_ns']:.1f} |" in md
+
+
 def test_cost_exponent_fit():
     from scaling.throughput import fit_exponent
 
