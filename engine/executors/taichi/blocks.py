@@ -236,6 +236,16 @@ def param_row(a: ti.template(), i, V: ti.template()):
 
 
 @ti.func
+def nominal_row(i, A: ti.template(), V: ti.template()):
+    """Agent i's nominal θ̂_i: θ_i's row itself where θ̂ = θ for every agent
+    (`Variant.exact_nominal`), so that what θ and θ̂ give alike is computed once."""
+    if ti.static(V.exact_nominal):
+        return param_row(A.theta, i, V)
+    else:
+        return param_row(A.theta_hat, i, V)
+
+
+@ti.func
 def gravity_direction(A: ti.template()):
     """The unit direction of gravity in the base frame (plants that use it)."""
     return ti.Vector([A.reals[REAL.gdir_x], A.reals[REAL.gdir_y], A.reals[REAL.gdir_z]])
@@ -256,7 +266,7 @@ def feedforward_torque(i, A: ti.template(), V: ti.template(), kin, w):
     ff = ti.Vector([0.0] * V.m)
     kind = A.ints[INT.feedforward]
     if kind != FEEDFORWARD.none:
-        tn = param_row(A.theta_hat, i, V)
+        tn = nominal_row(i, A, V)
         ff = V.plant.gravity(tn, kin, A.reals[REAL.grav], gravity_direction(A))
         if kind == FEEDFORWARD.model:
             ff += V.plant.coriolis(tn, kin, w)
@@ -269,7 +279,7 @@ def actuation(i, A: ti.template(), V: ti.template(), kin, w, u):
     the feedforward, through the actuators ``V.actuator`` (a clip, or none), and the
     observer told M̂⁻¹(τ − feedforward) where the actuator ``corrects_input`` (``kin``: the
     plant's kinematics of q)."""
-    nominal = V.plant.inertia(param_row(A.theta_hat, i, V), kin)
+    nominal = V.plant.inertia(nominal_row(i, A, V), kin)
     ff = feedforward_torque(i, A, V, kin, w)
     tau = V.actuator.apply(V.plant.times(nominal, u) + ff, A.reals[REAL.tau_max])
     told = u

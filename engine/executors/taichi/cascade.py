@@ -110,9 +110,13 @@ def funnel_term(s_star, rho, gh, A: ti.template(), V: ti.template()):
 
 @ti.func
 def arm_matrices(i, A: ti.template(), V: ti.template(), kin):
-    """M(q) and M̂(q) of agent i [D3, D4] in the plant's form (``kin``: its kinematics of q)."""
-    return (V.plant.inertia(param_row(A.theta, i, V), kin),
-            V.plant.inertia(param_row(A.theta_hat, i, V), kin))
+    """M(q) and M̂(q) of agent i [D3, D4] in the plant's form (``kin``: its kinematics of q);
+    M̂ is M where θ̂ = θ for every agent (`Variant.exact_nominal`)."""
+    mt = V.plant.inertia(param_row(A.theta, i, V), kin)
+    mn = mt
+    if ti.static(not V.exact_nominal):
+        mn = V.plant.inertia(param_row(A.theta_hat, i, V), kin)
+    return mt, mn
 
 
 @ti.func

@@ -160,9 +160,11 @@ class TaichiExecutor:
         self.scheme = scheme(prob)  #: the `Scheme`, the kernels' compile-time ``S``
         self.digital = prob.time.control_every > 0
         dims = prob.dims
-        self.variant = variant(dims.d, dims.m, prob.generator.law.name, prob.arms.plant.models,
+        arms = prob.arms
+        self.variant = variant(dims.d, dims.m, prob.generator.law.name, arms.plant.models,
                                self.digital, prob.sensing.taichi_form,
-                               prob.actuation.taichi_form, prob.links.taichi_form)
+                               prob.actuation.taichi_form, prob.links.taichi_form,
+                               bool(np.array_equal(arms.theta, arms.theta_hat)))
         self.schedule = build_schedule(prob)
         self.stats = stats if stats is not None else EngineStats()
         self.stats.mode = choose_mode(prob)

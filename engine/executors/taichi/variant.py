@@ -35,6 +35,9 @@ class Variant:
     sensor: object  #: the sensor's Taichi form (`SensingParams.taichi_form`) [D13]
     actuator: object  #: the actuators' Taichi form (`ActuationParams.taichi_form`) [D14]
     links: object  #: the links' Taichi form (`LinkParams.taichi_form`) [D12]
+    #: θ̂ = θ for every agent (no ``arms.nominal``): M̂ is M, so a stage computes one mass
+    #: matrix, not two (the same bits: M̂ from θ̂'s values is M from θ's)
+    exact_nominal: bool = False
 
     @property
     def latches(self) -> bool:
@@ -51,10 +54,11 @@ def _load(path: str) -> type:
 def variant(d: int, m: int, law: str, plants: tuple[str, ...], digital: bool,
             sensor: str = "engine.model.sensing_ti:ExactSensorForm",
             actuator: str = "engine.model.actuation_ti:IdealActuatorForm",
-            links: str = "engine.model.links_ti:ExactLinksForm") -> Variant:
+            links: str = "engine.model.links_ti:ExactLinksForm",
+            exact_nominal: bool = False) -> Variant:
     """The one `Variant` of these choices (Taichi must be initialised; ``plants`` the
     ``Plant.models`` of the run, several for a mixed swarm; ``sensor``, ``actuator`` and
-    ``links`` the forms' ``module:name``)."""
+    ``links`` the forms' ``module:name``; ``exact_nominal``: θ̂ = θ for every agent)."""
     each = [plant_class(name)(m) for name in plants]
     forms = tuple(_load(p.taichi_form)(m) for p in each)
     if len(each) == 1:
@@ -66,4 +70,4 @@ def variant(d: int, m: int, law: str, plants: tuple[str, ...], digital: bool,
     link_form = _load(links)()
     return Variant(d, m, _load(law_of(law).taichi_form)(), plant, params, digital,
                    agent_record(d, m, link_form.viewed), _load(sensor)(), _load(actuator)(),
-                   link_form)
+                   link_form, exact_nominal)
