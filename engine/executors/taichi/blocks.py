@@ -246,6 +246,16 @@ def nominal_row(i, A: ti.template(), V: ti.template()):
 
 
 @ti.func
+def nominal_inertia(i, A: ti.template(), V: ti.template(), kin, mass):
+    """M̂(q) of agent i: ``mass`` (M(q), already computed) where θ̂ = θ for every agent
+    (`Variant.exact_nominal`), else from its nominal row."""
+    nominal = mass
+    if ti.static(not V.exact_nominal):
+        nominal = V.plant.inertia(param_row(A.theta_hat, i, V), kin)
+    return nominal
+
+
+@ti.func
 def gravity_direction(A: ti.template()):
     """The unit direction of gravity in the base frame (plants that use it)."""
     return ti.Vector([A.reals[REAL.gdir_x], A.reals[REAL.gdir_y], A.reals[REAL.gdir_z]])
@@ -274,12 +284,11 @@ def feedforward_torque(i, A: ti.template(), V: ti.template(), kin, w):
 
 
 @ti.func
-def actuation(i, A: ti.template(), V: ti.template(), kin, w, u):
+def actuation(i, A: ti.template(), V: ti.template(), kin, w, u, nominal):
     """§3.3, [D14]: (the input the observer is told, the applied τ): τ = M̂(q) u [D4] plus
     the feedforward, through the actuators ``V.actuator`` (a clip, or none), and the
     observer told M̂⁻¹(τ − feedforward) where the actuator ``corrects_input`` (``kin``: the
-    plant's kinematics of q)."""
-    nominal = V.plant.inertia(nominal_row(i, A, V), kin)
+    plant's kinematics of q; ``nominal``: M̂(q), `nominal_inertia`)."""
     ff = feedforward_torque(i, A, V, kin, w)
     tau = V.actuator.apply(V.plant.times(nominal, u) + ff, A.reals[REAL.tau_max])
     told = u
@@ -296,15 +305,15 @@ def arm_dynamics(i, A: ti.template(), V: ti.template(), ts, kin, w, u):
     Continuous control applies the tracking law's u through `actuation`; a digital
     controller (``V.digital``, compile-time) the (u, τ) held since its last control instant
     (§3.4)."""
+    mass, load = V.plant.dynamics(param_row(A.theta, i, V), kin, w, disturbance(i, A, V, ts),
+                                  A.reals[REAL.grav], gravity_direction(A))
     u_applied = u
     tau = u  # an m-vector, set below
     if ti.static(V.digital):
         u_applied = A.held[0, i]
         tau = A.held[1, i]
     else:
-        u_applied, tau = actuation(i, A, V, kin, w, u)
-    mass, load = V.plant.dynamics(param_row(A.theta, i, V), kin, w, disturbance(i, A, V, ts),
-                                  A.reals[REAL.grav], gravity_direction(A))
+        u_applied, tau = actuation(i, A, V, kin, w, u, nominal_inertia(i, A, V, kin, mass))
     ddq = V.plant.solve(mass, tau + load)
     return u_applied, tau, ddq
 
@@ -374,7 +383,9 @@ def latch_control(i, A: ti.template(), V: ti.template(), ts):
     sigma = gather_sigma(i, A, V, ts)
     _, _, _, u = tracking_law(i, A, ts, A.phi[0, i], sigma, A.xh1[0, i], A.xh2[0, i],
                               A.xh3[0, i])
-    told, tau = actuation(i, A, V, V.plant.kinematics(qq), A.dq[0, i], u)
+    kin = V.plant.kinematics(qq)
+    told, tau = actuation(i, A, V, kin, A.dq[0, i], u,
+                          V.plant.inertia(nominal_row(i, A, V), kin))
     A.held[0, i] = told
     A.held[1, i] = tau
 

@@ -32,6 +32,7 @@ from .blocks import (
     bias_torque,
     feedforward_torque,
     measured,
+    nominal_inertia,
     observer_rates,
     param_row,
     sig_pow,
@@ -113,10 +114,7 @@ def arm_matrices(i, A: ti.template(), V: ti.template(), kin):
     """M(q) and M̂(q) of agent i [D3, D4] in the plant's form (``kin``: its kinematics of q);
     M̂ is M where θ̂ = θ for every agent (`Variant.exact_nominal`)."""
     mt = V.plant.inertia(param_row(A.theta, i, V), kin)
-    mn = mt
-    if ti.static(not V.exact_nominal):
-        mn = V.plant.inertia(param_row(A.theta_hat, i, V), kin)
-    return mt, mn
+    return mt, nominal_inertia(i, A, V, kin, mt)
 
 
 @ti.func
