@@ -36,6 +36,7 @@ from __future__ import annotations
 import argparse
 import gc
 import json
+import math
 import subprocess
 import sys
 import time
@@ -106,13 +107,18 @@ class TimedRun:
         from engine.executors.taichi.executor import TaichiExecutor
 
         t0 = time.perf_counter()
-        self.per = int(max(6, min(2000, 5_000_000 // n)))
-        self.per -= self.per % 6  # a multiple of every substep count a schedule uses (1, 2, 3)
+        unit = math.lcm(6, sub)  # a multiple of 1, 2, 3 and of this run's substep count
+        self.per = int(max(unit, min(2000, 5_000_000 // n)))
+        self.per -= self.per % unit
         self.family, self.sub, self.precision, self.threads = family, sub, precision, threads
+        # 1000 intervals; with more than 3 substeps (a schedule that takes them for part of
+        # its horizon) Module I's fixed step passes its bound later on: the first 2 s only
+        intervals = 1000 if sub <= 3 else max(8, int(2.0 / (self.per * 1e-4)))
+        t_end = intervals * self.per * 1e-4
         self.prob = family_problem(family, n, {
             "run.precision": precision, "run.threads": threads, "run.step_policy": "fixed",
             "run.dt": 1e-4, "run.generator_substeps": sub, "run.sample_dt": self.per * 1e-4,
-            "run.t_end": 1000 * self.per * 1e-4, **(extra or {})})
+            "run.t_end": t_end, **(extra or {})})
         self.build_s = time.perf_counter() - t0
         self.run = TaichiExecutor(self.prob)
         self.run.warm_up()
@@ -130,6 +136,8 @@ class TimedRun:
             self.run.advance(self.j, 1)
             self.run.sync()
             self.j, count = self.j + 1, count + 1
+        if count == 0:
+            raise RuntimeError(f"{self.family} n = {self.prob.n}: no interval left to time")
         return (time.perf_counter() - t0) / (count * self.per * self.prob.n) * 1e9
 
     def row(self, samples: list[float]) -> dict:
