@@ -66,6 +66,7 @@ def plant_unit(unit: str, joint: str, effort: str) -> str:
         return "" if "rad" in unit or "N m" in unit else unit
     return unit.replace("N m", effort.replace("·", " ")).replace("rad", joint)
 
+
 #: Fill value of `/connectivity/edges` for an end whose agent was not recorded.
 NOT_RECORDED = -1
 
