@@ -433,7 +433,9 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         if not args.no_verify:
             print(f"verified  {checked} chunks (Fletcher-32)")
         for key, value in run.metrics.items():
-            if value.size <= 3:
+            if value.size == 1 and np.isinf(value):
+                shown = "none measured"  # a minimum over no values (metrics.Metrics)
+            elif value.size <= 3:
                 shown = np.array2string(value, precision=5)
             else:
                 finite = value[np.isfinite(value)]

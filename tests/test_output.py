@@ -176,6 +176,9 @@ def test_inspect_prints_the_summary(paper_file, capsys):
     assert main(["inspect", str(path)]) == 0
     out = capsys.readouterr().out
     assert "status    complete" in out and "samples   21" in out
+    # the paper's links are exact: no own view was measured, and that is what it says
+    view = next(line for line in out.splitlines() if line.split()[:1] == ["view_margin"])
+    assert view.split()[1:] == ["none", "measured"] and " inf" not in out
 
 
 def test_an_existing_run_file_is_never_overwritten_unasked(tmp_path):
