@@ -152,3 +152,18 @@ def test_claims_print_each_plants_units():
     assert units({}) == ("rad", "N·m")
     assert units({"arms.model": "point_mass", "arms.theta": [[1.0]]}) == ("m", "N")
     assert units(MIXED) == ("m or rad", "N or N·m")
+
+
+def test_a_file_writes_the_units_true_of_every_agent():
+    """`Plant.common_units` names what a run file may write: the plant's own units, or none
+    of an arm's (rad, N m) where the swarm mixes plants; units of time stay."""
+    from engine.io.layout import plant_unit
+
+    def common(overrides: dict) -> tuple[str, str] | None:
+        return build_problem(load_scenario("paper", overrides)).arms.plant.common_units
+
+    arm, mass = common({}), common({"arms.model": "point_mass", "arms.theta": [[1.0]]})
+    assert (arm, mass, common(MIXED)) == (("rad", "N·m"), ("m", "N"), None)
+    assert [plant_unit("rad s-2", u) for u in (arm, mass, None)] == ["rad s-2", "m s-2", ""]
+    assert [plant_unit("N m", u) for u in (arm, mass, None)] == ["N m", "N", ""]
+    assert plant_unit("s", None) == "s"

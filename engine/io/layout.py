@@ -57,13 +57,15 @@ RENAMED = {"particles/arms/joint_angle": "particles/arms/position",
 SUMMARY_UNITS = {"formation_error_max": "m", "tracking_error_max": "rad"}
 
 
-def plant_unit(unit: str, joint: str, effort: str) -> str:
+def plant_unit(unit: str, units: tuple[str, str] | None) -> str:
     """A unit of the tables above, which are a revolute arm's (rad, N m), for a plant whose
-    joint coordinate is in ``joint`` and input in ``effort`` (`Plant.units`; a point mass:
-    m and N). "" where the swarm mixes units ("m or rad"): no one unit is true of the
-    series, so none is written (each agent's plant is in its θ row's first entry)."""
-    if " or " in joint or " or " in effort:
+    joint coordinate and input are in ``units`` (`Plant.common_units`; a point mass: m and
+    N). "" for an arm unit where ``units`` is None, a swarm that mixes units: no one unit
+    is true of the series, so none is written (each agent's plant is in its θ row's first
+    entry)."""
+    if units is None:
         return "" if "rad" in unit or "N m" in unit else unit
+    joint, effort = units
     return unit.replace("N m", effort.replace("·", " ")).replace("rad", joint)
 
 

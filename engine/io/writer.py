@@ -188,11 +188,11 @@ class H5MDWriter:
         time = clock.create_dataset("time", (0,), np.float64, **series)
         time.attrs["unit"] = np.bytes_("s")
         clock.create_dataset("value", (0,), np.float64, **series)
-        units = prob.arms.plant.units  # the tables' rad and N m are a revolute arm's
-        elements = [(p, self._item(kind), plant_unit(unit, *units))
+        units = prob.arms.plant.common_units  # the tables' rad and N m are an arm's
+        elements = [(p, self._item(kind), plant_unit(unit, units))
                     for p, _, kind, unit in self._series]
         elements += [(f"observables/summary/{name}", shape,
-                      plant_unit(SUMMARY_UNITS.get(name, ""), *units))
+                      plant_unit(SUMMARY_UNITS.get(name, ""), units))
                      for name, shape in SUMMARY.items()]
         for path_, item, unit in elements:
             grp = f.create_group(path_)

@@ -61,6 +61,12 @@ class Plant:
         revolute arms and point masses)."""
         return self.joint_unit, self.effort_unit
 
+    @property
+    def common_units(self) -> tuple[str, str] | None:
+        """The units of q and of τ true of every agent, as a file writes them; None where
+        the swarm mixes plants of different units (`mixed.Mixed`)."""
+        return self.joint_unit, self.effort_unit
+
     # -------------------------------------------------------------- parameter rows
 
     @classmethod

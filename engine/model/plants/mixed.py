@@ -48,6 +48,11 @@ class Mixed(Plant):
                 either([p.effort_unit for p in self.plants]))
 
     @property
+    def common_units(self) -> tuple[str, str] | None:
+        units = {p.common_units for p in self.plants}
+        return units.pop() if len(units) == 1 else None
+
+    @property
     def params(self) -> int:
         """P: the plant's index, then the widest plant's row."""
         return 1 + max(p.params for p in self.plants)
