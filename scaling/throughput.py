@@ -511,10 +511,16 @@ def table(rows: list[dict], configs: list[tuple[str, int]], args, desc: str) -> 
         cl = cl if cl and "skipped" not in cl else None  # no C compiler: "–"
         b = _get(rows, kind="baseline", family=fam, n=n)
         comp = " / ".join(f"{r['compile_s']:.1f}" if r else "–" for r in (nb, jx, cl))
+
+        def secs(r: dict | None) -> str:  # "–": not measured in this pass (--no-peers)
+            return f"{tts(r):.3g}" if r else "–"
+
+        def ratio(r: dict | None, t_e: float = t_e) -> str:
+            return f"{tts(r) / t_e:.2f}×" if r else "–"
+
         L.append(f"| {fam} | {n_} | {e['steps_20s']} / {arm_total} | {by_sub} | {t_e:.3g} | "
-                 f"{h:.3g} | {tts(nb):.3g} | {tts(jx):.3g} | {tts(cl):.3g} | {tts(b):.3g} | "
-                 f"{tts(nb) / t_e:.2f}× | {tts(jx) / t_e:.2f}× | {tts(cl) / t_e:.2f}× "
-                 f"| {comp} |")
+                 f"{h:.3g} | {secs(nb)} | {secs(jx)} | {secs(cl)} | {secs(b)} | "
+                 f"{ratio(nb)} | {ratio(jx)} | {ratio(cl)} | {comp} |")
     se = _get(rows, kind="span_engine")
     sr = _get(rows, kind="span_reference")
     if se or sr:

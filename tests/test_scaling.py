@@ -43,14 +43,16 @@ def test_io_benchmark_writes_its_tables(tmp_path):
 
 
 def test_throughput_benchmark_at_tiny_sizes(tmp_path):
+    import json
+
     import h5py
 
     from scaling import throughput
 
     args = ["--sizes", "4", "100", "--families", "strip", "--repeats", "1",
             "--baseline-budget", "0.5", "--reference-span", "0.2", "--precisions", "f64",
-            "--threads", "1", "--bandwidth-mb", "8", "--out", str(tmp_path)]
-    assert throughput.main(args) == 0
+            "--threads", "2", "--bandwidth-mb", "8", "--out", str(tmp_path)]
+    assert throughput.main(args) == 0  # 2 threads: the time-to-solution table's rows
     md = (tmp_path / "throughput.md").read_text()
     assert "| paper | 4 |" in md and "| strip | 100 |" in md and "Errors" not in md
     assert "reference / engine wall" in md and "Taichi triad" in md
@@ -62,6 +64,14 @@ def test_throughput_benchmark_at_tiny_sizes(tmp_path):
     assert kinds.count("engine") == 4 and subs == [1, 2, 1, 2] and kinds.count("baseline") == 2
     assert {"init", "bandwidth", "span_engine", "span_reference"} <= set(kinds)
     assert (tmp_path / "throughput.png").stat().st_size > 10_000
+    # a pass without peers (--no-peers) says they were not measured, not "nan"
+    saved = json.loads((tmp_path / "throughput.json").read_text())
+    saved["rows"] = [r for r in saved["rows"] if r["kind"] != "peer"]
+    (tmp_path / "throughput.json").write_text(json.dumps(saved))
+    assert throughput.main([*args, "--table-only"]) == 0
+    solution = (tmp_path / "throughput.md").read_text().split("## Time to solution")[1]
+    strip = next(line for line in solution.splitlines() if line.startswith("| strip | 100 |"))
+    assert "nan" not in strip and strip.count("| – |") >= 3
 
 
 def test_imperfection_cost_pairs_interleave_their_blocks(tmp_path):
