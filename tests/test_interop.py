@@ -1,10 +1,11 @@
 """Run files in readers no one here wrote: pyh5md, and h5py on an HDF5 1.x library.
 
 Every layout the writer produces (all agents, a decimated subset, summaries only, a
-checkpointed run resumed into the same file) is read by pyh5md through its own element
-API, and every dataset of each is read by h5py 3.14 (HDF5 1.14) in a side environment,
-which must see the same bytes as this environment's h5py. The side environment is built
-once per machine (pip, a few seconds); without a package index the test is skipped.
+checkpointed run resumed into the same file) and a run in space (dimension 3) are read
+by pyh5md through its own element API, and every dataset of each layout is read by h5py
+3.14 (HDF5 1.14) in a side environment, which must see the same bytes as this
+environment's h5py. The side environment is built once per machine (pip, a few seconds);
+without a package index the test is skipped.
 """
 
 from __future__ import annotations
@@ -138,3 +139,36 @@ def test_mdanalysis_reads_the_h5md3d_export(files, tmp_path):
     np.testing.assert_allclose(ts.positions[:, :2], phi[7] * 1e10, rtol=1e-6)  # in Å
     np.testing.assert_array_equal(ts.positions[:, 2], 0.0)
     np.testing.assert_allclose(ts.velocities[:, :2], sigma[7] * 1e-2, rtol=1e-6)  # Å/ps
+
+
+def test_a_run_in_space_reads_in_pyh5md_and_its_export_in_mdanalysis(tmp_path):
+    """paper3d's run file: pyh5md reads its boxes (dimension 3) and every series of three
+    coordinates as written; MDAnalysis reads the `h5md3d` export with all three coordinates
+    (not padded) in its units, Å and ps."""
+    pyh5md = pytest.importorskip("pyh5md")
+    mda = pytest.importorskip("MDAnalysis")
+    run, out = tmp_path / "space.h5", tmp_path / "space_md.h5"
+    assert main(["run", "paper3d", "--t-end", "0.2", "--sample-dt", "0.02", "--out", str(run),
+                 "--quiet"]) == 0
+    with h5py.File(run, "r") as raw:
+        phi = raw["particles/virtual/position/value"][()]
+        times = raw["particles/virtual/position/time"][()]
+        q = raw["particles/arms/joint_angle/value"][()]
+    assert phi.shape == (11, 5, 3) and q.shape == (11, 5, 3)
+    f = pyh5md.File(str(run), "r")
+    try:
+        for group, name, values in (("virtual", "position", phi), ("arms", "joint_angle", q)):
+            particles = f.particles_group(group)
+            assert particles["box"].attrs["dimension"] == 3
+            element = pyh5md.element(particles, name)
+            np.testing.assert_array_equal(element.value[()], values)
+            np.testing.assert_array_equal(element.time[()], times)
+    finally:
+        f.close()
+    assert main(["export", str(run), "--to", "h5md3d", str(out)]) == 0
+    u = mda.Universe.empty(phi.shape[1], trajectory=True)
+    u.load_new(str(out), format="H5MD")
+    assert u.trajectory.n_frames == phi.shape[0]
+    ts = u.trajectory[-1]
+    assert ts.time == pytest.approx(times[-1] * 1e12)
+    np.testing.assert_allclose(ts.positions, phi[-1] * 1e10, rtol=1e-6)
