@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
+import pytest
+
 from scaling import graphs, io
 
 
@@ -43,8 +46,6 @@ def test_io_benchmark_writes_its_tables(tmp_path):
 
 
 def test_throughput_benchmark_at_tiny_sizes(tmp_path):
-    import json
-
     import h5py
 
     from scaling import throughput
@@ -182,3 +183,20 @@ def test_control_period_and_rechunk_benchmarks_at_tiny_sizes(tmp_path):
     info = json.loads((tmp_path / "rechunk.json").read_text())
     assert [r["file"] for r in info["rows"]] == ["as written", "re-chunked by agent"]
     assert info["rows"][1]["chunks"][0] == 6  # all 6 samples in one chunk
+
+
+def test_step_overhead_benchmark_fits_its_sizes(tmp_path):
+    """scaling.overhead: one row per size, each kernel timed, and the fit recovers a line."""
+    from scaling import overhead
+
+    args = ["--sizes", "1600", "2400", "--repeats", "1", "--fit-below", "2400",
+            "--out", str(tmp_path)]
+    assert overhead.main(args) == 0
+    saved = json.loads((tmp_path / "overhead.json").read_text())
+    assert [r["n"] for r in saved["rows"]] == [1600, 2400]
+    assert all(r["serial_ns_per_agent_step"] > 0 for r in saved["rows"])
+    assert "| 2400 |" in (tmp_path / "overhead.md").read_text()
+    rows = [{"n": n, "us_per_step": 700.0 + 0.3 * n} for n in (1000, 2000, 4000)]
+    assert np.allclose(overhead.fit(rows, 4000), (700.0, 300.0))
+    with pytest.raises(ValueError, match="fewer than two sizes"):
+        overhead.fit(rows, 1500)

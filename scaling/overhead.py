@@ -1,0 +1,109 @@
+"""The fixed cost of one engine step, apart from its cost per agent: where mid n goes.
+
+    python -m scaling.overhead [--family sheet] [--sizes 1600 3200 6400 12800 25600 51200]
+                               [--repeats 5] [--fit-below 12800]
+
+Times one cascade step of the parallel kernel (fixed step 1e-4 s, one Module II step per
+step of Module I, 2 threads, f64; `scaling.throughput.TimedRun`) at each n, all in one
+process, and fits time per step = a + b n by least squares over the sizes up to
+``--fit-below``: a is what a step costs whatever n (the launches of its parallel loops,
+about nine per cascade step, and the serial work between them), b the cost per agent.
+Above the fitted range b falls further (cache and vector effects), so a is the number to
+read, and a / (a + b n) the share of a step it takes at n. Each n is also timed with the
+serial kernel (`run.engine_mode = "serial"`: one loop, one thread), which pays no launches.
+
+Writes ``results/scaling/overhead.{md,json}``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .common import OUT, machine
+
+
+def measure(family: str, sizes: list[int], repeats: int) -> list[dict]:
+    """One row per n: the second-fastest of ``repeats`` timed blocks (ns per agent-step)
+    and the time per step it makes (µs)."""
+    from engine.taichi_runtime import ensure_runtime
+
+    from .throughput import TimedRun
+
+    ensure_runtime("f64", 2)
+    def timed_ns(n: int, mode: str) -> float:
+        timed = TimedRun(family, n, "f64", 2, 1, {"run.engine_mode": mode})
+        blocks = sorted(timed.block() for _ in range(repeats))
+        return blocks[min(1, len(blocks) - 1)]
+
+    rows = []
+    for n in sizes:
+        ns, serial = timed_ns(n, "parallel"), timed_ns(n, "serial")
+        rows.append({"family": family, "n": n, "ns_per_agent_step": ns,
+                     "us_per_step": ns * n * 1e-3, "serial_ns_per_agent_step": serial,
+                     "repeats": repeats})
+        print(f"{family} n = {n:7d}: {ns:7.1f} ns per agent-step, "
+              f"{ns * n * 1e-3:9.1f} µs per step; serial kernel {serial:7.1f} ns",
+              flush=True)
+    return rows
+
+
+def fit(rows: list[dict], below: int) -> tuple[float, float]:
+    """(a µs per step, b ns per agent) of time per step = a + b n over rows with n ≤ below."""
+    used = [r for r in rows if r["n"] <= below]
+    if len(used) < 2:
+        raise ValueError(f"--fit-below {below}: fewer than two sizes to fit")
+    n = np.array([r["n"] for r in used], float)
+    us = np.array([r["us_per_step"] for r in used])
+    b, a = np.polyfit(n, us, 1)
+    return float(a), float(b * 1e3)
+
+
+def table(rows: list[dict], a: float, b: float, below: int, desc: str) -> str:
+    """The markdown table of the rows and the fit."""
+    lines = [f"# The fixed cost of an engine step ({rows[0]['family']})", "",
+             f"Machine: {desc}. Made by `python -m scaling.overhead`. One cascade step of the "
+             "parallel kernel, fixed step 1e-4 s, one Module II step per step of Module I, "
+             "2 threads, f64, all sizes in one process; the second-fastest of "
+             f"{rows[0]['repeats']} blocks of at least 0.2 s each.", "",
+             f"Fit over n ≤ {below}: time per step = **{a:.0f} µs** + {b:.0f} ns × n.", "",
+             "Beside it, the serial kernel (`run.engine_mode = \"serial\"`: the whole step in "
+             "one loop on one thread, no launches between its parts) on the same problem: "
+             "where it is faster, the launches cost more than the second thread gains.", "",
+             "| n | ns per agent-step | µs per step | fixed part's share of the step | "
+             "serial kernel, ns per agent-step | serial / parallel |",
+             "|---|---|---|---|---|---|"]
+    for r in rows:
+        serial = r["serial_ns_per_agent_step"]
+        lines.append(f"| {r['n']} | {r['ns_per_agent_step']:.1f} | {r['us_per_step']:.0f} | "
+                     f"{min(1.0, a / r['us_per_step']):.0%} | {serial:.1f} | "
+                     f"{serial / r['ns_per_agent_step']:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--family", default="sheet")
+    ap.add_argument("--sizes", type=int, nargs="+",
+                    default=[1600, 3200, 6400, 12800, 25600, 51200])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--fit-below", type=int, default=12800)
+    ap.add_argument("--out", type=Path, default=OUT)
+    args = ap.parse_args(argv)
+    rows = measure(args.family, args.sizes, args.repeats)
+    a, b = fit(rows, args.fit_below)
+    args.out.mkdir(parents=True, exist_ok=True)
+    desc = machine()
+    (args.out / "overhead.json").write_text(json.dumps(
+        {"machine": desc, "fixed_us": a, "per_agent_ns": b, "fit_below": args.fit_below,
+         "rows": rows}, indent=1) + "\n")
+    (args.out / "overhead.md").write_text(table(rows, a, b, args.fit_below, desc))
+    print(f"fixed {a:.0f} µs per step + {b:.0f} ns per agent (n ≤ {args.fit_below})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
