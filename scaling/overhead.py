@@ -93,6 +93,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--fit-below", type=int, default=12800)
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args(argv)
+    if sum(n <= args.fit_below for n in args.sizes) < 2:  # before any compute, not after
+        ap.error(f"--fit-below {args.fit_below}: fewer than two of --sizes "
+                 f"{' '.join(map(str, args.sizes))} to fit; expected at least two at or below")
     rows = measure(args.family, args.sizes, args.repeats)
     a, b = fit(rows, args.fit_below)
     args.out.mkdir(parents=True, exist_ok=True)

@@ -200,3 +200,6 @@ def test_step_overhead_benchmark_fits_its_sizes(tmp_path):
     assert np.allclose(overhead.fit(rows, 4000), (700.0, 300.0))
     with pytest.raises(ValueError, match="fewer than two sizes"):
         overhead.fit(rows, 1500)
+    with pytest.raises(SystemExit) as refused:  # refused by argparse, before any compute
+        overhead.main(["--sizes", "1600", "3200", "--fit-below", "2000", "--out", str(tmp_path)])
+    assert refused.value.code == 2
