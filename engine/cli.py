@@ -96,6 +96,16 @@ def _number(kind: type, low: float, strict: bool):
 
 
 POSITIVE_INT = _number(int, 0, strict=True)
+
+
+def _cpus() -> int:
+    """The CPUs this process may run on."""
+    import os
+
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") \
+        else os.cpu_count() or 1
+
+
 #: The items `ppc-swarm robustness` studies (`engine.analysis.robustness.ITEM_NAMES`, kept
 #: here so that the parser imports nothing heavy).
 ROBUSTNESS_ITEMS = ("noise", "quantum", "saturation", "period (zero hold)",
@@ -598,12 +608,12 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     try:
         results = study(args.scenario, overrides, args.items or None, args.seeds,
-                        reference=not args.no_reference,
+                        reference=not args.no_reference, workers=args.workers,
                         progress=lambda note: bar.update(1, note))
     finally:
         bar.close()
     path = write(results, args.out, args.scenario, overrides, args.seeds, machine(),
-                 time.perf_counter() - t0)
+                 time.perf_counter() - t0, args.workers)
     print(f"{sum(len(r.evaluations) for r in results)} levels -> {path / 'README.md'}")
     return 0
 
@@ -763,6 +773,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="seeds of the items that draw random numbers (default 3)")
     rb.add_argument("--no-reference", action="store_true",
                     help="skip the reference's confirmation of each binding bracket")
+    rb.add_argument("--workers", type=POSITIVE_INT, default=_cpus(),
+                    help="reference runs at a time, each in its own process (default: the "
+                    f"CPUs this process may use, here {_cpus()})")
     _add_quiet(rb)
     rb.set_defaults(fn=cmd_robustness)
     return p

@@ -57,6 +57,10 @@ def test_the_command_writes_its_table_json_and_plots(tmp_path):
     assert failed is not None and (held is None or held > failed)  # clipping harder fails
     text = (out / "README.md").read_text()
     assert "| saturation (`actuation.tau_max`) |" in text and "not run" in text
+    # the line that made it is the command, with every key set and the seeds
+    made = text.split("Made by `")[1].split("`")[0]
+    assert made.startswith("ppc-swarm robustness paper --set run.t_end=0.7 --seeds 1 ")
+    assert "--items 'saturation'" in made and made.endswith("--out rob")
     assert (out / "saturation.png").stat().st_size > 1000
     # a file the command did not write is refused, before any compute
     (out / "notes.md").write_text("mine")
@@ -79,3 +83,36 @@ def test_the_parsers_item_names_are_the_studys():
     from engine.cli import ROBUSTNESS_ITEMS
 
     assert ROBUSTNESS_ITEMS == ITEM_NAMES
+
+
+def test_the_references_confirmation_is_the_same_for_any_number_of_workers():
+    # two ends of a saturation bracket on the reference (0.7 s, where 68 N·m stops at
+    # 0.69 s and 100 N·m holds) and an item with no failing claim, run inline and in two
+    # spawned processes: the same verdicts, failures and levels
+    from engine.analysis.robustness import ItemResult, confirm_all
+
+    grid = items(1e-4)
+    sat, noise = grid["saturation"], grid["noise"]
+    held, failed = sat.levels[6], sat.levels[7]
+    assert (round(held), round(failed)) == (100, 68)
+    base = {"run.t_end": 0.7, "run.sample_dt": 0.1}
+
+    def pairs():
+        return [(sat, ItemResult(sat.name, sat.key, sat.unit, [],
+                                 dict.fromkeys(CLAIMS, (held, failed, True)))),
+                (noise, ItemResult(noise.name, noise.key, noise.unit, [],
+                                   dict.fromkeys(CLAIMS, (1.0, None, True))))]
+
+    outcomes = []
+    for workers in (1, 2):
+        runs = pairs()
+        confirm_all("paper", base, runs, workers=workers)
+        outcomes.append([r.confirmed for _i, r in runs])
+    for (sat_conf, noise_conf) in outcomes:
+        assert noise_conf == {}
+        assert sat_conf["claim"] == "5.1 generator funnel"
+        assert sat_conf["holds"]["agrees"] and sat_conf["fails"]["agrees"]
+        assert "t = 0.688" in sat_conf["fails"]["failure"]  # where the funnel is left
+        for end in ("holds", "fails"):
+            del sat_conf[end]["wall_s"]
+    assert outcomes[0] == outcomes[1]

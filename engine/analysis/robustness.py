@@ -4,8 +4,8 @@ For each item alone (`ITEMS`: a sensor's noise and rounding, saturated torques, 
 links' period, delay and loss, a continuous link's delay), `study` finds on a stated grid
 of levels, by bisection on the engine, the most severe level under which each claim of §5
 still holds over the scenario's horizon, for every seed of the items that draw random
-numbers, and (``confirm``) runs the reference at the bracket of the first claim to fail,
-where the verdict is closest.
+numbers, and (`confirm_all`) runs the reference at the bracket of the first claim to fail,
+where the verdict is closest, several runs at a time in their own processes.
 
 A claim holds at a level when the run reaches the horizon and the claim never fails on the
 true quantities (`engine.metrics`: ``generator_fails_at`` … ``tracking_fails_at`` are NaN).
@@ -195,27 +195,75 @@ def study_item(scenario: str, base: dict, item: Item, seeds: int,
     return ItemResult(item.name, item.key, item.unit, evals, brackets)
 
 
-def confirm(scenario: str, base: dict, item: Item, result: ItemResult) -> dict:
-    """The reference at the bracket of the claim that fails first (its two ends, seed 0):
-    whether it gives the engine's verdict on that claim at both."""
+def binding_bracket(item: Item, result: ItemResult) -> tuple[str, dict[str, float]] | None:
+    """The claim of ``result`` that fails first on the item's grid and the ends of its
+    bracket to run on the reference ({"holds": level, "fails": level}, an end without a
+    level left out); None when no claim fails on the grid."""
     failing = [(c, b) for c, b in result.brackets.items() if b[1] is not None]
     if not failing:
-        return {}
+        return None
     index = {lv: k for k, lv in enumerate(item.levels)}
     claim, (held, failed, _) = min(failing, key=lambda cb: index[cb[1][1]])
+    return claim, {end: level for end, level in (("holds", held), ("fails", failed))
+                   if level is not None}
+
+
+def confirmed(claim: str, runs: dict[str, tuple[float, Evaluation]]) -> dict:
+    """`ItemResult.confirmed` from the reference's evaluation at each end of the bracket:
+    whether it gives the engine's verdict on ``claim`` there."""
     out: dict = {"claim": claim}
-    for end, level in (("holds", held), ("fails", failed)):
-        if level is None:
-            continue
-        ev = evaluate(scenario, base, item, level, 1, backend="reference")
+    for end, (level, ev) in runs.items():
         out[end] = {"level": level, "reference_holds": ev.holds[claim],
                     "agrees": ev.holds[claim] == (end == "holds"), "failure": ev.failure,
                     "wall_s": ev.wall_s}
     return out
 
 
+def confirm_all(scenario: str, base: dict, pairs: list[tuple[Item, ItemResult]],
+                workers: int = 1, progress: Callable[[str], None] | None = None) -> None:
+    """Run the reference at the binding bracket of every item (`binding_bracket`, seed 0),
+    ``workers`` runs at a time in their own processes, and set each result's
+    ``confirmed`` ({} where no claim fails). The runs are independent and the reference is
+    deterministic, so the outcome does not depend on ``workers``; only the wall time does.
+    """
+    jobs: list[tuple[int, str, Item, float]] = []
+    claims: dict[int, str] = {}
+    for k, (item, result) in enumerate(pairs):
+        found = binding_bracket(item, result)
+        result.confirmed = {}
+        if found is not None:
+            claims[k] = found[0]
+            jobs += [(k, end, item, level) for end, level in found[1].items()]
+    runs: dict[int, dict[str, tuple[float, Evaluation]]] = {k: {} for k in claims}
+
+    def done(k: int, end: str, level: float, ev: Evaluation) -> None:
+        runs[k][end] = (level, ev)
+        if progress is not None:
+            agrees = ev.holds[claims[k]] == (end == "holds")
+            progress(f"reference: {pairs[k][0].name} = {level:.4g} {pairs[k][0].unit} "
+                     f"({end}): {'agrees' if agrees else 'disagrees'}")
+
+    if workers <= 1 or len(jobs) <= 1:
+        for k, end, item, level in jobs:
+            done(k, end, level, evaluate(scenario, base, item, level, 1, backend="reference"))
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        # spawned, not forked: the parent holds a Taichi runtime and its threads
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=context) as pool:
+            futures = {pool.submit(evaluate, scenario, base, item, level, 1, "reference"):
+                       (k, end, level) for k, end, item, level in jobs}
+            for future in as_completed(futures):
+                done(*futures[future], future.result())
+    for k, claim in claims.items():
+        order = [end for end in ("holds", "fails") if end in runs[k]]
+        pairs[k][1].confirmed = confirmed(claim, {end: runs[k][end] for end in order})
+
+
 def study(scenario: str, base: dict | None = None, names: list[str] | None = None,
-          seeds: int = 3, reference: bool = True,
+          seeds: int = 3, reference: bool = True, workers: int = 1,
           progress: Callable[[str], None] | None = None) -> list[ItemResult]:
     """The margins each claim keeps under each imperfection alone (docs/model.md §9).
 
@@ -234,9 +282,12 @@ def study(scenario: str, base: dict | None = None, names: list[str] | None = Non
     seeds : int
         Seeds each level runs on; a level holds when it holds on all.
     reference : bool
-        Confirm each item's binding bracket on the reference.
+        Confirm each item's binding bracket on the reference (`confirm_all`), once every
+        item's bisection is done.
+    workers : int
+        Reference runs at a time, each in its own process.
     progress : callable, optional
-        ``progress(note)`` as each run starts.
+        ``progress(note)`` as each run ends.
 
     Returns
     -------
@@ -247,14 +298,11 @@ def study(scenario: str, base: dict | None = None, names: list[str] | None = Non
     dt = build_problem(load_scenario(scenario, {**base, "run.t_end": 1e-3,
                                                 "run.sample_dt": 1e-3})).time.dt
     table = items(dt)
-    out = []
-    for name in names or list(table):
-        item = table[name]
-        res = study_item(scenario, base, item, seeds, progress)
-        if reference:
-            res.confirmed = confirm(scenario, base, item, res)
-        out.append(res)
-    return out
+    pairs = [(table[name], study_item(scenario, base, table[name], seeds, progress))
+             for name in names or list(table)]
+    if reference:
+        confirm_all(scenario, base, pairs, workers, progress)
+    return [result for _item, result in pairs]
 
 
 def _level(v: float | None, unit: str) -> str:
@@ -333,25 +381,39 @@ def claim_outputs(out: str | Path, item_names: list[str]) -> OwnedFolder:
     return folder
 
 
+def command(scenario: str, base: dict, seeds: int, out: str | Path, workers: int,
+            names: list[str] | None = None) -> str:
+    """The ``ppc-swarm robustness`` command line that makes this study."""
+    words = ["ppc-swarm robustness", scenario,
+             *[f"--set {k}={v}" for k, v in base.items()], f"--seeds {seeds}"]
+    if names is not None and list(names) != list(ITEM_NAMES):
+        words.append("--items " + " ".join(f"'{n}'" for n in names))
+    return " ".join([*words, f"--workers {workers}", f"--out {Path(out).name}"])
+
+
 def write(results: list[ItemResult], out: str | Path, scenario: str, base: dict,
-          seeds: int, machine: str, wall_s: float) -> Path:
+          seeds: int, machine: str, wall_s: float, workers: int = 1) -> Path:
     """``robustness.json``, ``README.md`` and one plot per item into the folder ``out``."""
     from .figures import save
 
     folder = claim_outputs(out, [r.item for r in results])
     names = {r.item: plot_name(r.item)[:-4] for r in results}
+    wall = {"engine": sum(e.wall_s for r in results for e in r.evaluations),
+            "reference": sum(c[end]["wall_s"] for r in results if (c := r.confirmed)
+                             for end in ("holds", "fails") if end in c)}
     data = {"scenario": scenario, "base": base, "seeds": seeds, "machine": machine,
-            "wall_s": wall_s, "items": [asdict(r) for r in results]}
+            "workers": workers, "wall_s": wall_s, "run_wall_s": wall,
+            "items": [asdict(r) for r in results]}
     folder.write_text("robustness.json", json.dumps(data, indent=1, default=str) + "\n")
     save({names[r.item]: plot(r) for r in results}, folder)
     runs = sum(len(r.evaluations) for r in results)
     text = "\n".join([
         f"# The margins each claim keeps: `{scenario}`", "",
-        f"Made by `ppc-swarm robustness {scenario} --out {Path(out).name}` in "
-        f"{wall_s / 60:.1f} min on {machine} ({runs} engine evaluations, seeds 0–{seeds - 1} "
-        "for the items that draw random numbers)."
-        + (f" Scenario keys set: {', '.join(f'`{k} = {v}`' for k, v in base.items())}."
-           if base else ""), "",
+        f"Made by `{command(scenario, base, seeds, out, workers, list(names))}` in "
+        f"{wall_s / 60:.1f} min on {machine}: {runs} engine evaluations "
+        f"({wall['engine'] / 60:.1f} min; seeds 0–{seeds - 1} for the items that draw random "
+        f"numbers), then the reference's confirmations ({wall['reference'] / 60:.1f} min of "
+        f"runs, {workers} at a time).", "",
         "Each item alone, on its grid (`engine/analysis/robustness.py`, `items`): the most "
         "severe level found under which the claim holds over the whole horizon (bisection on "
         "the engine), and the mildest found where it fails. A claim holds when the run "

@@ -309,7 +309,7 @@ def simulate_reference(prob: Problem, stats: SolverStats | None = None) -> Itera
         latched = latch(prob, 0, y, first) if len(instants) else first
         if not _min_margin(prob, 0.0, y, latched) > 0:
             raise SimulationError(locate_failure(prob, 0.0, y, latched))
-        tick_a, k = 0, 0
+        tick_a, k, h = 0, 0, None
         for tick_b in ends:
             if tick_a > 0:  # what is latched may jump (ς with new views): check at once
                 latched = latch(prob, tick_a, y, latched)
@@ -317,7 +317,8 @@ def simulate_reference(prob: Problem, stats: SolverStats | None = None) -> Itera
                     raise SimulationError(locate_failure(prob, tick_a * grid.dt, y, latched))
             t_a, t_b = tick_a * grid.dt, float(times[-1]) if tick_b == grid.n_steps \
                 else tick_b * grid.dt
-            y = yield from _segment(prob, stats, t_a, t_b, y, latched, times, steps, k, start)
+            y, h = yield from _segment(prob, stats, t_a, t_b, y, latched, times, steps, k,
+                                       start, h)
             k = int(np.searchsorted(times, t_b - 1e-12 * max(1.0, t_b)))
             tick_a = tick_b
         if len(instants) and instants[-1] == grid.n_steps:
@@ -328,9 +329,16 @@ def simulate_reference(prob: Problem, stats: SolverStats | None = None) -> Itera
 
 def _segment(prob: Problem, stats: SolverStats, t_a: float, t_b: float, y_a: np.ndarray,
              latched: model.Latched | None, times: np.ndarray, steps: np.ndarray, k: int,
-             start: float):
+             start: float, h: float | None = None):
     """Integrate [t_a, t_b] from y_a with ``latched`` fixed; yield the frames of the samples
-    times[k:] in [t_a, t_b) and return the state at t_b (a generator's return value)."""
+    times[k:] in [t_a, t_b) and return (the state at t_b, the step the solver would take
+    next) (a generator's return value).
+
+    ``h``: the step the previous segment's solver would have taken next (s), the first
+    step of this one (clipped to the segment) instead of scipy's starting guess, which
+    costs an evaluation at every restart. The dense output of a step is built only where
+    something reads it: the past of continuous links, a sample inside the step, a crossing
+    to locate."""
     run = prob.run
 
     def fun(t: float, y: np.ndarray) -> np.ndarray:
@@ -352,6 +360,8 @@ def _segment(prob: Problem, stats: SolverStats, t_a: float, t_b: float, y_a: np.
     options = {}
     if past is not None:  # no step longer than the shortest delay: its stages read the past
         options["max_step"] = float(prob.links.delay.min()) * prob.links.tick
+    if h is not None and run.method != "LSODA":  # LSODA chooses its own first step
+        options["first_step"] = min(h, t_b - t_a, options.get("max_step", np.inf))
     solver = SOLVERS[run.method](fun, t_a, y_a, t_b, rtol=run.rtol, atol=run.atol, **options)
     nfev0 = stats.nfev
     while True:
@@ -362,10 +372,13 @@ def _segment(prob: Problem, stats: SolverStats, t_a: float, t_b: float, y_a: np.
         stats.steps += 1
         stats.nfev = nfev0 + solver.nfev
         t_new = solver.t
-        dense = solver.dense_output()
+        sampled = (k < len(times) and times[k] <= t_new + 1e-12 * max(1.0, t_new)
+                   and before_end(times[k]))
+        dense = solver.dense_output() if past is not None or sampled else None
         if past is not None:
             past.add(t_new, dense)
         if not least(t_new, solver.y) > 0:
+            dense = dense or solver.dense_output()
             t_fail = _crossing_time(least, dense, solver.t_old, t_new)
             while k < len(times) and times[k] < t_fail and before_end(times[k]):
                 yield frame(k, dense(times[k]))
@@ -377,7 +390,7 @@ def _segment(prob: Problem, stats: SolverStats, t_a: float, t_b: float, y_a: np.
             yield frame(k, dense(float(times[k])))
             k += 1
         if solver.status == "finished":
-            return solver.y
+            return solver.y, getattr(solver, "h_abs", None)
 
 
 def _at(failure: Failure, t: float) -> Failure:
