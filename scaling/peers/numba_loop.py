@@ -1,6 +1,6 @@
 """The closed loop in numba: explicit edge and agent loops, ``parallel=True`` (serial below
-`SERIAL_BELOW` agents, as the engine), CSR gather, fixed-step RK4: what a user would write in
-an afternoon (a benchmark peer, not the engine).
+`SERIAL_BELOW` agents), CSR gather, fixed-step RK4: what a user would write in an afternoon
+(a benchmark peer, not the engine).
 """
 
 from __future__ import annotations
@@ -109,7 +109,9 @@ def _combine(y, dt, k1, k2, k3, k4):
             y[i, j] += (dt / 6.0) * (k1[i, j] + 2.0 * k2[i, j] + 2.0 * k3[i, j] + k4[i, j])
 
 
-#: Below this many agents the peer runs its loops serially (threads cost more than they buy).
+#: Below this many agents the peer runs its loops serially (threads cost more than they buy):
+#: the engine's switch as first measured. The benchmark's sizes (10², 10³, then 10⁴ up) lie
+#: on the same side of this and of the engine's switches: both serial, or both parallel.
 SERIAL_BELOW = 1536
 _rhs_serial = njit(cache=True)(_rhs.py_func)
 

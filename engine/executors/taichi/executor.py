@@ -30,10 +30,17 @@ from ..schedule import build_schedule, scheme, stability_bound
 from . import layout as L
 from .params import EDGE_RECORD, FLAG, NO_CULPRIT, STATUS, agent_record
 
-#: Below this many agents, `auto` mode runs serialized multi-step kernels. Measured on the
-#: strip (ns per agent-step, serial / parallel on 2 threads): n = 1024: 1396 / 1707;
+#: Below this many agents, `auto` mode runs serialized multi-step kernels: where a step's
+#: launches cost more than the second thread gains, which depends on the plant's work per
+#: agent-step (results/scaling/overhead*.md, ns per agent-step, serial / parallel on 2
+#: threads). The spatial serial chains: n = 1600: 2438 / 1935, n = 3200: 2339 / 2336; the
+#: strip (in an earlier session, with the kernels of then): n = 1024: 1396 / 1707;
 #: n = 2048: 1423 / 1124.
 SERIAL_BELOW = 1536
+#: The same for swarms of one plant whose crossover was measured apart. The paper's
+#: two-link arm on the strip, random and sheet: n = 4800: 484 / 616, 514 / 545;
+#: n = 6400: 471 / 463, 524 / 506, 469 / 423.
+SERIAL_BELOW_FOR: dict[str, int] = {"two_link": 4096}
 #: ``run.threads`` above this many per CPU is refused before Taichi starts.
 MAX_THREADS_PER_CPU = 4
 #: Serial mode records up to this many samples per launch and transfer, within this many
@@ -86,10 +93,14 @@ class EngineStats(RunStats):
 
 
 def choose_mode(prob: Problem) -> str:
-    """'serial' or 'parallel' from ``run.engine_mode`` and n."""
+    """'serial' or 'parallel' from ``run.engine_mode``, n and the plant (`SERIAL_BELOW_FOR`:
+    a swarm of one plant measured apart, else `SERIAL_BELOW`). Both give the same bits."""
     mode = prob.run.engine_mode
     if mode == "auto":
-        return "serial" if prob.n < SERIAL_BELOW else "parallel"
+        models = prob.arms.plant.models
+        below = SERIAL_BELOW_FOR.get(models[0], SERIAL_BELOW) if len(models) == 1 \
+            else SERIAL_BELOW
+        return "serial" if prob.n < below else "parallel"
     return mode
 
 
