@@ -192,17 +192,21 @@ def test_cascade_rk4_is_the_whole_loop_rk4_in_registers():
             assert np.allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-12), name
 
 
-@pytest.mark.parametrize(("scenario", "keys", "n", "mode"), [
-    ("sheet", {}, 3000, "serial"),  # the two-link arm's own switch (4096)
-    ("sheet", {}, 5000, "parallel"),
-    ("sheet", {"arms.model": "point_mass", "arms.theta": [[1.5]]}, 3000, "parallel"),  # 1536
-    ("sheet", {"arms.model": "point_mass", "arms.theta": [[1.5]]}, 1000, "serial"),
-    ("sheet", {"run.engine_mode": "parallel"}, 3000, "parallel"),  # asked for, kept
-    ("sheet", {"run.engine_mode": "serial"}, 5000, "serial"),
+#: A point-mass swarm: a plant without a switch of its own (`SERIAL_BELOW`, 1536).
+POINT_MASSES = {"arms.model": "point_mass", "arms.theta": [[1.5]]}
+
+
+@pytest.mark.parametrize(("keys", "n", "mode"), [
+    ({}, 3000, "serial"),  # the two-link arm's own switch (4096)
+    ({}, 5000, "parallel"),
+    (POINT_MASSES, 3000, "parallel"),
+    (POINT_MASSES, 1000, "serial"),
+    ({"run.engine_mode": "parallel"}, 3000, "parallel"),  # asked for, kept
+    ({"run.engine_mode": "serial"}, 5000, "serial"),
 ])
-def test_auto_mode_switches_at_the_plants_measured_crossover(scenario, keys, n, mode):
+def test_auto_mode_switches_at_the_plants_measured_crossover(keys, n, mode):
     from engine.executors.taichi.executor import choose_mode
 
-    prob = build_problem(load_scenario(scenario, {"graph.n": n, "run.t_end": 0.1,
-                                                  "run.sample_dt": 0.1, **keys}))
+    prob = build_problem(load_scenario("sheet", {"graph.n": n, "run.t_end": 0.1,
+                                                 "run.sample_dt": 0.1, **keys}))
     assert choose_mode(prob) == mode

@@ -360,7 +360,7 @@ def _segment(prob: Problem, stats: SolverStats, t_a: float, t_b: float, y_a: np.
     options = {}
     if past is not None:  # no step longer than the shortest delay: its stages read the past
         options["max_step"] = float(prob.links.delay.min()) * prob.links.tick
-    if h is not None and run.method != "LSODA":  # LSODA chooses its own first step
+    if h is not None:  # (LSODA keeps no next step to pass on: it guesses its own)
         options["first_step"] = min(h, t_b - t_a, options.get("max_step", np.inf))
     solver = SOLVERS[run.method](fun, t_a, y_a, t_b, rtol=run.rtol, atol=run.atol, **options)
     nfev0 = stats.nfev
