@@ -62,10 +62,11 @@ def fit(rows: list[dict], below: int) -> tuple[float, float]:
     return float(a), float(b * 1e3)
 
 
-def table(rows: list[dict], a: float, b: float, below: int, desc: str) -> str:
-    """The markdown table of the rows and the fit."""
+def table(rows: list[dict], a: float, b: float, below: int, desc: str,
+          command: str = "python -m scaling.overhead") -> str:
+    """The markdown table of the rows and the fit (``command``: the line that made them)."""
     lines = [f"# The fixed cost of an engine step ({rows[0]['family']})", "",
-             f"Machine: {desc}. Made by `python -m scaling.overhead`. One cascade step of the "
+             f"Machine: {desc}. Made by `{command}`. One cascade step of the "
              "parallel kernel, fixed step 1e-4 s, one Module II step per step of Module I, "
              "2 threads, f64, all sizes in one process; the second-fastest of "
              f"{rows[0]['repeats']} blocks of at least 0.2 s each.", "",
@@ -103,7 +104,10 @@ def main(argv: list[str] | None = None) -> int:
     (args.out / "overhead.json").write_text(json.dumps(
         {"machine": desc, "fixed_us": a, "per_agent_ns": b, "fit_below": args.fit_below,
          "rows": rows}, indent=1) + "\n")
-    (args.out / "overhead.md").write_text(table(rows, a, b, args.fit_below, desc))
+    command = (f"python -m scaling.overhead --family {args.family} --sizes "
+               f"{' '.join(map(str, args.sizes))} --repeats {args.repeats} "
+               f"--fit-below {args.fit_below}")
+    (args.out / "overhead.md").write_text(table(rows, a, b, args.fit_below, desc, command))
     print(f"fixed {a:.0f} µs per step + {b:.0f} ns per agent (n ≤ {args.fit_below})")
     return 0
 

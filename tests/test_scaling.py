@@ -195,7 +195,11 @@ def test_step_overhead_benchmark_fits_its_sizes(tmp_path):
     saved = json.loads((tmp_path / "overhead.json").read_text())
     assert [r["n"] for r in saved["rows"]] == [1600, 2400]
     assert all(r["serial_ns_per_agent_step"] > 0 for r in saved["rows"])
-    assert "| 2400 |" in (tmp_path / "overhead.md").read_text()
+    md = (tmp_path / "overhead.md").read_text()
+    assert "| 2400 |" in md
+    # the line that made it names every option the numbers depend on
+    assert ("Made by `python -m scaling.overhead --family sheet --sizes 1600 2400 --repeats 1 "
+            "--fit-below 2400`") in md
     rows = [{"n": n, "us_per_step": 700.0 + 0.3 * n} for n in (1000, 2000, 4000)]
     assert np.allclose(overhead.fit(rows, 4000), (700.0, 300.0))
     with pytest.raises(ValueError, match="fewer than two sizes"):

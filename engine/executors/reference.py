@@ -347,6 +347,9 @@ def _segment(prob: Problem, stats: SolverStats, t_a: float, t_b: float, y_a: np.
     def before_end(tk: float) -> bool:
         return tk < t_b - 1e-12 * max(1.0, t_b)
 
+    def sample_due(k: int, t: float) -> bool:  # sample k lies in the step that ended at t
+        return k < len(times) and times[k] <= t + 1e-12 * max(1.0, t) and before_end(times[k])
+
     def frame(k: int, y: np.ndarray) -> Frame:
         return frame_at(prob, int(steps[k]), float(times[k]), y, latched)
 
@@ -372,9 +375,7 @@ def _segment(prob: Problem, stats: SolverStats, t_a: float, t_b: float, y_a: np.
         stats.steps += 1
         stats.nfev = nfev0 + solver.nfev
         t_new = solver.t
-        sampled = (k < len(times) and times[k] <= t_new + 1e-12 * max(1.0, t_new)
-                   and before_end(times[k]))
-        dense = solver.dense_output() if past is not None or sampled else None
+        dense = solver.dense_output() if past is not None or sample_due(k, t_new) else None
         if past is not None:
             past.add(t_new, dense)
         if not least(t_new, solver.y) > 0:
@@ -385,8 +386,7 @@ def _segment(prob: Problem, stats: SolverStats, t_a: float, t_b: float, y_a: np.
                 k += 1
             stats.wall_s = _time.perf_counter() - start
             raise SimulationError(_at(locate_failure(prob, t_new, solver.y, latched), t_fail))
-        while (k < len(times) and times[k] <= t_new + 1e-12 * max(1.0, t_new)
-               and before_end(times[k])):
+        while sample_due(k, t_new):
             yield frame(k, dense(float(times[k])))
             k += 1
         if solver.status == "finished":
