@@ -1,16 +1,21 @@
 """`ppc-swarm robustness` (engine/analysis/robustness.py): the bisection finds the boundary
-of a monotone verdict with few runs, the table says what was found, and the command writes
-its folder (and refuses a file it did not write there)."""
+of a monotone verdict with few runs, a stop fails only the claim whose guard it is, the table
+says what was found, and the command writes its folder (and refuses a file it did not write
+there)."""
 
 from __future__ import annotations
 
 import json
+import math
+from types import SimpleNamespace
 
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from engine.analysis.robustness import CLAIMS, bracket, items
+from engine.analysis.robustness import CLAIMS, FAILS, HOLDS, STOPS, bracket, items, outcome, verdict
+from engine.errors import Failure
+from engine.metrics import Metrics
 
 from .conftest import run_cli
 
@@ -28,6 +33,39 @@ def test_bisection_finds_the_boundary_of_a_monotone_verdict(n, data):
     lo, hi = bracket(holds, n)
     assert (lo, hi) == (first_fail - 1, first_fail)
     assert len(set(calls)) <= n.bit_length() + 1
+
+
+@settings(max_examples=100, deadline=None)
+@given(fails=st.lists(st.one_of(st.just(math.nan), st.floats(0.0, 20.0)), min_size=4,
+                      max_size=4),
+       stop=st.one_of(st.none(), st.tuples(
+           st.sampled_from(["generator funnel", "own view funnel", "tracking funnel",
+                            "non-finite state", "solver"]), st.floats(0.0, 20.0))))
+def test_a_stop_fails_only_the_claim_whose_guard_it_is(fails, stop):
+    names = ("generator_fails_at", "collision_at", "disconnection_at", "tracking_fails_at")
+    result = SimpleNamespace(metrics=Metrics(**dict(zip(names, fails, strict=True))),
+                             failure=None if stop is None else Failure(stop[1], stop[0]))
+    guards = {"generator funnel": "5.1 generator funnel",
+              "tracking funnel": "5.3 tracking funnel"}
+    for claim, seen in zip(CLAIMS, fails, strict=True):
+        kind, at = outcome(result, claim)
+        if stop is not None and guards.get(stop[0]) == claim:
+            assert (kind, at) == (FAILS, stop[1] if math.isnan(seen) else min(seen, stop[1]))
+        elif not math.isnan(seen):
+            assert (kind, at) == (FAILS, seen)  # on the true quantities, before any stop
+        elif stop is not None:
+            assert (kind, at) == (STOPS, stop[1])  # undecided: the run did not get there
+        else:
+            assert kind == HOLDS and math.isnan(at)
+
+
+def test_the_references_verdict_is_undecided_only_where_it_stops_first():
+    said = {(e, r): verdict(e, r) for e in (HOLDS, FAILS, STOPS) for r in (HOLDS, FAILS, STOPS)}
+    assert said == {(HOLDS, HOLDS): "agrees", (HOLDS, FAILS): "disagrees",
+                    (HOLDS, STOPS): "undecided", (FAILS, HOLDS): "disagrees",
+                    (FAILS, FAILS): "agrees", (FAILS, STOPS): "undecided",
+                    (STOPS, HOLDS): "disagrees", (STOPS, FAILS): "agrees",
+                    (STOPS, STOPS): "agrees"}
 
 
 def test_the_grids_are_stated_and_on_the_tick():
@@ -57,6 +95,11 @@ def test_the_command_writes_its_table_json_and_plots(tmp_path):
     assert failed is not None and (held is None or held > failed)  # clipping harder fails
     text = (out / "README.md").read_text()
     assert "| saturation (`actuation.tau_max`) |" in text and "not run" in text
+    # the stop is the tracking funnel's: 5.3 fails there, the others are cut short
+    row = next(line for line in text.splitlines() if line.startswith("| saturation"))
+    cells = [c.strip() for c in row.split("|")[2:6]]
+    assert cells[3].endswith("(fails at 68.13 N·m)")
+    assert all(c.endswith("(the run stops at 68.13 N·m)") for c in cells[:3])
     # the line that made it is the command, with every key set and the seeds
     made = text.split("Made by `")[1].split("`")[0]
     assert made.startswith("ppc-swarm robustness paper --set run.t_end=0.7 --seeds 1 ")
@@ -86,19 +129,23 @@ def test_the_parsers_item_names_are_the_studys():
 
 
 def test_the_references_confirmation_is_the_same_for_any_number_of_workers():
-    # two ends of a saturation bracket on the reference (0.7 s, where 68 N·m stops at
-    # 0.69 s and 100 N·m holds) and an item with no failing claim, run inline and in two
-    # spawned processes: the same verdicts, failures and levels
-    from engine.analysis.robustness import ItemResult, confirm_all
+    # two ends of a saturation bracket on the reference (0.7 s, where 68 N·m stops on the
+    # tracking funnel at 0.69 s and 100 N·m holds) and an item with no failing claim, run
+    # inline and in two spawned processes: the same verdicts, failures and levels; the
+    # claim confirmed is the one the stop fails, not the first in the table
+    from engine.analysis.robustness import ItemResult, confirm_all, evaluate
 
     grid = items(1e-4)
     sat, noise = grid["saturation"], grid["noise"]
     held, failed = sat.levels[6], sat.levels[7]
     assert (round(held), round(failed)) == (100, 68)
     base = {"run.t_end": 0.7, "run.sample_dt": 0.1}
+    engine = [evaluate("paper", base, sat, level, 1) for level in (held, failed)]
+    assert engine[1].outcomes["5.1 generator funnel"][0] == STOPS
+    assert engine[1].outcomes["5.3 tracking funnel"][0] == FAILS
 
     def pairs():
-        return [(sat, ItemResult(sat.name, sat.key, sat.unit, [],
+        return [(sat, ItemResult(sat.name, sat.key, sat.unit, engine,
                                  dict.fromkeys(CLAIMS, (held, failed, True)))),
                 (noise, ItemResult(noise.name, noise.key, noise.unit, [],
                                    dict.fromkeys(CLAIMS, (1.0, None, True))))]
@@ -110,9 +157,14 @@ def test_the_references_confirmation_is_the_same_for_any_number_of_workers():
         outcomes.append([r.confirmed for _i, r in runs])
     for (sat_conf, noise_conf) in outcomes:
         assert noise_conf == {}
-        assert sat_conf["claim"] == "5.1 generator funnel"
-        assert sat_conf["holds"]["agrees"] and sat_conf["fails"]["agrees"]
-        assert "t = 0.688" in sat_conf["fails"]["failure"]  # where the funnel is left
+        assert sat_conf["claim"] == "5.3 tracking funnel"
+        assert sat_conf["holds"]["verdict"] == sat_conf["fails"]["verdict"] == "agrees"
+        assert sat_conf["holds"]["reference"] == (HOLDS, pytest.approx(math.nan, nan_ok=True))
+        assert sat_conf["fails"]["reference"][0] == FAILS
+        # where the funnel is left: the reference's solver stops on its boundary there
+        assert sat_conf["fails"]["failure"].startswith("tracking funnel at agent 1, joint 0 at "
+                                                       "t = 0.688")
+        assert "on the funnel's boundary within rtol" in sat_conf["fails"]["failure"]
         for end in ("holds", "fails"):
             del sat_conf[end]["wall_s"]
-    assert outcomes[0] == outcomes[1]
+    assert json.dumps(outcomes[0]) == json.dumps(outcomes[1])  # NaN as NaN

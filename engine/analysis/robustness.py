@@ -8,7 +8,10 @@ numbers, and (`confirm_all`) runs the reference at the bracket of the first clai
 where the verdict is closest, several runs at a time in their own processes.
 
 A claim holds at a level when the run reaches the horizon and the claim never fails on the
-true quantities (`engine.metrics`: ``generator_fails_at`` … ``tracking_fails_at`` are NaN).
+true quantities (`engine.metrics`: ``generator_fails_at`` … ``tracking_fails_at`` are NaN);
+it fails where it fails on them or where the run stops on its own guard (`STOP_FAILS`), and
+a run that stops first on anything else leaves it undecided (`outcome`), which is not
+holding.
 Bisection assumes that a claim which fails at one level fails at every more severe one; the
 runs it made are all kept, and a claim that holds above a level where it failed is reported
 as not monotone. Claims 5.4 and 5.6 (observer settling, convergence) do not hold in the
@@ -35,13 +38,36 @@ from ..io.paths import OwnedFolder
 from ..problem import build_problem
 from ..runner import RunResult, simulate
 
-#: The claims whose margins the study finds, each a verdict on a run's result.
-CLAIMS: dict[str, Callable[[RunResult], bool]] = {
-    "5.1 generator funnel": lambda r: r.ok and math.isnan(r.metrics.generator_fails_at),
-    "5.2 no collision": lambda r: r.ok and math.isnan(r.metrics.collision_at),
-    "5.2 connectivity": lambda r: r.ok and math.isnan(r.metrics.disconnection_at),
-    "5.3 tracking funnel": lambda r: r.ok and math.isnan(r.metrics.tracking_fails_at),
+#: The claims whose margins the study finds: name → the first time (s) a run's result fails
+#: it on the true quantities (`engine.metrics`), NaN when it never does.
+CLAIMS: dict[str, Callable[[RunResult], float]] = {
+    "5.1 generator funnel": lambda r: r.metrics.generator_fails_at,
+    "5.2 no collision": lambda r: r.metrics.collision_at,
+    "5.2 connectivity": lambda r: r.metrics.disconnection_at,
+    "5.3 tracking funnel": lambda r: r.metrics.tracking_fails_at,
 }
+#: The claim whose guard a stop is (`Failure.kind`): the run fails that claim at the stop,
+#: which falls between samples. Any other stop (an own view's funnel [D12], a non-finite
+#: state, the reference's solver) fails no claim.
+STOP_FAILS = {"generator funnel": "5.1 generator funnel",
+              "tracking funnel": "5.3 tracking funnel"}
+#: A claim's outcome on a run: it holds to the horizon, fails, or the run stops before it
+#: does either (undecided, so it does not hold).
+HOLDS, FAILS, STOPS = "holds", "fails", "stops"
+
+
+def outcome(result: RunResult, claim: str) -> tuple[str, float]:
+    """The outcome of ``claim`` on ``result`` (`HOLDS`, `FAILS` or `STOPS`) and its time
+    (s): when it first fails, when the run stopped, or NaN when it holds."""
+    at = float(CLAIMS[claim](result))
+    stop = result.failure
+    if stop is not None and STOP_FAILS.get(stop.kind) == claim:
+        at = stop.time if math.isnan(at) else min(at, stop.time)
+    if not math.isnan(at):
+        return FAILS, at
+    return (HOLDS, math.nan) if stop is None else (STOPS, stop.time)
+
+
 #: Each run's margins (the curves): name → (what it is, the value from a result).
 MARGINS: dict[str, tuple[str, Callable[[RunResult], float]]] = {
     "generator": ("5.1 min relative generator margin", lambda r: r.metrics.generator_margin),
@@ -111,10 +137,22 @@ class Evaluation:
     """One item's level over every seed: the claims' verdicts and the worst margins."""
 
     level: float
-    holds: dict[str, bool]
+    #: claim → its `outcome` over every seed, the worst first: `FAILS` when a seed fails it,
+    #: else `STOPS` when a run stopped, else `HOLDS`; with the earliest such time (s)
+    outcomes: dict[str, tuple[str, float]]
     margins: dict[str, float]
     failure: str  #: how the first stopped run stopped ("" when every run completed)
     wall_s: float
+
+    def holds(self, claim: str) -> bool:
+        """Whether ``claim`` holds over the horizon on every seed."""
+        return self.outcomes[claim][0] == HOLDS
+
+
+def _worse(a: tuple[str, float], b: tuple[str, float]) -> tuple[str, float]:
+    """The worse of two outcomes: `FAILS` before `STOPS` before `HOLDS`, then earlier."""
+    rank = {FAILS: 0, STOPS: 1, HOLDS: 2}
+    return min(a, b, key=lambda o: (rank[o[0]], math.inf if math.isnan(o[1]) else o[1]))
 
 
 @dataclass
@@ -136,22 +174,22 @@ def evaluate(scenario: str, base: dict, item: Item, level: float, seeds: int,
              backend: str = "taichi") -> Evaluation:
     """Run ``item`` at ``level`` (every seed if seeded) on ``backend``."""
     t0 = time.perf_counter()
-    holds = dict.fromkeys(CLAIMS, True)
+    outcomes = dict.fromkeys(CLAIMS, (HOLDS, math.nan))
     margins = {name: math.inf for name in MARGINS}
     failure = ""
     for seed in range(seeds if item.seeded else 1):
         prob = build_problem(load_scenario(scenario, {**base, **item.overrides(level),
                                                       "run.seed": seed}))
         res = simulate(prob, backend)
-        for name, verdict in CLAIMS.items():
-            holds[name] = holds[name] and bool(verdict(res))
+        for claim in CLAIMS:
+            outcomes[claim] = _worse(outcomes[claim], outcome(res, claim))
         for name, (_what, value) in MARGINS.items():
             v = float(value(res))
             worse = max if name in ("observer", "formation") else min
             margins[name] = v if math.isinf(margins[name]) else worse(margins[name], v)
         if res.failure is not None and not failure:
             failure = res.failure.describe()
-    return Evaluation(level, holds, margins, failure, time.perf_counter() - t0)
+    return Evaluation(level, outcomes, margins, failure, time.perf_counter() - t0)
 
 
 def bracket(holds: Callable[[int], bool], n: int) -> tuple[int, int]:
@@ -179,15 +217,15 @@ def study_item(scenario: str, base: dict, item: Item, seeds: int,
             if progress is not None:
                 ev = cache[k]
                 progress(f"{item.name} = {ev.level:.4g} {item.unit}: "
-                         f"{sum(ev.holds.values())}/{len(CLAIMS)} claims hold")
+                         f"{sum(map(ev.holds, CLAIMS))}/{len(CLAIMS)} claims hold")
         return cache[k]
 
     n = len(item.levels)
     brackets = {}
     for claim in CLAIMS:
-        lo, hi = bracket(lambda k, c=claim: at(k).holds[c], n)
+        lo, hi = bracket(lambda k, c=claim: at(k).holds(c), n)
         seen = sorted(cache)
-        monotone = not any(cache[a].holds[claim] is False and cache[b].holds[claim]
+        monotone = not any(not cache[a].holds(claim) and cache[b].holds(claim)
                            for a in seen for b in seen if a < b)
         brackets[claim] = (item.levels[lo] if lo >= 0 else None,
                            item.levels[hi] if hi < n else None, monotone)
@@ -198,23 +236,45 @@ def study_item(scenario: str, base: dict, item: Item, seeds: int,
 def binding_bracket(item: Item, result: ItemResult) -> tuple[str, dict[str, float]] | None:
     """The claim of ``result`` that fails first on the item's grid and the ends of its
     bracket to run on the reference ({"holds": level, "fails": level}, an end without a
-    level left out); None when no claim fails on the grid."""
+    level left out); None when no claim fails on the grid. At the mildest failing level, a
+    claim the run fails comes before one it stops short of, then the earliest to fail."""
     failing = [(c, b) for c, b in result.brackets.items() if b[1] is not None]
     if not failing:
         return None
     index = {lv: k for k, lv in enumerate(item.levels)}
-    claim, (held, failed, _) = min(failing, key=lambda cb: index[cb[1][1]])
+    at = {e.level: e for e in result.evaluations}
+
+    def first(cb: tuple[str, tuple]) -> tuple[int, bool, float]:
+        claim, (_held, failed, _monotone) = cb
+        kind, t = at[failed].outcomes[claim]
+        return index[failed], kind != FAILS, t
+
+    claim, (held, failed, _) = min(failing, key=first)
     return claim, {end: level for end, level in (("holds", held), ("fails", failed))
                    if level is not None}
 
 
-def confirmed(claim: str, runs: dict[str, tuple[float, Evaluation]]) -> dict:
-    """`ItemResult.confirmed` from the reference's evaluation at each end of the bracket:
-    whether it gives the engine's verdict on ``claim`` there."""
+def verdict(engine: str, reference: str) -> str:
+    """How the reference's outcome of a claim at a level meets the engine's: "agrees"
+    when they are the same, or the engine stops short and the reference fails the claim;
+    "undecided" when the reference stops before it decides; else "disagrees"."""
+    if engine == reference:
+        return "agrees"
+    if reference == STOPS:
+        return "undecided"
+    return "disagrees" if HOLDS in (engine, reference) else "agrees"
+
+
+def confirmed(claim: str, engine: dict[float, Evaluation],
+              runs: dict[str, tuple[float, Evaluation]]) -> dict:
+    """`ItemResult.confirmed` from the reference's evaluation at each end of the bracket
+    (``runs``: end → (level, evaluation)) and the engine's (``engine``: level →
+    evaluation): both outcomes of ``claim`` there and their `verdict`."""
     out: dict = {"claim": claim}
     for end, (level, ev) in runs.items():
-        out[end] = {"level": level, "reference_holds": ev.holds[claim],
-                    "agrees": ev.holds[claim] == (end == "holds"), "failure": ev.failure,
+        mine, theirs = engine[level].outcomes[claim], ev.outcomes[claim]
+        out[end] = {"level": level, "engine": mine, "reference": theirs,
+                    "verdict": verdict(mine[0], theirs[0]), "failure": ev.failure,
                     "wall_s": ev.wall_s}
     return out
 
@@ -239,9 +299,10 @@ def confirm_all(scenario: str, base: dict, pairs: list[tuple[Item, ItemResult]],
     def done(k: int, end: str, level: float, ev: Evaluation) -> None:
         runs[k][end] = (level, ev)
         if progress is not None:
-            agrees = ev.holds[claims[k]] == (end == "holds")
+            mine = {e.level: e for e in pairs[k][1].evaluations}[level]
+            said = verdict(mine.outcomes[claims[k]][0], ev.outcomes[claims[k]][0])
             progress(f"reference: {pairs[k][0].name} = {level:.4g} {pairs[k][0].unit} "
-                     f"({end}): {'agrees' if agrees else 'disagrees'}")
+                     f"({end}): {said}")
 
     if workers <= 1 or len(jobs) <= 1:
         for k, end, item, level in jobs:
@@ -259,7 +320,9 @@ def confirm_all(scenario: str, base: dict, pairs: list[tuple[Item, ItemResult]],
                 done(*futures[future], future.result())
     for k, claim in claims.items():
         order = [end for end in ("holds", "fails") if end in runs[k]]
-        pairs[k][1].confirmed = confirmed(claim, {end: runs[k][end] for end in order})
+        result = pairs[k][1]
+        result.confirmed = confirmed(claim, {e.level: e for e in result.evaluations},
+                                     {end: runs[k][end] for end in order})
 
 
 def study(scenario: str, base: dict | None = None, names: list[str] | None = None,
@@ -315,12 +378,15 @@ def table(results: list[ItemResult]) -> list[str]:
     lines = ["| item | " + " | ".join(claims) + " | how the first failing run stops | "
              "reference at the binding bracket |", "|---" * (len(claims) + 3) + "|"]
     for r in results:
+        at = {e.level: e for e in r.evaluations}
         cells = []
         for c in claims:
             held, failed, monotone = r.brackets[c]
-            text = (f"all on the grid (to {_level(r.evaluations[-1].level, r.unit)})"
-                    if failed is None else f"{_level(held, r.unit)} (fails at "
-                    f"{_level(failed, r.unit)})")
+            if failed is None:
+                text = f"all on the grid (to {_level(r.evaluations[-1].level, r.unit)})"
+            else:
+                how = "fails" if at[failed].outcomes[c][0] == FAILS else "the run stops"
+                text = f"{_level(held, r.unit)} ({how} at {_level(failed, r.unit)})"
             cells.append(text + ("" if monotone else ", not monotone"))
         conf = r.confirmed
         if conf is None:
@@ -328,8 +394,13 @@ def table(results: list[ItemResult]) -> list[str]:
         elif not conf:
             ref = "no claim fails on the grid"
         else:
-            ends = [f"{e}: {'agrees' if conf[e]['agrees'] else 'DISAGREES'}"
-                    for e in ("holds", "fails") if e in conf]
+            ends = []
+            for e in ("holds", "fails"):
+                if e in conf:
+                    said = conf[e]["verdict"]
+                    ends.append(f"{e}: {said.upper() if said == 'disagrees' else said}"
+                                + (f" (it stops: {conf[e]['failure']})"
+                                   if said == "undecided" else ""))
             ref = f"{conf['claim']}: " + ", ".join(ends)
         stops = next((f"at {_level(e.level, r.unit)}: {e.failure}" for e in r.evaluations
                       if e.failure), "no run stopped")
@@ -416,9 +487,14 @@ def write(results: list[ItemResult], out: str | Path, scenario: str, base: dict,
         f"runs, {workers} at a time).", "",
         "Each item alone, on its grid (`engine/analysis/robustness.py`, `items`): the most "
         "severe level found under which the claim holds over the whole horizon (bisection on "
-        "the engine), and the mildest found where it fails. A claim holds when the run "
-        "reaches the horizon and the claim never fails on the true quantities. The last "
-        "column runs the reference at both ends of the bracket of the first claim to fail.",
+        "the engine), and the mildest found where it does not. A claim holds when the run "
+        "reaches the horizon and the claim never fails on the true quantities. It fails "
+        "where it fails on them, or where the run stops on the claim's own guard (5.1's "
+        "generator funnel, 5.3's tracking funnel); a run that stops first on anything else "
+        "leaves it undecided (\"the run stops\"), which is not holding. The last column "
+        "runs the reference at both ends of the bracket of the first claim to fail (at the "
+        "mildest level, a failing claim before one the run stops short of, then the "
+        "earliest): it agrees, disagrees, or is undecided where its own run stops first.",
         "", *table(results), "",
         "Claims 5.4 and 5.6 (observer settling, convergence) do not hold in the paper's own "
         "case under the default tolerances; the plots show their final errors instead.", "",

@@ -171,6 +171,41 @@ def _locate(prob: Problem, t: float, y: np.ndarray, latched: model.Latched | Non
     return Failure(t, "tracking funnel", agent=k // m, joint=k % m, detail=hint)
 
 
+def solver_failure(prob: Problem, t: float, y: np.ndarray, latched: model.Latched | None,
+                   why: str) -> Failure:
+    """The solver's own failure (``why``, its message) at its last accepted state (t, y),
+    naming the funnel nearest its boundary there with its margin.
+
+    A solver gives up where a log barrier steepens without bound, on its funnel's boundary.
+    When that margin is within the solver's own accuracy (≤ run.rtol) the state is on the
+    boundary as far as the solver can tell, and the failure is that funnel's (its kind);
+    otherwise it stays the solver's ("solver").
+    """
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        gen, trk = margins(prob, t, y, latched)
+    gen, trk = np.where(np.isnan(gen), np.inf, gen), np.where(np.isnan(trk), np.inf, trk)
+    least = float(min(gen.min(), trk.min()))
+    if not np.isfinite(least):
+        return Failure(t, "solver", detail=why)
+    if trk.min() <= gen.min():
+        k, m = int(np.argmin(trk)), prob.dims.m
+        kind, what, where = "tracking funnel", "tracking", {"agent": k // m, "joint": k % m}
+    elif not prob.links.viewed:  # one margin per edge
+        e = int(np.argmin(gen))
+        kind, what, where = "generator funnel", "generator", {"edge": e}
+    else:  # one per directed edge 2e + end, [D12]
+        e, end = divmod(int(np.argmin(gen)), 2)
+        holder = int(prob.edges.ends[e][end])
+        kind, what = "own view funnel", f"agent {holder}'s own view"
+        where = {"edge": e, "agent": holder}
+    rtol = prob.run.rtol
+    if least <= rtol:
+        return Failure(t, kind, **where, detail=f"{why}; on the funnel's boundary within "
+                                                f"rtol = {rtol:g}: margin {least:.3g}")
+    return Failure(t, "solver", **where,
+                   detail=f"{why}; the nearest funnel: {what}, margin {least:.3g}")
+
+
 def _view_value(prob: Problem, t: float, y: np.ndarray, latched: model.Latched | None,
                 c: int) -> float:
     """ϖ of own view c (directed edge 2e + end) at (t, y) (m²)."""
@@ -371,7 +406,8 @@ def _segment(prob: Problem, stats: SolverStats, t_a: float, t_b: float, y_a: np.
         message = solver.step()
         if solver.status == "failed":
             stats.wall_s = _time.perf_counter() - start
-            raise SimulationError(Failure(solver.t, "solver", detail=f"{run.method}: {message}"))
+            raise SimulationError(solver_failure(prob, solver.t, solver.y, latched,
+                                                 f"{run.method}: {message}"))
         stats.steps += 1
         stats.nfev = nfev0 + solver.nfev
         t_new = solver.t
