@@ -17,6 +17,9 @@ from ..metrics import Metrics
 from ..problem import Problem
 
 HOLDS, FAILS, NOT_REACHED = "holds", "does not hold", "not reached"
+#: The claims a run's guards stand for: section → the stop (`Failure.kind`) of its guard. A
+#: run that stops there fails that claim, at the stop, which falls between samples.
+GUARDS = {"5.1": "generator funnel", "5.3": "tracking funnel"}
 
 
 @dataclass(frozen=True)
@@ -62,7 +65,7 @@ def evaluate(prob: Problem, m: Metrics, failure: Failure | None = None) -> list[
         "min over samples and edges of min((Λ+h̲)/h̲, (h̄−Λ)/h̄), Λ = ϖ/ϱ_ij (1 = centre, "
         "0 = boundary)" + prob.generator.law.claim_note,
         f"{m.generator_margin:.4g} (edge {int(e_g)}, t = {t_g:.4g} s)",
-        verdict(m.generator_margin > 0, "generator funnel"), m.generator_margin,
+        verdict(m.generator_margin > 0, GUARDS["5.1"]), m.generator_margin,
         label="generator funnel"))
     out.append(Claim(
         "5.2", "no collision on an edge: ‖φ_i − φ_j‖ > r_ij for all t (Fig. 2)",
@@ -88,7 +91,7 @@ def evaluate(prob: Problem, m: Metrics, failure: Failure | None = None) -> list[
         "errors, s = (x̂_2 − ς) + λ (x̂_1 − φ), what the controller sees",
         "min over samples, agents and joints of 1 − |s|/ϱ",
         f"{m.tracking_margin:.4g} (agent {int(a_t)} joint {int(j_t)}, t = {t_t:.4g} s)",
-        verdict(m.tracking_margin > 0, "tracking funnel"), m.tracking_margin, PAPER,
+        verdict(m.tracking_margin > 0, GUARDS["5.3"]), m.tracking_margin, PAPER,
         label=f"tracking funnel, {PAPER}"))
     t_t, a_t, j_t = m.true_tracking_margin_at
     out.append(Claim(

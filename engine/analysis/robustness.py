@@ -37,6 +37,7 @@ from ..config.loading import load_scenario
 from ..io.paths import OwnedFolder
 from ..problem import build_problem
 from ..runner import RunResult, simulate
+from .claims import GUARDS
 
 #: The claims whose margins the study finds: name → the first time (s) a run's result fails
 #: it on the true quantities (`engine.metrics`), NaN when it never does.
@@ -46,11 +47,11 @@ CLAIMS: dict[str, Callable[[RunResult], float]] = {
     "5.2 connectivity": lambda r: r.metrics.disconnection_at,
     "5.3 tracking funnel": lambda r: r.metrics.tracking_fails_at,
 }
-#: The claim whose guard a stop is (`Failure.kind`): the run fails that claim at the stop,
-#: which falls between samples. Any other stop (an own view's funnel [D12], a non-finite
+#: The claim whose guard a stop is (`Failure.kind` → claim, from `claims.GUARDS`): the run
+#: fails that claim at the stop. Any other stop (an own view's funnel [D12], a non-finite
 #: state, the reference's solver) fails no claim.
-STOP_FAILS = {"generator funnel": "5.1 generator funnel",
-              "tracking funnel": "5.3 tracking funnel"}
+STOP_FAILS = {kind: name for section, kind in GUARDS.items() for name in CLAIMS
+              if name.split()[0] == section}
 #: A claim's outcome on a run: it holds to the horizon, fails, or the run stops before it
 #: does either (undecided, so it does not hold).
 HOLDS, FAILS, STOPS = "holds", "fails", "stops"
