@@ -192,15 +192,20 @@ def test_cascade_rk4_is_the_whole_loop_rk4_in_registers():
             assert np.allclose(getattr(a, name), getattr(b, name), rtol=0, atol=1e-12), name
 
 
-#: A point-mass swarm: a plant without a switch of its own (`SERIAL_BELOW`, 1536).
+#: A point-mass swarm (its own switch, 4096), and a mix of point masses and two-link arms:
+#: a mix has no switch of its own, even of plants that have one (`SERIAL_BELOW`, 1536).
 POINT_MASSES = {"arms.model": "point_mass", "arms.theta": [[1.5]]}
+MIXED = {"arms.model": ["point_mass", "two_link"],
+         "arms.theta": [[1.5], [0.91, 1.26, 0.22, 1.27, 0.58]]}
 
 
 @pytest.mark.parametrize(("keys", "n", "mode"), [
     ({}, 3000, "serial"),  # the two-link arm's own switch (4096)
     ({}, 5000, "parallel"),
-    (POINT_MASSES, 3000, "parallel"),
-    (POINT_MASSES, 1000, "serial"),
+    (POINT_MASSES, 3000, "serial"),
+    (POINT_MASSES, 5000, "parallel"),
+    (MIXED, 3000, "parallel"),
+    (MIXED, 1000, "serial"),
     ({"run.engine_mode": "parallel"}, 3000, "parallel"),  # asked for, kept
     ({"run.engine_mode": "serial"}, 5000, "serial"),
 ])

@@ -39,8 +39,9 @@ from .params import EDGE_RECORD, FLAG, NO_CULPRIT, STATUS, agent_record
 SERIAL_BELOW = 1536
 #: The same for swarms of one plant whose crossover was measured apart. The paper's
 #: two-link arm on the strip, random and sheet: n = 4800: 484 / 616, 514 / 545;
-#: n = 6400: 471 / 463, 524 / 506, 469 / 423.
-SERIAL_BELOW_FOR: dict[str, int] = {"two_link": 4096}
+#: n = 6400: 471 / 463, 524 / 506, 469 / 423. Point masses on the layered lattice:
+#: n = 3200: 659 / 748, n = 6400: 652 / 616 (the planar ones do less per agent still).
+SERIAL_BELOW_FOR: dict[str, int] = {"two_link": 4096, "point_mass": 4096}
 #: ``run.threads`` above this many per CPU is refused before Taichi starts.
 MAX_THREADS_PER_CPU = 4
 #: Serial mode records up to this many samples per launch and transfer, within this many
