@@ -35,12 +35,16 @@ def test_bisection_finds_the_boundary_of_a_monotone_verdict(n, data):
     assert len(set(calls)) <= n.bit_length() + 1
 
 
+#: Times (s). No subnormals: Taichi's runtime flushes them to zero in this process, and
+#: hypothesis refuses to draw them there.
+TIMES = st.floats(0.0, 20.0, allow_subnormal=False)
+
+
 @settings(max_examples=100, deadline=None)
-@given(fails=st.lists(st.one_of(st.just(math.nan), st.floats(0.0, 20.0)), min_size=4,
-                      max_size=4),
+@given(fails=st.lists(st.one_of(st.just(math.nan), TIMES), min_size=4, max_size=4),
        stop=st.one_of(st.none(), st.tuples(
            st.sampled_from(["generator funnel", "own view funnel", "tracking funnel",
-                            "non-finite state", "solver"]), st.floats(0.0, 20.0))))
+                            "non-finite state", "solver"]), TIMES)))
 def test_a_stop_fails_only_the_claim_whose_guard_it_is(fails, stop):
     names = ("generator_fails_at", "collision_at", "disconnection_at", "tracking_fails_at")
     result = SimpleNamespace(metrics=Metrics(**dict(zip(names, fails, strict=True))),
