@@ -170,6 +170,10 @@ class ItemResult:
     #: the reference at the binding bracket (`confirm`); None: not run
     confirmed: dict | None = None
 
+    def at(self, level: float) -> Evaluation:
+        """The evaluation at ``level`` (one of the evaluated levels)."""
+        return next(e for e in self.evaluations if e.level == level)
+
 
 def evaluate(scenario: str, base: dict, item: Item, level: float, seeds: int,
              backend: str = "taichi") -> Evaluation:
@@ -243,11 +247,10 @@ def binding_bracket(item: Item, result: ItemResult) -> tuple[str, dict[str, floa
     if not failing:
         return None
     index = {lv: k for k, lv in enumerate(item.levels)}
-    at = {e.level: e for e in result.evaluations}
 
     def first(cb: tuple[str, tuple]) -> tuple[int, bool, float]:
         claim, (_held, failed, _monotone) = cb
-        kind, t = at[failed].outcomes[claim]
+        kind, t = result.at(failed).outcomes[claim]
         return index[failed], kind != FAILS, t
 
     claim, (held, failed, _) = min(failing, key=first)
@@ -266,14 +269,14 @@ def verdict(engine: str, reference: str) -> str:
     return "disagrees" if HOLDS in (engine, reference) else "agrees"
 
 
-def confirmed(claim: str, engine: dict[float, Evaluation],
+def confirmed(claim: str, engine: ItemResult,
               runs: dict[str, tuple[float, Evaluation]]) -> dict:
     """`ItemResult.confirmed` from the reference's evaluation at each end of the bracket
-    (``runs``: end → (level, evaluation)) and the engine's (``engine``: level →
-    evaluation): both outcomes of ``claim`` there and their `verdict`."""
+    (``runs``: end → (level, evaluation)) and the engine's (``engine``): both outcomes of
+    ``claim`` there and their `verdict`."""
     out: dict = {"claim": claim}
     for end, (level, ev) in runs.items():
-        mine, theirs = engine[level].outcomes[claim], ev.outcomes[claim]
+        mine, theirs = engine.at(level).outcomes[claim], ev.outcomes[claim]
         out[end] = {"level": level, "engine": mine, "reference": theirs,
                     "verdict": verdict(mine[0], theirs[0]), "failure": ev.failure,
                     "wall_s": ev.wall_s}
@@ -300,8 +303,8 @@ def confirm_all(scenario: str, base: dict, pairs: list[tuple[Item, ItemResult]],
     def done(k: int, end: str, level: float, ev: Evaluation) -> None:
         runs[k][end] = (level, ev)
         if progress is not None:
-            mine = {e.level: e for e in pairs[k][1].evaluations}[level]
-            said = verdict(mine.outcomes[claims[k]][0], ev.outcomes[claims[k]][0])
+            mine = pairs[k][1].at(level).outcomes[claims[k]]
+            said = verdict(mine[0], ev.outcomes[claims[k]][0])
             progress(f"reference: {pairs[k][0].name} = {level:.4g} {pairs[k][0].unit} "
                      f"({end}): {said}")
 
@@ -322,8 +325,7 @@ def confirm_all(scenario: str, base: dict, pairs: list[tuple[Item, ItemResult]],
     for k, claim in claims.items():
         order = [end for end in ("holds", "fails") if end in runs[k]]
         result = pairs[k][1]
-        result.confirmed = confirmed(claim, {e.level: e for e in result.evaluations},
-                                     {end: runs[k][end] for end in order})
+        result.confirmed = confirmed(claim, result, {end: runs[k][end] for end in order})
 
 
 def study(scenario: str, base: dict | None = None, names: list[str] | None = None,
@@ -379,14 +381,13 @@ def table(results: list[ItemResult]) -> list[str]:
     lines = ["| item | " + " | ".join(claims) + " | how the first failing run stops | "
              "reference at the binding bracket |", "|---" * (len(claims) + 3) + "|"]
     for r in results:
-        at = {e.level: e for e in r.evaluations}
         cells = []
         for c in claims:
             held, failed, monotone = r.brackets[c]
             if failed is None:
                 text = f"all on the grid (to {_level(r.evaluations[-1].level, r.unit)})"
             else:
-                how = "fails" if at[failed].outcomes[c][0] == FAILS else "the run stops"
+                how = "fails" if r.at(failed).outcomes[c][0] == FAILS else "the run stops"
                 text = f"{_level(held, r.unit)} ({how} at {_level(failed, r.unit)})"
             cells.append(text + ("" if monotone else ", not monotone"))
         conf = r.confirmed
