@@ -69,12 +69,18 @@ def held_hint(prob: Problem) -> str:
             "between control instants; a shorter period keeps the funnel longer")
 
 
-def view_failure(prob: Problem, t: float, c: int, varpi: float) -> Failure:
-    """An agent's own view [D12] left its funnel: directed edge c = 2e + end (end 0: edge e's
-    first endpoint's view of its second), at time t (s), with the view's ϖ (m²)."""
+def view_ends(prob: Problem, c: int) -> tuple[int, int, int]:
+    """Own view c = directed edge 2e + end [D12] (end 0: edge e's first endpoint's view of
+    its second): (e, the agent holding the view, the agent viewed)."""
     e, end = divmod(int(c), 2)
     i, j = (int(a) for a in prob.edges.ends[e])
-    holder, other = (i, j) if end == 0 else (j, i)
+    return (e, i, j) if end == 0 else (e, j, i)
+
+
+def view_failure(prob: Problem, t: float, c: int, varpi: float) -> Failure:
+    """An agent's own view [D12] left its funnel: directed edge c (`view_ends`), at time t
+    (s), with the view's ϖ (m²)."""
+    e, holder, other = view_ends(prob, c)
     lo, hi = -prob.edges.h_lo[e], prob.edges.h_hi[e]
     return Failure(t, "own view funnel", edge=e, agent=holder,
                    detail=f"agent {holder}'s view of agent {other}: ϖ = {varpi:.6g} m², "

@@ -33,7 +33,7 @@ from ..model.links import at_instant as links_at_instant
 from ..model.sensing import measure
 from ..problem import Problem
 from ..state import State
-from .base import RunStats, held_hint, view_failure
+from .base import RunStats, held_hint, view_ends, view_failure
 
 #: ``run.method`` → the public scipy solver class (what ``solve_ivp(method=...)`` uses).
 SOLVERS: dict[str, type[si.OdeSolver]] = {
@@ -194,8 +194,7 @@ def solver_failure(prob: Problem, t: float, y: np.ndarray, latched: model.Latche
         e = int(np.argmin(gen))
         kind, what, where = "generator funnel", "generator", {"edge": e}
     else:  # one per directed edge 2e + end, [D12]
-        e, end = divmod(int(np.argmin(gen)), 2)
-        holder = int(prob.edges.ends[e][end])
+        e, holder, _other = view_ends(prob, int(np.argmin(gen)))
         kind, what = "own view funnel", f"agent {holder}'s own view"
         where = {"edge": e, "agent": holder}
     rtol = prob.run.rtol
