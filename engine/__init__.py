@@ -1,4 +1,5 @@
-"""ppc-swarm: swarms of two-link arms under modular prescribed-performance formation control.
+"""ppc-swarm: robot swarms (two-link arms, serial chains, point masses) under modular
+prescribed-performance formation control.
 
 Shi, Han, Zhang & Zhang, Electronics 2025, 14(9), 1783; the model is docs/model.md.
 

@@ -609,11 +609,11 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     try:
         results = study(args.scenario, overrides, args.items or None, args.seeds,
                         reference=not args.no_reference, workers=args.workers,
-                        progress=lambda note: bar.update(1, note))
+                        scheduler=args.scheduler, progress=lambda note: bar.update(1, note))
     finally:
         bar.close()
     path = write(results, args.out, args.scenario, overrides, args.seeds, machine(),
-                 time.perf_counter() - t0, args.workers)
+                 time.perf_counter() - t0, args.workers, args.scheduler)
     print(f"{sum(len(r.evaluations) for r in results)} levels -> {path / 'README.md'}")
     return 0
 
@@ -623,10 +623,11 @@ def build_parser() -> argparse.ArgumentParser:
     from ._version import __version__
 
     p = _Parser(prog="ppc-swarm", formatter_class=argparse.RawDescriptionHelpFormatter,
-                description="Simulate swarms of two-link arms under the modular "
-                "prescribed-performance formation controller (Shi, Han, Zhang & Zhang, "
-                "Electronics 2025): the Taichi engine, the numpy/scipy reference, HDF5 run "
-                "files (H5MD). Scenarios are built-in names (scenario list) or TOML files.",
+                description="Simulate swarms of robots (two-link arms, serial chains, point "
+                "masses) under the modular prescribed-performance formation controller "
+                "(Shi, Han, Zhang & Zhang, Electronics 2025): the Taichi engine, the "
+                "numpy/scipy reference, HDF5 run files (H5MD). Scenarios are built-in names "
+                "(scenario list) or TOML files.",
                 epilog=EPILOG)
     p.add_argument("--version", action="version", version=f"ppc-swarm {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser,
@@ -776,6 +777,9 @@ def build_parser() -> argparse.ArgumentParser:
     rb.add_argument("--workers", type=POSITIVE_INT, default=_cpus(),
                     help="reference runs at a time, each in its own process (default: the "
                     f"CPUs this process may use, here {_cpus()})")
+    rb.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
+                    help="run every run (the engine's seeds of a level, the reference's) on "
+                    "this Dask scheduler instead of locally (the 'sweep' extra)")
     _add_quiet(rb)
     rb.set_defaults(fn=cmd_robustness)
     return p

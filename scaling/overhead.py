@@ -26,16 +26,17 @@ import numpy as np
 from .common import OUT, machine
 
 
-def measure(family: str, sizes: list[int], repeats: int) -> list[dict]:
+def measure(family: str, sizes: list[int], repeats: int, extra: dict | None = None
+            ) -> list[dict]:
     """One row per n: the second-fastest of ``repeats`` timed blocks (ns per agent-step)
-    and the time per step it makes (µs)."""
+    and the time per step it makes (µs), with the scenario keys ``extra``."""
     from engine.taichi_runtime import ensure_runtime
 
     from .throughput import TimedRun
 
     ensure_runtime("f64", 2)
     def timed_ns(n: int, mode: str) -> float:
-        timed = TimedRun(family, n, "f64", 2, 1, {"run.engine_mode": mode})
+        timed = TimedRun(family, n, "f64", 2, 1, {**(extra or {}), "run.engine_mode": mode})
         blocks = sorted(timed.block() for _ in range(repeats))
         return blocks[min(1, len(blocks) - 1)]
 
@@ -92,22 +93,31 @@ def main(argv: list[str] | None = None) -> int:
                     default=[1600, 3200, 6400, 12800, 25600, 51200])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--fit-below", type=int, default=12800)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a scenario key for every run (repeatable), as ppc-swarm's --set")
+    ap.add_argument("--name", default=None, help="the files' name (default: overhead for "
+                    "the sheet, overhead_FAMILY otherwise)")
     ap.add_argument("--out", type=Path, default=OUT)
     args = ap.parse_args(argv)
+    from engine.config.loading import parse_override
+
+    extra = dict(parse_override(text) for text in args.set)
+    name = args.name or ("overhead" if args.family == "sheet" else f"overhead_{args.family}")
     if sum(n <= args.fit_below for n in args.sizes) < 2:  # before any compute, not after
         ap.error(f"--fit-below {args.fit_below}: fewer than two of --sizes "
                  f"{' '.join(map(str, args.sizes))} to fit; expected at least two at or below")
-    rows = measure(args.family, args.sizes, args.repeats)
+    rows = measure(args.family, args.sizes, args.repeats, extra)
     a, b = fit(rows, args.fit_below)
     args.out.mkdir(parents=True, exist_ok=True)
     desc = machine()
-    (args.out / "overhead.json").write_text(json.dumps(
+    (args.out / f"{name}.json").write_text(json.dumps(
         {"machine": desc, "fixed_us": a, "per_agent_ns": b, "fit_below": args.fit_below,
-         "rows": rows}, indent=1) + "\n")
-    command = (f"python -m scaling.overhead --family {args.family} --sizes "
+         "keys": extra, "rows": rows}, indent=1) + "\n")
+    sets = "".join(f" --set '{text}'" for text in args.set)
+    command = (f"python -m scaling.overhead --family {args.family}{sets} --sizes "
                f"{' '.join(map(str, args.sizes))} --repeats {args.repeats} "
-               f"--fit-below {args.fit_below}")
-    (args.out / "overhead.md").write_text(table(rows, a, b, args.fit_below, desc, command))
+               f"--fit-below {args.fit_below}" + (f" --name {args.name}" if args.name else ""))
+    (args.out / f"{name}.md").write_text(table(rows, a, b, args.fit_below, desc, command))
     print(f"fixed {a:.0f} µs per step + {b:.0f} ns per agent (n ≤ {args.fit_below})")
     return 0
 

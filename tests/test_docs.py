@@ -38,6 +38,9 @@ NOT_RUN_HERE = {
     r"python3 -m pip install \"\.\[test\]\" && python3 -m pytest -q$": "this very run",
     r"python3 -m pip install \. && python3 -m engine validate paper --t-end 5$":
         "test_every_command_and_code_block_runs[README.md] runs its command",
+    r"\$ ppc-swarm robustness sheet .* --scheduler tcp://HOST:8786 --out sheet10k$":
+        "hours of runs for a cluster; tests/test_robustness.py runs a study on a local "
+        "Dask cluster (test_a_study_on_a_dask_scheduler_is_the_study_here)",
 }
 COMMAND = re.compile(r"^(\$ )?(ppc-swarm|python3? )")
 

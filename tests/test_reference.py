@@ -89,7 +89,7 @@ def test_solver_failure_raises_with_the_solver_message(monkeypatch):
     assert failure.kind == "solver" and "DOP853" in str(info.value)
     assert "step size" in failure.detail
     # the culprit: the funnel nearest its boundary at the last accepted state, inside it
-    assert "the nearest funnel: " in failure.detail
+    assert "the nearest funnel: " in failure.detail and ".;" not in failure.detail
     margin = float(failure.detail.rsplit("margin ", 1)[1])
     assert 0 < margin <= 1 and (failure.agent is not None or failure.edge is not None)
     assert 0.0099 < failure.time < 0.05 and frames[-1].time <= 0.01

@@ -99,11 +99,14 @@ def test_the_command_writes_its_table_json_and_plots(tmp_path):
     assert failed is not None and (held is None or held > failed)  # clipping harder fails
     text = (out / "README.md").read_text()
     assert "| saturation (`actuation.tau_max`) |" in text and "not run" in text
-    # the stop is the tracking funnel's: 5.3 fails there, the others are cut short
+    # the stop is the tracking funnel's: 5.3 fails there; 5.1 and 5.2, on Module I, which
+    # no clip reaches, are decided on Module I alone and hold at every level
     row = next(line for line in text.splitlines() if line.startswith("| saturation"))
     cells = [c.strip() for c in row.split("|")[2:6]]
     assert cells[3].endswith("(fails at 68.13 N·m)")
-    assert all(c.endswith("(the run stops at 68.13 N·m)") for c in cells[:3])
+    assert cells[:3] == ["all on the grid (to 0.1 N·m)"] * 3
+    stopped = [e for e in item["evaluations"] if e["failure"]]
+    assert stopped and not any(e["module_i_failure"] for e in stopped)
     # the line that made it is the command, with every key set and the seeds
     made = text.split("Made by `")[1].split("`")[0]
     assert made.startswith("ppc-swarm robustness paper --set run.t_end=0.7 --seeds 1 ")
@@ -119,7 +122,8 @@ def test_the_command_writes_its_table_json_and_plots(tmp_path):
     assert (out / "notes.md").read_text() == "mine"
 
 
-@pytest.mark.parametrize("args", [["--items", "telepathy"], ["--seeds", "0"]])
+@pytest.mark.parametrize("args", [["--items", "telepathy"], ["--seeds", "0"],
+                                  ["--scheduler", "nonsense", "--items", "noise"]])
 def test_bad_options_are_refused_in_one_line(tmp_path, args):
     proc = run_cli("robustness", "paper", "--out", str(tmp_path / "r"), *args)
     assert proc.returncode == 2 and len(proc.stderr.strip().splitlines()) == 1
@@ -138,6 +142,7 @@ def test_the_references_confirmation_is_the_same_for_any_number_of_workers():
     # inline and in two spawned processes: the same verdicts, failures and levels; the
     # claim confirmed is the one the stop fails, not the first in the table
     from engine.analysis.robustness import ItemResult, confirm_all, evaluate
+    from engine.analysis.tasks import Pool
 
     grid = items(1e-4)
     sat, noise = grid["saturation"], grid["noise"]
@@ -145,7 +150,7 @@ def test_the_references_confirmation_is_the_same_for_any_number_of_workers():
     assert (round(held), round(failed)) == (100, 68)
     base = {"run.t_end": 0.7, "run.sample_dt": 0.1}
     engine = [evaluate("paper", base, sat, level, 1) for level in (held, failed)]
-    assert engine[1].outcomes["5.1 generator funnel"][0] == STOPS
+    assert engine[1].outcomes["5.1 generator funnel"][0] == HOLDS  # on Module I alone
     assert engine[1].outcomes["5.3 tracking funnel"][0] == FAILS
 
     def pairs():
@@ -157,7 +162,8 @@ def test_the_references_confirmation_is_the_same_for_any_number_of_workers():
     outcomes = []
     for workers in (1, 2):
         runs = pairs()
-        confirm_all("paper", base, runs, workers=workers)
+        with Pool(workers) as pool:
+            confirm_all("paper", base, runs, pool)
         outcomes.append([r.confirmed for _i, r in runs])
     for (sat_conf, noise_conf) in outcomes:
         assert noise_conf == {}
@@ -172,3 +178,60 @@ def test_the_references_confirmation_is_the_same_for_any_number_of_workers():
         for end in ("holds", "fails"):
             del sat_conf[end]["wall_s"]
     assert json.dumps(outcomes[0]) == json.dumps(outcomes[1])  # NaN as NaN
+
+
+def test_module_i_alone_is_the_runs_module_i_bit_for_bit_and_decides_it_past_the_stop():
+    # zero-hold links at 0.1 ms: Module I sees the item, and the run stops on the tracking
+    # funnel at 6.90 s. Module I alone (the tracking funnel widened) has the run's φ at every
+    # sample up to the stop, bit for bit, and reaches the horizon; 5.1 and 5.2 are read there
+    from engine.analysis.robustness import MODULE_I_ALONE, MODULE_I_CLAIMS, MODULE_II_STOP, evaluate
+    from engine.config.loading import load_scenario
+    from engine.problem import build_problem
+    from engine.runner import simulate
+
+    keys = {"run.dt_max": 1e-4, "comms.period": 1e-4, "run.t_end": 7.5, "run.sample_dt": 0.01}
+    run = simulate(build_problem(load_scenario("paper", keys)), keep_frames=True)
+    alone = simulate(build_problem(load_scenario("paper", {**keys, **MODULE_I_ALONE})),
+                     keep_frames=True)
+    assert run.failure.kind == MODULE_II_STOP and 6.8 < run.failure.time < 7.0
+    assert alone.failure is None and alone.frames[-1].time == pytest.approx(7.5)
+    assert len(run.frames) > 600
+    for a, b in zip(run.frames, alone.frames, strict=False):
+        assert a.time == b.time and (a.phi == b.phi).all()
+    assert not (run.frames[-1].q == alone.frames[len(run.frames) - 1].q).all()  # Module II's
+    item = items(1e-4)["period (zero hold)"]
+    ev = evaluate("paper", {k: v for k, v in keys.items() if k != "comms.period"}, item,
+                  1e-4, 1)
+    assert ev.failure.startswith("tracking funnel") and ev.module_i_failure == ""
+    for claim in CLAIMS:
+        assert ev.outcomes[claim][0] == (HOLDS if claim in MODULE_I_CLAIMS else FAILS)
+    assert ev.margins["generator"] == alone.metrics.generator_margin
+    assert ev.margins["tracking"] == run.metrics.tracking_margin
+
+
+def _without_walls(results) -> str:
+    from dataclasses import asdict
+
+    data = [asdict(r) for r in results]
+    for r in data:
+        for e in r["evaluations"]:
+            del e["wall_s"]
+    return json.dumps(data)  # NaN as NaN
+
+
+def test_a_study_on_a_dask_scheduler_is_the_study_here():
+    # the engine's seeds of a level as tasks on two worker processes: the same outcomes,
+    # margins and stops as inline, for a seeded item (noise, 2 seeds) and one whose stops
+    # run Module I alone (saturation)
+    distributed = pytest.importorskip("distributed")
+    from engine.analysis.robustness import study
+
+    base = {"run.t_end": 0.7, "run.sample_dt": 0.1}
+    names = ["noise", "saturation"]
+    here = study("paper", base, names, seeds=2, reference=False)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                  dashboard_address=None) as cluster:
+        there = study("paper", base, names, seeds=2, reference=False,
+                      scheduler=cluster.scheduler_address)
+    assert _without_walls(there) == _without_walls(here)
+    assert any(e.module_i_failure == "" and e.failure for e in here[1].evaluations)

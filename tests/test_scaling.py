@@ -200,6 +200,16 @@ def test_step_overhead_benchmark_fits_its_sizes(tmp_path):
     # the line that made it names every option the numbers depend on
     assert ("Made by `python -m scaling.overhead --family sheet --sizes 1600 2400 --repeats 1 "
             "--fit-below 2400`") in md
+    # scenario keys for every run, and the files named for them
+    sets = ['arms.model="point_mass"', "arms.theta=[[1.0]]"]
+    assert overhead.main([*args[:5], "--fit-below", "2400", "--set", sets[0], "--set", sets[1],
+                          "--name", "overhead_pm", "--out", str(tmp_path)]) == 0
+    saved = json.loads((tmp_path / "overhead_pm.json").read_text())
+    assert saved["keys"] == {"arms.model": "point_mass", "arms.theta": [[1.0]]}
+    md = (tmp_path / "overhead_pm.md").read_text()
+    assert ("Made by `python -m scaling.overhead --family sheet --set 'arms.model=\"point_mass\"' "
+            "--set 'arms.theta=[[1.0]]' --sizes 1600 2400 --repeats 1 --fit-below 2400 "
+            "--name overhead_pm`") in md
     rows = [{"n": n, "us_per_step": 700.0 + 0.3 * n} for n in (1000, 2000, 4000)]
     assert np.allclose(overhead.fit(rows, 4000), (700.0, 300.0))
     with pytest.raises(ValueError, match="fewer than two sizes"):

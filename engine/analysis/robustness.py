@@ -1,17 +1,21 @@
 """The margins each claim keeps in an imperfect world (docs/model.md §9, §5).
 
-For each item alone (`ITEMS`: a sensor's noise and rounding, saturated torques, sampled
+For each item alone (`items`: a sensor's noise and rounding, saturated torques, sampled
 links' period, delay and loss, a continuous link's delay), `study` finds on a stated grid
 of levels, by bisection on the engine, the most severe level under which each claim of §5
 still holds over the scenario's horizon, for every seed of the items that draw random
 numbers, and (`confirm_all`) runs the reference at the bracket of the first claim to fail,
-where the verdict is closest, several runs at a time in their own processes.
+where the verdict is closest, several runs at a time in their own processes. With a Dask
+scheduler, every run goes there as a task (`tasks.Pool`): the items side by side, a level's
+seeds at once, then the reference's runs.
 
 A claim holds at a level when the run reaches the horizon and the claim never fails on the
 true quantities (`engine.metrics`: ``generator_fails_at`` … ``tracking_fails_at`` are NaN);
 it fails where it fails on them or where the run stops on its own guard (`STOP_FAILS`), and
 a run that stops first on anything else leaves it undecided (`outcome`), which is not
-holding.
+holding. Claims 5.1 and 5.2 are on Module I alone, which the agents never feed back into
+(docs/model.md §2): where a run stops on Module II's guard, they are decided on Module I
+alone (`MODULE_I_ALONE`), run to the horizon.
 Bisection assumes that a claim which fails at one level fails at every more severe one; the
 runs it made are all kept, and a claim that holds above a level where it failed is reported
 as not monotone. Claims 5.4 and 5.6 (observer settling, convergence) do not hold in the
@@ -38,6 +42,7 @@ from ..io.paths import OwnedFolder
 from ..problem import build_problem
 from ..runner import RunResult, simulate
 from .claims import GUARDS
+from .tasks import Pool
 
 #: The claims whose margins the study finds: name → the first time (s) a run's result fails
 #: it on the true quantities (`engine.metrics`), NaN when it never does.
@@ -52,6 +57,17 @@ CLAIMS: dict[str, Callable[[RunResult], float]] = {
 #: state, the reference's solver) fails no claim.
 STOP_FAILS = {kind: name for section, kind in GUARDS.items() for name in CLAIMS
               if name.split()[0] == section}
+#: The claims on Module I's φ alone (docs/model.md §5: 5.1 and 5.2), and their margins.
+MODULE_I_CLAIMS = tuple(c for c in CLAIMS if c.split()[0] in ("5.1", "5.2"))
+MODULE_I_MARGINS = ("generator", "collision", "connectivity")
+#: Module I alone: the keys that widen Module II's tracking funnel to a constant 10⁶ (from
+#: 10⁶ to 0.99·10⁶), where no tracking error the agents reach can stop the run. Module I is
+#: autonomous, so its values are those of the run it stands beside, bit for bit where the
+#: executor's steps are the same (tests/test_robustness.py); only Module II's change.
+MODULE_I_ALONE = {"controller.rho0": 1e6, "controller.rho_inf": 0.99e6,
+                  "controller.rho0_rule": "fixed"}
+#: The stop of Module II's guard, past which Module I alone decides 5.1 and 5.2.
+MODULE_II_STOP = GUARDS["5.3"]
 #: A claim's outcome on a run: it holds to the horizon, fails, or the run stops before it
 #: does either (undecided, so it does not hold).
 HOLDS, FAILS, STOPS = "holds", "fails", "stops"
@@ -144,6 +160,10 @@ class Evaluation:
     margins: dict[str, float]
     failure: str  #: how the first stopped run stopped ("" when every run completed)
     wall_s: float
+    #: how the first run that decided 5.1 and 5.2 stopped: the run's own failure, or that of
+    #: Module I alone where the run stopped on Module II's guard ("" when every such run
+    #: reached the horizon)
+    module_i_failure: str = ""
 
     def holds(self, claim: str) -> bool:
         """Whether ``claim`` holds over the horizon on every seed."""
@@ -175,26 +195,67 @@ class ItemResult:
         return next(e for e in self.evaluations if e.level == level)
 
 
-def evaluate(scenario: str, base: dict, item: Item, level: float, seeds: int,
-             backend: str = "taichi") -> Evaluation:
-    """Run ``item`` at ``level`` (every seed if seeded) on ``backend``."""
+@dataclass
+class SeedRun:
+    """One seed's run of an item at a level (Module I alone's, past a stop on Module II's
+    guard, for 5.1 and 5.2): each claim's `outcome`, each margin, how the runs stopped."""
+
+    outcomes: dict[str, tuple[str, float]]
+    margins: dict[str, float]
+    failure: str  #: how the run stopped ("" when it reached the horizon)
+    module_i_failure: str  #: how the run that decided 5.1 and 5.2 stopped ("" likewise)
+    wall_s: float
+
+
+def run_seed(scenario: str, keys: dict, backend: str, module_i_alone: bool) -> SeedRun:
+    """Run ``scenario`` with ``keys`` on ``backend``; where it stops on Module II's guard, and
+    ``module_i_alone``, run Module I alone (`MODULE_I_ALONE`) to decide 5.1 and 5.2."""
     t0 = time.perf_counter()
+    res = simulate(build_problem(load_scenario(scenario, keys)), backend)
+    alone = res
+    if module_i_alone and res.failure is not None and res.failure.kind == MODULE_II_STOP:
+        alone = simulate(build_problem(load_scenario(scenario, {**keys, **MODULE_I_ALONE})),
+                         backend)
+    return SeedRun({c: outcome(alone if c in MODULE_I_CLAIMS else res, c) for c in CLAIMS},
+                   {name: float(value(alone if name in MODULE_I_MARGINS else res))
+                    for name, (_what, value) in MARGINS.items()},
+                   res.failure.describe() if res.failure is not None else "",
+                   alone.failure.describe() if alone.failure is not None else "",
+                   time.perf_counter() - t0)
+
+
+def seed_calls(scenario: str, base: dict, item: Item, level: float, seeds: int,
+               backend: str = "taichi", module_i_alone: bool = True) -> list[tuple]:
+    """The arguments of `run_seed` for ``item`` at ``level``: one call per seed (seeds
+    0 … ``seeds`` − 1 if the item draws random numbers, else seed 0)."""
+    return [(scenario, {**base, **item.overrides(level), "run.seed": seed}, backend,
+             module_i_alone) for seed in range(seeds if item.seeded else 1)]
+
+
+def combine(level: float, runs: list[SeedRun]) -> Evaluation:
+    """One level's `Evaluation` from its seeds' runs, in seed order: per claim the worst
+    outcome, per margin the worst value, the first seed's stop that is any."""
     outcomes = dict.fromkeys(CLAIMS, (HOLDS, math.nan))
     margins = {name: math.inf for name in MARGINS}
-    failure = ""
-    for seed in range(seeds if item.seeded else 1):
-        prob = build_problem(load_scenario(scenario, {**base, **item.overrides(level),
-                                                      "run.seed": seed}))
-        res = simulate(prob, backend)
+    for run in runs:
         for claim in CLAIMS:
-            outcomes[claim] = _worse(outcomes[claim], outcome(res, claim))
-        for name, (_what, value) in MARGINS.items():
-            v = float(value(res))
+            outcomes[claim] = _worse(outcomes[claim], run.outcomes[claim])
+        for name, v in run.margins.items():
             worse = max if name in ("observer", "formation") else min
             margins[name] = v if math.isinf(margins[name]) else worse(margins[name], v)
-        if res.failure is not None and not failure:
-            failure = res.failure.describe()
-    return Evaluation(level, outcomes, margins, failure, time.perf_counter() - t0)
+    return Evaluation(level, outcomes, margins, next((r.failure for r in runs if r.failure), ""),
+                      sum(r.wall_s for r in runs),
+                      next((r.module_i_failure for r in runs if r.module_i_failure), ""))
+
+
+def evaluate(scenario: str, base: dict, item: Item, level: float, seeds: int,
+             backend: str = "taichi", module_i_alone: bool = True,
+             pool: Pool | None = None) -> Evaluation:
+    """Run ``item`` at ``level`` (every seed if seeded) on ``backend``, the seeds spread by
+    ``pool`` (inline when None); 5.1 and 5.2 on Module I alone past a stop on Module II's
+    guard, if ``module_i_alone`` (`run_seed`)."""
+    calls = seed_calls(scenario, base, item, level, seeds, backend, module_i_alone)
+    return combine(level, (pool or Pool()).map(run_seed, calls))
 
 
 def bracket(holds: Callable[[int], bool], n: int) -> tuple[int, int]:
@@ -212,13 +273,15 @@ def bracket(holds: Callable[[int], bool], n: int) -> tuple[int, int]:
 
 
 def study_item(scenario: str, base: dict, item: Item, seeds: int,
-               progress: Callable[[str], None] | None = None) -> ItemResult:
-    """Bracket every claim of ``item`` on its grid, sharing the runs between claims."""
+               progress: Callable[[str], None] | None = None,
+               pool: Pool | None = None) -> ItemResult:
+    """Bracket every claim of ``item`` on its grid, sharing the runs between claims, each
+    level's seeds spread by ``pool`` (inline when None)."""
     cache: dict[int, Evaluation] = {}
 
     def at(k: int) -> Evaluation:
         if k not in cache:
-            cache[k] = evaluate(scenario, base, item, item.levels[k], seeds)
+            cache[k] = evaluate(scenario, base, item, item.levels[k], seeds, pool=pool)
             if progress is not None:
                 ev = cache[k]
                 progress(f"{item.name} = {ev.level:.4g} {item.unit}: "
@@ -284,44 +347,36 @@ def confirmed(claim: str, engine: ItemResult,
 
 
 def confirm_all(scenario: str, base: dict, pairs: list[tuple[Item, ItemResult]],
-                workers: int = 1, progress: Callable[[str], None] | None = None) -> None:
+                pool: Pool | None = None, progress: Callable[[str], None] | None = None
+                ) -> None:
     """Run the reference at the binding bracket of every item (`binding_bracket`, seed 0),
-    ``workers`` runs at a time in their own processes, and set each result's
-    ``confirmed`` ({} where no claim fails). The runs are independent and the reference is
-    deterministic, so the outcome does not depend on ``workers``; only the wall time does.
+    the runs spread by ``pool`` (inline when None), and set each result's ``confirmed`` ({}
+    where no claim fails). Module I alone runs past a Module II stop only where the claim
+    confirmed is on Module I. The runs are independent and the reference is deterministic,
+    so the outcome does not depend on where they ran; only the wall time does.
     """
-    jobs: list[tuple[int, str, Item, float]] = []
+    jobs: list[tuple[int, str, float]] = []
+    calls: list[tuple] = []
     claims: dict[int, str] = {}
     for k, (item, result) in enumerate(pairs):
         found = binding_bracket(item, result)
         result.confirmed = {}
         if found is not None:
             claims[k] = found[0]
-            jobs += [(k, end, item, level) for end, level in found[1].items()]
+            for end, level in found[1].items():
+                jobs.append((k, end, level))
+                calls += seed_calls(scenario, base, item, level, 1, "reference",
+                                    found[0] in MODULE_I_CLAIMS)
     runs: dict[int, dict[str, tuple[float, Evaluation]]] = {k: {} for k in claims}
-
-    def done(k: int, end: str, level: float, ev: Evaluation) -> None:
+    for j, run in (pool or Pool()).completed(run_seed, calls):
+        k, end, level = jobs[j]
+        ev = combine(level, [run])
         runs[k][end] = (level, ev)
         if progress is not None:
             mine = pairs[k][1].at(level).outcomes[claims[k]]
             said = verdict(mine[0], ev.outcomes[claims[k]][0])
             progress(f"reference: {pairs[k][0].name} = {level:.4g} {pairs[k][0].unit} "
                      f"({end}): {said}")
-
-    if workers <= 1 or len(jobs) <= 1:
-        for k, end, item, level in jobs:
-            done(k, end, level, evaluate(scenario, base, item, level, 1, backend="reference"))
-    else:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor, as_completed
-
-        # spawned, not forked: the parent holds a Taichi runtime and its threads
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(min(workers, len(jobs)), mp_context=context) as pool:
-            futures = {pool.submit(evaluate, scenario, base, item, level, 1, "reference"):
-                       (k, end, level) for k, end, item, level in jobs}
-            for future in as_completed(futures):
-                done(*futures[future], future.result())
     for k, claim in claims.items():
         order = [end for end in ("holds", "fails") if end in runs[k]]
         result = pairs[k][1]
@@ -330,6 +385,7 @@ def confirm_all(scenario: str, base: dict, pairs: list[tuple[Item, ItemResult]],
 
 def study(scenario: str, base: dict | None = None, names: list[str] | None = None,
           seeds: int = 3, reference: bool = True, workers: int = 1,
+          scheduler: str | None = None,
           progress: Callable[[str], None] | None = None) -> list[ItemResult]:
     """The margins each claim keeps under each imperfection alone (docs/model.md §9).
 
@@ -351,7 +407,12 @@ def study(scenario: str, base: dict | None = None, names: list[str] | None = Non
         Confirm each item's binding bracket on the reference (`confirm_all`), once every
         item's bisection is done.
     workers : int
-        Reference runs at a time, each in its own process.
+        Reference runs at a time, each in its own process (without ``scheduler``; the
+        engine's runs use every core in this process).
+    scheduler : str, optional
+        A Dask scheduler's address (``tcp://HOST:PORT``, the ``sweep`` extra): every run
+        goes there instead, the items' bisections side by side, each level's seeds at once,
+        then the reference's runs.
     progress : callable, optional
         ``progress(note)`` as each run ends.
 
@@ -364,10 +425,21 @@ def study(scenario: str, base: dict | None = None, names: list[str] | None = Non
     dt = build_problem(load_scenario(scenario, {**base, "run.t_end": 1e-3,
                                                 "run.sample_dt": 1e-3})).time.dt
     table = items(dt)
-    pairs = [(table[name], study_item(scenario, base, table[name], seeds, progress))
-             for name in names or list(table)]
-    if reference:
-        confirm_all(scenario, base, pairs, workers, progress)
+    with Pool(scheduler=scheduler) as engine:
+        def one(name: str) -> tuple[Item, ItemResult]:
+            return table[name], study_item(scenario, base, table[name], seeds, progress, engine)
+
+        chosen = list(names or table)
+        if scheduler:  # the items' bisections side by side, each submitting its own levels
+            from concurrent.futures import ThreadPoolExecutor
+
+            with ThreadPoolExecutor(len(chosen)) as threads:
+                pairs = list(threads.map(one, chosen))
+        else:
+            pairs = [one(name) for name in chosen]
+        if reference:
+            with Pool(workers, scheduler) as runs:
+                confirm_all(scenario, base, pairs, runs, progress)
     return [result for _item, result in pairs]
 
 
@@ -420,7 +492,8 @@ def plot(result: ItemResult):
     levels = np.array([e.level for e in result.evaluations])
     for ax, (name, (what, _)) in zip(axes.ravel(), MARGINS.items(), strict=True):
         values = np.array([e.margins[name] for e in result.evaluations])
-        stopped = np.array([bool(e.failure) for e in result.evaluations])
+        stopped = np.array([bool(e.module_i_failure if name in MODULE_I_MARGINS
+                                 else e.failure) for e in result.evaluations])
         ax.plot(levels[~stopped], values[~stopped], "o-", ms=3, label="to the horizon")
         ax.plot(levels[stopped], values[stopped], "x", color="C3",
                 label="run stopped (its margin to the stop)")
@@ -455,17 +528,19 @@ def claim_outputs(out: str | Path, item_names: list[str]) -> OwnedFolder:
 
 
 def command(scenario: str, base: dict, seeds: int, out: str | Path, workers: int,
-            names: list[str] | None = None) -> str:
+            names: list[str] | None = None, scheduler: str | None = None) -> str:
     """The ``ppc-swarm robustness`` command line that makes this study."""
     words = ["ppc-swarm robustness", scenario,
              *[f"--set {k}={v}" for k, v in base.items()], f"--seeds {seeds}"]
     if names is not None and list(names) != list(ITEM_NAMES):
         words.append("--items " + " ".join(f"'{n}'" for n in names))
-    return " ".join([*words, f"--workers {workers}", f"--out {Path(out).name}"])
+    where = f"--scheduler {scheduler}" if scheduler else f"--workers {workers}"
+    return " ".join([*words, where, f"--out {Path(out).name}"])
 
 
 def write(results: list[ItemResult], out: str | Path, scenario: str, base: dict,
-          seeds: int, machine: str, wall_s: float, workers: int = 1) -> Path:
+          seeds: int, machine: str, wall_s: float, workers: int = 1,
+          scheduler: str | None = None) -> Path:
     """``robustness.json``, ``README.md`` and one plot per item into the folder ``out``."""
     from .figures import save
 
@@ -475,25 +550,29 @@ def write(results: list[ItemResult], out: str | Path, scenario: str, base: dict,
             "reference": sum(c[end]["wall_s"] for r in results if (c := r.confirmed)
                              for end in ("holds", "fails") if end in c)}
     data = {"scenario": scenario, "base": base, "seeds": seeds, "machine": machine,
-            "workers": workers, "wall_s": wall_s, "run_wall_s": wall,
+            "workers": workers, "scheduler": scheduler, "wall_s": wall_s, "run_wall_s": wall,
             "items": [asdict(r) for r in results]}
     folder.write_text("robustness.json", json.dumps(data, indent=1, default=str) + "\n")
     save({names[r.item]: plot(r) for r in results}, folder)
     runs = sum(len(r.evaluations) for r in results)
     text = "\n".join([
         f"# The margins each claim keeps: `{scenario}`", "",
-        f"Made by `{command(scenario, base, seeds, out, workers, list(names))}` in "
+        f"Made by `{command(scenario, base, seeds, out, workers, list(names), scheduler)}` in "
         f"{wall_s / 60:.1f} min on {machine}: {runs} engine evaluations "
         f"({wall['engine'] / 60:.1f} min; seeds 0–{seeds - 1} for the items that draw random "
         f"numbers), then the reference's confirmations ({wall['reference'] / 60:.1f} min of "
-        f"runs, {workers} at a time).", "",
+        f"runs, {Pool(workers, scheduler).where()}).", "",
         "Each item alone, on its grid (`engine/analysis/robustness.py`, `items`): the most "
         "severe level found under which the claim holds over the whole horizon (bisection on "
         "the engine), and the mildest found where it does not. A claim holds when the run "
         "reaches the horizon and the claim never fails on the true quantities. It fails "
         "where it fails on them, or where the run stops on the claim's own guard (5.1's "
         "generator funnel, 5.3's tracking funnel); a run that stops first on anything else "
-        "leaves it undecided (\"the run stops\"), which is not holding. The last column "
+        "leaves it undecided (\"the run stops\"), which is not holding. Claims 5.1 and 5.2 "
+        "are on Module I, which the agents never feed back into: where a run stops on the "
+        "tracking funnel, they are decided on Module I alone, the same run with the "
+        "tracking funnel widened to 10⁶ so that Module II cannot stop it (Module I's values "
+        "are the run's, bit for bit, up to its stop). The last column "
         "runs the reference at both ends of the bracket of the first claim to fail (at the "
         "mildest level, a failing claim before one the run stops short of, then the "
         "earliest): it agrees, disagrees, or is undecided where its own run stops first.",

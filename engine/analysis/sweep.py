@@ -46,9 +46,10 @@ from typing import Any
 import numpy as np
 
 from ..config.toml import toml_value
-from ..errors import CommandInterrupted, ScenarioError, require
+from ..errors import CommandInterrupted, ScenarioError
 from ..io.paths import OwnedFolder
 from ..runner import StopRequest
+from .tasks import Pool
 
 #: Summary columns read from each run file's metrics (see `engine.metrics.Metrics`).
 METRIC_COLUMNS = (
@@ -387,13 +388,10 @@ def _execute(scenario: str, todo: list[tuple[int, dict, str]], scheduler: str | 
     if not todo:
         return
     if scheduler:
-        distributed = require("distributed", "sweep", f"the Dask scheduler {scheduler}")
-        Client, dask_completed = distributed.Client, distributed.as_completed
-        with Client(scheduler) as client:
-            futures = {client.submit(run_variant, scenario, ov, path, timeout, pure=False): i
-                       for i, ov, path in todo}
-            for fut in dask_completed(futures):
-                yield futures[fut], fut.result()
+        with Pool(scheduler=scheduler) as pool:
+            calls = [(scenario, ov, path, timeout) for _i, ov, path in todo]
+            for k, row in pool.completed(run_variant, calls):
+                yield todo[k][0], row
         return
     with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
         futures = {pool.submit(run_variant, scenario, ov, path, timeout): i

@@ -181,6 +181,7 @@ def solver_failure(prob: Problem, t: float, y: np.ndarray, latched: model.Latche
     boundary as far as the solver can tell, and the failure is that funnel's (its kind);
     otherwise it stays the solver's ("solver").
     """
+    why = why.rstrip(". ")  # scipy's message ends a sentence; ours go on after it
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         gen, trk = margins(prob, t, y, latched)
     gen, trk = np.where(np.isnan(gen), np.inf, gen), np.where(np.isnan(trk), np.inf, trk)
