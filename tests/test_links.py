@@ -90,6 +90,21 @@ def test_zero_order_holds_leave_the_tracking_funnel_at_an_arrival():
     assert abs(f.time / 0.01 - round(f.time / 0.01)) < 1e-6  # on a send instant
 
 
+@pytest.mark.parametrize("mode", ["serial", "parallel"])
+def test_a_stale_view_stops_the_run_at_its_arrival_instant(mode):
+    """A first-order hold extrapolates a 0.1 s-old slope: agent 2's view of agent 3 leaves
+    its funnel at the arrival at t = 2 s, which the engine finds in its latch (not in a
+    step), in either mode. Both executors report that instant, the same culprit and the same
+    ϖ (Module I alone: `MODULE_I_ALONE`; the reference's guard is at the instant too)."""
+    from engine.analysis.robustness import MODULE_I_ALONE
+
+    prob = paper_problem({"comms.period": 0.1, "comms.hold": "first", "run.dt_max": 1e-3,
+                          "run.engine_mode": mode, **MODULE_I_ALONE}, t_end=2.5, sample_dt=0.01)
+    ref, eng = (simulate(prob, b).failure for b in ("reference", "taichi"))
+    assert ref is not None and ref.kind == "own view funnel" and ref.time == 2.0, ref
+    assert eng == ref
+
+
 def test_losses_are_counted_in_the_metrics_and_the_claims_table():
     res = simulate(paper_problem({"comms.period": 0.003, "comms.loss": 0.2, **FINE},
                                  t_end=0.5, sample_dt=0.01), "taichi")

@@ -240,7 +240,7 @@ class TaichiExecutor:
             if not self.scheme.whole_loop:
                 self.k.prime(self.variant, 0.0, 0, self.args)
             if self.variant.latches:
-                self.k.latch(self.scheme, self.variant, 0.0, 0, self.args)
+                self.k.latch(self.scheme, self.variant, 0.0, 0, 0, self.args)
             self.sync()
             return time.perf_counter() - t0
 
@@ -268,7 +268,8 @@ class TaichiExecutor:
                 step(self.scheme, self.variant, t_a + s * h, h, t1, int(first[j] + s), sub,
                      self.args)
                 if s in latches:
-                    self.k.latch(self.scheme, self.variant, t1, latches[s], self.args)
+                    self.k.latch(self.scheme, self.variant, t1, latches[s], int(first[j] + s + 1),
+                                 self.args)
 
     def prime(self) -> None:
         """The cascade's first slope at the start sample (nothing for RK4), and the first
@@ -278,7 +279,7 @@ class TaichiExecutor:
             self.k.prime(self.variant, float(self.schedule.times[j]),
                          int(self.schedule.first_step[j]), self.args)
         if self.variant.latches and j == 0:
-            self.k.latch(self.scheme, self.variant, 0.0, 0, self.args)
+            self.k.latch(self.scheme, self.variant, 0.0, 0, 0, self.args)
 
     @staticmethod
     def sync() -> None:

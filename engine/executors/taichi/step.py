@@ -279,6 +279,7 @@ def advance_serial(S: ti.template(), V: ti.template(), j0: ti.i32, count: ti.i32
                         if lf >= 0 and s >= lf and (s - lf) % le == 0:
                             tick = A.sched_li[j] + ((s - lf) // le) * A.ints[INT.instant_every]
                             _latch(S, t1, tick, A, V)
+                            _mark(k0 + s + 1, 0, A)
             if A.status[STATUS.flags] == 0:
                 _record(jj, t_b, A.sched_k[j + 1], A, V)
                 if A.status[STATUS.flags] == 0:
@@ -286,9 +287,11 @@ def advance_serial(S: ti.template(), V: ti.template(), j0: ti.i32, count: ti.i32
 
 
 @ti.kernel
-def latch(S: ti.template(), V: ti.template(), t: float, tick: ti.i32, A: Arrays):
-    """The sampling instant at ``tick`` (time t), its loops parallel (`_latch`)."""
+def latch(S: ti.template(), V: ti.template(), t: float, tick: ti.i32, k: ti.i32, A: Arrays):
+    """The sampling instant at ``tick`` (time t, before global step k), its loops parallel
+    (`_latch`); a guard that fails there is marked at step k's start, the instant."""
     _latch(S, t, tick, A, V)
+    _mark(k, 0, A)
 
 
 @ti.kernel
