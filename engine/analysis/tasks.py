@@ -8,6 +8,7 @@ order the calls ran; only the wall time does.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Iterator
 from typing import Any
 
@@ -65,22 +66,21 @@ class Pool:
 
     def completed(self, fn: Callable[..., Any], calls: list[tuple]) -> Iterator[tuple[int, Any]]:
         """(index, ``fn(*calls[index])``) for every call, as each completes."""
+        if self._client is None and (self._processes is None or len(calls) < 2):
+            for k, args in enumerate(calls):
+                yield k, fn(*args)
+            return
         if self._client is not None:
             from distributed import as_completed
 
-            futures = {self._client.submit(fn, *args, pure=False): k
-                       for k, args in enumerate(calls)}
-            for future in as_completed(futures):
-                yield futures[future], future.result()
-        elif self._processes is not None and len(calls) > 1:
+            submit = functools.partial(self._client.submit, pure=False)
+        else:
             from concurrent.futures import as_completed
 
-            futures = {self._processes.submit(fn, *args): k for k, args in enumerate(calls)}
-            for future in as_completed(futures):
-                yield futures[future], future.result()
-        else:
-            for k, args in enumerate(calls):
-                yield k, fn(*args)
+            submit = self._processes.submit
+        futures = {submit(fn, *args): k for k, args in enumerate(calls)}
+        for future in as_completed(futures):
+            yield futures[future], future.result()
 
     def map(self, fn: Callable[..., Any], calls: list[tuple]) -> list[Any]:
         """``[fn(*args) for args in calls]``, the calls spread as the pool spreads them."""
