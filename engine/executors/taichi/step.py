@@ -191,8 +191,9 @@ def _step(S: ti.template(), V: ti.template(), t0, h, t1, k, sub, A: ti.template(
 
 
 @ti.func
-def _latch(S: ti.template(), t, tick, A: ti.template(), V: ti.template()):
-    """The sampling instant at ``tick`` (time t), unless a guard has failed: what is due
+def _latch(S: ti.template(), t, tick, k, A: ti.template(), V: ti.template()):
+    """The sampling instant at ``tick`` (time t, before global step k), unless a guard has
+    failed; a guard that fails there is marked at step k's start, the instant. What is due
     there, in the reference's order (`engine.executors.reference.latch`): the sensor's
     reading [D13]; the links' sends (ς with the views held before the instant) and
     arrivals [D12], after which the cascade's kept first slope is ς with the new views (a
@@ -231,6 +232,7 @@ def _latch(S: ti.template(), t, tick, A: ti.template(), V: ti.template()):
         for i in range(A.vw.shape[0]):
             if go:
                 latch_control(i, A, V, ts)
+    _mark(k, 0, A)
 
 
 @ti.func
@@ -278,8 +280,7 @@ def advance_serial(S: ti.template(), V: ti.template(), j0: ti.i32, count: ti.i32
                     if ti.static(V.latches):
                         if lf >= 0 and s >= lf and (s - lf) % le == 0:
                             tick = A.sched_li[j] + ((s - lf) // le) * A.ints[INT.instant_every]
-                            _latch(S, t1, tick, A, V)
-                            _mark(k0 + s + 1, 0, A)
+                            _latch(S, t1, tick, k0 + s + 1, A, V)
             if A.status[STATUS.flags] == 0:
                 _record(jj, t_b, A.sched_k[j + 1], A, V)
                 if A.status[STATUS.flags] == 0:
@@ -289,9 +290,8 @@ def advance_serial(S: ti.template(), V: ti.template(), j0: ti.i32, count: ti.i32
 @ti.kernel
 def latch(S: ti.template(), V: ti.template(), t: float, tick: ti.i32, k: ti.i32, A: Arrays):
     """The sampling instant at ``tick`` (time t, before global step k), its loops parallel
-    (`_latch`); a guard that fails there is marked at step k's start, the instant."""
-    _latch(S, t, tick, A, V)
-    _mark(k, 0, A)
+    (`_latch`)."""
+    _latch(S, t, tick, k, A, V)
 
 
 @ti.kernel
