@@ -57,9 +57,10 @@ CLAIMS: dict[str, Callable[[RunResult], float]] = {
 #: state, the reference's solver) fails no claim.
 STOP_FAILS = {kind: name for section, kind in GUARDS.items() for name in CLAIMS
               if name.split()[0] == section}
-#: The claims on Module I's φ alone (docs/model.md §5: 5.1 and 5.2), and their margins.
-MODULE_I_CLAIMS = tuple(c for c in CLAIMS if c.split()[0] in ("5.1", "5.2"))
-MODULE_I_MARGINS = ("generator", "collision", "connectivity")
+#: The sections of docs/model.md §5 whose claims are on Module I's φ alone, and those claims
+#: (their margins: `MODULE_I_MARGINS`).
+MODULE_I_SECTIONS = ("5.1", "5.2")
+MODULE_I_CLAIMS = tuple(c for c in CLAIMS if c.split()[0] in MODULE_I_SECTIONS)
 #: Module I alone: the keys that widen Module II's tracking funnel to a constant 10⁶ (from
 #: 10⁶ to 0.99·10⁶), where no tracking error the agents reach can stop the run. Module I is
 #: autonomous, so its values are those of the run it stands beside, bit for bit where the
@@ -95,6 +96,10 @@ MARGINS: dict[str, tuple[str, Callable[[RunResult], float]]] = {
                  lambda r: float(r.metrics.observer_error_final[0])),
     "formation": ("5.6 final max |d − Δ| (m)", lambda r: r.metrics.formation_error_final),
 }
+#: The margins of the claims on Module I alone (`MODULE_I_SECTIONS`), each named by its
+#: section first.
+MODULE_I_MARGINS = tuple(name for name, (what, _value) in MARGINS.items()
+                         if what.split()[0] in MODULE_I_SECTIONS)
 
 
 @dataclass(frozen=True)
