@@ -183,13 +183,13 @@ def test_the_references_confirmation_is_the_same_for_any_number_of_workers():
 def test_module_i_alone_reads_every_claim_and_margin_of_its_sections_and_no_other():
     # one list (MODULE_I_SECTIONS) decides both: a claim or margin added to 5.1 or 5.2 joins
     # Module I alone, one added elsewhere does not
-    from engine.analysis.robustness import MARGINS, MODULE_I_CLAIMS, MODULE_I_MARGINS
+    from engine.analysis.robustness import MARGINS, MODULE_I_CLAIMS, MODULE_I_MARGINS, section_of
 
     assert MODULE_I_CLAIMS == ("5.1 generator funnel", "5.2 no collision", "5.2 connectivity")
     assert MODULE_I_MARGINS == ("generator", "collision", "connectivity")
-    sections = {c.split()[0] for c in MODULE_I_CLAIMS}
-    assert sections == {MARGINS[m][0].split()[0] for m in MODULE_I_MARGINS}
-    assert all(MARGINS[m][0].split()[0] not in sections for m in MARGINS
+    sections = {section_of(c) for c in MODULE_I_CLAIMS}
+    assert sections == {section_of(MARGINS[m][0]) for m in MODULE_I_MARGINS}
+    assert all(section_of(MARGINS[m][0]) not in sections for m in MARGINS
                if m not in MODULE_I_MARGINS)
 
 

@@ -44,6 +44,13 @@ from ..runner import RunResult, simulate
 from .claims import GUARDS
 from .tasks import Pool
 
+
+def section_of(label: str) -> str:
+    """The section of docs/model.md §5 that a claim's name or a margin's description starts
+    with ("5.2 no collision" → "5.2")."""
+    return label.split()[0]
+
+
 #: The claims whose margins the study finds: name → the first time (s) a run's result fails
 #: it on the true quantities (`engine.metrics`), NaN when it never does.
 CLAIMS: dict[str, Callable[[RunResult], float]] = {
@@ -56,11 +63,11 @@ CLAIMS: dict[str, Callable[[RunResult], float]] = {
 #: fails that claim at the stop. Any other stop (an own view's funnel [D12], a non-finite
 #: state, the reference's solver) fails no claim.
 STOP_FAILS = {kind: name for section, kind in GUARDS.items() for name in CLAIMS
-              if name.split()[0] == section}
+              if section_of(name) == section}
 #: The sections of docs/model.md §5 whose claims are on Module I's φ alone, and those claims
 #: (their margins: `MODULE_I_MARGINS`).
 MODULE_I_SECTIONS = ("5.1", "5.2")
-MODULE_I_CLAIMS = tuple(c for c in CLAIMS if c.split()[0] in MODULE_I_SECTIONS)
+MODULE_I_CLAIMS = tuple(c for c in CLAIMS if section_of(c) in MODULE_I_SECTIONS)
 #: Module I alone: the keys that widen Module II's tracking funnel to a constant 10⁶ (from
 #: 10⁶ to 0.99·10⁶), where no tracking error the agents reach can stop the run. Module I is
 #: autonomous, so its values are those of the run it stands beside, bit for bit where the
@@ -99,7 +106,7 @@ MARGINS: dict[str, tuple[str, Callable[[RunResult], float]]] = {
 #: The margins of the claims on Module I alone (`MODULE_I_SECTIONS`), each named by its
 #: section first.
 MODULE_I_MARGINS = tuple(name for name, (what, _value) in MARGINS.items()
-                         if what.split()[0] in MODULE_I_SECTIONS)
+                         if section_of(what) in MODULE_I_SECTIONS)
 
 
 @dataclass(frozen=True)
