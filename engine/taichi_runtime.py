@@ -3,6 +3,11 @@
 Taichi fixes the default float type and the CPU thread pool at `ti.init`; a later run in
 the same process that asks for another precision or thread count gets `EngineError`
 (run it in another process: the CLI and the benchmarks do).
+
+Taichi's own IR passes beyond the basic ones (``advanced_optimization``) are off by
+default: they made a kernel compile 2.4-4.6x slower and the step no faster, with the same
+bits, because LLVM optimises the kernel again after them (docs/engine.md,
+``results/scaling/compile.md``, measured by ``python -m scaling.compile``).
 """
 
 from __future__ import annotations
@@ -25,35 +30,53 @@ class RuntimeInfo:
     arch: str
     init_s: float  #: wall time of import + ti.init (s)
     fast_math: bool = False
+    #: Taichi's advanced IR optimisations (`ADVANCED_OPTIMIZATION` unless asked otherwise)
+    advanced_optimization: bool = False
+
+
+#: Taichi's advanced IR optimisations by default: off, as they cost compile time and gained
+#: no step time (module docstring).
+ADVANCED_OPTIMIZATION = False
 
 
 _RUNTIME: RuntimeInfo | None = None
 
 
-def ensure_runtime(precision: str = "f64", threads: int = 0, arch: str = "cpu") -> RuntimeInfo:
-    """Initialise Taichi once; check that later requests match the first one."""
+def ensure_runtime(precision: str = "f64", threads: int = 0, arch: str = "cpu",
+                   advanced_optimization: bool | None = None) -> RuntimeInfo:
+    """Initialise Taichi once; check that later requests match the first one.
+
+    ``advanced_optimization``: Taichi's advanced IR passes; None asks for whatever this
+    process already has, or `ADVANCED_OPTIMIZATION` at the first call (a benchmark that
+    compares both asks explicitly, first thing in its process).
+    """
     global _RUNTIME
     want_threads = threads or (os.cpu_count() or 1)
     if _RUNTIME is not None:
-        if (_RUNTIME.precision, _RUNTIME.threads, _RUNTIME.arch) != (precision, want_threads, arch):
+        have = (_RUNTIME.precision, _RUNTIME.threads, _RUNTIME.arch)
+        if have != (precision, want_threads, arch) or advanced_optimization not in (
+                None, _RUNTIME.advanced_optimization):
             raise EngineError(
                 f"Taichi is already initialised in this process with precision="
-                f"{_RUNTIME.precision}, threads={_RUNTIME.threads}, arch={_RUNTIME.arch}; "
-                f"requested precision={precision}, threads={want_threads}, arch={arch}. "
-                "Run it in a separate process.")
+                f"{_RUNTIME.precision}, threads={_RUNTIME.threads}, arch={_RUNTIME.arch}, "
+                f"advanced_optimization={_RUNTIME.advanced_optimization}; requested "
+                f"precision={precision}, threads={want_threads}, arch={arch}, "
+                f"advanced_optimization={advanced_optimization}. Run it in a separate process.")
         return _RUNTIME
+    advanced = ADVANCED_OPTIMIZATION if advanced_optimization is None else advanced_optimization
     start = time.perf_counter()
     import taichi as ti
 
     # ti.init prints "[Taichi] Starting on arch=…" to stdout unconditionally, into anything
     # a user pipes; the arch is in the run's summary line and its provenance instead
     with contextlib.redirect_stdout(io.StringIO()):
-        _init(ti, arch, precision, want_threads)
-    _RUNTIME = RuntimeInfo(precision, want_threads, arch, time.perf_counter() - start)
+        _init(ti, arch, precision, want_threads, advanced)
+    _RUNTIME = RuntimeInfo(precision, want_threads, arch, time.perf_counter() - start,
+                           advanced_optimization=advanced)
     return _RUNTIME
 
 
-def _init(ti, arch: str, precision: str, threads: int) -> None:
+def _init(ti, arch: str, precision: str, threads: int, advanced_optimization: bool) -> None:
     """`ti.init` for the CPU (or CUDA) with our fixed settings (module ``ti``)."""
     ti.init(
         arch=ti.cuda if arch == "cuda" else ti.cpu,
@@ -62,6 +85,7 @@ def _init(ti, arch: str, precision: str, threads: int) -> None:
         fast_math=False,  # bitwise reproducibility (docs/engine.md)
         cpu_max_num_threads=threads,
         offline_cache=True,
+        advanced_optimization=advanced_optimization,
         log_level=ti.WARN,
     )
 

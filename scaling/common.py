@@ -11,7 +11,7 @@ OUT = ROOT / "results" / "scaling"
 
 
 def machine() -> str:
-    """CPU model, cores, memory, versions, fast_math: the line every table starts with."""
+    """CPU model, cores, memory, versions, Taichi's settings: the line every table starts with."""
     from engine.io.provenance import machine as describe
 
     return describe()

@@ -217,3 +217,32 @@ def test_step_overhead_benchmark_fits_its_sizes(tmp_path):
     with pytest.raises(SystemExit) as refused:  # refused by argparse, before any compute
         overhead.main(["--sizes", "1600", "3200", "--fit-below", "2000", "--out", str(tmp_path)])
     assert refused.value.code == 2
+
+
+def test_compile_benchmark_compares_both_settings_cold_and_warm_with_the_same_bits(tmp_path):
+    """scaling.compile: per setting a cold and a warm process on one fresh cache; the
+    engine's setting (advanced IR optimisations off) gives Taichi's default's bits; a run
+    cannot ask for the other setting in a process that has one."""
+    from engine.errors import EngineError
+    from engine.taichi_runtime import ADVANCED_OPTIMIZATION, ensure_runtime
+    from scaling import compile as bench
+
+    assert bench.main(["--cases", "paper-parallel", "--repeats", "1", "--out",
+                       str(tmp_path)]) == 0
+    saved = json.loads((tmp_path / "compile.json").read_text())
+    rows = saved["rows"]
+    assert [(r["advanced_optimization"], r["cache"]) for r in rows] == [
+        (False, "cold"), (False, "warm"), (True, "cold"), (True, "warm")]
+    assert all(r["mode"] == "parallel" and r["n"] == 4 and r["compile_s"] > 0 for r in rows)
+    (summ,) = saved["summary"]
+    assert summ["same_bits"], [r["digest"] for r in rows]
+    md = (tmp_path / "compile.md").read_text()
+    assert "Made by `python -m scaling.compile --cases paper-parallel --repeats 1`" in md
+    assert "| paper-parallel | 4 | parallel |" in md and "| yes |" in md
+    with pytest.raises(SystemExit) as refused:  # refused by argparse, before any compute
+        bench.main(["--repeats", "0", "--out", str(tmp_path)])
+    assert refused.value.code == 2
+    info = ensure_runtime("f64", 0)
+    assert info.advanced_optimization is ADVANCED_OPTIMIZATION is False
+    with pytest.raises(EngineError, match="advanced_optimization=False; requested"):
+        ensure_runtime("f64", 0, advanced_optimization=True)
