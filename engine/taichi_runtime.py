@@ -4,10 +4,13 @@ Taichi fixes the default float type and the CPU thread pool at `ti.init`; a late
 the same process that asks for another precision or thread count gets `EngineError`
 (run it in another process: the CLI and the benchmarks do).
 
-Taichi's own IR passes beyond the basic ones (``advanced_optimization``) are off by
-default: they made a kernel compile 2.4-4.6x slower and the step no faster, with the same
-bits, because LLVM optimises the kernel again after them (docs/engine.md,
-``results/scaling/compile.md``, measured by ``python -m scaling.compile``).
+Taichi's own IR passes beyond the basic ones (``advanced_optimization``) trade compile
+time for step time and leave the bits as they are: with them a kernel compiled 2.4-5.9x
+slower and stepped 0-10 % faster, with the same bits in every case measured (LLVM
+optimises the kernel after them either way; docs/engine.md, ``results/scaling/compile.md``,
+``python -m scaling.compile``). The first run of a process chooses
+(`engine.executors.taichi.executor.choose_optimization`: on for long runs only); a later
+run keeps the process's choice.
 """
 
 from __future__ import annotations
@@ -30,49 +33,40 @@ class RuntimeInfo:
     arch: str
     init_s: float  #: wall time of import + ti.init (s)
     fast_math: bool = False
-    #: Taichi's advanced IR optimisations (`ADVANCED_OPTIMIZATION` unless asked otherwise)
-    advanced_optimization: bool = False
-
-
-#: Taichi's advanced IR optimisations by default: off, as they cost compile time and gained
-#: no step time (module docstring).
-ADVANCED_OPTIMIZATION = False
+    advanced_optimization: bool = False  #: Taichi's advanced IR passes (module docstring)
 
 
 _RUNTIME: RuntimeInfo | None = None
 
 
 def ensure_runtime(precision: str = "f64", threads: int = 0, arch: str = "cpu",
-                   advanced_optimization: bool | None = None) -> RuntimeInfo:
+                   advanced_optimization: bool = False) -> RuntimeInfo:
     """Initialise Taichi once; check that later requests match the first one.
 
-    ``advanced_optimization``: Taichi's advanced IR passes; None asks for whatever this
-    process already has, or `ADVANCED_OPTIMIZATION` at the first call (a benchmark that
-    compares both asks explicitly, first thing in its process).
+    ``advanced_optimization`` (Taichi's advanced IR passes) counts at the first call only:
+    it changes compile and step time, not the results, so a later request for the other
+    setting gets this process's, not an error (`RuntimeInfo.advanced_optimization` says
+    which).
     """
     global _RUNTIME
     want_threads = threads or (os.cpu_count() or 1)
     if _RUNTIME is not None:
-        have = (_RUNTIME.precision, _RUNTIME.threads, _RUNTIME.arch)
-        if have != (precision, want_threads, arch) or advanced_optimization not in (
-                None, _RUNTIME.advanced_optimization):
+        if (_RUNTIME.precision, _RUNTIME.threads, _RUNTIME.arch) != (precision, want_threads, arch):
             raise EngineError(
                 f"Taichi is already initialised in this process with precision="
-                f"{_RUNTIME.precision}, threads={_RUNTIME.threads}, arch={_RUNTIME.arch}, "
-                f"advanced_optimization={_RUNTIME.advanced_optimization}; requested "
-                f"precision={precision}, threads={want_threads}, arch={arch}, "
-                f"advanced_optimization={advanced_optimization}. Run it in a separate process.")
+                f"{_RUNTIME.precision}, threads={_RUNTIME.threads}, arch={_RUNTIME.arch}; "
+                f"requested precision={precision}, threads={want_threads}, arch={arch}. "
+                "Run it in a separate process.")
         return _RUNTIME
-    advanced = ADVANCED_OPTIMIZATION if advanced_optimization is None else advanced_optimization
     start = time.perf_counter()
     import taichi as ti
 
     # ti.init prints "[Taichi] Starting on arch=…" to stdout unconditionally, into anything
     # a user pipes; the arch is in the run's summary line and its provenance instead
     with contextlib.redirect_stdout(io.StringIO()):
-        _init(ti, arch, precision, want_threads, advanced)
+        _init(ti, arch, precision, want_threads, advanced_optimization)
     _RUNTIME = RuntimeInfo(precision, want_threads, arch, time.perf_counter() - start,
-                           advanced_optimization=advanced)
+                           advanced_optimization=advanced_optimization)
     return _RUNTIME
 
 

@@ -11,10 +11,20 @@ OUT = ROOT / "results" / "scaling"
 
 
 def machine() -> str:
-    """CPU model, cores, memory, versions, Taichi's settings: the line every table starts with."""
+    """CPU model, cores, memory, versions, fast_math: the line every table starts with."""
     from engine.io.provenance import machine as describe
 
     return describe()
+
+
+def long_run_optimization(n_max: int) -> bool:
+    """Taichi's advanced IR passes as the engine chooses them (`choose_optimization`) for a
+    20 s run of ``n_max`` agents at the benchmarks' fixed step of 1e-4 s (2·10⁵ steps):
+    for a benchmark process that times runs of up to ``n_max`` agents, so that its step
+    costs are those of a long run at scale (results/scaling/compile.md)."""
+    from engine.executors.taichi.executor import ADVANCED_FROM_AGENT_STEPS
+
+    return n_max * 200_000 >= ADVANCED_FROM_AGENT_STEPS
 
 
 def pyplot():

@@ -2,6 +2,7 @@
 
     python -m scaling.compile [--cases paper paper-parallel paper-rk4 paper3d imperfect
                                sheet-2e3 sheet-1e5] [--repeats 2]
+                              [--step-sizes 2000 10000 100000] [--blocks 7]
 
 `engine.taichi_runtime` starts Taichi with ``advanced_optimization=False``: this is the
 measurement behind that choice. For each case and each setting (the engine's, off, and
@@ -13,7 +14,9 @@ process runs the case once on the engine (`engine.runner.simulate`, 2 threads, f
 reports its compile time (`EngineStats.compile_s`, first launch minus a second), its
 stepping cost (ns per agent and Module II step) and a SHA-256 of every recorded frame's
 arrays, so the table shows whether the two settings give the same bits. The settings
-alternate within each repeat, so a drift of the machine's speed falls on both.
+alternate within each repeat, so a drift of the machine's speed falls on both. The step
+at scale apart: the sheet at ``--step-sizes`` timed in blocks (`time_steps`), as
+`scaling.throughput` times it, each setting in its own process.
 
 Writes ``results/scaling/compile.{md,json}``.
 """
@@ -87,17 +90,33 @@ def run_case(label: str, advanced: bool) -> dict:
             "step_s": st.step_s, "digest": frames_digest(result.frames)}
 
 
-def _child(label: str, advanced: bool, cache: str, timeout: float = 900) -> dict:
-    """`run_case` in a fresh process with the Taichi offline cache at ``cache``."""
-    cmd = [sys.executable, "-m", "scaling.compile", "--child", label,
-           "--advanced", str(int(advanced))]
+def time_steps(n: int, advanced: bool, repeats: int, threads: int = 2) -> dict:
+    """The sheet's step cost at n in this process (`scaling.throughput.TimedRun`: fixed step
+    1e-4 s, f64, the mode `auto` picks), Taichi started with ``advanced`` (unless it
+    already runs here): the median of ``repeats`` blocks of at least 0.2 s."""
+    from engine.taichi_runtime import ensure_runtime
+
+    from .throughput import TimedRun
+
+    info = ensure_runtime("f64", threads, advanced_optimization=advanced)
+    timed = TimedRun("sheet", n, "f64", threads)
+    blocks = [timed.block() for _ in range(repeats)]
+    return {"n": n, "advanced_optimization": info.advanced_optimization,
+            "mode": timed.run.stats.mode,
+            "median_ns": float(np.median(blocks)), "blocks": blocks}
+
+
+def _child(args: list[str], cache: str, timeout: float = 900) -> dict:
+    """``python -m scaling.compile ARGS`` in a fresh process with the Taichi offline cache at
+    ``cache``: its one row."""
+    cmd = [sys.executable, "-m", "scaling.compile", *args]
     env = {**os.environ, "TI_OFFLINE_CACHE_FILE_PATH": cache}
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, cwd=ROOT,
                           env=env)
     rows = [json.loads(line) for line in proc.stdout.splitlines() if line.startswith("{")]
     if proc.returncode != 0 or not rows:
         tail = proc.stderr.strip().splitlines()[-1:] or ["no output"]
-        raise RuntimeError(f"{label}, advanced_optimization={advanced}: {tail[0]}")
+        raise RuntimeError(f"{' '.join(args)}: {tail[0]}")
     return rows[0]
 
 
@@ -109,13 +128,43 @@ def measure(cases: list[str], repeats: int) -> list[dict]:
             for advanced in SETTINGS:
                 with tempfile.TemporaryDirectory(prefix="ticache-") as cache:
                     for cache_state in ("cold", "warm"):
-                        row = {**_child(label, advanced, cache), "cache": cache_state,
-                               "repeat": rep}
+                        row = {**_child(["--child", label, "--advanced", str(int(advanced))],
+                                        cache), "cache": cache_state, "repeat": rep}
                         rows.append(row)
                         print(f"{label:15s} advanced={advanced!s:5s} {cache_state}: compile "
                               f"{row['compile_s']:6.2f} s, {row['ns_per_agent_step']:8.1f} "
                               "ns/agent-step", flush=True)
     return rows
+
+
+def measure_steps(sizes: list[int], repeats: int, blocks: int) -> list[dict]:
+    """Per n and repeat, each setting in a fresh process (`time_steps`), alternating; one
+    offline cache per setting (compile time is not what these rows measure)."""
+    rows = []
+    with (tempfile.TemporaryDirectory(prefix="ticache-") as off,
+          tempfile.TemporaryDirectory(prefix="ticache-") as on):
+        for n in sizes:
+            for rep in range(repeats):
+                for advanced in SETTINGS:
+                    row = {**_child(["--step-child", str(n), "--advanced", str(int(advanced)),
+                                     "--blocks", str(blocks)], on if advanced else off),
+                           "repeat": rep}
+                    rows.append(row)
+                    print(f"sheet n = {n:7d} advanced={advanced!s:5s}: "
+                          f"{row['median_ns']:7.1f} ns/agent-step", flush=True)
+    return rows
+
+
+def step_summary(rows: list[dict], sizes: list[int]) -> list[dict]:
+    """Per n: the median over repeats of each setting's median block, and on / off."""
+    out = []
+    for n in sizes:
+        med = {a: float(np.median([r["median_ns"] for r in rows if r["n"] == n
+                                   and r["advanced_optimization"] == a])) for a in SETTINGS}
+        mode = next(r["mode"] for r in rows if r["n"] == n)
+        out.append({"n": n, "mode": mode, "ns_off": med[False], "ns_on": med[True],
+                    "step_ratio": med[True] / med[False]})
+    return out
 
 
 def summary(rows: list[dict], cases: list[str]) -> list[dict]:
@@ -140,7 +189,8 @@ def summary(rows: list[dict], cases: list[str]) -> list[dict]:
     return out
 
 
-def table(summ: list[dict], desc: str, command: str, repeats: int) -> str:
+def table(summ: list[dict], steps: list[dict], desc: str, command: str, repeats: int,
+          blocks: int) -> str:
     """The markdown table of the per-case summary."""
     lines = ["# Taichi's advanced IR optimisations: compile time against step time", "",
              f"Machine: {desc}. Made by `{command}`. Each case on the engine (2 threads, "
@@ -160,6 +210,16 @@ def table(summ: list[dict], desc: str, command: str, repeats: int) -> str:
             f"{r['step_ratio']:.2f} | {'yes' if r['same_bits'] else '**no**'} |")
     lines += ["", "Cases:", ""]
     lines += [f"- **{label}**: {CASES[label][2]}." for label in (r["case"] for r in summ)]
+    if steps:
+        lines += ["", "## The step at scale", "",
+                  "The sheet at a fixed step of 1e-4 s (`scaling.throughput.TimedRun`, 2 threads, "
+                  f"f64, the mode `auto` picks), each setting in its own process, {repeats} "
+                  f"repeat(s) alternating; each process's median of {blocks} blocks of at least "
+                  "0.2 s, then the median over repeats.", "",
+                  "| n | mode | ns per agent-step off | ns per agent-step on | on / off |",
+                  "|---|---|---|---|---|"]
+        lines += [f"| {r['n']} | {r['mode']} | {r['ns_off']:.1f} | {r['ns_on']:.1f} | "
+                  f"{r['step_ratio']:.3f} |" for r in steps]
     return "\n".join(lines) + "\n"
 
 
@@ -167,24 +227,42 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", nargs="+", choices=list(CASES), default=list(CASES))
     ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--step-sizes", type=int, nargs="*", default=[2000, 10_000, 100_000],
+                    help="the sheet's sizes for the step at scale (none: skip it)")
+    ap.add_argument("--blocks", type=int, default=7, help="timed blocks per step process")
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--child", choices=list(CASES), help=argparse.SUPPRESS)
+    ap.add_argument("--step-child", type=int, help=argparse.SUPPRESS)
     ap.add_argument("--advanced", type=int, choices=(0, 1), default=0, help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
         print(json.dumps(run_case(args.child, bool(args.advanced))), flush=True)
         return 0
-    if args.repeats < 1:
-        ap.error(f"--repeats {args.repeats}: expected at least 1")
+    if args.step_child:
+        print(json.dumps(time_steps(args.step_child, bool(args.advanced), args.blocks)),
+              flush=True)
+        return 0
+    for name in ("repeats", "blocks"):
+        if getattr(args, name) < 1:
+            ap.error(f"--{name} {getattr(args, name)}: expected at least 1")
+    if any(n < 10 for n in args.step_sizes):
+        ap.error(f"--step-sizes {' '.join(map(str, args.step_sizes))}: expected sheets of "
+                 "at least 10 agents")
     rows = measure(args.cases, args.repeats)
-    summ = summary(rows, args.cases)
+    step_rows = measure_steps(args.step_sizes, args.repeats, args.blocks)
+    summ, steps = summary(rows, args.cases), step_summary(step_rows, args.step_sizes)
     desc = machine()
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "compile.json").write_text(json.dumps(
-        {"machine": desc, "summary": summ, "rows": rows}, indent=1) + "\n")
-    command = (f"python -m scaling.compile --cases {' '.join(args.cases)} "
-               f"--repeats {args.repeats}")
-    (args.out / "compile.md").write_text(table(summ, desc, command, args.repeats))
+        {"machine": desc, "summary": summ, "steps": steps, "rows": rows,
+         "step_rows": step_rows}, indent=1) + "\n")
+    sizes = "".join(f" {n}" for n in args.step_sizes)
+    command = (f"python -m scaling.compile --cases {' '.join(args.cases)} --repeats "
+               f"{args.repeats} --step-sizes{sizes} --blocks {args.blocks}")
+    (args.out / "compile.md").write_text(table(summ, steps, desc, command, args.repeats,
+                                               args.blocks))
+    for r in steps:
+        print(f"sheet n = {r['n']}: {r['ns_off']:.1f} ns off, {r['ns_on']:.1f} ns on")
     for r in summ:
         print(f"{r['case']}: cold compile {r['cold_s_off']:.2f} s off, {r['cold_s_on']:.2f} s "
               f"on; step {r['ns_off']:.1f} / {r['ns_on']:.1f} ns; same bits: {r['same_bits']}")

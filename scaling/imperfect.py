@@ -31,7 +31,7 @@ import numpy as np
 from engine.model.plants import PAPER_THETA
 from engine.model.plants.serial import planar_two_link_row
 
-from .common import ROOT, machine
+from .common import ROOT, long_run_optimization, machine
 
 OUT = ROOT / "results" / "imperfect"
 #: The items, each a set of scenario keys (cost rows and agreement rows).
@@ -82,7 +82,7 @@ def cost(n: int, repeats: int, only: list[str] | None = None) -> list[dict]:
 
     from .throughput import engine_pair
 
-    ensure_runtime("f64", 0)
+    ensure_runtime("f64", 0, advanced_optimization=long_run_optimization(n))
     broadcast = {"generator.velocity_mode": "broadcast"}
     rows = []
     for name, keys in ITEMS.items():

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import OUT, machine
+from .common import OUT, long_run_optimization, machine
 
 
 def measure(family: str, sizes: list[int], repeats: int, extra: dict | None = None
@@ -34,7 +34,8 @@ def measure(family: str, sizes: list[int], repeats: int, extra: dict | None = No
 
     from .throughput import TimedRun
 
-    ensure_runtime("f64", 2)
+    ensure_runtime("f64", 2, advanced_optimization=long_run_optimization(max(sizes)))
+
     def timed_ns(n: int, mode: str) -> float:
         timed = TimedRun(family, n, "f64", 2, 1, {**(extra or {}), "run.engine_mode": mode})
         blocks = sorted(timed.block() for _ in range(repeats))

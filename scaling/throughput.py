@@ -44,7 +44,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .common import OUT, ROOT, machine, pyplot, stream_bandwidth, write_rows_h5
+from .common import (
+    OUT,
+    ROOT,
+    long_run_optimization,
+    machine,
+    pyplot,
+    stream_bandwidth,
+    write_rows_h5,
+)
 
 #: Horizon of the time-to-solution table (s): the paper's.
 T_SOLUTION = 20.0
@@ -343,7 +351,8 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         from engine.taichi_runtime import ensure_runtime
 
-        info = ensure_runtime(precision, threads)
+        info = ensure_runtime(precision, threads,
+                              advanced_optimization=long_run_optimization(max(args.sizes)))
         print(json.dumps({"kind": "init", "precision": precision, "threads": threads,
                           "import_init_s": time.perf_counter() - t0, "ti_init_s": info.init_s}),
               flush=True)

@@ -220,15 +220,17 @@ def test_step_overhead_benchmark_fits_its_sizes(tmp_path):
 
 
 def test_compile_benchmark_compares_both_settings_cold_and_warm_with_the_same_bits(tmp_path):
-    """scaling.compile: per setting a cold and a warm process on one fresh cache; the
-    engine's setting (advanced IR optimisations off) gives Taichi's default's bits; a run
-    cannot ask for the other setting in a process that has one."""
-    from engine.errors import EngineError
-    from engine.taichi_runtime import ADVANCED_OPTIMIZATION, ensure_runtime
+    """scaling.compile: per setting a cold and a warm process on one fresh cache, the same
+    bits for both (the engine chooses between them by the run's length), and the step at
+    scale timed per setting; a process keeps the setting its first run chose."""
+    from types import SimpleNamespace
+
+    from engine.executors.taichi.executor import ADVANCED_FROM_AGENT_STEPS, choose_optimization
+    from engine.taichi_runtime import ensure_runtime
     from scaling import compile as bench
 
-    assert bench.main(["--cases", "paper-parallel", "--repeats", "1", "--out",
-                       str(tmp_path)]) == 0
+    assert bench.main(["--cases", "paper-parallel", "--repeats", "1", "--step-sizes",
+                       "--out", str(tmp_path)]) == 0
     saved = json.loads((tmp_path / "compile.json").read_text())
     rows = saved["rows"]
     assert [(r["advanced_optimization"], r["cache"]) for r in rows] == [
@@ -236,13 +238,32 @@ def test_compile_benchmark_compares_both_settings_cold_and_warm_with_the_same_bi
     assert all(r["mode"] == "parallel" and r["n"] == 4 and r["compile_s"] > 0 for r in rows)
     (summ,) = saved["summary"]
     assert summ["same_bits"], [r["digest"] for r in rows]
+    assert saved["steps"] == [] and saved["step_rows"] == []
     md = (tmp_path / "compile.md").read_text()
-    assert "Made by `python -m scaling.compile --cases paper-parallel --repeats 1`" in md
+    assert ("Made by `python -m scaling.compile --cases paper-parallel --repeats 1 "
+            "--step-sizes --blocks 7`") in md
     assert "| paper-parallel | 4 | parallel |" in md and "| yes |" in md
-    with pytest.raises(SystemExit) as refused:  # refused by argparse, before any compute
-        bench.main(["--repeats", "0", "--out", str(tmp_path)])
-    assert refused.value.code == 2
-    info = ensure_runtime("f64", 0)
-    assert info.advanced_optimization is ADVANCED_OPTIMIZATION is False
-    with pytest.raises(EngineError, match="advanced_optimization=False; requested"):
-        ensure_runtime("f64", 0, advanced_optimization=True)
+    assert "The step at scale" not in md
+    # the step at scale in one process per setting (n = 100: the serial kernel)
+    timed = [{**bench.time_steps(100, False, 2, threads=0), "advanced_optimization": False}]
+    assert timed[0]["mode"] == "serial" and len(timed[0]["blocks"]) == 2
+    timed.append({**timed[0], "advanced_optimization": True, "median_ns": 2 * timed[0][
+        "median_ns"]})
+    (step,) = bench.step_summary(timed, [100])
+    assert step["n"] == 100 and step["step_ratio"] == 2.0
+    assert "| 100 | serial |" in bench.table(saved["summary"], [step], "m", "c", 1, 2)
+    for bad in (["--repeats", "0"], ["--blocks", "0"], ["--step-sizes", "4"]):
+        with pytest.raises(SystemExit) as refused:  # refused by argparse, before any compute
+            bench.main([*bad, "--out", str(tmp_path)])
+        assert refused.value.code == 2
+    # the rule: n × Module II's steps against the threshold
+    prob = SimpleNamespace(n=1000)
+    for steps, advanced in ((ADVANCED_FROM_AGENT_STEPS // 1000 - 1, False),
+                            (ADVANCED_FROM_AGENT_STEPS // 1000, True)):
+        assert choose_optimization(prob, SimpleNamespace(arm_counts=np.array([steps]))) \
+            is advanced
+    # a process keeps the setting its first run chose: a later request for the other one
+    # gets it, with no error
+    first = ensure_runtime("f64", 0)
+    again = ensure_runtime("f64", 0, advanced_optimization=not first.advanced_optimization)
+    assert again.advanced_optimization is first.advanced_optimization

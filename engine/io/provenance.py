@@ -11,8 +11,7 @@ from .._version import __version__
 
 
 def machine() -> str:
-    """CPU model, cores, memory, versions and Taichi's settings in one line, for tables and
-    reports."""
+    """CPU model, cores, memory and versions in one line, for tables and reports."""
     import os
 
     cpu, mem = "unknown CPU", ""
@@ -25,14 +24,9 @@ def machine() -> str:
             mem = f", {kb / 2**20:.0f} GiB"
     except (OSError, StopIteration, ValueError):
         pass
-    from ..taichi_runtime import ADVANCED_OPTIMIZATION, runtime
-
-    info = runtime()
-    advanced = ADVANCED_OPTIMIZATION if info is None else info.advanced_optimization
     v = versions()
     return (f"{cpu}, {len(os.sched_getaffinity(0))} cores{mem}; Python {v['python']}, "
-            f"taichi {v['taichi']}, numpy {v['numpy']}; fast_math=False, "
-            f"advanced_optimization={advanced}")
+            f"taichi {v['taichi']}, numpy {v['numpy']}; fast_math=False")
 
 
 def versions() -> dict[str, str]:

@@ -42,6 +42,12 @@ SERIAL_BELOW = 1536
 #: n = 6400: 471 / 463, 524 / 506, 469 / 423. Point masses on the layered lattice:
 #: n = 3200: 659 / 748, n = 6400: 652 / 616 (the planar ones do less per agent still).
 SERIAL_BELOW_FOR: dict[str, int] = {"two_link": 4096, "point_mass": 4096}
+#: From this many agent-steps (n × Module II's steps) on, a process's first run starts Taichi
+#: with its advanced IR optimisations (`choose_optimization`). They made the kernels step
+#: 3-10 % faster and compile 2.4-5.9x slower from an empty cache (4-56 s more), with the
+#: same bits (results/scaling/compile.md): at 10⁹ agent-steps, about 4 min of stepping at
+#: 250 ns, 3 % is the 7 s more that the planar kernels take to compile.
+ADVANCED_FROM_AGENT_STEPS = 10**9
 #: ``run.threads`` above this many per CPU is refused before Taichi starts.
 MAX_THREADS_PER_CPU = 4
 #: Serial mode records up to this many samples per launch and transfer, within this many
@@ -62,6 +68,8 @@ class EngineStats(RunStats):
     init_s: float = 0.0  #: import + ti.init of this process (paid by its first run only)
     alloc_s: float = 0.0  #: ndarray creation and upload
     compile_s: float = 0.0  #: first-call minus steady-state time of each kernel
+    #: the kernels were compiled with Taichi's advanced IR optimisations (`choose_optimization`)
+    advanced_optimization: bool = False
     step_s: float = 0.0  #: wall time spent in stepping kernels after compile
     record_s: float = 0.0  #: wall time of record launches, transfers and frame decoding
     steps: int = 0  #: steps taken (of Module I, under the cascade's own generator step)
@@ -89,7 +97,8 @@ class EngineStats(RunStats):
         return (f"taichi ({self.integrator}, {self.mode}, {self.precision}, {self.threads} "
                 f"threads): {steps}, "
                 f"stepping {self.step_s:.3f} s ({self.ns_per_agent_step:.0f} ns/agent-step), "
-                f"recording {self.record_s:.3f} s, compile {self.compile_s:.2f} s, "
+                f"recording {self.record_s:.3f} s, compile {self.compile_s:.2f} s"
+                f"{' (advanced IR passes)' if self.advanced_optimization else ''}, "
                 f"Taichi init {self.init_s:.2f} s")
 
 
@@ -103,6 +112,13 @@ def choose_mode(prob: Problem) -> str:
             else SERIAL_BELOW
         return "serial" if prob.n < below else "parallel"
     return mode
+
+
+def choose_optimization(prob: Problem, schedule) -> bool:
+    """Whether the run is long enough for Taichi's advanced IR optimisations
+    (`ADVANCED_FROM_AGENT_STEPS`; ``schedule`` the run's `Schedule`). It counts for a
+    process's first run only (`ensure_runtime`); either setting gives the same bits."""
+    return prob.n * int(schedule.arm_counts.sum()) >= ADVANCED_FROM_AGENT_STEPS
 
 
 def record_batch(prob: Problem, mode: str) -> int:
@@ -164,7 +180,9 @@ class TaichiExecutor:
         yielded frame is that frame's)."""
         run = prob.run
         self.prob = prob
-        info = ensure_runtime(run.precision, run.threads)
+        self.schedule = build_schedule(prob)
+        info = ensure_runtime(run.precision, run.threads,
+                              advanced_optimization=choose_optimization(prob, self.schedule))
         from . import step as kernels  # import after ti.init: the kernels' module
         from .variant import variant
 
@@ -177,13 +195,13 @@ class TaichiExecutor:
                                self.digital, prob.sensing.taichi_form,
                                prob.actuation.taichi_form, prob.links.taichi_form,
                                bool(np.array_equal(arms.theta, arms.theta_hat)))
-        self.schedule = build_schedule(prob)
         self.stats = stats if stats is not None else EngineStats()
         self.stats.mode = choose_mode(prob)
         self.stats.precision = run.precision
         self.stats.integrator = run.integrator
         self.stats.threads = info.threads
         self.stats.init_s = info.init_s
+        self.stats.advanced_optimization = info.advanced_optimization
         self.stats.n = prob.n
         self.stats.h_min = float(self.schedule.h.min())
         self.stats.h_max = float(self.schedule.h.max())
