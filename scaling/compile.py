@@ -45,7 +45,8 @@ CASES: dict[str, tuple[str, dict, str]] = {
                        "the same, the parallel kernels"),
     "paper-rk4": ("paper", {"run.t_end": 5.0, "run.integrator": "rk4"},
                   "the same, the whole-loop RK4 kernel"),
-    "paper3d": ("paper3d", {"run.t_end": 5.0}, "the paper's arms in space, n = 4"),
+    "paper3d": ("paper3d", {"run.t_end": 5.0},
+                "five three-joint spatial arms on a bipyramid in space: the serial arm kernel"),
     "imperfect": ("paper", {"run.t_end": 2.0, "run.dt_max": 1e-4,
                             "controller.sample_period": 1e-3, "sensing.noise": 1e-3,
                             "sensing.quantum": 5e-4, "actuation.tau_max": 20.0,
@@ -196,8 +197,9 @@ def table(summ: list[dict], steps: list[dict], desc: str, command: str, repeats:
              f"Machine: {desc}. Made by `{command}`. Each case on the engine (2 threads, "
              f"f64) in fresh processes, {repeats} repeat(s) per setting, the settings "
              "alternating; cold: an empty Taichi offline cache, warm: the cache the cold "
-             "process left. Medians. Off is the engine's setting "
-             "(`engine.taichi_runtime.ADVANCED_OPTIMIZATION`), on is Taichi's default.", "",
+             "process left. Medians. On is Taichi's default; the engine asks for it from "
+             "`ADVANCED_FROM_AGENT_STEPS` agent-steps on (`choose_optimization` in "
+             "`engine/executors/taichi/executor.py`) and runs every shorter run off.", "",
              "| case | n | mode | cold compile off (s) | cold compile on (s) | on / off | "
              "warm compile off (s) | warm compile on (s) | ns per agent-step off | "
              "ns per agent-step on | on / off | same bits |",
