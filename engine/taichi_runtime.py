@@ -6,7 +6,7 @@ the same process that asks for another precision or thread count gets `EngineErr
 
 Taichi's own IR passes beyond the basic ones (``advanced_optimization``) trade compile
 time for step time and leave the bits as they are: with them a kernel compiled 2.4-5.9x
-slower and stepped 0-10 % faster, with the same bits in every case measured (LLVM
+slower and stepped up to 16 % faster, with the same bits in every case measured (LLVM
 optimises the kernel after them either way; docs/engine.md, ``results/scaling/compile.md``,
 ``python -m scaling.compile``). The first run of a process chooses
 (`engine.executors.taichi.executor.choose_optimization`: on for long runs only); a later

@@ -43,10 +43,11 @@ SERIAL_BELOW = 1536
 #: n = 3200: 659 / 748, n = 6400: 652 / 616 (the planar ones do less per agent still).
 SERIAL_BELOW_FOR: dict[str, int] = {"two_link": 4096, "point_mass": 4096}
 #: From this many agent-steps (n × Module II's steps) on, a process's first run starts Taichi
-#: with its advanced IR optimisations (`choose_optimization`). They made the kernels step
-#: 3-10 % faster and compile 2.4-5.9x slower from an empty cache (4-56 s more), with the
-#: same bits (results/scaling/compile.md): at 10⁹ agent-steps, about 4 min of stepping at
-#: 250 ns, 3 % is the 7 s more that the planar kernels take to compile.
+#: with its advanced IR optimisations (`choose_optimization`). They made the serial kernels
+#: step 1-16 % faster (the parallel ones at scale within the noise) and every kernel compile
+#: 2.4-5.9x slower from an empty cache (3-58 s more), with the same bits
+#: (results/scaling/compile.md): 10⁹ agent-steps are 4-8 min of stepping, where 3 % is the
+#: 7-15 s more that the planar kernels take to compile.
 ADVANCED_FROM_AGENT_STEPS = 10**9
 #: ``run.threads`` above this many per CPU is refused before Taichi starts.
 MAX_THREADS_PER_CPU = 4
