@@ -4,12 +4,13 @@
                                sheet-2e3 sheet-1e5] [--repeats 2]
                               [--step-sizes 2000 10000 100000] [--blocks 7]
 
-`engine.taichi_runtime` starts Taichi with ``advanced_optimization=False``: this is the
-measurement behind that choice. For each case and each setting (the engine's, off, and
-Taichi's default, on), ``repeats`` pairs of fresh processes share one empty Taichi offline
-cache: the first process compiles from nothing (cold: what a new machine, a CI run or a
-new kind of run pays), the second loads what the first cached (warm: what every later
-process pays; Taichi still parses and lowers the kernels to find them in the cache). Each
+The engine starts Taichi without them unless the run is long
+(`engine.executors.taichi.executor.choose_optimization`): this is the measurement behind
+that choice. For each case and each setting (off, and on as in Taichi's default),
+``repeats`` pairs of fresh processes share one empty Taichi offline cache: the first
+process compiles from nothing (cold: what a new machine, a CI run or a new kind of run
+pays), the second loads what the first cached (warm: what every later process pays;
+Taichi still parses and lowers the kernels to find them in the cache). Each
 process runs the case once on the engine (`engine.runner.simulate`, 2 threads, f64) and
 reports its compile time (`EngineStats.compile_s`, first launch minus a second), its
 stepping cost (ns per agent and Module II step) and a SHA-256 of every recorded frame's

@@ -46,8 +46,8 @@ SERIAL_BELOW_FOR: dict[str, int] = {"two_link": 4096, "point_mass": 4096}
 #: with its advanced IR optimisations (`choose_optimization`). They made the serial kernels
 #: step 1-16 % faster (the parallel ones at scale within the noise) and every kernel compile
 #: 2.4-5.9x slower from an empty cache (3-58 s more), with the same bits
-#: (results/scaling/compile.md): 10⁹ agent-steps are 4-8 min of stepping, where 3 % is the
-#: 7-15 s more that the planar kernels take to compile.
+#: (results/scaling/compile.md): 10⁹ agent-steps are 4-8 min of stepping, of which 3 %
+#: (7-14 s) is about what the planar kernels take longer to compile (3-22 s).
 ADVANCED_FROM_AGENT_STEPS = 10**9
 #: ``run.threads`` above this many per CPU is refused before Taichi starts.
 MAX_THREADS_PER_CPU = 4
@@ -118,7 +118,8 @@ def choose_mode(prob: Problem) -> str:
 def choose_optimization(prob: Problem, schedule) -> bool:
     """Whether the run is long enough for Taichi's advanced IR optimisations
     (`ADVANCED_FROM_AGENT_STEPS`; ``schedule`` the run's `Schedule`). It counts for a
-    process's first run only (`ensure_runtime`); either setting gives the same bits."""
+    process's first run only (`ensure_runtime`); the two settings gave the same bits in
+    every case measured."""
     return prob.n * int(schedule.arm_counts.sum()) >= ADVANCED_FROM_AGENT_STEPS
 
 
