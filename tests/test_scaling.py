@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from scaling import graphs, io
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_graph_benchmark_rows_and_tables(tmp_path):
@@ -185,13 +190,21 @@ def test_control_period_and_rechunk_benchmarks_at_tiny_sizes(tmp_path):
     assert info["rows"][1]["chunks"][0] == 6  # all 6 samples in one chunk
 
 
+def _benchmark(module: str, *args: str) -> None:
+    """``python -m scaling.MODULE ARGS`` in its own process: a benchmark that fixes its
+    thread count cannot share this process's Taichi runtime, started with all cores."""
+    proc = subprocess.run([sys.executable, "-m", f"scaling.{module}", *args],
+                          capture_output=True, text=True, cwd=ROOT, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+
+
 def test_step_overhead_benchmark_fits_its_sizes(tmp_path):
     """scaling.overhead: one row per size, each kernel timed, and the fit recovers a line."""
     from scaling import overhead
 
     args = ["--sizes", "1600", "2400", "--repeats", "1", "--fit-below", "2400",
             "--out", str(tmp_path)]
-    assert overhead.main(args) == 0
+    _benchmark("overhead", *args)
     saved = json.loads((tmp_path / "overhead.json").read_text())
     assert [r["n"] for r in saved["rows"]] == [1600, 2400]
     assert all(r["serial_ns_per_agent_step"] > 0 for r in saved["rows"])
@@ -202,8 +215,8 @@ def test_step_overhead_benchmark_fits_its_sizes(tmp_path):
             "--fit-below 2400`") in md
     # scenario keys for every run, and the files named for them
     sets = ['arms.model="point_mass"', "arms.theta=[[1.0]]"]
-    assert overhead.main([*args[:5], "--fit-below", "2400", "--set", sets[0], "--set", sets[1],
-                          "--name", "overhead_pm", "--out", str(tmp_path)]) == 0
+    _benchmark("overhead", *args[:5], "--fit-below", "2400", "--set", sets[0], "--set", sets[1],
+               "--name", "overhead_pm", "--out", str(tmp_path))
     saved = json.loads((tmp_path / "overhead_pm.json").read_text())
     assert saved["keys"] == {"arms.model": "point_mass", "arms.theta": [[1.0]]}
     md = (tmp_path / "overhead_pm.md").read_text()
