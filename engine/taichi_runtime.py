@@ -37,6 +37,8 @@ class RuntimeInfo:
 
 
 _RUNTIME: RuntimeInfo | None = None
+#: The Taichi offline cache's size before Taichi evicts its least recently used kernels.
+OFFLINE_CACHE_BYTES = 1 << 30
 
 
 def ensure_runtime(precision: str = "f64", threads: int = 0, arch: str = "cpu",
@@ -79,6 +81,9 @@ def _init(ti, arch: str, precision: str, threads: int, advanced_optimization: bo
         fast_math=False,  # bitwise reproducibility (docs/engine.md)
         cpu_max_num_threads=threads,
         offline_cache=True,
+        # Taichi's default of 100 MB evicts a quarter of the cache once passed; the test
+        # suite alone leaves 82 MB of kernels (docs/engine.md)
+        offline_cache_max_size_of_files=OFFLINE_CACHE_BYTES,
         advanced_optimization=advanced_optimization,
         log_level=ti.WARN,
     )

@@ -280,3 +280,11 @@ def test_compile_benchmark_compares_both_settings_cold_and_warm_with_the_same_bi
     first = ensure_runtime("f64", 0)
     again = ensure_runtime("f64", 0, advanced_optimization=not first.advanced_optimization)
     assert again.advanced_optimization is first.advanced_optimization
+    # as Taichi was asked: the setting, and an offline cache that keeps the suite's kernels
+    from taichi.lang import impl
+
+    from engine.taichi_runtime import OFFLINE_CACHE_BYTES
+
+    cfg = impl.current_cfg()
+    assert cfg.advanced_optimization is first.advanced_optimization
+    assert cfg.offline_cache_max_size_of_files == OFFLINE_CACHE_BYTES >= 2**30
