@@ -22,9 +22,9 @@ def long_run_optimization(n_max: int) -> bool:
     20 s run of ``n_max`` agents at the benchmarks' fixed step of 1e-4 s (2·10⁵ steps):
     for a benchmark process that times runs of up to ``n_max`` agents, so that its step
     costs are those of a long run at scale (results/scaling/compile.md)."""
-    from engine.executors.taichi.executor import ADVANCED_FROM_AGENT_STEPS
+    from engine.executors.taichi.executor import choose_optimization
 
-    return n_max * 200_000 >= ADVANCED_FROM_AGENT_STEPS
+    return choose_optimization(n_max, 200_000)
 
 
 def pyplot():

@@ -60,7 +60,7 @@ CASES: dict[str, tuple[str, dict, str]] = {
     "sheet-1e5": ("sheet", {"graph.n": 100_000, "run.t_end": 0.04, "run.sample_dt": 0.02},
                   "the sheet at n = 10⁵, broadcast: the parallel cascade at scale"),
 }
-SETTINGS = (False, True)  #: advanced_optimization: the engine's choice first
+SETTINGS = (False, True)  #: advanced_optimization: off (a short run's) first, then on
 
 
 def frames_digest(frames) -> str:

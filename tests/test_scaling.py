@@ -236,8 +236,6 @@ def test_compile_benchmark_compares_both_settings_cold_and_warm_with_the_same_bi
     """scaling.compile: per setting a cold and a warm process on one fresh cache, the same
     bits for both (the engine chooses between them by the run's length), and the step at
     scale timed per setting; a process keeps the setting its first run chose."""
-    from types import SimpleNamespace
-
     from engine.executors.taichi.executor import ADVANCED_FROM_AGENT_STEPS, choose_optimization
     from engine.taichi_runtime import ensure_runtime
     from scaling import compile as bench
@@ -270,11 +268,9 @@ def test_compile_benchmark_compares_both_settings_cold_and_warm_with_the_same_bi
             bench.main([*bad, "--out", str(tmp_path)])
         assert refused.value.code == 2
     # the rule: n × Module II's steps against the threshold
-    prob = SimpleNamespace(n=1000)
     for steps, advanced in ((ADVANCED_FROM_AGENT_STEPS // 1000 - 1, False),
                             (ADVANCED_FROM_AGENT_STEPS // 1000, True)):
-        assert choose_optimization(prob, SimpleNamespace(arm_counts=np.array([steps]))) \
-            is advanced
+        assert choose_optimization(1000, steps) is advanced
     # a process keeps the setting its first run chose: a later request for the other one
     # gets it, with no error
     first = ensure_runtime("f64", 0)

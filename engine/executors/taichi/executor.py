@@ -115,12 +115,12 @@ def choose_mode(prob: Problem) -> str:
     return mode
 
 
-def choose_optimization(prob: Problem, schedule) -> bool:
-    """Whether the run is long enough for Taichi's advanced IR optimisations
-    (`ADVANCED_FROM_AGENT_STEPS`; ``schedule`` the run's `Schedule`). It counts for a
+def choose_optimization(n: int, arm_steps: int) -> bool:
+    """Whether a run of n agents over ``arm_steps`` steps of Module II is long enough for
+    Taichi's advanced IR optimisations (`ADVANCED_FROM_AGENT_STEPS`). It counts for a
     process's first run only (`ensure_runtime`); the two settings gave the same bits in
     every case measured."""
-    return prob.n * int(schedule.arm_counts.sum()) >= ADVANCED_FROM_AGENT_STEPS
+    return n * arm_steps >= ADVANCED_FROM_AGENT_STEPS
 
 
 def record_batch(prob: Problem, mode: str) -> int:
@@ -184,7 +184,8 @@ class TaichiExecutor:
         self.prob = prob
         self.schedule = build_schedule(prob)
         info = ensure_runtime(run.precision, run.threads,
-                              advanced_optimization=choose_optimization(prob, self.schedule))
+                              advanced_optimization=choose_optimization(
+                                  prob.n, int(self.schedule.arm_counts.sum())))
         from . import step as kernels  # import after ti.init: the kernels' module
         from .variant import variant
 
