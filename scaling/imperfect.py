@@ -49,6 +49,8 @@ ITEMS: dict[str, dict] = {
     "links 1 ms + range cut": {"comms.period": 1e-3, "comms.range_cut": True},
     "links 1 ms, send phases": {"comms.period": 1e-3, "comms.phase": True},
     "continuous 5 ms delay": {"comms.delay": 5e-3},
+    # not of §9, but latched at instants as the links are: u and τ held 1 ms (§3.4)
+    "digital controller (1 ms)": {"controller.sample_period": 1e-3},
     "three plants in groups": {"arms.model": ["point_mass", "serial", "two_link"],
                                "arms.group": [2, 0, 1, 2],
                                "arms.theta": [[1.5], list(planar_two_link_row(PAPER_THETA[1])),
@@ -63,8 +65,8 @@ ITEMS: dict[str, dict] = {
 #: The agreement rows: each item alone on the paper's case, then all together.
 AGREEMENT: dict[str, dict] = {
     **{k: v for k, v in ITEMS.items()
-       if k not in ("off", "off, shared step", "serial chains, every agent",
-                    "two plants in groups")},
+       if k not in ("off", "off, shared step", "digital controller (1 ms)",
+                    "serial chains, every agent", "two plants in groups")},
     # the cost row's 2 N·m cannot hold the arms against gravity (a4 g is 6–16 N·m): they
     # swing as saturated double pendulums, where any two integrators part; 20 N·m holds
     "saturation 20 N·m, applied input": {"actuation.tau_max": 20.0},

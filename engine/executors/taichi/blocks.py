@@ -327,24 +327,36 @@ def sample_sensor(i, A: ti.template(), V: ti.template(), index):
 
 
 @ti.func
-def send_message(i, A: ti.template(), V: ti.template(), ts, tick):
+def send_message(i, A: ti.template(), V: ti.template(), ts, tick, kept: ti.template()):
     """[D12]: agent i's message at ``tick`` if it sends there (k · every + its phase): its
-    φ (buffer 0) and ς (the forces of buffer 0 at this instant must be computed), into ring
-    slot k mod K."""
+    φ (buffer 0) and ς, into ring slot k mod K. ς is the cascade's kept first slope
+    (``kept``: ς at this instant with the views held before it, as the step that ends here
+    left it), else gathered from the forces of buffer 0, which must be computed."""
     late = tick - A.link_phase[i]
     every = A.ints[INT.link_every]
     if late >= 0 and late % every == 0:
         slot = (late // every) % A.ints[INT.ring]
         A.ring_phi[slot, i] = A.phi[0, i]
-        A.ring_sigma[slot, i] = gather_sigma(i, A, V, ts)
+        if ti.static(kept):
+            A.ring_sigma[slot, i] = A.gen[1, i]
+        else:
+            A.ring_sigma[slot, i] = gather_sigma(i, A, V, ts)
 
 
 @ti.func
-def receive_messages(i, A: ti.template(), tick):
+def receive_messages(i, A: ti.template(), V: ti.template(), ts, tick, kept: ti.template()):
     """[D12]: every message due at ``tick`` on agent i's incoming directed edges, each lost
     (`links_ti.message_lost`), cut (range: the true distance at least R_ij), or delivered
-    (the sender's ring slot becomes the view). Agent i's own edges only: no atomics."""
+    (the sender's ring slot becomes the view). Agent i's own edges only: no atomics.
+
+    ``kept``: the cascade keeps ς(t) as the next step's first slope, and a new view changes
+    it. A delivered view's force (φ_i − φ̃ at buffer 0, `edge_term`, with the view's guard)
+    replaces its end's, and agent i's kept ς is gathered again; the other ends' forces are
+    those the step that ends here computed at this instant, so only the receivers of an
+    arrival pay for it."""
     every = A.ints[INT.link_every]
+    inv_rho_g = 1.0 / ts[TIME.rho_g]
+    changed = 0
     for c in range(A.offs[i], A.offs[i + 1]):
         e = A.inc_e[c]
         end = 0 if A.inc_s[c] > 0 else 1
@@ -372,15 +384,32 @@ def receive_messages(i, A: ti.template(), tick):
                 A.view_phi[dv] = A.ring_phi[slot, sender]
                 A.view_sigma[dv] = A.ring_sigma[slot, sender]
                 A.view_time[dv] = (k * every + A.link_phase[sender]) * A.reals[REAL.dt]
+                if ti.static(kept):
+                    _, force, inside, _ = edge_term(A.phi[0, i] - view_position(dv, A, V, ts),
+                                                    A.epar[e], A, V, inv_rho_g)
+                    if end == 0:
+                        A.force[e] = force
+                    else:
+                        A.force_b[e] = force
+                    if inside == 0:
+                        ti.atomic_or(A.status[STATUS.flags], FLAG.view)
+                        ti.atomic_min(A.status[STATUS.view], dv)
+                    changed = 1
+    if ti.static(kept):
+        if changed != 0:
+            A.gen[1, i] = gather_sigma(i, A, V, ts)
 
 
 @ti.func
-def latch_control(i, A: ti.template(), V: ti.template(), ts):
-    """§3.4: a digital controller's output at a control instant from buffer 0 (the forces
-    of buffer 0 at this instant must be computed): u of the tracking law through
-    `actuation`, into ``held``."""
+def latch_control(i, A: ti.template(), V: ti.template(), ts, kept: ti.template()):
+    """§3.4: a digital controller's output at a control instant from buffer 0: u of the
+    tracking law through `actuation`, into ``held``. ς is the cascade's kept first slope
+    (``kept``: ς at this instant with the views after its arrivals), else gathered from the
+    forces of buffer 0, which must be computed."""
     qq = A.q[0, i]
-    sigma = gather_sigma(i, A, V, ts)
+    sigma = A.gen[1, i]
+    if ti.static(not kept):
+        sigma = gather_sigma(i, A, V, ts)
     _, _, _, u = tracking_law(i, A, ts, A.phi[0, i], sigma, A.xh1[0, i], A.xh2[0, i],
                               A.xh3[0, i])
     kin = V.plant.kinematics(qq)

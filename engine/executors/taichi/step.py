@@ -196,11 +196,17 @@ def _latch(S: ti.template(), t, tick, k, A: ti.template(), V: ti.template()):
     failed; a guard that fails there is marked at step k's start, the instant. What is due
     there, in the reference's order (`engine.executors.reference.latch`): the sensor's
     reading [D13]; the links' sends (ς with the views held before the instant) and
-    arrivals [D12], after which the cascade's kept first slope is ς with the new views (a
-    continuous link's history entry changes no view: ς is kept); a digital controller's
-    output (§3.4). Every loop is at the top level (parallel when
-    launched alone); what is not due at this tick skips inside it."""
+    arrivals [D12]; a digital controller's output (§3.4). Every loop is at the top level
+    (parallel when launched alone); what is not due at this tick skips inside it.
+
+    The cascade keeps ς(t) as the next step's first slope (``gen[1]``), computed by the
+    step that ends here with the forces of this instant: sends and the controller read it,
+    and the arrivals refresh it for their receivers only (`receive_messages`; a continuous
+    link's history entry changes no view), so the cascade's latch has no edge loop. The
+    whole-loop RK4 keeps no slope: an edge loop gives the forces its sends and its
+    controller gather ς from."""
     ts = time_scalars(t, A)
+    kept = ti.static(not S.whole_loop)
     if ti.static(V.sensor.sampled):
         every = A.ints[INT.sense_every]
         go = A.status[STATUS.flags] == 0 and tick % every == 0
@@ -209,29 +215,25 @@ def _latch(S: ti.template(), t, tick, k, A: ti.template(), V: ti.template()):
                 sample_sensor(i, A, V, tick // every)
     if ti.static(V.links.viewed):  # sends, or a continuous link's history entries
         send = tick % A.ints[INT.link_every] == 0 or A.ints[INT.phased] != 0
-        _edges(0, ts, A, V, A.status[STATUS.flags] == 0 and send, False, 0)
-        go = A.status[STATUS.flags] == 0
+        if ti.static(not kept):
+            _edges(0, ts, A, V, A.status[STATUS.flags] == 0 and send, False, 0)
+        go = A.status[STATUS.flags] == 0 and send
         for i in range(A.vw.shape[0]):
-            if go and send:
-                send_message(i, A, V, ts, tick)
+            if go:
+                send_message(i, A, V, ts, tick, kept)
     if ti.static(V.links.sampled):  # arrivals change the views, and so ς
         go = A.status[STATUS.flags] == 0
         for i in range(A.vw.shape[0]):
             if go:
-                receive_messages(i, A, tick)
-        if ti.static(not S.whole_loop):  # ς(t) with the new views: the next first slope
-            _edges(0, ts, A, V, A.status[STATUS.flags] == 0, False, 0)
-            go = A.status[STATUS.flags] == 0
-            for i in range(A.vw.shape[0]):
-                if go:
-                    A.gen[1, i] = gather_sigma(i, A, V, ts)
+                receive_messages(i, A, V, ts, tick, kept)
     if ti.static(V.digital):
         control = tick % A.ints[INT.control_every] == 0
-        _edges(0, ts, A, V, A.status[STATUS.flags] == 0 and control, False, 0)
+        if ti.static(not kept):
+            _edges(0, ts, A, V, A.status[STATUS.flags] == 0 and control, False, 0)
         go = A.status[STATUS.flags] == 0 and control
         for i in range(A.vw.shape[0]):
             if go:
-                latch_control(i, A, V, ts)
+                latch_control(i, A, V, ts, kept)
     _mark(k, 0, A)
 
 
