@@ -7,6 +7,7 @@ so each (velocity mode, observer) variant is integrated once and shared by the t
 from __future__ import annotations
 
 import functools
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -32,6 +33,18 @@ def paper_problem(extra: dict | None = None, t_end: float = T_CMP, sample_dt: fl
     """The paper's problem with overrides."""
     ov = {"run.t_end": t_end, "run.sample_dt": sample_dt, **(extra or {})}
     return build_problem(load_scenario("paper", ov))
+
+
+#: The most test workers `-n auto` starts (pyproject.toml's addopts): each is a Taichi
+#: process whose tests mostly compile kernels (one core each) and run small cases, and
+#: whose memory grows with the kernels it holds.
+MOST_WORKERS = 4
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_xdist_auto_num_workers(config) -> int:
+    """`-n auto`: a worker per core the process may use, at most `MOST_WORKERS`."""
+    return min(MOST_WORKERS, len(os.sched_getaffinity(0)))
 
 
 @functools.cache

@@ -15,7 +15,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from engine.analysis.view.data import RunView, parse_pick
@@ -85,6 +85,7 @@ def test_an_agents_and_an_edges_series(paper_file):
                 bad()
 
 
+@settings(deadline=None)  # pure parsing: a loaded machine's pause is no failure
 @given(st.text(max_size=12))
 def test_the_search_box_reads_only_what_it_says(text):
     pick = parse_pick(text)
