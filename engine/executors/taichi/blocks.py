@@ -135,6 +135,23 @@ def edge_term(d, par, A: ti.template(), V: ti.template(), inv_rho_g):
 
 
 @ti.func
+def own_view_term(c, pos, A: ti.template(), V: ti.template(), ts, inv_rho_g):
+    """Directed edge c's own view [D12]: `edge_term` of pos − φ̃_c, pos the holder's φ (m);
+    its ϖ, its force and whether it lies inside its funnel."""
+    varpi, force, inside, _ = edge_term(pos - view_position(c, A, V, ts), A.epar[c // 2], A, V,
+                                        inv_rho_g)
+    return varpi, force, inside
+
+
+@ti.func
+def flag_view(c, A: ti.template()):
+    """An own view outside its funnel: the view flag, and directed edge c if it is the
+    smallest such."""
+    ti.atomic_or(A.status[STATUS.flags], FLAG.view)
+    ti.atomic_min(A.status[STATUS.view], c)
+
+
+@ti.func
 def edge_stage(e, b, A: ti.template(), V: ti.template(), ts, inv_rho_g, record: ti.template(),
                slot, hp, predict: ti.template()):
     """Generator edge e at buffer b (or at the predicted stage input, `stage_position`): ϖ,
@@ -162,13 +179,12 @@ def edge_stage(e, b, A: ti.template(), V: ti.template(), ts, inv_rho_g, record: 
             A.edge_rec[slot, e, EDGE_RECORD.edge_dist] = ti.sqrt(dist2)
             A.edge_rec[slot, e, EDGE_RECORD.edge_varpi] = varpi
     else:
-        va, fa, ina, _ = edge_term(pi - view_position(2 * e, A, V, ts), par, A, V, inv_rho_g)
-        vb, fb, inb, _ = edge_term(pj - view_position(2 * e + 1, A, V, ts), par, A, V, inv_rho_g)
+        va, fa, ina = own_view_term(2 * e, pi, A, V, ts, inv_rho_g)
+        vb, fb, inb = own_view_term(2 * e + 1, pj, A, V, ts, inv_rho_g)
         A.force[e] = fa
         A.force_b[e] = fb
         if ina == 0 or inb == 0:
-            ti.atomic_or(A.status[STATUS.flags], FLAG.view)
-            ti.atomic_min(A.status[STATUS.view], 2 * e + (0 if ina == 0 else 1))
+            flag_view(2 * e + (0 if ina == 0 else 1), A)
         if ti.static(record):
             d = pi - pj
             A.edge_rec[slot, e, EDGE_RECORD.edge_dist] = ti.sqrt(d.dot(d))
@@ -347,10 +363,11 @@ def send_message(i, A: ti.template(), V: ti.template(), ts, tick, kept: ti.templ
 def receive_messages(i, A: ti.template(), V: ti.template(), ts, tick, kept: ti.template()):
     """[D12]: every message due at ``tick`` on agent i's incoming directed edges, each lost
     (`links_ti.message_lost`), cut (range: the true distance at least R_ij), or delivered
-    (the sender's ring slot becomes the view). Agent i's own edges only: no atomics.
+    (the sender's ring slot becomes the view). Agent i's own edges only: no atomics but
+    the guard's.
 
     ``kept``: the cascade keeps ς(t) as the next step's first slope, and a new view changes
-    it. A delivered view's force (φ_i − φ̃ at buffer 0, `edge_term`, with the view's guard)
+    it. A delivered view's force (φ_i − φ̃ at buffer 0, `own_view_term`, with its guard)
     replaces its end's, and agent i's kept ς is gathered again; the other ends' forces are
     those the step that ends here computed at this instant, so only the receivers of an
     arrival pay for it."""
@@ -385,15 +402,13 @@ def receive_messages(i, A: ti.template(), V: ti.template(), ts, tick, kept: ti.t
                 A.view_sigma[dv] = A.ring_sigma[slot, sender]
                 A.view_time[dv] = (k * every + A.link_phase[sender]) * A.reals[REAL.dt]
                 if ti.static(kept):
-                    _, force, inside, _ = edge_term(A.phi[0, i] - view_position(dv, A, V, ts),
-                                                    A.epar[e], A, V, inv_rho_g)
+                    _, force, inside = own_view_term(dv, A.phi[0, i], A, V, ts, inv_rho_g)
                     if end == 0:
                         A.force[e] = force
                     else:
                         A.force_b[e] = force
                     if inside == 0:
-                        ti.atomic_or(A.status[STATUS.flags], FLAG.view)
-                        ti.atomic_min(A.status[STATUS.view], dv)
+                        flag_view(dv, A)
                     changed = 1
     if ti.static(kept):
         if changed != 0:
