@@ -248,3 +248,61 @@ def test_a_study_on_a_dask_scheduler_is_the_study_here():
                       scheduler=cluster.scheduler_address)
     assert _without_walls(there) == _without_walls(here)
     assert any(e.module_i_failure == "" and e.failure for e in here[1].evaluations)
+
+
+def _seed_run(worst: str, t: float = math.nan, only: str | None = None):
+    """A `SeedRun` whose every claim (or claim ``only``, the others holding) has outcome
+    ``worst`` at time t."""
+    from engine.analysis.robustness import MARGINS, SeedRun
+
+    outcomes = {c: (worst, t) if only in (None, c) else (HOLDS, math.nan) for c in CLAIMS}
+    return SeedRun(outcomes, dict.fromkeys(MARGINS, 0.5), "", "", 0.0)
+
+
+@settings(max_examples=100, deadline=None)
+@given(kinds=st.lists(st.sampled_from([HOLDS, STOPS, FAILS]), min_size=1, max_size=5),
+       times=st.lists(st.sampled_from([1.0, 2.0, 3.0]), min_size=5, max_size=5))
+# (times has a time for every seed the kinds may have: zip stops at the kinds)
+def test_a_levels_outcome_names_the_first_seed_that_gave_it(kinds, times):
+    from engine.analysis.robustness import combine
+
+    runs = [_seed_run(kind, math.nan if kind == HOLDS else t)
+            for kind, t in zip(kinds, times, strict=False)]
+    ev = combine(0.5, runs)
+    rank = {FAILS: 0, STOPS: 1, HOLDS: 2}
+    keys = [(rank[k], math.inf if k == HOLDS else t) for k, t in zip(kinds, times, strict=False)]
+    first = keys.index(min(keys))
+    for claim in CLAIMS:
+        assert ev.seeds[claim] == first
+        assert ev.outcomes[claim][0] == kinds[first]
+
+
+def test_the_reference_confirms_a_failure_on_the_seed_that_failed(monkeypatch):
+    """A seeded item whose failing level failed on seed 1 only (seed 0 held there): the
+    reference runs that end on seed 1, the engine's failing realisation, and the holding end
+    on seed 0; the verdicts compare those runs, and the table names the seed."""
+    from engine.analysis import robustness as rb
+
+    loss = items(1e-4)["loss"]
+    held, failed = loss.levels[8], loss.levels[9]
+    claim = "5.3 tracking funnel"
+    engine = [rb.combine(held, [_seed_run(HOLDS), _seed_run(HOLDS)]),
+              rb.combine(failed, [_seed_run(HOLDS), _seed_run(FAILS, 11.45, claim)])]
+    assert engine[1].seeds[claim] == 1 and engine[1].seeds["5.1 generator funnel"] == 0
+    brackets = {c: (held, failed, True) if c == claim else (failed, None, True) for c in CLAIMS}
+    result = rb.ItemResult(loss.name, loss.key, loss.unit, engine, brackets)
+    seen = []
+
+    def fake_run_seed(scenario, keys, backend, module_i_alone):
+        seen.append((keys[loss.key], keys["run.seed"], backend))
+        return _seed_run(FAILS if keys["run.seed"] == 1 else HOLDS, 11.4, claim)
+
+    monkeypatch.setattr(rb, "run_seed", fake_run_seed)
+    rb.confirm_all("paper", {}, [(loss, result)])
+    assert sorted(seen) == sorted([(held, 0, "reference"), (failed, 1, "reference")])
+    conf = result.confirmed
+    assert conf["claim"] == claim
+    assert (conf["holds"]["seed"], conf["fails"]["seed"]) == (0, 1)
+    assert conf["holds"]["verdict"] == conf["fails"]["verdict"] == "agrees"
+    row = rb.table([result])[-1]
+    assert f"{claim}: holds: agrees, fails (seed 1): agrees" in row

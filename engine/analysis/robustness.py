@@ -176,6 +176,9 @@ class Evaluation:
     #: Module I alone where the run stopped on Module II's guard ("" when every such run
     #: reached the horizon)
     module_i_failure: str = ""
+    #: claim → the seed whose run gave its outcome (the first of the worst); the seed the
+    #: reference confirms a failure on (`confirm_all`)
+    seeds: dict[str, int] = field(default_factory=dict)
 
     def holds(self, claim: str) -> bool:
         """Whether ``claim`` holds over the horizon on every seed."""
@@ -236,28 +239,39 @@ def run_seed(scenario: str, keys: dict, backend: str, module_i_alone: bool) -> S
                    time.perf_counter() - t0)
 
 
+def seed_call(scenario: str, base: dict, item: Item, level: float, seed: int,
+              backend: str = "taichi", module_i_alone: bool = True) -> tuple:
+    """The arguments of `run_seed` for ``item`` at ``level`` on seed ``seed``."""
+    return (scenario, {**base, **item.overrides(level), "run.seed": seed}, backend,
+            module_i_alone)
+
+
 def seed_calls(scenario: str, base: dict, item: Item, level: float, seeds: int,
                backend: str = "taichi", module_i_alone: bool = True) -> list[tuple]:
     """The arguments of `run_seed` for ``item`` at ``level``: one call per seed (seeds
     0 … ``seeds`` − 1 if the item draws random numbers, else seed 0)."""
-    return [(scenario, {**base, **item.overrides(level), "run.seed": seed}, backend,
-             module_i_alone) for seed in range(seeds if item.seeded else 1)]
+    return [seed_call(scenario, base, item, level, seed, backend, module_i_alone)
+            for seed in range(seeds if item.seeded else 1)]
 
 
 def combine(level: float, runs: list[SeedRun]) -> Evaluation:
-    """One level's `Evaluation` from its seeds' runs, in seed order: per claim the worst
-    outcome, per margin the worst value, the first seed's stop that is any."""
+    """One level's `Evaluation` from its seeds' runs, in seed order (run k on seed k): per
+    claim the worst outcome and the seed that gave it, per margin the worst value, the first
+    seed's stop that is any."""
     outcomes = dict.fromkeys(CLAIMS, (HOLDS, math.nan))
+    seeds = dict.fromkeys(CLAIMS, 0)
     margins = {name: math.inf for name in MARGINS}
-    for run in runs:
+    for k, run in enumerate(runs):
         for claim in CLAIMS:
-            outcomes[claim] = _worse(outcomes[claim], run.outcomes[claim])
+            worst = _worse(outcomes[claim], run.outcomes[claim])  # the first on a tie
+            if worst is not outcomes[claim]:
+                outcomes[claim], seeds[claim] = worst, k
         for name, v in run.margins.items():
             worse = max if name in ("observer", "formation") else min
             margins[name] = v if math.isinf(margins[name]) else worse(margins[name], v)
     return Evaluation(level, outcomes, margins, next((r.failure for r in runs if r.failure), ""),
                       sum(r.wall_s for r in runs),
-                      next((r.module_i_failure for r in runs if r.module_i_failure), ""))
+                      next((r.module_i_failure for r in runs if r.module_i_failure), ""), seeds)
 
 
 def evaluate(scenario: str, base: dict, item: Item, level: float, seeds: int,
@@ -345,14 +359,14 @@ def verdict(engine: str, reference: str) -> str:
 
 
 def confirmed(claim: str, engine: ItemResult,
-              runs: dict[str, tuple[float, Evaluation]]) -> dict:
+              runs: dict[str, tuple[float, int, Evaluation]]) -> dict:
     """`ItemResult.confirmed` from the reference's evaluation at each end of the bracket
-    (``runs``: end → (level, evaluation)) and the engine's (``engine``): both outcomes of
-    ``claim`` there and their `verdict`."""
+    (``runs``: end → (level, seed, evaluation)) and the engine's (``engine``): both outcomes
+    of ``claim`` there and their `verdict`, and the seed the reference ran."""
     out: dict = {"claim": claim}
-    for end, (level, ev) in runs.items():
+    for end, (level, seed, ev) in runs.items():
         mine, theirs = engine.at(level).outcomes[claim], ev.outcomes[claim]
-        out[end] = {"level": level, "engine": mine, "reference": theirs,
+        out[end] = {"level": level, "seed": seed, "engine": mine, "reference": theirs,
                     "verdict": verdict(mine[0], theirs[0]), "failure": ev.failure,
                     "wall_s": ev.wall_s}
     return out
@@ -361,13 +375,16 @@ def confirmed(claim: str, engine: ItemResult,
 def confirm_all(scenario: str, base: dict, pairs: list[tuple[Item, ItemResult]],
                 pool: Pool | None = None, progress: Callable[[str], None] | None = None
                 ) -> None:
-    """Run the reference at the binding bracket of every item (`binding_bracket`, seed 0),
-    the runs spread by ``pool`` (inline when None), and set each result's ``confirmed`` ({}
-    where no claim fails). Module I alone runs past a Module II stop only where the claim
-    confirmed is on Module I. The runs are independent and the reference is deterministic,
-    so the outcome does not depend on where they ran; only the wall time does.
+    """Run the reference at the binding bracket of every item (`binding_bracket`), the runs
+    spread by ``pool`` (inline when None), and set each result's ``confirmed`` ({} where no
+    claim fails). The failing end runs on the seed whose engine run failed the claim
+    (`Evaluation.seeds`), so that both executors decide the same realisation; the holding
+    end, where every seed held, on seed 0. Module I alone runs past a Module II stop only
+    where the claim confirmed is on Module I. The runs are independent and the reference is
+    deterministic, so the outcome does not depend on where they ran; only the wall time
+    does.
     """
-    jobs: list[tuple[int, str, float]] = []
+    jobs: list[tuple[int, str, float, int]] = []
     calls: list[tuple] = []
     claims: dict[int, str] = {}
     for k, (item, result) in enumerate(pairs):
@@ -376,19 +393,20 @@ def confirm_all(scenario: str, base: dict, pairs: list[tuple[Item, ItemResult]],
         if found is not None:
             claims[k] = found[0]
             for end, level in found[1].items():
-                jobs.append((k, end, level))
-                calls += seed_calls(scenario, base, item, level, 1, "reference",
-                                    found[0] in MODULE_I_CLAIMS)
-    runs: dict[int, dict[str, tuple[float, Evaluation]]] = {k: {} for k in claims}
+                seed = result.at(level).seeds.get(found[0], 0) if end == "fails" else 0
+                jobs.append((k, end, level, seed))
+                calls.append(seed_call(scenario, base, item, level, seed, "reference",
+                                       found[0] in MODULE_I_CLAIMS))
+    runs: dict[int, dict[str, tuple[float, int, Evaluation]]] = {k: {} for k in claims}
     for j, run in (pool or Pool()).completed(run_seed, calls):
-        k, end, level = jobs[j]
-        ev = combine(level, [run])
-        runs[k][end] = (level, ev)
+        k, end, level, seed = jobs[j]
+        ev = combine(level, [run])  # one run, on the job's seed
+        runs[k][end] = (level, seed, ev)
         if progress is not None:
             mine = pairs[k][1].at(level).outcomes[claims[k]]
             said = verdict(mine[0], ev.outcomes[claims[k]][0])
             progress(f"reference: {pairs[k][0].name} = {level:.4g} {pairs[k][0].unit} "
-                     f"({end}): {said}")
+                     f"({end}, seed {seed}): {said}")
     for k, claim in claims.items():
         order = [end for end in ("holds", "fails") if end in runs[k]]
         result = pairs[k][1]
@@ -484,7 +502,9 @@ def table(results: list[ItemResult]) -> list[str]:
             for e in ("holds", "fails"):
                 if e in conf:
                     said = conf[e]["verdict"]
-                    ends.append(f"{e}: {said.upper() if said == 'disagrees' else said}"
+                    seed = conf[e].get("seed", 0)  # a study before seeds were recorded: 0
+                    ends.append(f"{e}{f' (seed {seed})' if seed else ''}: "
+                                f"{said.upper() if said == 'disagrees' else said}"
                                 + (f" (it stops: {conf[e]['failure']})"
                                    if said == "undecided" else ""))
             ref = f"{conf['claim']}: " + ", ".join(ends)
@@ -587,7 +607,9 @@ def write(results: list[ItemResult], out: str | Path, scenario: str, base: dict,
         "are the run's, bit for bit, up to its stop). The last column "
         "runs the reference at both ends of the bracket of the first claim to fail (at the "
         "mildest level, a failing claim before one the run stops short of, then the "
-        "earliest): it agrees, disagrees, or is undecided where its own run stops first.",
+        "earliest), the failing end on the seed whose engine run failed it (named where it "
+        "is not seed 0), the holding end on seed 0: it agrees, disagrees, or is undecided "
+        "where its own run stops first.",
         "", *table(results), "",
         "Claims 5.4 and 5.6 (observer settling, convergence) do not hold in the paper's own "
         "case under the default tolerances; the plots show their final errors instead.", "",
