@@ -58,10 +58,11 @@ def run_cached():
     return cached_run
 
 
-def run_cli(*args: str, check: bool = False,
-            cwd: Path | None = None) -> subprocess.CompletedProcess:
-    """Run ``python -m engine ARGS`` in a fresh process (own Taichi runtime)."""
-    proc = subprocess.run([sys.executable, "-m", "engine", *args], capture_output=True,
+def run_cli(*args: str, check: bool = False, cwd: Path | None = None,
+            module: str = "engine") -> subprocess.CompletedProcess:
+    """Run ``python -m MODULE ARGS`` (the CLI by default) in a fresh process (own Taichi
+    runtime)."""
+    proc = subprocess.run([sys.executable, "-m", module, *args], capture_output=True,
                           text=True, cwd=cwd, timeout=600)
     if check and proc.returncode != 0:
         raise AssertionError(f"exit {proc.returncode}\n{proc.stdout}\n{proc.stderr}")

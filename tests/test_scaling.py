@@ -3,16 +3,14 @@
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from scaling import graphs, io
+from scaling.common import ROOT
 
-ROOT = Path(__file__).resolve().parents[1]
+from .conftest import run_cli
 
 
 def test_graph_benchmark_rows_and_tables(tmp_path):
@@ -193,9 +191,7 @@ def test_control_period_and_rechunk_benchmarks_at_tiny_sizes(tmp_path):
 def _benchmark(module: str, *args: str) -> None:
     """``python -m scaling.MODULE ARGS`` in its own process: a benchmark that fixes its
     thread count cannot share this process's Taichi runtime, started with all cores."""
-    proc = subprocess.run([sys.executable, "-m", f"scaling.{module}", *args],
-                          capture_output=True, text=True, cwd=ROOT, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    run_cli(*args, check=True, cwd=ROOT, module=f"scaling.{module}")
 
 
 def test_step_overhead_benchmark_fits_its_sizes(tmp_path):
