@@ -220,7 +220,8 @@ def build_problem(sc: Scenario) -> Problem:
     if links.viewed:  # the messages or the history fit before they are built
         check_link_state(sc, n, graph.phi0.shape[1], edges.count, links.ring,
                          float(links.delay.max(initial=0)) * links.tick)
-        initial = replace(initial, held=initial_views(initial.phi, edges.ends, links.ring))
+        initial = replace(initial, held=initial_views(initial.phi, edges.ends, links.ring,
+                                                      links.every * links.tick))
     return Problem(
         name=sc.name, n=n, l=edges.count, edges=edges, generator=generator, arms=arms,
         observer=observer, controller=controller, sensing=sensing, links=links,

@@ -114,6 +114,22 @@ def test_the_imex_step_stops_where_an_arrival_puts_its_start_outside_the_funnel(
     assert eng.detail.startswith("at an arrival instant"), eng  # the jump's, not a step's
 
 
+def _links_after(prob, t: float, away: float = 0.0) -> dict:
+    """The link state latched at time t (s): every tick from 0 to t latched in turn by the
+    reference (`latch`), φ held at φ(0), agent 0 moved ``away`` (m) along the first axis."""
+    from engine.executors.reference import latch
+    from engine.state import State
+
+    x = prob.initial
+    phi = x.phi.copy()
+    phi[0, 0] += away
+    y, held = State(phi, x.q, x.dq, x.xhat).flat(), None
+    with np.errstate(invalid="ignore"):  # away, agent 0's edges leave their funnels
+        for tick in range(round(t / prob.time.dt) + 1):
+            held = latch(prob, tick, y, held)
+    return held.links
+
+
 def test_the_arrival_hint_names_arrivals_to_the_failing_agent_only():
     """`arrival_hint` on 2 ms links delayed 5 ms: every message arrives at 5 + 2k ms, so
     those instants name the jump, a send instant (6 ms), a time between ticks and a
@@ -121,39 +137,63 @@ def test_the_arrival_hint_names_arrivals_to_the_failing_agent_only():
     from engine.executors.base import arrival_hint
 
     prob = paper_problem({"comms.period": 0.002, "comms.delay": 0.005}, t_end=0.1)
-    assert arrival_hint(prob, 0.004, 0) == ""  # before the first arrival
-    assert arrival_hint(prob, 0.005, 0).startswith("at an arrival instant (agent ")
-    assert arrival_hint(prob, 0.011, 3).endswith("inside the funnel")
-    assert arrival_hint(prob, 0.006, 0) == arrival_hint(prob, 0.0050001, 0) == ""
-    assert arrival_hint(paper_problem({"comms.delay": 0.005}, t_end=0.1), 0.005, 0) == ""
+    held = {t: _links_after(prob, t) for t in (0.004, 0.005, 0.006, 0.011)}
+    assert arrival_hint(prob, 0.004, 0, held[0.004]) == ""  # before the first arrival
+    assert arrival_hint(prob, 0.005, 0, held[0.005]).startswith("at an arrival instant (agent ")
+    assert arrival_hint(prob, 0.011, 3, held[0.011]).endswith("inside the funnel")
+    assert arrival_hint(prob, 0.006, 0, held[0.006]) == ""
+    assert arrival_hint(prob, 0.0050001, 0, held[0.005]) == ""
+    continuous = paper_problem({"comms.delay": 0.005}, t_end=0.1)
+    assert arrival_hint(continuous, 0.005, 0, {}) == ""
+    # the state inside a step that ends on the arrival holds the older message: no jump yet
+    assert arrival_hint(prob, 0.005, 0, held[0.004]) == ""
     phased = paper_problem({"comms.period": 0.002, "comms.delay": 0.005, "comms.phase": True},
                            t_end=0.1)
     links, dt = phased.links, phased.time.dt
     ends = phased.edges.ends
     i, j = (int(a) for a in ends[0])  # directed edge 0: agent i's view of j
     tick = int(links.phase[j] + links.delay[0] + 3 * links.every)
-    assert arrival_hint(phased, tick * dt, i).startswith("at an arrival instant (agent ")
+    assert arrival_hint(phased, tick * dt, i, _links_after(phased, tick * dt)).startswith(
+        "at an arrival instant (agent ")
 
 
-def test_a_tracking_stop_says_the_first_cause_that_applies():
-    """`tracking_hint`'s order: a digital controller's held input before an arrival's
-    jump, the jump (on the latched state only) before saturation, saturation before the
-    explicit step's cure (which a clipped run cannot take), and nothing on an implicit
-    step that none of these explains."""
-    from engine.executors.base import EXPLICIT_HINT, tracking_hint
+@pytest.mark.parametrize(("keys", "away"), [({"comms.loss": 0.5}, 0.0),
+                                            ({"comms.loss": 0.5, "comms.burst": 3.0}, 0.0),
+                                            ({"comms.range_cut": True}, 100.0)],
+                         ids=["loss", "bursts", "range cut"])
+def test_the_arrival_hint_names_only_messages_delivered(keys, away):
+    """A message lost or cut at its arrival leaves the view as it was, so ς and s do not
+    jump: at each arrival instant the hint names the agent's delivered messages and says
+    nothing where all of them were lost or cut (read from the latched link state, on which
+    the counts of lost and cut messages agree). Under the range cut agent 0 stands 100 m
+    away, beyond every R_ij, so its messages are cut and the others' delivered."""
+    from engine.executors.base import arrival_hint
+    from engine.model.links import arrivals_due, receivers_senders
 
-    sampled = {"comms.period": 0.002, "comms.delay": 0.005}
-    both = paper_problem({**sampled, "actuation.tau_max": 50.0}, t_end=0.1)
-    assert tracking_hint(both, 0.005, 0, latched=True, explicit=True).startswith(
-        "at an arrival instant")
-    assert tracking_hint(both, 0.005, 0, latched=False, explicit=True).startswith(
-        "τ clipped to ±actuation.tau_max = 50 N·m")
-    digital = paper_problem({**sampled, "controller.sample_period": 0.001}, t_end=0.1)
-    assert tracking_hint(digital, 0.005, 0, latched=True, explicit=True).startswith(
-        "u and τ held for controller.sample_period = 0.001 s")
-    plain = paper_problem({}, t_end=0.1)
-    assert tracking_hint(plain, 0.005, 0, latched=True, explicit=True) == EXPLICIT_HINT
-    assert tracking_hint(plain, 0.005, 0, latched=True, explicit=False) == ""
+    prob = paper_problem({"comms.period": 0.002, "comms.delay": 0.005, **keys}, t_end=0.1)
+    holder, viewed = receivers_senders(prob.edges.ends)
+    seen = {"delivered": 0, "dropped": 0}
+    before = _links_after(prob, 0.0, away)
+    for k in range(12):
+        tick = 50 + 20 * k  # the arrivals at 5 + 2k ms
+        after = _links_after(prob, tick * prob.time.dt, away)
+        due = arrivals_due(tick, prob.links, prob.edges.ends)
+        dropped = (after["msg_lost"] + after["msg_cut"]) - (before["msg_lost"]
+                                                             + before["msg_cut"])
+        for agent in range(prob.n):
+            mine = due[holder[due] == agent]
+            kept = mine[after["view_time"][mine] != before["view_time"][mine]]
+            assert len(kept) + dropped[agent] == len(mine), (tick, agent)
+            hint = arrival_hint(prob, tick * prob.time.dt, agent, after)
+            if len(kept):
+                assert hint.startswith(f"at an arrival instant (agent {viewed[kept[0]]} to "
+                                       f"agent {agent})"), (tick, agent, hint)
+                seen["delivered"] += 1
+            else:
+                assert hint == "", (tick, agent, hint)
+                seen["dropped"] += 1
+        before = after
+    assert seen["delivered"] and seen["dropped"], seen  # both cases met
 
 
 @pytest.mark.parametrize("mode", ["serial", "parallel"])

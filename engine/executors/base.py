@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import Failure
 from ..frames import Frame
-from ..model.links import arrivals_due, receivers_senders
+from ..model.links import delivered_at, receivers_senders
 from ..problem import Problem
 
 
@@ -70,19 +70,22 @@ def held_hint(prob: Problem) -> str:
             "between control instants; a shorter period keeps the funnel longer")
 
 
-def arrival_hint(prob: Problem, t: float, agent: int) -> str:
-    """What a tracking-funnel failure of ``agent`` at time t (s) says when t is an arrival
-    instant of one of its sampled links and the state failing is the one latched there
-    (docs/model.md §9.4): its view jumps, ς with it, and the tracking surface s in one jump,
-    which no step size and no IMEX Module II keep inside the funnel. Empty otherwise."""
+def arrival_hint(prob: Problem, t: float, agent: int, links: dict[str, np.ndarray]) -> str:
+    """What a tracking-funnel failure of ``agent`` at time t (s) says when a message to it
+    was delivered at t on one of its sampled links and the state failing is the one latched
+    there (docs/model.md §9.4): its view jumps, ς with it, and the tracking surface s in one
+    jump, which no step size and no IMEX Module II keep inside the funnel. ``links``: the
+    link state latched at t (`engine.model.links.LINK_NAMES`), which tells a delivered
+    message from one lost or cut (whose view does not jump). Empty otherwise."""
     if not prob.links.sampled:
         return ""
-    tick = t / prob.time.dt
+    dt = prob.time.dt
+    tick = t / dt
     if abs(tick - round(tick)) > 1e-9 * max(1.0, tick):
         return ""
     holder, viewed = receivers_senders(prob.edges.ends)
-    due = arrivals_due(round(tick), prob.links, prob.edges.ends)
-    arriving = due[holder[due] == agent]
+    got = delivered_at(round(tick), dt, links, prob.links, prob.edges.ends)
+    arriving = got[holder[got] == agent]
     if not len(arriving):
         return ""
     return (f"at an arrival instant (agent {int(viewed[arriving[0]])} to agent {agent}), on "
@@ -105,16 +108,18 @@ EXPLICIT_HINT = ("explicit step, which can cross the funnel within one step; rer
                  "itself is lost")
 
 
-def tracking_hint(prob: Problem, t: float, agent: int, *, latched: bool,
-                  explicit: bool) -> str:
+def tracking_hint(prob: Problem, t: float, agent: int, *,
+                  latched: dict[str, np.ndarray] | None, explicit: bool) -> str:
     """The detail of a tracking-funnel failure of ``agent`` at time t (s), the first that
     applies: a digital controller's held input (`held_hint`), an arrival's jump where the
-    failing state is the one latched at t (``latched``; `arrival_hint`), saturated actuators
-    (`clip_hint`), an explicit step where the executor takes one (``explicit``); empty
-    where none does. One function for both executors, so they say the same of one failure."""
+    failing state is the one latched at t (``latched``: the link state latched there, None
+    where the failing state is not that one or the links are not sampled; `arrival_hint`),
+    saturated actuators (`clip_hint`), an explicit step where the executor takes one
+    (``explicit``); empty where none does. One function for both executors, so they say the
+    same of one failure."""
     if prob.time.control_every > 0:
         return held_hint(prob)
-    if latched and (jump := arrival_hint(prob, t, agent)):
+    if latched is not None and (jump := arrival_hint(prob, t, agent, latched)):
         return jump
     if prob.actuation.saturated:
         return clip_hint(prob)

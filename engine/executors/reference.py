@@ -166,7 +166,8 @@ def _locate(prob: Problem, t: float, y: np.ndarray, latched: model.Latched | Non
         i, j = prob.edges.ends[c]
         return Failure(t, "generator funnel", edge=c, detail=f"agents {i}-{j}")
     k, m = int(np.argmax(~(trk > 0).ravel())), prob.dims.m
-    hint = tracking_hint(prob, t, k // m, latched=True, explicit=False)
+    links = latched.links if latched is not None else None
+    hint = tracking_hint(prob, t, k // m, latched=links, explicit=False)
     return Failure(t, "tracking funnel", agent=k // m, joint=k % m, detail=hint)
 
 

@@ -25,22 +25,25 @@ from ..state import LINK_NAMES
 from . import rng
 from .params import EdgeArrays, LinkParams
 
-__all__ = ["LINK_NAMES", "at_instant", "delayed_views", "history_past", "initial_views",
-           "message_lost", "receivers_senders", "senders_at", "view_positions"]
+__all__ = ["LINK_NAMES", "arrivals_due", "at_instant", "delayed_views", "delivered_at",
+           "history_past", "initial_views", "message_lost", "receivers_senders", "senders_at",
+           "view_positions"]
 
 #: A past of φ: s (s) → φ [n, d] (m) at s, φ(0) for s ≤ 0.
 Past = Callable[[float], np.ndarray]
 
 
-def initial_views(phi0: np.ndarray, ends: np.ndarray, ring: int) -> dict[str, np.ndarray]:
+def initial_views(phi0: np.ndarray, ends: np.ndarray, ring: int, period: float
+                  ) -> dict[str, np.ndarray]:
     """The link state at t = 0, before any message arrives: every agent holds its
     neighbours' φ_j(0) with ς_j = 0 (a constant past, as a continuous link's φ_j(s) = φ_j(0)
-    for s < 0); the rings hold φ(0)."""
+    for s < 0), as if sent one send ``period`` (s) before 0, message −1, so that message 0,
+    sent at 0, is told from it by its send time (`delivered_at`); the rings hold φ(0)."""
     n, d = phi0.shape
     l = len(ends)
     _, senders = receivers_senders(ends)
     return {"view_phi": phi0[senders], "view_sigma": np.zeros((2 * l, d)),
-            "view_time": np.zeros(2 * l), "view_bad": np.zeros(2 * l),
+            "view_time": np.full(2 * l, -period), "view_bad": np.zeros(2 * l),
             "ring_phi": np.broadcast_to(phi0, (ring, n, d)).copy(),
             "ring_sigma": np.zeros((ring, n, d)), "msg_lost": np.zeros(n),
             "msg_cut": np.zeros(n)}
@@ -141,6 +144,17 @@ def arrivals_due(tick: int, links: LinkParams, ends: np.ndarray) -> np.ndarray:
     send = receivers_senders(ends)[1]
     offset = links.delay + links.phase[send]
     return np.flatnonzero((tick >= offset) & ((tick - offset) % links.every == 0))
+
+
+def delivered_at(tick: int, dt: float, state: dict[str, np.ndarray], links: LinkParams,
+                 ends: np.ndarray) -> np.ndarray:
+    """The directed edges c whose message due at ``tick`` (`arrivals_due`) was delivered,
+    neither lost nor cut: read from the link state after the instant (`at_instant`), whose
+    view of c then holds that message, sent at (tick − delay[c]) · dt (s); a lost or cut
+    one leaves the view an older message, sent a whole period or more before."""
+    c = arrivals_due(tick, links, ends)
+    sent = (tick - links.delay[c]) * dt
+    return c[np.abs(state["view_time"][c] - sent) < 0.5 * links.every * dt]
 
 
 def senders_at(tick: int, links: LinkParams) -> np.ndarray:

@@ -338,8 +338,8 @@ class TaichiExecutor:
             c = int(status[STATUS.view])
             return view_failure(self.prob, t, c, self._view_value(c, t))
         jnt, m = int(status[STATUS.joint]), self.variant.m
-        hint = tracking_hint(self.prob, t, jnt // m,
-                             latched=self.schedule.at_step_start(stage, arm_stage),
+        latched = self.schedule.at_step_start(stage, arm_stage) and self.prob.links.sampled
+        hint = tracking_hint(self.prob, t, jnt // m, latched=self._links() if latched else None,
                              explicit=not self.scheme.implicit)
         return Failure(t, "tracking funnel", agent=jnt // m, joint=jnt % m, detail=hint)
 
@@ -369,11 +369,14 @@ class TaichiExecutor:
         view held, at t (s): where the guard found it outside its funnel."""
         e, end = divmod(c, 2)
         phi = self.arrays.phi.to_numpy()[0].astype(np.float64)
-        links = {name: getattr(self.arrays, name).to_numpy().astype(np.float64)
-                 for name in LINK_NAMES}
-        view = view_positions(t, links, self.prob.links, self.prob.edges.ends)[c]
+        view = view_positions(t, self._links(), self.prob.links, self.prob.edges.ends)[c]
         d = phi[self.prob.edges.ends[e, end]] - view
         return float(d @ d - self.prob.edges.delta[e] ** 2)
+
+    def _links(self) -> dict[str, np.ndarray]:
+        """The link state held now (`LINK_NAMES`, float64), as the reference holds it."""
+        return {name: getattr(self.arrays, name).to_numpy().astype(np.float64)
+                for name in LINK_NAMES}
 
     def _record(self, j: int) -> list[Frame]:
         """Record sample j (the current state) into slot 0 and decode it."""
@@ -462,6 +465,5 @@ class TaichiExecutor:
         if self.variant.sensor.sampled:  # the sensor's reading, latched at its last instant
             out[SENSED_NAMES[0]] = self.arrays.sensed.to_numpy().astype(np.float64)
         if self.variant.links.viewed:  # the messages held, in flight and counted; the history
-            out.update({name: getattr(self.arrays, name).to_numpy().astype(np.float64)
-                        for name in LINK_NAMES})
+            out.update(self._links())
         return out
