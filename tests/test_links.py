@@ -137,16 +137,25 @@ def test_the_arrival_hint_names_arrivals_to_the_failing_agent_only():
     from engine.executors.base import arrival_hint
 
     prob = paper_problem({"comms.period": 0.002, "comms.delay": 0.005}, t_end=0.1)
-    held = {t: _links_after(prob, t) for t in (0.004, 0.005, 0.006, 0.011)}
+    held = {t: _links_after(prob, t) for t in (0.004, 0.005, 0.006, 0.007, 0.011)}
     assert arrival_hint(prob, 0.004, 0, held[0.004]) == ""  # before the first arrival
-    assert arrival_hint(prob, 0.005, 0, held[0.005]).startswith("at an arrival instant (agent ")
+    assert arrival_hint(prob, 0.007, 0, held[0.007]).startswith("at an arrival instant (agent ")
     assert arrival_hint(prob, 0.011, 3, held[0.011]).endswith("inside the funnel")
     assert arrival_hint(prob, 0.006, 0, held[0.006]) == ""
-    assert arrival_hint(prob, 0.0050001, 0, held[0.005]) == ""
+    assert arrival_hint(prob, 0.0070001, 0, held[0.007]) == ""
     continuous = paper_problem({"comms.delay": 0.005}, t_end=0.1)
     assert arrival_hint(continuous, 0.005, 0, {}) == ""
     # the state inside a step that ends on the arrival holds the older message: no jump yet
-    assert arrival_hint(prob, 0.005, 0, held[0.004]) == ""
+    assert arrival_hint(prob, 0.007, 0, held[0.006]) == ""
+    # message 0 (sent at 0) brings back φ_j(0) under a zero hold; a first-order hold adds
+    # (t − 0) ς_j(0), a jump, unless it arrives at 0 itself
+    assert arrival_hint(prob, 0.005, 0, held[0.005]) == ""
+    first = paper_problem({"comms.period": 0.002, "comms.delay": 0.005, "comms.hold": "first"},
+                          t_end=0.1)
+    assert arrival_hint(first, 0.005, 0, _links_after(first, 0.005)).startswith("at an arrival")
+    at_once = paper_problem({"comms.period": 0.002, "comms.hold": "first"}, t_end=0.1)
+    assert arrival_hint(at_once, 0.0, 0, _links_after(at_once, 0.0)) == ""
+    assert arrival_hint(at_once, 0.002, 0, _links_after(at_once, 0.002)).startswith("at an")
     phased = paper_problem({"comms.period": 0.002, "comms.delay": 0.005, "comms.phase": True},
                            t_end=0.1)
     links, dt = phased.links, phased.time.dt
@@ -173,9 +182,9 @@ def test_the_arrival_hint_names_only_messages_delivered(keys, away):
     prob = paper_problem({"comms.period": 0.002, "comms.delay": 0.005, **keys}, t_end=0.1)
     holder, viewed = receivers_senders(prob.edges.ends)
     seen = {"delivered": 0, "dropped": 0}
-    before = _links_after(prob, 0.0, away)
-    for k in range(12):
-        tick = 50 + 20 * k  # the arrivals at 5 + 2k ms
+    before = _links_after(prob, 0.005, away)
+    for k in range(1, 13):
+        tick = 50 + 20 * k  # the arrivals at 5 + 2k ms (k ≥ 1: message 0 does not jump)
         after = _links_after(prob, tick * prob.time.dt, away)
         due = arrivals_due(tick, prob.links, prob.edges.ends)
         dropped = (after["msg_lost"] + after["msg_cut"]) - (before["msg_lost"]
@@ -194,6 +203,28 @@ def test_the_arrival_hint_names_only_messages_delivered(keys, away):
                 seen["dropped"] += 1
         before = after
     assert seen["delivered"] and seen["dropped"], seen  # both cases met
+
+
+def test_a_tracking_stop_says_the_first_cause_that_applies():
+    """`tracking_hint`'s order: a digital controller's held input before an arrival's
+    jump, the jump (on the latched state only) before saturation, saturation before the
+    explicit step's cure (which a clipped run cannot take), and nothing on an implicit
+    step that none of these explains."""
+    from engine.executors.base import EXPLICIT_HINT, tracking_hint
+
+    sampled = {"comms.period": 0.002, "comms.delay": 0.005}
+    both = paper_problem({**sampled, "actuation.tau_max": 50.0}, t_end=0.1)
+    held = _links_after(both, 0.007)
+    assert tracking_hint(both, 0.007, 0, latched=held, explicit=True).startswith(
+        "at an arrival instant")
+    assert tracking_hint(both, 0.007, 0, latched=None, explicit=True).startswith(
+        "τ clipped to ±actuation.tau_max = 50 N·m")
+    digital = paper_problem({**sampled, "controller.sample_period": 0.001}, t_end=0.1)
+    assert tracking_hint(digital, 0.007, 0, latched=held, explicit=True).startswith(
+        "u and τ held for controller.sample_period = 0.001 s")
+    plain = paper_problem({}, t_end=0.1)
+    assert tracking_hint(plain, 0.007, 0, latched=None, explicit=True) == EXPLICIT_HINT
+    assert tracking_hint(plain, 0.007, 0, latched=None, explicit=False) == ""
 
 
 @pytest.mark.parametrize("mode", ["serial", "parallel"])

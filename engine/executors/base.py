@@ -76,7 +76,8 @@ def arrival_hint(prob: Problem, t: float, agent: int, links: dict[str, np.ndarra
     there (docs/model.md §9.4): its view jumps, ς with it, and the tracking surface s in one
     jump, which no step size and no IMEX Module II keep inside the funnel. ``links``: the
     link state latched at t (`engine.model.links.LINK_NAMES`), which tells a delivered
-    message from one lost or cut (whose view does not jump). Empty otherwise."""
+    message from one lost or cut (whose view does not jump). Empty otherwise, and for a
+    first message that brings back the view it replaces."""
     if not prob.links.sampled:
         return ""
     dt = prob.time.dt
@@ -85,6 +86,10 @@ def arrival_hint(prob: Problem, t: float, agent: int, links: dict[str, np.ndarra
         return ""
     holder, viewed = receivers_senders(prob.edges.ends)
     got = delivered_at(round(tick), dt, links, prob.links, prob.edges.ends)
+    # message 0, sent at 0, replaces the initial view φ_j(0) by φ_j(0) under a zero hold,
+    # and under a first-order hold where it arrives at 0: no jump
+    same = (links["view_time"][got] == 0.0) & ((prob.links.hold == "zero") | (tick < 0.5))
+    got = got[~same]
     arriving = got[holder[got] == agent]
     if not len(arriving):
         return ""
