@@ -215,3 +215,37 @@ def test_auto_mode_switches_at_the_plants_measured_crossover(keys, n, mode):
     prob = build_problem(load_scenario("sheet", {"graph.n": n, "run.t_end": 0.1,
                                                  "run.sample_dt": 0.1, **keys}))
     assert choose_mode(prob) == mode
+
+
+@pytest.mark.parametrize("keys", [
+    {},
+    {"run.arm_scheme": "ars443"},
+    {"run.integrator": "rk4"},
+    {"run.step_policy": "fixed", "run.dt": 1e-4, "run.generator_substeps": 4},
+    {"comms.period": 0.0015, "comms.delay": 0.0042, "comms.loss": 0.2},
+    {"controller.k": 0.01},
+], ids=["cascade", "imex", "whole-loop rk4", "substeps", "sampled links", "a crossing"])
+def test_steps_per_launch_give_the_same_bits(keys):
+    """Parallel mode's launches of several steps (`steps_parallel`, ``unroll``) give the
+    frames and the failure of one step per launch: for each scheme, with latches between
+    steps (sampled links), and where a guard fails inside a launch (k = 0.01 crosses the
+    tracking funnel at 0.168 s). Three steps per launch (the default is `STEPS_PER_LAUNCH`,
+    the same code unrolled further) leave a remainder before every latch and every
+    interval's last step."""
+    runs = {}
+    for unroll in (1, 3):
+        prob = paper_problem({**keys, "run.engine_mode": "parallel"}, t_end=0.2)
+        ex = TaichiExecutor(prob, unroll=unroll)
+        frames, failure = [], None
+        try:
+            frames.extend(ex.frames())
+        except SimulationError as e:
+            failure = e.failure
+        runs[unroll] = (frames, failure)
+    (one, fail), (frames, failure) = runs[1], runs[3]
+    assert (fail is not None) == ("controller.k" in keys), fail
+    assert failure == fail
+    assert len(frames) == len(one)
+    for a, b in zip(one, frames, strict=True):
+        for name in ("phi", "q", "dq", "xhat", "tau", "s"):
+            assert np.array_equal(getattr(a, name), getattr(b, name)), (a.time, name)

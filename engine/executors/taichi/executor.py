@@ -49,6 +49,14 @@ SERIAL_BELOW_FOR: dict[str, int] = {"two_link": 4096, "point_mass": 4096}
 #: (results/scaling/compile.md): 10⁹ agent-steps are 4-8 min of stepping, of which 3 %
 #: (7-14 s) is about what the planar kernels take longer to compile (3-22 s).
 ADVANCED_FROM_AGENT_STEPS = 10**9
+#: Parallel mode launches this many steps per kernel (`step.steps_parallel`, each step's
+#: loops still at the kernel's top level) where a run has `UNROLL_FROM_STEPS` steps or
+#: more: a launch pays Taichi's marshalling of the ~50 ndarrays of the argpack in Python,
+#: most of a parallel step's fixed cost (results/scaling/overhead.md), once for them all.
+STEPS_PER_LAUNCH = 8
+#: ... from this many steps on, where the extra kernel's compile (STEPS_PER_LAUNCH times one
+#: step's code) is paid back.
+UNROLL_FROM_STEPS = 20_000
 #: ``run.threads`` above this many per CPU is refused before Taichi starts.
 MAX_THREADS_PER_CPU = 4
 #: Serial mode records up to this many samples per launch and transfer, within this many
@@ -115,6 +123,13 @@ def choose_mode(prob: Problem) -> str:
     return mode
 
 
+def choose_unroll(mode: str, steps: int) -> int:
+    """Steps per launch in parallel mode for a run of ``steps`` steps of Module I
+    (`STEPS_PER_LAUNCH` from `UNROLL_FROM_STEPS` on, else 1); serial mode launches whole
+    sample intervals (1). Every choice gives the same bits."""
+    return STEPS_PER_LAUNCH if mode == "parallel" and steps >= UNROLL_FROM_STEPS else 1
+
+
 def choose_optimization(n: int, arm_steps: int) -> bool:
     """Whether a run of n agents over ``arm_steps`` steps of Module II is long enough for
     Taichi's advanced IR optimisations (`ADVANCED_FROM_AGENT_STEPS`). It counts for a
@@ -176,10 +191,12 @@ class TaichiExecutor:
         build_schedule(prob)
 
     def __init__(self, prob: Problem, start: tuple[int, dict[str, np.ndarray]] | None = None,
-                 stats: EngineStats | None = None, batch: int | None = None) -> None:
+                 stats: EngineStats | None = None, batch: int | None = None,
+                 unroll: int | None = None) -> None:
         """``start`` = (step, state arrays of `state`) continues a checkpointed run; ``batch``
         caps the samples per launch (`record_batch` by default; 1: the state after each
-        yielded frame is that frame's)."""
+        yielded frame is that frame's); ``unroll``: parallel mode's steps per launch
+        (`choose_unroll` by default; the same bits for any)."""
         run = prob.run
         self.prob = prob
         self.schedule = build_schedule(prob)
@@ -209,6 +226,8 @@ class TaichiExecutor:
         self.stats.h_min = float(self.schedule.h.min())
         self.stats.h_max = float(self.schedule.h.max())
         self.batch = record_batch(prob, self.stats.mode) if batch is None else batch
+        self.unroll = choose_unroll(self.stats.mode, int(self.schedule.counts.sum())) \
+            if unroll is None else unroll
         t_alloc = time.perf_counter()
         self.arrays = L.allocate(prob, run.precision, self.schedule, self.batch)
         self.start_sample = 0
@@ -257,6 +276,9 @@ class TaichiExecutor:
                 self.k.advance_serial(self.scheme, self.variant, 0, 1, self.args)
             else:
                 self.k.step_parallel(self.scheme, self.variant, 0.0, 0.0, 0.0, 0, 1, self.args)
+            if self.unroll > 1:
+                self.k.steps_parallel(self.scheme, self.variant, self.unroll, 0.0, 0.0, 0, 0,
+                                      1, self.args)
             self.k.record(self.variant, 0, 0.0, 0, self.args)
             if not self.scheme.whole_loop:
                 self.k.prime(self.variant, 0.0, 0, self.args)
@@ -276,21 +298,26 @@ class TaichiExecutor:
         if self.stats.mode == "serial":
             self.k.advance_serial(self.scheme, self.variant, j0, count, self.args)
             return
-        sch, step = self.schedule, self.k.step_parallel
-        first = sch.first_step
+        sch, S, V, A, u = self.schedule, self.scheme, self.variant, self.args, self.unroll
+        every = self.prob.time.instant_every
         for j in range(j0, j0 + count):
             t_a, h, m = float(sch.times[j]), float(sch.h[j]), int(sch.counts[j])
-            sub = int(sch.sub[j])
-            every = self.prob.time.instant_every
+            k0, sub = int(sch.first_step[j]), int(sch.sub[j])
             latches = {int(s): int(sch.latch_tick[j]) + c * every
                        for c, s in enumerate(sch.latches_after(j))}
-            for s in range(m):
-                t1 = float(sch.times[j + 1]) if s == m - 1 else t_a + (s + 1) * h
-                step(self.scheme, self.variant, t_a + s * h, h, t1, int(first[j] + s), sub,
-                     self.args)
-                if s in latches:
-                    self.k.latch(self.scheme, self.variant, t1, latches[s], int(first[j] + s + 1),
-                                 self.args)
+            s = 0
+            # each latching step, and the last (it ends on the sample time itself), launched
+            # alone; the steps before it u at a time, the rest one at a time
+            for last in sorted({*latches, m - 1}):
+                while last - s >= u > 1:
+                    self.k.steps_parallel(S, V, u, t_a, h, s, k0, sub, A)
+                    s += u
+                for r in range(s, last + 1):
+                    t1 = float(sch.times[j + 1]) if r == m - 1 else t_a + (r + 1) * h
+                    self.k.step_parallel(S, V, t_a + r * h, h, t1, k0 + r, sub, A)
+                if last in latches:
+                    self.k.latch(S, V, t1, latches[last], k0 + last + 1, A)
+                s = last + 1
 
     def prime(self) -> None:
         """The cascade's first slope at the start sample (nothing for RK4), and the first

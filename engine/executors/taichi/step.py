@@ -13,7 +13,10 @@ The kernels take the scheme (`engine.executors.schemes.Scheme`) as a compile-tim
   (`cascade.module2_rk4_substeps`, Module I on its own step), or by an IMEX tableau inside
   the last one (`cascade.module2_imex`).
 
-Called at kernel top level (`step_parallel`), a step's loops run in parallel. Called inside
+Called at kernel top level (`step_parallel`, or `steps_parallel`, several steps unrolled at
+compile time, each one's loops still at the top level), a step's loops run in parallel; a
+launch's cost in Python (Taichi sets every ndarray of the argpack) is then paid once for
+the steps it takes. Called inside
 a serialized loop (`advance_serial`), the same code runs many steps in one launch, which is
 what small n needs (docs/engine.md: launches dominate below ~10³ agents), and records each
 sample into its own slot, so that a batch of samples costs one transfer. Steps follow the
@@ -251,6 +254,17 @@ def step_parallel(S: ti.template(), V: ti.template(), t0: float, h: float, t1: f
     Module II on ``sub`` substeps where the scheme has them, every loop parallel (``V``: the
     run's `variant.Variant`)."""
     _step(S, V, t0, h, t1, k, sub, A)
+
+
+@ti.kernel
+def steps_parallel(S: ti.template(), V: ti.template(), count: ti.template(), t_a: float,
+                   h: float, s0: ti.i32, k0: ti.i32, sub: ti.i32, A: Arrays):
+    """``count`` steps of scheme ``S`` in one launch, steps s0 .. s0 + count − 1 of a sample
+    interval starting at t_a (step s from t_a + s h to t_a + (s + 1) h, global index
+    k0 + s), every loop parallel: what as many `step_parallel` launches do, for one
+    launch's cost."""
+    for u in ti.static(range(count)):
+        _step(S, V, t_a + (s0 + u) * h, h, t_a + (s0 + u + 1) * h, k0 + s0 + u, sub, A)
 
 
 @ti.kernel
