@@ -5,12 +5,15 @@
 
 Times one cascade step of the parallel kernel (fixed step 1e-4 s, one Module II step per
 step of Module I, 2 threads, f64; `scaling.throughput.TimedRun`) at each n, all in one
-process, and fits time per step = a + b n by least squares over the sizes up to
-``--fit-below``: a is what a step costs whatever n (the launches of its parallel loops,
-about nine per cascade step, and the serial work between them), b the cost per agent.
-Above the fitted range b falls further (cache and vector effects), so a is the number to
-read, and a / (a + b n) the share of a step it takes at n. Each n is also timed with the
-serial kernel (`run.engine_mode = "serial"`: one loop, one thread), which pays no launches.
+process, launched one step at a time and `STEPS_PER_LAUNCH` steps at a time
+(`steps_parallel`, the engine's choice for long runs), and fits time per step = a + b n by
+least squares over the sizes up to ``--fit-below`` for each: a is what a step costs
+whatever n (its launch, in Python and in the thread pool, about nine parallel loops, and
+the serial work between them), b the cost per agent. The two a's differ by what a launch
+costs apart from its loops. Above the fitted range b falls further (cache and vector
+effects), so a is the number to read, and a / (a + b n) the share of a step it takes at n.
+Each n is also timed with the serial kernel (`run.engine_mode = "serial"`: one loop, one
+thread), which pays no launches.
 
 Writes ``results/scaling/overhead.{md,json}``.
 """
@@ -29,61 +32,78 @@ from .common import OUT, long_run_optimization, machine
 def measure(family: str, sizes: list[int], repeats: int, extra: dict | None = None
             ) -> list[dict]:
     """One row per n: the second-fastest of ``repeats`` timed blocks (ns per agent-step)
-    and the time per step it makes (µs), with the scenario keys ``extra``."""
+    of the parallel kernel one step per launch, `STEPS_PER_LAUNCH` per launch, and the
+    serial kernel, with the time per step they make (µs), with the scenario keys ``extra``."""
+    from engine.executors.taichi.executor import STEPS_PER_LAUNCH
     from engine.taichi_runtime import ensure_runtime
 
     from .throughput import TimedRun
 
     ensure_runtime("f64", 2, advanced_optimization=long_run_optimization(max(sizes)))
 
-    def timed_ns(n: int, mode: str) -> float:
-        timed = TimedRun(family, n, "f64", 2, 1, {**(extra or {}), "run.engine_mode": mode})
+    def timed_ns(n: int, mode: str, unroll: int = 1) -> float:
+        timed = TimedRun(family, n, "f64", 2, 1, {**(extra or {}), "run.engine_mode": mode},
+                         unroll=unroll)
         blocks = sorted(timed.block() for _ in range(repeats))
         return blocks[min(1, len(blocks) - 1)]
 
     rows = []
     for n in sizes:
-        ns, serial = timed_ns(n, "parallel"), timed_ns(n, "serial")
+        ns, many = timed_ns(n, "parallel"), timed_ns(n, "parallel", STEPS_PER_LAUNCH)
+        serial = timed_ns(n, "serial")
         rows.append({"family": family, "n": n, "ns_per_agent_step": ns,
-                     "us_per_step": ns * n * 1e-3, "serial_ns_per_agent_step": serial,
-                     "repeats": repeats})
+                     "us_per_step": ns * n * 1e-3, "unroll": STEPS_PER_LAUNCH,
+                     "unrolled_ns_per_agent_step": many, "unrolled_us_per_step": many * n * 1e-3,
+                     "serial_ns_per_agent_step": serial, "repeats": repeats})
         print(f"{family} n = {n:7d}: {ns:7.1f} ns per agent-step, "
-              f"{ns * n * 1e-3:9.1f} µs per step; serial kernel {serial:7.1f} ns",
-              flush=True)
+              f"{ns * n * 1e-3:9.1f} µs per step; {STEPS_PER_LAUNCH} per launch {many:7.1f} ns; "
+              f"serial kernel {serial:7.1f} ns", flush=True)
     return rows
 
 
-def fit(rows: list[dict], below: int) -> tuple[float, float]:
-    """(a µs per step, b ns per agent) of time per step = a + b n over rows with n ≤ below."""
+def fit(rows: list[dict], below: int, key: str = "us_per_step") -> tuple[float, float]:
+    """(a µs per step, b ns per agent) of time per step = a + b n over rows with n ≤ below
+    (``key``: the rows' µs per step, one step per launch or unrolled)."""
     used = [r for r in rows if r["n"] <= below]
     if len(used) < 2:
         raise ValueError(f"--fit-below {below}: fewer than two sizes to fit")
     n = np.array([r["n"] for r in used], float)
-    us = np.array([r["us_per_step"] for r in used])
+    us = np.array([r[key] for r in used])
     b, a = np.polyfit(n, us, 1)
     return float(a), float(b * 1e3)
 
 
-def table(rows: list[dict], a: float, b: float, below: int, desc: str,
+def table(rows: list[dict], fits: dict[str, tuple[float, float]], below: int, desc: str,
           command: str = "python -m scaling.overhead") -> str:
-    """The markdown table of the rows and the fit (``command``: the line that made them)."""
+    """The markdown table of the rows and the fits (``fits``: `fit` of each key;
+    ``command``: the line that made them)."""
+    (a, b), (a_u, b_u) = fits["us_per_step"], fits["unrolled_us_per_step"]
+    u = rows[0]["unroll"]
     lines = [f"# The fixed cost of an engine step ({rows[0]['family']})", "",
              f"Machine: {desc}. Made by `{command}`. One cascade step of the "
              "parallel kernel, fixed step 1e-4 s, one Module II step per step of Module I, "
              "2 threads, f64, all sizes in one process; the second-fastest of "
              f"{rows[0]['repeats']} blocks of at least 0.2 s each.", "",
-             f"Fit over n ≤ {below}: time per step = **{a:.0f} µs** + {b:.0f} ns × n.", "",
-             "Beside it, the serial kernel (`run.engine_mode = \"serial\"`: the whole step in "
+             f"Fit over n ≤ {below}, one step per launch: time per step = **{a:.0f} µs** + "
+             f"{b:.0f} ns × n; {u} steps per launch (`steps_parallel`, what the engine "
+             f"launches in a long run): **{a_u:.0f} µs** + {b_u:.0f} ns × n. What a launch "
+             f"costs beside its loops, (a₁ − a_{u}) · {u}/{u - 1}: "
+             f"{(a - a_u) * u / (u - 1):.0f} µs.",
+             "",
+             "Beside them, the serial kernel (`run.engine_mode = \"serial\"`: the whole step in "
              "one loop on one thread, no launches between its parts) on the same problem: "
              "where it is faster, the launches cost more than the second thread gains.", "",
-             "| n | ns per agent-step | µs per step | fixed part's share of the step | "
-             "serial kernel, ns per agent-step | serial / parallel |",
-             "|---|---|---|---|---|---|"]
+             f"| n | ns per agent-step | µs per step | fixed part's share of the step | "
+             f"{u} per launch: ns per agent-step | µs per step | fixed part's share | "
+             f"serial kernel, ns per agent-step | serial / parallel ({u} per launch) |",
+             "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        serial = r["serial_ns_per_agent_step"]
+        serial, many = r["serial_ns_per_agent_step"], r["unrolled_ns_per_agent_step"]
         lines.append(f"| {r['n']} | {r['ns_per_agent_step']:.1f} | {r['us_per_step']:.0f} | "
-                     f"{min(1.0, a / r['us_per_step']):.0%} | {serial:.1f} | "
-                     f"{serial / r['ns_per_agent_step']:.2f} |")
+                     f"{min(1.0, a / r['us_per_step']):.0%} | {many:.1f} | "
+                     f"{r['unrolled_us_per_step']:.0f} | "
+                     f"{min(1.0, a_u / r['unrolled_us_per_step']):.0%} | {serial:.1f} | "
+                     f"{serial / many:.2f} |")
     return "\n".join(lines) + "\n"
 
 
@@ -108,18 +128,22 @@ def main(argv: list[str] | None = None) -> int:
         ap.error(f"--fit-below {args.fit_below}: fewer than two of --sizes "
                  f"{' '.join(map(str, args.sizes))} to fit; expected at least two at or below")
     rows = measure(args.family, args.sizes, args.repeats, extra)
-    a, b = fit(rows, args.fit_below)
+    fits = {key: fit(rows, args.fit_below, key) for key in ("us_per_step",
+                                                            "unrolled_us_per_step")}
+    (a, b), (a_u, b_u) = fits["us_per_step"], fits["unrolled_us_per_step"]
     args.out.mkdir(parents=True, exist_ok=True)
     desc = machine()
     (args.out / f"{name}.json").write_text(json.dumps(
-        {"machine": desc, "fixed_us": a, "per_agent_ns": b, "fit_below": args.fit_below,
-         "keys": extra, "rows": rows}, indent=1) + "\n")
+        {"machine": desc, "fixed_us": a, "per_agent_ns": b, "unrolled_fixed_us": a_u,
+         "unrolled_per_agent_ns": b_u, "fit_below": args.fit_below, "keys": extra,
+         "rows": rows}, indent=1) + "\n")
     sets = "".join(f" --set '{text}'" for text in args.set)
     command = (f"python -m scaling.overhead --family {args.family}{sets} --sizes "
                f"{' '.join(map(str, args.sizes))} --repeats {args.repeats} "
                f"--fit-below {args.fit_below}" + (f" --name {args.name}" if args.name else ""))
-    (args.out / f"{name}.md").write_text(table(rows, a, b, args.fit_below, desc, command))
-    print(f"fixed {a:.0f} µs per step + {b:.0f} ns per agent (n ≤ {args.fit_below})")
+    (args.out / f"{name}.md").write_text(table(rows, fits, args.fit_below, desc, command))
+    print(f"fixed {a:.0f} µs per step + {b:.0f} ns per agent (n ≤ {args.fit_below}); "
+          f"{rows[0]['unroll']} per launch: {a_u:.0f} µs + {b_u:.0f} ns")
     return 0
 
 

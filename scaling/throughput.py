@@ -107,11 +107,13 @@ class TimedRun:
     """The engine in this process (Taichi initialised with precision and threads) on the
     built-in ``family`` at a fixed step of 1e-4 s, Module II on ``sub`` substeps per step of
     Module I (``run.generator_substeps``), with the scenario keys ``extra``: built, compiled
-    and warmed up, ready to time blocks of its intervals (many steps per launch)."""
+    and warmed up, ready to time blocks of its intervals (many steps per launch). Parallel
+    mode takes ``unroll`` steps per launch, by default those of the scenario's 20-s run
+    (`choose_unroll` of `schedule_20s`'s steps), whatever the timed blocks' length."""
 
     def __init__(self, family: str, n: int, precision: str, threads: int, sub: int = 1,
-                 extra: dict | None = None) -> None:
-        from engine.executors.taichi.executor import TaichiExecutor
+                 extra: dict | None = None, unroll: int | None = None) -> None:
+        from engine.executors.taichi.executor import TaichiExecutor, choose_mode, choose_unroll
 
         t0 = time.perf_counter()
         unit = math.lcm(6, sub)  # a multiple of 1, 2, 3 and of this run's substep count
@@ -127,7 +129,9 @@ class TimedRun:
             "run.dt": 1e-4, "run.generator_substeps": sub, "run.sample_dt": self.per * 1e-4,
             "run.t_end": t_end, **(extra or {})})
         self.build_s = time.perf_counter() - t0
-        self.run = TaichiExecutor(self.prob)
+        if unroll is None:
+            unroll = choose_unroll(choose_mode(self.prob), schedule_20s(self.prob)["steps_20s"])
+        self.run = TaichiExecutor(self.prob, unroll=unroll)
         self.run.warm_up()
         self.run.prime()
         self.compile_s = self.run.stats.compile_s
@@ -155,7 +159,7 @@ class TimedRun:
         status = run.arrays.status.to_numpy()
         return {"kind": "engine", "family": self.family, "n": prob.n, "l": prob.l,
                 "sub": self.sub, **schedule_20s(prob), "precision": self.precision,
-                "threads": self.threads, "mode": run.stats.mode,
+                "threads": self.threads, "mode": run.stats.mode, "unroll": run.unroll,
                 "integrator": f"{prob.run.integrator}:{prob.run.arm_scheme}",
                 "median_ns": float(np.median(samples)), "min_ns": float(np.min(samples)),
                 "repeats": len(samples), "block_steps": self.per, "compile_s": self.compile_s,

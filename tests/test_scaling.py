@@ -203,9 +203,11 @@ def test_step_overhead_benchmark_fits_its_sizes(tmp_path):
     _benchmark("overhead", *args)
     saved = json.loads((tmp_path / "overhead.json").read_text())
     assert [r["n"] for r in saved["rows"]] == [1600, 2400]
-    assert all(r["serial_ns_per_agent_step"] > 0 for r in saved["rows"])
+    assert all(r["serial_ns_per_agent_step"] > 0 and r["unrolled_ns_per_agent_step"] > 0
+               for r in saved["rows"])
+    assert {"fixed_us", "unrolled_fixed_us"} <= saved.keys()
     md = (tmp_path / "overhead.md").read_text()
-    assert "| 2400 |" in md
+    assert "| 2400 |" in md and "8 steps per launch (`steps_parallel`" in md
     # the line that made it names every option the numbers depend on
     assert ("Made by `python -m scaling.overhead --family sheet --sizes 1600 2400 --repeats 1 "
             "--fit-below 2400`") in md
