@@ -86,23 +86,24 @@ def table(rows: list[dict], fits: dict[str, tuple[float, float]], below: int, de
              f"{rows[0]['repeats']} blocks of at least 0.2 s each.", "",
              f"Fit over n ≤ {below}, one step per launch: time per step = **{a:.0f} µs** + "
              f"{b:.0f} ns × n; {u} steps per launch (`steps_parallel`, what the engine "
-             f"launches in a long run): **{a_u:.0f} µs** + {b_u:.0f} ns × n. What a launch "
-             f"costs beside its loops, (a₁ − a_{u}) · {u}/{u - 1}: "
-             f"{(a - a_u) * u / (u - 1):.0f} µs.",
+             f"launches in a long run): **{a_u:.0f} µs** + {b_u:.0f} ns × n. The ratio of "
+             "the two at each n needs no fit.",
              "",
              "Beside them, the serial kernel (`run.engine_mode = \"serial\"`: the whole step in "
              "one loop on one thread, no launches between its parts) on the same problem: "
              "where it is faster, the launches cost more than the second thread gains.", "",
              f"| n | ns per agent-step | µs per step | fixed part's share of the step | "
              f"{u} per launch: ns per agent-step | µs per step | fixed part's share | "
+             f"one per launch / {u} per launch | "
              f"serial kernel, ns per agent-step | serial / parallel ({u} per launch) |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         serial, many = r["serial_ns_per_agent_step"], r["unrolled_ns_per_agent_step"]
         lines.append(f"| {r['n']} | {r['ns_per_agent_step']:.1f} | {r['us_per_step']:.0f} | "
                      f"{min(1.0, a / r['us_per_step']):.0%} | {many:.1f} | "
                      f"{r['unrolled_us_per_step']:.0f} | "
-                     f"{min(1.0, a_u / r['unrolled_us_per_step']):.0%} | {serial:.1f} | "
+                     f"{min(1.0, a_u / r['unrolled_us_per_step']):.0%} | "
+                     f"{r['ns_per_agent_step'] / many:.2f} | {serial:.1f} | "
                      f"{serial / many:.2f} |")
     return "\n".join(lines) + "\n"
 
