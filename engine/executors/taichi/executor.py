@@ -51,8 +51,8 @@ SERIAL_BELOW_FOR: dict[str, int] = {"two_link": 4096, "point_mass": 4096}
 ADVANCED_FROM_AGENT_STEPS = 10**9
 #: Parallel mode launches this many steps per kernel (`step.steps_parallel`, each step's
 #: loops still at the kernel's top level) where a run has `UNROLL_FROM_STEPS` steps or
-#: more: a launch pays Taichi's marshalling of the ~50 ndarrays of the argpack in Python,
-#: most of a parallel step's fixed cost (results/scaling/overhead.md), once for them all.
+#: more: a launch pays Taichi's marshalling of the argpack's 46 ndarrays in Python, most
+#: of a parallel step's fixed cost, once for them all (results/scaling/overhead_launches.md).
 STEPS_PER_LAUNCH = 8
 #: ... from this many steps on, where the extra kernel's compile (STEPS_PER_LAUNCH times one
 #: step's code) is paid back.
