@@ -1,7 +1,7 @@
 """The fixed cost of one engine step, apart from its cost per agent: where mid n goes.
 
     python -m scaling.overhead [--family sheet] [--sizes 1600 3200 6400 12800 25600 51200]
-                               [--repeats 5] [--fit-below 12800]
+                               [--repeats 5] [--fit-below 12800] [--basic]
 
 Times one cascade step of the parallel kernel (fixed step 1e-4 s, one Module II step per
 step of Module I, 2 threads, f64; `scaling.throughput.TimedRun`) at each n, all in one
@@ -29,17 +29,20 @@ import numpy as np
 from .common import OUT, long_run_optimization, machine
 
 
-def measure(family: str, sizes: list[int], repeats: int, extra: dict | None = None
-            ) -> list[dict]:
+def measure(family: str, sizes: list[int], repeats: int, extra: dict | None = None,
+            basic: bool = False) -> list[dict]:
     """One row per n: the second-fastest of ``repeats`` timed blocks (ns per agent-step)
     of the parallel kernel one step per launch, `STEPS_PER_LAUNCH` per launch, and the
-    serial kernel, with the time per step they make (µs), with the scenario keys ``extra``."""
+    serial kernel, with the time per step they make (µs), with the scenario keys ``extra``;
+    ``basic``: Taichi's basic IR passes whatever the sizes (else those of a long run at the
+    largest, `long_run_optimization`)."""
     from engine.executors.taichi.executor import STEPS_PER_LAUNCH
     from engine.taichi_runtime import ensure_runtime
 
     from .throughput import TimedRun
 
-    ensure_runtime("f64", 2, advanced_optimization=long_run_optimization(max(sizes)))
+    ensure_runtime("f64", 2, advanced_optimization=not basic
+                   and long_run_optimization(max(sizes)))
 
     def timed_ns(n: int, mode: str, unroll: int = 1) -> float:
         timed = TimedRun(family, n, "f64", 2, 1, {**(extra or {}), "run.engine_mode": mode},
@@ -117,6 +120,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--fit-below", type=int, default=12800)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="a scenario key for every run (repeatable), as ppc-swarm's --set")
+    ap.add_argument("--basic", action="store_true",
+                    help="Taichi's basic IR passes at every size (the engine's choice for runs "
+                         "under 1e9 agent-steps, and the only one that unrolls steps)")
     ap.add_argument("--name", default=None, help="the files' name (default: overhead for "
                     "the sheet, overhead_FAMILY otherwise)")
     ap.add_argument("--out", type=Path, default=OUT)
@@ -128,7 +134,7 @@ def main(argv: list[str] | None = None) -> int:
     if sum(n <= args.fit_below for n in args.sizes) < 2:  # before any compute, not after
         ap.error(f"--fit-below {args.fit_below}: fewer than two of --sizes "
                  f"{' '.join(map(str, args.sizes))} to fit; expected at least two at or below")
-    rows = measure(args.family, args.sizes, args.repeats, extra)
+    rows = measure(args.family, args.sizes, args.repeats, extra, args.basic)
     fits = {key: fit(rows, args.fit_below, key) for key in ("us_per_step",
                                                             "unrolled_us_per_step")}
     (a, b), (a_u, b_u) = fits["us_per_step"], fits["unrolled_us_per_step"]
@@ -141,7 +147,8 @@ def main(argv: list[str] | None = None) -> int:
     sets = "".join(f" --set '{text}'" for text in args.set)
     command = (f"python -m scaling.overhead --family {args.family}{sets} --sizes "
                f"{' '.join(map(str, args.sizes))} --repeats {args.repeats} "
-               f"--fit-below {args.fit_below}" + (f" --name {args.name}" if args.name else ""))
+               f"--fit-below {args.fit_below}" + (" --basic" if args.basic else "")
+               + (f" --name {args.name}" if args.name else ""))
     (args.out / f"{name}.md").write_text(table(rows, fits, args.fit_below, desc, command))
     print(f"fixed {a:.0f} µs per step + {b:.0f} ns per agent (n ≤ {args.fit_below}); "
           f"{rows[0]['unroll']} per launch: {a_u:.0f} µs + {b_u:.0f} ns")

@@ -109,7 +109,8 @@ class TimedRun:
     Module I (``run.generator_substeps``), with the scenario keys ``extra``: built, compiled
     and warmed up, ready to time blocks of its intervals (many steps per launch). Parallel
     mode takes ``unroll`` steps per launch, by default those of the scenario's 20-s run
-    (`choose_unroll` of `schedule_20s`'s steps), whatever the timed blocks' length."""
+    (`choose_unroll` of `schedule_20s`'s steps, under this process's IR passes), whatever
+    the timed blocks' length."""
 
     def __init__(self, family: str, n: int, precision: str, threads: int, sub: int = 1,
                  extra: dict | None = None, unroll: int | None = None) -> None:
@@ -130,7 +131,11 @@ class TimedRun:
             "run.t_end": t_end, **(extra or {})})
         self.build_s = time.perf_counter() - t0
         if unroll is None:
-            unroll = choose_unroll(choose_mode(self.prob), schedule_20s(self.prob)["steps_20s"])
+            from engine.taichi_runtime import runtime
+
+            info = runtime()
+            unroll = choose_unroll(choose_mode(self.prob), schedule_20s(self.prob)["steps_20s"],
+                                   info is not None and info.advanced_optimization)
         self.run = TaichiExecutor(self.prob, unroll=unroll)
         self.run.warm_up()
         self.run.prime()

@@ -229,11 +229,11 @@ def test_steps_per_launch_give_the_same_bits(keys):
     """Parallel mode's launches of several steps (`steps_parallel`, ``unroll``) give the
     frames and the failure of one step per launch: for each scheme, with latches between
     steps (sampled links), and where a guard fails inside a launch (k = 0.01 crosses the
-    tracking funnel at 0.168 s). Three steps per launch (the default is `STEPS_PER_LAUNCH`,
-    the same code unrolled further) leave a remainder before every latch and every
-    interval's last step."""
+    tracking funnel at 0.168 s). Two steps per launch (the default is `STEPS_PER_LAUNCH`,
+    the same code unrolled further) leave a remainder before some latches and interval
+    ends."""
     runs = {}
-    for unroll in (1, 3):
+    for unroll in (1, 2):
         prob = paper_problem({**keys, "run.engine_mode": "parallel"}, t_end=0.2)
         ex = TaichiExecutor(prob, unroll=unroll)
         frames, failure = [], None
@@ -242,10 +242,28 @@ def test_steps_per_launch_give_the_same_bits(keys):
         except SimulationError as e:
             failure = e.failure
         runs[unroll] = (frames, failure)
-    (one, fail), (frames, failure) = runs[1], runs[3]
+    (one, fail), (frames, failure) = runs[1], runs[2]
     assert (fail is not None) == ("controller.k" in keys), fail
     assert failure == fail
     assert len(frames) == len(one)
     for a, b in zip(one, frames, strict=True):
         for name in ("phi", "q", "dq", "xhat", "tau", "s"):
             assert np.array_equal(getattr(a, name), getattr(b, name)), (a.time, name)
+
+
+def test_long_runs_on_basic_passes_launch_several_parallel_steps():
+    """`choose_unroll`: `STEPS_PER_LAUNCH` steps per launch in parallel mode from
+    `UNROLL_FROM_STEPS` steps on, one below, in serial mode and under Taichi's advanced IR
+    passes (whose compile of the unrolled kernel is not paid back)."""
+    from engine.executors.taichi.executor import (
+        STEPS_PER_LAUNCH,
+        UNROLL_FROM_STEPS,
+        choose_unroll,
+    )
+
+    long = UNROLL_FROM_STEPS
+    assert STEPS_PER_LAUNCH > 1
+    assert choose_unroll("parallel", long, advanced=False) == STEPS_PER_LAUNCH
+    assert choose_unroll("parallel", long - 1, advanced=False) == 1
+    assert choose_unroll("serial", 10 * long, advanced=False) == 1
+    assert choose_unroll("parallel", 10 * long, advanced=True) == 1

@@ -51,11 +51,15 @@ SERIAL_BELOW_FOR: dict[str, int] = {"two_link": 4096, "point_mass": 4096}
 ADVANCED_FROM_AGENT_STEPS = 10**9
 #: Parallel mode launches this many steps per kernel (`step.steps_parallel`, each step's
 #: loops still at the kernel's top level) where a run has `UNROLL_FROM_STEPS` steps or
-#: more: a launch pays Taichi's marshalling of the argpack's 46 ndarrays in Python, most
-#: of a parallel step's fixed cost, once for them all (results/scaling/overhead_launches.md).
-STEPS_PER_LAUNCH = 8
-#: ... from this many steps on, where the extra kernel's compile (STEPS_PER_LAUNCH times one
-#: step's code) is paid back.
+#: more and runs on Taichi's basic IR passes: a launch pays Taichi's marshalling of the
+#: argpack's 46 ndarrays in Python, most of a parallel step's fixed cost, once for them all
+#: (results/scaling/overhead_launches.md). The unrolled kernel compiles in about the time
+#: of as many steps' (sheet, 2 threads, basic passes, empty cache: one step 5.1 s, two
+#: 9.6 s, four 20.7 s); under the advanced passes eight took 648 s, so those runs (at n
+#: where a step's fixed part is a few per cent) launch one step at a time.
+STEPS_PER_LAUNCH = 4
+#: ... from this many steps on (a 2-s run at 1e-4 s): about what a first run's compile of
+#: the unrolled kernel takes back; later runs find it in Taichi's offline cache.
 UNROLL_FROM_STEPS = 20_000
 #: ``run.threads`` above this many per CPU is refused before Taichi starts.
 MAX_THREADS_PER_CPU = 4
@@ -123,11 +127,13 @@ def choose_mode(prob: Problem) -> str:
     return mode
 
 
-def choose_unroll(mode: str, steps: int) -> int:
+def choose_unroll(mode: str, steps: int, advanced: bool) -> int:
     """Steps per launch in parallel mode for a run of ``steps`` steps of Module I
-    (`STEPS_PER_LAUNCH` from `UNROLL_FROM_STEPS` on, else 1); serial mode launches whole
-    sample intervals (1). Every choice gives the same bits."""
-    return STEPS_PER_LAUNCH if mode == "parallel" and steps >= UNROLL_FROM_STEPS else 1
+    (`STEPS_PER_LAUNCH` from `UNROLL_FROM_STEPS` on, unless the kernels compile with
+    Taichi's ``advanced`` IR passes; else 1); serial mode launches whole sample intervals
+    (1). Every choice gives the same bits."""
+    long_run = mode == "parallel" and steps >= UNROLL_FROM_STEPS and not advanced
+    return STEPS_PER_LAUNCH if long_run else 1
 
 
 def choose_optimization(n: int, arm_steps: int) -> bool:
@@ -226,8 +232,8 @@ class TaichiExecutor:
         self.stats.h_min = float(self.schedule.h.min())
         self.stats.h_max = float(self.schedule.h.max())
         self.batch = record_batch(prob, self.stats.mode) if batch is None else batch
-        self.unroll = choose_unroll(self.stats.mode, int(self.schedule.counts.sum())) \
-            if unroll is None else unroll
+        self.unroll = choose_unroll(self.stats.mode, int(self.schedule.counts.sum()),
+                                    info.advanced_optimization) if unroll is None else unroll
         t_alloc = time.perf_counter()
         self.arrays = L.allocate(prob, run.precision, self.schedule, self.batch)
         self.start_sample = 0
