@@ -207,7 +207,9 @@ def test_step_overhead_benchmark_fits_its_sizes(tmp_path):
                for r in saved["rows"])
     assert {"fixed_us", "unrolled_fixed_us"} <= saved.keys()
     md = (tmp_path / "overhead.md").read_text()
-    assert "| 2400 |" in md and "8 steps per launch (`steps_parallel`" in md
+    from engine.executors.taichi.executor import STEPS_PER_LAUNCH
+
+    assert "| 2400 |" in md and f"{STEPS_PER_LAUNCH} steps per launch (`steps_parallel`" in md
     # the line that made it names every option the numbers depend on
     assert ("Made by `python -m scaling.overhead --family sheet --sizes 1600 2400 --repeats 1 "
             "--fit-below 2400`") in md
