@@ -130,11 +130,12 @@ class TimedRun:
             "run.dt": 1e-4, "run.generator_substeps": sub, "run.sample_dt": self.per * 1e-4,
             "run.t_end": t_end, **(extra or {})})
         self.build_s = time.perf_counter() - t0
+        self.schedule_20s = schedule_20s(self.prob)
         if unroll is None:
             from engine.taichi_runtime import runtime
 
             info = runtime()
-            unroll = choose_unroll(choose_mode(self.prob), schedule_20s(self.prob)["steps_20s"],
+            unroll = choose_unroll(choose_mode(self.prob), self.schedule_20s["steps_20s"],
                                    info is not None and info.advanced_optimization)
         self.run = TaichiExecutor(self.prob, unroll=unroll)
         self.run.warm_up()
@@ -163,7 +164,7 @@ class TimedRun:
         prob, run = self.prob, self.run
         status = run.arrays.status.to_numpy()
         return {"kind": "engine", "family": self.family, "n": prob.n, "l": prob.l,
-                "sub": self.sub, **schedule_20s(prob), "precision": self.precision,
+                "sub": self.sub, **self.schedule_20s, "precision": self.precision,
                 "threads": self.threads, "mode": run.stats.mode, "unroll": run.unroll,
                 "integrator": f"{prob.run.integrator}:{prob.run.arm_scheme}",
                 "median_ns": float(np.median(samples)), "min_ns": float(np.min(samples)),

@@ -80,15 +80,15 @@ def arrival_hint(prob: Problem, t: float, agent: int, links: dict[str, np.ndarra
     first message that brings back the view it replaces."""
     if not prob.links.sampled:
         return ""
-    dt = prob.time.dt
-    tick = t / dt
-    if abs(tick - round(tick)) > 1e-9 * max(1.0, tick):
+    ticks = t / prob.time.dt
+    tick = round(ticks)
+    if abs(ticks - tick) > 1e-9 * max(1.0, ticks):
         return ""
     holder, viewed = receivers_senders(prob.edges.ends)
-    got = delivered_at(round(tick), dt, links, prob.links, prob.edges.ends)
+    got = delivered_at(tick, links, prob.links, prob.edges.ends)
     # message 0, sent at 0, replaces the initial view φ_j(0) by φ_j(0) under a zero hold,
     # and under a first-order hold where it arrives at 0: no jump
-    same = (links["view_time"][got] == 0.0) & ((prob.links.hold == "zero") | (tick < 0.5))
+    same = (links["view_time"][got] == 0.0) & ((prob.links.hold == "zero") | (tick == 0))
     got = got[~same]
     arriving = got[holder[got] == agent]
     if not len(arriving):

@@ -146,15 +146,16 @@ def arrivals_due(tick: int, links: LinkParams, ends: np.ndarray) -> np.ndarray:
     return np.flatnonzero((tick >= offset) & ((tick - offset) % links.every == 0))
 
 
-def delivered_at(tick: int, dt: float, state: dict[str, np.ndarray], links: LinkParams,
+def delivered_at(tick: int, state: dict[str, np.ndarray], links: LinkParams,
                  ends: np.ndarray) -> np.ndarray:
     """The directed edges c whose message due at ``tick`` (`arrivals_due`) was delivered,
     neither lost nor cut: read from the link state after the instant (`at_instant`), whose
-    view of c then holds that message, sent at (tick − delay[c]) · dt (s); a lost or cut
-    one leaves the view an older message, sent a whole period or more before."""
+    view of c then holds that message, sent at (tick − delay[c]) ticks of ``links.tick``
+    (s); a lost or cut one leaves the view an older message, sent a whole period or more
+    before."""
     c = arrivals_due(tick, links, ends)
-    sent = (tick - links.delay[c]) * dt
-    return c[np.abs(state["view_time"][c] - sent) < 0.5 * links.every * dt]
+    sent = (tick - links.delay[c]) * links.tick
+    return c[np.abs(state["view_time"][c] - sent) < 0.5 * links.every * links.tick]
 
 
 def senders_at(tick: int, links: LinkParams) -> np.ndarray:
