@@ -9,8 +9,11 @@ dt is the unit; the time-to-solution table multiplies it by the step count of th
 schedule (§7.3). The numba, JAX and C peers (`scaling.peers`; C with the system's compiler,
 a row saying why where there is none) run in their own process, each
 checked against the reference's right-hand side first. Each (precision, threads) pair runs in a
-fresh process (both are fixed per process by `ti.init`) with an empty Taichi offline cache
-(so the compile times are cold), which first reports its import and
+fresh process (both are fixed per process by `ti.init`), in fact two: one on Taichi's basic
+IR passes and one on its advanced ones, each timing the (family, n) whose 20-s run chooses
+its passes (`choose_optimization` of `schedule_20s`), so that every row costs what a real
+run of that scenario costs. Each has an empty Taichi offline cache
+(so the compile times are cold), and first reports its import and
 ``ti.init`` time and the machine's memory bandwidth with that many threads (a Taichi
 triad), then for every (family, n): builds the problem, compiles (first call minus second,
 reported apart: it is paid once per process and kernel), runs warm-up steps, then times
@@ -46,7 +49,6 @@ import numpy as np
 from .common import (
     OUT,
     child_rows,
-    long_run_optimization,
     machine,
     pyplot,
     stream_bandwidth,
@@ -103,6 +105,15 @@ def schedule_20s(prob) -> dict:
             "h_min_20s": float(np.min(sch.arm_h))}
 
 
+def advanced_20s(prob, schedule: dict | None = None) -> bool:
+    """Whether the engine compiles ``prob``'s 20-s run (`schedule_20s`, or ``schedule``
+    where it is at hand) with Taichi's advanced IR passes (`choose_optimization`)."""
+    from engine.executors.taichi.executor import choose_optimization
+
+    sch = schedule_20s(prob) if schedule is None else schedule
+    return choose_optimization(prob.n, sum(sch["arm_steps_20s"].values()))
+
+
 class TimedRun:
     """The engine in this process (Taichi initialised with precision and threads) on the
     built-in ``family`` at a fixed step of 1e-4 s, Module II on ``sub`` substeps per step of
@@ -110,11 +121,15 @@ class TimedRun:
     and warmed up, ready to time blocks of its intervals (many steps per launch). Parallel
     mode takes ``unroll`` steps per launch, by default those of the scenario's 20-s run
     (`choose_unroll` of `schedule_20s`'s steps, under this process's IR passes), whatever
-    the timed blocks' length."""
+    the timed blocks' length. With ``only_own_passes``, a scenario whose 20-s run takes the
+    other IR passes than this process's (`advanced_20s`) is built but not compiled:
+    ``skipped`` is then True."""
 
     def __init__(self, family: str, n: int, precision: str, threads: int, sub: int = 1,
-                 extra: dict | None = None, unroll: int | None = None) -> None:
+                 extra: dict | None = None, unroll: int | None = None,
+                 only_own_passes: bool = False) -> None:
         from engine.executors.taichi.executor import TaichiExecutor, choose_mode, choose_unroll
+        from engine.taichi_runtime import runtime
 
         t0 = time.perf_counter()
         unit = math.lcm(6, sub)  # a multiple of 1, 2, 3 and of this run's substep count
@@ -131,12 +146,15 @@ class TimedRun:
             "run.t_end": t_end, **(extra or {})})
         self.build_s = time.perf_counter() - t0
         self.schedule_20s = schedule_20s(self.prob)
+        info = runtime()
+        self.advanced = info is not None and info.advanced_optimization
+        self.skipped = only_own_passes and advanced_20s(self.prob,
+                                                        self.schedule_20s) != self.advanced
+        if self.skipped:
+            return
         if unroll is None:
-            from engine.taichi_runtime import runtime
-
-            info = runtime()
             unroll = choose_unroll(choose_mode(self.prob), self.schedule_20s["steps_20s"],
-                                   info is not None and info.advanced_optimization)
+                                   self.advanced)
         self.run = TaichiExecutor(self.prob, unroll=unroll)
         self.run.warm_up()
         self.run.prime()
@@ -166,6 +184,7 @@ class TimedRun:
         return {"kind": "engine", "family": self.family, "n": prob.n, "l": prob.l,
                 "sub": self.sub, **self.schedule_20s, "precision": self.precision,
                 "threads": self.threads, "mode": run.stats.mode, "unroll": run.unroll,
+                "advanced_optimization": self.advanced,
                 "integrator": f"{prob.run.integrator}:{prob.run.arm_scheme}",
                 "median_ns": float(np.median(samples)), "min_ns": float(np.min(samples)),
                 "repeats": len(samples), "block_steps": self.per, "compile_s": self.compile_s,
@@ -178,9 +197,14 @@ class TimedRun:
 
 
 def engine_one(family: str, n: int, precision: str, threads: int, repeats: int,
-               sub: int = 1, extra: dict | None = None) -> dict:
-    """`TimedRun` timed over ``repeats`` blocks: its row (median and min ns per agent-step)."""
-    timed = TimedRun(family, n, precision, threads, sub, extra)
+               sub: int = 1, extra: dict | None = None,
+               only_own_passes: bool = False) -> dict | None:
+    """`TimedRun` timed over ``repeats`` blocks: its row (median and min ns per agent-step);
+    None where ``only_own_passes`` skipped it (its 20-s run takes the other IR passes)."""
+    timed = TimedRun(family, n, precision, threads, sub, extra,
+                     only_own_passes=only_own_passes)
+    if timed.skipped:
+        return None
     row = timed.row([timed.block() for _ in range(repeats)])
     del timed
     gc.collect()
@@ -319,6 +343,9 @@ def fit_exponent(rows: list[dict], family: str, precision: str = "f64", threads:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--engine", nargs=3, metavar=("PRECISION", "THREADS", "REPEATS"))
+    p.add_argument("--passes", choices=["basic", "advanced"], default="basic",
+                   help="with --engine: Taichi's IR passes of this process; it times only "
+                        "the (family, n) whose 20-s run chooses them")
     p.add_argument("--baseline", nargs=2, metavar=("REPEATS", "BUDGET_S"))
     p.add_argument("--peers", nargs=2, metavar=("REPEATS", "BUDGET_S"))
     p.add_argument("--no-peers", action="store_true",
@@ -347,15 +374,19 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         from engine.taichi_runtime import ensure_runtime
 
-        info = ensure_runtime(precision, threads,
-                              advanced_optimization=long_run_optimization(max(args.sizes)))
+        advanced = args.passes == "advanced"
+        info = ensure_runtime(precision, threads, advanced_optimization=advanced)
         print(json.dumps({"kind": "init", "precision": precision, "threads": threads,
+                          "advanced_optimization": advanced,
                           "import_init_s": time.perf_counter() - t0, "ti_init_s": info.init_s}),
               flush=True)
-        bw = stream_bandwidth(threads, args.bandwidth_mb)
-        print(json.dumps({"kind": "bandwidth", "precision": precision, **bw}), flush=True)
+        if not advanced:  # the machine's bandwidth, once per (precision, threads)
+            bw = stream_bandwidth(threads, args.bandwidth_mb)
+            print(json.dumps({"kind": "bandwidth", "precision": precision, **bw}), flush=True)
         for fam, n in configs:
-            row = engine_one(fam, n, precision, threads, repeats)
+            row = engine_one(fam, n, precision, threads, repeats, only_own_passes=True)
+            if row is None:
+                continue
             print(json.dumps(row), flush=True)
             for sub in sorted(set(map(int, row["arm_steps_20s"])) - {1}):
                 print(json.dumps(engine_one(fam, n, precision, threads, repeats, sub)),
@@ -387,8 +418,9 @@ def main(argv: list[str] | None = None) -> int:
     rows: list[dict] = []
     for precision in args.precisions:
         for threads in args.threads:
-            rows += _child(["--engine", precision, str(threads), str(args.repeats), *common],
-                           args.timeout)
+            for passes in ("basic", "advanced"):
+                rows += _child(["--engine", precision, str(threads), str(args.repeats),
+                                "--passes", passes, *common], args.timeout)
     rows += _child(["--baseline", str(args.repeats), str(args.baseline_budget), *common],
                    args.timeout)
     if not args.no_peers:
@@ -445,20 +477,29 @@ def table(rows: list[dict], configs: list[tuple[str, int]], args, desc: str) -> 
         L[-1] += (f"{e['mode']} | {e['engine_bytes'] / e['n']:.0f} | {e['rss_gb']:.2f} |"
                   if e else "– | – | – |")
     L += ["", "## Start-up, compile and bandwidth (per process)", "",
-          "| precision | threads | import + ti.init (s) | compile serial kernel (s) | "
-          "compile parallel kernel (s) | Taichi triad (GB/s) | numpy add, 1 thread (GB/s) |",
-          "|---|---|---|---|---|---|---|"]
+          "Taichi's IR passes: those the engine chooses for each scenario's 20-s run "
+          "(`choose_optimization`), one process per setting; a process that timed nothing "
+          "is left out.", "",
+          "| precision | threads | IR passes | sizes | import + ti.init (s) | "
+          "compile serial kernel (s) | compile parallel kernel (s) | Taichi triad (GB/s) | "
+          "numpy add, 1 thread (GB/s) |",
+          "|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         if r.get("kind") != "init":
             continue
-        prec, thr = r["precision"], r["threads"]
-        comp = {mode: max([x["compile_s"] for x in rows if x.get("kind") == "engine"
-                           and x["precision"] == prec and x["threads"] == thr
-                           and x["mode"] == mode] or [float("nan")])
-                for mode in ("serial", "parallel")}
+        prec, thr, adv = r["precision"], r["threads"], r.get("advanced_optimization")
+        timed = [x for x in rows if x.get("kind") == "engine" and x["precision"] == prec
+                 and x["threads"] == thr and x.get("advanced_optimization") == adv]
+        if not timed:
+            continue
+        comp = {mode: max([x["compile_s"] for x in timed if x["mode"] == mode]
+                          or [float("nan")]) for mode in ("serial", "parallel")}
         bw = _get(rows, kind="bandwidth", precision=prec, threads=thr) or {}
-        L.append(f"| {prec} | {thr} | {r['import_init_s']:.2f} | {comp['serial']:.2f} | "
-                 f"{comp['parallel']:.2f} | {bw.get('triad_gb_s', float('nan')):.1f} | "
+        passes = {True: "advanced", False: "basic"}.get(adv, "–")
+        sizes = ", ".join(str(n) for n in sorted({x["n"] for x in timed}))
+        L.append(f"| {prec} | {thr} | {passes} | {sizes} | {r['import_init_s']:.2f} | "
+                 f"{comp['serial']:.2f} | {comp['parallel']:.2f} | "
+                 f"{bw.get('triad_gb_s', float('nan')):.1f} | "
                  f"{bw.get('numpy_add_gb_s', float('nan')):.1f} |")
     L += ["", "## Cost growth and the memory floor (f64, 2 threads, n ≥ 10⁴)", "",
           "| family | fitted exponent p (time/step ∝ n^p) | ns/agent-step at largest n | "

@@ -68,14 +68,36 @@ def test_throughput_benchmark_at_tiny_sizes(tmp_path):
     assert kinds.count("engine") == 4 and subs == [1, 2, 1, 2] and kinds.count("baseline") == 2
     assert {"init", "bandwidth", "span_engine", "span_reference"} <= set(kinds)
     assert (tmp_path / "throughput.png").stat().st_size > 10_000
-    # a pass without peers (--no-peers) says they were not measured, not "nan"
+    # one process per IR-pass setting; each times the sizes whose 20-s run chooses it (both
+    # sizes here: the basic passes), and the start-up table lists only the one that did
     saved = json.loads((tmp_path / "throughput.json").read_text())
+    inits = [r for r in saved["rows"] if r["kind"] == "init"]
+    assert [r["advanced_optimization"] for r in inits] == [False, True]
+    assert all(r["advanced_optimization"] is False for r in saved["rows"]
+               if r["kind"] == "engine")
+    assert "| f64 | 2 | basic | 4, 100 |" in md and "| advanced |" not in md
+    # a pass without peers (--no-peers) says they were not measured, not "nan"
     saved["rows"] = [r for r in saved["rows"] if r["kind"] != "peer"]
     (tmp_path / "throughput.json").write_text(json.dumps(saved))
     assert throughput.main([*args, "--table-only"]) == 0
     solution = (tmp_path / "throughput.md").read_text().split("## Time to solution")[1]
     strip = next(line for line in solution.splitlines() if line.startswith("| strip | 100 |"))
     assert "nan" not in strip and strip.count("| – |") >= 3
+
+
+def test_the_throughput_rows_take_the_ir_passes_of_their_own_20s_run():
+    """The sheet's 20-s run (6·10⁴ Module II steps) takes Taichi's basic passes at
+    n = 10⁴ and the advanced ones from n ≈ 1.7·10⁴ (`choose_optimization`), whatever the
+    benchmark's fixed step; a process on the other passes builds it but does not time it."""
+    from engine.taichi_runtime import ensure_runtime
+    from scaling.throughput import TimedRun, advanced_20s, family_problem, schedule_20s
+
+    small, large = family_problem("sheet", 10_000), family_problem("sheet", 20_000)
+    assert sum(schedule_20s(small)["arm_steps_20s"].values()) == 60_000
+    assert (advanced_20s(small), advanced_20s(large)) == (False, True)
+    own = ensure_runtime("f64", 0).advanced_optimization
+    other = TimedRun("sheet", 20_000 if not own else 10_000, "f64", 0, only_own_passes=True)
+    assert other.skipped and not hasattr(other, "run")
 
 
 def test_imperfection_cost_pairs_interleave_their_blocks(tmp_path):
