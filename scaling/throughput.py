@@ -24,6 +24,11 @@ fits ``--baseline-budget`` seconds, and the ratio baseline / engine per n; and f
 paper's case (n = 4) the adaptive scipy reference over ``--reference-span`` simulated
 seconds against the engine's wall time over the same span.
 
+``--rounds R`` runs every measurement process R times, in turn (engine, baseline, peers,
+then again), and keeps each measurement's median round (`merge_rounds`): the machine's
+drift over a pass then falls on the engine and the peers alike, and the table says how far
+the rounds differed.
+
 Cost growth: the exponent of a least-squares fit log(time per step) = p log n + c over
 n ≥ 10⁴ (parallel kernels), per family. Memory: the engine's ndarray bytes per agent
 (`engine.executors.taichi.layout.nbytes`) and the process's resident set after warm-up.
@@ -321,6 +326,36 @@ def baseline_one(family: str, n: int, repeats: int, budget_s: float) -> dict:
             "block_steps": block, "finite": bool(np.all(np.isfinite(y)))}
 
 
+#: What names one measurement across rounds (`merge_rounds`).
+MEASUREMENT_KEYS = ("kind", "peer", "family", "n", "precision", "threads", "sub")
+
+
+def merge_rounds(rounds: list[list[dict]]) -> list[dict]:
+    """One row per measurement (`MEASUREMENT_KEYS`) from rounds of the same processes run
+    one after the other: the row of the round whose ``median_ns`` is the median of the
+    rounds' (the lower of the middle two for an even count), every round's value kept in
+    ``round_ns`` in round order. Rows without a time (start-up, bandwidth, a skipped peer)
+    come from the first round; every round's errors are kept."""
+    merged: dict[tuple, list[dict]] = {}
+    errors: list[dict] = []
+    for rows in rounds:
+        for r in rows:
+            if r.get("kind") == "error":
+                errors.append(r)
+            else:
+                merged.setdefault(tuple(r.get(k) for k in MEASUREMENT_KEYS), []).append(r)
+    out = []
+    for same in merged.values():
+        timed = [r for r in same if "median_ns" in r]
+        if not timed:
+            out.append(same[0])
+            continue
+        order = sorted(range(len(timed)), key=lambda i: timed[i]["median_ns"])
+        out.append({**timed[order[(len(timed) - 1) // 2]],
+                    "round_ns": [r["median_ns"] for r in timed]})
+    return out + errors
+
+
 def _child(args: list[str], timeout: float) -> list[dict]:
     """Run one measurement process; an empty Taichi offline cache, so compile is cold. A
     failure is a row of kind "error"."""
@@ -362,11 +397,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--reference-span", type=float, default=20.0,
                    help="simulated seconds of the adaptive reference at n = 4 (0: skip)")
     p.add_argument("--bandwidth-mb", type=int, default=256)
+    p.add_argument("--rounds", type=int, default=1,
+                   help="run every measurement process this many times, in turn, and keep "
+                        "each measurement's median round (the machine's drift over a pass "
+                        "falls on engine and peers alike)")
     p.add_argument("--timeout", type=float, default=3600.0)
     p.add_argument("--out", default=str(OUT))
     p.add_argument("--table-only", action="store_true",
                    help="rewrite table and plot from the last run's rows (throughput.json)")
     args = p.parse_args(argv)
+    if args.rounds < 1:
+        p.error(f"--rounds {args.rounds}: expected at least 1")
     configs = [("paper" if n == 4 else f, n) for f in args.families for n in args.sizes]
     configs = list(dict.fromkeys(configs))
     if args.engine:
@@ -415,24 +456,29 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     common = ["--sizes", *map(str, args.sizes), "--families", *args.families,
               "--bandwidth-mb", str(args.bandwidth_mb)]
-    rows: list[dict] = []
-    for precision in args.precisions:
-        for threads in args.threads:
-            for passes in ("basic", "advanced"):
-                rows += _child(["--engine", precision, str(threads), str(args.repeats),
-                                "--passes", passes, *common], args.timeout)
-    rows += _child(["--baseline", str(args.repeats), str(args.baseline_budget), *common],
-                   args.timeout)
-    if not args.no_peers:
-        rows += _child(["--peers", str(args.repeats), str(args.baseline_budget), *common],
+    rounds: list[list[dict]] = []
+    for _ in range(args.rounds):
+        rows: list[dict] = []
+        for precision in args.precisions:
+            for threads in args.threads:
+                for passes in ("basic", "advanced"):
+                    rows += _child(["--engine", precision, str(threads), str(args.repeats),
+                                    "--passes", passes, *common], args.timeout)
+        rows += _child(["--baseline", str(args.repeats), str(args.baseline_budget), *common],
                        args.timeout)
+        if not args.no_peers:
+            rows += _child(["--peers", str(args.repeats), str(args.baseline_budget), *common],
+                           args.timeout)
+        rounds.append(rows)
+    rows = merge_rounds(rounds)
     if args.reference_span > 0 and 4 in args.sizes:
         rows += _child(["--span", "taichi", str(args.reference_span)], args.timeout)
         rows += _child(["--span", "reference", str(args.reference_span)], args.timeout)
     out.mkdir(parents=True, exist_ok=True)
     desc = machine()
     (out / "throughput.json").write_text(json.dumps(
-        {"machine": desc, "configs": configs, "repeats": args.repeats, "rows": rows}, indent=1))
+        {"machine": desc, "configs": configs, "repeats": args.repeats, "rounds": args.rounds,
+         "rows": rows}, indent=1))
     write_rows_h5(out / "throughput.h5", rows, {"machine": desc, "argv": " ".join(
         sys.argv[1:] if argv is None else argv)})
     text = table(rows, configs, args, desc)
@@ -449,6 +495,17 @@ def _get(rows: list[dict], **want) -> dict | None:
     return None
 
 
+def rounds_note(rows: list[dict]) -> str:
+    """What the table's times are over rounds (`merge_rounds`): nothing for one round."""
+    spreads = [r["round_ns"] for r in rows if len(r.get("round_ns", ())) > 1]
+    if not spreads:
+        return ""
+    worst = max(max(v) / min(v) for v in spreads)
+    return (f" Every measurement process ran {max(map(len, spreads))} times, in turn "
+            "(`--rounds`); each value is from its median round, and the rounds of one "
+            f"measurement differed by up to {worst:.2f}× (`round_ns` in throughput.json).")
+
+
 def table(rows: list[dict], configs: list[tuple[str, int]], args, desc: str) -> str:
     """The Markdown report of the rows."""
     L = [f"# Engine throughput ({desc})", "",
@@ -459,7 +516,8 @@ def table(rows: list[dict], configs: list[tuple[str, int]], args, desc: str) -> 
          f"{args.repeats} timed blocks of ≥ 0.2 s, each ending in ti.sync(), after compile "
          "and warm-up. Baseline: the reference's vectorised numpy RHS in the same "
          "fixed-step RK4 (same dt), measured in the same script. Memory: engine ndarrays per "
-         "agent; RSS: the benchmark process after warm-up (problem build included).", "",
+         "agent; RSS: the benchmark process after warm-up (problem build included)."
+         + rounds_note(rows), "",
          "| family | n | f64 1 thr | f64 2 thr | f32 1 thr | f32 2 thr | numpy baseline | "
          "baseline / f64 2 thr | mode | engine B/agent | RSS (GB) |",
          "|---|---|---|---|---|---|---|---|---|---|---|"]

@@ -119,6 +119,40 @@ def test_imperfection_cost_pairs_interleave_their_blocks(tmp_path):
     assert "ratio (interleaved)" in md and f"| saturation | {rows[1]['median_ns']:.1f} |" in md
 
 
+def test_rounds_of_the_throughput_processes_keep_each_measurements_median_round(tmp_path):
+    """scaling.throughput --rounds: per measurement the median round's row (the lower middle
+    for an even count) with every round's time; untimed rows from the first round, every
+    round's errors; the table says how far the rounds differed."""
+    from scaling.throughput import main, merge_rounds, rounds_note
+
+    def eng(ns: float, n: int = 100, sub: int = 1) -> dict:
+        return {"kind": "engine", "family": "strip", "n": n, "precision": "f64", "threads": 2,
+                "sub": sub, "median_ns": ns, "tag": ns}
+
+    def numba(ns: float) -> dict:
+        return {"kind": "peer", "peer": "numba", "family": "strip", "n": 100, "median_ns": ns}
+
+    init = {"kind": "init", "precision": "f64", "threads": 2, "import_init_s": 1.0}
+    rounds = [[init, eng(300), eng(200, sub=2), numba(900), {"kind": "error", "error": "a"}],
+              [{**init, "import_init_s": 2.0}, eng(100), eng(250, sub=2), numba(700)],
+              [init, eng(200), eng(150, sub=2), numba(800), {"kind": "error", "error": "b"}]]
+    rows = merge_rounds(rounds)
+    by = {(r["kind"], r.get("sub"), r.get("peer")): r for r in rows if r["kind"] != "error"}
+    assert by["engine", 1, None]["tag"] == 200 and by["engine", 1, None]["round_ns"] == [
+        300, 100, 200]
+    assert by["engine", 2, None]["median_ns"] == 200 and by["peer", None, "numba"][
+        "median_ns"] == 800
+    assert by["init", None, None]["import_init_s"] == 1.0 and "round_ns" not in by[
+        "init", None, None]
+    assert [r["error"] for r in rows if r["kind"] == "error"] == ["a", "b"]
+    assert merge_rounds([rounds[0], rounds[1]])[1]["median_ns"] == 100  # even: lower middle
+    assert "ran 3 times" in rounds_note(rows) and "up to 3.00×" in rounds_note(rows)
+    assert rounds_note(merge_rounds(rounds[:1])) == ""
+    with pytest.raises(SystemExit) as refused:  # refused by argparse, before any compute
+        main(["--rounds", "0", "--out", str(tmp_path)])
+    assert refused.value.code == 2
+
+
 def test_cost_exponent_fit():
     from scaling.throughput import fit_exponent
 
