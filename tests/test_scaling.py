@@ -250,8 +250,10 @@ def _benchmark(module: str, *args: str) -> None:
     run_cli(*args, check=True, cwd=ROOT, module=f"scaling.{module}")
 
 
-def test_step_overhead_benchmark_fits_its_sizes(tmp_path):
-    """scaling.overhead: one row per size, each kernel timed, and the fit recovers a line."""
+def test_step_overhead_benchmark_fits_its_sizes(tmp_path, monkeypatch):
+    """scaling.overhead: one row per size, each kernel timed, and the fit recovers a line;
+    scenario keys reach every run and name the files (the measurement replaced by the
+    first run's rows: the keys' plumbing, not a second minute of compiles)."""
     from scaling import overhead
 
     args = ["--sizes", "1600", "2400", "--repeats", "1", "--fit-below", "2400",
@@ -270,9 +272,18 @@ def test_step_overhead_benchmark_fits_its_sizes(tmp_path):
     assert ("Made by `python -m scaling.overhead --family sheet --sizes 1600 2400 --repeats 1 "
             "--fit-below 2400`") in md
     # scenario keys for every run, and the files named for them
+    asked = []
+
+    def measure(*how):
+        asked.append(how)
+        return saved["rows"]
+
+    monkeypatch.setattr(overhead, "measure", measure)
     sets = ['arms.model="point_mass"', "arms.theta=[[1.0]]"]
-    _benchmark("overhead", *args[:5], "--fit-below", "2400", "--set", sets[0], "--set", sets[1],
-               "--name", "overhead_pm", "--out", str(tmp_path))
+    assert overhead.main([*args[:5], "--fit-below", "2400", "--set", sets[0], "--set", sets[1],
+                          "--name", "overhead_pm", "--out", str(tmp_path)]) == 0
+    assert asked == [("sheet", [1600, 2400], 1, {"arms.model": "point_mass",
+                                                  "arms.theta": [[1.0]]}, False)]
     saved = json.loads((tmp_path / "overhead_pm.json").read_text())
     assert saved["keys"] == {"arms.model": "point_mass", "arms.theta": [[1.0]]}
     md = (tmp_path / "overhead_pm.md").read_text()
