@@ -48,7 +48,12 @@ def test_serial_chains_equal_the_two_link_closed_form(backend):
 
 
 def test_point_mass_agents_engine_matches_reference_over_20_s():
-    prob = build_problem(load_scenario("paper_point_mass", {"run.sample_dt": 0.05}))
+    """The reference by LSODA at the same tolerances (`run.method`, docs/model.md §7.1):
+    as the funnels close the loop stiffens, and DOP853's steps are held by its stability
+    bound (86 652 steps, 381 s on the development VM) where LSODA's are not (16 496 steps,
+    67 s); the two references agree within 3.6e-9 in x̂ and 6e-10 in φ and q."""
+    prob = build_problem(load_scenario("paper_point_mass", {"run.sample_dt": 0.05,
+                                                            "run.method": "LSODA"}))
     assert prob.arms.plant.name == "point_mass" and prob.time.t_end == 20.0
     val = validate(prob)
     assert val.ok, [(d.name, d.max_abs) for d in val.differences]
