@@ -326,8 +326,10 @@ def baseline_one(family: str, n: int, repeats: int, budget_s: float) -> dict:
             "block_steps": block, "finite": bool(np.all(np.isfinite(y)))}
 
 
-#: What names one measurement across rounds (`merge_rounds`).
-MEASUREMENT_KEYS = ("kind", "peer", "family", "n", "precision", "threads", "sub")
+#: What names one measurement across rounds (`merge_rounds`); the IR passes tell a round's
+#: two engine processes apart (their start-up rows).
+MEASUREMENT_KEYS = ("kind", "peer", "family", "n", "precision", "threads", "sub",
+                    "advanced_optimization")
 
 
 def merge_rounds(rounds: list[list[dict]]) -> list[dict]:

@@ -132,12 +132,18 @@ def test_rounds_of_the_throughput_processes_keep_each_measurements_median_round(
     def numba(ns: float) -> dict:
         return {"kind": "peer", "peer": "numba", "family": "strip", "n": 100, "median_ns": ns}
 
-    init = {"kind": "init", "precision": "f64", "threads": 2, "import_init_s": 1.0}
-    rounds = [[init, eng(300), eng(200, sub=2), numba(900), {"kind": "error", "error": "a"}],
-              [{**init, "import_init_s": 2.0}, eng(100), eng(250, sub=2), numba(700)],
-              [init, eng(200), eng(150, sub=2), numba(800), {"kind": "error", "error": "b"}]]
+    init = {"kind": "init", "precision": "f64", "threads": 2, "import_init_s": 1.0,
+            "advanced_optimization": False}
+    other = {**init, "advanced_optimization": True}  # a round's second engine process
+    rounds = [[init, other, eng(300), eng(200, sub=2), numba(900),
+               {"kind": "error", "error": "a"}],
+              [{**init, "import_init_s": 2.0}, other, eng(100), eng(250, sub=2), numba(700)],
+              [init, other, eng(200), eng(150, sub=2), numba(800),
+               {"kind": "error", "error": "b"}]]
     rows = merge_rounds(rounds)
-    by = {(r["kind"], r.get("sub"), r.get("peer")): r for r in rows if r["kind"] != "error"}
+    assert [r["advanced_optimization"] for r in rows if r["kind"] == "init"] == [False, True]
+    by = {(r["kind"], r.get("sub"), r.get("peer")): r for r in rows
+          if r["kind"] != "error" and not r.get("advanced_optimization")}
     assert by["engine", 1, None]["tag"] == 200 and by["engine", 1, None]["round_ns"] == [
         300, 100, 200]
     assert by["engine", 2, None]["median_ns"] == 200 and by["peer", None, "numba"][
@@ -145,7 +151,8 @@ def test_rounds_of_the_throughput_processes_keep_each_measurements_median_round(
     assert by["init", None, None]["import_init_s"] == 1.0 and "round_ns" not in by[
         "init", None, None]
     assert [r["error"] for r in rows if r["kind"] == "error"] == ["a", "b"]
-    assert merge_rounds([rounds[0], rounds[1]])[1]["median_ns"] == 100  # even: lower middle
+    two = merge_rounds([rounds[0], rounds[1]])
+    assert next(r for r in two if r["kind"] == "engine")["median_ns"] == 100  # lower middle
     assert "ran 3 times" in rounds_note(rows) and "up to 3.00×" in rounds_note(rows)
     assert rounds_note(merge_rounds(rounds[:1])) == ""
     with pytest.raises(SystemExit) as refused:  # refused by argparse, before any compute
