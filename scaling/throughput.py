@@ -352,9 +352,8 @@ def merge_rounds(rounds: list[list[dict]]) -> list[dict]:
         if not timed:
             out.append(same[0])
             continue
-        order = sorted(range(len(timed)), key=lambda i: timed[i]["median_ns"])
-        out.append({**timed[order[(len(timed) - 1) // 2]],
-                    "round_ns": [r["median_ns"] for r in timed]})
+        median = sorted(timed, key=lambda r: r["median_ns"])[(len(timed) - 1) // 2]
+        out.append({**median, "round_ns": [r["median_ns"] for r in timed]})
     return out + errors
 
 

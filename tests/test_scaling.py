@@ -279,11 +279,11 @@ def test_step_overhead_benchmark_fits_its_sizes(tmp_path, monkeypatch):
     assert ("Made by `python -m scaling.overhead --family sheet --sizes 1600 2400 --repeats 1 "
             "--fit-below 2400`") in md
     # scenario keys for every run, and the files named for them
-    asked = []
+    asked, first_rows = [], saved["rows"]
 
     def measure(*how):
         asked.append(how)
-        return saved["rows"]
+        return first_rows
 
     monkeypatch.setattr(overhead, "measure", measure)
     sets = ['arms.model="point_mass"', "arms.theta=[[1.0]]"]
