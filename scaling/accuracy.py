@@ -7,11 +7,13 @@ The error is the largest over every sample, relative to each quantity's largest 
 over the run (φ, q, x̂; docs/model.md §7.4), the same measure the tolerance states. In one
 run, side by side:
 
-1. **The paper's case** over ``--t-end`` (20) s against the reference (scipy DOP853, rtol
-   1e-10, run once here, its time reported): for each tolerance and each Module II scheme
-   (RK4, the default; ARS(4,4,3)), the steps, the wall time after compile, the relative
-   error per quantity, whether it meets the tolerance, and whether every claim of
-   docs/model.md §5 has the verdict of the default run.
+1. **The paper's case** over ``--t-end`` (20) s against a truth (the reference by scipy
+   LSODA at rtol 1e-12, atol 1e-14, `TRUTH`; run once here, its time reported), beside the
+   reference at its defaults (DOP853, rtol 1e-10) measured against the same truth: for
+   each tolerance and each Module II scheme (RK4, the default; ARS(4,4,3)), the steps, the
+   wall time after compile, the relative error per quantity, whether it meets the
+   tolerance, and whether every claim of docs/model.md §5 has the verdict of the default
+   run.
 2. **The three families at n = 300** (``--family-n``) over the same horizon against
    whole-loop RK4 at `FINE_DT` (the reference is too slow there): the same columns, RK4.
 3. **Time to solution at n = ``--tts-n``** (strip, sheet, random; the same horizon;
@@ -41,6 +43,11 @@ TTS_RTOLS = (1e-3, 1e-6, 1e-8)
 #: The parts of a run (``--parts``).
 PARTS = ("paper", "families", "tts")
 QUANTITIES = ("phi", "q", "xhat")
+#: The paper's case's truth: the reference far tighter than its defaults. LSODA, not the
+#: default DOP853: at rtol 1e-10 DOP853 is itself 1.9e-8 from this in x̂ (at t = 0.66 s),
+#: the floor where engine and reference used to stop agreeing; LSODA at rtol 1e-10 is
+#: within 1.2e-9 of it and DOP853 at rtol 1e-13 within (docs/model.md §7.4).
+TRUTH = {"run.method": "LSODA", "run.rtol": 1e-12, "run.atol": 1e-14}
 
 
 def relative_errors(frames, truth) -> dict[str, float]:
@@ -82,29 +89,54 @@ def _run(prob, truth=None) -> tuple[dict, object]:
     return row, res
 
 
-def paper_rows(rtols, schemes, t_end: float) -> tuple[dict, list[dict]]:
-    """The reference's row and one row per (scheme, tolerance) on the paper's case."""
+def _reference(keys: dict) -> tuple[dict, object]:
+    """The paper's case on the reference with ``keys``: its row (solver, tolerances, steps,
+    wall time) and its result, frames kept."""
     from engine import build_problem, load_scenario
     from engine.runner import simulate
 
+    prob = build_problem(load_scenario("paper", keys))
     t0 = time.perf_counter()
-    ref = simulate(build_problem(load_scenario("paper", {"run.t_end": t_end})),
-                   backend="reference", keep_frames=True)
-    ref_row = {"steps": ref.stats.steps, "wall_s": time.perf_counter() - t0, "ok": ref.ok}
+    res = simulate(prob, backend="reference", keep_frames=True)
+    run = prob.run
+    return ({"method": run.method, "rtol": run.rtol, "atol": run.atol, "steps": res.stats.steps,
+             "wall_s": time.perf_counter() - t0, "ok": res.ok}, res)
+
+
+def paper_truth(t_end: float, default_reference: bool = True) -> tuple[dict, list]:
+    """The truth of the paper's case over ``t_end`` (`TRUTH`): its row and frames; with
+    ``default_reference`` the row also holds the reference at its defaults measured
+    against it (``default``: that run's row and its errors)."""
+    row, truth = _reference({"run.t_end": t_end, **TRUTH})
+    print(json.dumps({"truth": row}), flush=True)
+    if default_reference:
+        ref_row, ref = _reference({"run.t_end": t_end})
+        row["default"] = {**ref_row, **relative_errors(ref.frames, truth.frames)}
+        print(json.dumps({"default reference": row["default"]}), flush=True)
+    return row, truth.frames
+
+
+def paper_rows(rtols, schemes, t_end: float,
+               default_reference: bool = True) -> tuple[dict, list[dict]]:
+    """The truth's row (`paper_truth`) and one row per (scheme, tolerance) on the paper's
+    case."""
+    from engine import build_problem, load_scenario
+
+    truth_row, truth = paper_truth(t_end, default_reference)
     rows = []
     default = None
     for scheme in schemes:
         for tol in (0.0, *rtols):
             prob = build_problem(load_scenario("paper", {
                 "run.t_end": t_end, "run.engine_rtol": tol, "run.arm_scheme": scheme}))
-            row, res = _run(prob, ref.frames)
+            row, res = _run(prob, truth)
             verdicts = _verdicts(res)
             default = default or verdicts
             row["verdicts_unchanged"] = verdicts == default
             row["case"] = "paper"
             rows.append(row)
             print(json.dumps(row), flush=True)
-    return ref_row, rows
+    return truth_row, rows
 
 
 def _tolerances(scheme: str, rtols) -> tuple[float, ...]:
@@ -163,10 +195,10 @@ def merged(old: list[dict], new: list[dict]) -> list[dict]:
 CALIBRATION: list[tuple[str, dict]] = [
     *[(f"Module II rk4 h = {h:g}", {"run.generator_step": "shared", "run.step_safety": 0.95,
                                      "run.dt_max": h})
-      for h in (1e-4, 1.5e-4, 2e-4, 2.5e-4, 3e-4, 3.5e-4, 4.5e-4)],
+      for h in (5e-5, 7e-5, 1e-4, 1.5e-4, 2e-4, 2.5e-4, 3e-4, 3.5e-4, 4.5e-4)],
     *[(f"Module II {s} h = {h:g}", {"run.arm_scheme": s, "run.step_safety": 0.95,
                                      "run.dt_max": h})
-      for s in ("ars443", "ars222") for h in (5e-4, 1e-3, 2e-3, 5e-3)],
+      for s in ("ars443", "ars222") for h in (1e-4, 2e-4, 3e-4, 5e-4, 1e-3, 2e-3, 5e-3)],
     *[(f"Module I h = {h:g}", {"run.dt_max": 1e-4, "run.generator_safety": 0.95,
                                 "run.generator_dt_max": h})
       for h in (4e-4, 5e-4, 7e-4, 1e-3, 1.25e-3, 1.5e-3, 2e-3)],
@@ -178,37 +210,43 @@ def calibrate(out: Path) -> list[dict]:
     written to ``out/accuracy_calibration.md`` with each point's e / h^p."""
     from engine import build_problem, load_scenario
     from engine.executors.accuracy import MODULE_I, MODULE_II
-    from engine.runner import simulate
 
-    ref = simulate(build_problem(load_scenario("paper")), backend="reference",
-                   keep_frames=True).frames
+    truth_row, truth = paper_truth(20.0, default_reference=False)
     rows = []
     lines = ["# The error models' calibration (`python -m scaling.accuracy --calibrate`)", "",
-             f"Machine: {machine()}. The paper's case over 20 s against the reference (scipy "
-             "DOP853, rtol 1e-10); relative errors as in accuracy.md; each module's step swept "
-             "with the other small. c = e_x̂ / h^p with the model's p "
-             "(engine/executors/accuracy.py takes the largest c on each power law; points at "
-             "the floor, e_x̂ ≈ 1.5e-8, and RK4 near its stability bound, λh ≈ 2.4 at "
-             "4.35e-4 s, which step_safety keeps it from, are off it).", "",
+             f"Machine: {machine()}. The paper's case over 20 s against the truth "
+             f"({_solver(truth_row)}, as in accuracy.md); relative errors as in accuracy.md; "
+             "each module's step swept with the other small. c = e_x̂ / h^p with the p of the "
+             "model's power law that gives the error at h, the larger of its laws there "
+             "(engine/executors/accuracy.py takes the largest c on each power law; RK4 near "
+             "its stability bound, λh ≈ 2.4 at 4.35e-4 s, which step_safety keeps it from, "
+             "and Module I's steps under 7e-4 s, where Module II's error is all there is, "
+             "are off it).", "",
              "| sweep | h (s) | err φ | err q | err x̂ | p | c = e_x̂ / h^p | model's c |",
              "|---|---|---|---|---|---|---|---|"]
     for label, ov in CALIBRATION:
-        row, _ = _run(build_problem(load_scenario("paper", ov)), ref)
+        row, _ = _run(build_problem(load_scenario("paper", ov)), truth)
         row["config"] = label
         rows.append(row)
         model = MODULE_I if label.startswith("Module I ") else \
             MODULE_II[ov.get("run.arm_scheme", "rk4")]
         h = row["h_max"] if label.startswith("Module I ") else row["h_max"] / (
             row["arm_steps"] / row["steps"])
+        law = model.binding(h)  # the power law the model gives this step's error by
         line = (f"| {label} | {h:.3g} | {row.get('err_phi', np.nan):.2e} "
                 f"| {row.get('err_q', np.nan):.2e} | {row.get('err_xhat', np.nan):.2e} "
-                f"| {model.order} | {row.get('err_xhat', np.nan) / h**model.order:.3g} "
-                f"| {model.constant:.3g} |")
+                f"| {law.order} | {row.get('err_xhat', np.nan) / h**law.order:.3g} "
+                f"| {law.constant:.3g} |")
         lines.append(line)
         print(line, flush=True)
     out.mkdir(parents=True, exist_ok=True)
     (out / "accuracy_calibration.md").write_text("\n".join(lines) + "\n")
     return rows
+
+
+def _solver(row: dict) -> str:
+    """'scipy LSODA, rtol 1e-12, atol 1e-14' from a reference row."""
+    return f"scipy {row['method']}, rtol {row['rtol']:g}, atol {row['atol']:g}"
 
 
 def _tol(t: float) -> str:
@@ -226,7 +264,7 @@ def _err_row(r: dict) -> str:
                if "verdicts_unchanged" in r else " |"))
 
 
-def _table(ref_row: dict, paper: list[dict], families: list[dict], tts: list[dict],
+def _table(truth: dict, paper: list[dict], families: list[dict], tts: list[dict],
            t_end: float, out: Path) -> None:
     head = ("| engine_rtol | steps (I / II) | after compile (s) | err φ | err q | err x̂ "
             "| meets |")
@@ -237,11 +275,18 @@ def _table(ref_row: dict, paper: list[dict], families: list[dict], tts: list[dic
         f"sample of {t_end:g} s, relative to the quantity's largest |truth| (docs/model.md "
         "§7.4); *meets*: at most engine_rtol. *default caps*: engine_rtol = 0, run.dt_max and "
         "run.generator_dt_max as they are. Compile time apart.", "",
-        "## The paper's case against the reference", "",
-        f"Reference: scipy DOP853, rtol 1e-10, atol 1e-12, {ref_row['steps']} steps, "
-        f"{ref_row['wall_s']:.1f} s. *claims*: every claim of docs/model.md §5 has the "
-        "default run's verdict.", "",
     ]
+    if paper:
+        lines += ["## The paper's case against the truth", "",
+                  f"Truth: {_solver(truth)}, {truth['steps']} steps, {truth['wall_s']:.1f} s. "
+                  "*claims*: every claim of docs/model.md §5 has the default run's verdict.",
+                  ""]
+    if paper and "default" in truth:
+        d = truth["default"]
+        lines += [f"The reference at its defaults ({_solver(d)}, {d['steps']} steps, "
+                  f"{d['wall_s']:.1f} s) is itself {d['err_phi']:.1e} in φ, {d['err_q']:.1e} "
+                  f"in q and {d['err_xhat']:.1e} in x̂ from the truth: under a tolerance of "
+                  "that size it cannot judge the engine.", ""]
     for scheme in dict.fromkeys(r["arm_scheme"] for r in paper):
         lines += [f"### Module II by {scheme}", "", head + " claims |",
                   "|---|---|---|---|---|---|---|---|"]
@@ -322,10 +367,10 @@ def main(argv: list[str] | None = None) -> None:
         return
     out = Path(args.out)
     old = json.loads((out / "accuracy.json").read_text()) if args.merge else {}
-    ref_row, paper = old.get("reference", {}), []
+    truth, paper = old.get("truth", {}), []
     families, tts = [], []
     if "paper" in args.parts:
-        ref_row, paper = paper_rows(args.rtols, args.schemes, args.t_end)
+        truth, paper = paper_rows(args.rtols, args.schemes, args.t_end)
     if "families" in args.parts:
         families = family_rows(args.families, args.family_n, args.rtols, args.t_end,
                                args.family_schemes)
@@ -337,9 +382,9 @@ def main(argv: list[str] | None = None) -> None:
     tts = merged(old.get("tts", []), tts)
     out.mkdir(parents=True, exist_ok=True)
     (out / "accuracy.json").write_text(json.dumps(
-        {"machine": machine(), "reference": ref_row, "paper": paper, "families": families,
+        {"machine": machine(), "truth": truth, "paper": paper, "families": families,
          "tts": tts}, indent=1))
-    _table(ref_row, paper, families, tts, args.t_end, out)
+    _table(truth, paper, families, tts, args.t_end, out)
     _plot(paper, families, args.t_end, out)
 
 

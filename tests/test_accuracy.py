@@ -42,12 +42,26 @@ def test_each_modules_cap_is_its_model_at_half_the_tolerance(arm_scheme):
     for tol in (1e-3, 1e-6, 1e-9):
         prob = paper_problem({"run.engine_rtol": tol, "run.arm_scheme": arm_scheme})
         arm, gen = accuracy_caps(scheme(prob), tol)
-        model = MODULE_II[arm_scheme]
-        assert model.constant * arm**model.order == pytest.approx(tol / 2)
-        assert MODULE_I.constant * gen**MODULE_I.order == pytest.approx(tol / 2)
+        assert MODULE_II[arm_scheme].error(arm) == pytest.approx(tol / 2)
+        assert MODULE_I.error(gen) == pytest.approx(tol / 2)
         caps = step_caps(prob)
         assert (caps.arm, caps.generator) == (arm, gen)
         assert caps.shared == min(arm, gen)
+
+
+def test_a_model_of_several_power_laws_gives_the_step_of_the_one_that_binds():
+    """RK4's Module II error falls as h^4 from 2.5e-4 s and only as h^2 below 2e-4 s
+    (docs/model.md §7.4): the h^2 law decides the step under ~7e-8, the h^4 law above, so
+    the caps at 1e-7 and looser are the h^4 law's alone."""
+    rk4 = MODULE_II["rk4"]
+    quartic, square = sorted(rk4.laws, key=lambda law: -law.order)
+    for tol in (1e-3, 1e-6, 1e-7):
+        assert rk4.step_for(tol / 2) == quartic.step_for(tol / 2)
+    for tol in (1e-8, 1e-9):
+        h = rk4.step_for(tol / 2)
+        assert h == square.step_for(tol / 2) < quartic.step_for(tol / 2)
+        assert rk4.binding(h) is square and rk4.error(h) == pytest.approx(tol / 2)
+        assert quartic.error(h) < tol / 2
 
 
 def test_every_scheme_of_the_registry_has_an_error_model():

@@ -218,11 +218,18 @@ def test_accuracy_benchmark_at_a_short_horizon(tmp_path):
                    "--tts-rtols", "1e-3", "--out", str(tmp_path)])
     data = json.loads((tmp_path / "accuracy.json").read_text())
     assert [r["engine_rtol"] for r in data["paper"]] == [0.0, 1e-3, 1e-6]
+    truth = data["truth"]  # the paper's rows are measured against LSODA far tighter ...
+    assert (truth["method"], truth["rtol"], truth["atol"]) == ("LSODA", 1e-12, 1e-14)
+    default = truth["default"]  # ... and the default reference is measured against it too
+    assert (default["method"], default["rtol"]) == ("DOP853", 1e-10)
+    assert 0 < default["err_xhat"] < 1e-7
     assert all(r["ok"] and r["meets"] and r["verdicts_unchanged"] for r in data["paper"])
     assert all(r["ok"] and r["meets"] for r in data["families"])
     assert [r["case"] for r in data["tts"]] == ["sheet", "sheet"] and data["tts"][0]["n"] == 40
     md = (tmp_path / "accuracy.md").read_text()
     assert "### Module II by rk4" in md and "### sheet, n = 30, Module II by rk4" in md
+    assert "Truth: scipy LSODA, rtol 1e-12, atol 1e-14" in md
+    assert "The reference at its defaults (scipy DOP853, rtol 1e-10, atol 1e-12" in md
     assert (tmp_path / "accuracy.png").stat().st_size > 0
     # a second run merged in: another scheme on the family only, the rest kept
     accuracy.main(["--t-end", "0.3", "--rtols", "1e-3", "--parts", "families",
@@ -230,7 +237,7 @@ def test_accuracy_benchmark_at_a_short_horizon(tmp_path):
                    "--merge", "--out", str(tmp_path)])
     again = json.loads((tmp_path / "accuracy.json").read_text())
     assert again["paper"] == data["paper"] and again["tts"] == data["tts"]
-    assert again["reference"] == data["reference"]
+    assert again["truth"] == data["truth"]
     assert [(r["arm_scheme"], r["engine_rtol"]) for r in again["families"]] == [
         ("rk4", 0.0), ("rk4", 1e-3), ("rk4", 1e-6), ("ars443", 1e-3)]
     assert "### sheet, n = 30, Module II by ars443" in (tmp_path / "accuracy.md").read_text()

@@ -9,25 +9,31 @@ error over every sample, relative to each quantity's largest magnitude over the 
 
     e = max over φ, q, x̂ of  max_t |y(t) − y_exact(t)| / max_t |y_exact(t)|,
 
-is modelled as the sum of one term per module, each a power of its step,
+is modelled as the sum of one term per module, each the larger of a few power laws of
+its step,
 
-    e ≈ c_II · h_II^p_II + c_I · h_I^p_I,
+    e ≈ max_k c_II,k · h_II^p_II,k + max_k c_I,k · h_I^p_I,k,
 
 and each term is given half of r. The constants were measured on the paper's case over
-20 s against the reference (scipy DOP853, rtol 1e-10) with the other module's step small
-(results/scaling/accuracy_calibration.md, made by ``python -m scaling.accuracy
---calibrate``; the outcome at each tolerance is results/scaling/accuracy.md), taking
-the largest c over the points on each power law, so the model errs on the side of smaller
-steps. Module I's term is x̂'s error through ς, which feeds the stiff tracking loop: it
-grows as h_I^5 there, not as RK4's h^4 (measured from 7e-4 to 2e-3 s).
+20 s against a truth (the reference by scipy LSODA at rtol 1e-12, atol 1e-14) with the
+other module's step small (results/scaling/accuracy_calibration.md, made by ``python -m
+scaling.accuracy --calibrate``; the outcome at each tolerance is
+results/scaling/accuracy.md), taking the largest c over the points on each power law, so
+the model errs on the side of smaller steps. Module I's term is x̂'s error through ς,
+which feeds the stiff tracking loop: it grows as h_I^5 there, not as RK4's h^4 (measured
+from 7e-4 to 2e-3 s).
 
-What it cannot promise, measured: the engine and the reference agree no closer than
-about 1.5e-8 relative in x̂ (1.9e-7 absolute at t = 0.66 s, for every Module II step up to
-1.5e-4 s; the observer's sig^3/4 is not Lipschitz at ε = 0, so neither executor's error
-falls as a power of its step there), so a tolerance below about 2e-8 costs steps without
-buying accuracy; and the constants are those of the paper's gains and funnels: a scenario
-with other time scales gets the same caps in seconds, its accuracy is to be checked
-(``ppc-swarm validate``).
+Below about 2e-4 s Module II's error falls only as h^2, by RK4 and by ARS(4,4,3) alike
+(e/h^2 = 0.62 … 0.86 for RK4 from 5e-5 to 2e-4 s): the observer's sig^a terms are not
+Lipschitz where its error crosses zero, so neither scheme keeps its order there. That
+second law binds under a tolerance of about 7e-8 (RK4) or 8e-7 (ARS(4,4,3)).
+
+What it cannot promise: a tolerance under `FLOOR`, the tightest one measured against the
+truth; and the constants are those of the paper's gains and funnels: a scenario with
+other time scales gets the same caps in seconds, its accuracy is to be checked
+(``ppc-swarm validate``). The reference at its defaults (DOP853, rtol 1e-10) is itself
+1.9e-8 relative from the truth in x̂ (at t = 0.66 s), so it cannot judge the engine under
+about 2e-8: the floor this module stated until it was measured against the truth.
 """
 
 from __future__ import annotations
@@ -38,38 +44,68 @@ from .schemes import Scheme
 
 
 @dataclass(frozen=True)
-class ErrorModel:
-    """One module's share of the error: ``constant · h^order`` (h in s, the error relative,
-    as in the module docstring)."""
+class PowerLaw:
+    """``constant · h^order``: a relative error (as in the module docstring) of a step h (s)."""
 
     order: int
     constant: float
+
+    def error(self, h: float) -> float:
+        """The modelled relative error of a step ``h`` (s)."""
+        return self.constant * h**self.order
 
     def step_for(self, tol: float) -> float:
         """The largest step (s) whose modelled error is ``tol``."""
         return (tol / self.constant) ** (1.0 / self.order)
 
 
-#: The relative error below which the engine and the reference do not agree, measured (x̂
-#: at t = 0.66 s; see the module docstring): a tolerance under it is not promised.
-FLOOR = 2e-8
+@dataclass(frozen=True)
+class ErrorModel:
+    """One module's share of the error: the largest of its power laws (each measured on a
+    range of steps; where one law's range ends, the other's is the larger)."""
+
+    laws: tuple[PowerLaw, ...]
+
+    def error(self, h: float) -> float:
+        """The modelled relative error of a step ``h`` (s)."""
+        return max(law.error(h) for law in self.laws)
+
+    def binding(self, h: float) -> PowerLaw:
+        """The law that gives the error at ``h`` (the largest there)."""
+        return max(self.laws, key=lambda law: law.error(h))
+
+    def step_for(self, tol: float) -> float:
+        """The largest step (s) whose modelled error is at most ``tol``: every law's own."""
+        return min(law.step_for(tol) for law in self.laws)
+
+
+#: The tightest tolerance measured against the truth (results/scaling/accuracy.md): a
+#: tolerance under it is not promised. The truth, LSODA at rtol 1e-12, is within 2e-10 of
+#: DOP853 at rtol 1e-13 in x̂ (docs/model.md §7.4).
+FLOOR = 1e-9
 
 #: Module II's error model per scheme of its step (the tableau's name; the whole-loop RK4 is
-#: RK4). Measured points (relative error in x̂, Module I's step small or shared):
-#: RK4 2e-4 → 3.2e-8, 2.5e-4 → 5.6e-8, 3e-4 → 1.2e-7 (c = 2.0e7 … 1.4e7);
-#: ARS(4,4,3) 5e-4 → 2.6e-7, 1e-3 → 1.1e-6, 2e-3 → 4.9e-6 (c = 2.0e3 … 6.1e2);
-#: ARS(2,2,2) 5e-4 → 1.1e-6, 1e-3 → 4.5e-6, 2e-3 → 1.6e-5 (c = 4.5 … 3.9).
+#: RK4). Measured points (relative error in x̂ against the truth, Module I's step small or
+#: shared; results/scaling/accuracy_calibration.md):
+#: RK4 5e-5 → 1.8e-9, 7e-5 → 4.2e-9, 1e-4 → 7.0e-9, 1.5e-4 → 1.5e-8, 2e-4 → 2.5e-8
+#: (e/h^2 = 0.62 … 0.86); 2.5e-4 → 5.6e-8, 3e-4 → 1.2e-7, 3.45e-4 → 3.0e-7 (e/h^4 = 1.4e7
+#: … 2.15e7);
+#: ARS(4,4,3) 1e-4 → 8.9e-9, 2e-4 → 3.4e-8, 3e-4 → 9.2e-8, 5e-4 → 2.6e-7, 1e-3 → 1.1e-6,
+#: 2e-3 → 4.9e-6 (e/h^2 = 0.85 … 1.2), 5e-3 → 1.6e-4 (e/h^3 = 6.1e2 … 1.26e3 from 1e-3;
+#: the law keeps its former 2.1e3, on the safe side);
+#: ARS(2,2,2) 1e-4 → 5.4e-8 … 2e-3 → 1.6e-5, 5e-3 → 1.7e-4 (e/h^2 = 3.9 … 7.0).
 MODULE_II: dict[str, ErrorModel] = {
-    "rk4": ErrorModel(4, 2.0e7),
-    "ars443": ErrorModel(3, 2.1e3),
-    "ars222": ErrorModel(2, 4.5),
+    "rk4": ErrorModel((PowerLaw(4, 2.2e7), PowerLaw(2, 0.86))),
+    "ars443": ErrorModel((PowerLaw(3, 2.1e3), PowerLaw(2, 1.2))),
+    "ars222": ErrorModel((PowerLaw(2, 7.0),)),
 }
 #: The error model of each Module II tableau (`schemes.Tableau.name`): RK4 on Module I's
 #: stages or on substeps of its step is RK4.
 ARM_MODEL = {"rk4": "rk4", "rk4-substeps": "rk4", "ars443": "ars443", "ars222": "ars222"}
 #: Module I's (RK4) error model, x̂'s error through ς with Module II at 1e-4 s: 1e-3 → 9.2e-8,
-#: 1.1e-3 → 1.7e-7, 1.4e-3 → 6.7e-7, 1.7e-3 … 2e-3 → 3.6e-6 (c = 9.2e7 … 1.25e8).
-MODULE_I = ErrorModel(5, 1.25e8)
+#: 1.1e-3 → 1.7e-7, 1.4e-3 → 6.7e-7, 1.7e-3 … 2e-3 → 3.6e-6 (c = 9.2e7 … 1.25e8; under
+#: 7e-4 s Module II's 7e-9 at 1e-4 s is all there is).
+MODULE_I = ErrorModel((PowerLaw(5, 1.25e8),))
 
 
 def describe(scheme: Scheme, rtol: float) -> str:
