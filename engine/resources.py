@@ -22,6 +22,11 @@ PROBLEM_BYTES = 1000
 EXECUTOR_BYTES = {"taichi": 1200, "reference": 4000}
 #: Whole frames held at once beyond the buffers (the executor's, the runner's, the queue's).
 FRAMES_IN_FLIGHT = 3
+#: Dense N × N float64 matrices an implicit method of the reference holds, N the packed
+#: state's length (`Dims.flat_size`): scipy's Radau keeps the Jacobian, a real and a complex
+#: LU factor; BDF the Jacobian and one factor; LSODA (ODEPACK) its full Jacobian in the work
+#: array, counted twice for the factor it builds in place and a margin.
+DENSE_MATRICES = {"Radau": 4, "BDF": 2, "LSODA": 2}
 
 
 def frame_bytes(dims: Dims, l: int) -> int:
@@ -52,6 +57,12 @@ class MemoryEstimate:
                 f"executor {self.executor / gb:.3g}, frames and buffers {self.frames / gb:.3g})")
 
 
+def dense_matrix_bytes(method: str, dims: Dims) -> int:
+    """Bytes of the dense matrices the reference's ``method`` holds for a state of ``dims``
+    (`DENSE_MATRICES`; 0 for an explicit method)."""
+    return DENSE_MATRICES.get(method, 0) * 8 * dims.flat_size**2
+
+
 def estimate(sc: Scenario, backend: str | None = None) -> MemoryEstimate:
     """The memory ``sc`` needs on ``backend`` (default ``run.backend``)."""
     n = sc.graph.n
@@ -59,8 +70,24 @@ def estimate(sc: Scenario, backend: str | None = None) -> MemoryEstimate:
     l = max(len(sc.graph.edges), rigid_rank(n, dims.d))
     frame = frame_bytes(dims, l)
     buffers = int(3 * sc.record.buffer_mb * 2**20)  # runner batch, writer queue, writer buffer
-    per_agent = EXECUTOR_BYTES.get(backend or sc.run.backend, max(EXECUTOR_BYTES.values()))
-    return MemoryEstimate(PROBLEM_BYTES * n, per_agent * n, FRAMES_IN_FLIGHT * frame + buffers)
+    backend = backend or sc.run.backend
+    executor = EXECUTOR_BYTES.get(backend, max(EXECUTOR_BYTES.values())) * n
+    if backend == "reference":
+        executor += dense_matrix_bytes(sc.run.method, dims)
+    return MemoryEstimate(PROBLEM_BYTES * n, executor, FRAMES_IN_FLIGHT * frame + buffers)
+
+
+def check_dense_matrices(method: str, dims: Dims) -> None:
+    """Refuse (`ScenarioError` on ``run.method``) an implicit reference method whose dense
+    Jacobian and factors (`dense_matrix_bytes`) do not fit in the memory available."""
+    need = dense_matrix_bytes(method, dims)
+    free = available()
+    if need and free is not None and need > free:
+        raise ScenarioError("run.method", method,
+                            f"holds {DENSE_MATRICES[method]} dense {dims.flat_size} × "
+                            f"{dims.flat_size} matrices for {dims.n} agents, "
+                            f"{need / 2**30:.3g} GiB, more than the {free / 2**30:.3g} GiB "
+                            "available; use an explicit method (DOP853) or fewer agents")
 
 
 def link_state_bytes(n: int, d: int, l: int, ring: int) -> int:
@@ -105,7 +132,10 @@ def available() -> int | None:
 
 
 def check_memory(sc: Scenario) -> MemoryEstimate:
-    """Refuse (`ScenarioError` on ``graph.n``) a scenario that cannot fit in memory."""
+    """Refuse (`ScenarioError` on ``graph.n``) a scenario that cannot fit in memory; on
+    the reference, an implicit method's dense matrices alone on ``run.method``."""
+    if sc.run.backend == "reference":
+        check_dense_matrices(sc.run.method, Dims(sc.graph.n, PLANE, PLANE))
     need = estimate(sc)
     free = available()
     if free is not None and need.total > free:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from engine import model
+from engine import ScenarioError, build_problem, load_scenario, model
 from engine.errors import SimulationError
 from engine.executors.reference import locate_failure, simulate_reference
 from engine.state import State
@@ -93,3 +93,23 @@ def test_solver_failure_raises_with_the_solver_message(monkeypatch):
     margin = float(failure.detail.rsplit("margin ", 1)[1])
     assert 0 < margin <= 1 and (failure.agent is not None or failure.edge is not None)
     assert 0.0099 < failure.time < 0.05 and frames[-1].time <= 0.01
+
+
+@pytest.mark.parametrize("backend_key", [True, False])
+def test_an_implicit_method_whose_dense_jacobian_cannot_fit_is_refused_by_name(backend_key):
+    """LSODA, BDF and Radau hold dense N × N matrices (N = 12 n): at n = 2·10⁴, 9.2e11
+    bytes for LSODA, refused on ``run.method`` with the bytes before any compute, whether the
+    scenario names the reference (at build) or the run is handed to it (its ``check``);
+    DOP853 at the same n is not refused for it."""
+    from engine.executors.reference import ReferenceExecutor
+
+    keys = {"graph.n": 20_000, "run.t_end": 0.2, "run.method": "LSODA"}
+    if backend_key:
+        with pytest.raises(ScenarioError, match=r"run\.method = 'LSODA'.*240000 × 240000.*GiB"):
+            build_problem(load_scenario("strip", {**keys, "run.backend": "reference"}))
+        return
+    prob = build_problem(load_scenario("strip", keys))
+    with pytest.raises(ScenarioError, match=r"run\.method = 'LSODA'.*use an explicit method"):
+        ReferenceExecutor.check(prob)
+    ReferenceExecutor.check(build_problem(load_scenario("strip", {**keys,
+                                                                   "run.method": "DOP853"})))

@@ -32,6 +32,7 @@ from ..model.links import LINK_NAMES, receivers_senders, senders_at, view_positi
 from ..model.links import at_instant as links_at_instant
 from ..model.sensing import measure
 from ..problem import Problem
+from ..resources import check_dense_matrices
 from ..state import State
 from .base import RunStats, tracking_hint, view_ends, view_failure
 
@@ -65,11 +66,13 @@ class ReferenceExecutor:
 
     @classmethod
     def check(cls, prob: Problem) -> None:
-        """Checkpoints need a resumable executor: the solver's state is not restorable."""
+        """Checkpoints need a resumable executor: the solver's state is not restorable. An
+        implicit method's dense Jacobian must fit in memory (`resources.check_dense_matrices`)."""
         if prob.record.checkpoint_every > 0:
             raise ScenarioError("record.checkpoint_every", prob.record.checkpoint_every,
                                 "checkpoints need run.backend = 'taichi' (the adaptive solver's "
                                 "internal state cannot be resumed bit for bit)")
+        check_dense_matrices(prob.run.method, prob.dims)
 
     def __init__(self, prob: Problem, start: tuple[int, dict[str, np.ndarray]] | None = None,
                  stats: SolverStats | None = None) -> None:
