@@ -46,7 +46,7 @@ QUANTITIES = ("phi", "q", "xhat")
 #: The paper's case's truth: the reference far tighter than its defaults. LSODA, not the
 #: default DOP853: at rtol 1e-10 DOP853 is itself 1.9e-8 from this in x̂ (at t = 0.66 s),
 #: the floor where engine and reference used to stop agreeing; LSODA at rtol 1e-10 is
-#: within 1.2e-9 of it and DOP853 at rtol 1e-13 within (docs/model.md §7.4).
+#: within 1.2e-9 of it, and DOP853 at rtol 1e-13 within 3.7e-11 (docs/model.md §7.1).
 TRUTH = {"run.method": "LSODA", "run.rtol": 1e-12, "run.atol": 1e-14}
 
 
@@ -174,6 +174,20 @@ def family_rows(families, n: int, rtols, t_end: float, schemes=("rk4",),
                 rows.append(row)
                 print(json.dumps(row), flush=True)
     return rows
+
+
+def scheduled_steps(row: dict, t_end: float) -> tuple[int, int]:
+    """(Module I, Module II) steps that today's step policy gives a family row's scenario
+    over ``t_end``, without running it: a committed row whose own counts differ was made
+    with other error models or caps."""
+    from engine.executors.schedule import build_schedule
+
+    from .throughput import family_problem
+
+    sch = build_schedule(family_problem(row["case"], row["n"], {
+        "run.t_end": t_end, "run.engine_rtol": row["engine_rtol"],
+        "run.arm_scheme": row["arm_scheme"]}))
+    return int(sch.counts.sum()), int(sch.arm_counts.sum())
 
 
 def _key(row: dict) -> tuple:
@@ -310,6 +324,10 @@ def _table(truth: dict, paper: list[dict], families: list[dict], tts: list[dict]
                   "|---|---|---|---|---|---|---|"]
         for r in tts:
             ok = "yes" if r["ok"] else f"no: {r['failure']}"
+            now = scheduled_steps(r, t_end)
+            if now != (r["steps"], r["arm_steps"]):  # merged from a run under other models
+                ok += (f" (**made with earlier caps**: today's schedule takes {now[0]} / "
+                       f"{now[1]} steps)")
             lines.append(f"| {r['case']} | {r['arm_scheme']} | {_tol(r['engine_rtol'])} "
                          f"| {r['steps']} / "
                          f"{r['arm_steps']} | {r['after_compile_s']:.1f} "

@@ -231,7 +231,11 @@ def test_accuracy_benchmark_at_a_short_horizon(tmp_path):
     assert "Truth: scipy LSODA, rtol 1e-12, atol 1e-14" in md
     assert "The reference at its defaults (scipy DOP853, rtol 1e-10, atol 1e-12" in md
     assert (tmp_path / "accuracy.png").stat().st_size > 0
-    # a second run merged in: another scheme on the family only, the rest kept
+    assert "made with earlier caps" not in md
+    # a second run merged in: another scheme on the family only, the rest kept; a kept row
+    # whose steps are not today's schedule's (here: tampered) is marked as made before
+    data["tts"][1]["steps"] += 1
+    (tmp_path / "accuracy.json").write_text(json.dumps(data))
     accuracy.main(["--t-end", "0.3", "--rtols", "1e-3", "--parts", "families",
                    "--family-schemes", "ars443", "--families", "sheet", "--family-n", "30",
                    "--merge", "--out", str(tmp_path)])
@@ -240,7 +244,10 @@ def test_accuracy_benchmark_at_a_short_horizon(tmp_path):
     assert again["truth"] == data["truth"]
     assert [(r["arm_scheme"], r["engine_rtol"]) for r in again["families"]] == [
         ("rk4", 0.0), ("rk4", 1e-3), ("rk4", 1e-6), ("ars443", 1e-3)]
-    assert "### sheet, n = 30, Module II by ars443" in (tmp_path / "accuracy.md").read_text()
+    md = (tmp_path / "accuracy.md").read_text()
+    assert "### sheet, n = 30, Module II by ars443" in md
+    stale = [line for line in md.splitlines() if "made with earlier caps" in line]
+    assert len(stale) == 1 and "| 1e-03 |" in stale[0], stale
 
 
 def test_control_period_and_rechunk_benchmarks_at_tiny_sizes(tmp_path):
