@@ -80,8 +80,8 @@ class ErrorModel:
 
 
 #: The tightest tolerance measured against the truth (results/scaling/accuracy.md): a
-#: tolerance under it is not promised. The truth, LSODA at rtol 1e-12, is within 2e-10 of
-#: DOP853 at rtol 1e-13 in x̂ (docs/model.md §7.4).
+#: tolerance under it is not promised. The truth, LSODA at rtol 1e-12, is within 3.7e-11
+#: of DOP853 at rtol 1e-13 in x̂ (docs/model.md §7.1).
 FLOOR = 1e-9
 
 #: Module II's error model per scheme of its step (the tableau's name; the whole-loop RK4 is
