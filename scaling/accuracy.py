@@ -116,13 +116,12 @@ def paper_truth(t_end: float, default_reference: bool = True) -> tuple[dict, lis
     return row, truth.frames
 
 
-def paper_rows(rtols, schemes, t_end: float,
-               default_reference: bool = True) -> tuple[dict, list[dict]]:
-    """The truth's row (`paper_truth`) and one row per (scheme, tolerance) on the paper's
-    case."""
+def paper_rows(rtols, schemes, t_end: float) -> tuple[dict, list[dict]]:
+    """The truth's row (`paper_truth`, the default reference measured against it) and one
+    row per (scheme, tolerance) on the paper's case."""
     from engine import build_problem, load_scenario
 
-    truth_row, truth = paper_truth(t_end, default_reference)
+    truth_row, truth = paper_truth(t_end)
     rows = []
     default = None
     for scheme in schemes:
