@@ -333,6 +333,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
                    progress=progress_enabled(args.quiet))
     for res in val.results.values():
         print(res.stats.describe() + f"; wall {res.wall_s:.3f} s")
+    from .executors.accuracy import reference_note
+
+    if (note := reference_note(prob.run)) is not None:
+        print(note)
     print(f"\nengine vs reference, {prob.name}: t in [0, {prob.time.t_end:g}] s, "
           f"{len(prob.time.sample_steps)} samples, scaled error with rtol = {args.rtol:g}, "
           f"atol = {args.atol:g}")

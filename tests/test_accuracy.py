@@ -137,3 +137,28 @@ def test_same_bits_for_threads_and_modes_and_across_resume(tmp_path):
     assert_resumes_bit_for_bit(tmp_path, [
         "paper", "--sample-dt", "0.01", "--checkpoint-every", "0.25",
         "--set", "run.engine_rtol=1e-4"], t_cut=0.5, t_end=1.0)
+
+
+def test_validate_notes_a_tolerance_the_default_reference_cannot_judge():
+    """The reference at its defaults errs by 1.9e-8 on the paper's case (docs/model.md §7.1):
+    a stated tolerance under that gets a note with the keys that tighten the reference; a
+    looser one, a tightened reference, or no tolerance, none."""
+    from dataclasses import replace
+
+    from engine.executors.accuracy import reference_note
+
+    run = paper_problem().run
+    note = reference_note(replace(run, engine_rtol=1e-9))
+    assert note is not None and "1.9e-08" in note and "run.rtol=1e-12" in note
+    assert reference_note(replace(run, engine_rtol=1e-7)) is None
+    assert reference_note(replace(run, engine_rtol=0.0)) is None
+    assert reference_note(replace(run, engine_rtol=1e-9, method="LSODA", rtol=1e-12)) is None
+    assert reference_note(replace(run, engine_rtol=1e-9, rtol=1e-13, atol=1e-15)) is None
+
+
+def test_validate_prints_the_note(capsys):
+    from engine.cli import main
+
+    main(["validate", "paper", "--t-end", "0.3", "--engine-rtol", "1e-9", "--quiet"])
+    out = capsys.readouterr().out
+    assert "note: engine_rtol 1e-09 is under the 1.9e-08" in out

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ..config.schema import RunConfig
 from .schemes import Scheme
 
 
@@ -84,6 +85,13 @@ class ErrorModel:
 #: of DOP853 at rtol 1e-13 in x̂ (docs/model.md §7.1).
 FLOOR = 1e-9
 
+#: The reference at its defaults (DOP853, rtol 1e-10, atol 1e-12) against the truth on the
+#: paper's case over 20 s: its own largest relative error in x̂ (at t = 0.66 s;
+#: docs/model.md §7.1). A stated tolerance under it cannot be judged by that reference.
+DEFAULT_REFERENCE_ERROR = 1.9e-8
+#: The reference's defaults that error belongs to: (method, rtol, atol).
+DEFAULT_REFERENCE = ("DOP853", 1e-10, 1e-12)
+
 #: Module II's error model per scheme of its step (the tableau's name; the whole-loop RK4 is
 #: RK4). Measured points (relative error in x̂ against the truth, Module I's step small or
 #: shared; results/scaling/accuracy_calibration.md):
@@ -116,6 +124,21 @@ def describe(scheme: Scheme, rtol: float) -> str:
             if rtol < FLOOR else "")
     return (f"engine_rtol {rtol:g}: steps of Module II at most {arm:.3g} s, of Module I at "
             f"most {gen:.3g} s, inside the stability bounds{note}")
+
+
+def reference_note(run: RunConfig) -> str | None:
+    """A line for ``validate`` when the engine's stated tolerance is under what the reference
+    of ``run`` can judge (the defaults' `DEFAULT_REFERENCE_ERROR`, or looser ones), with the
+    keys that tighten it; None otherwise."""
+    method, rtol, atol = DEFAULT_REFERENCE
+    if not 0 < run.engine_rtol < DEFAULT_REFERENCE_ERROR:
+        return None
+    if run.method != method or run.rtol < rtol or run.atol < atol:
+        return None  # a reference of the user's own choosing: not measured here
+    return (f"note: engine_rtol {run.engine_rtol:g} is under the {DEFAULT_REFERENCE_ERROR:g} "
+            f"that the reference ({method}, rtol {run.rtol:g}) itself errs by on the paper's "
+            "case (docs/model.md §7.1); to judge it, tighten the reference: --set "
+            "run.method='\"LSODA\"' --set run.rtol=1e-12 --set run.atol=1e-14")
 
 
 def accuracy_caps(scheme: Scheme, rtol: float) -> tuple[float, float]:
