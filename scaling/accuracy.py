@@ -35,6 +35,8 @@ from pathlib import Path
 
 import numpy as np
 
+from engine.executors.accuracy import TRUTH  # the paper's case's truth (scenario keys)
+
 from .common import OUT, machine, pyplot
 from .timetosolution import FINE_DT  # the families' truth: whole-loop RK4 at this step (s)
 
@@ -43,11 +45,6 @@ TTS_RTOLS = (1e-3, 1e-6, 1e-8)
 #: The parts of a run (``--parts``).
 PARTS = ("paper", "families", "tts")
 QUANTITIES = ("phi", "q", "xhat")
-#: The paper's case's truth: the reference far tighter than its defaults. LSODA, not the
-#: default DOP853: at rtol 1e-10 DOP853 is itself 1.9e-8 from this in x̂ (at t = 0.66 s),
-#: the floor where engine and reference used to stop agreeing; LSODA at rtol 1e-10 is
-#: within 1.2e-9 of it, and DOP853 at rtol 1e-13 within 3.7e-11 (docs/model.md §7.1).
-TRUTH = {"run.method": "LSODA", "run.rtol": 1e-12, "run.atol": 1e-14}
 
 
 def relative_errors(frames, truth) -> dict[str, float]:

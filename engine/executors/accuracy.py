@@ -85,12 +85,16 @@ class ErrorModel:
 #: of DOP853 at rtol 1e-13 in x̂ (docs/model.md §7.1).
 FLOOR = 1e-9
 
-#: The reference at its defaults (DOP853, rtol 1e-10, atol 1e-12) against the truth on the
-#: paper's case over 20 s: its own largest relative error in x̂ (at t = 0.66 s;
+#: The truth the models and `FLOOR` are measured against: the reference far tighter than
+#: its defaults (scenario keys). LSODA, not the default DOP853: at rtol 1e-10 DOP853 is
+#: itself 1.9e-8 from this in x̂ (at t = 0.66 s), the floor where engine and reference used
+#: to stop agreeing; LSODA at rtol 1e-10 is within 1.2e-9 of it, and DOP853 at rtol 1e-13
+#: within 3.7e-11 (docs/model.md §7.1).
+TRUTH = {"run.method": "LSODA", "run.rtol": 1e-12, "run.atol": 1e-14}
+#: The reference at its defaults (`RunConfig`'s method, rtol and atol) against the truth on
+#: the paper's case over 20 s: its own largest relative error in x̂ (at t = 0.66 s;
 #: docs/model.md §7.1). A stated tolerance under it cannot be judged by that reference.
 DEFAULT_REFERENCE_ERROR = 1.9e-8
-#: The reference's defaults that error belongs to: (method, rtol, atol).
-DEFAULT_REFERENCE = ("DOP853", 1e-10, 1e-12)
 
 #: Module II's error model per scheme of its step (the tableau's name; the whole-loop RK4 is
 #: RK4). Measured points (relative error in x̂ against the truth, Module I's step small or
@@ -130,15 +134,16 @@ def reference_note(run: RunConfig) -> str | None:
     """A line for ``validate`` when the engine's stated tolerance is under what the reference
     of ``run`` can judge (the defaults' `DEFAULT_REFERENCE_ERROR`, or looser ones), with the
     keys that tighten it; None otherwise."""
-    method, rtol, atol = DEFAULT_REFERENCE
+    default = RunConfig()
     if not 0 < run.engine_rtol < DEFAULT_REFERENCE_ERROR:
         return None
-    if run.method != method or run.rtol < rtol or run.atol < atol:
+    if run.method != default.method or run.rtol < default.rtol or run.atol < default.atol:
         return None  # a reference of the user's own choosing: not measured here
+    keys = " ".join(f"--set {k}='\"{v}\"'" if isinstance(v, str) else f"--set {k}={v:g}"
+                    for k, v in TRUTH.items())
     return (f"note: engine_rtol {run.engine_rtol:g} is under the {DEFAULT_REFERENCE_ERROR:g} "
-            f"that the reference ({method}, rtol {run.rtol:g}) itself errs by on the paper's "
-            "case (docs/model.md §7.1); to judge it, tighten the reference: --set "
-            "run.method='\"LSODA\"' --set run.rtol=1e-12 --set run.atol=1e-14")
+            f"that the reference ({run.method}, rtol {run.rtol:g}) itself errs by on the "
+            f"paper's case (docs/model.md §7.1); to judge it, tighten the reference: {keys}")
 
 
 def accuracy_caps(scheme: Scheme, rtol: float) -> tuple[float, float]:
