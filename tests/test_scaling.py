@@ -372,3 +372,37 @@ def test_compile_benchmark_compares_both_settings_cold_and_warm_with_the_same_bi
     cfg = impl.current_cfg()
     assert cfg.advanced_optimization is first.advanced_optimization
     assert cfg.offline_cache_max_size_of_files == OFFLINE_CACHE_BYTES >= 2**30
+
+
+def test_paper3d_measures_both_executors_against_a_truth(tmp_path):
+    """`scaling.paper3d` over 0.05 s with a tighter reference given as the truth: each
+    engine row's distance from the truth lies within the triangle of its distance from the
+    reference and the reference's own (no column read from the wrong run), and a truth over
+    another horizon is refused before anything runs."""
+    from engine import build_problem, load_scenario
+    from engine.runner import simulate
+    from scaling import paper3d
+
+    truth = tmp_path / "tight.h5"
+    tight = {"run.t_end": 0.05, "run.rtol": 1e-12, "run.atol": 1e-14}
+    assert simulate(build_problem(load_scenario("paper3d", tight)), "reference", out=truth).ok
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit, match=r"a run over 0\.05 s, not 0\.1 s"):
+        paper3d.main(["--t-end", "0.1", "--truth", str(truth), "--out", str(out)])
+    assert not (out / "runs" / "reference.h5").exists()
+    assert paper3d.main(["--t-end", "0.05", "--steps", "1e-4", "--truth", str(truth),
+                         "--out", str(out)]) == 0
+    rec = json.loads((out / "agreement.json").read_text())
+    assert rec["truth_solver"] == "scipy DOP853, rtol 1e-12, atol 1e-14"
+    assert rec["reference_solver"] == "scipy DOP853, rtol 1e-10, atol 1e-12"
+    own = rec["reference_against_truth"]
+    assert 0 < own["xhat"] < 1e-6
+    assert [r["dt_max"] for r in rec["rows"]] == [1e-4, 5e-5]
+    for row in rec["rows"]:
+        for k in ("phi", "q", "xhat"):
+            assert row["truth"][k] <= row[k] + own[k] + 1e-15
+            assert row[k] <= row["truth"][k] + own[k] + 1e-15
+    assert any(r["truth"][k] != r[k] for r in rec["rows"] for k in ("q", "xhat"))
+    text = (out / "README.md").read_text()
+    assert "| the reference |" in text and "x̂ from the truth" in text
+    assert "over the 6 samples" in text and (out / "runs" / "truth.h5").exists()
