@@ -78,7 +78,8 @@ def _run(prob, truth=None) -> tuple[dict, object]:
            "steps": st.steps, "arm_steps": st.arm_steps, "h_min": st.h_min, "h_max": st.h_max,
            "after_compile_s": res.wall_s - st.compile_s, "compile_s": st.compile_s,
            "ns_per_agent_step": st.ns_per_agent_step, "ok": res.ok,
-           "failure": res.failure.describe() if res.failure else ""}
+           "failure": res.failure.describe() if res.failure else "",
+           "made": time.strftime("%Y-%m-%d"), "machine": machine()}
     if truth is not None and res.ok:
         row.update(relative_errors(res.frames, truth))
         tol = prob.run.engine_rtol
@@ -274,10 +275,20 @@ def _err_row(r: dict) -> str:
                if "verdicts_unchanged" in r else " |"))
 
 
+def _made(rows: list[dict], here: str) -> str:
+    """When (and, where not on ``here``, the machine on which) ``rows`` were run: a table
+    merged from several runs (``--merge``) keeps each row's own."""
+    when = dict.fromkeys(
+        (r["made"] + ("" if r["machine"] == here else f" on {r['machine']}")) if "made" in r
+        else "undated (before dates were recorded)" for r in rows)
+    return "Rows run " + "; ".join(when) + "."
+
+
 def _table(truth: dict, paper: list[dict], families: list[dict], tts: list[dict],
            t_end: float, out: Path) -> None:
     head = ("| engine_rtol | steps (I / II) | after compile (s) | err φ | err q | err x̂ "
             "| meets |")
+    here = machine()
     lines = [
         "# Accuracy against cost: `run.engine_rtol`", "",
         f"Machine: {machine()}; f64, all threads, one process. Made by "
@@ -289,8 +300,8 @@ def _table(truth: dict, paper: list[dict], families: list[dict], tts: list[dict]
     if paper:
         lines += ["## The paper's case against the truth", "",
                   f"Truth: {_solver(truth)}, {truth['steps']} steps, {truth['wall_s']:.1f} s. "
-                  "*claims*: every claim of docs/model.md §5 has the default run's verdict.",
-                  ""]
+                  "*claims*: every claim of docs/model.md §5 has the default run's verdict. "
+                  + _made(paper, here), ""]
     if paper and "default" in truth:
         d = truth["default"]
         lines += [f"The reference at its defaults ({_solver(d)}, {d['steps']} steps, "
@@ -303,7 +314,8 @@ def _table(truth: dict, paper: list[dict], families: list[dict], tts: list[dict]
         lines += [_err_row(r) for r in paper if r["arm_scheme"] == scheme]
         lines.append("")
     if families:
-        lines += [f"## The families against whole-loop RK4 at {FINE_DT:g} s", ""]
+        lines += [f"## The families against whole-loop RK4 at {FINE_DT:g} s", "",
+                  _made(families, here), ""]
         for fam, scheme in dict.fromkeys((r["case"], r["arm_scheme"]) for r in families):
             rows = [r for r in families if (r["case"], r["arm_scheme"]) == (fam, scheme)]
             lines += [f"### {fam}, n = {rows[0]['n']}, Module II by {scheme}", "", head,
@@ -314,7 +326,7 @@ def _table(truth: dict, paper: list[dict], families: list[dict], tts: list[dict]
         lines += [f"## Time to solution at n = {tts[0]['n']}, {t_end:g} s", "",
                   "The error at each tolerance is that of the "
                   f"n = {families[0]['n'] if families else '—'} rows above (the truth is not "
-                  "affordable at this n).", "",
+                  "affordable at this n). " + _made(tts, here), "",
                   "| family | Module II | engine_rtol | steps (I / II) | after compile (s) "
                   "| ns per agent-step (Module II) | completed |",
                   "|---|---|---|---|---|---|---|"]

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import time
 
 import numpy as np
 import pytest
@@ -232,9 +233,13 @@ def test_accuracy_benchmark_at_a_short_horizon(tmp_path):
     assert "The reference at its defaults (scipy DOP853, rtol 1e-10, atol 1e-12" in md
     assert (tmp_path / "accuracy.png").stat().st_size > 0
     assert "made with earlier caps" not in md
+    today = time.strftime("%Y-%m-%d")
+    assert md.count(f"Rows run {today}.") == 3 and "undated" not in md  # paper, family, tts
     # a second run merged in: another scheme on the family only, the rest kept; a kept row
-    # whose steps are not today's schedule's (here: tampered) is marked as made before
+    # whose steps are not today's schedule's (here: tampered) is marked as made before, and
+    # one without its date is said to be undated
     data["tts"][1]["steps"] += 1
+    del data["tts"][0]["made"]
     (tmp_path / "accuracy.json").write_text(json.dumps(data))
     accuracy.main(["--t-end", "0.3", "--rtols", "1e-3", "--parts", "families",
                    "--family-schemes", "ars443", "--families", "sheet", "--family-n", "30",
@@ -248,6 +253,7 @@ def test_accuracy_benchmark_at_a_short_horizon(tmp_path):
     assert "### sheet, n = 30, Module II by ars443" in md
     stale = [line for line in md.splitlines() if "made with earlier caps" in line]
     assert len(stale) == 1 and "| 1e-03 |" in stale[0], stale
+    assert f"Rows run undated (before dates were recorded); {today}." in md
 
 
 def test_control_period_and_rechunk_benchmarks_at_tiny_sizes(tmp_path):
