@@ -310,10 +310,12 @@ def _report(prob, result, out) -> int:
         print(f"[D9] tracking funnel rho_i0 raised for (agent, joint) {raised}")
     print(result.stats.describe() + f"; run wall time {result.wall_s:.3f} s")
     if result.backend == "taichi" and prob.run.engine_rtol > 0:
-        from .executors.accuracy import describe
+        from .executors.accuracy import calibration_note, describe
         from .executors.schedule import scheme
 
         print(describe(scheme(prob), prob.run.engine_rtol))
+        if (note := calibration_note(prob.run, prob.arms.plant.name)) is not None:
+            print(note)
     print()
     _print_claims(prob, {result.backend: result})
     if out:
@@ -333,10 +335,11 @@ def cmd_validate(args: argparse.Namespace) -> int:
                    progress=progress_enabled(args.quiet))
     for res in val.results.values():
         print(res.stats.describe() + f"; wall {res.wall_s:.3f} s")
-    from .executors.accuracy import reference_note
+    from .executors.accuracy import calibration_note, reference_note
 
-    if (note := reference_note(prob.run)) is not None:
-        print(note)
+    for note in (reference_note(prob.run), calibration_note(prob.run, prob.arms.plant.name)):
+        if note is not None:
+            print(note)
     print(f"\nengine vs reference, {prob.name}: t in [0, {prob.time.t_end:g}] s, "
           f"{len(prob.time.sample_steps)} samples, scaled error with rtol = {args.rtol:g}, "
           f"atol = {args.atol:g}")

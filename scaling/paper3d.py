@@ -1,7 +1,7 @@
 """The paper's case in space over its 20 s: the engine at several Module II steps against
 one reference run, and both against a truth (docs/model.md §8.2).
 
-    python -m scaling.paper3d [--reference FILE] [--truth FILE] [--steps 1e-4 5e-5 2.5e-5]
+    python -m scaling.paper3d [--reference FILE] [--truth FILE] [--steps 1e-4 5e-5 2.5e-5 1.25e-5]
                               [--t-end T] [--out results/paper3d]
 
 Runs the reference once into ``OUT/runs/reference.h5`` (33 min on the 2-core development
@@ -92,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--reference", type=Path, help="a finished reference run of paper3d")
     ap.add_argument("--truth", type=Path, help="a finished run of paper3d by a tighter "
                     "reference, to measure both executors against")
-    ap.add_argument("--steps", type=float, nargs="+", default=[1e-4, 5e-5, 2.5e-5])
+    ap.add_argument("--steps", type=float, nargs="+", default=[1e-4, 5e-5, 2.5e-5, 1.25e-5])
     ap.add_argument("--t-end", type=float, help="horizon (s); the scenario's own (20 s) "
                     "unless given")
     ap.add_argument("--out", type=Path, default=OUT)

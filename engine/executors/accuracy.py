@@ -146,6 +146,25 @@ def reference_note(run: RunConfig) -> str | None:
             f"paper's case (docs/model.md §7.1); to judge it, tighten the reference: {keys}")
 
 
+#: The plants the error models were fitted on: the paper's case and the families, all of
+#: the paper's two-link arms (results/scaling/accuracy_calibration.md).
+CALIBRATED_PLANTS = ("two_link",)
+
+
+def calibration_note(run: RunConfig, plant: str) -> str | None:
+    """A line for ``run`` and ``validate`` when ``run.engine_rtol`` is set on agents of a plant
+    (`Plant.name`) the error models were not fitted on, where the tolerance is not promised:
+    on paper3d's serial arms the steps it gives end 13–42× over it, or cross the tracking
+    funnel (docs/model.md §8.2); None otherwise."""
+    if not run.engine_rtol > 0 or plant in CALIBRATED_PLANTS:
+        return None
+    return (f"note: engine_rtol {run.engine_rtol:g} is not promised on {plant} agents: its "
+            "error models were fitted on the paper's two-link arms (docs/model.md §7.4), and "
+            "on paper3d's serial arms they end 13-42x over the tolerance (§8.2); measure the "
+            "run against the reference (ppc-swarm validate) or cap its steps with "
+            "run.dt_max and run.generator_dt_max instead")
+
+
 def accuracy_caps(scheme: Scheme, rtol: float) -> tuple[float, float]:
     """(Module II's, Module I's) largest step (s) under ``run.engine_rtol = rtol``: each
     module's model at half the tolerance. A scheme with one step for both takes the
