@@ -15,7 +15,8 @@ run, side by side:
    tolerance, and whether every claim of docs/model.md §5 has the verdict of the default
    run.
 2. **The three families at n = 300** (``--family-n``) over the same horizon against
-   whole-loop RK4 at `FINE_DT` (the reference is too slow there): the same columns, RK4.
+   whole-loop RK4 at `FAMILY_TRUTH_DT` (the reference is too slow there): the same columns,
+   RK4.
 3. **Time to solution at n = ``--tts-n``** (strip, sheet, random; the same horizon;
    recording every sample into memory, no file): wall time after compile and ns per
    agent-step at the tolerances of ``--tts-rtols``, beside the default caps.
@@ -38,9 +39,14 @@ import numpy as np
 from engine.executors.accuracy import TRUTH  # the paper's case's truth (scenario keys)
 
 from .common import OUT, machine, pyplot
-from .timetosolution import FINE_DT  # the families' truth: whole-loop RK4 at this step (s)
 
 RTOLS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9)
+#: The families' truth: whole-loop RK4 at this step (s). Measured on the sheet at n = 300
+#: against RK4 at 1.25e-5 s: 5e-5 s errs by 1.8e-9 relative in x̂ (the step the families'
+#: rows had until 2026-12-24, `FAMILY_TRUTH_DT_BEFORE`, which could not judge 1e-9) and
+#: 2.5e-5 s by 5.1e-10, so 1.25e-5 s by about 1.5e-10 (the h² law of `MODULE_II`).
+FAMILY_TRUTH_DT = 1.25e-5
+FAMILY_TRUTH_DT_BEFORE = 5e-5
 TTS_RTOLS = (1e-3, 1e-6, 1e-8)
 #: The parts of a run (``--parts``).
 PARTS = ("paper", "families", "tts")
@@ -144,7 +150,7 @@ def _tolerances(scheme: str, rtols) -> tuple[float, ...]:
 def family_rows(families, n: int, rtols, t_end: float, schemes=("rk4",),
                 truth: bool = True) -> list[dict]:
     """Per family at n agents and Module II scheme, each tolerance (and, for RK4, the default
-    caps): against whole-loop RK4 at `FINE_DT` (``truth``), or timed only (the time to
+    caps): against whole-loop RK4 at `FAMILY_TRUTH_DT` (``truth``), or timed only (the time to
     solution at a size whose truth is not affordable; the smaller families' rows give its
     error)."""
     from engine.runner import simulate
@@ -157,7 +163,7 @@ def family_rows(families, n: int, rtols, t_end: float, schemes=("rk4",),
         if truth:
             fine = simulate(family_problem(family, n, {
                 "run.t_end": t_end, "run.integrator": "rk4", "run.step_policy": "fixed",
-                "run.dt": FINE_DT}), keep_frames=True)
+                "run.dt": FAMILY_TRUTH_DT}), keep_frames=True)
             if not fine.ok:
                 raise AssertionError(f"{family}: the truth run failed: "
                                      f"{fine.failure.describe()}")
@@ -167,7 +173,7 @@ def family_rows(families, n: int, rtols, t_end: float, schemes=("rk4",),
                 row, _ = _run(family_problem(family, n, {
                     "run.t_end": t_end, "run.engine_rtol": tol, "run.arm_scheme": scheme}),
                     frames)
-                row.update(case=family, n=n)
+                row.update(case=family, n=n, truth_dt=FAMILY_TRUTH_DT if truth else None)
                 rows.append(row)
                 print(json.dumps(row), flush=True)
     return rows
@@ -314,12 +320,15 @@ def _table(truth: dict, paper: list[dict], families: list[dict], tts: list[dict]
         lines += [_err_row(r) for r in paper if r["arm_scheme"] == scheme]
         lines.append("")
     if families:
-        lines += [f"## The families against whole-loop RK4 at {FINE_DT:g} s", "",
-                  _made(families, here), ""]
+        lines += ["## The families against whole-loop RK4 at a fine fixed step", "",
+                  _made(families, here) + " Each table names its yardstick's step (merged "
+                  "rows keep theirs).", ""]
         for fam, scheme in dict.fromkeys((r["case"], r["arm_scheme"]) for r in families):
             rows = [r for r in families if (r["case"], r["arm_scheme"]) == (fam, scheme)]
-            lines += [f"### {fam}, n = {rows[0]['n']}, Module II by {scheme}", "", head,
-                      "|---|---|---|---|---|---|---|"]
+            steps = ", ".join(f"{dt:g}" for dt in dict.fromkeys(
+                r.get("truth_dt", FAMILY_TRUTH_DT_BEFORE) for r in rows))
+            lines += [f"### {fam}, n = {rows[0]['n']}, Module II by {scheme} "
+                      f"(against RK4 at {steps} s)", "", head, "|---|---|---|---|---|---|---|"]
             lines += [_err_row(r) for r in rows]
             lines.append("")
     if tts:

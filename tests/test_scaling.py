@@ -240,6 +240,7 @@ def test_accuracy_benchmark_at_a_short_horizon(tmp_path):
     # one without its date is said to be undated
     data["tts"][1]["steps"] += 1
     del data["tts"][0]["made"]
+    del data["families"][0]["truth_dt"]  # a row from before yardsticks were recorded
     (tmp_path / "accuracy.json").write_text(json.dumps(data))
     accuracy.main(["--t-end", "0.3", "--rtols", "1e-3", "--parts", "families",
                    "--family-schemes", "ars443", "--families", "sheet", "--family-n", "30",
@@ -250,7 +251,8 @@ def test_accuracy_benchmark_at_a_short_horizon(tmp_path):
     assert [(r["arm_scheme"], r["engine_rtol"]) for r in again["families"]] == [
         ("rk4", 0.0), ("rk4", 1e-3), ("rk4", 1e-6), ("ars443", 1e-3)]
     md = (tmp_path / "accuracy.md").read_text()
-    assert "### sheet, n = 30, Module II by ars443" in md
+    assert "### sheet, n = 30, Module II by ars443 (against RK4 at 1.25e-05 s)" in md
+    assert "### sheet, n = 30, Module II by rk4 (against RK4 at 5e-05, 1.25e-05 s)" in md
     stale = [line for line in md.splitlines() if "made with earlier caps" in line]
     assert len(stale) == 1 and "| 1e-03 |" in stale[0], stale
     assert f"Rows run undated (before dates were recorded); {today}." in md
