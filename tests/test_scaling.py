@@ -405,7 +405,8 @@ def test_paper3d_measures_both_executors_against_a_truth(tmp_path):
     assert rec["reference_solver"] == "scipy DOP853, rtol 1e-10, atol 1e-12"
     own = rec["reference_against_truth"]
     assert 0 < own["xhat"] < 1e-6
-    assert [r["dt_max"] for r in rec["rows"]] == [1e-4, 5e-5]
+    own_step = build_problem(load_scenario("paper3d")).run.dt_max  # always run beside
+    assert [r["dt_max"] for r in rec["rows"]] == [1e-4, own_step]
     for row in rec["rows"]:
         for k in ("phi", "q", "xhat"):
             assert row["truth"][k] <= row[k] + own[k] + 1e-15
