@@ -144,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
         record.update(truth="runs/truth.h5", truth_solver=_solver(truth_path),
                       reference_against_truth=_largest(ref, truth))
     (args.out / "agreement.json").write_text(json.dumps(record, indent=1) + "\n")
-    (args.out / "README.md").write_text(readme(record, own, tables, claims))
+    (args.out / "README.md").write_text(readme(record, own, tables))
     return 0
 
 
@@ -152,8 +152,11 @@ def _cells(d: dict[str, float]) -> str:
     return " | ".join(f"{d[k]:.2e}" for k in SERIES)
 
 
-def readme(record: dict, own: float, tables: dict, claims) -> str:
-    """results/paper3d/README.md from ``agreement.json``'s ``record`` and the claims tables."""
+def readme(record: dict, own: float, tables: dict) -> str:
+    """results/paper3d/README.md from ``agreement.json``'s ``record`` and the claims tables
+    (`claims.evaluate`'s, by executor) at the scenario's own step ``own`` (s)."""
+    from engine.analysis import claims
+
     ref_s, rows = record["reference_s"], record["rows"]
     truth = record.get("truth")
     lines = [f"# paper3d: the paper's case in space over {record['t_end']:g} s, engine against "
