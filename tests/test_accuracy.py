@@ -164,26 +164,26 @@ def test_validate_prints_the_note(capsys):
     assert "note: engine_rtol 1e-09 is under the 1.9e-08" in out
 
 
-def test_a_tolerance_on_a_plant_the_models_were_not_fitted_on_gets_a_note(capsys):
-    """The error models were fitted on the paper's two-link arms; on paper3d's serial arms
-    their steps end 13–42× over the tolerance (docs/model.md §8.2): `run` and `validate` say
-    so for any other plant, and only where a tolerance is set."""
+def test_a_tolerance_on_a_plant_the_models_were_not_measured_on_gets_a_note(capsys):
+    """The error models hold on the paper's two-link arms and on point masses; on paper3d's
+    serial arms their steps end 13–42× over the tolerance (docs/model.md §7.4): `run` and
+    `validate` say so for any other plant, and only where a tolerance is set."""
     from dataclasses import replace
 
     from engine.cli import main
     from engine.executors.accuracy import calibration_note
 
     run = paper_problem().run
-    assert calibration_note(replace(run, engine_rtol=1e-6), "two_link") is None
+    for plant in ("two_link", "point_mass"):
+        assert calibration_note(replace(run, engine_rtol=1e-6), plant) is None
     assert calibration_note(run, "serial") is None  # no tolerance: the caps are the user's
-    for plant in ("serial", "point_mass", "mixed"):
+    for plant in ("serial", "mixed"):
         note = calibration_note(replace(run, engine_rtol=1e-6), plant)
         assert note is not None and f"not promised on {plant} agents" in note
         assert "run.dt_max" in note and "ppc-swarm validate" in note
-    main(["run", "paper_point_mass", "--t-end", "0.2", "--engine-rtol", "1e-6", "--quiet"])
-    assert "note: engine_rtol 1e-06 is not promised on point_mass agents" in \
-        capsys.readouterr().out
-    main(["run", "paper", "--t-end", "0.2", "--engine-rtol", "1e-6", "--quiet"])
+    main(["run", "paper3d", "--t-end", "0.1", "--engine-rtol", "1e-6", "--quiet"])
+    assert "note: engine_rtol 1e-06 is not promised on serial agents" in capsys.readouterr().out
+    main(["run", "paper_point_mass", "--t-end", "0.1", "--engine-rtol", "1e-6", "--quiet"])
     assert "not promised" not in capsys.readouterr().out
-    main(["validate", "paper_point_mass", "--t-end", "0.2", "--engine-rtol", "1e-6", "--quiet"])
-    assert "not promised on point_mass agents" in capsys.readouterr().out
+    main(["validate", "paper3d", "--t-end", "0.05", "--engine-rtol", "1e-6", "--quiet"])
+    assert "not promised on serial agents" in capsys.readouterr().out

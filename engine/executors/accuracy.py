@@ -146,23 +146,25 @@ def reference_note(run: RunConfig) -> str | None:
             f"paper's case (docs/model.md §7.1); to judge it, tighten the reference: {keys}")
 
 
-#: The plants the error models were fitted on: the paper's case and the families, all of
-#: the paper's two-link arms (results/scaling/accuracy_calibration.md).
-CALIBRATED_PLANTS = ("two_link",)
+#: The plants on which the error models hold, measured over 20 s against a truth: the
+#: paper's two-link arms, which they were fitted on (the paper's case and the families), and
+#: point masses (paper_point_mass at 1e-3, 1e-6, 1e-8: 6.5e-6, 3.6e-7, 2.1e-9 relative in
+#: x̂). Not on paper3d's serial arms (docs/model.md §7.4).
+MEASURED_PLANTS = ("two_link", "point_mass")
 
 
 def calibration_note(run: RunConfig, plant: str) -> str | None:
     """A line for ``run`` and ``validate`` when ``run.engine_rtol`` is set on agents of a plant
-    (`Plant.name`) the error models were not fitted on, where the tolerance is not promised:
-    on paper3d's serial arms the steps it gives end 13–42× over it, or cross the tracking
-    funnel (docs/model.md §8.2); None otherwise."""
-    if not run.engine_rtol > 0 or plant in CALIBRATED_PLANTS:
+    (`Plant.name`) on which the error models were not measured to hold, where the tolerance
+    is not promised: on paper3d's serial arms the steps it gives end 13–42× over it, or cross
+    the tracking funnel (docs/model.md §7.4); None otherwise."""
+    if not run.engine_rtol > 0 or plant in MEASURED_PLANTS:
         return None
     return (f"note: engine_rtol {run.engine_rtol:g} is not promised on {plant} agents: its "
-            "error models were fitted on the paper's two-link arms (docs/model.md §7.4), and "
-            "on paper3d's serial arms they end 13-42x over the tolerance (§8.2); measure the "
-            "run against the reference (ppc-swarm validate) or cap its steps with "
-            "run.dt_max and run.generator_dt_max instead")
+            "error models were fitted on the paper's two-link arms and measured on point "
+            "masses (docs/model.md §7.4), and on paper3d's serial arms they end 13-42x over "
+            "the tolerance; measure the run against the reference (ppc-swarm validate) or "
+            "cap its steps with run.dt_max and run.generator_dt_max instead")
 
 
 def accuracy_caps(scheme: Scheme, rtol: float) -> tuple[float, float]:
