@@ -38,7 +38,7 @@ import numpy as np
 
 from engine.executors.accuracy import TRUTH  # the paper's case's truth (scenario keys)
 
-from .common import OUT, machine, pyplot
+from .common import OUT, machine, pyplot, solver_label
 
 RTOLS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9)
 #: The families' truth: whole-loop RK4 at this step (s). Measured on the sheet at n = 300
@@ -232,7 +232,7 @@ def calibrate(out: Path) -> list[dict]:
     rows = []
     lines = ["# The error models' calibration (`python -m scaling.accuracy --calibrate`)", "",
              f"Machine: {machine()}. The paper's case over 20 s against the truth "
-             f"({_solver(truth_row)}, as in accuracy.md); relative errors as in accuracy.md; "
+             f"({solver_label(truth_row)}, as in accuracy.md); relative errors as in accuracy.md; "
              "each module's step swept with the other small. c = e_x̂ / h^p with the p of the "
              "model's power law that gives the error at h, the larger of its laws there "
              "(engine/executors/accuracy.py takes the largest c on each power law; RK4 near "
@@ -259,11 +259,6 @@ def calibrate(out: Path) -> list[dict]:
     out.mkdir(parents=True, exist_ok=True)
     (out / "accuracy_calibration.md").write_text("\n".join(lines) + "\n")
     return rows
-
-
-def _solver(row: dict) -> str:
-    """'scipy LSODA, rtol 1e-12, atol 1e-14' from a reference row."""
-    return f"scipy {row['method']}, rtol {row['rtol']:g}, atol {row['atol']:g}"
 
 
 def _tol(t: float) -> str:
@@ -297,7 +292,7 @@ def _table(truth: dict, paper: list[dict], families: list[dict], tts: list[dict]
     here = machine()
     lines = [
         "# Accuracy against cost: `run.engine_rtol`", "",
-        f"Machine: {machine()}; f64, all threads, one process. Made by "
+        f"Machine: {here}; f64, all threads, one process. Made by "
         "`python -m scaling.accuracy`. Error: the largest |engine − truth| over every "
         f"sample of {t_end:g} s, relative to the quantity's largest |truth| (docs/model.md "
         "§7.4); *meets*: at most engine_rtol. *default caps*: engine_rtol = 0, run.dt_max and "
@@ -305,12 +300,12 @@ def _table(truth: dict, paper: list[dict], families: list[dict], tts: list[dict]
     ]
     if paper:
         lines += ["## The paper's case against the truth", "",
-                  f"Truth: {_solver(truth)}, {truth['steps']} steps, {truth['wall_s']:.1f} s. "
+                  f"Truth: {solver_label(truth)}, {truth['steps']} steps, {truth['wall_s']:.1f} s. "
                   "*claims*: every claim of docs/model.md §5 has the default run's verdict. "
                   + _made(paper, here), ""]
     if paper and "default" in truth:
         d = truth["default"]
-        lines += [f"The reference at its defaults ({_solver(d)}, {d['steps']} steps, "
+        lines += [f"The reference at its defaults ({solver_label(d)}, {d['steps']} steps, "
                   f"{d['wall_s']:.1f} s) is itself {d['err_phi']:.1e} in φ, {d['err_q']:.1e} "
                   f"in q and {d['err_xhat']:.1e} in x̂ from the truth: under a tolerance of "
                   "that size it cannot judge the engine.", ""]

@@ -22,6 +22,12 @@ def machine() -> str:
     return describe()
 
 
+def solver_label(keys: dict) -> str:
+    """'scipy LSODA, rtol 1e-12, atol 1e-14': a reference run's solver, from a mapping with
+    its ``method``, ``rtol`` and ``atol`` (a benchmark row, or a run file's ``[run]``)."""
+    return f"scipy {keys['method']}, rtol {keys['rtol']:g}, atol {keys['atol']:g}"
+
+
 def long_run_optimization(n_max: int) -> bool:
     """Taichi's advanced IR passes as the engine chooses them (`choose_optimization`) for a
     20 s run of ``n_max`` agents at the benchmarks' fixed step of 1e-4 s (2·10⁵ steps):

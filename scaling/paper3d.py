@@ -31,7 +31,7 @@ import numpy as np
 
 from engine.io.layout import AGENT_SERIES
 
-from .common import ROOT, machine
+from .common import ROOT, machine, solver_label
 
 OUT = ROOT / "results" / "paper3d"
 #: The series compared (the Frame attributes `ppc-swarm validate` holds to 1e-6), by their
@@ -41,34 +41,20 @@ SERIES = {attr: f"{path}/value" for path, attr, _, _ in AGENT_SERIES
 TOLERANCE = 1e-6
 
 
-def _series(path: Path, t_end: float | None = None) -> dict[str, np.ndarray]:
-    """The compared series of a finished run file (refused: an unfinished one, or one whose
-    horizon is not ``t_end``)."""
-    import h5py
-
-    with h5py.File(path, "r") as f:
-        if f["parameters/status"][()].decode() != "complete":
-            raise SystemExit(f"{path}: not a finished run")
-        if t_end is not None and abs(_run_keys(path)["t_end"] - t_end) > 1e-12:
-            raise SystemExit(f"{path}: a run over {_run_keys(path)['t_end']:g} s, "
-                             f"not {t_end:g} s")
-        return {name: f[p][()] for name, p in SERIES.items()}
-
-
-def _run_keys(path: Path) -> dict:
-    """The ``[run]`` table of the scenario a run file was made from."""
+def _finished(path: Path, t_end: float | None = None) -> tuple[dict[str, np.ndarray], dict]:
+    """(the compared series, the ``[run]`` table of its scenario) of a finished run file;
+    refused: an unfinished one, or one whose horizon is not ``t_end``."""
     import tomllib
 
     import h5py
 
     with h5py.File(path, "r") as f:
-        return tomllib.loads(f["parameters/scenario"][()].decode())["run"]
-
-
-def _solver(path: Path) -> str:
-    """'scipy METHOD, rtol R, atol A' of a reference run file."""
-    run = _run_keys(path)
-    return f"scipy {run['method']}, rtol {run['rtol']:g}, atol {run['atol']:g}"
+        if f["parameters/status"][()].decode() != "complete":
+            raise SystemExit(f"{path}: not a finished run")
+        run = tomllib.loads(f["parameters/scenario"][()].decode())["run"]
+        if t_end is not None and abs(run["t_end"] - t_end) > 1e-12:
+            raise SystemExit(f"{path}: a run over {run['t_end']:g} s, not {t_end:g} s")
+        return {name: f[p][()] for name, p in SERIES.items()}, run
 
 
 def _given(src: Path, dst: Path) -> Path:
@@ -102,22 +88,21 @@ def main(argv: list[str] | None = None) -> int:
     horizon = {"run.t_end": args.t_end} if args.t_end else {}
     base = build_problem(load_scenario("paper3d", horizon))
     own, t_end = base.run.dt_max, base.run.t_end
-    for given in (args.reference, args.truth):  # refused before anything runs
-        if given is not None:
-            _series(given, t_end)
+    given = {name: _finished(path, t_end) for name, path in  # refused before anything runs
+             (("reference", args.reference), ("truth", args.truth)) if path is not None}
     ref_path, ref_s = runs / "reference.h5", None
     if args.reference is not None:  # a finished run: kept beside the engine's
         _given(args.reference, ref_path)
+        ref, ref_run = given["reference"]
     else:
         t0 = time.perf_counter()
         ref_res = simulate(base, "reference", out=ref_path, overwrite=True)
         ref_s = time.perf_counter() - t0
         ref_table = claims.evaluate(base, ref_res.metrics, ref_res.failure)
-    ref = _series(ref_path, t_end)
-    truth = None
+        ref, ref_run = _finished(ref_path, t_end)
+    truth, truth_run = given.get("truth", (None, None))
     if args.truth is not None:
-        truth_path = _given(args.truth, runs / "truth.h5")
-        truth = _series(truth_path)
+        _given(args.truth, runs / "truth.h5")
     rows, tables = [], {}
     for h in sorted(set(args.steps) | {own}, reverse=True):
         prob = build_problem(load_scenario("paper3d", {**horizon, "run.dt_max": h}))
@@ -125,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         res = simulate(prob, "taichi", out=path, overwrite=True)
         wall = time.perf_counter() - t0
-        got = _series(path)
+        got, _ = _finished(path)
         row = {"dt_max": h, **_largest(got, ref), "engine_s": wall,
                "stats": res.stats.describe()}
         if truth is not None:
@@ -138,10 +123,10 @@ def main(argv: list[str] | None = None) -> int:
             path.unlink()  # only the scenario's own step is kept beside the reference
     if args.reference is None:
         tables = {"reference": ref_table, **tables}
-    record = {"reference": "runs/reference.h5", "reference_solver": _solver(ref_path),
+    record = {"reference": "runs/reference.h5", "reference_solver": solver_label(ref_run),
               "reference_s": ref_s, "t_end": t_end, "samples": len(ref["phi"]), "rows": rows}
     if truth is not None:
-        record.update(truth="runs/truth.h5", truth_solver=_solver(truth_path),
+        record.update(truth="runs/truth.h5", truth_solver=solver_label(truth_run),
                       reference_against_truth=_largest(ref, truth))
     (args.out / "agreement.json").write_text(json.dumps(record, indent=1) + "\n")
     (args.out / "README.md").write_text(readme(record, own, tables))
