@@ -1,10 +1,11 @@
 """Certify a scenario's graph in full, whatever its size (`ppc-swarm graph check`).
 
-Building a problem certifies explicit graphs in full (the degree-2 peel, or the pebble game
-and the numerical rank), but skips the pebble game and the rank for families above
-``graph.certify_limit`` (their construction certifies them). `check_graph` runs the
-pebble game at any size and the rank up to ``graph.certify_limit``, timed, and reports
-each test with its verdict.
+Building a problem certifies explicit graphs in full (the degree-d peel, or in the plane
+the pebble game and the numerical rank), but skips the pebble game and the rank for
+families above ``graph.certify_limit`` (their construction certifies them). `check_graph`
+runs the pebble game at any size (in the plane: Laman's count certifies there only,
+[D11]) and the rank up to ``graph.certify_limit``, timed, and reports each test with its
+verdict, in the scenario's dimension.
 """
 
 from __future__ import annotations
@@ -14,7 +15,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 from .config.schema import Scenario
-from .graph.certificate import Certificate, certify
+from .graph.certificate import Certificate, certify, certify_in_space
+from .graph.rigidity import PLANE, count_label, rigid_rank
 from .problem import Problem, build_problem
 
 
@@ -41,16 +43,19 @@ class GraphCheck:
 
     @property
     def ok(self) -> bool:
-        """Edge count, Laman count and infinitesimal rigidity all hold."""
+        """Edge count, Laman count (in the plane) and infinitesimal rigidity all hold."""
         c = self.certificate
-        laman = c.laman.minimally_rigid if c.laman is not None else c.decided_by == "peel"
+        laman = (c.d != PLANE or (c.laman.minimally_rigid if c.laman is not None
+                                  else c.decided_by == "peel"))
         return bool(c.edge_count_ok and laman and c.minimally_infinitesimally_rigid)
 
     def rows(self) -> list[tuple[str, str, str]]:
         """(test, value, verdict) per test, for printing."""
         cert, prob = self.certificate, self.problem
+        plane = cert.d == PLANE
         rows = [
-            ("agents n / edges l", f"{cert.n} / {cert.l} (2n-3 = {2 * cert.n - 3})",
+            ("agents n / edges l",
+             f"{cert.n} / {cert.l} ({count_label(cert.d)} = {rigid_rank(cert.n, cert.d)})",
              "ok" if cert.edge_count_ok else "FAIL"),
             ("max degree", str(cert.max_degree), ""),
         ]
@@ -60,12 +65,17 @@ class GraphCheck:
                          "ok" if cert.laman.minimally_rigid else
                          f"FAIL: edge {cert.laman.bad_edge}, "
                          f"vertices {list(cert.laman.bad_set)[:12]}"))
+        elif not plane:
+            rows.append(("Laman count (pebble game)", f"the plane's only: in R^{cert.d} no "
+                         "count certifies rigidity [D11]", "-"))
         if cert.construction_aspect is not None:
             rows.append(("Henneberg construction",
-                         f"min triangle aspect {cert.construction_aspect:.3g}",
+                         f"min {'triangle' if plane else 'volume'} aspect "
+                         f"{cert.construction_aspect:.3g}",
                          "ok" if cert.construction_aspect > cert.tol else "FAIL"))
         if cert.peel is not None:
-            rows.append(("degree-2 peel (exact)", f"{cert.peel.describe()}, {cert.peel_s:.3f} s",
+            rows.append((f"degree-{cert.d} peel (exact)",
+                         f"{cert.peel.describe()}, {cert.peel_s:.3f} s",
                          "ok" if cert.peel.certified else "-"))
         if cert.rank is not None:
             rows.append(("rank of R at target", f"{cert.rank.describe()}, {cert.rank_s:.3f} s",
@@ -114,8 +124,14 @@ def check_graph(sc: Scenario, stage: Callable[[str], None] | None = None) -> Gra
     prob = build_problem(replace(sc, graph=replace(sc.graph, certify_limit=0)) if family else sc)
     build_s = time.perf_counter() - t0
     cert = prob.certificate
-    cert = certify(prob.target, prob.edges.ends, prob.n, full=True,
-                   construction_aspect=cert.construction_aspect, tol=cert.tol,
-                   rank_limit=sc.graph.certify_limit, runtime=(sc.run.precision, sc.run.threads),
-                   every_test=True, stage=stage)
+    if cert.d == PLANE:
+        cert = certify(prob.target, prob.edges.ends, prob.n, full=True,
+                       construction_aspect=cert.construction_aspect, tol=cert.tol,
+                       rank_limit=sc.graph.certify_limit,
+                       runtime=(sc.run.precision, sc.run.threads), every_test=True, stage=stage)
+    else:
+        cert = certify_in_space(prob.target, prob.edges.ends, cert.tol,
+                                rank_limit=sc.graph.certify_limit,
+                                construction_aspect=cert.construction_aspect, every_test=True,
+                                stage=stage)
     return GraphCheck(sc, prob, cert, build_s)

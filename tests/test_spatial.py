@@ -301,3 +301,44 @@ def test_explicit_graphs_in_space_are_certified_or_refused_by_name():
         build_problem(load_scenario("strip", {**banana, "graph.edges": edges[:-1].tolist()}))
     with pytest.raises(ScenarioError, match=r"2 \(the plane\) or 3"):
         build_problem(load_scenario("strip", {**banana, "graph.target": [[0, 0, 0, 0]] * 8}))
+
+
+@pytest.mark.parametrize("scenario, sets", [
+    ("paper3d", {}),  # explicit: the degree-3 peel
+    ("lattice3d_point_mass", {"graph.n": 40}),  # a family: its construction
+    ("lattice3d", {"graph.family": "tetrahelix", "graph.n": 25}),
+    ("lattice3d", {"graph.family": "random3d", "graph.n": 30}),
+])
+def test_graph_check_in_space_certifies_in_the_scenarios_dimension(capsys, scenario, sets):
+    """`graph check` judges a formation in space by its own count (3n − 6), its construction
+    or degree-3 peel and the rank 3n − 6, with no Laman count ([D11]); it passed nothing
+    before (it applied the plane's 2n − 3 and pebble game to every graph)."""
+    import json
+
+    from engine import load_scenario
+    from engine.certify import check_graph
+    from engine.cli import main
+
+    args = [a for key, value in sets.items() for a in ("--set", f"{key}={json.dumps(value)}")]
+    assert main(["graph", "check", scenario, "--quiet", *args]) == 0
+    out = capsys.readouterr().out
+    assert "3n-6 = " in out and "sigma_3n-6/sigma_max" in out
+    assert "2n-3" not in out and "FAIL" not in out and "degree-2" not in out
+    check = check_graph(load_scenario(scenario, sets))
+    cert = check.certificate
+    assert check.ok and cert.d == 3 and cert.laman is None and cert.rank is not None
+    assert cert.rank.infinitesimally_rigid and cert.l == rigid_rank(cert.n, 3)
+
+
+def test_graph_show_draws_a_formation_in_space(tmp_path):
+    """`graph show` of a formation in space writes its 3-D view and three projections (it
+    stopped with matplotlib's traceback before)."""
+    pytest.importorskip("matplotlib")
+    from engine.cli import main
+
+    out = tmp_path / "graph.png"
+    assert main(["graph", "show", "paper3d", "--out", str(out)]) == 0
+    import matplotlib.image
+
+    image = matplotlib.image.imread(out)
+    assert image.shape[0] > 800 and image.shape[1] > 800  # the 2 × 2 panels at 120 dpi

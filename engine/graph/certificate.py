@@ -29,7 +29,7 @@ import numpy as np
 
 from .pebble import LamanResult, pebble_game
 from .peel import PeelResult, peel
-from .rigidity import DENSE_COLUMNS, PLANE, RankResult, rigid_rank, rigidity_rank
+from .rigidity import DENSE_COLUMNS, PLANE, RankResult, count_label, rigid_rank, rigidity_rank
 
 #: Default of ``graph.rigidity_tol``: σ_{2n−3}/σ_max, and a peeled triangle's aspect, must
 #: exceed it. It sits 5000× above the ~2e-16 relative error of float64 singular values.
@@ -77,7 +77,7 @@ class Certificate:
         """One line for the CLI."""
         laman = ("not run" if self.laman is None
                  else ("holds" if self.laman.minimally_rigid else "FAILS"))
-        count = "2n-3" if self.d == PLANE else f"{self.d}n-{self.d * (self.d + 1) // 2}"
+        count = count_label(self.d)
         parts = [f"n = {self.n}, l = {self.l} ({count} = {rigid_rank(self.n, self.d)})",
                  f"max degree {self.max_degree}"]
         if self.d == PLANE:  # Laman's count certifies in the plane only
@@ -152,36 +152,43 @@ def certify(pos: np.ndarray | None, edges: np.ndarray, n: int, full: bool = True
 
 
 def certify_in_space(pos: np.ndarray, edges: np.ndarray, tol: float = RIGIDITY_TOL,
-                     rank_limit: int = 20000, construction_aspect: float | None = None
+                     rank_limit: int = 20000, construction_aspect: float | None = None,
+                     every_test: bool = False, stage: Callable[[str], None] | None = None
                      ) -> Certificate:
     """The certificate of a framework in R³ ([D11]: the count 3n − 6 alone never
-    certifies). A 3-D Henneberg construction (`engine.graph.spatial`) gives its smallest
-    volume aspect, ``construction_aspect``, which decides; an explicit graph is peeled of
-    degree-3 vertices (`engine.graph.spatial.peel_space`, O(n)). The numerical rank 3n − 6
-    of R is added up to ``rank_limit`` agents where neither certifies or where it is a
-    dense SVD."""
-    from .spatial import MIN_VOLUME_ASPECT, peel_space
+    certifies, so there is no pebble game here). A 3-D Henneberg construction
+    (`engine.graph.spatial`) gives its smallest volume aspect, ``construction_aspect``,
+    which decides; an explicit graph is peeled of degree-3 vertices
+    (`engine.graph.spatial.peel_space`, O(n)). The numerical rank 3n − 6 of R is added up
+    to ``rank_limit`` agents where neither certifies, where it is a dense SVD, or with
+    ``every_test`` (`ppc-swarm graph check`). ``stage(name)`` is called as each test starts
+    ("peel", "rank"), for a progress display."""
+    from .spatial import MIN_VOLUME_ASPECT, SPACE, peel_space
 
     n, l = pos.shape[0], edges.shape[0]
     degree = int(np.bincount(edges.ravel(), minlength=n).max()) if l else 0
     peeled, peel_s = None, 0.0
     if construction_aspect is None:
         t0 = time.perf_counter()
+        if stage is not None:
+            stage("peel")
         peeled = peel_space(pos, edges, max(tol, MIN_VOLUME_ASPECT))
         peel_s = time.perf_counter() - t0
     exact = (construction_aspect is not None and construction_aspect > tol) or (
         peeled is not None and peeled.certified)
     rank, rank_s = None, 0.0
-    if n <= rank_limit and (not exact or 3 * n <= DENSE_COLUMNS):
+    if n <= rank_limit and (not exact or every_test or SPACE * n <= DENSE_COLUMNS):
         t0 = time.perf_counter()
+        if stage is not None:
+            stage("rank")
         rank = rigidity_rank(np.asarray(pos, dtype=float), edges, tol)
         rank_s = time.perf_counter() - t0
     if exact:
         by, rigid = ("peel" if peeled is not None else "construction"), True
-        independent: bool | None = l == rigid_rank(n, 3)
+        independent: bool | None = l == rigid_rank(n, SPACE)
     elif rank is not None and rank.infinitesimally_rigid is not None:
         by, rigid, independent = "rank", rank.infinitesimally_rigid, rank.independent_rows
     else:
         by, rigid, independent = "none", None, None
     return Certificate(n, l, degree, tol, None, 0.0, construction_aspect, peeled, peel_s, rank,
-                       rank_s, by, independent, rigid, 3)
+                       rank_s, by, independent, rigid, SPACE)

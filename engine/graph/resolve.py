@@ -17,7 +17,7 @@ from ..errors import ScenarioError
 from .certificate import Certificate, certify, certify_in_space
 from .families import build_family
 from .realise import realise
-from .rigidity import PLANE, rigid_rank
+from .rigidity import PLANE, count_label, rigid_rank
 from .spatial import build_space_family
 
 #: The scenario's 3-D family names and their `engine.graph.spatial` constructions.
@@ -100,10 +100,9 @@ def _explicit_graph(sc: Scenario) -> ResolvedGraph:
     else:
         cert = certify_in_space(target, edges, g.rigidity_tol, g.certify_limit)
     if not cert.edge_count_ok:
-        count = "2n-3" if d == PLANE else "3n-6"
         raise ScenarioError(
             "graph.edges", f"<{l} edges>",
-            f"a minimally rigid graph on n = {n} agents in R^{d} has {count} = "
+            f"a minimally rigid graph on n = {n} agents in R^{d} has {count_label(d)} = "
             f"{rigid_rank(n, d)} edges")
     if cert.laman is not None and not cert.laman.independent:
         raise ScenarioError(

@@ -23,6 +23,11 @@ def trivial_motions(d: int) -> int:
     return d * (d + 1) // 2
 
 
+def count_label(d: int) -> str:
+    """The rigid count's name in R^d: "2n-3" in the plane, "3n-6" in space."""
+    return f"{d}n-{trivial_motions(d)}"
+
+
 def rigid_rank(n: int, d: int) -> int:
     """dn − d(d+1)/2: the rank of R of an infinitesimally rigid framework of n ≥ d agents,
     and the edge count of a minimally rigid graph."""
@@ -59,7 +64,8 @@ class RankResult:
     infinitesimally rigid iff rank = k (for any edge count), and its rows are independent
     iff rank = l. Its conditioning is σ_k/σ_max: the smallest singular value of the
     non-trivial part (R always has the d(d+1)/2 trivial motions in its null space) against
-    the largest; the names say 2n − 3, the plane's k. None means the method could not decide.
+    the largest; the field's name says 2n − 3, the plane's k, and ``describe`` says the
+    framework's own (`count_label`). None means the method could not decide.
     """
 
     method: str  #: "dense SVD of R" or "sparse eigenvalues of RᵀR"
@@ -69,6 +75,7 @@ class RankResult:
     tol: float  #: `graph.rigidity_tol`
     infinitesimally_rigid: bool | None
     independent_rows: bool | None
+    d: int = PLANE  #: the framework's dimension
 
     @property
     def conditioning(self) -> float:
@@ -80,8 +87,8 @@ class RankResult:
         rank = f"rank {self.rank}, " if self.rank is not None else ""
         verdict = {True: "rigid", False: "flexible", None: "not resolved"}[
             self.infinitesimally_rigid]
-        return (f"{rank}sigma_2n-3/sigma_max = {self.conditioning:.3g} vs graph.rigidity_tol "
-                f"= {self.tol:g} ({self.method}): {verdict}")
+        return (f"{rank}sigma_{count_label(self.d)}/sigma_max = {self.conditioning:.3g} vs "
+                f"graph.rigidity_tol = {self.tol:g} ({self.method}): {verdict}")
 
 
 def rigidity_rank(pos: np.ndarray, edges: np.ndarray, tol: float) -> RankResult:
@@ -96,7 +103,7 @@ def rigidity_rank(pos: np.ndarray, edges: np.ndarray, tol: float) -> RankResult:
         smax = float(sigma[0]) if sigma.size else 0.0
         s_k = float(sigma[k - 1]) if sigma.size >= k else 0.0
         rank = int((sigma > tol * smax).sum())
-        return RankResult("dense SVD of R", rank, smax, s_k, tol, rank == k, rank == l)
+        return RankResult("dense SVD of R", rank, smax, s_k, tol, rank == k, rank == l, d)
     # σ_k² is the smallest eigenvalue of R Rᵀ [l, l] when l = k (no trivial zeros there),
     # else the (trivial + 1)-th smallest of RᵀR [dn, dn] (after the trivial motions).
     gram, index = ((r @ r.T).tocsc(), 0) if l == k else ((r.T @ r).tocsc(), trivial)
@@ -109,7 +116,7 @@ def rigidity_rank(pos: np.ndarray, edges: np.ndarray, tol: float) -> RankResult:
                                  which="LM", return_eigenvectors=False, maxiter=300))
     except (spla.ArpackNoConvergence, RuntimeError):
         return RankResult(method + " (no convergence)", None, float("nan"), float("nan"), tol,
-                          False if l < k else None, False if l > k else None)
+                          False if l < k else None, False if l > k else None, d)
     smax = float(np.sqrt(lam_max))
     s_k = float(np.sqrt(max(low[index], 0.0))) if l >= k else 0.0
     if l < k:
@@ -119,4 +126,4 @@ def rigidity_rank(pos: np.ndarray, edges: np.ndarray, tol: float) -> RankResult:
     else:
         rigid = None  # below what a squared method resolves in float64
     independent = False if l > k else (rigid if l == k else None)
-    return RankResult(method, None, smax, s_k, tol, rigid, independent)
+    return RankResult(method, None, smax, s_k, tol, rigid, independent, d)
