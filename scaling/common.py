@@ -11,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
+from engine.io.layout import AGENT_SERIES
+
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "results" / "scaling"
 
@@ -26,6 +28,28 @@ def solver_label(keys: dict) -> str:
     """'scipy LSODA, rtol 1e-12, atol 1e-14': a reference run's solver, from a mapping with
     its ``method``, ``rtol`` and ``atol`` (a benchmark row, or a run file's ``[run]``)."""
     return f"scipy {keys['method']}, rtol {keys['rtol']:g}, atol {keys['atol']:g}"
+
+
+#: The series a run is measured by against another (the Frame attributes `ppc-swarm
+#: validate` holds to 1e-6), by their run-file paths from the layout's table.
+SERIES = {attr: f"{path}/value" for path, attr, _, _ in AGENT_SERIES
+          if attr in ("phi", "q", "xhat")}
+
+
+def finished_series(path: Path, t_end: float | None = None) -> tuple[dict[str, np.ndarray], dict]:
+    """(the `SERIES` of a finished run file, each [T, n, ...], the ``[run]`` table of its
+    scenario); refused: an unfinished one, or one whose horizon is not ``t_end`` (s)."""
+    import tomllib
+
+    import h5py
+
+    with h5py.File(path, "r") as f:
+        if f["parameters/status"][()].decode() != "complete":
+            raise SystemExit(f"{path}: not a finished run")
+        run = tomllib.loads(f["parameters/scenario"][()].decode())["run"]
+        if t_end is not None and abs(run["t_end"] - t_end) > 1e-12:
+            raise SystemExit(f"{path}: a run over {run['t_end']:g} s, not {t_end:g} s")
+        return {name: f[p][()] for name, p in SERIES.items()}, run
 
 
 def long_run_optimization(n_max: int) -> bool:

@@ -29,32 +29,10 @@ from pathlib import Path
 
 import numpy as np
 
-from engine.io.layout import AGENT_SERIES
-
-from .common import ROOT, machine, solver_label
+from .common import ROOT, SERIES, finished_series, machine, solver_label
 
 OUT = ROOT / "results" / "paper3d"
-#: The series compared (the Frame attributes `ppc-swarm validate` holds to 1e-6), by their
-#: run-file paths from the layout's table.
-SERIES = {attr: f"{path}/value" for path, attr, _, _ in AGENT_SERIES
-          if attr in ("phi", "q", "xhat")}
 TOLERANCE = 1e-6
-
-
-def _finished(path: Path, t_end: float | None = None) -> tuple[dict[str, np.ndarray], dict]:
-    """(the compared series, the ``[run]`` table of its scenario) of a finished run file;
-    refused: an unfinished one, or one whose horizon is not ``t_end``."""
-    import tomllib
-
-    import h5py
-
-    with h5py.File(path, "r") as f:
-        if f["parameters/status"][()].decode() != "complete":
-            raise SystemExit(f"{path}: not a finished run")
-        run = tomllib.loads(f["parameters/scenario"][()].decode())["run"]
-        if t_end is not None and abs(run["t_end"] - t_end) > 1e-12:
-            raise SystemExit(f"{path}: a run over {run['t_end']:g} s, not {t_end:g} s")
-        return {name: f[p][()] for name, p in SERIES.items()}, run
 
 
 def _given(src: Path, dst: Path) -> Path:
@@ -88,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     horizon = {"run.t_end": args.t_end} if args.t_end else {}
     base = build_problem(load_scenario("paper3d", horizon))
     own, t_end = base.run.dt_max, base.run.t_end
-    given = {name: _finished(path, t_end) for name, path in  # refused before anything runs
+    given = {name: finished_series(path, t_end) for name, path in  # refused before anything runs
              (("reference", args.reference), ("truth", args.truth)) if path is not None}
     ref_path, ref_s = runs / "reference.h5", None
     if args.reference is not None:  # a finished run: kept beside the engine's
@@ -99,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
         ref_res = simulate(base, "reference", out=ref_path, overwrite=True)
         ref_s = time.perf_counter() - t0
         ref_table = claims.evaluate(base, ref_res.metrics, ref_res.failure)
-        ref, ref_run = _finished(ref_path, t_end)
+        ref, ref_run = finished_series(ref_path, t_end)
     truth, truth_run = given.get("truth", (None, None))
     if args.truth is not None:
         _given(args.truth, runs / "truth.h5")
@@ -110,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         res = simulate(prob, "taichi", out=path, overwrite=True)
         wall = time.perf_counter() - t0
-        got, _ = _finished(path)
+        got, _ = finished_series(path)
         row = {"dt_max": h, **_largest(got, ref), "engine_s": wall,
                "stats": res.stats.describe()}
         if truth is not None:

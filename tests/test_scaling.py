@@ -415,3 +415,47 @@ def test_paper3d_measures_both_executors_against_a_truth(tmp_path):
     text = (out / "README.md").read_text()
     assert "| the reference |" in text and "x̂ from the truth" in text
     assert "over the 6 samples" in text and (out / "runs" / "truth.h5").exists()
+
+
+def test_plants_measures_the_tolerance_against_a_truth_in_the_plane_and_in_space(tmp_path):
+    """`scaling.plants` over 0.05 s: point masses in the plane (truth made) and in space
+    (truth given), each row's error the largest relative one of φ, q and x̂ and falling with
+    the tolerance; a truth over another horizon and a malformed ``--truth`` are refused
+    before any engine run; ``--merge`` keeps the rows it does not replace."""
+    from engine import build_problem, load_scenario
+    from engine.executors.accuracy import TRUTH
+    from engine.runner import simulate
+    from scaling import plants
+
+    truth = {name: np.arange(1.0, 7.0).reshape(1, 2, 3) for name in plants.SERIES}
+    got = {name: a.copy() for name, a in truth.items()}
+    got["q"][0, 1, 2] += 0.6  # 10 % of |truth|'s largest, 6
+    assert plants.relative(got, truth) == {"err_phi": 0.0, "err_q": pytest.approx(0.1),
+                                           "err_xhat": 0.0, "err": pytest.approx(0.1)}
+    given = tmp_path / "space.h5"
+    prob = build_problem(load_scenario("lattice3d_point_mass", {
+        **plants.CASES["lattice3d_point_mass"][1], **TRUTH, "run.t_end": 0.05}))
+    assert simulate(prob, "reference", out=given).ok
+    out = tmp_path / "out"
+    with pytest.raises(SystemExit, match=r"a run over 0\.05 s, not 0\.1 s"):
+        plants.main(["--cases", "lattice3d_point_mass", "--t-end", "0.1", "--truth",
+                     f"lattice3d_point_mass={given}", "--out", str(out)])
+    with pytest.raises(SystemExit):
+        plants.main(["--truth", f"nowhere={given}", "--out", str(out)])
+    assert not out.exists()
+    assert plants.main(["--cases", "paper_point_mass", "lattice3d_point_mass", "--t-end",
+                        "0.05", "--rtols", "1e-3", "1e-6", "--truth",
+                        f"lattice3d_point_mass={given}", "--out", str(out)]) == 0
+    rows = json.loads((out / "plants.json").read_text())
+    assert [(r["case"], r["d"], r["engine_rtol"]) for r in rows] == [
+        ("paper_point_mass", 2, 1e-3), ("paper_point_mass", 2, 1e-6),
+        ("lattice3d_point_mass", 3, 1e-3), ("lattice3d_point_mass", 3, 1e-6)]
+    for loose, tight in (rows[:2], rows[2:]):
+        assert loose["meets"] and tight["meets"] and 0 < tight["err"] < loose["err"]
+        assert loose["err"] == max(loose[f"err_{k}"] for k in ("phi", "q", "xhat"))
+    assert rows[2]["truth"]["file"] == str(given) and "wall_s" in rows[0]["truth"]
+    text = (out / "plants.md").read_text()
+    assert "| lattice3d_point_mass | point_mass | 3 | 12 | 0.05 |" in text
+    assert plants.main(["--cases", "paper_point_mass", "--t-end", "0.05", "--rtols", "1e-3",
+                        "--merge", "--out", str(out)]) == 0
+    assert len(json.loads((out / "plants.json").read_text())) == 4

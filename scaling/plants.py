@@ -1,0 +1,200 @@
+"""The engine's stated tolerance (``run.engine_rtol``) on other plants than the paper's arms,
+in the plane and in space: each tolerance against a truth, per case (docs/model.md §7.4).
+
+    python -m scaling.plants [--cases paper_point_mass lattice3d_point_mass paper3d]
+                             [--rtols 1e-3 1e-6 1e-8] [--schemes rk4]
+                             [--truth CASE=FILE ...] [--t-end T] [--merge] [--out results/scaling]
+
+The step policy's error models were fitted on the paper's two-link arms
+(`engine.executors.accuracy`); this measures where else they hold. Per case (`CASES`: a
+built-in scenario and the keys that size it) the truth is the reference with `TRUTH`'s
+keys (LSODA, rtol 1e-12, atol 1e-14; timed), unless ``--truth CASE=FILE`` names a finished
+run of it (paper3d's is ``results/paper3d/runs/truth.h5``, 25 min); then the engine at
+each tolerance and scheme. Each row has the largest error over every sample relative to
+the quantity's largest |truth| (as in accuracy.md), for φ, q and x̂, and whether it meets
+the tolerance, or where the run stopped. Writes ``plants.json`` and ``plants.md``;
+``accuracy.MEASURED_PLANTS`` names the plants whose rows all meet it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from engine.executors.accuracy import MEASURED_PLANTS, TRUTH
+
+from .common import OUT, SERIES, finished_series, machine, solver_label
+
+#: case → (built-in scenario, the keys that size it). Point masses in the plane (the
+#: paper's formation) and in space (a 12-agent layered lattice over 10 s), and the paper's
+#: case in space on three-joint serial arms.
+CASES: dict[str, tuple[str, dict]] = {
+    "paper_point_mass": ("paper_point_mass", {}),
+    "lattice3d_point_mass": ("lattice3d_point_mass", {"graph.n": 12, "run.sample_dt": 0.01}),
+    "paper3d": ("paper3d", {}),
+}
+RTOLS = (1e-3, 1e-6, 1e-8)
+
+
+def relative(got: dict[str, np.ndarray], truth: dict[str, np.ndarray]) -> dict[str, float]:
+    """Largest |got − truth| over every sample, agent and component, over the largest
+    |truth|, per series (``err_phi``, ``err_q``, ``err_xhat``) and their largest (``err``);
+    the two runs must share their sample grid."""
+    out = {}
+    for name in SERIES:
+        if got[name].shape != truth[name].shape:
+            raise SystemExit(f"{name}: {got[name].shape} samples against the truth's "
+                             f"{truth[name].shape}")
+        out[f"err_{name}"] = float(np.abs(got[name] - truth[name]).max()
+                                   / np.abs(truth[name]).max())
+    out["err"] = max(out[f"err_{name}"] for name in SERIES)
+    return out
+
+
+def _problem(case: str, keys: dict):
+    from engine import build_problem, load_scenario
+
+    scenario, sizing = CASES[case]
+    return build_problem(load_scenario(scenario, {**sizing, **keys}))
+
+
+def given_truth(case: str, horizon: dict, path: Path) -> tuple[dict, dict]:
+    """A finished truth run of ``case`` (refused: unfinished, or over another horizon):
+    its series and its row (solver, file)."""
+    series, run = finished_series(path, _problem(case, horizon).run.t_end)
+    return series, {"solver": solver_label(run), "file": str(path)}
+
+
+def _truth(case: str, horizon: dict, runs: Path) -> tuple[dict, dict]:
+    """The truth's series and its row (solver, steps, wall time), made on the reference."""
+    from engine.runner import simulate
+
+    prob = _problem(case, {**horizon, **TRUTH})
+    path = runs / f"{case}-truth.h5"
+    t0 = time.perf_counter()
+    res = simulate(prob, "reference", out=path, overwrite=True)
+    wall = time.perf_counter() - t0
+    if not res.ok:
+        raise SystemExit(f"{case}: the truth stopped: {res.failure.describe()}")
+    series, run = finished_series(path)
+    return series, {"solver": solver_label(run), "steps": res.stats.steps, "wall_s": wall}
+
+
+def case_rows(case: str, rtols, schemes, horizon: dict, given: tuple[dict, dict] | None,
+              runs: Path) -> list[dict]:
+    """The rows of one case: the engine at each tolerance and scheme against its truth
+    (``given``: `given_truth`'s; else made)."""
+    from engine.runner import simulate
+
+    truth, truth_row = given if given is not None else _truth(case, horizon, runs)
+    print(json.dumps({"case": case, "truth": truth_row}), flush=True)
+    rows = []
+    for scheme in schemes:
+        for rtol in rtols:
+            prob = _problem(case, {**horizon, "run.engine_rtol": rtol, "run.arm_scheme": scheme})
+            path = runs / f"{case}-{scheme}-{rtol:g}.h5"
+            res = simulate(prob, "taichi", out=path, overwrite=True)
+            row = {"case": case, "plant": prob.arms.plant.name, "d": prob.dims.d,
+                   "n": prob.n, "t_end": prob.run.t_end, "engine_rtol": rtol,
+                   "arm_scheme": scheme, "steps": res.stats.steps,
+                   "arm_steps": res.stats.arm_steps, "truth": truth_row,
+                   "made": time.strftime("%Y-%m-%d"), "machine": machine()}
+            if res.ok:
+                row.update(relative(finished_series(path)[0], truth), failure="")
+                row["meets"] = bool(row["err"] <= rtol)
+            else:
+                row.update(err=float("nan"), meets=False, failure=res.failure.describe())
+            path.unlink()
+            rows.append(row)
+            print(json.dumps(row), flush=True)
+    return rows
+
+
+def _key(row: dict) -> tuple:
+    return row["case"], row["arm_scheme"], row["engine_rtol"]
+
+
+def _order(row: dict) -> tuple:
+    """Cases, then schemes, each from the loosest tolerance to the tightest."""
+    return row["case"], row["arm_scheme"], -row["engine_rtol"]
+
+
+def _cell(row: dict, name: str) -> str:
+    value = row.get(name, float("nan"))
+    return f"{value:.1e}" if np.isfinite(value) else "–"
+
+
+def table(rows: list[dict]) -> str:
+    """plants.md: one row per case, scheme and tolerance."""
+    lines = [
+        "# The stated tolerance on other plants and in space",
+        "",
+        "Made by `python -m scaling.plants` (`scaling/plants.py`): each case's engine run at "
+        "`run.engine_rtol` against a truth, the largest error over every sample relative to "
+        "the quantity's largest |truth| (as in accuracy.md). The error models were fitted on "
+        "the paper's two-link arms (docs/model.md §7.4); `run` and `validate` print a note "
+        f"for a tolerance on agents outside `accuracy.MEASURED_PLANTS` = "
+        f"{', '.join(MEASURED_PLANTS)}.",
+        "",
+        "| case | plant | d | n | horizon (s) | truth | scheme | tolerance | steps (II / I) "
+        "| φ | q | x̂ | err / tol | met | made |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in sorted(rows, key=_order):
+        truth = r["truth"]["solver"] + (f", {r['truth']['wall_s']:.3g} s"
+                                        if "wall_s" in r["truth"] else "")
+        met = ("yes" if r["meets"] else "**no**") if not r["failure"] else (
+            f"**no**: {r['failure']}")
+        ratio = f"{r['err'] / r['engine_rtol']:.2g}" if np.isfinite(r["err"]) else "–"
+        lines.append(
+            f"| {r['case']} | {r['plant']} | {r['d']} | {r['n']} | {r['t_end']:g} | {truth} "
+            f"| {r['arm_scheme']} | {r['engine_rtol']:g} | {r['arm_steps']} / {r['steps']} "
+            f"| {_cell(r, 'err_phi')} | {_cell(r, 'err_q')} | {_cell(r, 'err_xhat')} "
+            f"| {ratio} | {met} | {r['made']} |")
+    machines = sorted({r["machine"] for r in rows})
+    lines += ["", "Machine: " + "; ".join(machines) + ".", ""]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cases", nargs="+", choices=tuple(CASES), default=list(CASES))
+    ap.add_argument("--rtols", type=float, nargs="+", default=list(RTOLS))
+    ap.add_argument("--schemes", nargs="+", default=["rk4"])
+    ap.add_argument("--truth", action="append", default=[], metavar="CASE=FILE",
+                    help="a finished truth run of a case, instead of making it")
+    ap.add_argument("--t-end", type=float, help="horizon of every case (s); each case's "
+                    "own unless given")
+    ap.add_argument("--merge", action="store_true", help="keep the rows of plants.json in "
+                    "--out that this run does not replace (same case, scheme, tolerance)")
+    ap.add_argument("--out", type=Path, default=OUT)
+    args = ap.parse_args(argv)
+    horizon = {"run.t_end": args.t_end} if args.t_end else {}
+    given = {}  # every given truth read and checked before anything runs
+    for item in args.truth:
+        case, sep, file = item.partition("=")
+        if not sep or case not in CASES:
+            ap.error(f"--truth {item!r}: expected CASE=FILE, CASE one of {', '.join(CASES)}")
+        given[case] = given_truth(case, horizon, Path(file))
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for case in args.cases:
+            rows += case_rows(case, args.rtols, args.schemes, horizon, given.get(case),
+                              Path(tmp))
+    store = args.out / "plants.json"
+    if args.merge and store.exists():
+        new = {_key(r) for r in rows}
+        rows = [r for r in json.loads(store.read_text()) if _key(r) not in new] + rows
+    args.out.mkdir(parents=True, exist_ok=True)
+    store.write_text(json.dumps(rows, indent=1) + "\n")
+    (args.out / "plants.md").write_text(table(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
