@@ -314,7 +314,7 @@ def _report(prob, result, out) -> int:
         from .executors.schedule import scheme
 
         print(describe(scheme(prob), prob.run.engine_rtol))
-        if (note := calibration_note(prob.run, prob.arms.plant.name)) is not None:
+        if (note := calibration_note(prob.run, prob.arms.plant.models)) is not None:
             print(note)
     print()
     _print_claims(prob, {result.backend: result})
@@ -337,7 +337,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
         print(res.stats.describe() + f"; wall {res.wall_s:.3f} s")
     from .executors.accuracy import calibration_note, reference_note
 
-    for note in (reference_note(prob.run), calibration_note(prob.run, prob.arms.plant.name)):
+    for note in (reference_note(prob.run), calibration_note(prob.run, prob.arms.plant.models)):
         if note is not None:
             print(note)
     print(f"\nengine vs reference, {prob.name}: t in [0, {prob.time.t_end:g}] s, "

@@ -174,16 +174,22 @@ def test_a_tolerance_on_a_plant_the_models_were_not_measured_on_gets_a_note(caps
     from engine.executors.accuracy import calibration_note
 
     run = paper_problem().run
-    for plant in ("two_link", "point_mass"):
-        assert calibration_note(replace(run, engine_rtol=1e-6), plant) is None
-    assert calibration_note(run, "serial") is None  # no tolerance: the caps are the user's
-    for plant in ("serial", "mixed"):
-        note = calibration_note(replace(run, engine_rtol=1e-6), plant)
-        assert note is not None and f"not promised on {plant} agents" in note
+    tol = replace(run, engine_rtol=1e-6)
+    for models in (("two_link",), ("point_mass",), ("two_link", "point_mass")):
+        assert calibration_note(tol, models) is None  # a mixed swarm of measured plants
+    assert calibration_note(run, ("serial",)) is None  # no tolerance: the caps are the user's
+    for models, named in ((("serial",), "serial"), (("point_mass", "serial"), "serial"),
+                          (("serial", "two_link", "rotor"), "serial and rotor")):
+        note = calibration_note(tol, models)
+        assert note is not None and f"not promised on {named} agents" in note
         assert "run.dt_max" in note and "ppc-swarm validate" in note
     main(["run", "paper3d", "--t-end", "0.1", "--engine-rtol", "1e-6", "--quiet"])
     assert "note: engine_rtol 1e-06 is not promised on serial agents" in capsys.readouterr().out
     main(["run", "paper_point_mass", "--t-end", "0.1", "--engine-rtol", "1e-6", "--quiet"])
+    assert "not promised" not in capsys.readouterr().out
+    main(["run", "paper", "--set", 'arms.model=["two_link", "point_mass"]', "--set",  # mixed
+          "arms.theta=[[1.0, 1.0, 0.5, 0.5, 0.1], [1.5]]", "--t-end", "0.05",
+          "--engine-rtol", "1e-6", "--quiet"])
     assert "not promised" not in capsys.readouterr().out
     main(["validate", "paper3d", "--t-end", "0.05", "--engine-rtol", "1e-6", "--quiet"])
     assert "not promised on serial agents" in capsys.readouterr().out

@@ -153,18 +153,21 @@ def reference_note(run: RunConfig) -> str | None:
 MEASURED_PLANTS = ("two_link", "point_mass")
 
 
-def calibration_note(run: RunConfig, plant: str) -> str | None:
-    """A line for ``run`` and ``validate`` when ``run.engine_rtol`` is set on agents of a plant
-    (`Plant.name`) on which the error models were not measured to hold, where the tolerance
-    is not promised: on paper3d's serial arms the steps it gives end 13–42× over it, or cross
-    the tracking funnel (docs/model.md §7.4); None otherwise."""
-    if not run.engine_rtol > 0 or plant in MEASURED_PLANTS:
+def calibration_note(run: RunConfig, models: tuple[str, ...]) -> str | None:
+    """A line for ``run`` and ``validate`` when ``run.engine_rtol`` is set on agents of a
+    plant (``models``: `Plant.models`, a mixed swarm's every group) on which the error
+    models were not measured to hold, where the tolerance is not promised: on paper3d's
+    serial arms the steps it gives end 13–42× over it, or cross the tracking funnel
+    (docs/model.md §7.4, results/scaling/plants.md); None otherwise."""
+    unmeasured = [name for name in models if name not in MEASURED_PLANTS]
+    if not run.engine_rtol > 0 or not unmeasured:
         return None
-    return (f"note: engine_rtol {run.engine_rtol:g} is not promised on {plant} agents: its "
-            "error models were fitted on the paper's two-link arms and measured on point "
-            "masses (docs/model.md §7.4), and on paper3d's serial arms they end 13-42x over "
-            "the tolerance; measure the run against the reference (ppc-swarm validate) or "
-            "cap its steps with run.dt_max and run.generator_dt_max instead")
+    return (f"note: engine_rtol {run.engine_rtol:g} is not promised on "
+            f"{' and '.join(unmeasured)} agents: its error models were fitted on the paper's "
+            "two-link arms and measured on point masses (docs/model.md §7.4), and on "
+            "paper3d's serial arms they end 13-42x over the tolerance; measure the run "
+            "against the reference (ppc-swarm validate) or cap its steps with run.dt_max and "
+            "run.generator_dt_max instead")
 
 
 def accuracy_caps(scheme: Scheme, rtol: float) -> tuple[float, float]:
