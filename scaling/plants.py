@@ -8,11 +8,12 @@ in the plane and in space: each tolerance against a truth, per case (docs/model.
 The step policy's error models were fitted on the paper's two-link arms
 (`engine.executors.accuracy`); this measures where else they hold. Per case (`CASES`: a
 built-in scenario and the keys that size it) the truth is the reference with `TRUTH`'s
-keys (LSODA, rtol 1e-12, atol 1e-14; timed), unless ``--truth CASE=FILE`` names a finished
-run of it (paper3d's is ``results/paper3d/runs/truth.h5``, 25 min); then the engine at
-each tolerance and scheme. Each row has the largest error over every sample relative to
-the quantity's largest |truth| (as in accuracy.md), for φ, q and x̂, and whether it meets
-the tolerance, or where the run stopped. Writes ``plants.json`` and ``plants.md``;
+keys (LSODA, rtol 1e-12, atol 1e-14; timed), kept as ``OUT/plants/CASE-truth.h5``, unless
+``--truth CASE=FILE`` names a finished run of it (such a kept file, or paper3d's
+``results/paper3d/runs/truth.h5``, 25 min); then the engine at each tolerance and scheme.
+Each row has the largest error over every sample relative to the quantity's largest
+|truth| (as in accuracy.md), for φ, q and x̂, and whether it meets the tolerance, or where
+the run stopped. Writes ``plants.json`` and ``plants.md``;
 ``accuracy.MEASURED_PLANTS`` names the plants whose rows all meet it.
 """
 
@@ -70,28 +71,32 @@ def given_truth(case: str, horizon: dict, path: Path) -> tuple[dict, dict]:
     return series, {"solver": solver_label(run), "file": str(path)}
 
 
-def _truth(case: str, horizon: dict, runs: Path) -> tuple[dict, dict]:
-    """The truth's series and its row (solver, steps, wall time), made on the reference."""
+def _truth(case: str, horizon: dict, kept: Path) -> tuple[dict, dict]:
+    """The truth's series and its row (solver, steps, wall time, file), made on the
+    reference into the folder ``kept``."""
     from engine.runner import simulate
 
     prob = _problem(case, {**horizon, **TRUTH})
-    path = runs / f"{case}-truth.h5"
+    kept.mkdir(parents=True, exist_ok=True)
+    path = kept / f"{case}-truth.h5"
     t0 = time.perf_counter()
     res = simulate(prob, "reference", out=path, overwrite=True)
     wall = time.perf_counter() - t0
     if not res.ok:
         raise SystemExit(f"{case}: the truth stopped: {res.failure.describe()}")
     series, run = finished_series(path)
-    return series, {"solver": solver_label(run), "steps": res.stats.steps, "wall_s": wall}
+    return series, {"solver": solver_label(run), "steps": res.stats.steps, "wall_s": wall,
+                    "file": str(path)}
 
 
 def case_rows(case: str, rtols, schemes, horizon: dict, given: tuple[dict, dict] | None,
-              runs: Path) -> list[dict]:
-    """The rows of one case: the engine at each tolerance and scheme against its truth
-    (``given``: `given_truth`'s; else made)."""
+              runs: Path, kept: Path) -> list[dict]:
+    """The rows of one case: the engine at each tolerance and scheme (its runs in ``runs``,
+    removed once measured) against its truth (``given``: `given_truth`'s; else made into
+    ``kept``)."""
     from engine.runner import simulate
 
-    truth, truth_row = given if given is not None else _truth(case, horizon, runs)
+    truth, truth_row = given if given is not None else _truth(case, horizon, kept)
     print(json.dumps({"case": case, "truth": truth_row}), flush=True)
     rows = []
     for scheme in schemes:
@@ -185,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory() as tmp:
         for case in args.cases:
             rows += case_rows(case, args.rtols, args.schemes, horizon, given.get(case),
-                              Path(tmp))
+                              Path(tmp), args.out / "plants")
     store = args.out / "plants.json"
     if args.merge and store.exists():
         new = {_key(r) for r in rows}

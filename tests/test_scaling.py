@@ -454,6 +454,13 @@ def test_plants_measures_the_tolerance_against_a_truth_in_the_plane_and_in_space
         assert loose["meets"] and tight["meets"] and 0 < tight["err"] < loose["err"]
         assert loose["err"] == max(loose[f"err_{k}"] for k in ("phi", "q", "xhat"))
     assert rows[2]["truth"]["file"] == str(given) and "wall_s" in rows[0]["truth"]
+    kept = out / "plants" / "paper_point_mass-truth.h5"  # a made truth is kept, to give again
+    assert rows[0]["truth"]["file"] == str(kept) and kept.exists()
+    assert plants.main(["--cases", "paper_point_mass", "--t-end", "0.05", "--rtols", "1e-3",
+                        "--truth", f"paper_point_mass={kept}", "--out", str(tmp_path / "again")
+                        ]) == 0
+    again = json.loads((tmp_path / "again" / "plants.json").read_text())[0]
+    assert again["err"] == rows[0]["err"] and "wall_s" not in again["truth"]
     text = (out / "plants.md").read_text()
     assert "| lattice3d_point_mass | point_mass | 3 | 12 | 0.05 |" in text
     assert plants.main(["--cases", "paper_point_mass", "--t-end", "0.05", "--rtols", "1e-3",
