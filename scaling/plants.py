@@ -29,7 +29,7 @@ import numpy as np
 
 from engine.executors.accuracy import MEASURED_PLANTS, TRUTH
 
-from .common import OUT, SERIES, finished_series, machine, solver_label
+from .common import OUT, ROOT, SERIES, finished_series, machine, solver_label
 
 #: case → (built-in scenario, the keys that size it). Point masses in the plane (the
 #: paper's formation) and in space (a 12-agent layered lattice over 10 s), and the paper's
@@ -68,7 +68,15 @@ def given_truth(case: str, horizon: dict, path: Path) -> tuple[dict, dict]:
     """A finished truth run of ``case`` (refused: unfinished, or over another horizon):
     its series and its row (solver, file)."""
     series, run = finished_series(path, _problem(case, horizon).run.t_end)
-    return series, {"solver": solver_label(run), "file": str(path)}
+    return series, {"solver": solver_label(run), "file": _shown(path)}
+
+
+def _shown(path: Path) -> str:
+    """A file's name as a row keeps it: from the repository's root when inside it."""
+    try:
+        return str(path.resolve().relative_to(ROOT))
+    except ValueError:
+        return str(path)
 
 
 def _truth(case: str, horizon: dict, kept: Path) -> tuple[dict, dict]:
@@ -86,7 +94,7 @@ def _truth(case: str, horizon: dict, kept: Path) -> tuple[dict, dict]:
         raise SystemExit(f"{case}: the truth stopped: {res.failure.describe()}")
     series, run = finished_series(path)
     return series, {"solver": solver_label(run), "steps": res.stats.steps, "wall_s": wall,
-                    "file": str(path)}
+                    "file": _shown(path)}
 
 
 def case_rows(case: str, rtols, schemes, horizon: dict, given: tuple[dict, dict] | None,
@@ -125,8 +133,11 @@ def _key(row: dict) -> tuple:
 
 
 def _order(row: dict) -> tuple:
-    """Cases, then schemes, each from the loosest tolerance to the tightest."""
-    return row["case"], row["arm_scheme"], -row["engine_rtol"]
+    """Cases as `CASES` lists them, then the default scheme first, each from the loosest
+    tolerance to the tightest."""
+    cases = list(CASES)
+    return (cases.index(row["case"]) if row["case"] in cases else len(cases), row["case"],
+            row["arm_scheme"] != "rk4", row["arm_scheme"], -row["engine_rtol"])
 
 
 def _cell(row: dict, name: str) -> str:
@@ -134,8 +145,14 @@ def _cell(row: dict, name: str) -> str:
     return f"{value:.1e}" if np.isfinite(value) else "–"
 
 
+def _met(row: dict) -> str:
+    if not row["failure"]:
+        return "yes" if row["meets"] else "**no**"
+    return f"**no**: stopped, {row['failure'].split(' (')[0]}"
+
+
 def table(rows: list[dict]) -> str:
-    """plants.md: one row per case, scheme and tolerance."""
+    """plants.md: one row per case, scheme and tolerance, then each case's truth."""
     lines = [
         "# The stated tolerance on other plants and in space",
         "",
@@ -146,21 +163,25 @@ def table(rows: list[dict]) -> str:
         f"for a tolerance on agents outside `accuracy.MEASURED_PLANTS` = "
         f"{', '.join(MEASURED_PLANTS)}.",
         "",
-        "| case | plant | d | n | horizon (s) | truth | scheme | tolerance | steps (II / I) "
+        "| case | plant | d | n | horizon (s) | scheme | tolerance | steps (II / I) "
         "| φ | q | x̂ | err / tol | met | made |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for r in sorted(rows, key=_order):
-        truth = r["truth"]["solver"] + (f", {r['truth']['wall_s']:.3g} s"
-                                        if "wall_s" in r["truth"] else "")
-        met = ("yes" if r["meets"] else "**no**") if not r["failure"] else (
-            f"**no**: {r['failure']}")
+    rows = sorted(rows, key=_order)
+    for r in rows:
         ratio = f"{r['err'] / r['engine_rtol']:.2g}" if np.isfinite(r["err"]) else "–"
         lines.append(
-            f"| {r['case']} | {r['plant']} | {r['d']} | {r['n']} | {r['t_end']:g} | {truth} "
+            f"| {r['case']} | {r['plant']} | {r['d']} | {r['n']} | {r['t_end']:g} "
             f"| {r['arm_scheme']} | {r['engine_rtol']:g} | {r['arm_steps']} / {r['steps']} "
             f"| {_cell(r, 'err_phi')} | {_cell(r, 'err_q')} | {_cell(r, 'err_xhat')} "
-            f"| {ratio} | {met} | {r['made']} |")
+            f"| {ratio} | {_met(r)} | {r['made']} |")
+    lines += ["", "Each case's truth (the reference; steps and wall time where this command "
+              "made it):", ""]
+    for case in dict.fromkeys(r["case"] for r in rows):
+        made = [r["truth"] for r in rows if r["case"] == case and "wall_s" in r["truth"]]
+        truth = (made or [next(r["truth"] for r in rows if r["case"] == case)])[0]
+        cost = f", {truth['steps']} steps, {truth['wall_s']:.0f} s" if made else ""
+        lines.append(f"- {case}: {truth['solver']}{cost}, `{truth.get('file', '')}`")
     machines = sorted({r["machine"] for r in rows})
     lines += ["", "Machine: " + "; ".join(machines) + ".", ""]
     return "\n".join(lines)
