@@ -358,8 +358,12 @@ def _actuation_params(sc: Scenario) -> ActuationParams:
 
 
 def _on_ticks(key: str, period: float, dt: float) -> int:
-    """``period`` (s) in ticks of dt; `ScenarioError` unless a whole multiple."""
+    """``period`` (s) in ticks of dt; `ScenarioError` unless a whole multiple, of at most
+    `MAX_TICKS` − 1 ticks (the step indices' range)."""
     per = period / dt
+    if not per < MAX_TICKS:
+        raise ScenarioError(key, period, f"gives {per:.3g} ticks of run.dt = {dt:g}; at most "
+                            f"{MAX_TICKS - 1} (32-bit step indices)")
     if abs(per - round(per)) > 1e-9 * per or round(per) < 1:
         raise ScenarioError(key, period, f"must be 0 or a whole multiple of run.dt = {dt:g} "
                             "(its instants lie on the time grid)")
@@ -448,7 +452,7 @@ def _link_params(sc: Scenario, edges: EdgeArrays, time: TimeGrid) -> LinkParams:
 def _delay_ticks(sc: Scenario, edges: EdgeArrays, dt: float) -> np.ndarray:
     """τ [2l] (ticks, int64) of each directed edge from ``comms.delay`` (one number or one per
     edge) and ``comms.delay_max`` (seeded uniform, rounded to ticks); `ScenarioError` for a
-    delay off the time grid."""
+    delay off the time grid or past the step indices' range."""
     com = sc.comms
     l = edges.count
     per_edge = np.asarray(com.delay if isinstance(com.delay, tuple) else [com.delay] * l,
@@ -465,6 +469,10 @@ def _delay_ticks(sc: Scenario, edges: EdgeArrays, dt: float) -> np.ndarray:
         u = rng.uniform(seed_key(sc.run.seed), rng.STREAMS["delay"], np.arange(2 * l), 0, 0)
         delay = np.round((lo + u * (com.delay_max - lo)) / dt) * dt
     ticks = np.round(delay / dt)
+    if not ticks.max(initial=0) < MAX_TICKS:
+        key = "comms.delay_max" if com.delay_max > 0 else "comms.delay"
+        raise ScenarioError(key, float(delay.max()), f"gives {ticks.max():.3g} ticks of run.dt "
+                            f"= {dt:g}; at most {MAX_TICKS - 1} (32-bit step indices)")
     off = np.abs(ticks * dt - delay) > 1e-9 * np.maximum(delay, dt)
     if np.any(off):
         raise ScenarioError("comms.delay", float(delay[np.argmax(off)]),

@@ -23,7 +23,7 @@ import warnings
 import h5py
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from engine import PPCSwarmError, ScenarioError, build_problem, load_scenario
@@ -65,12 +65,21 @@ def _check_refusal(exc: PPCSwarmError) -> None:
         assert exc.key, text  # refused by name
 
 
+#: The scenarios the overrides are drawn onto: the paper's case, in the plane and in space
+#: (serial arms on an explicit graph), and a family of point masses in space.
+BASES = ("paper", "paper3d", "lattice3d_point_mass")
+
+
 @CAMPAIGN
-@given(overrides=st.dictionaries(st.sampled_from(KEYS), VALUES, min_size=1, max_size=3))
-def test_any_override_is_accepted_or_refused_by_name_before_compute(overrides):
-    """Any values, of any type and magnitude, under any keys: the problem is built, its
-    executor's checks and schedule pass, or one line names what is wrong. No other
-    exception and no warning (warnings are errors here)."""
+@example(base="paper", overrides={"comms.period": 922337203685478.0})  # overflowed the ticks
+@example(base="paper", overrides={"comms.delay": 922337203685478.0})
+@example(base="paper", overrides={"comms.delay": 0.1, "comms.delay_max": 922337203685478.0})
+@given(base=st.sampled_from(BASES),
+       overrides=st.dictionaries(st.sampled_from(KEYS), VALUES, min_size=1, max_size=3))
+def test_any_override_is_accepted_or_refused_by_name_before_compute(base, overrides):
+    """Any values, of any type and magnitude, under any keys, on a scenario in the plane or
+    in space: the problem is built, its executor's checks and schedule pass, or one line
+    names what is wrong. No other exception and no warning (warnings are errors here)."""
     from engine.executors.schedule import build_schedule
     from engine.executors.taichi.executor import TaichiExecutor
 
@@ -78,7 +87,7 @@ def test_any_override_is_accepted_or_refused_by_name_before_compute(overrides):
         warnings.simplefilter("error")
         try:
             with np.errstate(divide="raise", over="raise", invalid="raise"):
-                sc = load_scenario("paper", dict(overrides))
+                sc = load_scenario(base, dict(overrides))
                 if sc.graph.n > 5000:  # a large accepted graph: its build is a benchmark
                     return
                 prob = build_problem(sc)
@@ -120,7 +129,8 @@ def test_option_combinations_of_every_reading_command(data, small_run, tmp_path_
     command = data.draw(st.sampled_from([
         ["inspect", run], ["inspect", run, "--no-verify"], ["export", run, str(work / "x.h5")],
         ["plot", run], ["animate", run], ["graph", "show", "paper"],
-        ["graph", "check", "paper"], ["scenario", "show", "paper"], ["watch", run],
+        ["graph", "check", "paper"], ["graph", "show", "paper3d"], ["graph", "check", "paper3d"],
+        ["scenario", "show", "paper"], ["scenario", "show", "paper3d"], ["watch", run],
     ]))
     options = {
         "export": ["--to", "--chunks", "--overwrite"],
