@@ -297,3 +297,25 @@ def test_the_page_of_a_100k_agent_run_in_chromium(browser, tmp_path):
     finally:
         err = served.stop()
     assert "Traceback" not in err and "WARNING" not in err, err
+
+
+def test_the_page_of_a_run_in_space_in_chromium(browser, tmp_path):
+    """A formation in space (paper3d: five three-joint arms): the page says so, draws the
+    x-y projection, and an agent's panels show its three joints."""
+    path = tmp_path / "space.h5"
+    run_cli("run", "paper3d", "--t-end", "0.5", "--out", str(path), "--quiet", check=True)
+    served = Served(path)
+    try:
+        page, _ = _open(browser, served.url)
+        page.wait_for_selector("text=/scenario paper3d, n = 5, l = 9/")
+        _formation_drawn(page)
+        _pick(page, "agent 4", "picked agent 4")
+        titles = _wait_for_title(page, "agent 4: joint angles q")
+        assert any("x-y" in t or "from above" in t for t in titles), titles
+        _pick(page, "edge 8", "picked edge 8")
+        _wait_for_title(page, "edge 8 (agents")
+        _formation_drawn(page)
+        page.close()
+    finally:
+        err = served.stop()
+    assert "Traceback" not in err and "WARNING" not in err, err
