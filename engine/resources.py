@@ -5,6 +5,12 @@ strip and random families at n = 2·10⁵ and 10⁶): the graph build and the `P
 about 800 B per agent, the engine's arrays 900–1000 B, and each whole `Frame` in flight
 8·(24n + 2l) B. The constants below carry a margin over those numbers, so a scenario
 that passes fits; one that does not is refused with the estimate and the free memory.
+They are the plane's two-link arms' (d = m = 2, five parameters per agent): a formation
+in space scales them by its packed state's length (`Dims.flat_size`, 1.5× at d = m = 3) and
+counts its own frames and 3n − 6 edges, and a plant of wider parameter rows (a serial
+chain's 16 per joint) adds those rows' copies (`PARAM_COPIES`). Measured at n = 2·10⁵
+(peak RSS over that of 20 agents): the sheet 564 MiB (estimated 596), a layered lattice
+of point masses in space 753 MiB (870) and of three-joint serial arms 1082 MiB (1263).
 """
 
 from __future__ import annotations
@@ -27,6 +33,13 @@ FRAMES_IN_FLIGHT = 3
 #: LU factor; BDF the Jacobian and one factor; LSODA (ODEPACK) its full Jacobian in the work
 #: array, counted twice for the factor it builds in place and a margin.
 DENSE_MATRICES = {"Radau": 4, "BDF": 2, "LSODA": 2}
+
+
+#: The width P of the parameter row θ_i that the per-agent constants include (the two-link
+#: arm's), and the copies of each agent's θ_i and θ̂_i alive at once beyond it (the
+#: problem's, the executor's, and a margin).
+MEASURED_PARAMS = 5
+PARAM_COPIES = 3
 
 
 def frame_bytes(dims: Dims, l: int) -> int:
@@ -63,18 +76,42 @@ def dense_matrix_bytes(method: str, dims: Dims) -> int:
     return DENSE_MATRICES.get(method, 0) * 8 * dims.flat_size**2
 
 
+def scenario_dims(sc: Scenario) -> Dims:
+    """The `Dims` a scenario's problem will have, before it is built: n, the graph's d
+    (`engine.graph.resolve.dimension`) and m = d, which the output map z = q needs of every
+    plant [D11]."""
+    from .graph.resolve import dimension
+
+    d = dimension(sc.graph)
+    return Dims(sc.graph.n, d, d)
+
+
+def plant_params(sc: Scenario, d: int) -> int:
+    """P, the width of an agent's parameter row θ_i in R^d, before the problem is built: the
+    widest of the scenario's plants (one more for a mixed swarm's plant column)."""
+    from .model.plants import plant_class
+
+    models = (sc.arms.model,) if isinstance(sc.arms.model, str) else tuple(sc.arms.model)
+    widest = max(plant_class(name)(d).params for name in models)
+    return widest + (len(set(models)) > 1)
+
+
 def estimate(sc: Scenario, backend: str | None = None) -> MemoryEstimate:
     """The memory ``sc`` needs on ``backend`` (default ``run.backend``)."""
-    n = sc.graph.n
-    dims = Dims(n, PLANE, PLANE)  # the output map z = q has m = d [D11]
+    dims = scenario_dims(sc)
+    n = dims.n
+    per_agent = dims.flat_size / Dims(n, PLANE, PLANE).flat_size  # the constants' plane
+    wider = max(plant_params(sc, dims.d) - MEASURED_PARAMS, 0)  # θ_i and θ̂_i, 8 B each
+    params = PARAM_COPIES * 2 * 8 * wider * n
     l = max(len(sc.graph.edges), rigid_rank(n, dims.d))
     frame = frame_bytes(dims, l)
     buffers = int(3 * sc.record.buffer_mb * 2**20)  # runner batch, writer queue, writer buffer
     backend = backend or sc.run.backend
-    executor = EXECUTOR_BYTES.get(backend, max(EXECUTOR_BYTES.values())) * n
+    executor = int(EXECUTOR_BYTES.get(backend, max(EXECUTOR_BYTES.values())) * n * per_agent)
     if backend == "reference":
         executor += dense_matrix_bytes(sc.run.method, dims)
-    return MemoryEstimate(PROBLEM_BYTES * n, executor, FRAMES_IN_FLIGHT * frame + buffers)
+    return MemoryEstimate(int(PROBLEM_BYTES * n * per_agent) + params, executor,
+                          FRAMES_IN_FLIGHT * frame + buffers)
 
 
 def check_dense_matrices(method: str, dims: Dims) -> None:
@@ -135,7 +172,7 @@ def check_memory(sc: Scenario) -> MemoryEstimate:
     """Refuse (`ScenarioError` on ``graph.n``) a scenario that cannot fit in memory; on
     the reference, an implicit method's dense matrices alone on ``run.method``."""
     if sc.run.backend == "reference":
-        check_dense_matrices(sc.run.method, Dims(sc.graph.n, PLANE, PLANE))
+        check_dense_matrices(sc.run.method, scenario_dims(sc))
     need = estimate(sc)
     free = available()
     if free is not None and need.total > free:

@@ -59,8 +59,12 @@ def _check_edges(edges: np.ndarray, n: int) -> np.ndarray:
     return ordered
 
 
-def _dimension(g) -> int:
-    """d of an explicit graph: the width of its target (or initial) rows, 2 or 3 ([D11])."""
+def dimension(g) -> int:
+    """d of a scenario's graph (``[graph]``) before it is built: a family's (3 for those of
+    `SPACE_FAMILIES`), or an explicit graph's, the width of its target (or initial) rows,
+    2 or 3 ([D11])."""
+    if g.family != "explicit":
+        return 3 if g.family in SPACE_FAMILIES else PLANE
     rows = g.target or g.initial
     d = len(rows[0]) if rows else PLANE
     if d not in (PLANE, 3):
@@ -74,7 +78,7 @@ def _explicit_graph(sc: Scenario) -> ResolvedGraph:
     edges = _check_edges(shaped(g.edges, (len(g.edges), 2), "graph.edges", int)
                          if g.edges else np.zeros((0, 2), int), n)
     l = edges.shape[0]
-    d = _dimension(g)
+    d = dimension(g)
     target = shaped(g.target, (n, d), "graph.target") if g.target else None
     if g.distances:
         delta = shaped(g.distances, (l,), "graph.distances")
