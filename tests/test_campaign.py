@@ -119,11 +119,12 @@ OPTION_VALUES = st.one_of(st.sampled_from(["-1", "0", "1", "0.5", "nan", "inf", 
 @CAMPAIGN
 @given(data=st.data())
 def test_option_combinations_of_every_reading_command(data, small_run, tmp_path_factory,
-                                                      capsys):
+                                                      capsys, monkeypatch):
     """`inspect`, `export`, `plot`, `animate`, `graph`, `scenario` and `watch` with any
     combination of their options (valid, out of range, conflicting, repeated, unknown):
     the invariants hold and the run file they read is never changed."""
     work = tmp_path_factory.mktemp("cli")
+    monkeypatch.chdir(work)  # what a command writes by default (graph.png, …) lands here
     run = str(small_run)
     before = _digest(small_run)
     command = data.draw(st.sampled_from([
