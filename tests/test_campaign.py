@@ -210,6 +210,7 @@ def _mutate(path, kind: str, pick: int) -> str:
 
 
 @CAMPAIGN
+@example(damage=[("retype attribute", 44)], command="inspect")  # a metric as text
 @given(damage=st.lists(st.tuples(st.sampled_from(["delete", "retype", "truncate",
                                                  "delete attribute", "retype attribute"]),
                                  st.integers(0, 10**6)), min_size=1, max_size=3),
@@ -266,3 +267,18 @@ def test_a_lock_file_with_any_contents_is_taken_over_with_one_note(contents, tmp
     assert len(seen) == len(notes) <= 1
     if contents.strip():
         assert len(notes) == 1 and "stale lock" in str(notes[0].message)
+
+
+def test_a_metric_stored_as_text_is_refused_by_name(small_run, tmp_path, capsys):
+    """The case the campaign found: a metric retyped to text stopped `inspect` with numpy's
+    TypeError; the reader now names it in one line."""
+    path = tmp_path / "run.h5"
+    shutil.copyfile(small_run, path)
+    with h5py.File(path, "r+") as f:
+        key = sorted(f["parameters/metrics"].attrs)[0]
+        f["parameters/metrics"].attrs[key] = np.bytes_("?")
+    before = _digest(path)
+    for argv in (["inspect", str(path)], ["inspect", "--no-verify", str(path)]):
+        code, err = _cli(argv, capsys)
+        assert code == 2 and f"/parameters/metrics@{key} holds" in err, (argv, err)
+    assert _digest(path) == before

@@ -224,9 +224,13 @@ class RunFile:
         if not isinstance(grp, h5py.Group):
             raise RunFileError(f"{self.path}: /parameters/metrics is not a group; the file "
                                "is damaged")
-        out = {k: np.asarray(v) for k, v in grp.attrs.items()}
-        out.update({k: grp[k][()] for k in grp})
-        return dict(sorted(out.items()))
+        out = {f"@{k}": np.asarray(v) for k, v in grp.attrs.items()}
+        out.update({f"/{k}": np.asarray(grp[k][()]) for k in grp})
+        for where, value in out.items():
+            if not (np.issubdtype(value.dtype, np.number) or value.dtype == bool):
+                raise RunFileError(f"{self.path}: /parameters/metrics{where} holds "
+                                   f"{value.dtype}, not numbers; the file is damaged")
+        return dict(sorted((where[1:], value) for where, value in out.items()))
 
     @property
     def attrs(self) -> dict[str, object]:
