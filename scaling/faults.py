@@ -542,11 +542,13 @@ def main() -> int:
 #: The properties of the generated campaign, as `tests/test_campaign.py` names them.
 PROPERTIES = {
     "test_any_override_is_accepted_or_refused_by_name_before_compute":
-        "1–3 overrides of any schema keys, values of any type and magnitude: built and "
-        "scheduled, or one line by name; no warning",
+        "1–3 overrides of any schema keys, values of any type and magnitude, on the paper's "
+        "case in the plane or in space or on point masses in space: built and scheduled, "
+        "or one line by name; no warning",
     "test_option_combinations_of_every_reading_command":
-        "inspect, export, plot, animate, graph, scenario, watch with 0–3 options drawn "
-        "(valid, out of range, unknown, conflicting): the invariants; the input unchanged",
+        "inspect, export, plot, animate, graph (in the plane and in space), scenario, watch "
+        "with 0–3 options drawn (valid, out of range, unknown, conflicting): the "
+        "invariants; the input unchanged",
     "test_a_damaged_run_file_gives_one_line_and_stays_as_it_was":
         "a run file with 1–3 datasets or attributes deleted, retyped or cut short, read by "
         "inspect, export, plot, resume, watch: the invariants; unchanged unless resumed",
