@@ -19,14 +19,21 @@ from .errors import ScenarioError
 from .model.plants import Mixed, Plant, plant_class
 
 
+def plant_models(arms: ArmsConfig) -> tuple[str, ...]:
+    """The plants ``arms.model`` names: one, or one per agent group; `ScenarioError` for an
+    empty list."""
+    models = (arms.model,) if isinstance(arms.model, str) else tuple(arms.model)
+    if not models:
+        raise ScenarioError("arms.model", [], "expected a plant's name or a list of one per "
+                            "agent group")
+    return models
+
+
 def plant_rows(arms: ArmsConfig, n: int, d: int,
                rng: np.random.Generator) -> tuple[Plant, np.ndarray, np.ndarray]:
     """(the plant, θ [n, P], θ̂ [n, P]) of n agents in a formation of dimension d; draws
     ``arms.theta_band``'s spread from ``rng`` (first, before anything else)."""
-    models = (arms.model,) if isinstance(arms.model, str) else arms.model
-    if not models:
-        raise ScenarioError("arms.model", [], "expected a plant's name or a list of one per "
-                            "agent group")
+    models = plant_models(arms)
     if "serial" not in models and arms.gravity_direction != ArmsConfig().gravity_direction:
         raise ScenarioError("arms.gravity_direction", list(arms.gravity_direction),
                             "applies to arms.model = 'serial' only")

@@ -89,9 +89,10 @@ def scenario_dims(sc: Scenario) -> Dims:
 def plant_params(sc: Scenario, d: int) -> int:
     """P, the width of an agent's parameter row θ_i in R^d, before the problem is built: the
     widest of the scenario's plants (one more for a mixed swarm's plant column)."""
+    from .arms import plant_models
     from .model.plants import plant_class
 
-    models = (sc.arms.model,) if isinstance(sc.arms.model, str) else tuple(sc.arms.model)
+    models = plant_models(sc.arms)
     widest = max(plant_class(name)(d).params for name in models)
     return widest + (len(set(models)) > 1)
 

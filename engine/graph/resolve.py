@@ -173,7 +173,8 @@ def _family_graph(sc: Scenario) -> ResolvedGraph:
     shift = np.zeros(d)
     shift[:2] = g.translation
     phi0 = (target - centre) @ rot.T + centre + shift
-    phi0 = phi0 + rng.uniform(-g.perturbation, g.perturbation, size=phi0.shape)
+    spread = abs(g.perturbation)  # ≥ 0 by the schema; abs makes a −0.0 a 0.0 for numpy
+    phi0 = phi0 + rng.uniform(-spread, spread, size=phi0.shape)
     if space:
         cert = certify_in_space(target, cons.edges, g.rigidity_tol, g.certify_limit,
                                 construction_aspect=cons.min_aspect)
