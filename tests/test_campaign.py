@@ -213,6 +213,7 @@ def _mutate(path, kind: str, pick: int) -> str:
 
 @CAMPAIGN
 @example(damage=[("retype attribute", 44)], command="inspect")  # a metric as text
+@example(damage=[("retype attribute", 5385)], command="inspect")  # the format version
 @given(damage=st.lists(st.tuples(st.sampled_from(["delete", "retype", "truncate",
                                                  "delete attribute", "retype attribute"]),
                                  st.integers(0, 10**6)), min_size=1, max_size=3),
@@ -282,5 +283,5 @@ def test_a_metric_stored_as_text_is_refused_by_name(small_run, tmp_path, capsys)
     before = _digest(path)
     for argv in (["inspect", str(path)], ["inspect", "--no-verify", str(path)]):
         code, err = _cli(argv, capsys)
-        assert code == 2 and f"/parameters/metrics@{key} holds" in err, (argv, err)
+        assert code == 2 and f"/parameters/metrics@{key} is missing or not numbers" in err, err
     assert _digest(path) == before

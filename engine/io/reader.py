@@ -59,6 +59,13 @@ def _open(path: Path) -> h5py.File:
         raise RunFileError(f"{path}: HDF5 file is truncated or damaged ({reason})") from None
 
 
+def _damaged(path: Path, name: str, expected: str) -> RunFileError:
+    """The one line for a run file whose ``/name`` (a path inside it, ``@`` an attribute)
+    is missing or not ``expected``."""
+    return RunFileError(f"{path}: /{name} is missing or not {expected}; the file is damaged "
+                        "or was not written by ppc-swarm")
+
+
 class RunFile:
     """An open run file (`open_run`); close it, or use it as a context manager.
 
@@ -90,8 +97,12 @@ class RunFile:
         if creator != "ppc-swarm":
             self.h5.close()
             raise RunFileError(f"{self.path}: written by {creator!r}, not ppc-swarm")
-        version = int(self.h5["parameters"].attrs.get("format_version", 0)) \
+        raw = self.h5["parameters"].attrs.get("format_version", 0) \
             if "parameters" in self.h5 else 0
+        if np.asarray(raw).dtype.kind not in ("i", "u", "f"):
+            self.h5.close()
+            raise _damaged(self.path, "parameters@format_version", "a number")
+        version = int(raw)
         if version > FORMAT_VERSION:
             self.h5.close()
             raise RunFileError(f"{self.path}: format version {version} is newer than this "
@@ -117,8 +128,7 @@ class RunFile:
         (docs/output.md), the attributes read as numbers, the stored scenario (TOML of a
         valid scenario), and, once the run has ended, one length for every series."""
         def bad(name: str, expected: str) -> RunFileError:
-            return RunFileError(f"{self.path}: /{name} is missing or not {expected}; the file "
-                                "is damaged or was not written by ppc-swarm")
+            return _damaged(self.path, name, expected)
 
         h5 = self.h5
         numeric = ("i", "u", "f")
@@ -228,8 +238,7 @@ class RunFile:
         out.update({f"/{k}": np.asarray(grp[k][()]) for k in grp})
         for where, value in out.items():
             if not (np.issubdtype(value.dtype, np.number) or value.dtype == bool):
-                raise RunFileError(f"{self.path}: /parameters/metrics{where} holds "
-                                   f"{value.dtype}, not numbers; the file is damaged")
+                raise _damaged(self.path, f"parameters/metrics{where}", "numbers")
         return dict(sorted((where[1:], value) for where, value in out.items()))
 
     @property
