@@ -15,7 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 from .config.schema import Scenario
-from .graph.certificate import Certificate, certify, certify_in_space
+from .graph.certificate import Certificate, certify
 from .graph.rigidity import PLANE, count_label, rigid_rank
 from .problem import Problem, build_problem
 
@@ -124,14 +124,8 @@ def check_graph(sc: Scenario, stage: Callable[[str], None] | None = None) -> Gra
     prob = build_problem(replace(sc, graph=replace(sc.graph, certify_limit=0)) if family else sc)
     build_s = time.perf_counter() - t0
     cert = prob.certificate
-    if cert.d == PLANE:
-        cert = certify(prob.target, prob.edges.ends, prob.n, full=True,
-                       construction_aspect=cert.construction_aspect, tol=cert.tol,
-                       rank_limit=sc.graph.certify_limit,
-                       runtime=(sc.run.precision, sc.run.threads), every_test=True, stage=stage)
-    else:
-        cert = certify_in_space(prob.target, prob.edges.ends, cert.tol,
-                                rank_limit=sc.graph.certify_limit,
-                                construction_aspect=cert.construction_aspect, every_test=True,
-                                stage=stage)
+    cert = certify(prob.target, prob.edges.ends, prob.n, full=True,
+                   construction_aspect=cert.construction_aspect, tol=cert.tol,
+                   rank_limit=sc.graph.certify_limit, runtime=(sc.run.precision, sc.run.threads),
+                   every_test=True, stage=stage)
     return GraphCheck(sc, prob, cert, build_s)

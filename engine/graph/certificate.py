@@ -99,7 +99,9 @@ def certify(pos: np.ndarray | None, edges: np.ndarray, n: int, full: bool = True
             rank_limit: int = 20000, runtime: tuple[str, int] = ("f64", 0),
             every_test: bool = False, stage: Callable[[str], None] | None = None
             ) -> Certificate:
-    """Certify the framework (``edges`` [l, 2] at ``pos`` [n, 2]).
+    """Certify the framework (``edges`` [l, 2] at ``pos`` [n, d]). A framework in space
+    (d = 3) is certified by `certify_in_space` (the plane's pebble game and peel do not
+    apply there, [D11]); what follows is the plane's.
 
     ``construction_aspect``: the min triangle aspect of a family's Henneberg construction,
     which certifies it in O(n); ``full`` then adds the pebble game and the rank. Explicit
@@ -110,6 +112,9 @@ def certify(pos: np.ndarray | None, edges: np.ndarray, n: int, full: bool = True
     ``runtime`` is the Taichi runtime of the compiled kernels. ``stage(name)`` is called
     as each test starts ("peel", "pebble game", "rank"), for a progress display.
     """
+    if pos is not None and np.shape(pos)[1] != PLANE:
+        return certify_in_space(pos, edges, tol, rank_limit, construction_aspect,
+                                every_test=every_test, stage=stage)
     edges = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
     l = edges.shape[0]
     degree = int(np.bincount(edges.ravel(), minlength=n).max()) if l else 0

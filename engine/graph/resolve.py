@@ -18,7 +18,7 @@ from .certificate import Certificate, certify, certify_in_space
 from .families import build_family
 from .realise import realise
 from .rigidity import PLANE, count_label, rigid_rank
-from .spatial import build_space_family
+from .spatial import SPACE, build_space_family
 
 #: The scenario's 3-D family names and their `engine.graph.spatial` constructions.
 SPACE_FAMILIES = {"tetrahelix": "tetrahelix", "lattice3d": "lattice", "random3d": "random"}
@@ -64,10 +64,10 @@ def dimension(g) -> int:
     `SPACE_FAMILIES`), or an explicit graph's, the width of its target (or initial) rows,
     2 or 3 ([D11])."""
     if g.family != "explicit":
-        return 3 if g.family in SPACE_FAMILIES else PLANE
+        return SPACE if g.family in SPACE_FAMILIES else PLANE
     rows = g.target or g.initial
     d = len(rows[0]) if rows else PLANE
-    if d not in (PLANE, 3):
+    if d not in (PLANE, SPACE):
         raise ScenarioError("graph.target" if g.target else "graph.initial", list(rows[0]),
                             "expected positions of 2 (the plane) or 3 (space) coordinates")
     return d
@@ -98,11 +98,8 @@ def _explicit_graph(sc: Scenario) -> ResolvedGraph:
         raise ScenarioError("graph.initial", [], f"expected [n, d] = [{n}, {d}] initial "
                             "positions")
     phi0 = shaped(g.initial, (n, d), "graph.initial")
-    if d == PLANE:
-        cert = certify(target, edges, n, full=True, tol=g.rigidity_tol,
-                       rank_limit=g.certify_limit, runtime=(sc.run.precision, sc.run.threads))
-    else:
-        cert = certify_in_space(target, edges, g.rigidity_tol, g.certify_limit)
+    cert = certify(target, edges, n, full=True, tol=g.rigidity_tol,
+                   rank_limit=g.certify_limit, runtime=(sc.run.precision, sc.run.threads))
     if not cert.edge_count_ok:
         raise ScenarioError(
             "graph.edges", f"<{l} edges>",
