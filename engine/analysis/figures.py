@@ -305,6 +305,17 @@ def _planar_paths(ax, phi: np.ndarray, s: Series, plane: tuple[int, int],
 PROJECTIONS = ((0, 1), (0, 2), (1, 2))
 
 
+def equal_view(view, points: np.ndarray, fontsize: float | None = None) -> None:
+    """Give a 3-D axes ``view`` one scale on x, y and z around ``points`` [k, 3] (m), a
+    cube's box and the axes' labels."""
+    low, high = points.min(axis=0), points.max(axis=0)
+    centre, half = (low + high) / 2, max(float((high - low).max()) / 2, 1e-9) * 1.05
+    for k, name in enumerate(AXES):
+        getattr(view, f"set_{name}lim")(centre[k] - half, centre[k] + half)
+        getattr(view, f"set_{name}label")(f"{name} (m)", fontsize=fontsize)
+    view.set_box_aspect((1, 1, 1))
+
+
 def _fig2_in_space(s: Series, ds):
     """Fig. 2 of a formation in space: a 3-D view (top left, equal scale on the three
     axes) and the x–y, x–z and y–z projections, each with the start and end formations
@@ -338,12 +349,7 @@ def _fig2_in_space(s: Series, ds):
                            label=f"t = {s.t[idx]:.3g} s" if k == 0 else None)
     else:
         points = np.zeros((1, 3))
-    low, high = points.min(axis=0), points.max(axis=0)
-    centre, half = (low + high) / 2, max(float((high - low).max()) / 2, 1e-9) * 1.05
-    for k, name in enumerate(AXES):
-        getattr(view, f"set_{name}lim")(centre[k] - half, centre[k] + half)
-        getattr(view, f"set_{name}label")(f"{name} (m)", fontsize=8)
-    view.set_box_aspect((1, 1, 1))
+    equal_view(view, points, fontsize=8)
     for ax, (a, b) in zip(planes, PROJECTIONS, strict=True):
         ax.set_title(f"{AXES[a]}-{AXES[b]} projection", fontsize=8)
         ax.set_aspect("equal", adjustable="datalim")

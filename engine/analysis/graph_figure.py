@@ -58,7 +58,7 @@ def draw_graph(prob: Problem, out: str | Path, overwrite: bool = False) -> None:
     else:  # in space: a 3-D view and the three projections (as Fig. 2 in space)
         from mpl_toolkits.mplot3d.art3d import Line3DCollection
 
-        from .figures import AXES, PROJECTIONS
+        from .figures import AXES, PROJECTIONS, equal_view
 
         fig = plt.figure(figsize=(10, 9), layout="constrained")
         view = fig.add_subplot(2, 2, 1, projection="3d")
@@ -66,12 +66,7 @@ def draw_graph(prob: Problem, out: str | Path, overwrite: bool = False) -> None:
                                  array=prob.edges.delta, cmap="viridis", linewidths=1.0)
         view.add_collection3d(lines)
         view.scatter(*pos.T, s=8, c="k")
-        low, high = pos.min(axis=0), pos.max(axis=0)
-        centre, half = (low + high) / 2, max(float((high - low).max()) / 2, 1e-9) * 1.05
-        for k, name in enumerate(AXES):
-            getattr(view, f"set_{name}lim")(centre[k] - half, centre[k] + half)
-            getattr(view, f"set_{name}label")(f"{name} (m)")
-        view.set_box_aspect((1, 1, 1))
+        equal_view(view, pos)
         view.set_title("3-D view", fontsize=9)
         for k, (a, b) in enumerate(PROJECTIONS):
             ax = fig.add_subplot(2, 2, k + 2)
