@@ -38,7 +38,7 @@ import numpy as np
 
 from engine.executors.accuracy import TRUTH  # the paper's case's truth (scenario keys)
 
-from .common import OUT, machine, pyplot, solver_label
+from .common import OUT, machine, merged_rows, pyplot, solver_label
 
 RTOLS = (1e-3, 1e-4, 1e-5, 1e-6, 1e-7, 1e-8, 1e-9)
 #: The families' truth: whole-loop RK4 at this step (s). Measured on the sheet at n = 300
@@ -191,21 +191,6 @@ def scheduled_steps(row: dict, t_end: float) -> tuple[int, int]:
         "run.t_end": t_end, "run.engine_rtol": row["engine_rtol"],
         "run.arm_scheme": row["arm_scheme"]}))
     return int(sch.counts.sum()), int(sch.arm_counts.sum())
-
-
-def _key(row: dict) -> tuple:
-    return (row["case"], row.get("n"), row["arm_scheme"], row["engine_rtol"])
-
-
-def merged(old: list[dict], new: list[dict]) -> list[dict]:
-    """``old`` rows with those ``new`` has the same (case, n, scheme, tolerance) of
-    replaced, then the rest of ``new``; in (case, scheme, tolerance) order."""
-    rows = {_key(r): r for r in old}
-    rows.update({_key(r): r for r in new})
-    cases = list(dict.fromkeys(r["case"] for r in [*old, *new]))
-    return sorted(rows.values(), key=lambda r: (cases.index(r["case"]), r.get("n") or 0,
-                                                 r["arm_scheme"] != "rk4", r["arm_scheme"],
-                                                 -r["engine_rtol"] if r["engine_rtol"] else -1))
 
 
 #: The calibration sweeps: (label, scenario keys) on the paper's case.
@@ -407,9 +392,9 @@ def main(argv: list[str] | None = None) -> None:
     if "tts" in args.parts and args.tts_n:
         tts = family_rows(args.families, args.tts_n, args.tts_rtols, args.t_end,
                           args.family_schemes, truth=False)
-    paper = merged(old.get("paper", []), paper)
-    families = merged(old.get("families", []), families)
-    tts = merged(old.get("tts", []), tts)
+    paper = merged_rows(old.get("paper", []), paper)
+    families = merged_rows(old.get("families", []), families)
+    tts = merged_rows(old.get("tts", []), tts)
     out.mkdir(parents=True, exist_ok=True)
     (out / "accuracy.json").write_text(json.dumps(
         {"machine": machine(), "truth": truth, "paper": paper, "families": families,

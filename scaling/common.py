@@ -30,6 +30,23 @@ def solver_label(keys: dict) -> str:
     return f"scipy {keys['method']}, rtol {keys['rtol']:g}, atol {keys['atol']:g}"
 
 
+def merged_rows(old: list[dict], new: list[dict], cases=()) -> list[dict]:
+    """Tolerance rows (``case``, ``n``, ``arm_scheme``, ``engine_rtol``): ``old`` with those
+    ``new`` has the same (case, n, scheme, tolerance) of replaced, then the rest of
+    ``new``; ordered by case (as in ``cases``, then as first seen), n, the default scheme
+    (RK4) first, and each from the loosest tolerance to the tightest (0, the default
+    caps, first)."""
+    def key(row: dict) -> tuple:
+        return row["case"], row.get("n"), row["arm_scheme"], row["engine_rtol"]
+
+    rows = {key(r): r for r in old}
+    rows.update({key(r): r for r in new})
+    order = list(dict.fromkeys([*cases, *(r["case"] for r in [*old, *new])]))
+    return sorted(rows.values(), key=lambda r: (order.index(r["case"]), r.get("n") or 0,
+                                                 r["arm_scheme"] != "rk4", r["arm_scheme"],
+                                                 -r["engine_rtol"] if r["engine_rtol"] else -1))
+
+
 #: The series a run is measured by against another (the Frame attributes `ppc-swarm
 #: validate` holds to 1e-6), by their run-file paths from the layout's table.
 SERIES = {attr: f"{path}/value" for path, attr, _, _ in AGENT_SERIES

@@ -29,7 +29,7 @@ import numpy as np
 
 from engine.executors.accuracy import MEASURED_PLANTS, TRUTH
 
-from .common import OUT, ROOT, SERIES, finished_series, machine, solver_label
+from .common import OUT, ROOT, SERIES, finished_series, machine, merged_rows, solver_label
 
 #: case → (built-in scenario, the keys that size it). Point masses in the plane (the
 #: paper's formation) and in space (a 12-agent layered lattice over 10 s), and the paper's
@@ -128,18 +128,6 @@ def case_rows(case: str, rtols, schemes, horizon: dict, given: tuple[dict, dict]
     return rows
 
 
-def _key(row: dict) -> tuple:
-    return row["case"], row["arm_scheme"], row["engine_rtol"]
-
-
-def _order(row: dict) -> tuple:
-    """Cases as `CASES` lists them, then the default scheme first, each from the loosest
-    tolerance to the tightest."""
-    cases = list(CASES)
-    return (cases.index(row["case"]) if row["case"] in cases else len(cases), row["case"],
-            row["arm_scheme"] != "rk4", row["arm_scheme"], -row["engine_rtol"])
-
-
 def _cell(row: dict, name: str) -> str:
     value = row.get(name, float("nan"))
     return f"{value:.1e}" if np.isfinite(value) else "–"
@@ -167,7 +155,7 @@ def table(rows: list[dict]) -> str:
         "| φ | q | x̂ | err / tol | met | made |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
-    rows = sorted(rows, key=_order)
+    rows = merged_rows([], rows, CASES)
     for r in rows:
         ratio = f"{r['err'] / r['engine_rtol']:.2g}" if np.isfinite(r["err"]) else "–"
         lines.append(
@@ -213,9 +201,8 @@ def main(argv: list[str] | None = None) -> int:
             rows += case_rows(case, args.rtols, args.schemes, horizon, given.get(case),
                               Path(tmp), args.out / "plants")
     store = args.out / "plants.json"
-    if args.merge and store.exists():
-        new = {_key(r) for r in rows}
-        rows = [r for r in json.loads(store.read_text()) if _key(r) not in new] + rows
+    old = json.loads(store.read_text()) if args.merge and store.exists() else []
+    rows = merged_rows(old, rows, CASES)
     args.out.mkdir(parents=True, exist_ok=True)
     store.write_text(json.dumps(rows, indent=1) + "\n")
     (args.out / "plants.md").write_text(table(rows))
