@@ -167,7 +167,7 @@ class RunFile:
                 raise bad(name, "a series of the recorded agents or edges")
             lengths[name] = ds.shape[0]
         attrs = h5["parameters"].attrs
-        for key in ("n", "l", "seed", "dt", "format_version"):
+        for key in ("n", "l", "seed", "dt"):  # format_version: checked on opening
             value = attrs.get(key)
             if (value is None and key in ("n", "l")) or (
                     value is not None and np.asarray(value).dtype.kind not in numeric):
