@@ -88,6 +88,19 @@ def test_the_grids_are_stated_and_on_the_tick():
     assert "comms.period" not in grid["delay (continuous)"].base
 
 
+def test_the_items_are_in_the_plants_units():
+    """The sensor's noise and quantum in q's unit, the clip in τ's: rad and N·m for arms,
+    m and N for point masses (a study of point masses once said rad and N·m)."""
+    from engine.analysis.robustness import chosen_items
+
+    for scenario, (q_unit, tau_unit) in (("paper", ("rad", "N·m")),
+                                         ("paper_point_mass", ("m", "N"))):
+        grid = {i.name: i for i in chosen_items(scenario, {})}
+        assert grid["noise"].unit == grid["quantum"].unit == q_unit, scenario
+        assert grid["saturation"].unit == tau_unit, scenario
+        assert grid["delay"].unit == "s" and grid["loss"].unit == ""
+
+
 def test_the_command_writes_its_table_json_and_plots(tmp_path):
     out = tmp_path / "rob"
     proc = run_cli("robustness", "paper", "--items", "saturation", "--t-end", "0.7",

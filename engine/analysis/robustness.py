@@ -136,17 +136,20 @@ def _ticks(dt: float, most: float) -> tuple[float, ...]:
     return tuple(k * dt for k in ks if k * dt <= most * (1 + 1e-9))
 
 
-def items(dt: float) -> dict[str, Item]:
-    """The study's items for a grid tick ``dt`` (s). Links' delay and loss ride on sampled
+def items(dt: float, units: tuple[str, str] = ("rad", "N·m")) -> dict[str, Item]:
+    """The study's items for a grid tick ``dt`` (s) and the plant's ``units`` of q and of τ
+    (`Plant.units`: the sensor's noise and quantum are in q's, the clip in τ's; a point
+    mass's are m and N). Links' delay and loss ride on sampled
     links of a 1 ms period with the first-order hold, the period the paper's case keeps with
     that hold; the zero-order hold has no such period (docs/model.md §9.4). The continuous
     link's delay (no period, §9.5) runs from two ticks, its shortest, to 1 s."""
+    q_unit, tau_unit = units
     geo = tuple(float(v) for v in np.geomspace(1e-5, 1.0, 31))
     carrier = {"comms.period": max(dt, round(1e-3 / dt) * dt), "comms.hold": "first"}
     return {
-        "noise": Item("noise", "sensing.noise", "rad", geo, seeded=True),
-        "quantum": Item("quantum", "sensing.quantum", "rad", geo),
-        "saturation": Item("saturation", "actuation.tau_max", "N·m",
+        "noise": Item("noise", "sensing.noise", q_unit, geo, seeded=True),
+        "quantum": Item("quantum", "sensing.quantum", q_unit, geo),
+        "saturation": Item("saturation", "actuation.tau_max", tau_unit,
                            tuple(float(v) for v in np.geomspace(1e3, 1e-1, 25))),
         "period (zero hold)": Item("period (zero hold)", "comms.period", "s",
                                    _ticks(dt, 0.1)),
@@ -419,10 +422,10 @@ def confirm_all(scenario: str, base: dict, pairs: list[tuple[Item, ItemResult]],
 
 def chosen_items(scenario: str, base: dict, names: list[str] | None = None) -> list[Item]:
     """The `items` named (default all, in `ITEM_NAMES` order) on the grid tick of
-    ``scenario`` with ``base``."""
-    dt = build_problem(load_scenario(scenario, {**base, "run.t_end": 1e-3,
-                                                "run.sample_dt": 1e-3})).time.dt
-    table = items(dt)
+    ``scenario`` with ``base``, in its plants' units."""
+    prob = build_problem(load_scenario(scenario, {**base, "run.t_end": 1e-3,
+                                                  "run.sample_dt": 1e-3}))
+    table = items(prob.time.dt, prob.arms.plant.units)
     return [table[name] for name in names or table]
 
 
@@ -767,8 +770,9 @@ def write(results: list[ItemResult], out: str | Path, scenario: str, base: dict,
         "is not seed 0), the holding end on seed 0: it agrees, disagrees, or is undecided "
         "where its own run stops first.",
         "", *table(results), "",
-        "Claims 5.4 and 5.6 (observer settling, convergence) do not hold in the paper's own "
-        "case under the default tolerances; the plots show their final errors instead.", "",
+        "Claims 5.4 and 5.6 (observer settling, convergence) are not bisected, on any "
+        "scenario: they do not hold even in the paper's own case under the default "
+        "tolerances. The plots show their final errors instead.", "",
         *[f"![{r.item}]({plots[r.item]}.png)" for r in results], ""])
     folder.write_text("README.md", text)
     return folder.path
