@@ -76,6 +76,7 @@ BASES = ("paper", "paper3d", "lattice3d_point_mass")
 @example(base="paper", overrides={"comms.delay": 0.1, "comms.delay_max": 922337203685478.0})
 @example(base="paper", overrides={"arms.model": []})  # read before the build's own check
 @example(base="lattice3d_point_mass", overrides={"graph.perturbation": -0.0})  # numpy refused
+@example(base="paper", overrides={"arms.dq0": [[0], [0, 0]]})  # ragged rows: numpy's error
 @given(base=st.sampled_from(BASES),
        overrides=st.dictionaries(st.sampled_from(KEYS), VALUES, min_size=1, max_size=3))
 def test_any_override_is_accepted_or_refused_by_name_before_compute(base, overrides):

@@ -172,3 +172,38 @@ def test_a_file_writes_the_units_true_of_every_agent():
     assert [plant_unit("rad s-2", u) for u in (arm, mass, None)] == ["rad s-2", "m s-2", ""]
     assert [plant_unit("N m", u) for u in (arm, mass, None)] == ["N m", "N", ""]
     assert plant_unit("s", None) == "s"
+
+
+def test_figures_and_the_viewer_label_each_plants_units(tmp_path):
+    """The figures and the viewer's panels read the units the file wrote: a point mass's q
+    in m and τ in N (they once said rad and N·m of every plant); none for a mixed swarm."""
+    from engine.analysis import figures
+    from engine.analysis.mpl import pyplot
+    from engine.analysis.view.data import RunView
+    from engine.io.reader import open_run
+
+    want = {"arms": ("(rad)", "(rad/s)", "(N·m)", "(rad/s²)"),
+            "masses": ("(m)", "(m/s)", "(N)", "(m/s²)"), "mixed": ("", "", "", "")}
+    cases = {"arms": {}, "masses": {"arms.model": "point_mass", "arms.theta": [[1.0]]},
+             "mixed": MIXED}
+    for case, overrides in cases.items():
+        path = tmp_path / f"{case}.h5"
+        prob = build_problem(load_scenario("paper", {**overrides, "run.t_end": 0.05,
+                                                     "run.sample_dt": 0.01}))
+        simulate(prob, "reference", out=path)
+        q, dq, tau, x3 = want[case]
+        with open_run(path) as run:
+            figs = figures.draw(run)
+            labels = {name: [ax.get_ylabel() for ax in figs[name].axes]
+                      for name in ("fig5_joint_tracking", "fig7_joint_velocities",
+                                   "fig9_torques", "fig8_observer_errors")}
+        for fig in figs.values():
+            fig.clf()
+            pyplot().close(fig)
+        assert labels["fig5_joint_tracking"][0].startswith(f"q_1{' ' + q if q else ''};")
+        assert labels["fig7_joint_velocities"][0] == f"q̇_1{' ' + dq if dq else ''}", case
+        assert labels["fig9_torques"][1] == f"τ_2{' ' + tau if tau else ''}", case
+        assert labels["fig8_observer_errors"][-1] == f"|x̂_3 − x_3|{' ' + x3 if x3 else ''}"
+        with RunView(path) as view:
+            agent = view.agent(1)
+        assert (agent.q_unit, agent.s_unit) == (q.strip("()"), dq.strip("()")), case

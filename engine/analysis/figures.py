@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import RunFileError, ScenarioError
+from ..io.layout import display_unit
 from ..io.paths import OwnedFolder
 from ..io.reader import RunFile
 from .mpl import pyplot
@@ -74,6 +75,14 @@ class Series:
         n = int(run.attrs["n"])
         self.r = np.broadcast_to(np.asarray(sc.generator.safety_radius, float), (n,))
         self.R = np.broadcast_to(np.asarray(sc.generator.comm_radius, float), (n,))
+
+    def unit(self, element: str, part: int = 0) -> str:
+        """The unit of ``element`` (`RunFile.unit`) as a label shows it, " (rad/s)"
+        (`display_unit`); "" where the file has none. ``part``: which of a list (the
+        observer's three states)."""
+        parts = self.run.unit(element).split(", ")
+        shown = display_unit(parts[part] if part < len(parts) else "")
+        return f" ({shown})" if shown else ""
 
     def read(self, element: str) -> np.ndarray:
         """Whole series ``element`` [T, m, …] (line mode: at most `MAX_LINES` columns)."""
@@ -470,7 +479,7 @@ def fig5_joint_tracking(s: Series):
                   color="C3", label="φ")
 
     fig = _agent_axes("fig5_joint_tracking", s, "particles/arms/joint_angle",
-                      "q_{k} (rad); φ_{x} (m) dashed",
+                      f"q_{{k}}{s.unit('particles/arms/joint_angle')}; φ_{{x}} (m) dashed",
                       lambda a, k: a[:, :, k], overlay=overlay)
     return fig
 
@@ -485,7 +494,7 @@ def fig6_surfaces(s: Series):
 
     if s.lines:
         fig = _agent_axes("fig6_surfaces", s, "particles/arms/surface",
-                          "s_{k} (rad/s), ±ϱ dashed",
+                          f"s_{{k}}{s.unit('particles/arms/surface')}, ±ϱ dashed",
                           lambda a, k: a[:, :, k], overlay=overlay)
         floor = float(np.nanmin(rho)) if rho.size else 1.0
         for ax in fig.axes:  # ϱ falls from ϱ_0 ≥ 6 to ϱ_∞: a linear axis hides the late s
@@ -505,7 +514,7 @@ def fig6_surfaces(s: Series):
 
 def fig7_joint_velocities(s: Series):
     return _agent_axes("fig7_joint_velocities", s, "particles/arms/joint_rate",
-                       "q̇_{k} (rad/s)", lambda a, k: a[:, :, k])
+                       f"q̇_{{k}}{s.unit('particles/arms/joint_rate')}", lambda a, k: a[:, :, k])
 
 
 def fig8_observer_errors(s: Series):
@@ -515,7 +524,7 @@ def fig8_observer_errors(s: Series):
     order, joints = obs.shape[2], obs.shape[3]
     fig, axes = plt.subplots(order, joints, figsize=(4.5 * joints, 7.5), sharex=True,
                              squeeze=False)
-    units = ("rad", "rad/s", "rad/s²")
+    units = [s.unit("particles/arms/observer", k) for k in range(3)]
     true = ("particles/arms/joint_angle", "particles/arms/joint_rate", "particles/arms/disturbance")
     for k in range(order):
         x = s.run.value(true[k])
@@ -536,7 +545,7 @@ def fig8_observer_errors(s: Series):
             tol = s.scenario.metrics.observer_tol[k]
             ax.axhline(tol, color="k", ls=":", lw=0.8, label=f"tol {tol:g}")
             _log_axis(ax, drawn, np.array([tol]))
-            ax.set_ylabel(f"|x̂_{k + 1} − x_{k + 1}| ({units[k]})")
+            ax.set_ylabel(f"|x̂_{k + 1} − x_{k + 1}|{units[k]}")
             ax.set_title(f"joint {j + 1}", fontsize=8)
             _decorate(ax, s, legend=k == 0 and j == 0, many=s.lines and s.ids.size > 4)
     for ax in axes[-1]:
@@ -547,7 +556,7 @@ def fig8_observer_errors(s: Series):
 
 def fig9_torques(s: Series):
     return _agent_axes("fig9_torques", s, "particles/arms/torque",
-                       "τ_{k} (N·m)", lambda a, k: a[:, :, k])
+                       f"τ_{{k}}{s.unit('particles/arms/torque')}", lambda a, k: a[:, :, k])
 
 
 def summary(s: Series):
@@ -571,9 +580,9 @@ def summary(s: Series):
     ax = axes.flat[3]
     obs = s.run.value(base + "observer_error_max")[()]
     drawn = np.where(obs > 0, obs, np.nan)
-    for k, unit in enumerate(("rad", "rad/s", "rad/s²")):
+    for k in range(3):
         ax.plot(s.t, drawn[:, k], color=f"C{k}", lw=1.1,
-                label=f"max |x̂_{k + 1} − x_{k + 1}| ({unit})")
+                label=f"max |x̂_{k + 1} − x_{k + 1}|{s.unit('particles/arms/observer', k)}")
     _log_axis(ax, drawn)
     ax.set_ylabel("observer error")
     for ax in axes.flat:

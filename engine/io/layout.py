@@ -69,6 +69,14 @@ def plant_unit(unit: str, units: tuple[str, str] | None) -> str:
     return unit.replace("N m", effort.replace("·", " ")).replace("rad", joint)
 
 
+def display_unit(unit: str) -> str:
+    """A unit as the file writes it (UDUNITS: "rad s-2", "N m", "m+2") as a label shows it
+    ("rad/s²", "N·m", "m²"); "" stays "" (a series without one, or of a mixed swarm)."""
+    for file_form, shown in ((" s-1", "/s"), (" s-2", "/s²"), ("N m", "N·m"), ("m+2", "m²")):
+        unit = unit.replace(file_form, shown)
+    return unit
+
+
 #: Fill value of `/connectivity/edges` for an end whose agent was not recorded.
 NOT_RECORDED = -1
 

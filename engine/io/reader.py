@@ -338,6 +338,15 @@ class RunFile:
             raise RunFileError(f"{self.path}: no time series {element!r} (recorded: "
                                f"{', '.join(self.elements())})") from None
 
+    def unit(self, element: str) -> str:
+        """The unit the file wrote on one time series (UDUNITS, for the run's plants: "rad",
+        "m s-1"; the observer's three: "rad, rad s-1, rad s-2"), or "" where it wrote none
+        (a swarm that mixes plants of different units) or did not record the series."""
+        if element not in self.elements():
+            return ""
+        raw = self.value(element).attrs.get("unit", b"")
+        return raw.decode() if isinstance(raw, bytes) else str(raw)
+
     def position(self, group: str = "virtual") -> h5py.Dataset:
         """The positions of the virtual agents or the arms, lazily.
 

@@ -164,17 +164,19 @@ def build_page(path: str | Path):
         phi = hv.Overlay([hv.Curve((t, a.phi[:, c]), "time (s)", "φ (m)", label=f"φ_{c + 1}")
                           for c in range(a.phi.shape[1])]).opts(
             title=f"agent {ident}: φ", responsive=True, height=SERIES_HEIGHT)
-        q = hv.Overlay([hv.Curve((t, a.q[:, c]), "time (s)", "q (rad)", label=f"q_{c + 1}")
+        q_label = f"q ({a.q_unit})" if a.q_unit else "q"
+        s_label = f"s ({a.s_unit})" if a.s_unit else "s"
+        q = hv.Overlay([hv.Curve((t, a.q[:, c]), "time (s)", q_label, label=f"q_{c + 1}")
                         for c in range(a.q.shape[1])]).opts(
             title=f"agent {ident}: joint angles q", responsive=True, height=SERIES_HEIGHT)
         plots = [phi, q]
         if a.s.size:
             curves = []
             for c in range(a.s.shape[1]):
-                curves += [hv.Curve((t, a.s[:, c]), "time (s)", "s (rad/s)", label=f"s_{c + 1}"),
-                           hv.Curve((t, a.rho[:, c]), "time (s)", "s (rad/s)").opts(
+                curves += [hv.Curve((t, a.s[:, c]), "time (s)", s_label, label=f"s_{c + 1}"),
+                           hv.Curve((t, a.rho[:, c]), "time (s)", s_label).opts(
                                color="gray", line_dash="dashed"),
-                           hv.Curve((t, -a.rho[:, c]), "time (s)", "s (rad/s)").opts(
+                           hv.Curve((t, -a.rho[:, c]), "time (s)", s_label).opts(
                                color="gray", line_dash="dashed")]
             plots.append(hv.Overlay(curves).opts(
                 title=f"agent {ident}: surfaces s against ±ϱ (dashed)", responsive=True,

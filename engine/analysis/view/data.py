@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import RunFileError
-from ...io.layout import CLOCK
+from ...io.layout import CLOCK, display_unit
 from ...io.reader import RunFile, open_run
 from ..drawn_edges import EDGE_FUNNEL, DrawnEdges
 
@@ -43,9 +43,11 @@ class AgentSeries:
     agent: int
     t: np.ndarray  #: [T] (s)
     phi: np.ndarray  #: [T, d] virtual position φ (m)
-    q: np.ndarray  #: [T, m] joint angles (rad)
-    s: np.ndarray  #: [T, m] tracking surface (rad/s); empty [T, 0] when not recorded
-    rho: np.ndarray  #: [T, m] tracking funnel ϱ (rad/s); empty [T, 0] when not recorded
+    q: np.ndarray  #: [T, m] joint coordinates (`q_unit`)
+    s: np.ndarray  #: [T, m] tracking surface (`s_unit`); empty [T, 0] when not recorded
+    rho: np.ndarray  #: [T, m] tracking funnel ϱ (`s_unit`); empty [T, 0] when not recorded
+    q_unit: str  #: q's unit as a label shows it ("m" for a point mass; "" mixed)
+    s_unit: str  #: the unit of s and ϱ, likewise
 
 
 @dataclass(frozen=True)
@@ -236,7 +238,8 @@ class RunView:
         Returns
         -------
         AgentSeries
-            t [T] (s), φ [T, d] (m), q [T, m] (rad), s and ϱ [T, m] (rad/s).
+            t [T] (s), φ [T, d] (m), q [T, m], s and ϱ [T, m], in the units the file
+            wrote for the run's plants (rad and rad/s for arms, m and m/s for point masses).
 
         Raises
         ------
@@ -255,7 +258,9 @@ class RunView:
             rho = self.run.select("particles/arms/funnel", agents=sel)[:, 0]
         else:
             s = rho = np.zeros((t.size, 0))
-        return AgentSeries(agent, t, phi, q, s, rho)
+        return AgentSeries(agent, t, phi, q, s, rho,
+                           display_unit(self.run.unit("particles/arms/joint_angle")),
+                           display_unit(self.run.unit("particles/arms/surface")))
 
     def edge(self, edge: int) -> EdgeSeries:
         """One edge's error ϖ and its funnel bounds over every sample.
