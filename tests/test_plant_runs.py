@@ -207,3 +207,20 @@ def test_figures_and_the_viewer_label_each_plants_units(tmp_path):
         with RunView(path) as view:
             agent = view.agent(1)
         assert (agent.q_unit, agent.s_unit) == (q.strip("()"), dq.strip("()")), case
+
+
+def test_the_reports_tables_name_each_plants_units():
+    """The report's decisions ([D5]'s amplitude) and its observer study's table give a
+    point mass's force in N and its coordinate in m (they said N·m and rad of every plant)."""
+    from engine.analysis.report import decisions
+    from engine.analysis.studies import Variant, observer_table
+
+    for overrides, (q_unit, tau_unit) in (({}, ("rad", "N·m")),
+                                          ({"arms.model": "point_mass",
+                                            "arms.theta": [[1.0]]}, ("m", "N"))):
+        prob = build_problem(load_scenario("paper", {**overrides, "run.t_end": 0.02}))
+        d5 = next(line for line in decisions(prob) if line.startswith("**[D5]**"))
+        assert f"A = 0.5 {tau_unit}, ω" in d5, d5
+        row = Variant("one", {}, simulate(prob, "reference"), {})
+        header = observer_table([row])[0]
+        assert f"\\|q − φ\\| ({q_unit})" in header and f"\\|τ\\| ({tau_unit})" in header

@@ -86,7 +86,8 @@ def decisions(prob: Problem) -> list[str]:
         f"**[D3]** (§3.1) not used: no two-link arm (plants: {', '.join(a.plant.models)}; "
         f"g = {a.g:g})",
         "**[D4]** (§3.1) τ = M̂ u with " + ("θ̂ = θ" if same_inertia else "a nominal θ̂ ≠ θ"),
-        f"**[D5]** (§3.1) disturbance `{d.model}`, A = {d.amplitude:g} N·m, ω = {d.omega:g} "
+        f"**[D5]** (§3.1) disturbance `{d.model}`, A = {d.amplitude:g} {a.plant.units[1]}, "
+        f"ω = {d.omega:g} "
         "rad/s" + (f", step at {d.step_time:g} s" if d.model == "step" else ""),
         f"**[D6]** (§3.2) α = ({', '.join(f'{x:g}' for x in o.alpha)}), β = {o.beta:g}",
         "**[D7]** (§3.3) e1 = x̂_1 − φ, e2 = x̂_2 − ς",

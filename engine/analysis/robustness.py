@@ -42,7 +42,7 @@ import numpy as np
 from ..config.loading import load_scenario
 from ..errors import RunFileError, ScenarioError
 from ..io.paths import OwnedFolder
-from ..problem import build_problem
+from ..problem import Problem, build_problem
 from ..runner import RunResult, simulate
 from .claims import GUARDS
 from .tasks import Pool
@@ -102,7 +102,7 @@ MARGINS: dict[str, tuple[str, Callable[[RunResult], float]]] = {
     "collision": ("5.2 min edge clearance d − r (m)", lambda r: r.metrics.collision_clearance),
     "connectivity": ("5.2 min R − d (m)", lambda r: r.metrics.connectivity_clearance),
     "tracking": ("5.3 min 1 − |s|/ϱ", lambda r: r.metrics.tracking_margin),
-    "observer": ("5.4 final max |x̂_1 − x_1| (rad)",
+    "observer": ("5.4 final max |x̂_1 − x_1| (q's unit)",
                  lambda r: float(r.metrics.observer_error_final[0])),
     "formation": ("5.6 final max |d − Δ| (m)", lambda r: r.metrics.formation_error_final),
 }
@@ -420,11 +420,16 @@ def confirm_all(scenario: str, base: dict, pairs: list[tuple[Item, ItemResult]],
         result.confirmed = confirmed(claim, result, {end: runs[k][end] for end in order})
 
 
+def probe(scenario: str, base: dict) -> Problem:
+    """``scenario`` with ``base`` built over one millisecond: its grid tick and plants."""
+    return build_problem(load_scenario(scenario, {**base, "run.t_end": 1e-3,
+                                                  "run.sample_dt": 1e-3}))
+
+
 def chosen_items(scenario: str, base: dict, names: list[str] | None = None) -> list[Item]:
     """The `items` named (default all, in `ITEM_NAMES` order) on the grid tick of
     ``scenario`` with ``base``, in its plants' units."""
-    prob = build_problem(load_scenario(scenario, {**base, "run.t_end": 1e-3,
-                                                  "run.sample_dt": 1e-3}))
+    prob = probe(scenario, base)
     table = items(prob.time.dt, prob.arms.plant.units)
     return [table[name] for name in names or table]
 
@@ -548,8 +553,9 @@ def table(results: list[ItemResult]) -> list[str]:
     return lines
 
 
-def plot(result: ItemResult):
-    """One figure: every margin of `MARGINS` against the item's level."""
+def plot(result: ItemResult, q_unit: str):
+    """One figure: every margin of `MARGINS` against the item's level (``q_unit``: the
+    unit of the plants' q, `Plant.units`, in which the observer's error is)."""
     from .mpl import pyplot
 
     plt = pyplot()
@@ -564,7 +570,7 @@ def plot(result: ItemResult):
                 label="run stopped (its margin to the stop)")
         if name not in ("observer", "formation"):
             ax.axhline(0.0, color="k", lw=0.6)
-        ax.set_title(what, fontsize=9)
+        ax.set_title(what.replace("q's unit", q_unit), fontsize=9)
         if np.all(levels > 0):
             ax.set_xscale("log")
         if len(levels) > 1 and levels[0] > levels[-1]:  # severity grows to the right
@@ -745,7 +751,8 @@ def write(results: list[ItemResult], out: str | Path, scenario: str, base: dict,
     data = {"scenario": scenario, "base": base, "seeds": seeds,
             "made_by": [asdict(m) for m in made], "items": [asdict(r) for r in results]}
     folder.write_text("robustness.json", json.dumps(data, indent=1, default=str) + "\n")
-    save({plots[r.item]: plot(r) for r in results}, folder)
+    q_unit = probe(scenario, base).arms.plant.units[0]
+    save({plots[r.item]: plot(r, q_unit) for r in results}, folder)
     later = [f"The item{'s' if len(m.items) > 1 else ''} "
              f"{', '.join(repr(i) for i in m.items)} {'are' if len(m.items) > 1 else 'is'} "
              f"from a later run, {m.sentence(seeds)}, which replaced the earlier runs of "

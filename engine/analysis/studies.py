@@ -115,9 +115,10 @@ def generator_study(scenario: str, base: dict[str, Any], tick: Tick = quiet
 
 
 def observer_table(rows: list[Variant]) -> list[str]:
+    q_unit, tau_unit = rows[0].result.problem.arms.plant.units  # the study's plants
     lines = ["| velocity mode / disturbance / observer | x̂_1 settles | x̂_2 settles | "
-             "x̂_3 settles | final max \\|x̂_3 − x_3\\| | final max \\|q − φ\\| (rad) | "
-             "min tracking margin | peak \\|τ\\| (N·m) | run |",
+             f"x̂_3 settles | final max \\|x̂_3 − x_3\\| | final max \\|q − φ\\| ({q_unit}) | "
+             f"min tracking margin | peak \\|τ\\| ({tau_unit}) | run |",
              "|---|---|---|---|---|---|---|---|---|"]
     for v in rows:
         m = v.result.metrics
