@@ -96,13 +96,14 @@ def outcome(result: RunResult, claim: str) -> tuple[str, float]:
     return (HOLDS, math.nan) if stop is None else (STOPS, stop.time)
 
 
-#: Each run's margins (the curves): name → (what it is, the value from a result).
+#: Each run's margins (the curves): name → (what it is, the value from a result). "{q}" in
+#: what it is stands for the plants' unit of q (`plot` fills it in).
 MARGINS: dict[str, tuple[str, Callable[[RunResult], float]]] = {
     "generator": ("5.1 min relative generator margin", lambda r: r.metrics.generator_margin),
     "collision": ("5.2 min edge clearance d − r (m)", lambda r: r.metrics.collision_clearance),
     "connectivity": ("5.2 min R − d (m)", lambda r: r.metrics.connectivity_clearance),
     "tracking": ("5.3 min 1 − |s|/ϱ", lambda r: r.metrics.tracking_margin),
-    "observer": ("5.4 final max |x̂_1 − x_1| (q's unit)",
+    "observer": ("5.4 final max |x̂_1 − x_1| ({q})",
                  lambda r: float(r.metrics.observer_error_final[0])),
     "formation": ("5.6 final max |d − Δ| (m)", lambda r: r.metrics.formation_error_final),
 }
@@ -570,7 +571,7 @@ def plot(result: ItemResult, q_unit: str):
                 label="run stopped (its margin to the stop)")
         if name not in ("observer", "formation"):
             ax.axhline(0.0, color="k", lw=0.6)
-        ax.set_title(what.replace("q's unit", q_unit), fontsize=9)
+        ax.set_title(what.format(q=q_unit), fontsize=9)
         if np.all(levels > 0):
             ax.set_xscale("log")
         if len(levels) > 1 and levels[0] > levels[-1]:  # severity grows to the right
