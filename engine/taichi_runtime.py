@@ -28,6 +28,7 @@ import ctypes
 import io
 import os
 import time
+import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -71,7 +72,11 @@ def ensure_runtime(precision: str = "f64", threads: int = 0, arch: str = "cpu",
                 "Run it in a separate process.")
         return _RUNTIME
     start = time.perf_counter()
-    import taichi as ti
+    with warnings.catch_warnings():
+        # taichi 1.7's import calls locale.getdefaultlocale, deprecated since Python 3.11:
+        # not the user's to act on, and not ours (the first import happens here)
+        warnings.filterwarnings("ignore", ".*getdefaultlocale", DeprecationWarning)
+        import taichi as ti
 
     # ti.init prints "[Taichi] Starting on arch=…" to stdout unconditionally, into anything
     # a user pipes; the arch is in the run's summary line and its provenance instead

@@ -215,6 +215,9 @@ def _mutate(path, kind: str, pick: int) -> str:
 @CAMPAIGN
 @example(damage=[("retype attribute", 44)], command="inspect")  # a metric as text
 @example(damage=[("retype attribute", 5385)], command="inspect")  # the format version
+@example(damage=[("retype", 16), ("retype attribute", 126)], command="resume")  # a metric
+@example(damage=[("retype", 3), ("retype attribute", 126)], command="resume")  # its group
+@example(damage=[("retype attribute", 126)], command="resume")  # taichi's first import warned
 @given(damage=st.lists(st.tuples(st.sampled_from(["delete", "retype", "truncate",
                                                  "delete attribute", "retype attribute"]),
                                  st.integers(0, 10**6)), min_size=1, max_size=3),

@@ -80,7 +80,10 @@ def read(f: h5py.File, state: bool = True) -> dict | None:
         point["state"] = {name: slot[name][()] for name in STATE_NAMES + LATCHED_NAMES
                           if name in slot}
         if METRICS in slot:
-            point["metrics"] = {name: ds[()] for name, ds in slot[METRICS].items()}
+            group = slot[METRICS]
+            if not isinstance(group, h5py.Group):
+                raise ValueError(f"{group.name} is not a group of the metrics' state")
+            point["metrics"] = {name: ds[()] for name, ds in group.items()}
         else:  # format 2: the fixed layout
             point["metrics"] = {"scalars": slot["metrics_scalars"][()],
                                 "last_bad_obs": slot["last_bad_obs"][()]}

@@ -487,6 +487,10 @@ def preflight(path: str | Path, prob: Problem) -> None:
         if name not in metrics or (shape is not None and np.shape(metrics[name]) != shape):
             raise RunFileError(f"{path}: the checkpoint's metrics state {name!r} is missing "
                                "or misshapen; cannot resume it")
+    for name, value in metrics.items():  # NaN is a value here ("never"); text is not
+        if np.asarray(value).dtype.kind not in "biuf":
+            raise RunFileError(f"{path}: the checkpoint's metrics state {name!r} is not "
+                               "numbers; cannot resume it")
 
 
 def _mark(path: Path, status: str) -> None:
