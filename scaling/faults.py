@@ -76,6 +76,11 @@ def make_fixtures(work: Path, run: Callable[[list[str]], int]) -> None:
                 "--out", str(work / "reference.h5")]) == 0
     shutil.copy(work / "good.h5", work / "corrupt.h5")
     corrupt_chunk(work / "corrupt.h5")
+    shutil.copy(work / "good.h5", work / "text_metric.h5")
+    with h5py.File(work / "text_metric.h5", "r+") as f:  # the active checkpoint's metric
+        slot = f["checkpoint"][str(int(f["checkpoint/active"][()]))]["metrics"]
+        del slot["generator_margin"]
+        slot["generator_margin"] = np.bytes_("?")
     data = (work / "good.h5").read_bytes()
     (work / "truncated.h5").write_bytes(data[: len(data) // 2])
     with h5py.File(work / "other.h5", "w") as f:
@@ -122,6 +127,8 @@ CASES: tuple[Case, ...] = (
     case("negative gain", 2, "must be > 0", "run", "paper", "--set", "generator.gain=-0.2"),
     case("infinite gain", 2, "finite number", "run", "paper", "--set", "controller.k=inf"),
     case("wrong shape", 2, "shape [4, 2]", "run", "paper", "--set", "arms.q0=[[0.3, 1.4]]"),
+    case("rows of different lengths", 2, "got rows of lengths 1, 2", "run", "paper", "--set",
+         "arms.dq0=[[0], [0, 0]]"),
     case("distance outside (r, R)", 2, "(r_ij, R_ij)", "run", "paper", "--set",
          "graph.distances=[1.0, 1.414, 1.0, 1.0, 6.0]"),
     case("funnel violated at t = 0", 2, "tracking funnel violated at t = 0", "run", "paper",
@@ -290,6 +297,8 @@ CASES: tuple[Case, ...] = (
          _w("figs")),
     case("resume a corrupt file", 2, "corrupt data", "resume", _w("corrupt.h5"), "--t-end",
          "1", unchanged="corrupt.h5"),
+    case("resume a checkpoint whose metric is text", 2, "is not numbers", "resume",
+         _w("text_metric.h5"), "--t-end", "1", unchanged="text_metric.h5"),
     case("resume below the horizon", 2, "at least the file's horizon", "resume",
          _w("good.h5"), "--t-end", "0.2", unchanged="good.h5"),
     case("resume a failed run", 2, "resuming would fail", "resume", _w("failed.h5"),
