@@ -58,3 +58,37 @@ def test_format_version_is_written_and_a_newer_one_refused(tmp_path):
         f["parameters"].attrs["format_version"] = FORMAT_VERSION + 1
     with pytest.raises(RunFileError, match="newer than this"):
         open_run(path)
+
+
+def test_a_slot_of_the_fixed_layout_takes_named_metrics_and_a_damaged_slot_is_named(
+        tmp_path):
+    """`checkpoint.write` into a slot of format 2's fixed layout (no ``metrics`` group)
+    creates the named one, which `read` then returns (it once raised KeyError at a resumed
+    run's first checkpoint); `check_slots` passes such a slot and names a damaged one."""
+    from engine.io import checkpoint
+
+    shapes = {"phi": (4, 2), "q": (4, 2), "dq": (4, 2), "xh1": (4, 2), "xh2": (4, 2),
+              "xh3": (4, 2)}
+    metrics_shapes = {"generator_margin": (), "last_bad_obs": (3, 4)}
+    path = tmp_path / "slots.h5"
+    with h5py.File(path, "w") as f:
+        checkpoint.create_slots(f, shapes, metrics_shapes)
+        checkpoint.check_slots(f, shapes, metrics_shapes)
+        for slot in ("0", "1"):  # as a file of the fixed layout has them
+            del f[f"checkpoint/{slot}/metrics"]
+            f[f"checkpoint/{slot}/metrics_scalars"] = np.zeros(64)
+            f[f"checkpoint/{slot}/last_bad_obs"] = np.zeros((3, 4))
+        checkpoint.check_slots(f, shapes, metrics_shapes)
+        state = {name: np.full(shape, 0.5) for name, shape in shapes.items()}
+        named = {"generator_margin": np.float64(0.25), "last_bad_obs": np.ones((3, 4))}
+        checkpoint.write(f, 10, 2, 0.01, state, named)
+        point = checkpoint.read(f)
+        assert point["metrics"]["generator_margin"] == 0.25 and point["step"] == 10
+        assert np.array_equal(point["metrics"]["last_bad_obs"], np.ones((3, 4)))
+        del f["checkpoint/1/q"]
+        f["checkpoint/1/q"] = np.bytes_("?")
+        with pytest.raises(ValueError, match="/checkpoint/1/q is missing, not numbers"):
+            checkpoint.check_slots(f, shapes, metrics_shapes)
+        f["checkpoint/1/metrics"] = np.zeros(3)  # slot 1 is still of the fixed layout
+        with pytest.raises(ValueError, match="/checkpoint/1 is missing or its metrics is"):
+            checkpoint.check_slots(f, shapes, metrics_shapes)

@@ -34,15 +34,52 @@ def create_slots(f: h5py.File, shapes: dict[str, tuple[int, ...]],
     ck.create_dataset("active", data=np.int64(-1))
     for slot in ("0", "1"):
         g = ck.create_group(slot)
-        for name in ("step", "samples"):
-            g.create_dataset(name, data=np.int64(-1))
-        g.create_dataset("time", data=np.float64(np.nan))
-        for name in STATE_NAMES + LATCHED_NAMES:
-            if name in shapes or name not in LINK_NAMES:  # links' slots only where sampled
-                g.create_dataset(name, shapes.get(name, shapes["q"]), np.float64)
-        metrics = g.create_group(METRICS)
-        for name, shape in metrics_shapes.items():
-            metrics.create_dataset(name, shape, np.float64)
+        for name, shape in _slot_shapes(shapes, metrics_shapes).items():
+            if name in ("step", "samples"):
+                g.create_dataset(name, data=np.int64(-1))
+            elif name == "time":
+                g.create_dataset(name, data=np.float64(np.nan))
+            else:
+                if name.startswith(f"{METRICS}/") and METRICS not in g:
+                    g.create_group(METRICS)
+                g.create_dataset(name, shape, np.float64)
+
+
+def _slot_shapes(shapes: dict[str, tuple[int, ...]],
+                 metrics_shapes: dict[str, tuple[int, ...]]) -> dict[str, tuple[int, ...]]:
+    """Every dataset of one slot by its path in the slot, with its shape (`create_slots`)."""
+    out = dict.fromkeys(("step", "samples", "time"), ())
+    out.update({name: shapes.get(name, shapes["q"]) for name in STATE_NAMES + LATCHED_NAMES
+                if name in shapes or name not in LINK_NAMES})  # links' slots only if sampled
+    out.update({f"{METRICS}/{name}": shape for name, shape in metrics_shapes.items()})
+    return out
+
+
+def check_slots(f: h5py.File, shapes: dict[str, tuple[int, ...]],
+                metrics_shapes: dict[str, tuple[int, ...]]) -> None:
+    """Raise ValueError naming the first dataset of the checkpoint group that `write` will
+    fill and that is missing, not numbers or shaped otherwise than `create_slots` made it
+    (a damaged file would stop a resumed run at its first checkpoint). What a file predates
+    is skipped: a latched name's slot (`write` skips it) and the metrics' named datasets
+    (format 2's fixed layout; `write` creates them)."""
+    ck = f.get(GROUP)
+    active = ck.get("active") if isinstance(ck, h5py.Group) else None
+    if not isinstance(active, h5py.Dataset) or active.shape != ():
+        raise ValueError(f"/{GROUP}/active is missing")
+    for slot in ("0", "1"):
+        g = ck.get(slot)
+        metrics = g.get(METRICS) if isinstance(g, h5py.Group) else None
+        if not isinstance(g, h5py.Group) or not (metrics is None
+                                                 or isinstance(metrics, h5py.Group)):
+            raise ValueError(f"/{GROUP}/{slot} is missing or its {METRICS} is not a group")
+        for name, shape in _slot_shapes(shapes, metrics_shapes).items():
+            ds = g.get(name)
+            if ds is None and (name in LATCHED_NAMES or name.startswith(f"{METRICS}/")):
+                continue
+            if not isinstance(ds, h5py.Dataset) or ds.shape != shape \
+                    or ds.dtype.kind not in "biuf":
+                raise ValueError(f"/{GROUP}/{slot}/{name} is missing, not numbers or not "
+                                 f"shaped {list(shape)}")
 
 
 def write(f: h5py.File, step: int, samples: int, time: float, state: dict[str, np.ndarray],
@@ -56,8 +93,13 @@ def write(f: h5py.File, step: int, samples: int, time: float, state: dict[str, n
     for name in LATCHED_NAMES:  # what is latched (files before a name have no slot for it)
         if name in state and name in slot:
             slot[name][...] = state[name]
+    metrics = slot.get(METRICS)
+    if metrics is None:  # a slot of format 2's fixed layout: named from now on
+        metrics = slot.create_group(METRICS)
     for name, value in metrics_state.items():
-        slot[METRICS][name][...] = value
+        if name not in metrics:  # (that layout, or a file from before the name)
+            metrics.create_dataset(name, np.shape(value), np.float64)
+        metrics[name][...] = value
     slot["step"][()] = step
     slot["samples"][()] = samples
     slot["time"][()] = time

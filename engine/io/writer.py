@@ -459,6 +459,9 @@ def preflight(path: str | Path, prob: Problem) -> None:
                 if not isinstance(f.get(name), h5py.Dataset):
                     raise RunFileError(f"{path}: {name} is missing; cannot resume it")
             point = checkpoint.read(f)
+            if prob.record.checkpoint_every > 0:  # where the resumed run's checkpoints go
+                checkpoint.check_slots(f, {name: a.shape for name, a in
+                                           prob.initial.named().items()}, state_shapes(prob.n))
             clock = int(f[f"{CLOCK}/time"].shape[0])
     except (KeyError, ValueError, TypeError, OSError) as exc:
         raise RunFileError(f"{path}: its checkpoint cannot be read ({exc}); cannot resume "
