@@ -87,7 +87,8 @@ def test_a_slot_of_the_fixed_layout_takes_named_metrics_and_a_damaged_slot_is_na
         assert np.array_equal(point["metrics"]["last_bad_obs"], np.ones((3, 4)))
         del f["checkpoint/1/q"]
         f["checkpoint/1/q"] = np.bytes_("?")
-        with pytest.raises(ValueError, match="/checkpoint/1/q is missing, not numbers"):
+        shaped = r"/checkpoint/1/q is missing or not numbers shaped \[4, 2\]"
+        with pytest.raises(ValueError, match=shaped):
             checkpoint.check_slots(f, shapes, metrics_shapes)
         f["checkpoint/1/metrics"] = np.zeros(3)  # slot 1 is still of the fixed layout
         with pytest.raises(ValueError, match="/checkpoint/1 is missing or its metrics is"):

@@ -78,8 +78,8 @@ def check_slots(f: h5py.File, shapes: dict[str, tuple[int, ...]],
                 continue
             if not isinstance(ds, h5py.Dataset) or ds.shape != shape \
                     or ds.dtype.kind not in "biuf":
-                raise ValueError(f"/{GROUP}/{slot}/{name} is missing, not numbers or not "
-                                 f"shaped {list(shape)}")
+                want = f"numbers shaped {list(shape)}" if shape else "a number"
+                raise ValueError(f"/{GROUP}/{slot}/{name} is missing or not {want}")
 
 
 def write(f: h5py.File, step: int, samples: int, time: float, state: dict[str, np.ndarray],
