@@ -218,6 +218,8 @@ def _mutate(path, kind: str, pick: int) -> str:
 @example(damage=[("retype", 16), ("retype attribute", 126)], command="resume")  # a metric
 @example(damage=[("retype", 3), ("retype attribute", 126)], command="resume")  # its group
 @example(damage=[("retype attribute", 126)], command="resume")  # taichi's first import warned
+@example(damage=[("delete", 0), ("truncate", 0), ("retype attribute", 126)],
+         command="resume")  # /checkpoint deleted: the first checkpoint's KeyError
 @given(damage=st.lists(st.tuples(st.sampled_from(["delete", "retype", "truncate",
                                                  "delete attribute", "retype attribute"]),
                                  st.integers(0, 10**6)), min_size=1, max_size=3),
