@@ -39,9 +39,7 @@ def create_slots(f: h5py.File, shapes: dict[str, tuple[int, ...]],
                 g.create_dataset(name, data=np.int64(-1))
             elif name == "time":
                 g.create_dataset(name, data=np.float64(np.nan))
-            else:
-                if name.startswith(f"{METRICS}/") and METRICS not in g:
-                    g.create_group(METRICS)
+            else:  # (a metric's path makes its group, ``metrics``, on the way)
                 g.create_dataset(name, shape, np.float64)
 
 

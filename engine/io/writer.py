@@ -224,8 +224,7 @@ class H5MDWriter:
             par.attrs[f"version_{key}"] = value
         par.create_dataset("status", (), h5py.string_dtype(length=STATUS_LEN))
         if rec.checkpoint_every > 0:
-            checkpoint.create_slots(f, {name: a.shape for name, a in
-                                        prob.initial.named().items()}, state_shapes(prob.n))
+            checkpoint.create_slots(f, *checkpoint_shapes(prob))
 
     def _bind(self) -> None:
         f = self._f
@@ -435,6 +434,15 @@ def item_shape(kind: str, agents: int, edges: int, dims) -> tuple[int, ...]:
             "l2": (edges, 2), "": ()}[kind]
 
 
+def checkpoint_shapes(prob: Problem) -> tuple[dict[str, tuple[int, ...]],
+                                                 dict[str, tuple[int, ...]]]:
+    """The shapes a checkpoint slot holds for ``prob``: its state arrays by name (`State.named`
+    of the initial state, what is latched included) and the metrics accumulator's
+    (`engine.metrics.state_shapes`)."""
+    return ({name: a.shape for name, a in prob.initial.named().items()},
+            state_shapes(prob.n))
+
+
 def preflight(path: str | Path, prob: Problem) -> None:
     """Read and check everything `H5MDWriter.reopen` will use, before it writes a byte: the
     checkpoint (its state shaped as ``prob``'s), the clock, every recorded series and
@@ -460,8 +468,7 @@ def preflight(path: str | Path, prob: Problem) -> None:
                     raise RunFileError(f"{path}: {name} is missing; cannot resume it")
             point = checkpoint.read(f)
             if prob.record.checkpoint_every > 0:  # where the resumed run's checkpoints go
-                checkpoint.check_slots(f, {name: a.shape for name, a in
-                                           prob.initial.named().items()}, state_shapes(prob.n))
+                checkpoint.check_slots(f, *checkpoint_shapes(prob))
             clock = int(f[f"{CLOCK}/time"].shape[0])
     except (KeyError, ValueError, TypeError, OSError) as exc:
         raise RunFileError(f"{path}: its checkpoint cannot be read ({exc}); cannot resume "
@@ -471,7 +478,7 @@ def preflight(path: str | Path, prob: Problem) -> None:
     if not 0 <= point["samples"] <= clock or point["step"] < 0:
         raise RunFileError(f"{path}: its checkpoint names {point['samples']} samples at step "
                            f"{point['step']}, not a point of the file; cannot resume it")
-    expected = {name: a.shape for name, a in prob.initial.named().items()}
+    expected, metrics_shapes = checkpoint_shapes(prob)
     q_shape = prob.initial.q.shape  # what is latched at sampling instants, [n, m] each
     if prob.time.control_every > 0:
         expected.update(dict.fromkeys(HELD_NAMES, q_shape))
@@ -482,10 +489,9 @@ def preflight(path: str | Path, prob: Problem) -> None:
         if got is None or got.shape != shape or not np.isfinite(got).all():
             raise RunFileError(f"{path}: checkpoint/{name} is missing, not shaped "
                                f"{list(shape)} or not finite; cannot resume it")
-    shapes = state_shapes(prob.n)
     metrics = point["metrics"]
     expected = {"scalars": None, "last_bad_obs": (3, prob.n)} if "scalars" in metrics \
-        else shapes
+        else metrics_shapes
     for name, shape in expected.items():
         if name not in metrics or (shape is not None and np.shape(metrics[name]) != shape):
             raise RunFileError(f"{path}: the checkpoint's metrics state {name!r} is missing "
