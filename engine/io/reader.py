@@ -342,9 +342,10 @@ class RunFile:
         """The unit the file wrote on one time series (UDUNITS, for the run's plants: "rad",
         "m s-1"; the observer's three: "rad, rad s-1, rad s-2"), or "" where it wrote none
         (a swarm that mixes plants of different units) or did not record the series."""
-        if element not in self.elements():
+        try:
+            raw = self.value(element).attrs.get("unit", b"")
+        except RunFileError:  # not recorded
             return ""
-        raw = self.value(element).attrs.get("unit", b"")
         return raw.decode() if isinstance(raw, bytes) else str(raw)
 
     def position(self, group: str = "virtual") -> h5py.Dataset:
