@@ -290,7 +290,7 @@ def test_the_page_of_a_100k_agent_run_in_chromium(browser, tmp_path):
         page.keyboard.press("End")
         page.wait_for_selector("text=t = 0.1 s", timeout=60_000)
         _pick(page, "agent 54321", "picked agent 54321")
-        _wait_for_title(page, "agent 54321: joint angles q")
+        _wait_for_title(page, "agent 54321: generalised coordinates q")
         page.wait_for_selector("text=t = 0.1 s", timeout=60_000)  # the clock beside it
         print(f"\ntime to first picture, 10^5 agents: {first_picture:.1f} s")
         page.close()
@@ -310,7 +310,7 @@ def test_the_page_of_a_run_in_space_in_chromium(browser, tmp_path):
         page.wait_for_selector("text=/scenario paper3d, n = 5, l = 9/")
         _formation_drawn(page)
         _pick(page, "agent 4", "picked agent 4")
-        titles = _wait_for_title(page, "agent 4: joint angles q")
+        titles = _wait_for_title(page, "agent 4: generalised coordinates q")
         assert any("x-y" in t or "from above" in t for t in titles), titles
         _pick(page, "edge 8", "picked edge 8")
         _wait_for_title(page, "edge 8 (agents")

@@ -31,11 +31,11 @@ FIGURES: dict[str, tuple[int, str]] = {
     "fig2_trajectories": (2, "Virtual agents φ_i: the formation at t = 0 and at the end"),
     "fig3_edge_errors": (3, "Generator edge errors ϖ_ij inside their funnel"),
     "fig4_generator_controls": (4, "Generator controls ς_i"),
-    "fig5_joint_tracking": (5, "Arm joints q_i against their references φ_i"),
+    "fig5_joint_tracking": (5, "Generalised coordinates q_i against their references φ_i"),
     "fig6_surfaces": (6, "Tracking surfaces s_i inside ±ϱ_i"),
-    "fig7_joint_velocities": (7, "Joint velocities q̇_i"),
+    "fig7_joint_velocities": (7, "Generalised velocities q̇_i"),
     "fig8_observer_errors": (8, "Observer estimation errors |x̂_ik − x_ik|"),
-    "fig9_torques": (9, "Joint torques τ_i"),
+    "fig9_torques": (9, "Generalised forces τ_i"),
     "summary": (0, "Per-sample summaries over all agents and edges"),
 }
 #: The series each figure needs (a figure is skipped when its series were not recorded).

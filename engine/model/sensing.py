@@ -18,7 +18,7 @@ from .params import SensingParams
 
 
 def measure(q: np.ndarray, index: int, sensing: SensingParams) -> np.ndarray:
-    """y [n, m] (rad) read at sensor instant ``index`` from the joint angles q [n, m]."""
+    """y [n, m] (the plants' unit of q) read at sensor instant ``index`` from q [n, m]."""
     n, m = q.shape
     y = np.array(q, dtype=np.float64)
     if sensing.noise > 0:

@@ -168,7 +168,8 @@ def build_page(path: str | Path):
         s_label = f"s ({a.s_unit})" if a.s_unit else "s"
         q = hv.Overlay([hv.Curve((t, a.q[:, c]), "time (s)", q_label, label=f"q_{c + 1}")
                         for c in range(a.q.shape[1])]).opts(
-            title=f"agent {ident}: joint angles q", responsive=True, height=SERIES_HEIGHT)
+            title=f"agent {ident}: generalised coordinates q", responsive=True,
+            height=SERIES_HEIGHT)
         plots = [phi, q]
         if a.s.size:
             curves = []
