@@ -72,6 +72,16 @@ def test_applied_input_saturation_stops_both_executors_at_the_same_crossing():
         np.testing.assert_allclose(b.q, a.q, rtol=0, atol=1e-6)
 
 
+def test_the_clips_hint_is_in_the_plants_unit_of_force():
+    """A point mass's τ is a force: the hint names its limit in N, an arm's in N·m."""
+    from engine import build_problem, load_scenario
+    from engine.executors.base import clip_hint
+
+    for name, unit in (("paper", "N·m"), ("paper_point_mass", "N")):
+        prob = build_problem(load_scenario(name, {"actuation.tau_max": 3.0}))
+        assert clip_hint(prob).startswith(f"τ clipped to ±actuation.tau_max = 3 {unit}; "), name
+
+
 def test_the_engine_draws_the_references_noise_bit_for_bit():
     """The engine's held reading at its last instant is `sensing.measure` of its own q there:
     the same draws, the same rounding, bit for bit."""

@@ -169,7 +169,7 @@ class SensingConfig:
 
     noise: float = field(
         default=0.0, metadata=_c(ge=0, doc="standard deviation of the Gaussian n_i per joint "
-                                 "(rad), drawn at every sensor instant")
+                                 "(rad; m for point masses), drawn at every sensor instant")
     )
     period: float = field(
         default=0.0, metadata=_c(ge=0, doc="sensor period (s), a whole multiple of run.dt; "
@@ -177,7 +177,8 @@ class SensingConfig:
                                  "(when noise or quantum is set)")
     )
     quantum: float = field(
-        default=0.0, metadata=_c(ge=0, doc="Q rounds to this step (rad); 0: no rounding")
+        default=0.0, metadata=_c(ge=0, doc="Q rounds to this step (rad; m for point masses); "
+                                 "0: no rounding")
     )
 
 
@@ -186,8 +187,8 @@ class ActuationConfig:
     """The actuators' limits [D14]."""
 
     tau_max: float | None = field(
-        default=None, metadata=_c(gt=0, doc="τ clipped to ±tau_max per joint (N·m); unset: "
-                                  "no saturation")
+        default=None, metadata=_c(gt=0, doc="τ clipped to ±tau_max per joint (N·m; N for point "
+                                  "masses); unset: no saturation")
     )
 
 
@@ -255,10 +256,11 @@ class ArmsConfig:
         default=(), metadata={"doc": "controller's θ̂ sets (layout of theta), cycled (with a "
                               "list of models: one per group); empty: θ̂ = θ [D4]"}
     )
-    q0: Rows = field(default=(), metadata={"doc": "[n, m] initial joint angles (rad); empty: "
-                                               "φ(0) + U(−q0_offset, q0_offset)"})
+    q0: Rows = field(default=(), metadata={"doc": "[n, m] initial q (rad; m for point "
+                                               "masses); empty: φ(0) + U(−q0_offset, "
+                                               "q0_offset)"})
     dq0: Rows = field(
-        default=(), metadata={"doc": "[n, m] initial joint rates (rad/s); empty: zero"}
+        default=(), metadata={"doc": "[n, m] initial q̇ (rad/s; m/s for point masses); empty: zero"}
     )
     g: float = field(default=9.81, metadata=_c(ge=0, doc="gravity (m/s²)"))
     gravity_direction: tuple[float, float, float] = field(
@@ -269,7 +271,8 @@ class ArmsConfig:
         default=0.0, metadata=_c(ge=0, lt=1, doc="θ_i = cycled set · (1 + U(−band, band))")
     )
     q0_offset: float = field(
-        default=0.1, metadata=_c(ge=0, doc="empty q0: q(0) = φ(0) + U(−offset, offset) (rad)")
+        default=0.1, metadata=_c(ge=0, doc="empty q0: q(0) = φ(0) + U(−offset, offset) "
+                                 "(rad; m for point masses)")
     )
 
 
@@ -280,7 +283,7 @@ class DisturbanceConfig:
     model: Literal["sine", "step", "none"] = field(
         default="sine", metadata={"doc": "d_i(t): A sin(ωt + ψ_i), a step of A at step_time, "
                                   "or none [D5]"})
-    amplitude: float = field(default=0.5, metadata=_c(ge=0, doc="A (N·m)"))
+    amplitude: float = field(default=0.5, metadata=_c(ge=0, doc="A (N·m; N for point masses)"))
     omega: float = field(default=1.0, metadata=_c(ge=0, doc="ω (rad/s) of the sine model"))
     phase_step: float = field(
         default=math.pi / 4, metadata={"doc": "ψ_i = i·phase_step (rad), 0-based i"}
@@ -379,7 +382,8 @@ class MetricsConfig:
     pair_limit: int = field(
         default=20000, metadata=_c(ge=0, doc="all-pairs clearance computed up to this n")
     )
-    tracking_tol: float = field(default=1e-2, metadata=_c(gt=0, doc="|q_i − φ_i| (rad)"))
+    tracking_tol: float = field(default=1e-2,
+                                metadata=_c(gt=0, doc="|q_i − φ_i| (rad; m for point masses)"))
 
 
 @dataclass(frozen=True)

@@ -100,8 +100,8 @@ def arrival_hint(prob: Problem, t: float, agent: int, links: dict[str, np.ndarra
 
 def clip_hint(prob: Problem) -> str:
     """What a tracking-funnel failure with saturated actuators says about their limit."""
-    return (f"τ clipped to ±actuation.tau_max = {prob.actuation.tau_max:g} N·m; a larger limit "
-            "keeps the funnel longer")
+    return (f"τ clipped to ±actuation.tau_max = {prob.actuation.tau_max:g} "
+            f"{prob.arms.plant.units[1]}; a larger limit keeps the funnel longer")
 
 
 #: What an explicit Module II step's tracking failure says (the engine's fixed-step RK4).
