@@ -68,13 +68,11 @@ def view_positions(t: float, state: dict[str, np.ndarray], links: LinkParams,
 
 def delayed_views(t: float, past: Past, links: LinkParams, ends: np.ndarray) -> np.ndarray:
     """φ̃_c = φ_j(t − τ_c) [2l, d] (m) on every directed edge c (j its sender) from
-    ``past``, evaluated once per distinct delay."""
+    ``past``, evaluated once per distinct delay (`LinkParams.delay_groups`)."""
     _, senders = receivers_senders(ends)
-    s = t - links.delay * links.tick
     out = None
-    for value in np.unique(s):
-        rows = s == value
-        phi = past(float(value))
+    for delay, rows in links.delay_groups:
+        phi = past(t - delay)
         out = np.empty((len(senders), phi.shape[1])) if out is None else out
         out[rows] = phi[senders[rows]]
     return out

@@ -236,6 +236,14 @@ class LinkParams:
             return -(-most // self.every) + 3
         return most // max(self.every, 1) + 1
 
+    @cached_property
+    def delay_groups(self) -> tuple[tuple[float, np.ndarray], ...]:
+        """The distinct delays τ = delay · tick (s), ascending, each with the [2l] mask of
+        the directed edges it holds on (a continuous link's view reads the past once per
+        delay, `links.delayed_views`)."""
+        return tuple((float(ticks * self.tick), self.delay == ticks)
+                     for ticks in np.unique(self.delay))
+
     @property
     def bad_to_good(self) -> float:
         """Gilbert–Elliott: P(bad → good) per message, 1 / burst."""
