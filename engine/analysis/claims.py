@@ -33,7 +33,7 @@ class Claim:
     verdict: str  #: HOLDS, FAILS or NOT_REACHED
     margin: float = np.nan  #: the deciding number (> 0 holds), NaN where none
     #: for a claim on the tracking errors: PAPER (the paper's e_1 = x̂_1 − φ, built on the
-    #: observer's estimate [D7]) or TRUE (the arm's own q − φ); "" for the other claims
+    #: observer's estimate [D7]) or TRUE (the plant's own q − φ); "" for the other claims
     definition: str = ""
     #: a short name for a terminal table ("generator funnel", "tracking funnel, true (q)" …)
     label: str = ""
@@ -154,7 +154,7 @@ def definitions_differ(claims: list[Claim]) -> list[str]:
         if twin is not None and twin.verdict != c.verdict:
             out.append(f"§{c.section}: {c.verdict} with the paper's x̂-based errors, "
                        f"{twin.verdict} with the true ones: the observer's estimate x̂_1 "
-                       "follows φ, the arm's q " + ("does not" if twin.verdict == FAILS
+                       "follows φ, the plant's q " + ("does not" if twin.verdict == FAILS
                                                     else "does"))
     return out
 

@@ -421,7 +421,7 @@ def _readme(scenario: str, overrides: dict, main: Case, others: list[Case],
           "holds is its measured number.", "",
           "The tracking claims appear twice. *paper's (x̂)* is the paper's own definition, "
           "e_1 = x̂_1 − φ (§3.2.2, [D7]), built on the observer's estimate. It is what the "
-          "controller sees and what the paper's Fig. 6 shows. *true (q)* is the arm's own error "
+          "controller sees and what the paper's Fig. 6 shows. *true (q)* is the plant's own error "
           "q − φ, what the paper's Fig. 5 (joints against references) shows.", "",
           claims.markdown_side_by_side(tables)]
     differ = [f"`{c.scenario}` {line}" for c in cases for line in claims.definitions_differ(
