@@ -152,11 +152,16 @@ def test_claims_print_each_plants_units():
         bounded = next(c for c in table if c.section == "5.5")
         tracking = [c for c in table if c.section == "5.6"][-1]
         q_unit = tracking.metric.split("stays below ")[1].split(" ", 1)[1]
-        return q_unit, bounded.metric.split("|τ_i| (")[1].split(")")[0]
+        observer = tuple(c.metric.split("stays below ")[1].split(" ", 1)[1].split(" to ")[0]
+                         for c in table if c.section == "5.4")
+        assert observer == claims.observer_units(q_unit)
+        assert all(c.measured.endswith(f" {unit}") for c, unit in zip(
+            [c for c in table if c.section == "5.4"], observer, strict=True))
+        return q_unit, bounded.metric.split("|τ_i| (")[1].split(")")[0], observer[2]
 
-    assert units({}) == ("rad", "N·m")
-    assert units({"arms.model": "point_mass", "arms.theta": [[1.0]]}) == ("m", "N")
-    assert units(MIXED) == ("m or rad", "N or N·m")
+    assert units({}) == ("rad", "N·m", "rad/s²")
+    assert units({"arms.model": "point_mass", "arms.theta": [[1.0]]}) == ("m", "N", "m/s²")
+    assert units(MIXED) == ("m or rad", "N or N·m", "(m or rad)/s²")
 
 
 def test_a_file_writes_the_units_true_of_every_agent():

@@ -42,6 +42,13 @@ class Claim:
 PAPER, TRUE = "paper's (x̂)", "true (q)"
 
 
+def observer_units(q_unit: str) -> tuple[str, str, str]:
+    """The units of x̂_1, x̂_2, x̂_3 from that of q ("rad": rad, rad/s, rad/s²; "(rad or
+    m)/s" for a swarm of mixed units)."""
+    per = f"({q_unit})" if " or " in q_unit else q_unit
+    return q_unit, f"{per}/s", f"{per}/s²"
+
+
 def _never(row: np.ndarray) -> int:
     return int(np.isnan(row).sum())
 
@@ -102,17 +109,17 @@ def evaluate(prob: Problem, m: Metrics, failure: Failure | None = None) -> list[
         verdict(m.true_tracking_margin > 0), m.true_tracking_margin, TRUE,
         label=f"tracking funnel, {TRUE}"))
     settle = m.observer_settle
-    for k in range(3):
+    for k, unit in enumerate(observer_units(q_unit)):
         row = settle[k] if settle.size else np.zeros(0)
         never = _never(row)
         worst = float(np.nanmax(row)) if row.size and never < row.size else np.nan
         measured = (f"never settles for {never} of {row.size} agents; final max error "
-                    f"{m.observer_error_final[k]:.3g}" if never else
+                    f"{m.observer_error_final[k]:.3g} {unit}" if never else
                     f"all settle, worst agent at {worst:.4g} s")
         out.append(Claim(
             "5.4", f"observer error x̂_{k + 1} − x_{k + 1} shrinks quickly (Fig. 8)",
             f"time after which max over joints |x̂_{k + 1} − x_{k + 1}| stays below "
-            f"{mc.observer_tol[k]:g} to {end}", measured,
+            f"{mc.observer_tol[k]:g} {unit} to {end}", measured,
             NOT_REACHED if stopped and never else (HOLDS if never == 0 else FAILS),
             -float(never) if never else m.t_last - worst, label=f"observer x̂_{k + 1} settles"))
     bounded = bool(np.isfinite(m.sigma_peak) and np.isfinite(m.tau_peak))

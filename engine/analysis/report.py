@@ -454,8 +454,11 @@ def _readme(scenario: str, overrides: dict, main: Case, others: list[Case],
     if obs_rows:
         L += ["", "## Observer: FTESO against LESO", "",
               "Engine runs, the scenario's gains unless the row says otherwise. Settling: "
-              f"time after which max over joints |x̂_k − x_k| stays below "
-              f"{tuple(prob.metrics_config.observer_tol)} (k = 1, 2, 3) to the end, worst agent; "
+              "time after which max over joints |x̂_k − x_k| stays below "
+              + ", ".join(f"{tol:g} {unit}" for tol, unit in zip(
+                  prob.metrics_config.observer_tol,
+                  claims.observer_units(prob.arms.plant.units[0]), strict=True))
+              + " (k = 1, 2, 3) to the end, worst agent; "
               "`never (m of n agents)`: m of n agents never settle. ω_o = 20 replaces α by "
               "(3ω_o, 3ω_o², ω_o³).", ""]
         L += observer_table(obs_rows)
