@@ -27,7 +27,13 @@ from .. import model
 from ..errors import Failure, ScenarioError, SimulationError
 from ..frames import Frame
 from ..model.closed_loop import views_at
-from ..model.generator import generator_margin, generator_terms, generator_velocity, own_views
+from ..model.generator import (
+    edge_signals,
+    generator_margin,
+    generator_terms,
+    generator_velocity,
+    own_views,
+)
 from ..model.links import LINK_NAMES, receivers_senders, senders_at, view_positions
 from ..model.links import at_instant as links_at_instant
 from ..model.sensing import measure
@@ -96,7 +102,7 @@ def frame_at(prob: Problem, step: int, t: float, y: np.ndarray,
     is held at t, as `model.closed_loop`)."""
     phi, q, dq, xhat = _unpack(y, prob)
     cl = model.closed_loop(t, phi, q, dq, xhat, prob, latched)
-    e = cl.edges
+    e = edge_signals(phi, t, prob.edges, prob.generator)  # the true edges'
     views = messages = None
     if cl.views is not None:
         views = np.stack([v.varpi for v in cl.views], axis=1)
@@ -119,12 +125,12 @@ def margins(prob: Problem, t: float, y: np.ndarray, latched: model.Latched | Non
     generator funnel (the gradient law) has margins +inf (NaN if non-finite)."""
     phi, _q, _dq, xhat = _unpack(y, prob)
     views = views_at(t, prob, latched)
-    sigma, e, own = generator_terms(phi, t, prob.edges, prob.generator, views)
-    lam = e.Lam
+    sigma, true, own = generator_terms(phi, t, prob.edges, prob.generator, views)
     if own is not None:
         gen = np.stack([generator_margin(v.Lam, prob.edges) for v in own], axis=1).ravel()
         lam = np.stack([v.Lam for v in own], axis=1).ravel()
     else:
+        lam = true.Lam
         gen = generator_margin(lam, prob.edges)
     if not prob.generator.law.funnel:  # no generator funnel to guard
         gen = np.where(np.isfinite(lam), np.inf, np.nan)

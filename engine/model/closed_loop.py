@@ -30,7 +30,6 @@ class ClosedLoop:
     """Everything the closed loop computes at one instant."""
 
     sigma: np.ndarray  #: [n, d] ς = φ̇ = ż (m/s)
-    edges: EdgeSignals  #: the true edges' signals
     rho: np.ndarray  #: [n, m] tracking funnel ϱ_i(t) per joint
     s: np.ndarray  #: [n, m] surface s = e2 + λ e1
     u: np.ndarray  #: [n, m] virtual control u (rad/s²), as told to the observer
@@ -81,7 +80,7 @@ def closed_loop(t: float, phi: np.ndarray, q: np.ndarray, dq: np.ndarray, xhat: 
     torque."""
     latched = latched or Latched()
     views = views_at(t, prm, latched)
-    sigma, sig_e, own = generator_terms(phi, t, prm.edges, prm.generator, views)
+    sigma, _true, own = generator_terms(phi, t, prm.edges, prm.generator, views)
     trk = tracking_law(t, phi, sigma, xhat, prm.controller)
     if latched.control is None:
         u, tau = actuate(q, dq, trk.u, prm.arms, prm.controller.feedforward, prm.actuation)
@@ -90,7 +89,7 @@ def closed_loop(t: float, phi: np.ndarray, q: np.ndarray, dq: np.ndarray, xhat: 
     ddq = acceleration(t, q, dq, tau, prm.arms)
     y = q if latched.sensed is None else latched.sensed
     dxhat = observer_derivative(y, xhat, u, prm.observer)
-    return ClosedLoop(sigma, sig_e, trk.rho, trk.s, u, tau, ddq, ddq - u, dxhat, own)
+    return ClosedLoop(sigma, trk.rho, trk.s, u, tau, ddq, ddq - u, dxhat, own)
 
 
 def control(t: float, y: np.ndarray, prm: Parameters, latched: Latched | None = None) -> Held:

@@ -58,26 +58,29 @@ def reference_velocity(t: float, g: GeneratorParams, d: int) -> np.ndarray:
 
 
 def generator_velocity(phi: np.ndarray, t: float, e: EdgeArrays, gen: GeneratorParams,
-                       views: np.ndarray | None = None) -> tuple[np.ndarray, EdgeSignals]:
-    """ς = −R(φ)ᵀ P K ξ + v [n, d] (m/s), and the (true) edge signals (`generator_terms`
-    without the own views)."""
+                       views: np.ndarray | None = None) -> tuple[np.ndarray, EdgeSignals | None]:
+    """ς = −R(φ)ᵀ P K ξ + v [n, d] (m/s), and the true edges' signals it was computed from
+    (None under ``views``; `generator_terms` without the own views)."""
     sigma, sig_e, _own = generator_terms(phi, t, e, gen, views)
     return sigma, sig_e
 
 
 def generator_terms(phi: np.ndarray, t: float, e: EdgeArrays, gen: GeneratorParams,
                     views: np.ndarray | None = None
-                    ) -> tuple[np.ndarray, EdgeSignals, tuple[EdgeSignals, EdgeSignals] | None]:
-    """ς [n, d] (m/s), the true edge signals, and the own views they were computed from.
+                    ) -> tuple[np.ndarray, EdgeSignals | None,
+                               tuple[EdgeSignals, EdgeSignals] | None]:
+    """ς [n, d] (m/s) and the signals it was computed from: the true edges' (exact links),
+    or each edge's two own views (under ``views``); the other one is None.
 
     The weight is the law's (``generator.law``, `engine.model.laws`): k p ξ for the
     paper's; k ϖ for the comparison law, ς = v − Rᵀ K ϖ. With ``views`` = φ̃ [2l, d], what
     each agent holds of its neighbours [D12], agent i's edge term uses its own view
-    φ_i − φ̃_ij instead (`own_views`, returned; None without ``views``).
+    φ_i − φ̃_ij instead (`own_views`); the true edges' signals, which no agent acts on there,
+    are `edge_signals` where something reads them.
     """
-    sig_e = edge_signals(phi, t, e, gen)
     v = reference_velocity(t, gen, phi.shape[1])
     if views is None:
+        sig_e = edge_signals(phi, t, e, gen)
         weight = gen.law.edge_weight(sig_e.varpi, sig_e.xi, sig_e.p, e)
         force = weight[:, None] * sig_e.diff  # [l, d]
         # Σ_{j∈N_i} over the signed incidence matrix B [n, l]: ς = v − B (k p ξ (φ_i − φ_j)).
@@ -87,7 +90,7 @@ def generator_terms(phi: np.ndarray, t: float, e: EdgeArrays, gen: GeneratorPara
     for end, view in enumerate(own):
         force = gen.law.edge_weight(view.varpi, view.xi, view.p, e)[:, None] * view.diff
         np.subtract.at(sigma, e.ends[:, end], force)
-    return sigma, sig_e, own
+    return sigma, None, own
 
 
 def own_views(phi: np.ndarray, t: float, e: EdgeArrays, gen: GeneratorParams,
