@@ -431,3 +431,25 @@ def test_the_command_line_says_every_option_the_study_ran_with():
     assert words[words.index("--set") + 1] == 'run.arm_scheme="ars443"'
     assert "run.dt_max=0.0001" in words and "--no-reference" in words
     assert "--no-reference" not in command("paper", {}, 2, "out", 2)
+
+
+@pytest.mark.parametrize(("levels", "labelled"), [((7e-4, 1e-3, 1.8e-3, 4.2e-3), True),
+                                                   ((1e-4, 1e-3, 1e-1), False)])
+def test_a_plot_under_a_decade_labels_the_levels_it_ran(levels, labelled):
+    """On a log axis spanning less than a decade matplotlib labels its minor ticks, whose
+    labels overlap (3×10⁻³4×10⁻³); such a plot labels the levels run instead."""
+    from engine.analysis.robustness import MARGINS, Evaluation, ItemResult, plot
+
+    evals = [Evaluation(lv, {c: (HOLDS, math.nan) for c in CLAIMS},
+                        dict.fromkeys(MARGINS, 0.1), "", 1.0) for lv in levels]
+    result = ItemResult("delay", "comms.delay", "s", evals,
+                        {c: (levels[-1], None, True) for c in CLAIMS})
+    fig = plot(result, "rad")
+    fig.canvas.draw()
+    ax = fig.axes[-1]
+    minor = [t.get_text() for t in ax.get_xticklabels(minor=True) if t.get_text()]
+    major = [t.get_text() for t in ax.get_xticklabels() if t.get_text()]
+    if labelled:
+        assert major == [f"{lv:g}" for lv in levels] and minor == [], (major, minor)
+    else:
+        assert "0.0001" not in major, major  # matplotlib's own decades, as before

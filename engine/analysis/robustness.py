@@ -574,6 +574,8 @@ def plot(result: ItemResult, q_unit: str):
         ax.set_title(what.format(q=q_unit), fontsize=9)
         if np.all(levels > 0):
             ax.set_xscale("log")
+            if levels.max() < 10 * levels.min():  # under a decade: its minor labels collide
+                _label_levels(ax, levels)
         if len(levels) > 1 and levels[0] > levels[-1]:  # severity grows to the right
             ax.invert_xaxis()
         if stopped.any():
@@ -583,6 +585,16 @@ def plot(result: ItemResult, q_unit: str):
     fig.suptitle(f"Margins against {result.item}", fontsize=11)
     fig.tight_layout()
     return fig
+
+
+def _label_levels(ax, levels: np.ndarray) -> None:
+    """Ticks at the levels run, labelled as numbers, on a log axis spanning under a decade
+    (where matplotlib labels its minor ticks, which then overlap)."""
+    from matplotlib import ticker
+
+    ax.xaxis.set_major_locator(ticker.FixedLocator(np.unique(levels)))
+    ax.xaxis.set_major_formatter(ticker.FormatStrFormatter("%g"))
+    ax.xaxis.set_minor_formatter(ticker.NullFormatter())
 
 
 def plot_name(item: str) -> str:
