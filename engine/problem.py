@@ -516,7 +516,7 @@ def _controller_params(sc: Scenario, x0: State, edges: EdgeArrays,
         raise ScenarioError("controller.rho_inf", ctl.rho_inf,
                             f"must be < controller.rho0 = {ctl.rho0}")
     perf = Performance(ctl.form, ctl.rho_inf, ctl.decay, ctl.t_f, ctl.kappa)
-    sigma0, _ = generator_velocity(x0.phi, 0.0, edges, gen)
+    sigma0 = generator_velocity(x0.phi, 0.0, edges, gen)
     s0 = (x0.xhat[:, 1] - sigma0) + ctl.lam * (x0.xhat[:, 0] - x0.phi)
     if ctl.rho0_rule == "fixed":
         bad = np.abs(s0) >= ctl.rho0

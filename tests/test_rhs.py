@@ -13,7 +13,7 @@ import pytest
 from engine import build_problem, load_scenario, model
 from engine.executors.taichi.executor import TaichiExecutor
 from engine.frames import STATE_NAMES
-from engine.model.generator import generator_velocity
+from engine.model.generator import edge_signals, generator_velocity
 from engine.model.performance import performance
 from engine.model.plants import PAPER_THETA
 from engine.model.plants.serial import planar_two_link_row
@@ -44,7 +44,8 @@ def _random_state(prob, t: float, rng: np.random.Generator) -> dict[str, np.ndar
     its funnel (the generator funnel has shrunk to ϱ_∞ for t ≳ 5 s)."""
     n = prob.n
     phi = prob.target + rng.uniform(-0.002, 0.002, (n, 2))
-    sigma, e = generator_velocity(phi, t, prob.edges, prob.generator)
+    sigma = generator_velocity(phi, t, prob.edges, prob.generator)
+    e = edge_signals(phi, t, prob.edges, prob.generator)
     assert np.all(np.abs(e.Lam) < 0.5 * np.minimum(prob.edges.h_lo, prob.edges.h_hi))
     xh1 = phi + rng.uniform(-0.3, 0.3, (n, 2))
     q = xh1 + rng.uniform(-0.2, 0.2, (n, 2))

@@ -23,8 +23,8 @@ def _jacobian_rate(prob) -> float:
         plus, minus = phi.copy(), phi.copy()
         plus.flat[col] += eps
         minus.flat[col] -= eps
-        hi = generator_velocity(plus, LATE, prob.edges, prob.generator)[0]
-        lo = generator_velocity(minus, LATE, prob.edges, prob.generator)[0]
+        hi = generator_velocity(plus, LATE, prob.edges, prob.generator)
+        lo = generator_velocity(minus, LATE, prob.edges, prob.generator)
         jac[:, col] = ((hi - lo) / (2 * eps)).ravel()
     return float(np.max(np.abs(np.linalg.eigvals(jac))))
 

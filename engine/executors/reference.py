@@ -316,7 +316,7 @@ def latch(prob: Problem, tick: int, y: np.ndarray,
         sigma = None  # what a send carries: ς with the views held before the instant
         if senders_at(tick, prob.links).any():
             views = view_positions(t, links, prob.links, prob.edges.ends)
-            sigma, _ = generator_velocity(x.phi, t, prob.edges, prob.generator, views)
+            sigma = generator_velocity(x.phi, t, prob.edges, prob.generator, views)
         links = links_at_instant(tick, grid.dt, x.phi, sigma, links, prob.links, prob.edges)
     out = model.Latched(prev.control, sensed, links, prev.past)
     if grid.control_every > 0 and tick % grid.control_every == 0:

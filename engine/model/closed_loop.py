@@ -97,7 +97,7 @@ def control(t: float, y: np.ndarray, prm: Parameters, latched: Latched | None = 
     (and the views held, ``latched``): what a digital controller computes there and holds
     until its next instant (u: the input the observer is told, `actuate`)."""
     x = State.from_flat(y, prm.dims)
-    sigma, _ = generator_velocity(x.phi, t, prm.edges, prm.generator, views_at(t, prm, latched))
+    sigma = generator_velocity(x.phi, t, prm.edges, prm.generator, views_at(t, prm, latched))
     u = tracking_law(t, x.phi, sigma, x.xhat, prm.controller).u
     return actuate(x.q, x.dq, u, prm.arms, prm.controller.feedforward, prm.actuation)
 

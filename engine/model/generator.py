@@ -58,11 +58,10 @@ def reference_velocity(t: float, g: GeneratorParams, d: int) -> np.ndarray:
 
 
 def generator_velocity(phi: np.ndarray, t: float, e: EdgeArrays, gen: GeneratorParams,
-                       views: np.ndarray | None = None) -> tuple[np.ndarray, EdgeSignals | None]:
-    """ς = −R(φ)ᵀ P K ξ + v [n, d] (m/s), and the true edges' signals it was computed from
-    (None under ``views``; `generator_terms` without the own views)."""
-    sigma, sig_e, _own = generator_terms(phi, t, e, gen, views)
-    return sigma, sig_e
+                       views: np.ndarray | None = None) -> np.ndarray:
+    """ς = −R(φ)ᵀ P K ξ + v [n, d] (m/s) (`generator_terms` without the signals it was
+    computed from)."""
+    return generator_terms(phi, t, e, gen, views)[0]
 
 
 def generator_terms(phi: np.ndarray, t: float, e: EdgeArrays, gen: GeneratorParams,
