@@ -40,6 +40,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .frames import Frame
+from .model.controller import surface, tracking_margin
 from .model.generator import generator_margin
 from .problem import Problem
 
@@ -245,7 +246,7 @@ class MetricsAccumulator:
         d_lo, d_hi = d.min(axis=1), d.max(axis=1)
         coll = (d - p.edges.r).min(axis=1)
         conn = (p.edges.R - d).min(axis=1)
-        trk = (1.0 - np.abs(stack["s"]) / stack["rho"]).reshape(len(frames), -1)  # [B, 2n]
+        trk = tracking_margin(stack["s"], stack["rho"]).reshape(len(frames), -1)  # [B, n m]
         k_min = np.argmin(trk, axis=1)
         trk_min = trk[rows, k_min]
         truth = np.stack([stack["q"], stack["dq"], stack["x3"]], axis=2)  # [B, n, 3, 2]
@@ -256,8 +257,8 @@ class MetricsAccumulator:
         form = np.abs(d - p.edges.delta).max(axis=1)
         track = np.abs(stack["q"] - stack["phi"]).reshape(len(frames), -1).max(axis=1)
         est = np.abs(stack["xhat"][:, :, 0] - stack["phi"]).reshape(len(frames), -1).max(axis=1)
-        s_true = (stack["dq"] - stack["sigma"]) + p.controller.lam * (stack["q"] - stack["phi"])
-        true = (1.0 - np.abs(s_true) / stack["rho"]).reshape(len(frames), -1)  # [B, 2n]
+        s_true = surface(stack["phi"], stack["sigma"], stack["q"], stack["dq"], p.controller.lam)
+        true = tracking_margin(s_true, stack["rho"]).reshape(len(frames), -1)  # [B, n m]
         kt_min = np.argmin(true, axis=1)
         true_min = true[rows, kt_min]
         none = np.full(len(frames), -1)

@@ -28,6 +28,7 @@ from .graph.certificate import Certificate
 from .graph.incidence import incidence_csr
 from .graph.resolve import ResolvedGraph, check_distances, resolve_graph
 from .model import rng
+from .model.controller import surface
 from .model.generator import generator_velocity
 from .model.laws import law_of
 from .model.links import initial_views
@@ -517,7 +518,7 @@ def _controller_params(sc: Scenario, x0: State, edges: EdgeArrays,
                             f"must be < controller.rho0 = {ctl.rho0}")
     perf = Performance(ctl.form, ctl.rho_inf, ctl.decay, ctl.t_f, ctl.kappa)
     sigma0 = generator_velocity(x0.phi, 0.0, edges, gen)
-    s0 = (x0.xhat[:, 1] - sigma0) + ctl.lam * (x0.xhat[:, 0] - x0.phi)
+    s0 = surface(x0.phi, sigma0, x0.xhat[:, 0], x0.xhat[:, 1], ctl.lam)
     if ctl.rho0_rule == "fixed":
         bad = np.abs(s0) >= ctl.rho0
         if np.any(bad):

@@ -27,6 +27,7 @@ from .. import model
 from ..errors import Failure, ScenarioError, SimulationError
 from ..frames import Frame
 from ..model.closed_loop import views_at
+from ..model.controller import surface, tracking_margin
 from ..model.generator import (
     edge_signals,
     generator_margin,
@@ -135,9 +136,8 @@ def margins(prob: Problem, t: float, y: np.ndarray, latched: model.Latched | Non
     if not prob.generator.law.funnel:  # no generator funnel to guard
         gen = np.where(np.isfinite(lam), np.inf, np.nan)
     ctl = prob.controller
-    s = (xhat[:, 1] - sigma) + ctl.lam * (xhat[:, 0] - phi)
-    rho = model.performance(t, ctl.performance, ctl.rho0)
-    return gen, 1.0 - np.abs(s) / rho
+    s = surface(phi, sigma, xhat[:, 0], xhat[:, 1], ctl.lam)
+    return gen, tracking_margin(s, model.performance(t, ctl.performance, ctl.rho0))
 
 
 def _min_margin(prob: Problem, t: float, y: np.ndarray,

@@ -215,12 +215,18 @@ def gather_sigma(i, A: ti.template(), V: ti.template(), ts):
 
 
 @ti.func
+def surface(A: ti.template(), ph, sigma, xh1, xh2):
+    """§3.3 [D7]: the sliding surface s = e2 + λ e1 = (x̂_2 − ς) + λ (x̂_1 − φ) per joint."""
+    return (xh2 - sigma) + A.reals[REAL.lam] * (xh1 - ph)
+
+
+@ti.func
 def tracking_law(i, A: ti.template(), ts, ph, sigma, xh1, xh2, xh3):
-    """§3.3: s = (x̂_2 − ς) + λ (x̂_1 − φ), ϱ_i, Λ = s/ϱ and u = −(k/ϱ) r ξ − x̂_3."""
+    """§3.3: s (`surface`), ϱ_i, Λ = s/ϱ and u = −(k/ϱ) r ξ − x̂_3."""
     t_inf = A.reals[REAL.t_rho_inf]
     rho = (A.rho0[i] - t_inf) * ts[TIME.e_track] + t_inf
     inv_rho = 1.0 / rho
-    s = (xh2 - sigma) + A.reals[REAL.lam] * (xh1 - ph)
+    s = surface(A, ph, sigma, xh1, xh2)
     Lam = s * inv_rho
     r = 1.0 / ((1.0 + Lam) * (1.0 - Lam))
     xi = 0.5 * ti.log((1.0 + Lam) * (1.0 + Lam) * r)  # ½ ln((1 + Λ)/(1 − Λ))

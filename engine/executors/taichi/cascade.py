@@ -38,6 +38,7 @@ from .blocks import (
     observer_rates,
     param_row,
     sig_pow,
+    surface,
     tracking_law,
 )
 from .params import REAL, STATUS, TIME
@@ -292,9 +293,8 @@ def module2_imex(i, A: ti.template(), V: ti.template(), tab: ti.template(), ts, 
     it (stage 1, at t1): then sets the flag and culprit in ``status`` instead (`agent_guards`).
     All stages stay in registers: the state is read once and written once.
     """
-    lam_s = A.reals[REAL.lam]
     y = [A.q[0, i], A.dq[0, i], A.xh1[0, i], A.xh2[0, i], A.xh3[0, i]]
-    lam0 = ((y[3] - sg0) + lam_s * (y[2] - ph0)) / tracking_rho(i, A, ts[0])
+    lam0 = surface(A, ph0, sg0, y[2], y[3]) / tracking_rho(i, A, ts[0])
     start_ok = agent_guards(i, A, V, 1, 0.0, lam0)  # (stage 1: Λ only, no finiteness)
     if start_ok == 0:
         ti.atomic_min(A.status[STATUS.arm_stage], 0)
@@ -322,8 +322,7 @@ def module2_imex(i, A: ti.template(), V: ti.template(), tab: ti.template(), ts, 
         if ti.static(tab.c[m] < 1.0):
             ph, sg = hermite(tab.c[m], h, ph0, sg0, slope, sg1)
         gh = h * tab.a_i[m][m]
-        g, lam = funnel_term((z[3] - sg) + lam_s * (z[2] - ph), tracking_rho(i, A, ts[m]), gh, A,
-                             V)
+        g, lam = funnel_term(surface(A, ph, sg, z[2], z[3]), tracking_rho(i, A, ts[m]), gh, A, V)
         tr = V.plant.kinematics_near(base, y[0], z[0])
         mt, mn = arm_matrices(i, A, V, tr)
         bg = V.plant.solve(mt, V.plant.times(mn, g))  # M⁻¹ M̂ g at this stage's q
