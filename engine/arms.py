@@ -29,6 +29,12 @@ def plant_models(arms: ArmsConfig) -> tuple[str, ...]:
     return models
 
 
+def coordinates(arms: ArmsConfig) -> str:
+    """What an entry of q is called, as a table names it: "joint", "axis" (point masses), or
+    "joint or axis" for a swarm of both (`Plant.coordinate`)."""
+    return " or ".join(dict.fromkeys(plant_class(m).coordinate for m in plant_models(arms)))
+
+
 def plant_rows(arms: ArmsConfig, n: int, d: int,
                rng: np.random.Generator) -> tuple[Plant, np.ndarray, np.ndarray]:
     """(the plant, θ [n, P], θ̂ [n, P]) of n agents in a formation of dimension d; draws

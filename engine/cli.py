@@ -307,7 +307,8 @@ def _report(prob, result, out) -> int:
     raised = [(int(a), int(j)) for a, j in zip(*prob.controller.rho0_raised.nonzero(),
                                                strict=True)]
     if raised:
-        print(f"[D9] tracking funnel rho_i0 raised for (agent, joint) {raised}")
+        print(f"[D9] tracking funnel rho_i0 raised for (agent, "
+              f"{prob.arms.plant.coordinates}) {raised}")
     print(result.stats.describe() + f"; run wall time {result.wall_s:.3f} s")
     if result.backend == "taichi" and prob.run.engine_rtol > 0:
         from .executors.accuracy import calibration_note, describe

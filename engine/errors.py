@@ -188,6 +188,8 @@ class Failure:
     agent: int | None = None
     joint: int | None = None
     detail: str = ""
+    #: what ``joint`` indexes: the agent's plant's `Plant.coordinate` ("joint", "axis")
+    coordinate: str = "joint"
 
     def describe(self) -> str:
         where = []
@@ -196,7 +198,7 @@ class Failure:
         if self.agent is not None:
             where.append(f"agent {self.agent}")
         if self.joint is not None:
-            where.append(f"joint {self.joint}")
+            where.append(f"{self.coordinate} {self.joint}")
         loc = (" at " + ", ".join(where)) if where else ""
         extra = f" ({self.detail})" if self.detail else ""
         return f"{self.kind}{loc} at t = {self.time:.6g} s{extra}"

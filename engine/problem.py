@@ -214,7 +214,7 @@ def build_problem(sc: Scenario) -> Problem:
     xhat0 = np.zeros((n, 3, arms.joints))
     xhat0[:, 0] = q0
     initial = State(graph.phi0, q0, dq0, xhat0)
-    controller = _controller_params(sc, initial, edges, generator)
+    controller = _controller_params(sc, initial, edges, generator, arms)
     stiffness = estimate_stiffness(n, edges, generator, observer, controller)
     time, sensing, links = _sampling(
         sc, _time_grid(sc.run, stiffness, sc.controller.sample_period, _sense_period(sc)), edges)
@@ -509,7 +509,7 @@ def _sampling(sc: Scenario, time: TimeGrid, edges: EdgeArrays
 
 
 def _controller_params(sc: Scenario, x0: State, edges: EdgeArrays,
-                       gen: GeneratorParams) -> ControllerParams:
+                       gen: GeneratorParams, arms: ArmParams) -> ControllerParams:
     """Gains and funnel; [D9]: ϱ_i0 = max(ϱ_0, margin |s_i(0)|) per joint, or refuse under
     'fixed' when the funnel does not hold at t = 0."""
     ctl = sc.controller
@@ -526,8 +526,8 @@ def _controller_params(sc: Scenario, x0: State, edges: EdgeArrays,
             raise ScenarioError(
                 "controller.rho0", ctl.rho0,
                 f"tracking funnel violated at t = 0 under rho0_rule = 'fixed': agent {a} "
-                f"joint {jnt} has |s(0)| = {abs(s0[a, jnt]):.6g} >= rho0; raise rho0 or use "
-                f"rho0_rule = 'auto'")
+                f"{arms.coordinate(a)} {jnt} has |s(0)| = {abs(s0[a, jnt]):.6g} >= rho0; raise "
+                f"rho0 or use rho0_rule = 'auto'")
         return ControllerParams(ctl.k, ctl.lam, perf, np.full(s0.shape, ctl.rho0),
                                 np.zeros(s0.shape, bool), ctl.feedforward, ctl.sample_period)
     rho0 = np.maximum(ctl.rho0, ctl.rho0_margin * np.abs(s0))

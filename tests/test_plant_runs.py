@@ -164,6 +164,46 @@ def test_claims_print_each_plants_units():
     assert units(MIXED) == ("m or rad", "N or N·m", "(m or rad)/s²")
 
 
+def test_stops_and_claims_name_each_plants_coordinate():
+    """A point mass's q is a position along an axis, not a joint angle: a tracking stop (both
+    executors), the claims' 5.3 rows, ϱ_0's refusal and Fig. 8's columns say "axis" where an
+    arm's say "joint", and in a mixed swarm each agent's own plant's word (they said "joint"
+    of every plant)."""
+    from engine.analysis import claims
+    from engine.arms import coordinates
+    from engine.errors import ScenarioError
+    from engine.executors.reference import frame_at, locate_failure
+    from engine.metrics import MetricsAccumulator
+    from engine.state import State
+
+    masses = {"arms.model": "point_mass", "arms.theta": [[1.0]]}
+    for overrides, words, table in (({}, ["joint"] * 4, "joint"),
+                                    (masses, ["axis"] * 4, "axis"),
+                                    (MIXED, ["joint", "axis", "joint", "joint"], "axis or joint")):
+        prob = build_problem(load_scenario("paper", overrides))
+        assert prob.arms.plant.coordinates == table
+        assert coordinates(prob.scenario.arms) == table
+        x = prob.initial
+        for agent, word in enumerate(words):
+            bad = x.xhat.copy()
+            bad[agent, 1, 1] = 100.0  # x̂_2 of coordinate 1 far off: |s| > ϱ
+            stop = locate_failure(prob, 0.0, State(x.phi, x.q, x.dq, bad).flat()).describe()
+            assert stop.startswith(f"tracking funnel at agent {agent}, {word} 1 at t = 0 s")
+        acc = MetricsAccumulator(prob)
+        acc.add(frame_at(prob, 0, 0.0, x.flat()))
+        m = acc.result()
+        rows = [c for c in claims.evaluate(prob, m) if c.section == "5.3"]
+        for row, at in zip(rows, (m.tracking_margin_at, m.true_tracking_margin_at), strict=True):
+            assert f"(agent {at[1]} {words[at[1]]} {at[2]}, " in row.measured, row.measured
+        with pytest.raises(ScenarioError, match=f"agent 1 {words[1]} 0 has"):
+            build_problem(load_scenario("paper", {**overrides,
+                                                  "controller.rho0_rule": "fixed"}))
+    mass = simulate(build_problem(load_scenario("paper", {
+        **masses, "actuation.tau_max": 1.0, "run.t_end": 0.5})), "taichi")
+    assert mass.failure.describe().startswith("tracking funnel at agent 0, axis 1 at"), \
+        mass.failure.describe()
+
+
 def test_a_file_writes_the_units_true_of_every_agent():
     """`Plant.common_units` names what a run file may write: the plant's own units, or none
     of an arm's (rad, N m) where the swarm mixes plants; units of time stay."""
@@ -181,7 +221,8 @@ def test_a_file_writes_the_units_true_of_every_agent():
 
 def test_figures_and_the_viewer_label_each_plants_units(tmp_path):
     """The figures and the viewer's panels read the units the file wrote: a point mass's q
-    in m and τ in N (they once said rad and N·m of every plant); none for a mixed swarm."""
+    in m and τ in N (they once said rad and N·m of every plant); none for a mixed swarm.
+    Fig. 8's columns are the plant's coordinates, a point mass's axes."""
     from engine.analysis import figures
     from engine.analysis.mpl import pyplot
     from engine.analysis.view.data import RunView
@@ -191,6 +232,7 @@ def test_figures_and_the_viewer_label_each_plants_units(tmp_path):
             "masses": ("(m)", "(m/s)", "(N)", "(m/s²)"), "mixed": ("", "", "", "")}
     cases = {"arms": {}, "masses": {"arms.model": "point_mass", "arms.theta": [[1.0]]},
              "mixed": MIXED}
+    words = {"arms": "joint", "masses": "axis", "mixed": "axis or joint"}  # Fig. 8's columns
     for case, overrides in cases.items():
         path = tmp_path / f"{case}.h5"
         prob = build_problem(load_scenario("paper", {**overrides, "run.t_end": 0.05,
@@ -202,6 +244,7 @@ def test_figures_and_the_viewer_label_each_plants_units(tmp_path):
             labels = {name: [ax.get_ylabel() for ax in figs[name].axes]
                       for name in ("fig5_joint_tracking", "fig7_joint_velocities",
                                    "fig9_torques", "fig8_observer_errors")}
+            columns = {ax.get_title() for ax in figs["fig8_observer_errors"].axes}
         for fig in figs.values():
             fig.clf()
             pyplot().close(fig)
@@ -209,6 +252,7 @@ def test_figures_and_the_viewer_label_each_plants_units(tmp_path):
         assert labels["fig7_joint_velocities"][0] == f"q̇_1{' ' + dq if dq else ''}", case
         assert labels["fig9_torques"][1] == f"τ_2{' ' + tau if tau else ''}", case
         assert labels["fig8_observer_errors"][-1] == f"|x̂_3 − x_3|{' ' + x3 if x3 else ''}"
+        assert columns == {f"{words[case]} 1", f"{words[case]} 2"}, case
         with RunView(path) as view:
             agent = view.agent(1)
         assert (agent.q_unit, agent.s_unit) == (q.strip("()"), dq.strip("()")), case

@@ -49,6 +49,12 @@ def observer_units(q_unit: str) -> tuple[str, str, str]:
     return q_unit, f"{per}/s", f"{per}/s²"
 
 
+def _coordinate(prob: Problem, agent: float) -> str:
+    """What an entry of ``agent``'s q is called ("joint"; "joint" also where no sample
+    named an agent, -1)."""
+    return prob.arms.coordinate(int(agent)) if 0 <= agent < prob.n else "joint"
+
+
 def _never(row: np.ndarray) -> int:
     return int(np.isnan(row).sum())
 
@@ -97,14 +103,16 @@ def evaluate(prob: Problem, m: Metrics, failure: Failure | None = None) -> list[
         "5.3", "tracking surfaces stay inside |s_i| < ϱ_i for all t (Fig. 6): s of the paper's "
         "errors, s = (x̂_2 − ς) + λ (x̂_1 − φ), what the controller sees",
         "min over samples, agents and joints of 1 − |s|/ϱ",
-        f"{m.tracking_margin:.4g} (agent {int(a_t)} joint {int(j_t)}, t = {t_t:.4g} s)",
+        f"{m.tracking_margin:.4g} (agent {int(a_t)} {_coordinate(prob, a_t)} {int(j_t)}, "
+        f"t = {t_t:.4g} s)",
         verdict(m.tracking_margin > 0, GUARDS["5.3"]), m.tracking_margin, PAPER,
         label=f"tracking funnel, {PAPER}"))
     t_t, a_t, j_t = m.true_tracking_margin_at
     out.append(Claim(
         "5.3", "tracking surfaces stay inside |s_i| < ϱ_i for all t: s of the true errors, "
         "(q̇ − ς) + λ (q − φ)", "min over samples, agents and joints of 1 − |s_true|/ϱ",
-        f"{m.true_tracking_margin:.4g} (agent {int(a_t)} joint {int(j_t)}, t = {t_t:.4g} s)",
+        f"{m.true_tracking_margin:.4g} (agent {int(a_t)} {_coordinate(prob, a_t)} {int(j_t)}, "
+        f"t = {t_t:.4g} s)",
         NOT_REACHED if stopped and m.true_tracking_margin > 0 else
         verdict(m.true_tracking_margin > 0), m.true_tracking_margin, TRUE,
         label=f"tracking funnel, {TRUE}"))

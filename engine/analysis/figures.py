@@ -20,6 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..arms import coordinates
 from ..errors import RunFileError, ScenarioError
 from ..io.layout import display_unit
 from ..io.paths import OwnedFolder
@@ -525,6 +526,7 @@ def fig8_observer_errors(s: Series):
     fig, axes = plt.subplots(order, joints, figsize=(4.5 * joints, 7.5), sharex=True,
                              squeeze=False)
     units = [s.unit("particles/arms/observer", k) for k in range(3)]
+    word = coordinates(s.scenario.arms)
     true = ("particles/arms/joint_angle", "particles/arms/joint_rate", "particles/arms/disturbance")
     for k in range(order):
         x = s.run.value(true[k])
@@ -546,7 +548,7 @@ def fig8_observer_errors(s: Series):
             ax.axhline(tol, color="k", ls=":", lw=0.8, label=f"tol {tol:g}")
             _log_axis(ax, drawn, np.array([tol]))
             ax.set_ylabel(f"|x̂_{k + 1} − x_{k + 1}|{units[k]}")
-            ax.set_title(f"joint {j + 1}", fontsize=8)
+            ax.set_title(f"{word} {j + 1}", fontsize=8)
             _decorate(ax, s, legend=k == 0 and j == 0, many=s.lines and s.ids.size > 4)
     for ax in axes[-1]:
         ax.set_xlabel("time t (s)")

@@ -73,7 +73,7 @@ def decisions(prob: Problem) -> list[str]:
     g, c, a, o = prob.generator, prob.controller, prob.arms, prob.observer
     gp, tp, d = g.performance, c.performance, a.disturbance
     raised = np.argwhere(c.rho0_raised)
-    raised_txt = ", ".join(f"agent {i} joint {j}: ϱ_0 = {c.rho0[i, j]:.4g}"
+    raised_txt = ", ".join(f"agent {i} {a.coordinate(i)} {j}: ϱ_0 = {c.rho0[i, j]:.4g}"
                            for i, j in raised) or "none raised"
     same_inertia = bool(np.array_equal(a.theta, a.theta_hat))
     phi0 = ("; ".join(f"φ_{i}(0) = ({', '.join(f'{x:.4g}' for x in p)})" for i, p in

@@ -177,7 +177,8 @@ def _locate(prob: Problem, t: float, y: np.ndarray, latched: model.Latched | Non
     k, m = int(np.argmax(~(trk > 0).ravel())), prob.dims.m
     links = latched.links if latched is not None else None
     hint = tracking_hint(prob, t, k // m, latched=links, explicit=False)
-    return Failure(t, "tracking funnel", agent=k // m, joint=k % m, detail=hint)
+    return Failure(t, "tracking funnel", agent=k // m, joint=k % m, detail=hint,
+                   coordinate=prob.arms.coordinate(k // m))
 
 
 def solver_failure(prob: Problem, t: float, y: np.ndarray, latched: model.Latched | None,
@@ -199,7 +200,8 @@ def solver_failure(prob: Problem, t: float, y: np.ndarray, latched: model.Latche
         return Failure(t, "solver", detail=why)
     if trk.min() <= gen.min():
         k, m = int(np.argmin(trk)), prob.dims.m
-        kind, what, where = "tracking funnel", "tracking", {"agent": k // m, "joint": k % m}
+        kind, what = "tracking funnel", "tracking"
+        where = {"agent": k // m, "joint": k % m, "coordinate": prob.arms.coordinate(k // m)}
     elif not prob.links.viewed:  # one margin per edge
         e = int(np.argmin(gen))
         kind, what, where = "generator funnel", "generator", {"edge": e}

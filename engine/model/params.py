@@ -111,6 +111,10 @@ class ArmParams:
         """m, each agent's joint count."""
         return self.plant.joints
 
+    def coordinate(self, agent: int) -> str:
+        """What an entry of agent ``agent``'s q is called ("joint", "axis": `Plant.coordinate`)."""
+        return self.plant.coordinate_of(self.theta[agent])
+
 
 @dataclass(frozen=True)
 class ObserverGains:

@@ -374,7 +374,8 @@ class TaichiExecutor:
         latched = self.schedule.at_step_start(stage, arm_stage) and self.prob.links.sampled
         hint = tracking_hint(self.prob, t, jnt // m, latched=self._links() if latched else None,
                              explicit=not self.scheme.implicit)
-        return Failure(t, "tracking funnel", agent=jnt // m, joint=jnt % m, detail=hint)
+        return Failure(t, "tracking funnel", agent=jnt // m, joint=jnt % m, detail=hint,
+                       coordinate=self.prob.arms.coordinate(jnt // m))
 
     def _frames(self, j0: int, count: int) -> list[Frame]:
         """Decode record slots 0 .. count − 1 as the samples j0 .. j0 + count − 1."""

@@ -42,6 +42,9 @@ class Plant:
     #: the unit of a joint coordinate q and of its input τ (revolute joints: rad, N·m)
     joint_unit: ClassVar[str] = "rad"
     effort_unit: ClassVar[str] = "N·m"
+    #: what one entry of q is called where a message names it: a revolute joint's angle
+    #: ("joint"), a point mass's position along an axis ("axis")
+    coordinate: ClassVar[str] = "joint"
 
     def __init__(self, joints: int, gravity_direction: np.ndarray | None = None) -> None:
         self.joints = joints
@@ -66,6 +69,17 @@ class Plant:
         """The units of q and of τ true of every agent, as a file writes them; None where
         the swarm mixes plants of different units (`mixed.Mixed`)."""
         return self.joint_unit, self.effort_unit
+
+    @property
+    def coordinates(self) -> str:
+        """What an entry of q is called, as a table names it ("joint or axis" for a swarm
+        of revolute arms and point masses)."""
+        return self.coordinate
+
+    def coordinate_of(self, theta_row: np.ndarray) -> str:
+        """What an entry of q is called for the agent of parameter row ``theta_row`` [P]
+        (a mixed swarm's: that agent's plant's `coordinate`)."""
+        return self.coordinate
 
     # -------------------------------------------------------------- parameter rows
 

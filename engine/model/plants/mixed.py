@@ -53,6 +53,13 @@ class Mixed(Plant):
         return units.pop() if len(units) == 1 else None
 
     @property
+    def coordinates(self) -> str:
+        return " or ".join(dict.fromkeys(p.coordinate for p in self.plants))
+
+    def coordinate_of(self, theta_row: np.ndarray) -> str:
+        return self.plants[int(theta_row[PLANT_COLUMN])].coordinate
+
+    @property
     def params(self) -> int:
         """P: the plant's index, then the widest plant's row."""
         return 1 + max(p.params for p in self.plants)

@@ -21,6 +21,7 @@ class PointMass(Plant):
     taichi_form: ClassVar[str] = "engine.model.plants.point_mass_ti:PointMassForm"
     joint_unit: ClassVar[str] = "m"
     effort_unit: ClassVar[str] = "N"
+    coordinate: ClassVar[str] = "axis"
     default_theta = ((1.0,),)
 
     @classmethod
