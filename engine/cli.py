@@ -604,15 +604,8 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     """The margins each claim keeps against each imperfection (docs/model.md §9)."""
     import time
 
-    from .analysis.robustness import (
-        ITEM_NAMES,
-        check_items,
-        chosen_items,
-        claim_outputs,
-        earlier_study,
-        study,
-        write,
-    )
+    from .analysis.robustness import ITEM_NAMES, check_items, chosen_items, study
+    from .analysis.robustness_folder import claim_outputs, earlier_study, write
     from .io.provenance import machine
     from .progress import TaskProgress
 

@@ -1,7 +1,7 @@
-"""`ppc-swarm robustness` (engine/analysis/robustness.py): the bisection finds the boundary
-of a monotone verdict with few runs, a stop fails only the claim whose guard it is, the table
-says what was found, and the command writes its folder (and refuses a file it did not write
-there)."""
+"""`ppc-swarm robustness` (engine/analysis/robustness.py, robustness_folder.py): the
+bisection finds the boundary of a monotone verdict with few runs, a stop fails only the claim
+whose guard it is, the table says what was found, and the command writes its folder (and
+refuses a file it did not write there)."""
 
 from __future__ import annotations
 
@@ -127,7 +127,7 @@ def test_the_command_writes_its_table_json_and_plots(tmp_path):
     assert "--items 'saturation' --no-reference" in made and made.endswith("--out rob")
     assert (out / "saturation.png").stat().st_size > 1000
     # the folder reads back as it was written
-    from engine.analysis.robustness import earlier_study
+    from engine.analysis.robustness_folder import earlier_study
 
     again, made = earlier_study(out, "paper", {"run.t_end": 0.7}, 1)
     assert json.dumps([asdict(r) for r in again]) == json.dumps(data["items"])
@@ -334,6 +334,7 @@ def test_the_reference_confirms_a_failure_on_the_seed_that_failed(monkeypatch):
     reference runs that end on seed 1, the engine's failing realisation, and the holding end
     on seed 0; the verdicts compare those runs, and the table names the seed."""
     from engine.analysis import robustness as rb
+    from engine.analysis.robustness_folder import table
 
     loss = items(1e-4)["loss"]
     held, failed = loss.levels[8], loss.levels[9]
@@ -357,7 +358,7 @@ def test_the_reference_confirms_a_failure_on_the_seed_that_failed(monkeypatch):
     assert conf["claim"] == claim
     assert (conf["holds"]["seed"], conf["fails"]["seed"]) == (0, 1)
     assert conf["holds"]["verdict"] == conf["fails"]["verdict"] == "agrees"
-    row = rb.table([result])[-1]
+    row = table([result])[-1]
     assert f"{claim}: holds: agrees, fails (seed 1): agrees" in row
 
 
@@ -369,7 +370,7 @@ def _result(name: str, level: float = 1.0):
 
 
 def test_a_merge_keeps_every_item_it_does_not_redo_and_the_runs_that_made_them():
-    from engine.analysis.robustness import Made, merged
+    from engine.analysis.robustness_folder import Made, merged
 
     def made(*names: str) -> Made:
         return Made("ppc-swarm robustness " + " ".join(names), list(names), 1.0, "m", "here",
@@ -386,7 +387,7 @@ def test_a_merge_keeps_every_item_it_does_not_redo_and_the_runs_that_made_them()
 
 
 def test_a_run_without_the_reference_says_so_not_zero_minutes_of_its_runs():
-    from engine.analysis.robustness import Made
+    from engine.analysis.robustness_folder import Made
 
     def said(reference: bool) -> str:
         return Made("ppc-swarm robustness paper", ["noise"], 90.0, "m", "2 at a time", 4,
@@ -399,7 +400,7 @@ def test_a_run_without_the_reference_says_so_not_zero_minutes_of_its_runs():
 
 
 def test_a_study_written_before_its_runs_were_listed_reads_them(tmp_path):
-    from engine.analysis.robustness import earlier_study
+    from engine.analysis.robustness_folder import earlier_study
 
     old = {"scenario": "paper", "base": {"run.dt_max": 1e-4}, "seeds": 2, "machine": "m",
            "workers": 2, "scheduler": None, "wall_s": 600.0,
@@ -423,7 +424,7 @@ def test_a_study_written_before_its_runs_were_listed_reads_them(tmp_path):
 def test_the_command_line_says_every_option_the_study_ran_with():
     import shlex
 
-    from engine.analysis.robustness import command
+    from engine.analysis.robustness_folder import command
 
     line = command("paper", {"run.arm_scheme": "ars443", "run.dt_max": 1e-4}, 2, "out", 2,
                    ["loss"], reference=False)
@@ -438,7 +439,8 @@ def test_the_command_line_says_every_option_the_study_ran_with():
 def test_a_plot_under_a_decade_labels_the_levels_it_ran(levels, labelled):
     """On a log axis spanning less than a decade matplotlib labels its minor ticks, whose
     labels overlap (3×10⁻³4×10⁻³); such a plot labels the levels run instead."""
-    from engine.analysis.robustness import MARGINS, Evaluation, ItemResult, plot
+    from engine.analysis.robustness import MARGINS, Evaluation, ItemResult
+    from engine.analysis.robustness_folder import plot
 
     evals = [Evaluation(lv, {c: (HOLDS, math.nan) for c in CLAIMS},
                         dict.fromkeys(MARGINS, 0.1), "", 1.0) for lv in levels]

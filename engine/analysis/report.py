@@ -38,7 +38,7 @@ from ..io.reader import open_run
 from ..model.performance import performance
 from ..problem import Problem, build_problem
 from ..runner import RunResult, simulate
-from . import claims, figures, readings, robustness
+from . import claims, figures, readings, robustness, robustness_folder
 from .compare import compare
 from .digital import PeriodSearch, longest_period
 from .studies import (
@@ -480,7 +480,7 @@ def _readme(scenario: str, overrides: dict, main: Case, others: list[Case],
               f"`ppc-swarm robustness {scenario} --out DIR{f' {sets}' if sets else ''}` adds "
               "a plot per item and "
               "confirms each binding bracket on the reference.", ""]
-        L += robustness.table(margins)
+        L += robustness_folder.table(margins)
     L += ["", "## Decisions these results depend on", "",
           "Each [D#] is stated with its reason in docs/model.md (section in brackets); here "
           "with the values this run used.", ""]
