@@ -336,9 +336,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
                    progress=progress_enabled(args.quiet))
     for res in val.results.values():
         print(res.stats.describe() + f"; wall {res.wall_s:.3f} s")
-    from .executors.accuracy import calibration_note, reference_note
+    from .executors.accuracy import calibration_note, imperfect_note, reference_note
 
-    for note in (reference_note(prob.run), calibration_note(prob.run, prob.arms.plant.models)):
+    for note in (reference_note(prob.run), calibration_note(prob.run, prob.arms.plant.models),
+                 imperfect_note(prob)):
         if note is not None:
             print(note)
     print(f"\nengine vs reference, {prob.name}: t in [0, {prob.time.t_end:g}] s, "

@@ -55,6 +55,34 @@ def test_engine_matches_the_reference_with_each_item_and_all(item):
     assert not np.allclose(plain.frames[-1].xhat, frames[-1].xhat, rtol=0, atol=1e-9)
 
 
+def test_validate_names_the_steps_the_executors_agree_at_with_imperfections_on(capsys):
+    """At the defaults' steps an imperfect run's x̂ can miss 1e-6 (the innovation jumps at
+    each sensor instant, the views at each arrival): `validate` says at which steps the
+    executors were measured to agree, only where an imperfection is on and the steps are not
+    those; a tolerance's steps, fitted without imperfections, are not promised."""
+    from engine.cli import main
+    from engine.executors.accuracy import IMPERFECT_DT_MAX, imperfect_note
+
+    assert imperfect_note(paper_problem()) is None  # the paper's exact world
+    for keys, said in (({"sensing.noise": 1e-3}, "a sampled sensor"),
+                       ({"comms.period": 1e-3}, "sampled links"),
+                       ({"comms.delay": 5e-3}, "continuous delayed links"),
+                       ({"actuation.tau_max": 20.0, "sensing.period": 2e-3},
+                        "a sampled sensor and a torque clip")):
+        note = imperfect_note(paper_problem(keys))
+        assert note is not None and note.startswith(f"note: with {said} on, "), note
+        assert note.endswith(f"--set run.dt_max={IMPERFECT_DT_MAX:g}"), note
+        assert ("torque clip's kinks" in note) == ("actuation.tau_max" in keys), note
+        assert imperfect_note(paper_problem({**keys, **FINE})) is None
+        tol = imperfect_note(paper_problem({**keys, **FINE, "run.engine_rtol": 1e-6}))
+        assert tol is not None and "engine_rtol 1e-06 is not promised" in tol, tol
+    main(["validate", "paper", "--t-end", "0.05", "--set", "sensing.noise=1e-3", "--quiet"])
+    assert "note: with a sampled sensor on, the engine's steps" in capsys.readouterr().out
+    main(["validate", "paper", "--t-end", "0.05", "--set", "sensing.noise=1e-3",
+          "--set", "run.dt_max=1e-4", "--quiet"])
+    assert "note: with" not in capsys.readouterr().out
+
+
 def test_applied_input_saturation_stops_both_executors_at_the_same_crossing():
     """[D14]'s default observer input: the clip costs the funnel, found by both at once."""
     prob = paper_problem({"actuation.tau_max": 2.0}, t_end=0.3, sample_dt=0.01)

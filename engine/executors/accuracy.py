@@ -41,6 +41,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..config.schema import RunConfig
+from ..problem import Problem
 from .schemes import Scheme
 
 
@@ -168,6 +169,48 @@ def calibration_note(run: RunConfig, models: tuple[str, ...]) -> str | None:
             "paper3d's serial arms they end 13-42x over the tolerance; measure the run "
             "against the reference (ppc-swarm validate) or cap its steps with run.dt_max and "
             "run.generator_dt_max instead")
+
+
+#: Module II's largest step (s) at which the executors are measured to agree within 1e-6
+#: in φ, q and x̂ with the imperfections of docs/model.md §9 on (results/imperfect/
+#: agreement.md): a sampled sensor's innovation jumps at each instant, a link's views at
+#: each arrival, and the defaults' steps are the unperturbed loop's.
+IMPERFECT_DT_MAX = 1e-4
+
+
+def imperfections(prob: Problem) -> list[str]:
+    """The imperfections of docs/model.md §9 that ``prob`` has on, in words."""
+    on = []
+    if prob.sensing.sampled:
+        on.append("a sampled sensor")
+    if prob.links.viewed:
+        on.append("continuous delayed links" if prob.links.continuous else "sampled links")
+    if prob.actuation.saturated:
+        on.append("a torque clip")
+    return on
+
+
+def imperfect_note(prob: Problem) -> str | None:
+    """A line for ``validate`` where imperfections are on (`imperfections`) and the
+    engine's steps are not those the executors were measured to agree at: Module II's
+    step over `IMPERFECT_DT_MAX`, or steps from ``run.engine_rtol``, whose error models
+    were fitted without imperfections; None otherwise."""
+    on = imperfections(prob)
+    if not on:
+        return None
+    run, what = prob.run, " and ".join(on)
+    if run.engine_rtol > 0:
+        return (f"note: with {what} on, engine_rtol {run.engine_rtol:g} is not promised: its "
+                "error models were fitted without imperfections (docs/model.md §7.4); the "
+                f"executors agree within 1e-6 at run.dt_max <= {IMPERFECT_DT_MAX:g} s "
+                "(docs/model.md §9)")
+    if run.dt_max <= IMPERFECT_DT_MAX:
+        return None
+    kinks = "; a torque clip's kinks may need less" if prob.actuation.saturated else ""
+    return (f"note: with {what} on, the engine's steps (Module II's up to run.dt_max = "
+            f"{run.dt_max:g} s) are those of the unperturbed loop; the executors agree within "
+            f"1e-6 in phi, q and xhat at run.dt_max <= {IMPERFECT_DT_MAX:g} s (docs/model.md "
+            f"§9{kinks}): --set run.dt_max={IMPERFECT_DT_MAX:g}")
 
 
 def accuracy_caps(scheme: Scheme, rtol: float) -> tuple[float, float]:
