@@ -31,7 +31,8 @@ def plant_models(arms: ArmsConfig) -> tuple[str, ...]:
 
 def coordinates(arms: ArmsConfig) -> str:
     """What an entry of q is called, as a table names it: "joint", "axis" (point masses), or
-    "joint or axis" for a swarm of both (`Plant.coordinate`)."""
+    both joined by "or" in the order of ``arms.model`` for a swarm of both
+    (`Plant.coordinate`)."""
     return " or ".join(dict.fromkeys(plant_class(m).coordinate for m in plant_models(arms)))
 
 

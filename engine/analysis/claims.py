@@ -50,9 +50,10 @@ def observer_units(q_unit: str) -> tuple[str, str, str]:
 
 
 def _coordinate(prob: Problem, agent: float) -> str:
-    """What an entry of ``agent``'s q is called ("joint"; "joint" also where no sample
-    named an agent, -1)."""
-    return prob.arms.coordinate(int(agent)) if 0 <= agent < prob.n else "joint"
+    """What an entry of ``agent``'s q is called (`ArmParams.coordinate`); the swarm's word
+    (`Plant.coordinates`) where no sample named an agent (−1)."""
+    return (prob.arms.coordinate(int(agent)) if 0 <= agent < prob.n
+            else prob.arms.plant.coordinates)
 
 
 def _never(row: np.ndarray) -> int:

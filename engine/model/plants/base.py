@@ -72,8 +72,8 @@ class Plant:
 
     @property
     def coordinates(self) -> str:
-        """What an entry of q is called, as a table names it ("joint or axis" for a swarm
-        of revolute arms and point masses)."""
+        """What an entry of q is called, as a table names it (a mixed swarm of revolute arms
+        and point masses: both, joined by "or")."""
         return self.coordinate
 
     def coordinate_of(self, theta_row: np.ndarray) -> str:
