@@ -33,6 +33,16 @@ def uninterrupted(tmp_path_factory):
     return path
 
 
+def assert_same_metrics(path, uninterrupted):
+    """The resumed run is complete and its every metric is the uninterrupted run's, bit for bit."""
+    with open_run(path) as a, open_run(uninterrupted) as b:
+        assert a.status == "complete"
+        ma, mb = a.metrics, b.metrics
+        assert ma and ma.keys() == mb.keys()
+        for key in ma:
+            np.testing.assert_array_equal(ma[key], mb[key], err_msg=key)
+
+
 @pytest.mark.parametrize("seed", [1, 2, 3])
 def test_sigkill_at_a_random_moment_then_resume(seed, uninterrupted, tmp_path):
     target = random.Random(seed).randint(20, 380)  # kill after this many samples (of 401)
@@ -58,12 +68,7 @@ def test_sigkill_at_a_random_moment_then_resume(seed, uninterrupted, tmp_path):
     # resume into the same file: identical bytes in every recorded dataset, same metrics
     run_cli("resume", str(path), check=True)
     assert series(path) == series(uninterrupted)
-    with open_run(path) as a, open_run(uninterrupted) as b:
-        assert a.status == "complete"
-        ma, mb = a.metrics, b.metrics
-        assert ma.keys() == mb.keys()
-        for key in ma:
-            np.testing.assert_array_equal(ma[key], mb[key], err_msg=key)
+    assert_same_metrics(path, uninterrupted)
 
 
 def test_stop_at_half_then_resume_to_the_end(uninterrupted, tmp_path):
@@ -73,6 +78,8 @@ def test_stop_at_half_then_resume_to_the_end(uninterrupted, tmp_path):
     assert main(["resume", str(path)]) == 0  # complete: nothing to do
     run_cli("resume", str(path), "--t-end", "4", check=True)
     assert series(path) == series(uninterrupted)
+    # a completed run's metrics are carried into its extension, not restarted at t = 2
+    assert_same_metrics(path, uninterrupted)
 
 
 def test_decimated_recording_keeps_summaries_for_every_sample(tmp_path):
