@@ -17,6 +17,7 @@ from .config.arrays import cycled
 from .config.schema import ArmsConfig
 from .errors import ScenarioError
 from .model.plants import Mixed, Plant, plant_class
+from .model.plants.mixed import either
 
 
 def plant_models(arms: ArmsConfig) -> tuple[str, ...]:
@@ -33,7 +34,7 @@ def coordinates(arms: ArmsConfig) -> str:
     """What an entry of q is called, as a table names it: "joint", "axis" (point masses), or
     both joined by "or" in the order of ``arms.model`` for a swarm of both
     (`Plant.coordinate`)."""
-    return " or ".join(dict.fromkeys(plant_class(m).coordinate for m in plant_models(arms)))
+    return either(plant_class(m).coordinate for m in plant_models(arms))
 
 
 def plant_rows(arms: ArmsConfig, n: int, d: int,

@@ -10,6 +10,7 @@ Shapes: n agents, m joints (the same for every plant), P = 1 + the widest plant'
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from typing import ClassVar
 
 import numpy as np
@@ -18,6 +19,12 @@ from .base import Plant
 
 #: The column of θ_i that holds the index of agent i's plant.
 PLANT_COLUMN = 0
+
+
+def either(words: Iterable[str]) -> str:
+    """The distinct ``words`` in their first order, joined by "or" ("m or rad"): what a
+    table says of a quantity whose name or unit differs between a swarm's plants."""
+    return " or ".join(dict.fromkeys(words))
 
 
 class Mixed(Plant):
@@ -42,10 +49,8 @@ class Mixed(Plant):
 
     @property
     def units(self) -> tuple[str, str]:
-        def either(units: list[str]) -> str:
-            return " or ".join(dict.fromkeys(units))
-        return (either([p.joint_unit for p in self.plants]),
-                either([p.effort_unit for p in self.plants]))
+        return (either(p.joint_unit for p in self.plants),
+                either(p.effort_unit for p in self.plants))
 
     @property
     def common_units(self) -> tuple[str, str] | None:
@@ -54,7 +59,7 @@ class Mixed(Plant):
 
     @property
     def coordinates(self) -> str:
-        return " or ".join(dict.fromkeys(p.coordinate for p in self.plants))
+        return either(p.coordinate for p in self.plants)
 
     def coordinate_of(self, theta_row: np.ndarray) -> str:
         return self.plants[int(theta_row[PLANT_COLUMN])].coordinate
