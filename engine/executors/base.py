@@ -131,6 +131,19 @@ def tracking_hint(prob: Problem, t: float, agent: int, *,
     return EXPLICIT_HINT if explicit else ""
 
 
+def joint_of(prob: Problem, k: int) -> dict[str, int | str]:
+    """Where flat joint id k = m i + j lies: agent i, its coordinate j and what that
+    coordinate is (`Plant.coordinate` of agent i's plant), as `Failure` fields."""
+    agent, joint = divmod(int(k), prob.dims.m)
+    return {"agent": agent, "joint": joint, "coordinate": prob.arms.coordinate(agent)}
+
+
+def tracking_failure(prob: Problem, t: float, k: int, detail: str) -> Failure:
+    """Flat joint k (`joint_of`) left its tracking funnel at time t (s); ``detail`` is the
+    hint (`tracking_hint`). One constructor for both executors' tracking stops."""
+    return Failure(t, "tracking funnel", **joint_of(prob, k), detail=detail)
+
+
 def view_ends(prob: Problem, c: int) -> tuple[int, int, int]:
     """Own view c = directed edge 2e + end [D12] (end 0: edge e's first endpoint's view of
     its second): (e, the agent holding the view, the agent viewed)."""

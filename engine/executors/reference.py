@@ -41,7 +41,7 @@ from ..model.sensing import measure
 from ..problem import Problem
 from ..resources import check_dense_matrices
 from ..state import State
-from .base import RunStats, tracking_hint, view_ends, view_failure
+from .base import RunStats, joint_of, tracking_failure, tracking_hint, view_ends, view_failure
 
 #: ``run.method`` → the public scipy solver class (what ``solve_ivp(method=...)`` uses).
 SOLVERS: dict[str, type[si.OdeSolver]] = {
@@ -174,11 +174,10 @@ def _locate(prob: Problem, t: float, y: np.ndarray, latched: model.Latched | Non
             return view_failure(prob, t, c, _view_value(prob, t, y, latched, c))
         i, j = prob.edges.ends[c]
         return Failure(t, "generator funnel", edge=c, detail=f"agents {i}-{j}")
-    k, m = int(np.argmax(~(trk > 0).ravel())), prob.dims.m
+    k = int(np.argmax(~(trk > 0).ravel()))
     links = latched.links if latched is not None else None
-    hint = tracking_hint(prob, t, k // m, latched=links, explicit=False)
-    return Failure(t, "tracking funnel", agent=k // m, joint=k % m, detail=hint,
-                   coordinate=prob.arms.coordinate(k // m))
+    hint = tracking_hint(prob, t, k // prob.dims.m, latched=links, explicit=False)
+    return tracking_failure(prob, t, k, hint)
 
 
 def solver_failure(prob: Problem, t: float, y: np.ndarray, latched: model.Latched | None,
@@ -199,9 +198,7 @@ def solver_failure(prob: Problem, t: float, y: np.ndarray, latched: model.Latche
     if not np.isfinite(least):
         return Failure(t, "solver", detail=why)
     if trk.min() <= gen.min():
-        k, m = int(np.argmin(trk)), prob.dims.m
-        kind, what = "tracking funnel", "tracking"
-        where = {"agent": k // m, "joint": k % m, "coordinate": prob.arms.coordinate(k // m)}
+        kind, what, where = "tracking funnel", "tracking", joint_of(prob, int(np.argmin(trk)))
     elif not prob.links.viewed:  # one margin per edge
         e = int(np.argmin(gen))
         kind, what, where = "generator funnel", "generator", {"edge": e}

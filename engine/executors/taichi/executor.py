@@ -25,7 +25,7 @@ from ...model.performance import performance  # ϱ_ij(t): a scalar of time, not 
 from ...problem import Problem
 from ...state import HELD_NAMES, LINK_NAMES, SENSED_NAMES, STATE_NAMES
 from ...taichi_runtime import ensure_runtime
-from ..base import RunStats, tracking_hint, view_failure
+from ..base import RunStats, tracking_failure, tracking_hint, view_failure
 from ..schedule import build_schedule, scheme, stability_bound
 from . import layout as L
 from .params import EDGE_RECORD, FLAG, NO_CULPRIT, STATUS, agent_record
@@ -374,8 +374,7 @@ class TaichiExecutor:
         latched = self.schedule.at_step_start(stage, arm_stage) and self.prob.links.sampled
         hint = tracking_hint(self.prob, t, jnt // m, latched=self._links() if latched else None,
                              explicit=not self.scheme.implicit)
-        return Failure(t, "tracking funnel", agent=jnt // m, joint=jnt % m, detail=hint,
-                       coordinate=self.prob.arms.coordinate(jnt // m))
+        return tracking_failure(self.prob, t, jnt, hint)
 
     def _frames(self, j0: int, count: int) -> list[Frame]:
         """Decode record slots 0 .. count − 1 as the samples j0 .. j0 + count − 1."""
