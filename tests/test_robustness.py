@@ -101,7 +101,7 @@ def test_the_items_are_in_the_plants_units():
         assert grid["delay"].unit == "s" and grid["loss"].unit == ""
 
 
-def test_the_command_writes_its_table_json_and_plots(tmp_path):
+def test_the_command_writes_its_table_json_and_plots(tmp_path, capsys):
     out = tmp_path / "rob"
     proc = run_cli("robustness", "paper", "--items", "saturation", "--t-end", "0.7",
                    "--seeds", "1", "--no-reference", "--quiet", "--out", str(out), check=True)
@@ -144,6 +144,25 @@ def test_the_command_writes_its_table_json_and_plots(tmp_path):
     assert "| quantum (`sensing.quantum`) |" in text and "| saturation (`actuation" in text
     assert "The item 'quantum' is from a later run, `ppc-swarm robustness" in text
     assert (out / "quantum.png").exists() and (out / "saturation.png").exists()
+    # a merge writes the earlier items' plots again: one the folder does not own (a copy of
+    # the folder without its manifest's latest entries) is refused before any compute
+    manifest = json.loads((out / ".ppc-swarm-owned.json").read_text())
+    (out / ".ppc-swarm-owned.json").write_text(json.dumps(
+        {**manifest, "files": [f for f in manifest["files"] if f != "saturation.png"]}))
+    import engine.analysis.robustness as robustness
+    from engine.cli import main
+
+    def computed(*_args, **_kwargs):
+        raise AssertionError("the study ran before the folder was checked")
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(robustness, "study", computed)
+        code = main(["robustness", "paper", "--items", "quantum", "--t-end", "0.7", "--seeds",
+                     "1", "--no-reference", "--quiet", "--merge", "--out", str(out)])
+    assert code != 0
+    assert "saturation.png: exists and was not written by ppc-swarm" in capsys.readouterr().err
+    assert json.loads((out / "robustness.json").read_text()) == data
+    (out / ".ppc-swarm-owned.json").write_text(json.dumps(manifest))
     # other seeds (or keys, or scenario) are another study: refused in one line, untouched
     proc = run_cli("robustness", "paper", "--items", "noise", "--t-end", "0.7", "--seeds", "2",
                    "--merge", "--out", str(out), "--quiet")
