@@ -616,9 +616,7 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     check_items(args.scenario, overrides, chosen, not args.no_reference)  # every item's,
     earlier = (earlier_study(args.out, args.scenario, overrides, args.seeds)
                if args.merge else None)  # the study's it merges into,
-    rewritten = [r.item for r in earlier[0]] if earlier is not None else []
-    claim_outputs(args.out, [*(args.items or ITEM_NAMES), *rewritten])  # and the folder's:
-    # a merge writes every item's plot again, the earlier study's too
+    claim_outputs(args.out, args.items or list(ITEM_NAMES), earlier)  # and the folder's
     bar = TaskProgress(f"robustness {args.scenario}", enabled=progress_enabled(args.quiet),
                        unit="level")
     t0 = time.perf_counter()

@@ -121,10 +121,14 @@ def plot_name(item: str) -> str:
     return item.replace(" ", "_").replace("(", "").replace(")", "") + ".png"
 
 
-def claim_outputs(out: str | Path, item_names: list[str]) -> OwnedFolder:
+def claim_outputs(out: str | Path, item_names: list[str],
+                  earlier: tuple[list[ItemResult], list[Made]] | None = None) -> OwnedFolder:
     """The output folder, with every file `write` will write claimed (`OwnedFolder.claim`
-    refuses a file the command did not write): call it before any compute."""
+    refuses a file the command did not write): call it before any compute. A merge into
+    ``earlier`` (`earlier_study`) writes every item's plot again, its items' too."""
     folder = OwnedFolder(out, "robustness")
+    if earlier is not None:
+        item_names = [*item_names, *(r.item for r in earlier[0])]
     for name in ("robustness.json", "README.md", *map(plot_name, item_names)):
         folder.claim(name)
     return folder
