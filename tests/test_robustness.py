@@ -293,6 +293,68 @@ def test_module_i_alone_is_the_runs_module_i_bit_for_bit_and_decides_it_past_the
     assert ev.margins["tracking"] == run.metrics.tracking_margin
 
 
+def test_module_i_alone_runs_once_per_seed_for_every_level_of_an_item_it_never_reads(
+        monkeypatch):
+    # noise and saturation at two levels each, on two seeds, every run stopping on Module
+    # II's guard: one Module I alone per seed for both items (its keys drop the sensor's and
+    # actuators' sections), its wall time counted once; a link's period reaches Module I,
+    # so each of its levels has its own
+    from engine.analysis import robustness as rb
+
+    grid, made = items(1e-4), []
+
+    def fake_run_seed(scenario, keys, backend, module_i_alone):
+        assert not module_i_alone  # evaluate completes the runs itself
+        run = _seed_run(FAILS, 1.0, "5.3 tracking funnel", keys["run.seed"])
+        return rb.replace(run, needs_module_i=True, wall_s=1.0)
+
+    def fake_run_module_i(scenario, keys, backend):
+        made.append(rb.module_i_keys(keys))
+        return rb.ModuleIRun(dict.fromkeys(rb.MODULE_I_CLAIMS, (HOLDS, math.nan)),
+                             dict.fromkeys(rb.MODULE_I_MARGINS, 0.25), "", 10.0)
+
+    monkeypatch.setattr(rb, "run_seed", fake_run_seed)
+    monkeypatch.setattr(rb, "run_module_i", fake_run_module_i)
+    module_i = rb.ModuleIRuns()
+    noise = [rb.evaluate("paper", {}, grid["noise"], level, 2, module_i=module_i)
+             for level in (0.1, 0.2)]
+    sat = [rb.evaluate("paper", {}, grid["saturation"], level, 2, module_i=module_i)
+           for level in (10.0, 1.0)]
+    assert sorted(m["run.seed"] for m in made) == [0, 1]  # saturation's seed 0 is noise's
+    assert all(not any(k.startswith(("sensing.", "actuation.")) for k in m) for m in made)
+    assert [e.wall_s for e in noise + sat] == [22.0, 2.0, 1.0, 1.0]
+    for ev in noise + sat:
+        assert ev.outcomes["5.1 generator funnel"][0] == HOLDS  # Module I alone's
+        assert ev.outcomes["5.3 tracking funnel"][0] == FAILS  # the run's own
+        assert ev.margins["generator"] == 0.25 and ev.margins["tracking"] == 0.5
+    made.clear()
+    period = grid["period (zero hold)"]
+    for level in period.levels[:2]:
+        rb.evaluate("paper", {}, period, level, 1, module_i=module_i)
+    assert [m["comms.period"] for m in made] == list(period.levels[:2])
+
+
+def test_module_i_alone_kept_from_another_level_decides_as_its_own_run_would():
+    # saturation at 68 and 46 N·m over 0.7 s: both stop on the tracking funnel; the second
+    # level's 5.1 and 5.2 come from the first's Module I alone, and equal what run_seed,
+    # running Module I alone itself, gives at that level
+    from engine.analysis import robustness as rb
+
+    sat = items(1e-4)["saturation"]
+    base = {"run.t_end": 0.7, "run.sample_dt": 0.1}
+    module_i = rb.ModuleIRuns()
+    first, second = (rb.evaluate("paper", base, sat, sat.levels[k], 1, module_i=module_i)
+                     for k in (7, 8))
+    own = rb.combine(sat.levels[8], [rb.run_seed(*rb.seed_call("paper", base, sat,
+                                                                sat.levels[8], 0))])
+    assert second.failure.startswith("tracking funnel") and second.module_i_failure == ""
+    for claim in CLAIMS:
+        assert second.outcomes[claim] == pytest.approx(own.outcomes[claim], nan_ok=True)
+    assert second.margins == own.margins
+    assert first.margins["generator"] == second.margins["generator"]
+    assert len(module_i) == 1
+
+
 def _without_walls(results) -> str:
     from dataclasses import asdict
 

@@ -15,7 +15,8 @@ it fails where it fails on them or where the run stops on its own guard (`STOP_F
 a run that stops first on anything else leaves it undecided (`outcome`), which is not
 holding. Claims 5.1 and 5.2 are on Module I alone, which the agents never feed back into
 (docs/model.md §2): where a run stops on Module II's guard, they are decided on Module I
-alone (`MODULE_I_ALONE`), run to the horizon.
+alone (`MODULE_I_ALONE`), run to the horizon once per seed and set of the keys Module I reads
+(`ModuleIRuns`).
 Bisection assumes that a claim which fails at one level fails at every more severe one; the
 runs it made are all kept, and a claim that holds above a level where it failed is reported
 as not monotone. Claims 5.4 and 5.6 (observer settling, convergence) do not hold in the
@@ -30,7 +31,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -71,6 +72,11 @@ MODULE_I_CLAIMS = tuple(c for c in CLAIMS if section_of(c) in MODULE_I_SECTIONS)
 #: executor's steps are the same (tests/test_robustness.py); only Module II's change.
 MODULE_I_ALONE = {"controller.rho0": 1e6, "controller.rho_inf": 0.99e6,
                   "controller.rho0_rule": "fixed"}
+#: The scenario's sections that only Module II reads (the sensor [D13], the actuators and
+#: what the observer is fed [D14]): Module I alone runs without their keys, so an item
+#: there (noise, quantum, saturation) has one Module I alone per seed at all its levels
+#: (`module_i_keys`, `ModuleIRuns`).
+MODULE_II_SECTIONS = ("sensing", "actuation", "observer")
 #: The stop of Module II's guard, past which Module I alone decides 5.1 and 5.2.
 MODULE_II_STOP = GUARDS["5.3"]
 #: A claim's outcome on a run: it holds to the horizon, fails, or the run stops before it
@@ -224,21 +230,101 @@ class SeedRun:
     seed: int = 0  #: its ``run.seed``
 
 
+    #: the run stopped on Module II's guard (`MODULE_II_STOP`), and 5.1 and 5.2 are still
+    #: the run's own: Module I alone is to decide them (`with_module_i`)
+    needs_module_i: bool = False
+
+    def with_module_i(self, alone: ModuleIRun, wall_s: float) -> SeedRun:
+        """This run with 5.1 and 5.2, their margins and how the run deciding them stopped
+        taken from Module I alone's ``alone``, and ``wall_s`` (s) more spent."""
+        return replace(self, outcomes={**self.outcomes, **alone.outcomes},
+                       margins={**self.margins, **alone.margins},
+                       module_i_failure=alone.failure, wall_s=self.wall_s + wall_s,
+                       needs_module_i=False)
+
+
+@dataclass(frozen=True)
+class ModuleIRun:
+    """Module I alone's run (`module_i_keys`): the outcomes of `MODULE_I_CLAIMS`, the
+    `MODULE_I_MARGINS`, how it stopped ("" when it reached the horizon), its wall time."""
+
+    outcomes: dict[str, tuple[str, float]]
+    margins: dict[str, float]
+    failure: str
+    wall_s: float
+
+
+def module_i_keys(keys: dict) -> dict:
+    """The keys of Module I alone beside a run of ``keys``: `MODULE_I_ALONE` over them, less
+    those of `MODULE_II_SECTIONS`, which Module I never reads."""
+    return {**{k: v for k, v in keys.items() if k.split(".")[0] not in MODULE_II_SECTIONS},
+            **MODULE_I_ALONE}
+
+
+def run_module_i(scenario: str, keys: dict, backend: str) -> ModuleIRun:
+    """Run Module I alone beside a run of ``scenario`` with ``keys`` on ``backend``."""
+    t0 = time.perf_counter()
+    res = simulate(build_problem(load_scenario(scenario, module_i_keys(keys))), backend)
+    return ModuleIRun({c: outcome(res, c) for c in MODULE_I_CLAIMS},
+                      {name: float(MARGINS[name][1](res)) for name in MODULE_I_MARGINS},
+                      res.failure.describe() if res.failure is not None else "",
+                      time.perf_counter() - t0)
+
+
 def run_seed(scenario: str, keys: dict, backend: str, module_i_alone: bool) -> SeedRun:
     """Run ``scenario`` with ``keys`` on ``backend``; where it stops on Module II's guard, and
-    ``module_i_alone``, run Module I alone (`MODULE_I_ALONE`) to decide 5.1 and 5.2."""
+    ``module_i_alone``, run Module I alone (`run_module_i`) to decide 5.1 and 5.2 (else the
+    run is left `SeedRun.needs_module_i`, for `ModuleIRuns` to complete)."""
     t0 = time.perf_counter()
     res = simulate(build_problem(load_scenario(scenario, keys)), backend)
-    alone = res
-    if module_i_alone and res.failure is not None and res.failure.kind == MODULE_II_STOP:
-        alone = simulate(build_problem(load_scenario(scenario, {**keys, **MODULE_I_ALONE})),
-                         backend)
-    return SeedRun({c: outcome(alone if c in MODULE_I_CLAIMS else res, c) for c in CLAIMS},
-                   {name: float(value(alone if name in MODULE_I_MARGINS else res))
-                    for name, (_what, value) in MARGINS.items()},
-                   res.failure.describe() if res.failure is not None else "",
-                   alone.failure.describe() if alone.failure is not None else "",
-                   time.perf_counter() - t0, int(keys.get("run.seed", 0)))
+    stop = res.failure
+    run = SeedRun({c: outcome(res, c) for c in CLAIMS},
+                  {name: float(value(res)) for name, (_what, value) in MARGINS.items()},
+                  stop.describe() if stop is not None else "",
+                  stop.describe() if stop is not None else "",
+                  time.perf_counter() - t0, int(keys.get("run.seed", 0)),
+                  stop is not None and stop.kind == MODULE_II_STOP)
+    if module_i_alone and run.needs_module_i:
+        alone = run_module_i(scenario, keys, backend)
+        run = run.with_module_i(alone, alone.wall_s)
+    return run
+
+
+class ModuleIRuns:
+    """Module I alone's runs of a study, by the scenario, keys (`module_i_keys`) and backend
+    they ran: a level of an item Module I never reads repeats another's."""
+
+    def __init__(self) -> None:
+        self._runs: dict[tuple, ModuleIRun] = {}
+
+    def __len__(self) -> int:
+        """The runs kept."""
+        return len(self._runs)
+
+    @staticmethod
+    def _key(call: tuple) -> tuple:
+        scenario, keys, backend, _module_i_alone = call
+        return scenario, backend, tuple(sorted((k, repr(v))
+                                               for k, v in module_i_keys(keys).items()))
+
+    def complete(self, calls: list[tuple], runs: list[SeedRun], pool: Pool) -> list[SeedRun]:
+        """``runs`` (of ``calls``, `seed_call`'s arguments, in order) with every run that
+        `SeedRun.needs_module_i` completed by Module I alone, each new one run by ``pool``
+        (its wall time counted on the first run it completes) and kept."""
+        wanted = {self._key(call): call for call, run in zip(calls, runs, strict=True)
+                  if run.needs_module_i}
+        new = [key for key in wanted if key not in self._runs]
+        for j, alone in pool.completed(run_module_i, [wanted[key][:3] for key in new]):
+            self._runs[new[j]] = alone
+        out, spent = [], set(new)
+        for call, run in zip(calls, runs, strict=True):
+            if run.needs_module_i:
+                key = self._key(call)
+                alone = self._runs[key]
+                run = run.with_module_i(alone, alone.wall_s if key in spent else 0.0)
+                spent.discard(key)
+            out.append(run)
+        return out
 
 
 def seed_call(scenario: str, base: dict, item: Item, level: float, seed: int,
@@ -278,12 +364,17 @@ def combine(level: float, runs: list[SeedRun]) -> Evaluation:
 
 def evaluate(scenario: str, base: dict, item: Item, level: float, seeds: int,
              backend: str = "taichi", module_i_alone: bool = True,
-             pool: Pool | None = None) -> Evaluation:
+             pool: Pool | None = None, module_i: ModuleIRuns | None = None) -> Evaluation:
     """Run ``item`` at ``level`` (every seed if seeded) on ``backend``, the seeds spread by
     ``pool`` (inline when None); 5.1 and 5.2 on Module I alone past a stop on Module II's
-    guard, if ``module_i_alone`` (`run_seed`)."""
-    calls = seed_calls(scenario, base, item, level, seeds, backend, module_i_alone)
-    return combine(level, (pool or Pool()).map(run_seed, calls))
+    guard, if ``module_i_alone``, from ``module_i``'s runs where it has them (a new
+    `ModuleIRuns` when None)."""
+    pool = pool or Pool()
+    calls = seed_calls(scenario, base, item, level, seeds, backend, False)
+    runs = pool.map(run_seed, calls)
+    if module_i_alone:
+        runs = (ModuleIRuns() if module_i is None else module_i).complete(calls, runs, pool)
+    return combine(level, runs)
 
 
 def bracket(holds: Callable[[int], bool], n: int) -> tuple[int, int]:
@@ -302,14 +393,17 @@ def bracket(holds: Callable[[int], bool], n: int) -> tuple[int, int]:
 
 def study_item(scenario: str, base: dict, item: Item, seeds: int,
                progress: Callable[[str], None] | None = None,
-               pool: Pool | None = None) -> ItemResult:
+               pool: Pool | None = None, module_i: ModuleIRuns | None = None) -> ItemResult:
     """Bracket every claim of ``item`` on its grid, sharing the runs between claims, each
-    level's seeds spread by ``pool`` (inline when None)."""
+    level's seeds spread by ``pool`` (inline when None), and Module I alone's runs kept in
+    ``module_i`` (a new `ModuleIRuns` when None)."""
     cache: dict[int, Evaluation] = {}
+    module_i = ModuleIRuns() if module_i is None else module_i
 
     def at(k: int) -> Evaluation:
         if k not in cache:
-            cache[k] = evaluate(scenario, base, item, item.levels[k], seeds, pool=pool)
+            cache[k] = evaluate(scenario, base, item, item.levels[k], seeds, pool=pool,
+                                module_i=module_i)
             if progress is not None:
                 ev = cache[k]
                 progress(f"{item.name} = {ev.level:.4g} {item.unit}: "
@@ -489,9 +583,10 @@ def study(scenario: str, base: dict | None = None, names: list[str] | None = Non
     base = dict(base or {})
     chosen = chosen_items(scenario, base, names)
     check_items(scenario, base, chosen, reference)
+    module_i = ModuleIRuns()  # shared: noise, quantum and saturation have the same
     with Pool(scheduler=scheduler) as engine:
         def one(item: Item) -> tuple[Item, ItemResult]:
-            return item, study_item(scenario, base, item, seeds, progress, engine)
+            return item, study_item(scenario, base, item, seeds, progress, engine, module_i)
 
         if scheduler:  # the items' bisections side by side, each submitting its own levels
             from concurrent.futures import ThreadPoolExecutor
