@@ -228,8 +228,6 @@ class SeedRun:
     module_i_failure: str  #: how the run that decided 5.1 and 5.2 stopped ("" likewise)
     wall_s: float
     seed: int = 0  #: its ``run.seed``
-
-
     #: the run stopped on Module II's guard (`MODULE_II_STOP`), and 5.1 and 5.2 are still
     #: the run's own: Module I alone is to decide them (`with_module_i`)
     needs_module_i: bool = False
@@ -278,11 +276,10 @@ def run_seed(scenario: str, keys: dict, backend: str, module_i_alone: bool) -> S
     t0 = time.perf_counter()
     res = simulate(build_problem(load_scenario(scenario, keys)), backend)
     stop = res.failure
+    how = stop.describe() if stop is not None else ""
     run = SeedRun({c: outcome(res, c) for c in CLAIMS},
                   {name: float(value(res)) for name, (_what, value) in MARGINS.items()},
-                  stop.describe() if stop is not None else "",
-                  stop.describe() if stop is not None else "",
-                  time.perf_counter() - t0, int(keys.get("run.seed", 0)),
+                  how, how, time.perf_counter() - t0, int(keys.get("run.seed", 0)),
                   stop is not None and stop.kind == MODULE_II_STOP)
     if module_i_alone and run.needs_module_i:
         alone = run_module_i(scenario, keys, backend)
@@ -583,7 +580,7 @@ def study(scenario: str, base: dict | None = None, names: list[str] | None = Non
     base = dict(base or {})
     chosen = chosen_items(scenario, base, names)
     check_items(scenario, base, chosen, reference)
-    module_i = ModuleIRuns()  # shared: noise, quantum and saturation have the same
+    module_i = ModuleIRuns()  # one for all the items: noise, quantum and saturation share it
     with Pool(scheduler=scheduler) as engine:
         def one(item: Item) -> tuple[Item, ItemResult]:
             return item, study_item(scenario, base, item, seeds, progress, engine, module_i)
