@@ -252,6 +252,11 @@ class ModuleIRun:
     wall_s: float
 
 
+def how_stopped(res: RunResult) -> str:
+    """How ``res`` stopped, in words ("" when it reached the horizon)."""
+    return res.failure.describe() if res.failure is not None else ""
+
+
 def module_i_keys(keys: dict) -> dict:
     """The keys of Module I alone beside a run of ``keys``: `MODULE_I_ALONE` over them, less
     those of `MODULE_II_SECTIONS`, which Module I never reads."""
@@ -265,8 +270,7 @@ def run_module_i(scenario: str, keys: dict, backend: str) -> ModuleIRun:
     res = simulate(build_problem(load_scenario(scenario, module_i_keys(keys))), backend)
     return ModuleIRun({c: outcome(res, c) for c in MODULE_I_CLAIMS},
                       {name: float(MARGINS[name][1](res)) for name in MODULE_I_MARGINS},
-                      res.failure.describe() if res.failure is not None else "",
-                      time.perf_counter() - t0)
+                      how_stopped(res), time.perf_counter() - t0)
 
 
 def run_seed(scenario: str, keys: dict, backend: str, module_i_alone: bool) -> SeedRun:
@@ -275,8 +279,7 @@ def run_seed(scenario: str, keys: dict, backend: str, module_i_alone: bool) -> S
     run is left `SeedRun.needs_module_i`, for `ModuleIRuns` to complete)."""
     t0 = time.perf_counter()
     res = simulate(build_problem(load_scenario(scenario, keys)), backend)
-    stop = res.failure
-    how = stop.describe() if stop is not None else ""
+    stop, how = res.failure, how_stopped(res)
     run = SeedRun({c: outcome(res, c) for c in CLAIMS},
                   {name: float(value(res)) for name, (_what, value) in MARGINS.items()},
                   how, how, time.perf_counter() - t0, int(keys.get("run.seed", 0)),
@@ -308,18 +311,17 @@ class ModuleIRuns:
         """``runs`` (of ``calls``, `seed_call`'s arguments, in order) with every run that
         `SeedRun.needs_module_i` completed by Module I alone, each new one run by ``pool``
         (its wall time counted on the first run it completes) and kept."""
-        wanted = {self._key(call): call for call, run in zip(calls, runs, strict=True)
-                  if run.needs_module_i}
-        new = [key for key in wanted if key not in self._runs]
-        for j, alone in pool.completed(run_module_i, [wanted[key][:3] for key in new]):
+        keys = [self._key(call) if run.needs_module_i else None
+                for call, run in zip(calls, runs, strict=True)]
+        new = [key for key in dict.fromkeys(keys) if key is not None and key not in self._runs]
+        for j, alone in pool.completed(run_module_i, [calls[keys.index(key)][:3] for key in new]):
             self._runs[new[j]] = alone
-        out, spent = [], set(new)
-        for call, run in zip(calls, runs, strict=True):
-            if run.needs_module_i:
-                key = self._key(call)
+        out, unpaid = [], set(new)  # the new runs whose wall time no run has counted yet
+        for run, key in zip(runs, keys, strict=True):
+            if key is not None:
                 alone = self._runs[key]
-                run = run.with_module_i(alone, alone.wall_s if key in spent else 0.0)
-                spent.discard(key)
+                run = run.with_module_i(alone, alone.wall_s if key in unpaid else 0.0)
+                unpaid.discard(key)
             out.append(run)
         return out
 
