@@ -2,6 +2,7 @@
 
     python -m scaling.imperfect [--n 100000] [--repeats 5] [--agreement-t-end 20]
                                 [--skip-cost] [--skip-agreement]
+    python -m scaling.imperfect --steps [--steps-n 10000] [--steps-t-end 1]
 
 Cost: the engine's ns per agent-step on the sheet at n agents (broadcast velocity mode),
 one process, the same fixed step of 1e-4 s, with every item of `ITEMS` on alone beside the
@@ -16,7 +17,14 @@ against reference over ``--agreement-t-end`` s (Module II's step capped at 1e-4 
 tests/test_imperfect.py and tests/test_links.py): the largest difference in φ, q and x̂ over
 the samples both have, and how each run ended.
 
-Writes ``results/imperfect/{cost,agreement}.{json,md}``.
+Steps (``--steps``): what a user's run pays, on the default schedule rather than the fixed
+step: the sheet at ``--steps-n`` agents over ``--steps-t-end`` s, every item of `STEPS` on
+alone, one run each (2 threads): the steps the schedule takes and their wall time beside
+the run with nothing on. Instants end steps, and a sample interval's steps are equal, so
+their count must make every instant in it a step's end (`schedule.control_latches`): the
+rows with another recording interval show the part of it that is the sample grid's.
+
+Writes ``results/imperfect/{cost,agreement,steps}.{json,md}``.
 """
 
 from __future__ import annotations
@@ -75,6 +83,58 @@ AGREEMENT: dict[str, dict] = {
                      "observer.input": "commanded", "comms.period": 1e-3,
                      "comms.hold": "first", "comms.delay": 2e-3, "comms.loss": 0.1},
 }
+
+
+#: The rows of ``--steps``: (scenario keys, recording interval or None for the sheet's).
+STEPS: dict[str, tuple[dict, float | None]] = {
+    "off": ({}, None),
+    "sensor noise (1 ms)": ({"sensing.noise": 0.1}, None),
+    "links 1 ms, zero hold": ({"comms.period": 1e-3}, None),
+    "links 1 ms, first-order hold": ({"comms.period": 1e-3, "comms.hold": "first"}, None),
+    "links 4.2 ms, zero hold": ({"comms.period": 4.2e-3}, None),
+    "links 4.2 ms, zero hold, samples every 84 ms": ({"comms.period": 4.2e-3}, 0.084),
+    "continuous 5 ms delay": ({"comms.delay": 5e-3}, None),
+    "continuous 13.3 ms delay": ({"comms.delay": 13.3e-3}, None),
+    "continuous 13.3 ms delay, samples every 70 ms": ({"comms.delay": 13.3e-3}, 0.07),
+}
+
+
+def steps(n: int, t_end: float) -> list[dict]:
+    """The default schedule's steps and their wall time for every item of `STEPS` on the
+    sheet at ``n`` agents over ``t_end`` s (broadcast velocity mode, 2 threads, f64)."""
+    from engine.config.loading import load_scenario
+    from engine.problem import build_problem
+    from engine.runner import simulate
+    from engine.taichi_runtime import ensure_runtime
+
+    ensure_runtime("f64", 0, advanced_optimization=long_run_optimization(n))
+    rows = []
+    for name, (keys, sample_dt) in STEPS.items():
+        over = {"graph.n": n, "generator.velocity_mode": "broadcast", "run.t_end": t_end,
+                **keys, **({"run.sample_dt": sample_dt} if sample_dt else {})}
+        st = simulate(build_problem(load_scenario("sheet", over)), "taichi").stats
+        rows.append({"item": name, "n": n, "t_end": t_end, "steps": st.steps,
+                     "arm_steps": st.arm_steps, "h_min": st.h_min, "h_max": st.h_max,
+                     "step_s": st.step_s, "ns_per_agent_step": st.ns_per_agent_step})
+        print(f"{name:48s} {st.steps:6d} steps ({st.arm_steps} of Module II), "
+              f"{st.step_s:7.1f} s", flush=True)
+    return rows
+
+
+def steps_table(rows: list[dict], desc: str) -> str:
+    """Markdown of `steps`'s rows, each beside the first ('off')."""
+    off = rows[0]
+    out = [f"# What each imperfection costs a run: the sheet at n = {off['n']}, "
+           f"{off['t_end']:g} s, on the default schedule", "", desc, "",
+           "| item | steps (Module I) | Module II steps | h (s) | stepping (s) | × off "
+           "| ns per agent-step |", "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lo, hi = f"{r['h_min']:.3g}", f"{r['h_max']:.3g}"
+        h = lo if lo == hi else f"{lo} … {hi}"
+        out.append(f"| {r['item']} | {r['steps']} | {r['arm_steps']} | {h} | "
+                   f"{r['step_s']:.1f} | {r['step_s'] / off['step_s']:.1f} | "
+                   f"{r['ns_per_agent_step']:.0f} |")
+    return "\n".join(out) + "\n"
 
 
 def cost(n: int, repeats: int, only: list[str] | None = None) -> list[dict]:
@@ -174,6 +234,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--agreement-t-end", type=float, default=20.0)
     ap.add_argument("--skip-cost", action="store_true")
     ap.add_argument("--skip-agreement", action="store_true")
+    ap.add_argument("--steps", action="store_true",
+                    help="only the default schedule's steps and their time (steps.md)")
+    ap.add_argument("--steps-n", type=int, default=10_000)
+    ap.add_argument("--steps-t-end", type=float, default=1.0)
     ap.add_argument("--out", type=Path, default=OUT)
     ap.add_argument("--table-only", action="store_true",
                     help="rewrite cost.md from the last pass's cost.json")
@@ -184,6 +248,13 @@ def main(argv: list[str] | None = None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     desc = (f"Machine: {machine()}. Made by `python -m scaling.imperfect` "
             f"({time.strftime('%Y-%m-%d')}).")
+    if args.steps:
+        rows = steps(args.steps_n, args.steps_t_end)
+        (args.out / "steps.json").write_text(json.dumps(rows, indent=1) + "\n")
+        (args.out / "steps.md").write_text(steps_table(rows, desc.replace(
+            "`python -m scaling.imperfect`", "`python -m scaling.imperfect --steps`")
+            + " 2 threads, f64, broadcast velocity mode, one run each."))
+        return 0
     if args.table_only:
         rows = json.loads((args.out / "cost.json").read_text())
         head = (args.out / "cost.md").read_text().splitlines()[2]  # the pass's machine line
