@@ -19,7 +19,7 @@ the samples both have, and how each run ended.
 
 Steps (``--steps``): what a user's run pays, on the default schedule rather than the fixed
 step: the sheet at ``--steps-n`` agents over ``--steps-t-end`` s, every item of `STEPS` on
-alone, one run each (2 threads): the steps the schedule takes and their wall time beside
+alone, one run each (a thread per CPU): the steps the schedule takes and their wall time beside
 the run with nothing on. Instants end steps, and a sample interval's steps are equal, so
 their count must make every instant in it a step's end (`schedule.control_latches`): the
 rows with another recording interval show the part of it that is the sample grid's.
@@ -101,7 +101,8 @@ STEPS: dict[str, tuple[dict, float | None]] = {
 
 def steps(n: int, t_end: float) -> list[dict]:
     """The default schedule's steps and their wall time for every item of `STEPS` on the
-    sheet at ``n`` agents over ``t_end`` s (broadcast velocity mode, 2 threads, f64)."""
+    sheet at ``n`` agents over ``t_end`` s (broadcast velocity mode, every CPU's thread,
+    f64)."""
     from engine.config.loading import load_scenario
     from engine.problem import build_problem
     from engine.runner import simulate
@@ -113,7 +114,8 @@ def steps(n: int, t_end: float) -> list[dict]:
         over = {"graph.n": n, "generator.velocity_mode": "broadcast", "run.t_end": t_end,
                 **keys, **({"run.sample_dt": sample_dt} if sample_dt else {})}
         st = simulate(build_problem(load_scenario("sheet", over)), "taichi").stats
-        rows.append({"item": name, "n": n, "t_end": t_end, "steps": st.steps,
+        rows.append({"item": name, "n": n, "t_end": t_end, "threads": st.threads,
+                     "steps": st.steps,
                      "arm_steps": st.arm_steps, "h_min": st.h_min, "h_max": st.h_max,
                      "step_s": st.step_s, "ns_per_agent_step": st.ns_per_agent_step})
         print(f"{name:48s} {st.steps:6d} steps ({st.arm_steps} of Module II), "
@@ -253,7 +255,7 @@ def main(argv: list[str] | None = None) -> int:
         (args.out / "steps.json").write_text(json.dumps(rows, indent=1) + "\n")
         (args.out / "steps.md").write_text(steps_table(rows, desc.replace(
             "`python -m scaling.imperfect`", "`python -m scaling.imperfect --steps`")
-            + " 2 threads, f64, broadcast velocity mode, one run each."))
+            + f" {rows[0]['threads']} threads, f64, broadcast velocity mode, one run each."))
         return 0
     if args.table_only:
         rows = json.loads((args.out / "cost.json").read_text())
