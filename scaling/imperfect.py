@@ -101,23 +101,23 @@ STEPS: dict[str, tuple[dict, float | None]] = {
 
 def steps(n: int, t_end: float) -> list[dict]:
     """The default schedule's steps and their wall time for every item of `STEPS` on the
-    sheet at ``n`` agents over ``t_end`` s (broadcast velocity mode, every CPU's thread,
+    sheet at ``n`` agents over ``t_end`` s (broadcast velocity mode, a thread per CPU,
     f64)."""
-    from engine.config.loading import load_scenario
-    from engine.problem import build_problem
     from engine.runner import simulate
     from engine.taichi_runtime import ensure_runtime
+
+    from .throughput import family_problem
 
     ensure_runtime("f64", 0, advanced_optimization=long_run_optimization(n))
     rows = []
     for name, (keys, sample_dt) in STEPS.items():
-        over = {"graph.n": n, "generator.velocity_mode": "broadcast", "run.t_end": t_end,
-                **keys, **({"run.sample_dt": sample_dt} if sample_dt else {})}
-        st = simulate(build_problem(load_scenario("sheet", over)), "taichi").stats
+        over = {"generator.velocity_mode": "broadcast", "run.t_end": t_end, **keys,
+                **({"run.sample_dt": sample_dt} if sample_dt else {})}
+        st = simulate(family_problem("sheet", n, over), "taichi").stats
         rows.append({"item": name, "n": n, "t_end": t_end, "threads": st.threads,
-                     "steps": st.steps,
-                     "arm_steps": st.arm_steps, "h_min": st.h_min, "h_max": st.h_max,
-                     "step_s": st.step_s, "ns_per_agent_step": st.ns_per_agent_step})
+                     "steps": st.steps, "arm_steps": st.arm_steps, "h_min": st.h_min,
+                     "h_max": st.h_max, "step_s": st.step_s,
+                     "ns_per_agent_step": st.ns_per_agent_step})
         print(f"{name:48s} {st.steps:6d} steps ({st.arm_steps} of Module II), "
               f"{st.step_s:7.1f} s", flush=True)
     return rows
@@ -248,14 +248,13 @@ def main(argv: list[str] | None = None) -> int:
                          "(and these agreement rows in agreement.json)")
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
-    desc = (f"Machine: {machine()}. Made by `python -m scaling.imperfect` "
-            f"({time.strftime('%Y-%m-%d')}).")
+    command = "python -m scaling.imperfect" + (" --steps" if args.steps else "")
+    desc = f"Machine: {machine()}. Made by `{command}` ({time.strftime('%Y-%m-%d')})."
     if args.steps:
         rows = steps(args.steps_n, args.steps_t_end)
         (args.out / "steps.json").write_text(json.dumps(rows, indent=1) + "\n")
-        (args.out / "steps.md").write_text(steps_table(rows, desc.replace(
-            "`python -m scaling.imperfect`", "`python -m scaling.imperfect --steps`")
-            + f" {rows[0]['threads']} threads, f64, broadcast velocity mode, one run each."))
+        (args.out / "steps.md").write_text(steps_table(rows, desc + (
+            f" {rows[0]['threads']} threads, f64, broadcast velocity mode, one run each.")))
         return 0
     if args.table_only:
         rows = json.loads((args.out / "cost.json").read_text())
