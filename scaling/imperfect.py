@@ -20,9 +20,9 @@ the samples both have, and how each run ended.
 Steps (``--steps``): what a user's run pays, on the default schedule rather than the fixed
 step: the sheet at ``--steps-n`` agents over ``--steps-t-end`` s, every item of `STEPS` on
 alone, one run each (a thread per CPU): the steps the schedule takes and their wall time beside
-the run with nothing on. Instants end steps, and a sample interval's steps are equal, so
-their count must make every instant in it a step's end (`schedule.control_latches`): the
-rows with another recording interval show the part of it that is the sample grid's.
+the run with nothing on. Instants end steps (`schedule.segment_grid`: the steps between
+two instants are chosen there alone): the rows with another recording interval show that
+the sample grid no longer sets them.
 
 Writes ``results/imperfect/{cost,agreement,steps}.{json,md}``.
 """

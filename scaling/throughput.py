@@ -171,7 +171,7 @@ class TimedRun:
     def block(self) -> float:
         """ns per agent-step over intervals of at least 0.2 s, ending in ``ti.sync()``."""
         t0 = time.perf_counter()
-        count, last = 0, len(self.run.schedule.counts)
+        count, last = 0, self.run.schedule.intervals
         while (time.perf_counter() - t0 < 0.2 or count == 0) and self.j < last:
             self.run.advance(self.j, 1)
             self.run.sync()

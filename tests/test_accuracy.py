@@ -79,11 +79,11 @@ def test_tighter_tolerances_take_more_steps_inside_the_stability_bounds(arm_sche
         prob = paper_problem({"run.engine_rtol": tol, "run.arm_scheme": arm_scheme},
                              t_end=20.0)
         sch, caps, run = build_schedule(prob), step_caps(prob), prob.run
-        lower = np.minimum(arm_bound(prob, sch.times[:-1]), arm_bound(prob, sch.times[1:]))
+        lower = np.minimum(arm_bound(prob, sch.seg_times[:-1]), arm_bound(prob, sch.seg_times[1:]))
         assert np.all(sch.arm_h <= np.minimum(run.step_safety * lower, caps.arm)
                       * (1 + SLACK))
-        gen = np.minimum(generator_bound(prob, sch.times[:-1]),
-                         generator_bound(prob, sch.times[1:]))
+        gen = np.minimum(generator_bound(prob, sch.seg_times[:-1]),
+                         generator_bound(prob, sch.seg_times[1:]))
         limit = run.generator_safety if sch.sub.max() > 1 else run.step_safety
         assert np.all(sch.h <= np.minimum(limit * gen, caps.generator) * (1 + SLACK))
         total = int(sch.arm_counts.sum())

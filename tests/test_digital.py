@@ -11,7 +11,6 @@ import pytest
 from engine.analysis.compare import validate
 from engine.cli import main
 from engine.errors import ScenarioError
-from engine.executors.schedule import build_schedule, control_latches
 from engine.runner import simulate
 
 from .conftest import assert_resumes_bit_for_bit, paper_problem
@@ -35,21 +34,6 @@ def test_engine_matches_reference_with_a_held_torque(period, sample_dt):
     # the held torque differs from the continuous controller's
     cont = simulate(paper_problem(t_end=1.0, sample_dt=0.01), "taichi", keep_frames=True)
     assert not np.allclose(cont.frames[-1].tau, val.results["taichi"].frames[-1].tau)
-
-
-def test_control_instants_end_steps_in_every_interval():
-    ticks = np.arange(0, 1001, 100)
-    for period in (7, 10, 30, 100, 250):
-        counts, first, every = control_latches(ticks, np.full(10, 37), period)
-        for j in range(10):
-            a, b = ticks[j], ticks[j + 1]
-            instants = [t for t in range(a + 1, b + 1) if t % period == 0]
-            latch = np.arange(first[j], counts[j], every[j]) if first[j] >= 0 else []
-            ends = [a + (s + 1) * (b - a) / counts[j] for s in latch]
-            assert ends == [float(t) for t in instants], (period, j)
-            assert counts[j] >= 37
-    sch = build_schedule(paper_problem({"controller.sample_period": 0.0037}, t_end=0.1))
-    assert sch.latch_first.max() >= 0
 
 
 def test_a_checkpoint_between_instants_resumes_bit_for_bit(tmp_path):

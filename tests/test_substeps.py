@@ -28,14 +28,14 @@ def test_schedule_keeps_both_modules_inside_their_bounds(scenario, extra):
     prob = build_problem(load_scenario(scenario, {"run.t_end": 20.0, **extra}))
     run, sch = prob.run, build_schedule(prob)
     h_arm = sch.h / sch.sub
-    assert np.all(h_arm <= np.minimum(run.step_safety * _lower_ends(arm_bound(prob, sch.times)),
+    assert np.all(h_arm <= np.minimum(run.step_safety * _lower_ends(arm_bound(prob, sch.seg_times)),
                                       run.dt_max) * (1 + SLACK))
     assert np.all(sch.h <= np.minimum(
-        run.generator_safety * _lower_ends(generator_bound(prob, sch.times)),
+        run.generator_safety * _lower_ends(generator_bound(prob, sch.seg_times)),
         run.generator_dt_max) * (1 + SLACK))
     assert sch.sub.max() >= 2
     if scenario == "random":  # where Module I is the stiffer both take its steps
-        stiff = generator_bound(prob, sch.times[-1]) < arm_bound(prob, sch.times[-1])
+        stiff = generator_bound(prob, sch.seg_times[-1]) < arm_bound(prob, sch.seg_times[-1])
         assert stiff and sch.sub[-1] == 1
 
 
@@ -75,9 +75,9 @@ def test_a_crossing_inside_the_substeps_is_timed_at_its_stage(mode):
     res = simulate(prob, backend="taichi")
     f = res.failure
     assert f is not None and f.kind == "tracking funnel" and (f.agent, f.joint) == (3, 0)
-    j = int(np.searchsorted(sch.times, f.time)) - 1
+    j = int(np.searchsorted(sch.seg_times, f.time)) - 1
     half = sch.h[j] / sch.sub[j] / 2
-    k = (f.time - sch.times[j]) / half
+    k = (f.time - sch.seg_times[j]) / half
     assert k == pytest.approx(round(k), abs=1e-6)
     assert 0.16 < f.time < 0.17
 

@@ -8,10 +8,13 @@ known functions of time too:
   (it scales as 1/ϱ_ij(t)²; the gradient law's bound is constant);
 - observer, the largest root of s³ + α1 s² + α2 s + α3 (constant).
 
-A step policy turns them into a step h_j per sample interval [t_j, t_{j+1}]: ``m_j`` equal
-steps, the smallest number whose step lies inside ``run.step_safety`` × the stability bound
-of the integrator's explicit parts at both ends of the interval (the rates grow
-monotonically as the funnels shrink, so the ends bound the interval), and within
+A step policy turns them into a step h_g per segment [t_g, t_{g+1}]: the sample
+intervals, cut at the sampling instants where something is sampled (`segment_grid`; each
+instant then ends a step, and the step between two instants is chosen there alone). A
+segment gets ``m_g`` equal steps, the smallest number whose step lies inside
+``run.step_safety`` × the stability bound of the integrator's explicit parts at both ends
+of the segment (the rates grow monotonically as the funnels shrink, so the ends bound the
+segment), a multiple of its pieces between instants, and within
 the accuracy cap of `step_caps` (``run.dt_max``, or under ``run.engine_rtol`` the caps of
 `engine.executors.accuracy`). The integrators' explicit parts are:
 - ``rk4``, and the cascade with Module II by RK4: everything, RK4 (|λ h| ≤ 2.785 on the
@@ -30,12 +33,11 @@ take its steps, one substep each); the fixed policy takes the largest divisor of
 ``step_policy = "fixed"`` takes ``run.dt`` in every interval instead. Either way the
 sequence is a function of the scenario alone: a run gives the same bits for any thread
 count, and a resumed run rebuilds the same steps for the intervals after its checkpoint.
-Every interval ends exactly on its sample time.
+Every segment ends exactly on its sample time or instant.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -133,11 +135,15 @@ def stability_bound(prob: Problem, t: float | np.ndarray) -> float | np.ndarray:
 
 @dataclass(frozen=True)
 class StepSchedule:
-    """The steps of one run: ``counts[j]`` steps of ``h[j]`` from ``times[j]`` to ``times[j+1]``.
+    """The steps of one run, segment by segment.
 
-    S sample intervals; ``times`` and ``ticks`` [S + 1] are the sample grid (s, and steps of
-    `TimeGrid.dt`), ``counts`` [S] int64 and ``h`` [S] (s) Module I's steps, ``sub`` [S]
-    int64 Module II's steps in each (1 unless the scheme has substeps).
+    The sample grid (S intervals, ``times`` and ``ticks`` [S + 1], s and steps of
+    `TimeGrid.dt`) is cut into G ≥ S segments at the sampling instants
+    (`segment_grid`): sample interval j is segments ``seg_first[j]`` ..
+    ``seg_first[j + 1]`` − 1, and segment g has ``counts[g]`` equal steps of ``h[g]`` from
+    ``seg_times[g]`` to ``seg_times[g + 1]`` [G + 1] (s). With nothing sampled the segments
+    are the sample intervals. ``counts`` [G] int64 and ``h`` [G] (s) are Module I's steps,
+    ``sub`` [G] int64 Module II's steps in each (1 unless the scheme has substeps).
     """
 
     #: fractions of the step at which each loop is evaluated (`Scheme.loop_fractions`)
@@ -147,46 +153,63 @@ class StepSchedule:
     arm_fractions: tuple[float, ...]
     times: np.ndarray
     ticks: np.ndarray
+    seg_first: np.ndarray
+    seg_times: np.ndarray
     counts: np.ndarray
     h: np.ndarray
     #: at sampling instants (`TimeGrid.instant_every` > 0: a digital controller's, a sampled
-    #: sensor's) the run latches after step ``latch_first[j] + m · latch_every[j]``
-    #: (m = 0, 1, …) of interval j, whose ends are those instants, the instant at tick
-    #: ``latch_tick[j] + m · instant_every``; −1: no instant in the interval. [S] int64 each
+    #: sensor's, the links') the run latches after step ``latch_first[g] + m · latch_every[g]``
+    #: (m = 0, 1, …) of segment g, the instant at tick ``latch_tick[g] + m ·
+    #: instant_every``; −1: no instant in the segment. [G] int64 each
     latch_first: np.ndarray
     latch_every: np.ndarray
     sub: np.ndarray
     latch_tick: np.ndarray
 
+    @property
+    def intervals(self) -> int:
+        """S, the number of sample intervals."""
+        return len(self.ticks) - 1
+
+    def segments_of(self, j: int) -> range:
+        """The segments of sample interval j."""
+        return range(int(self.seg_first[j]), int(self.seg_first[j + 1]))
+
     def arm_steps_before(self, step: int) -> int:
         """Module II's steps before global step ``step`` of Module I (at the total: the run's)."""
         first = self.first_step
-        j = min(int(np.searchsorted(first, step, side="right")) - 1, len(self.counts) - 1)
-        done = int(np.sum(self.arm_counts[:j]))
-        return done + (int(step) - int(first[j])) * int(self.sub[j])
+        g = min(int(np.searchsorted(first, step, side="right")) - 1, len(self.counts) - 1)
+        done = int(np.sum(self.arm_counts[:g]))
+        return done + (int(step) - int(first[g])) * int(self.sub[g])
 
-    def latches_after(self, j: int) -> np.ndarray:
-        """The steps of interval j (0-based within it) after which the run latches (the
-        m-th of them ends on tick ``latch_tick[j] + m · TimeGrid.instant_every``)."""
-        first, every = int(self.latch_first[j]), int(self.latch_every[j])
+    def latches_after(self, g: int) -> np.ndarray:
+        """The steps of segment g (0-based within it) after which the run latches (the
+        m-th of them ends on tick ``latch_tick[g] + m · TimeGrid.instant_every``)."""
+        first, every = int(self.latch_first[g]), int(self.latch_every[g])
         if first < 0:
             return np.zeros(0, dtype=np.int64)
-        return np.arange(first, int(self.counts[j]), every, dtype=np.int64)
+        return np.arange(first, int(self.counts[g]), every, dtype=np.int64)
 
     @property
     def arm_counts(self) -> np.ndarray:
-        """[S] int64 Module II's steps in each interval (``counts · sub``)."""
+        """[G] int64 Module II's steps in each segment (``counts · sub``)."""
         return self.counts * self.sub
 
     @property
     def arm_h(self) -> np.ndarray:
-        """[S] Module II's step (s) in each interval (``h / sub``)."""
+        """[G] Module II's step (s) in each segment (``h / sub``)."""
         return self.h / self.sub
 
     @property
     def first_step(self) -> np.ndarray:
-        """[S + 1] the global index of each interval's first step (the last: the total)."""
+        """[G + 1] the global index of each segment's first step (the last: the total)."""
         return np.concatenate([[0], np.cumsum(self.counts)])
+
+    @property
+    def step_at_sample(self) -> np.ndarray:
+        """[S + 1] the global index of the first step after each sample (the last: the
+        total)."""
+        return self.first_step[self.seg_first]
 
     def interval_of_tick(self, tick: int) -> int:
         """Index j of the sample whose tick is ``tick`` (a sample of the grid)."""
@@ -199,10 +222,10 @@ class StepSchedule:
         """The time (s) at which loop ``stage`` of global step ``step`` is evaluated, or, for
         a failure inside the cascade's Module II step, its stage ``arm_stage`` (substep
         × stages + stage, `STATUS.arm_stage`)."""
-        j = int(np.searchsorted(self.first_step, step, side="right")) - 1
-        j = min(max(j, 0), len(self.counts) - 1)
-        c = self._fraction(stage, arm_stage, int(self.sub[j]))
-        return float(self.times[j] + (step - self.first_step[j] + c) * self.h[j])
+        g = int(np.searchsorted(self.first_step, step, side="right")) - 1
+        g = min(max(g, 0), len(self.counts) - 1)
+        c = self._fraction(stage, arm_stage, int(self.sub[g]))
+        return float(self.seg_times[g] + (step - self.first_step[g] + c) * self.h[g])
 
     def at_step_start(self, stage: int, arm_stage: int | None = None) -> bool:
         """Whether loop ``stage`` (or Module II's stage ``arm_stage``, as in `time_of`)
@@ -219,16 +242,70 @@ class StepSchedule:
         return (arm_stage // per + self.arm_fractions[arm_stage % per]) / sub
 
 
-def stiffness_counts(prob: Problem, times: np.ndarray) -> np.ndarray:
-    """[S] steps of the ``"stiffness"`` policy in each interval of the sample times [S + 1]
-    (Module II's, before grouping under an own generator step)."""
+@dataclass(frozen=True)
+class SegmentGrid:
+    """The sample grid cut at the sampling instants (`segment_grid`): G segments.
+
+    ``ticks`` [G + 1] their ends (steps of `TimeGrid.dt`), ``first`` [S + 1] the first
+    segment of each sample interval (the last: G), ``periods`` [G] int64 the equal pieces
+    a segment is made of (several: instants ``period`` ticks apart, each ending one), and
+    ``latch_tick`` [G] int64 the tick of the instant ending a segment's first piece (−1:
+    no instant in the segment, one piece).
+    """
+
+    ticks: np.ndarray
+    first: np.ndarray
+    periods: np.ndarray
+    latch_tick: np.ndarray
+
+
+def segment_grid(ticks: np.ndarray, period: int) -> SegmentGrid:
+    """The sample grid ``ticks`` [S + 1] cut at every multiple of ``period`` ticks (0: none)
+    inside a sample interval: each interval [a, b] with an instant becomes up to three
+    segments, the head from a to its first instant, the body of whole periods from there
+    to its last instant (from a itself where a is an instant), the tail from there to b.
+    Every instant then ends a piece of a segment, and the steps of each piece can be
+    chosen on its own (docs/model.md §7.3)."""
+    ends, first, periods, latch = [int(ticks[0])], [0], [], []
+
+    def add(b: int, pieces: int, tick: int) -> None:
+        ends.append(b)
+        periods.append(pieces)
+        latch.append(tick)
+
+    for j in range(len(ticks) - 1):
+        a, b = int(ticks[j]), int(ticks[j + 1])
+        o1 = (-a) % period or period if period > 0 else b - a + 1
+        if o1 > b - a:  # no instant in (a, b]
+            add(b, 1, -1)
+        else:
+            last = b - b % period
+            if o1 < period:
+                add(a + o1, 1, a + o1)
+            start = a + o1 if o1 < period else a
+            if last > start:
+                add(last, (last - start) // period, start + period)
+            if last < b:
+                add(b, 1, -1)
+        first.append(len(periods))
+    as_int = {"dtype": np.int64}
+    return SegmentGrid(np.array(ends, **as_int), np.array(first, **as_int),
+                       np.array(periods, **as_int), np.array(latch, **as_int))
+
+
+def stiffness_counts(prob: Problem, times: np.ndarray, periods: np.ndarray | None = None
+                     ) -> np.ndarray:
+    """[G] steps of the ``"stiffness"`` policy in each interval of the times [G + 1] (Module
+    II's, before grouping under an own generator step): a multiple of ``periods`` [G] (equal
+    pieces, each ending on an instant; default one)."""
     run, caps = prob.run, step_caps(prob)
-    span = np.diff(times)
+    pieces = np.ones(len(times) - 1) if periods is None else periods.astype(float)
+    span = np.diff(times) / pieces
     substeps = scheme(prob).substeps
     bound = arm_bound(prob, times) if substeps else stability_bound(prob, times)
     cap = caps.arm if substeps else caps.shared
     h_allowed = np.minimum(run.step_safety * np.minimum(bound[:-1], bound[1:]), cap)
-    counts = np.maximum(1.0, np.ceil(span / h_allowed - 1e-9))
+    counts = np.maximum(1.0, np.ceil(span / h_allowed - 1e-9)) * pieces
     if not counts.sum() < MAX_STEPS:
         worst = int(np.argmin(h_allowed))
         if h_allowed[worst] >= cap:  # the accuracy cap sets the step (a key the user set)
@@ -297,51 +374,26 @@ def _forced_substeps(prob: Problem, span: np.ndarray, bound: np.ndarray, arm_cou
 def build_schedule(prob: Problem) -> StepSchedule:
     """The step sequence of ``prob`` under its ``run.integrator`` and ``run.step_policy``."""
     run, grid = prob.run, prob.time
-    ticks = grid.sample_steps
-    times = ticks * grid.dt
-    span = np.diff(times)
+    period = grid.instant_every
+    seg = segment_grid(grid.sample_steps, period)
+    times = grid.sample_steps * grid.dt
+    seg_times = seg.ticks * grid.dt
+    span = np.diff(seg_times)
     if run.step_policy == "fixed":
-        counts = np.diff(ticks).astype(np.int64)
+        counts = np.diff(seg.ticks).astype(np.int64)
     else:
-        counts = stiffness_counts(prob, times)
-    period = prob.time.instant_every
-    counts, first, every = control_latches(ticks, counts, period)
-    tick = np.where(first >= 0, ticks[:-1] + period - ticks[:-1] % period, -1) if period > 0 \
-        else np.full_like(first, -1)
+        counts = stiffness_counts(prob, seg_times, seg.periods)
+    latched = seg.latch_tick >= 0
+    every = np.where(latched, counts // seg.periods, 1)
+    first = np.where(latched, every - 1, -1)
     sub = np.ones_like(counts)
     s = scheme(prob)
-    if s.substeps:
-        counts, sub = group_substeps(prob, times, counts)
+    if s.substeps:  # nothing sampled: the segments are the sample intervals
+        counts, sub = group_substeps(prob, seg_times, counts)
     if not counts.sum() < MAX_STEPS:
         raise ScenarioError("controller.sample_period", prob.controller.sample_period,
                             f"gives {counts.sum():.3g} steps; at most {MAX_STEPS - 1} "
                             "(32-bit step indices)")
-    return StepSchedule(s.loop_fractions, s.arm_fractions, times, ticks, counts, span / counts,
-                        first, every, sub, tick.astype(np.int64))
-
-
-def control_latches(ticks: np.ndarray, counts: np.ndarray, period: int
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Step counts [S] raised so that every sampling instant (each multiple of ``period``
-    ticks) inside or at the end of an interval ends a step, with the latching steps
-    (`StepSchedule.latch_first`, `latch_every`). ``period`` 0: nothing sampled, the counts
-    unchanged and no latches."""
-    s = len(counts)
-    first = np.full(s, -1, dtype=np.int64)
-    every = np.ones(s, dtype=np.int64)
-    if period <= 0:
-        return counts, first, every
-    counts = counts.copy()
-    for j in range(s):
-        a, b = int(ticks[j]), int(ticks[j + 1])
-        o1 = (-a) % period or period  # ticks from a to the first instant in (a, b]
-        if o1 > b - a:
-            continue
-        span = b - a
-        several = o1 + period <= span
-        g = math.gcd(span, o1, period) if several else math.gcd(span, o1)
-        base = span // g  # counts must be a multiple of it for the instants to end steps
-        counts[j] = -(-int(counts[j]) // base) * base
-        first[j] = (o1 * counts[j]) // span - 1
-        every[j] = (period * counts[j]) // span if several else counts[j]
-    return counts, first, every
+    return StepSchedule(s.loop_fractions, s.arm_fractions, times, grid.sample_steps,
+                        seg.first, seg_times, counts, span / counts, first, every, sub,
+                        seg.latch_tick)

@@ -304,26 +304,32 @@ class TaichiExecutor:
         if self.stats.mode == "serial":
             self.k.advance_serial(self.scheme, self.variant, j0, count, self.args)
             return
+        sch = self.schedule
+        for j in range(j0, j0 + count):
+            for g in sch.segments_of(j):
+                self._segment(g)
+
+    def _segment(self, g: int) -> None:
+        """Launch segment g of the schedule, parallel mode: each latching step, and the last
+        (it ends on the segment's end itself), launched alone; the steps before it
+        ``unroll`` at a time, the rest one at a time."""
         sch, S, V, A, u = self.schedule, self.scheme, self.variant, self.args, self.unroll
         every = self.prob.time.instant_every
-        for j in range(j0, j0 + count):
-            t_a, h, m = float(sch.times[j]), float(sch.h[j]), int(sch.counts[j])
-            k0, sub = int(sch.first_step[j]), int(sch.sub[j])
-            latches = {int(s): int(sch.latch_tick[j]) + c * every
-                       for c, s in enumerate(sch.latches_after(j))}
-            s = 0
-            # each latching step, and the last (it ends on the sample time itself), launched
-            # alone; the steps before it u at a time, the rest one at a time
-            for last in sorted({*latches, m - 1}):
-                while last - s >= u > 1:
-                    self.k.steps_parallel(S, V, u, t_a, h, s, k0, sub, A)
-                    s += u
-                for r in range(s, last + 1):
-                    t1 = float(sch.times[j + 1]) if r == m - 1 else t_a + (r + 1) * h
-                    self.k.step_parallel(S, V, t_a + r * h, h, t1, k0 + r, sub, A)
-                if last in latches:
-                    self.k.latch(S, V, t1, latches[last], k0 + last + 1, A)
-                s = last + 1
+        t_a, h, m = float(sch.seg_times[g]), float(sch.h[g]), int(sch.counts[g])
+        k0, sub = int(sch.first_step[g]), int(sch.sub[g])
+        latches = {int(s): int(sch.latch_tick[g]) + c * every
+                   for c, s in enumerate(sch.latches_after(g))}
+        s = 0
+        for last in sorted({*latches, m - 1}):
+            while last - s >= u > 1:
+                self.k.steps_parallel(S, V, u, t_a, h, s, k0, sub, A)
+                s += u
+            for r in range(s, last + 1):
+                t1 = float(sch.seg_times[g + 1]) if r == m - 1 else t_a + (r + 1) * h
+                self.k.step_parallel(S, V, t_a + r * h, h, t1, k0 + r, sub, A)
+            if last in latches:
+                self.k.latch(S, V, t1, latches[last], k0 + last + 1, A)
+            s = last + 1
 
     def prime(self) -> None:
         """The cascade's first slope at the start sample (nothing for RK4), and the first
@@ -331,7 +337,7 @@ class TaichiExecutor:
         j = self.start_sample
         if not self.scheme.whole_loop:
             self.k.prime(self.variant, float(self.schedule.times[j]),
-                         int(self.schedule.first_step[j]), self.args)
+                         int(self.schedule.step_at_sample[j]), self.args)
         if self.variant.latches and j == 0:
             self.k.latch(self.scheme, self.variant, 0.0, 0, 0, self.args)
 
@@ -414,8 +420,7 @@ class TaichiExecutor:
     def _record(self, j: int) -> list[Frame]:
         """Record sample j (the current state) into slot 0 and decode it."""
         self.k.record(self.variant, 0, float(self.schedule.times[j]),
-                      int(self.schedule.first_step[j]),
-                      self.args)
+                      int(self.schedule.step_at_sample[j]), self.args)
         self.sync()
         status = self._status()
         if status[STATUS.flags]:
@@ -427,7 +432,7 @@ class TaichiExecutor:
         and a batch ends at every sample where the run may checkpoint (`state` must then
         be that sample's state)."""
         marks = self.prob.time.checkpoint_marks(self.prob.record.checkpoint_every)
-        last = len(self.schedule.counts)
+        last = self.schedule.intervals
         while j < last:
             end = min(last, j + self.batch)
             for e in range(j + 1, end):
@@ -455,7 +460,7 @@ class TaichiExecutor:
             stats.record_s += time.perf_counter() - t0
             stats.frames += 1
             yield frames[0]
-        first = sch.first_step
+        first = sch.step_at_sample
         for j0, count in self._batches(self.start_sample):
             t0 = time.perf_counter()
             self.advance(j0, count)

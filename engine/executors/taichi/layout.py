@@ -9,9 +9,10 @@ split:
 - static (fixed for the run): edge endpoints and `(Δ², h̲, h̄, k, h̄/h̲)`, the CSR
   incidence, θ, θ̂, ϱ_i0, velocity weights, disturbance phases, and the scalar parameters
   ``reals``/``ints`` (`engine.executors.taichi.params.REAL` / `INT`);
-- the step schedule (`engine.executors.schedule.StepSchedule`): per sample interval its
-  start time, step, step count and first global step, Module II's substeps per step, and
-  the steps after which a digital controller latches its output;
+- the step schedule (`engine.executors.schedule.StepSchedule`): each sample interval's
+  first segment, and per segment its start time, step, step count and first global step,
+  Module II's substeps per step, and the steps after which the run latches at sampling
+  instants;
 - state, each ``[3, n]`` of d-vectors (φ) or m-vectors (the rest): buffer 0 is the state
   y at the current step, buffer 1 the RK4 stage input, buffer 2 the RK4 accumulator
   k1 + 2k2 + 2k3;
@@ -66,17 +67,18 @@ class EngineArrays:
     cpsi: object  #: [n] 2-vector (cos ψ_i, sin ψ_i)
     reals: object  #: [REAL.size] real scalars
     ints: object  #: [INT.size] i32 scalars
-    # the step schedule, S sample intervals
-    sched_t: object  #: [S + 1] real, sample times (s)
-    sched_h: object  #: [S] real, the step in each interval (s)
-    sched_m: object  #: [S] i32, steps in each interval
-    sched_k: object  #: [S + 1] i32, global index of each interval's first step
-    sched_lf: object  #: [S] i32, a digital controller's first latching step in each interval
-    #: (its end is a control instant), −1 for none
-    sched_le: object  #: [S] i32, steps between latching steps after the first
-    sched_sub: object  #: [S] i32, Module II's steps per step of Module I in each interval
-    sched_li: object  #: [S] i32, the tick of the sampling instant at the first latching step
-    #: of each interval (the next ones follow every `TimeGrid.instant_every` ticks)
+    # the step schedule, S sample intervals cut into G segments at the sampling instants
+    sched_g: object  #: [S + 1] i32, each sample interval's first segment (the last: G)
+    sched_t: object  #: [G + 1] real, segment ends (s)
+    sched_h: object  #: [G] real, the step in each segment (s)
+    sched_m: object  #: [G] i32, steps in each segment
+    sched_k: object  #: [G + 1] i32, global index of each segment's first step
+    sched_lf: object  #: [G] i32, the first step of each segment after which the run latches
+    #: (its end is a sampling instant), −1 for none
+    sched_le: object  #: [G] i32, steps between latching steps after the first
+    sched_sub: object  #: [G] i32, Module II's steps per step of Module I in each segment
+    sched_li: object  #: [G] i32, the tick of the sampling instant at the first latching step
+    #: of each segment (the next ones follow every `TimeGrid.instant_every` ticks)
     link_delay: object  #: [2l] i32, each directed edge's delay in ticks [D12]
     link_phase: object  #: [n] i32, each agent's send phase in ticks [D12]
     # state [3, n] of d-vectors (φ) and m-vectors
@@ -136,13 +138,15 @@ EDGE_PARAMS = 5
 GENERATOR_ROWS = 4
 
 
-def _shapes(dims: Dims, l: int, params: int, s: int = 1, b: int = 1, ring: int = 0
-            ) -> dict[str, tuple[str, tuple[int, ...], int]]:
+def _shapes(dims: Dims, l: int, params: int, s: int = 1, b: int = 1, ring: int = 0,
+            g: int | None = None) -> dict[str, tuple[str, tuple[int, ...], int]]:
     """Per array: (element kind "real", "i32" or "u64", shape, components per element), for
     ``dims`` (n agents, dimension d, m joints), l edges, ``params`` plant parameters per
-    agent, s sample intervals, a record batch of b samples and sampled links keeping
-    ``ring`` sends per agent (0: exact links, whose arrays are a single row)."""
+    agent, s sample intervals in g schedule segments (default s), a record batch of b
+    samples and sampled links keeping ``ring`` sends per agent (0: exact links, whose arrays
+    are a single row)."""
     n, d, m = dims.n, dims.d, dims.m
+    g = s if g is None else g
     nl, nv, nr = (n, 2 * l, ring) if ring else (1, 1, 1)
     state = {name: ("real", (3, n), d if name == "phi" else m) for name in STATE_NAMES}
     return {
@@ -152,10 +156,11 @@ def _shapes(dims: Dims, l: int, params: int, s: int = 1, b: int = 1, ring: int =
         "theta_hat": ("real", (n, params), 1), "rho0": ("real", (n,), m), "vw": ("real", (n,), 1),
         "cpsi": ("real", (n,), 2), "reals": ("real", (REAL.size,), 1),
         "ints": ("i32", (INT.size,), 1),
-        "sched_t": ("real", (s + 1,), 1), "sched_h": ("real", (s,), 1),
-        "sched_m": ("i32", (s,), 1), "sched_k": ("i32", (s + 1,), 1),
-        "sched_lf": ("i32", (s,), 1), "sched_le": ("i32", (s,), 1),
-        "sched_sub": ("i32", (s,), 1), "sched_li": ("i32", (s,), 1),
+        "sched_g": ("i32", (s + 1,), 1),
+        "sched_t": ("real", (g + 1,), 1), "sched_h": ("real", (g,), 1),
+        "sched_m": ("i32", (g,), 1), "sched_k": ("i32", (g + 1,), 1),
+        "sched_lf": ("i32", (g,), 1), "sched_le": ("i32", (g,), 1),
+        "sched_sub": ("i32", (g,), 1), "sched_li": ("i32", (g,), 1),
         "tsub": ("real", (2 * MAX_SUBSTEPS + 1,), TIME.size),
         "held": ("real", (2, n), m), "sensed": ("real", (n,), m), "rng_key": ("u64", (1,), 1),
         "link_delay": ("i32", (nv,), 1), "link_phase": ("i32", (nl,), 1),
@@ -247,7 +252,8 @@ def allocate(prob: Problem, precision: str, schedule: StepSchedule, batch: int) 
         "cpsi": np.stack([np.cos(prob.arms.disturbance.psi),
                           np.sin(prob.arms.disturbance.psi)], 1),
         "reals": real, "ints": ints, "status": status_init(),
-        "sched_t": schedule.times, "sched_h": schedule.h, "sched_m": schedule.counts,
+        "sched_g": schedule.seg_first,
+        "sched_t": schedule.seg_times, "sched_h": schedule.h, "sched_m": schedule.counts,
         "sched_k": schedule.first_step, "sched_lf": schedule.latch_first,
         "sched_le": schedule.latch_every, "sched_sub": schedule.sub,
         "sched_li": schedule.latch_tick, "rng_key": np.array([prob.sensing.key], np.uint64),
@@ -258,7 +264,8 @@ def allocate(prob: Problem, precision: str, schedule: StepSchedule, batch: int) 
     state0 = x0.named()
     arrays = {}
     ring = prob.links.ring if prob.links.viewed else 0
-    shapes = _shapes(dims, l, prob.arms.plant.params, len(schedule.counts), batch, ring)
+    shapes = _shapes(dims, l, prob.arms.plant.params, schedule.intervals, batch, ring,
+                     len(schedule.counts))
     kinds = {"real": (real_t, npreal), "i32": (ti.i32, np.int32), "u64": (ti.u64, np.uint64)}
     for name, (kind, shape, comp) in shapes.items():
         dtype, npdtype = kinds[kind]

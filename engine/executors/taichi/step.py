@@ -20,8 +20,9 @@ the steps it takes. Called inside
 a serialized loop (`advance_serial`), the same code runs many steps in one launch, which is
 what small n needs (docs/engine.md: launches dominate below ~10³ agents), and records each
 sample into its own slot, so that a batch of samples costs one transfer. Steps follow the
-schedule in the argpack (`engine.executors.schedule`): interval j has ``sched_m[j]`` steps
-of ``sched_h[j]`` from ``sched_t[j]``, and its last step ends exactly on ``sched_t[j + 1]``.
+schedule in the argpack (`engine.executors.schedule`): sample interval j is segments
+``sched_g[j]`` .. ``sched_g[j + 1]`` − 1, segment g has ``sched_m[g]`` steps of
+``sched_h[g]`` from ``sched_t[g]``, and its last step ends exactly on ``sched_t[g + 1]``.
 
 Guards: every loop checks the funnels of its input, by integer atomics into ``status``
 (flags, smallest culprit id, global step and stage). Once a flag is set, the later loops
@@ -271,36 +272,45 @@ def steps_parallel(S: ti.template(), V: ti.template(), count: ti.template(), t_a
 def advance_serial(S: ti.template(), V: ti.template(), j0: ti.i32, count: ti.i32,
                    A: Arrays):
     """Sample intervals j0 .. j0 + count − 1 of the schedule in one launch on one thread,
-    each followed by its record into slot j − j0; the sensor and a digital controller latch
-    after the steps that end on their sampling instants; stops at a guard. ``status.samples``
-    counts the records written."""
+    segment by segment (`_segment`), each interval followed by its record into slot
+    j − j0; stops at a guard. ``status.samples`` counts the records written."""
     A.status[STATUS.samples] = 0
     ti.loop_config(serialize=True)
     for jj in range(count):
         if A.status[STATUS.flags] == 0:
             j = j0 + jj
-            t_a = A.sched_t[j]
-            t_b = A.sched_t[j + 1]
-            h = A.sched_h[j]
-            m = A.sched_m[j]
-            k0 = A.sched_k[j]
-            lf = A.sched_lf[j]
-            le = A.sched_le[j]
-            sub = A.sched_sub[j]
-            for s in range(m):
+            for g in range(A.sched_g[j], A.sched_g[j + 1]):
                 if A.status[STATUS.flags] == 0:
-                    t1 = t_a + (s + 1) * h
-                    if s == m - 1:
-                        t1 = t_b
-                    _step(S, V, t_a + s * h, h, t1, k0 + s, sub, A)
-                    if ti.static(V.latches):
-                        if lf >= 0 and s >= lf and (s - lf) % le == 0:
-                            tick = A.sched_li[j] + ((s - lf) // le) * A.ints[INT.instant_every]
-                            _latch(S, t1, tick, k0 + s + 1, A, V)
+                    _segment(S, V, g, A)
             if A.status[STATUS.flags] == 0:
-                _record(jj, t_b, A.sched_k[j + 1], A, V)
+                end = A.sched_g[j + 1]
+                _record(jj, A.sched_t[end], A.sched_k[end], A, V)
                 if A.status[STATUS.flags] == 0:
                     A.status[STATUS.samples] = jj + 1
+
+
+@ti.func
+def _segment(S: ti.template(), V: ti.template(), g, A: ti.template()):
+    """The steps of segment g of the schedule, on one thread, latching after those that end
+    on sampling instants; stops at a guard."""
+    t_a = A.sched_t[g]
+    t_b = A.sched_t[g + 1]
+    h = A.sched_h[g]
+    m = A.sched_m[g]
+    k0 = A.sched_k[g]
+    lf = A.sched_lf[g]
+    le = A.sched_le[g]
+    sub = A.sched_sub[g]
+    for s in range(m):
+        if A.status[STATUS.flags] == 0:
+            t1 = t_a + (s + 1) * h
+            if s == m - 1:
+                t1 = t_b
+            _step(S, V, t_a + s * h, h, t1, k0 + s, sub, A)
+            if ti.static(V.latches):
+                if lf >= 0 and s >= lf and (s - lf) % le == 0:
+                    tick = A.sched_li[g] + ((s - lf) // le) * A.ints[INT.instant_every]
+                    _latch(S, t1, tick, k0 + s + 1, A, V)
 
 
 @ti.kernel
