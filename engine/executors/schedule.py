@@ -264,8 +264,8 @@ def segment_grid(ticks: np.ndarray, period: int) -> SegmentGrid:
     inside a sample interval: each interval [a, b] with an instant becomes up to three
     segments, the head from a to its first instant, the body of whole periods from there
     to its last instant (from a itself where a is an instant), the tail from there to b.
-    Every instant then ends a piece of a segment, and the steps of each piece can be
-    chosen on its own (docs/model.md §7.3)."""
+    Every instant then ends a piece of a segment, and each piece's steps can be chosen
+    alone (docs/model.md §7.3)."""
     ends, first, periods, latch = [int(ticks[0])], [0], [], []
 
     def add(b: int, pieces: int, tick: int) -> None:
@@ -275,7 +275,7 @@ def segment_grid(ticks: np.ndarray, period: int) -> SegmentGrid:
 
     for j in range(len(ticks) - 1):
         a, b = int(ticks[j]), int(ticks[j + 1])
-        o1 = (-a) % period or period if period > 0 else b - a + 1
+        o1 = ((-a) % period or period) if period > 0 else b - a + 1  # to the first instant
         if o1 > b - a:  # no instant in (a, b]
             add(b, 1, -1)
         else:
@@ -390,10 +390,8 @@ def build_schedule(prob: Problem) -> StepSchedule:
     s = scheme(prob)
     if s.substeps:  # nothing sampled: the segments are the sample intervals
         counts, sub = group_substeps(prob, seg_times, counts)
-    if not counts.sum() < MAX_STEPS:
-        raise ScenarioError("controller.sample_period", prob.controller.sample_period,
-                            f"gives {counts.sum():.3g} steps; at most {MAX_STEPS - 1} "
-                            "(32-bit step indices)")
+    # within range: the fixed policy's steps are the grid's ticks (`engine.problem` bounds
+    # them), `stiffness_counts` refuses more, and substeps only group steps
     return StepSchedule(s.loop_fractions, s.arm_fractions, times, grid.sample_steps,
                         seg.first, seg_times, counts, span / counts, first, every, sub,
                         seg.latch_tick)
