@@ -16,9 +16,11 @@ from engine.runner import simulate
 from .conftest import assert_resumes_bit_for_bit, paper_problem
 
 
-@pytest.mark.parametrize(("period", "sample_dt"), [(1e-3, 0.01), (3e-3, 1e-3)])
+@pytest.mark.parametrize(("period", "sample_dt"), [(1e-3, 0.01), (3e-3, 1e-3), (7e-4, 0.01)])
 def test_engine_matches_reference_with_a_held_torque(period, sample_dt):
-    """1 ms: ten instants per sample; 3 ms: samples between instants (τ held across them)."""
+    """1 ms: ten instants per sample; 3 ms: samples between instants (τ held across them);
+    0.7 ms: instants prime to the samples, each interval cut into a head, a body of whole
+    periods and a tail (`schedule.segment_grid`)."""
     prob = paper_problem({"controller.sample_period": period}, t_end=1.0, sample_dt=sample_dt)
     val = validate(prob)
     assert val.ok, [(d.name, d.max_abs) for d in val.differences]
