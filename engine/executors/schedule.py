@@ -39,6 +39,7 @@ Every segment ends exactly on its sample time or instant.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -190,7 +191,7 @@ class StepSchedule:
             return np.zeros(0, dtype=np.int64)
         return np.arange(first, int(self.counts[g]), every, dtype=np.int64)
 
-    @property
+    @cached_property
     def arm_counts(self) -> np.ndarray:
         """[G] int64 Module II's steps in each segment (``counts · sub``)."""
         return self.counts * self.sub
@@ -200,12 +201,12 @@ class StepSchedule:
         """[G] Module II's step (s) in each segment (``h / sub``)."""
         return self.h / self.sub
 
-    @property
+    @cached_property
     def first_step(self) -> np.ndarray:
         """[G + 1] the global index of each segment's first step (the last: the total)."""
         return np.concatenate([[0], np.cumsum(self.counts)])
 
-    @property
+    @cached_property
     def step_at_sample(self) -> np.ndarray:
         """[S + 1] the global index of the first step after each sample (the last: the
         total)."""
@@ -293,13 +294,12 @@ def segment_grid(ticks: np.ndarray, period: int) -> SegmentGrid:
                        np.array(periods, **as_int), np.array(latch, **as_int))
 
 
-def stiffness_counts(prob: Problem, times: np.ndarray, periods: np.ndarray | None = None
-                     ) -> np.ndarray:
+def stiffness_counts(prob: Problem, times: np.ndarray, periods: np.ndarray) -> np.ndarray:
     """[G] steps of the ``"stiffness"`` policy in each interval of the times [G + 1] (Module
     II's, before grouping under an own generator step): a multiple of ``periods`` [G] (equal
-    pieces, each ending on an instant; default one)."""
+    pieces, each ending on an instant, `segment_grid`)."""
     run, caps = prob.run, step_caps(prob)
-    pieces = np.ones(len(times) - 1) if periods is None else periods.astype(float)
+    pieces = periods.astype(float)
     span = np.diff(times) / pieces
     substeps = scheme(prob).substeps
     bound = arm_bound(prob, times) if substeps else stability_bound(prob, times)
