@@ -9,14 +9,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from engine.executors.schedule import (
-    arm_bound,
-    build_schedule,
-    generator_bound,
-    scheme,
-    segment_grid,
-    stability_bound,
-)
+from engine.executors.schedule import build_schedule, segment_grid, stability_bound
 
 from .conftest import paper_problem
 
@@ -54,16 +47,14 @@ def _latched_ticks(sch, every: int) -> list[int]:
 @given(spacing=st.integers(3, 80), sample=st.sampled_from([1e-3, 3.7e-3, 0.01, 0.1]),
        fixed=st.booleans(), history=st.booleans())
 def test_every_instant_ends_a_step_and_latches_once(spacing, sample, fixed, history):
-    """The instants of a digital controller (one shared step), or the entries of a
-    continuous link's history (Module I on its own step, Module II on substeps): each ends
-    a step of Module I and latches once, and every step lies inside its bounds."""
+    """A digital controller's instants, or the entries of a continuous link's history: each
+    ends a step and latches once, and every step lies inside its bounds."""
     key = "comms.delay" if history else "controller.sample_period"
     extra = {key: spacing * 1e-4}
     if fixed:
         extra |= {"run.step_policy": "fixed", "run.dt": 1e-4}
     prob = paper_problem(extra, t_end=0.3, sample_dt=sample)
     sch, every = build_schedule(prob), prob.time.instant_every
-    assert scheme(prob).substeps == history
     n_ticks = int(prob.time.sample_steps[-1])
     assert _latched_ticks(sch, every) == list(range(every, n_ticks + 1, every))
     for g in range(len(sch.counts)):
@@ -74,16 +65,11 @@ def test_every_instant_ends_a_step_and_latches_once(spacing, sample, fixed, hist
     assert np.array_equal(sch.seg_times[sch.seg_first], sch.times)
     assert sch.step_at_sample[-1] == sch.counts.sum()
     if fixed:
-        assert np.allclose(sch.arm_h, 1e-4)
-        return
-    run, ends = prob.run, sch.seg_times  # inside the bounds at both ends, and the caps
-    lower = np.minimum(stability_bound(prob, ends)[:-1], stability_bound(prob, ends)[1:])
-    if history:  # Module II's substeps under its bound, Module I's steps under its own
-        lower = np.minimum(arm_bound(prob, ends)[:-1], arm_bound(prob, ends)[1:])
-        own = np.minimum(generator_bound(prob, ends)[:-1], generator_bound(prob, ends)[1:])
-        assert np.all(sch.h <= np.minimum(own * run.generator_safety, run.generator_dt_max)
-                      * (1 + 1e-12))
-    assert np.all(sch.arm_h <= np.minimum(lower * run.step_safety, run.dt_max) * (1 + 1e-12))
+        assert np.allclose(sch.h, 1e-4)
+    else:  # inside the stability bound at both ends, and within the accuracy cap
+        bound = stability_bound(prob, sch.seg_times)
+        lower = np.minimum(bound[:-1], bound[1:]) * prob.run.step_safety
+        assert np.all(sch.h <= np.minimum(lower, prob.run.dt_max) * (1 + 1e-12))
 
 
 def test_an_instant_spacing_prime_to_the_sample_interval_keeps_the_step():

@@ -17,7 +17,7 @@ from .conftest import paper_problem
     (("rk4", "rk4", "own", False), "rk4"),
     (("rk4", "ars443", "shared", True), "rk4"),
     (("cascade", "rk4", "own", False), "cascade:rk4-substeps"),
-    (("cascade", "rk4", "own", True), "cascade:rk4"),  # the model's own instants: one step
+    (("cascade", "rk4", "own", True), "cascade:rk4"),  # a digital controller keeps one step
     (("cascade", "rk4", "shared", False), "cascade:rk4"),
     (("cascade", "ars222", "own", False), "cascade:ars222"),
     (("cascade", "ars443", "shared", False), "cascade:ars443"),

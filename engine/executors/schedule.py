@@ -23,14 +23,12 @@ the accuracy cap of `step_caps` (``run.dt_max``, or under ``run.engine_rtol`` th
   non-stiff part of Module II by the explicit tableau (bounded by |λ h| ≤ 2, the observer's
   rate); the tracking funnel's term is implicit and sets no bound.
 
-With ``run.generator_step = "own"`` (the cascade with Module II by RK4, and no instants of
-the model's own: `model_instants`) Module I steps on its own bound instead: Module II's
-steps are grouped ``sub_j`` to one step of Module I, the most whose sum lies inside
-``run.generator_safety`` × Module I's stability bound and Module I's accuracy cap (at most
-`MAX_SUBSTEPS`); the stiffness policy rounds Module II's count up to a multiple of
-``sub_j`` (where Module I is the stiffer, both take its steps, one substep each); the fixed
-policy takes the largest divisor of its count. Under a continuous link the grouping is
-piece by piece between its history's entries, so each entry ends a step of Module I.
+With ``run.generator_step = "own"`` (the cascade with Module II by RK4, continuous control)
+Module I steps on its own bound instead: Module II's steps are grouped ``sub_j`` to one
+step of Module I, the most whose sum lies inside ``run.generator_safety`` × Module I's
+stability bound and Module I's accuracy cap (at most `MAX_SUBSTEPS`); the stiffness policy
+rounds Module II's count up to a multiple of ``sub_j`` (where Module I is the stiffer, both
+take its steps, one substep each); the fixed policy takes the largest divisor of its count.
 
 ``step_policy = "fixed"`` takes ``run.dt`` in every interval instead. Either way the
 sequence is a function of the scenario alone: a run gives the same bits for any thread
@@ -81,18 +79,11 @@ def rates_at(prob: Problem, t: float | np.ndarray) -> Rates:
     return Rates(tracking, generator, observer)
 
 
-def model_instants(prob: Problem) -> bool:
-    """Whether the model of ``prob`` has sampling instants, where what it holds jumps: a
-    digital controller's (§3.4), a sampled sensor's [D13], sampled links' sends and arrivals
-    [D12]. A continuous link's history entries (§9.5) are the engine's own: the reference
-    does not restart there, and they are not among them."""
-    return prob.time.control_every > 0 or prob.sensing.sampled or prob.links.sampled
-
-
 def scheme(prob: Problem) -> Scheme:
     """The integration scheme of ``prob``'s run settings (`schemes.scheme_of`)."""
     run = prob.run
-    return scheme_of(run.integrator, run.arm_scheme, run.generator_step, model_instants(prob))
+    return scheme_of(run.integrator, run.arm_scheme, run.generator_step,
+                     prob.time.instant_every > 0)
 
 
 @dataclass(frozen=True)
@@ -330,24 +321,21 @@ def stiffness_counts(prob: Problem, times: np.ndarray, periods: np.ndarray) -> n
     return counts.astype(np.int64)
 
 
-def group_substeps(prob: Problem, times: np.ndarray, arm_counts: np.ndarray,
-                   periods: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(Module I's steps in each piece [G], Module II's steps per Module I step [G]) for
-    Module II's ``arm_counts`` [G] steps in each piece of the segments of ``times`` [G + 1],
-    segment g made of ``periods[g]`` equal pieces between instants (`segment_grid`; 1 where
-    there are none), so that every instant ends a step of Module I: the most substeps whose
-    sum lies inside ``run.generator_safety`` × `generator_bound` at both ends of the segment
-    and Module I's accuracy cap (`step_caps`), at most `MAX_SUBSTEPS`
-    (``run.generator_substeps``, if set). The stiffness policy rounds Module II's count up
-    to a multiple, and where Module I is the stiffer raises both counts to its steps (one
-    substep each); the fixed policy keeps its step, taking the largest divisor of its count
-    (its step lies inside both bounds, `stability_bound`)."""
+def group_substeps(prob: Problem, times: np.ndarray, arm_counts: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """(Module I's steps [S], Module II's steps per Module I step [S]) for Module II's
+    ``arm_counts`` [S] in the intervals of ``times`` [S + 1]: the most substeps whose sum
+    lies inside ``run.generator_safety`` × `generator_bound` at both ends and Module I's
+    accuracy cap (`step_caps`), at most `MAX_SUBSTEPS` (``run.generator_substeps``, if set).
+    The stiffness policy rounds Module II's count up to a multiple, and where Module I is
+    the stiffer raises both counts to its steps (one substep each); the fixed policy keeps
+    its step, taking the largest divisor of its count (its step lies inside both bounds,
+    `stability_bound`)."""
     run = prob.run
-    span = np.diff(times) / periods
+    span = np.diff(times)
     bound = generator_bound(prob, times)
     if run.generator_substeps:
-        return _forced_substeps(times, span, bound, arm_counts, run.generator_substeps,
-                                run.step_policy)
+        return _forced_substeps(prob, span, bound, arm_counts, run.generator_substeps)
     caps = step_caps(prob)
     big = np.minimum(run.generator_safety * np.minimum(bound[:-1], bound[1:]), caps.generator)
     most = np.clip(np.floor(big / (span / arm_counts) + 1e-9), 1, MAX_SUBSTEPS).astype(np.int64)
@@ -356,24 +344,22 @@ def group_substeps(prob: Problem, times: np.ndarray, arm_counts: np.ndarray,
                         for m, s in zip(arm_counts, most, strict=True)], dtype=np.int64)
         return arm_counts // sub, sub
     own = np.maximum(1.0, np.ceil(span / big - 1e-9))
-    if not (own * periods).sum() < MAX_STEPS:
-        raise ScenarioError(*caps.generator_source, f"gives {(own * periods).sum():.3g} steps; "
-                            f"at most {MAX_STEPS - 1} (32-bit step indices)")
+    if not own.sum() < MAX_STEPS:
+        raise ScenarioError(*caps.generator_source, f"gives {own.sum():.3g} steps; at most "
+                            f"{MAX_STEPS - 1} (32-bit step indices)")
     counts = np.maximum(-(-arm_counts // most), np.where(most == 1, own.astype(np.int64), 0))
     return counts, most
 
 
-def _forced_substeps(times: np.ndarray, span: np.ndarray, bound: np.ndarray,
-                     arm_counts: np.ndarray, sub: int, policy: str
-                     ) -> tuple[np.ndarray, np.ndarray]:
-    """`group_substeps` with ``run.generator_substeps`` = ``sub`` in every piece (of
-    ``span`` s, its segment's ends at ``times``): refused where it does not divide a fixed
-    count, or where Module I's step would exceed its stability bound."""
-    if policy == "fixed" and np.any(arm_counts % sub):
+def _forced_substeps(prob: Problem, span: np.ndarray, bound: np.ndarray, arm_counts: np.ndarray,
+                     sub: int) -> tuple[np.ndarray, np.ndarray]:
+    """`group_substeps` with ``run.generator_substeps`` = ``sub`` in every interval: refused
+    where it does not divide a fixed count, or where Module I's step would exceed its
+    stability bound."""
+    if prob.run.step_policy == "fixed" and np.any(arm_counts % sub):
         m = int(arm_counts[np.argmax(arm_counts % sub != 0)])
         raise ScenarioError("run.generator_substeps", sub,
-                            f"must divide the {m} fixed steps of a sample interval (or of "
-                            "the period of a continuous link's history)")
+                            f"must divide the {m} fixed steps of a sample interval")
     counts = -(-arm_counts // sub)
     h = span / counts
     worst = int(np.argmax(h / np.minimum(bound[:-1], bound[1:])))
@@ -381,7 +367,7 @@ def _forced_substeps(times: np.ndarray, span: np.ndarray, bound: np.ndarray,
         raise ScenarioError("run.generator_substeps", sub,
                             f"gives Module I steps of {h[worst]:.3g} s, above its stability "
                             f"bound {min(bound[worst], bound[worst + 1]):.3g} s near t = "
-                            f"{float(times[worst + 1]):.3g} s; use fewer substeps or 0")
+                            f"{float(np.cumsum(span)[worst]):.3g} s; use fewer substeps or 0")
     return counts, np.full_like(counts, sub)
 
 
@@ -397,14 +383,13 @@ def build_schedule(prob: Problem) -> StepSchedule:
         counts = np.diff(seg.ticks).astype(np.int64)
     else:
         counts = stiffness_counts(prob, seg_times, seg.periods)
-    sub = np.ones_like(counts)
-    s = scheme(prob)
-    if s.substeps:  # grouped piece by piece: every instant (a history entry) ends a step
-        per_piece, sub = group_substeps(prob, seg_times, counts // seg.periods, seg.periods)
-        counts = per_piece * seg.periods
     latched = seg.latch_tick >= 0
     every = np.where(latched, counts // seg.periods, 1)
     first = np.where(latched, every - 1, -1)
+    sub = np.ones_like(counts)
+    s = scheme(prob)
+    if s.substeps:  # nothing sampled: the segments are the sample intervals
+        counts, sub = group_substeps(prob, seg_times, counts)
     # within range: the fixed policy's steps are the grid's ticks (`engine.problem` bounds
     # them), `stiffness_counts` refuses more, and substeps only group steps
     return StepSchedule(s.loop_fractions, s.arm_fractions, times, grid.sample_steps,

@@ -121,14 +121,9 @@ SCHEMES: dict[str, Scheme] = {s.name: s for s in (
 def scheme_of(integrator: str, arm_scheme: str, generator_step: str, sampled: bool) -> Scheme:
     """The scheme of these run settings: the whole-loop RK4 (``run.integrator = "rk4"``),
     or the cascade with Module II by ``run.arm_scheme``; by RK4 on substeps of Module I's own
-    step when ``run.generator_step = "own"`` and the model has no sampling instants of its
-    own (``sampled``: a digital controller's, a sampled sensor's, sampled links' sends and
-    arrivals). Their pieces between instants are a few of Module II's steps, which grouping
-    does not make cheaper (1 ms pieces of 0.35 ms steps: three shared steps, or two of
-    Module I with two substeps each), so they keep one shared step; the entries of a
-    continuous link's history are the engine's own, not the model's, and are laid on
-    Module I's step (`schedule.build_schedule`). The IMEX pairs' step is not the tracking
-    funnel's, so they gain nothing from substeps."""
+    step when ``run.generator_step = "own"`` and nothing is ``sampled`` (a digital controller
+    or a sampled sensor latches at step ends, so it keeps one step; the IMEX pairs' step is
+    not the tracking funnel's, so they gain nothing from substeps)."""
     if integrator == "rk4":
         return SCHEMES["rk4"]
     if arm_scheme == "rk4" and generator_step == "own" and not sampled:
