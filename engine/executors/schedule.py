@@ -180,8 +180,7 @@ class StepSchedule:
         """Module II's steps before global step ``step`` of Module I (at the total: the run's)."""
         first = self.first_step
         g = min(int(np.searchsorted(first, step, side="right")) - 1, len(self.counts) - 1)
-        done = int(np.sum(self.arm_counts[:g]))
-        return done + (int(step) - int(first[g])) * int(self.sub[g])
+        return int(self.arm_first_step[g]) + (int(step) - int(first[g])) * int(self.sub[g])
 
     def latches_after(self, g: int) -> np.ndarray:
         """The steps of segment g (0-based within it) after which the run latches (the
@@ -195,6 +194,11 @@ class StepSchedule:
     def arm_counts(self) -> np.ndarray:
         """[G] int64 Module II's steps in each segment (``counts · sub``)."""
         return self.counts * self.sub
+
+    @cached_property
+    def arm_first_step(self) -> np.ndarray:
+        """[G + 1] Module II's steps before each segment (the last: the run's)."""
+        return np.concatenate([[0], np.cumsum(self.arm_counts)])
 
     @property
     def arm_h(self) -> np.ndarray:
